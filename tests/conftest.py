@@ -14,10 +14,15 @@ import shutil
 import pytest
 
 
-def sitl_endpoints() -> list[str]:
-    """The SITL endpoints given in ``GCS_SITL_ENDPOINTS`` (empty when unset)."""
+def _sitl_endpoints() -> list[str]:
     raw = os.environ.get("GCS_SITL_ENDPOINTS", "")
     return [e for e in raw.replace(",", " ").split() if e]
+
+
+@pytest.fixture
+def sitl_endpoints() -> list[str]:
+    """The SITL endpoints given in ``GCS_SITL_ENDPOINTS``, for tests marked ``sitl``."""
+    return _sitl_endpoints()
 
 
 def pytest_collection_modifyitems(config, items):
@@ -25,7 +30,7 @@ def pytest_collection_modifyitems(config, items):
         reason="real SITL not given: set GCS_SITL_ENDPOINTS to its MAVSDK connection URLs"
     )
     no_docker = pytest.mark.skip(reason="docker client not installed on this machine")
-    have_sitl = bool(sitl_endpoints())
+    have_sitl = bool(_sitl_endpoints())
     have_docker = shutil.which("docker") is not None
     for item in items:
         if "sitl" in item.keywords and not have_sitl:
