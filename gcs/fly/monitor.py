@@ -1,0 +1,289 @@
+"""The live separation monitor: telemetry in, alerts, actions and statistics out.
+
+:class:`Monitor` turns the fleet's latest telemetry into one :func:`gcs.fly.separation.assess`
+call per tick (woken by any vehicle's position update, coalesced so a burst of updates costs one
+tick), logs every alert-level change of a pair with time, vehicles and distances, keeps the flown
+minimum separations per pair, and decides actions per level:
+
+- ``log``: only record it;
+- ``hold``: pause the give-way vehicle (lower priority = later in plan order) and resume it when
+  the pair is clear again (below critical and not closing) for ``resume_clear_s``; if the pair
+  keeps closing while the give-way vehicle holds, the other one is held too;
+- ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
+
+Actions run as tasks through callbacks given by the flying code, so a slow command never delays
+the next tick.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
+from gcs.fly.separation import Assessment, Level, Thresholds, assess
+
+log = logging.getLogger(__name__)
+
+ACTIONS = ("log", "hold", "rtl", "land")
+
+
+@dataclass
+class PairStats:
+    """Flown statistics of one pair (telemetry)."""
+
+    min_distance_m: float = math.inf
+    min_distance_h_m: float = math.inf
+    min_distance_v_m: float = math.inf
+    #: min over time of max(d_h / H, d_v / V): >= 1 means the cylinder was never entered.
+    min_normalised: float = math.inf
+    t_min_s: float = math.nan
+    worst_level: int = 0
+    level: int = 0
+
+
+@dataclass
+class Monitor:
+    """Live monitor over a fleet's links.
+
+    Parameters
+    ----------
+    links : sequence of VehicleLink
+        In plan order (index = priority rank unless ``rank`` is given).
+    origin : GeodeticOrigin
+        Frame for the ENU maths.
+    thresholds : Thresholds
+    age_s : callable
+        ``age_s(monotonic_stamp)`` -> vehicle-seconds age (the fleet's clock scale).
+    clock_s : callable
+        ``clock_s()`` -> current time for the log (shared-clock seconds).
+    actions : dict Level -> str
+        What to do at each level, one of :data:`ACTIONS`.
+    resume_clear_s : float
+        Clear time before a held vehicle resumes, vehicle seconds.
+    """
+
+    links: Sequence
+    origin: GeodeticOrigin
+    thresholds: Thresholds
+    age_s: Callable[[float], float]
+    clock_s: Callable[[], float]
+    actions: dict = field(default_factory=lambda: {Level.ADVISORY: "log",
+                                                   Level.WARNING: "log",
+                                                   Level.CRITICAL: "hold"})
+    rank: Sequence[int] | None = None
+    resume_clear_s: float = 2.0
+    do_hold: Callable[[int], None] | None = None
+    do_resume: Callable[[int], None] | None = None
+    do_rtl: Callable[[int], None] | None = None
+    do_land: Callable[[int], None] | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.links)
+        self.names = [link.name for link in self.links]
+        self.pairs: dict[tuple[int, int], PairStats] = {
+            (i, j): PairStats() for i in range(n) for j in range(i + 1, n)}
+        self.log: list[dict] = []
+        self.held: dict[int, set[tuple[int, int]]] = {}  # vehicle -> pairs holding it
+        self._held_since: dict[int, float] = {}
+        self._clear_since: dict[tuple[int, int], float] = {}
+        self._sent_away: set[int] = set()
+        self.ticks = 0
+        self.last: Assessment | None = None
+        self._wake = asyncio.Event()
+        self.enabled = True
+        for link in self.links:
+            link.on_position(lambda _link: self._wake.set())
+
+    # ---- inputs ------------------------------------------------------------------------
+
+    def snapshot(self):
+        """Latest positions (ENU m), velocities (ENU m/s), ages (s) and the active mask."""
+        st = [link.state for link in self.links]
+        lat = np.array([s.lat_deg for s in st])
+        lon = np.array([s.lon_deg for s in st])
+        alt = np.array([s.alt_amsl_m for s in st])
+        ok = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(alt)
+        pos = np.full((len(st), 3), np.nan)
+        if ok.any():
+            pos[ok] = geodetic_to_enu(lat[ok], lon[ok], alt[ok], self.origin)
+        ned = np.array([s.vel_ned_m_s for s in st], dtype=float).reshape(-1, 3)
+        vel = np.stack([ned[:, 1], ned[:, 0], -ned[:, 2]], axis=1)
+        age = np.array([self.age_s(s.last_position) if s.link_alive else math.inf for s in st])
+        active = np.array([s.in_air or s.armed for s in st])
+        return pos, vel, age, active
+
+    # ---- one tick ----------------------------------------------------------------------
+
+    def tick(self) -> Assessment:
+        """Assess now, log level changes, update statistics, trigger actions."""
+        pos, vel, age, active = self.snapshot()
+        a = assess(pos, vel, age, self.thresholds, rank=self.rank, active=active)
+        self.last = a
+        self.ticks += 1
+        now = self.clock_s()
+        H, V = self.thresholds.separation_h_m, self.thresholds.separation_v_m
+        fresh_pair = ~(a.stale[a.i] | a.stale[a.j])
+        for k in range(len(a.i)):
+            key = (int(a.i[k]), int(a.j[k]))
+            ps = self.pairs[key]
+            lv = int(a.level[k])
+            if fresh_pair[k] and np.isfinite(a.distance_m[k]):
+                nd = max(a.distance_h_m[k] / H, a.distance_v_m[k] / V)
+                if a.distance_m[k] < ps.min_distance_m:
+                    ps.min_distance_m, ps.t_min_s = float(a.distance_m[k]), now
+                ps.min_distance_h_m = min(ps.min_distance_h_m, float(a.distance_h_m[k]))
+                ps.min_distance_v_m = min(ps.min_distance_v_m, float(a.distance_v_m[k]))
+                ps.min_normalised = min(ps.min_normalised, float(nd))
+            if lv != ps.level:
+                self._log_level(now, key, ps.level, lv, a, k)
+                ps.level = lv
+            ps.worst_level = max(ps.worst_level, lv)
+        if self.enabled:
+            self._act(a, now)
+        return a
+
+    def _log_level(self, now, key, old, new, a: Assessment, k: int) -> None:
+        i, j = key
+
+        def fin(x):
+            return None if not np.isfinite(x) else round(float(x), 2)
+
+        entry = {
+            "t_s": round(now, 2), "kind": "alert", "pair": [self.names[i], self.names[j]],
+            "from": Level(old).name.lower(), "level": Level(new).name.lower(),
+            "distance_m": fin(a.distance_m[k]), "distance_h_m": fin(a.distance_h_m[k]),
+            "distance_v_m": fin(a.distance_v_m[k]), "ttlos_s": fin(a.ttlos_s[k]),
+            "d_cpa_m": fin(a.d_cpa_m[k]), "stale": bool(a.stale[i] or a.stale[j]),
+        }
+        self.log.append(entry)
+        lg = log.warning if new >= Level.WARNING else log.info
+        lg("t=%.1f s %s-%s %s -> %s d=%.1f m ttlos=%s", now, self.names[i], self.names[j],
+           entry["from"], entry["level"], a.distance_m[k], entry["ttlos_s"])
+
+    def record_action(self, vehicle: int, action: str, reason: str) -> None:
+        self.log.append({"t_s": round(self.clock_s(), 2), "kind": "action",
+                         "vehicle": self.names[vehicle], "action": action, "reason": reason})
+        log.warning("t=%.1f s %s: %s (%s)", self.clock_s(), self.names[vehicle], action, reason)
+
+    def _act(self, a: Assessment, now: float) -> None:
+        crit_pairs = set()
+        for al in a.alerts(Level.ADVISORY):
+            what = self.actions.get(al.level, "log")
+            if al.level == Level.CRITICAL:
+                crit_pairs.add((al.i, al.j))
+            if what == "log":
+                continue
+            gw = al.give_way
+            other = al.j if gw == al.i else al.i
+            reason = (f"{al.level.name.lower()} with {self.names[other]}: "
+                      f"d={al.distance_m:.1f} m ttlos={al.ttlos_s:.1f} s")
+            if what == "hold":
+                self._hold(gw, (al.i, al.j), reason, now)
+                # Still closing while the give-way holds: hold the other vehicle too.
+                if (now - self._held_since.get(gw, now) > 1.0 and np.isfinite(al.ttlos_s)
+                        and al.ttlos_s <= self.thresholds.critical_ttlos_s and not al.stale):
+                    self._hold(other, (al.i, al.j), reason + " (still closing)", now)
+            elif what in ("rtl", "land") and gw not in self._sent_away:
+                self._sent_away.add(gw)
+                self.record_action(gw, what, reason)
+                cb = self.do_rtl if what == "rtl" else self.do_land
+                if cb:
+                    cb(gw)
+        self._release(a, now, crit_pairs)
+
+    def _hold(self, v: int, pair, reason: str, now: float) -> None:
+        if v in self._sent_away:
+            return
+        first = v not in self.held
+        self.held.setdefault(v, set()).add(pair)
+        self._clear_since.pop(pair, None)
+        if first:
+            self._held_since[v] = now
+            self.record_action(v, "hold", reason)
+            if self.do_hold:
+                self.do_hold(v)
+
+    def _release(self, a: Assessment, now: float, crit_pairs: set) -> None:
+        if not self.held:
+            return
+        index = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(a.i, a.j, strict=True))}
+        for v in list(self.held):
+            for pair in list(self.held[v]):
+                k = index[pair]
+                closing = np.isfinite(a.t_cpa_s[k]) and a.t_cpa_s[k] > 0.05
+                stale = a.stale[pair[0]] or a.stale[pair[1]]
+                clear = pair not in crit_pairs and not stale and (
+                    not closing or a.distance_m[k] > self.thresholds.separation_h_m
+                    + self.thresholds.advisory_margin_h_m)
+                if not clear:
+                    self._clear_since.pop(pair, None)
+                    continue
+                t_clear = self._clear_since.setdefault(pair, now)
+                if now - t_clear >= self.resume_clear_s:
+                    self.held[v].discard(pair)
+            if not self.held[v]:
+                del self.held[v]
+                held_s = now - self._held_since.pop(v, now)
+                self.record_action(v, "resume", f"clear after {held_s:.1f} s")
+                if self.do_resume:
+                    self.do_resume(v)
+
+    async def run(self, *, max_rate_hz: float = 50.0, on_tick=None) -> None:
+        """Tick on every position update (coalesced, at most ``max_rate_hz``) until cancelled.
+
+        Also ticks at least every 0.5 s, so a vehicle that falls silent is seen going stale.
+        """
+        while True:
+            try:
+                async with asyncio.timeout(0.5):
+                    await self._wake.wait()
+            except TimeoutError:
+                pass
+            self._wake.clear()
+            a = self.tick()
+            if on_tick is not None:
+                on_tick(a)
+            await asyncio.sleep(1.0 / max_rate_hz)
+
+    def pair_report(self) -> list[dict]:
+        out = []
+        for (i, j), ps in self.pairs.items():
+            def fin(x):
+                return None if not np.isfinite(x) else round(float(x), 3)
+
+            out.append({
+                "pair": [self.names[i], self.names[j]],
+                "min_distance_m": fin(ps.min_distance_m),
+                "min_distance_h_m": fin(ps.min_distance_h_m),
+                "min_distance_v_m": fin(ps.min_distance_v_m),
+                "min_normalised_separation": fin(ps.min_normalised),
+                "t_min_s": fin(ps.t_min_s),
+                "worst_level": Level(ps.worst_level).name.lower(),
+            })
+        return out
+
+
+def parse_actions(spec: str | None) -> dict:
+    """``"advisory=log,warning=log,critical=hold"`` -> {Level: action}; defaults fill gaps."""
+    out = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "hold"}
+    if not spec:
+        return out
+    for part in spec.split(","):
+        if not part.strip():
+            continue
+        name, _, act = part.partition("=")
+        try:
+            lv = Level[name.strip().upper()]
+        except KeyError:
+            raise ValueError(f"unknown alert level {name!r} (advisory, warning, critical)") \
+                from None
+        if act.strip() not in ACTIONS or lv == Level.NONE:
+            raise ValueError(f"unknown action {act!r} for {name} (one of {', '.join(ACTIONS)})")
+        out[lv] = act.strip()
+    return out
