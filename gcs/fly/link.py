@@ -145,6 +145,7 @@ class VehicleState:
     alt_amsl_m: float = math.nan
     rel_alt_m: float = math.nan
     vel_ned_m_s: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    heading_deg: float = math.nan
     home: tuple[float, float, float] | None = None
     battery_pct: float = math.nan
     mission_current: int = -1
@@ -334,6 +335,7 @@ class MavsdkLink(VehicleLink):
             tg.create_task(self._drain(self.telemetry.subscribe_flight_mode(), self._on_mode))
             tg.create_task(self._drain(self.telemetry.subscribe_battery(), self._on_battery))
             tg.create_task(self._drain(self.telemetry.subscribe_home(), self._on_home))
+            tg.create_task(self._drain(self.telemetry.subscribe_heading(), self._on_heading))
             tg.create_task(
                 self._drain(self.mission.subscribe_mission_progress(), self._on_progress))
             tg.create_task(
@@ -402,6 +404,9 @@ class MavsdkLink(VehicleLink):
 
     def _on_mode(self, m) -> None:
         self.state.mode = self.autopilot.mode_name(getattr(m, "name", str(m)))
+
+    def _on_heading(self, h) -> None:
+        self.state.heading_deg = h.heading_deg
 
     def _on_battery(self, b) -> None:
         self.state.battery_pct = b.remaining_percent
