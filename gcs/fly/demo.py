@@ -1,0 +1,180 @@
+"""``gcs demo``: the whole workflow on simulated vehicles, in a few minutes.
+
+1. start simulated vehicles (``gcs.sim.SimFleet``, sped up) at the example flights' homes;
+2. fly each example route with the scripted pilot while recording (``DIR/recordings``);
+3. plan the recordings conflict-free (``gcs.deconflict.plan_files`` -> ``DIR/plan``);
+4. restart the vehicles at the plan's homes, upload, take off, common start, fly with the live
+   monitor, land;
+5. write the flight report (``DIR/flight.json``, ``DIR/flight.png``) with flown separation from
+   telemetry and from the simulator's ground truth.
+
+The example is the paper's experiment: two UAVs whose flights cross twice. When ``missions/``
+holds recorded example flights, their shapes are flown; otherwise a built-in pair of routes
+that cross twice is.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
+
+log = logging.getLogger(__name__)
+
+#: Built-in example: A flies north; B weaves across A's line twice (metres from each home).
+HOME = (47.397742, 8.545594, 488.0)
+BUILTIN_HOMES_ENU = [(0.0, 0.0, 0.0), (10.0, 0.0, 0.0)]
+BUILTIN_ROUTES = [
+    np.array([(0.0, 0.0, 5.0), (0.0, 14.0, 5.0), (0.0, 30.0, 5.0)]),
+    np.array([(0.0, 0.0, 5.0), (-20.0, 14.0, 5.0), (0.0, 30.0, 5.0)]),
+]
+BUILTIN_SPEEDS_M_S = [2.0, 3.0]
+
+
+def _example_flights():
+    """(names, homes (lat, lon, alt), routes ENU, speeds) of the example to fly."""
+    missions = Path(__file__).resolve().parents[2] / "missions"
+    files = sorted(p for p in missions.glob("*") if p.suffix in (".csv", ".tlog", ".ulg",
+                                                                  ".bin", ".waypoints"))
+    files = [p for p in files if not p.name.endswith(".trajectory.csv")]
+    if len(files) >= 2:
+        try:
+            from gcs.record import read_track
+            from gcs.record.pilot import route_from_track
+
+            tracks = [read_track(p) for p in files[:2]]
+            names = [t.name for t in tracks]
+            homes = [tuple(float(v[0]) for v in t.geodetic()) for t in tracks]
+            routes = [route_from_track(t) for t in tracks]
+            speeds = []
+            for t in tracks:
+                d = np.linalg.norm(np.diff(np.asarray(t.enu_m), axis=0), axis=1).sum()
+                speeds.append(float(np.clip(d / max(t.duration_s, 1e-6), 1.0, 5.0)))
+            return names, homes, routes, speeds, "missions/"
+        except Exception as e:  # the example folder is someone else's: fall back, say why
+            log.warning("demo: cannot use missions/ (%s); flying the built-in example", e)
+    origin = GeodeticOrigin(*HOME)
+    from gcs.core.trajectory import enu_to_geodetic
+
+    homes = []
+    for e in BUILTIN_HOMES_ENU:
+        lat, lon, alt = enu_to_geodetic(np.array(e), origin)
+        homes.append((float(lat), float(lon), float(alt)))
+    return ["uav1", "uav2"], homes, BUILTIN_ROUTES, BUILTIN_SPEEDS_M_S, "built-in"
+
+
+def truth_sampler(sim, origin: GeodeticOrigin):
+    """Callable returning the simulated vehicles' true ENU positions in ``origin``'s frame."""
+
+    def sample():
+        lat, lon, alt = [], [], []
+        for v in sim.vehicles:
+            s = v.true_state()
+            g = _geodetic_of(s)
+            lat.append(g[0])
+            lon.append(g[1])
+            alt.append(g[2])
+        return geodetic_to_enu(np.array(lat), np.array(lon), np.array(alt), origin)
+
+    return sample
+
+
+def _geodetic_of(state):
+    for attr in ("geodetic", "lat_lon_alt", "position_geodetic"):
+        if hasattr(state, attr):
+            g = getattr(state, attr)
+            return tuple(float(x) for x in (g() if callable(g) else g))
+    if hasattr(state, "lat_deg"):
+        return float(state.lat_deg), float(state.lon_deg), float(state.alt_m)
+    if isinstance(state, dict):
+        return float(state["lat_deg"]), float(state["lon_deg"]), float(state["alt_m"])
+    raise TypeError(f"cannot read a geodetic position from {type(state).__name__}")
+
+
+async def run_demo(out_dir: Path, *, speedup: float = 4.0, base_port: int = 14640,
+                   quiet: bool = False) -> int:
+    from gcs.deconflict import plan_files
+    from gcs.export import load_plan_dir
+    from gcs.fly.fleet import Fleet
+    from gcs.fly.fly import FlyOptions, fly_plan
+    from gcs.fly.report import write_report
+    from gcs.fly.view import LiveView, Progress
+    from gcs.record.live import Recording
+    from gcs.record.pilot import PilotStyle, fly_route
+    from gcs.sim import SimFleet
+
+    t_wall0 = time.monotonic()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 - once, before anything runs
+    say = Progress()
+    names, homes, routes, speeds, source = _example_flights()
+    n = len(names)
+    say(f"demo: {n} vehicles, example from {source}, simulator speedup {speedup:g}x, "
+        f"output in {out}")
+
+    # ---- 1-2: pilot + record ----------------------------------------------------------------
+    rec_dir = out / "recordings"
+    rec = Recording(rec_dir)
+    async with SimFleet(n, homes=homes, base_port=base_port, speedup=speedup, seed=1) as sim:
+        async with Fleet(sim.endpoints, names=names, time_scale=speedup, raw_sink=rec.raw_sink,
+                         progress=say) as fleet:
+            rec.attach(fleet)
+            say("recording: the scripted pilots fly the example routes")
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    for k, link in enumerate(fleet.links):
+                        tg.create_task(fly_route(
+                            link, routes[k], sleep=fleet.sleep,
+                            style=PilotStyle(speed_m_s=speeds[k]),
+                            rng=np.random.default_rng(10 + k),
+                            rate_hz=min(20.0, 50.0 / speedup), timeout_s=300.0))
+                    tg.create_task(_report_progress(rec, say))
+            finally:
+                rec.close()
+    csvs = [rec_dir / f"{nm}.csv" for nm in names]
+    say("recorded: " + ", ".join(f"{r.path.name} ({r.rows} rows)" for r in rec.recorders))
+
+    # ---- 3: plan ------------------------------------------------------------------------
+    plan_dir = out / "plan"
+    outcome = plan_files(csvs, plan_dir)
+    say(f"planned: conflict-free = {outcome.conflict_free} -> {plan_dir}")
+    bundle = load_plan_dir(plan_dir)
+
+    # ---- 4: fly the plan ------------------------------------------------------------------
+    plan_homes = []
+    for pv in bundle.vehicles:
+        lat, lon, alt = pv.track.geodetic()
+        plan_homes.append((float(lat[0]), float(lon[0]), float(alt[0])))
+    origin = bundle.vehicles[0].track.origin
+    truth_dir = out / "truth"
+    async with SimFleet(n, homes=plan_homes, base_port=base_port, speedup=speedup,
+                        truth_dir=truth_dir, seed=2) as sim:
+        async with Fleet(sim.endpoints, names=[pv.name for pv in bundle.vehicles],
+                         time_scale=speedup, progress=say) as fleet:
+            result = await fly_plan(fleet, bundle, FlyOptions(), progress=say,
+                                    on_tick=LiveView(quiet=quiet),
+                                    truth=truth_sampler(sim, origin))
+
+    # ---- 5: report ----------------------------------------------------------------------
+    j, p = write_report(result, out)
+    rep = json.loads(j.read_text())
+    for pr in rep["pairs_truth"] or rep["pairs_telemetry"]:
+        say(f"flown {'-'.join(pr['pair'])}: min 3D {pr['min_distance_m']} m, "
+            f"min horizontal {pr['min_distance_h_m']} m, normalised "
+            f"{pr['min_normalised_separation']} ({rep['separation_basis']})")
+    say(f"separation kept: {rep['separation_kept']}; alerts {len(rep['alerts'])}, actions "
+        f"{len(rep['actions'])}; wrote {j}, {p}")
+    say(f"demo finished in {time.monotonic() - t_wall0:.0f} s wall")
+    return 0 if (result.completed and rep["separation_kept"]) else 1
+
+
+async def _report_progress(rec, say) -> None:
+    while not all(r.done for r in rec.recorders):
+        await asyncio.sleep(2.0)
+        say("recording: " + ", ".join(f"{r.link.name} {r.rows} rows" for r in rec.recorders))
