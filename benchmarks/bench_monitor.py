@@ -1,0 +1,135 @@
+"""Benchmark of the live separation monitor.
+
+1. Tick cost of :func:`gcs.fly.separation.assess` (all pairs, look-ahead, levels) for 10, 100
+   and 500 vehicles, against a plain per-pair Python loop doing the same maths
+   (:func:`gcs.fly.separation.assess_loop`) measured in the same run. Goal: < 1 ms at 100.
+2. Telemetry-to-alert latency on the built-in simulator: two simulated vehicles are flown
+   towards each other; for every monitor tick we take the time from the position update that
+   woke it (MAVSDK callback in the GCS) to the finished assessment, and the time from the first
+   position update showing a loss of separation within the critical look-ahead to the critical
+   alert being raised.
+
+Run: ``.venv/bin/python benchmarks/bench_monitor.py [--no-sim]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import statistics
+import time
+
+import numpy as np
+
+from gcs.fly.separation import Thresholds, assess, assess_loop
+
+
+def _scene(n: int, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # A dense field: ~20 m between neighbours, 10-30 m altitude, 3 m/s random headings.
+    side = 20.0 * np.sqrt(n)
+    p = rng.uniform(0, side, (n, 3))
+    p[:, 2] = rng.uniform(10, 30, n)
+    v = rng.normal(0, 3.0, (n, 3))
+    v[:, 2] *= 0.2
+    age = np.where(rng.random(n) < 0.02, 5.0, 0.1)
+    return p, v, age
+
+
+def bench_ticks() -> None:
+    rng = np.random.default_rng(0)
+    th = Thresholds()
+    print("monitor tick cost (all pairs, look-ahead 20 s)")
+    print(f"{'N':>5} {'pairs':>7} {'vectorised ms':>14} {'python loop ms':>15} {'ratio':>7}")
+    for n in (10, 100, 500):
+        p, v, age = _scene(n, rng)
+        reps = 200 if n <= 100 else 10
+        assess(p, v, age, th)
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            assess(p, v, age, th)
+            times.append(time.perf_counter() - t0)
+        vec = statistics.median(times)
+        pl, vl, al = p.tolist(), v.tolist(), age.tolist()
+        loops = []
+        for _ in range(3 if n <= 100 else 1):
+            t0 = time.perf_counter()
+            assess_loop(pl, vl, al, th)
+            loops.append(time.perf_counter() - t0)
+        base = statistics.median(loops)
+        print(f"{n:>5} {n * (n - 1) // 2:>7} {vec * 1e3:>14.3f} {base * 1e3:>15.3f} "
+              f"{base / vec:>6.1f}x")
+
+
+async def bench_latency(speedup: float = 1.0) -> None:
+    from gcs.fly.fleet import Fleet
+    from gcs.fly.monitor import Monitor
+    from gcs.fly.separation import Level
+    from gcs.sim import SimFleet
+
+    th = Thresholds()
+    async with SimFleet(2, base_port=14940, spacing_m=60.0, speedup=speedup) as sim:
+        async with Fleet(sim.endpoints, time_scale=speedup) as fleet:
+            a, b = fleet.links
+            for link in (a, b):
+                await link.arm()
+                await link.takeoff(5.0)
+            await fleet.wait_for(lambda: a.state.in_air and b.state.in_air and
+                                 a.state.rel_alt_m > 4.5 and b.state.rel_alt_m > 4.5,
+                                 what="airborne", timeout_s=60)
+            origin = sim.vehicles[0].true_state()
+            del origin
+            lat0, lon0, alt0 = a.state.lat_deg, a.state.lon_deg, a.state.alt_amsl_m
+            from gcs.core.trajectory import GeodeticOrigin
+
+            mon = Monitor([a, b], GeodeticOrigin(lat0, lon0, alt0), th, fleet.age_s,
+                          fleet.now_s, actions={})
+            lat_ticks: list[float] = []
+            alert_at: list[float] = []
+            first_seen: list[float] = []
+
+            def on_tick(asm):
+                newest = max(a.state.last_position, b.state.last_position)
+                lat_ticks.append(time.monotonic() - newest)
+                if asm.worst == Level.CRITICAL and not alert_at:
+                    alert_at.append(time.monotonic())
+
+            def watch(_link):
+                # the first position pair whose geometry is critical (computed independently)
+                if first_seen:
+                    return
+                pos, vel, age, act = mon.snapshot()
+                asm = assess(pos, vel, age, th)
+                if asm.worst == Level.CRITICAL:
+                    first_seen.append(time.monotonic())
+
+            a.on_position(watch)
+            b.on_position(watch)
+            task = asyncio.get_running_loop().create_task(mon.run(on_tick=on_tick))
+            try:
+                await b.goto(lat0, lon0, alt0)  # b flies at a
+                await fleet.wait_for(lambda: bool(alert_at), what="critical alert",
+                                     timeout_s=90)
+                await asyncio.sleep(1.0)
+            finally:
+                task.cancel()
+                await b.hold()
+    lt = np.array(lat_ticks) * 1e3
+    print(f"telemetry-to-assessment latency over {len(lt)} ticks: median {np.median(lt):.2f} ms,"
+          f" p95 {np.percentile(lt, 95):.2f} ms, max {lt.max():.2f} ms")
+    if first_seen and alert_at:
+        print(f"first critical telemetry -> critical alert: "
+              f"{(alert_at[0] - first_seen[0]) * 1e3:.2f} ms")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-sim", action="store_true", help="skip the simulator latency part")
+    args = ap.parse_args()
+    bench_ticks()
+    if not args.no_sim:
+        asyncio.run(bench_latency())
+
+
+if __name__ == "__main__":
+    main()
