@@ -1,0 +1,427 @@
+"""Exact conflict detection between piecewise-linear 4D trajectories, over continuous time.
+
+Two vehicles are in conflict while their horizontal separation is below ``separation_h_m`` *and*
+their vertical separation below ``separation_v_m`` (a vertical cylinder around each). Each vehicle
+holds its first point before it starts and its last point after it ends (on the ground, usually).
+
+How it scales (instead of all pairs x all segments):
+
+1. **Time sweep / broad phase.** The common time span is cut into slabs. For every vehicle and
+   slab an axis-aligned box holds its motion in that slab (positions at the slab edges and at its
+   breakpoints inside it: piecewise-linear motion stays in their hull). The boxes, grown by the
+   protected size, go through one vectorised sort-and-sweep over all slabs at once (keyed by slab,
+   then east); only pairs whose boxes overlap in some slab are candidates.
+2. **Narrow phase.** For each candidate pair the breakpoints of both vehicles are merged; on every
+   interval between merged breakpoints the relative motion is linear, so
+   :func:`~gcs.deconflict.geometry.cylinder_window` and
+   :func:`~gcs.deconflict.geometry.closest_approach` give the exact conflict window and the
+   minimum horizontal, vertical and 3D distances in closed form, for all intervals of all
+   candidate pairs in one numpy call each.
+
+Pure numpy, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.core.trajectory import Trajectory
+from gcs.deconflict.geometry import closest_approach, cylinder_window
+from gcs.errors import PlanError
+
+#: Conflict windows of one pair closer than this (s) are one window (they touch at a breakpoint).
+_JOIN_S = 1e-9
+
+
+@dataclass(frozen=True)
+class ConflictWindow:
+    """One continuous time window in which a pair violates the protected cylinder.
+
+    Attributes
+    ----------
+    start_s, end_s : float
+        Window, seconds on the plan's clock (clipped to the span of the tracks).
+    min_distance_m : float
+        Smallest 3D distance inside the window, metres, reached at ``t_min_s``.
+    t_min_s : float
+        Seconds.
+    min_horizontal_m : float
+        Smallest horizontal distance inside the window, metres.
+    """
+
+    start_s: float
+    end_s: float
+    min_distance_m: float
+    t_min_s: float
+    min_horizontal_m: float
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+@dataclass(frozen=True)
+class PairSeparation:
+    """Exact minimum separations of vehicles ``i < j`` over all time, and their conflict windows.
+
+    Distances in metres, times in seconds on the plan's clock.
+    """
+
+    i: int
+    j: int
+    min_horizontal_m: float
+    t_min_horizontal_s: float
+    min_vertical_m: float
+    t_min_vertical_s: float
+    min_distance_m: float
+    t_min_distance_s: float
+    windows: tuple[ConflictWindow, ...]
+
+    @property
+    def in_conflict(self) -> bool:
+        return bool(self.windows)
+
+    @property
+    def conflict_duration_s(self) -> float:
+        return float(sum(w.duration_s for w in self.windows))
+
+
+@dataclass(frozen=True)
+class Detection:
+    """Result of :func:`detect`.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Vehicle names, in input order (indices ``i``, ``j`` refer to it).
+    separation_h_m, separation_v_m : float
+        Protected cylinder: horizontal radius and half-height, metres.
+    near_m : float
+        Pairs are listed in ``pairs`` when they may come closer than this (3D, box test); every
+        pair left out stays at least ``near_m`` apart at all times. ``inf``: all pairs listed.
+    pairs : tuple of PairSeparation
+        Sorted by ``(i, j)``; always includes every pair in conflict.
+    candidate_pairs : int
+        Pairs that went to the narrow phase (the broad phase's output).
+    """
+
+    names: tuple[str, ...]
+    separation_h_m: float
+    separation_v_m: float
+    near_m: float
+    pairs: tuple[PairSeparation, ...]
+    candidate_pairs: int
+
+    @property
+    def conflicts(self) -> tuple[PairSeparation, ...]:
+        """The pairs that have at least one conflict window."""
+        return tuple(p for p in self.pairs if p.windows)
+
+    @property
+    def conflict_free(self) -> bool:
+        return not any(p.windows for p in self.pairs)
+
+    def pair(self, i: int, j: int) -> PairSeparation | None:
+        """The entry for vehicles ``i`` and ``j`` (either order), or None when not listed."""
+        a, b = min(i, j), max(i, j)
+        for p in self.pairs:
+            if p.i == a and p.j == b:
+                return p
+        return None
+
+
+# ---- packed tracks -----------------------------------------------------------------------------
+
+
+class _Packed:
+    """All tracks' breakpoints in flat arrays, for vectorised evaluation across tracks."""
+
+    def __init__(self, tracks: Sequence[Trajectory]):
+        self.n = np.array([len(tr) for tr in tracks], dtype=np.int64)
+        self.off = np.concatenate([[0], np.cumsum(self.n)[:-1]]).astype(np.int64)
+        self.t = np.concatenate([tr.t_s for tr in tracks])
+        self.p = np.concatenate([tr.enu_m for tr in tracks], axis=0)
+        self.t0 = float(self.t.min())
+        self.t1 = float(self.t.max())
+        # Each track's times in its own band of a single sorted key axis: one searchsorted
+        # serves queries on every track.
+        self.band = (self.t1 - self.t0) + 1.0
+        self.key = (self.t - self.t0) + np.repeat(np.arange(len(tracks)), self.n) * self.band
+
+    def position(self, k: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+        """Positions (M, 3) of tracks ``k`` (M,) at times ``t_s`` (M,), holding the ends."""
+        k = np.asarray(k, dtype=np.int64)
+        t = np.asarray(t_s, dtype=float)
+        first = self.off[k]
+        last = first + self.n[k] - 1
+        tq = np.clip(t, self.t[first], self.t[last])
+        idx = np.searchsorted(self.key, (tq - self.t0) + k * self.band, side="right") - 1
+        idx = np.clip(idx, first, np.maximum(last - 1, first))
+        nxt = np.minimum(idx + 1, last)
+        ta, tb = self.t[idx], self.t[nxt]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.where(tb > ta, (tq - ta) / (tb - ta), 0.0)
+        f = np.clip(f, 0.0, 1.0)
+        return self.p[idx] + (self.p[nxt] - self.p[idx]) * f[:, None]
+
+
+# ---- broad phase -------------------------------------------------------------------------------
+
+
+def _slab_edges(packed: _Packed, count: int) -> np.ndarray:
+    span = packed.t1 - packed.t0
+    # About four breakpoints per track per slab keeps boxes tight without too many slabs.
+    per_track = float(packed.n.mean())
+    slabs = int(np.clip(math.ceil(per_track / 4.0), 1, 4096)) if span > 0 else 1
+    return np.linspace(packed.t0, packed.t1 if span > 0 else packed.t0 + 1.0, slabs + 1)
+
+
+def _boxes(packed: _Packed, count: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per track and slab boxes: ``lo``, ``hi`` of shape (count, S, 3)."""
+    s = edges.size - 1
+    kk = np.repeat(np.arange(count), s + 1)
+    tt = np.tile(edges, count)
+    at_edges = packed.position(kk, tt).reshape(count, s + 1, 3)
+    lo = np.minimum(at_edges[:, :-1], at_edges[:, 1:])
+    hi = np.maximum(at_edges[:, :-1], at_edges[:, 1:])
+    # breakpoints inside a slab widen its box
+    k_of = np.repeat(np.arange(count), packed.n)
+    slab_of = np.clip(np.searchsorted(edges, packed.t, side="right") - 1, 0, s - 1)
+    flat = k_of * s + slab_of
+    lo = lo.reshape(-1, 3)
+    hi = hi.reshape(-1, 3)
+    for axis in range(3):
+        np.minimum.at(lo[:, axis], flat, packed.p[:, axis])
+        np.maximum.at(hi[:, axis], flat, packed.p[:, axis])
+    return lo.reshape(count, s, 3), hi.reshape(count, s, 3)
+
+
+def _broad_phase(packed: _Packed, count: int, grow_m: np.ndarray) -> np.ndarray:
+    """Candidate pairs (P, 2), ``i < j``, whose grown boxes overlap in some slab."""
+    edges = _slab_edges(packed, count)
+    lo, hi = _boxes(packed, count, edges)
+    s = edges.size - 1
+    lo = (lo - grow_m / 2).reshape(-1, 3)
+    hi = (hi + grow_m / 2).reshape(-1, 3)
+    track = np.repeat(np.arange(count), s)
+    slab = np.tile(np.arange(s), count)
+    # One sweep over all slabs: slab number dominates the key, east position orders within.
+    width = float(hi[:, 0].max() - lo[:, 0].min()) + 1.0
+    base = lo[:, 0].min()
+    klo = (lo[:, 0] - base) + slab * width
+    khi = (hi[:, 0] - base) + slab * width
+    order = np.argsort(klo, kind="stable")
+    klo_s = klo[order]
+    stop = np.searchsorted(klo_s, khi[order], side="right")
+    start = np.arange(order.size) + 1
+    cnt = np.maximum(stop - start, 0)
+    a = np.repeat(np.arange(order.size), cnt)
+    # b runs over start[a] .. stop[a]-1
+    b = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(start, cnt)
+    ia, ib = order[a], order[b]
+    ok = (lo[ia, 1] <= hi[ib, 1]) & (lo[ib, 1] <= hi[ia, 1])
+    ok &= (lo[ia, 2] <= hi[ib, 2]) & (lo[ib, 2] <= hi[ia, 2])
+    ok &= track[ia] != track[ib]
+    ta, tb = track[ia[ok]], track[ib[ok]]
+    code = np.unique(np.minimum(ta, tb) * count + np.maximum(ta, tb))
+    return np.stack([code // count, code % count], axis=1)
+
+
+def _all_pairs(count: int) -> np.ndarray:
+    i, j = np.triu_indices(count, k=1)
+    return np.stack([i, j], axis=1)
+
+
+# ---- narrow phase ------------------------------------------------------------------------------
+
+
+def _narrow_phase(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
+    """Exact per-interval geometry for every candidate pair; returns flat arrays per interval."""
+    ia, ja = pairs[:, 0], pairs[:, 1]
+    ni, nj = packed.n[ia], packed.n[ja]
+    cnt = ni + nj
+    pid = np.repeat(np.arange(len(pairs)), cnt)
+    local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    from_i = local < ni[pid]
+    src = np.where(from_i, packed.off[ia][pid] + local, packed.off[ja][pid] + local - ni[pid])
+    t = packed.t[src]
+    order = np.lexsort((t, pid))
+    pid, t = pid[order], t[order]
+    keep = np.ones(t.size, dtype=bool)
+    keep[1:] = (pid[1:] != pid[:-1]) | (t[1:] > t[:-1])
+    pid, t = pid[keep], t[keep]
+    pi = packed.position(ia[pid], t)
+    pj = packed.position(ja[pid], t)
+    rel = pj - pi
+    # intervals between consecutive merged breakpoints of the same pair
+    same = pid[1:] == pid[:-1]
+    a = np.flatnonzero(same)
+    ipid = pid[a]
+    ta, tb = t[a], t[a + 1]
+    dt = tb - ta
+    dp = rel[a]
+    dv = (rel[a + 1] - rel[a]) / dt[:, None]
+    # single-point evaluations cover pairs with no interval at all (both tracks one point)
+    return pid, t, rel, ipid, ta, tb, dp, dv
+
+
+def _reduce_min(groups: int, gid: np.ndarray, value: np.ndarray, when: np.ndarray):
+    """Per group minimum of ``value`` and the ``when`` at it (groups without entries: inf)."""
+    best = np.full(groups, np.inf)
+    t_best = np.full(groups, np.nan)
+    if value.size == 0:
+        return best, t_best
+    order = np.lexsort((value, gid))
+    g, v, w = gid[order], value[order], when[order]
+    first = np.ones(g.size, dtype=bool)
+    first[1:] = g[1:] != g[:-1]
+    best[g[first]] = v[first]
+    t_best[g[first]] = w[first]
+    return best, t_best
+
+
+def _evaluate(packed: _Packed, names, pairs: np.ndarray, h_m: float, v_m: float):
+    P = len(pairs)
+    pid, t, rel, ipid, ta, tb, dp, dv = _narrow_phase(packed, pairs, h_m, v_m)
+    # minima over intervals (relative time from interval start) and at breakpoints
+    dh, th = closest_approach(dp[:, :2], dv[:, :2], 0.0, tb - ta)
+    dz, tz = closest_approach(dp[:, 2:], dv[:, 2:], 0.0, tb - ta)
+    d3, t3 = closest_approach(dp, dv, 0.0, tb - ta)
+    pt_h = np.linalg.norm(rel[:, :2], axis=1)
+    pt_z = np.abs(rel[:, 2])
+    pt_3 = np.linalg.norm(rel, axis=1)
+    gid = np.concatenate([ipid, pid])
+    min_h, t_min_h = _reduce_min(P, gid, np.concatenate([dh, pt_h]), np.concatenate([ta + th, t]))
+    min_z, t_min_z = _reduce_min(P, gid, np.concatenate([dz, pt_z]), np.concatenate([ta + tz, t]))
+    min_3, t_min_3 = _reduce_min(P, gid, np.concatenate([d3, pt_3]), np.concatenate([ta + t3, t]))
+
+    # conflict windows: per interval, then joined where they touch
+    t_in, t_out = cylinder_window(dp, dv, h_m, v_m, 0.0, tb - ta)
+    hit = t_in < t_out
+    wp = ipid[hit]
+    w_in = ta[hit] + t_in[hit]
+    w_out = ta[hit] + t_out[hit]
+    # also: a pair whose tracks are single points (no interval) but sits inside the cylinder
+    windows: dict[int, list[ConflictWindow]] = {}
+    if wp.size:
+        wd, wt = closest_approach(dp[hit], dv[hit], t_in[hit], t_out[hit])
+        wh, _ = closest_approach(dp[hit][:, :2], dv[hit][:, :2], t_in[hit], t_out[hit])
+        wt = ta[hit] + wt
+        new = np.ones(wp.size, dtype=bool)
+        new[1:] = (wp[1:] != wp[:-1]) | (w_in[1:] > w_out[:-1] + _JOIN_S)
+        starts = np.flatnonzero(new)
+        ends = np.append(starts[1:], wp.size)
+        for s0, s1 in zip(starts, ends, strict=True):
+            k = s0 + int(np.argmin(wd[s0:s1]))
+            windows.setdefault(int(wp[s0]), []).append(
+                ConflictWindow(
+                    start_s=float(w_in[s0]),
+                    end_s=float(w_out[s1 - 1]),
+                    min_distance_m=float(wd[k]),
+                    t_min_s=float(wt[k]),
+                    min_horizontal_m=float(wh[s0:s1].min()),
+                )
+            )
+    # pairs of single-point tracks (no interval): inside the cylinder forever
+    single = np.setdiff1d(np.arange(P), ipid)
+    for q in single:
+        if min_h[q] < h_m and min_z[q] < v_m:
+            windows[int(q)] = [
+                ConflictWindow(packed.t0, packed.t1, float(min_3[q]), float(t_min_3[q]),
+                               float(min_h[q]))
+            ]
+    out = []
+    for q in range(P):
+        out.append(
+            PairSeparation(
+                i=int(pairs[q, 0]),
+                j=int(pairs[q, 1]),
+                min_horizontal_m=float(min_h[q]),
+                t_min_horizontal_s=float(t_min_h[q]),
+                min_vertical_m=float(min_z[q]),
+                t_min_vertical_s=float(t_min_z[q]),
+                min_distance_m=float(min_3[q]),
+                t_min_distance_s=float(t_min_3[q]),
+                windows=tuple(windows.get(q, ())),
+            )
+        )
+    return out
+
+
+def _check(tracks: Sequence[Trajectory]) -> list[Trajectory]:
+    tracks = list(tracks)
+    if not tracks:
+        return tracks
+    origin = tracks[0].origin
+    if any(tr.origin != origin for tr in tracks):
+        raise PlanError(
+            "tracks are in different ENU frames: put them in one (gcs.core.common_origin) first"
+        )
+    return tracks
+
+
+def detect(
+    tracks: Sequence[Trajectory],
+    *,
+    separation_h_m: float = 5.0,
+    separation_v_m: float = 2.0,
+    near_m: float = math.inf,
+    pairs: np.ndarray | None = None,
+) -> Detection:
+    """Exact conflict check of every pair of ``tracks`` over continuous time.
+
+    Parameters
+    ----------
+    tracks : sequence of Trajectory
+        All in one ENU frame (same origin), times on one clock (seconds).
+    separation_h_m : float
+        Horizontal radius of the protected cylinder, metres.
+    separation_v_m : float
+        Half-height of the protected cylinder, metres.
+    near_m : float
+        Besides the conflicts, list the exact minimum distances of every pair that may come
+        within this 3D distance (metres). ``inf`` (default) lists all pairs; for large fleets a
+        finite value (e.g. ``2 * separation_h_m``) keeps the work proportional to the encounters.
+    pairs : array (P, 2) of int, optional
+        Only look at these pairs (``i != j``); the broad phase still prunes them.
+
+    Returns
+    -------
+    Detection
+    """
+    tracks = _check(tracks)
+    names = tuple(tr.name for tr in tracks)
+    h_m, v_m = float(separation_h_m), float(separation_v_m)
+    if not h_m > 0 or not v_m > 0:
+        raise PlanError("separation_h_m and separation_v_m must be positive")
+    count = len(tracks)
+    empty = Detection(names, h_m, v_m, float(near_m), (), 0)
+    if count < 2:
+        return empty
+    packed = _Packed(tracks)
+    if math.isinf(near_m):
+        cand = _all_pairs(count)
+    else:
+        grow = np.array([max(h_m, near_m), max(h_m, near_m), max(v_m, near_m)])
+        # Boxes grown by ``grow/2`` each overlap iff the boxes are within ``grow`` per axis.
+        cand = _broad_phase(packed, count, grow)
+    if pairs is not None:
+        want = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        wcode = np.minimum(want[:, 0], want[:, 1]) * count + np.maximum(want[:, 0], want[:, 1])
+        ccode = cand[:, 0] * count + cand[:, 1]
+        cand = cand[np.isin(ccode, wcode)]
+    if len(cand) == 0:
+        return empty
+    result = _evaluate(packed, names, cand, h_m, v_m)
+    return Detection(names, h_m, v_m, float(near_m), tuple(result), len(cand))
+
+
+def detect_conflicts(tracks: Sequence[Trajectory], *, separation_h_m: float = 5.0,
+                     separation_v_m: float = 2.0) -> Detection:
+    """Only what is needed for a verdict: conflicting pairs (and near ones), fast at any N."""
+    return detect(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+                  near_m=0.0)

@@ -1,0 +1,605 @@
+"""Avoidance path planning (stage 3 of the paper), verified by the exact conflict check.
+
+The paper's nine steps, as read in ``ALGORITHM.md``, and where each lives here:
+
+1. pick the next pair (n1, n2); n1 gives way: :func:`_pairs_in_order` (with priorities);
+2. merge the avoidance states A_n into R_n: :func:`_detour` / :func:`_hover` return the merged
+   track at once;
+3. state differences D_n (Eq. 11), per-segment displacement and duration, hence velocity:
+   :func:`_segment_states`;
+4. active segments j1, j2 at computation time t'_m (the paper's ``h``): :func:`_segment_states`;
+5. R_{n,j} joins A_n: the existing breakpoints are kept as they are;
+6. geometric prediction g, giving t'' and the miss vector: :func:`predict` (``geometry.cpa``);
+7. avoidance direction U along the miss vector, and the point P: :func:`_candidates`;
+8. P joins A_n1 with time t'_m + t'' (Eq. 14): the CPA point of :func:`_detour`;
+9. the next t'_m; after the last one the next pair; sweep again until nothing is added:
+   :meth:`_Planner.paper_pass`, :func:`plan`.
+
+Where this goes further than the paper (see ``docs/planning.md``):
+
+- the predicted conflict is cleared over its whole window, not only at the CPA instant: the
+  avoidance point P sits on a plateau from window entry to exit, reached and left on ramps that
+  respect the vehicle's maximum horizontal and vertical speed;
+- the displacement leaves the cylinder the cheaper way (vertical by ``V``, or horizontal by
+  ``H``), and when the miss vector vanishes (head-on, a hovering vehicle in the way) the choice is
+  deterministic: climb first (as the paper's experiment resolves along Z), then sideways to the
+  right of the relative motion;
+- priorities: the lower-ranked vehicle of a pair gives way (default: the later one in input
+  order); a detour that would need more speed than the vehicle has, would move its ground points,
+  or would create a conflict with a third vehicle is rejected, and the give-way vehicle is
+  delayed instead (it hovers, or waits on the ground, before the conflict); only when that fails
+  too does the other vehicle give way;
+- a sweep with no prediction left falls back to the exact windows from :func:`detect` (conflicts
+  the segment-wise prediction cannot see, e.g. a CPA beyond the current segments);
+- an iteration cap, and the exact check on the result: ``PlanResult.conflict_free`` is that
+  check's verdict, and ``PlanResult.after`` lists whatever remains.
+
+Pure numpy, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.core.trajectory import Trajectory
+from gcs.deconflict.detect import Detection, detect
+from gcs.deconflict.geometry import cpa, cylinder_window
+from gcs.errors import InputError, PlanError
+
+#: Inserted points are put on this time grid (s) and never closer than it to another point, so
+#: the track survives the CSV (0.1 ms) and mission encodings.
+TIME_GRID_S = 0.01
+#: A miss-vector component shorter than this (m) has no direction: the deterministic rule applies.
+NO_DIRECTION_M = 0.05
+
+
+@dataclass(frozen=True)
+class AvoidanceState:
+    """A point the planner inserted (the paper's avoidance state A_n,k, plus why).
+
+    Attributes
+    ----------
+    vehicle : int
+        Index of the vehicle whose track got the point.
+    against : int
+        Index of the vehicle it avoids.
+    t_s : float
+        Time on the plan's clock, seconds.
+    enu_m : tuple of float
+        Position, metres ENU.
+    role : str
+        ``"avoidance"`` (the paper's P at t'_m + t''), ``"plateau"`` (window entry/exit at the
+        same displacement) or ``"ramp"`` (where the displacement starts/ends).
+    """
+
+    vehicle: int
+    against: int
+    t_s: float
+    enu_m: tuple[float, float, float]
+    role: str
+
+
+@dataclass(frozen=True)
+class Manoeuvre:
+    """One accepted change to a give-way vehicle's track.
+
+    Attributes
+    ----------
+    vehicle, against : int
+        Give-way vehicle and the one it avoids (indices).
+    kind : str
+        ``"detour"`` (displacement ``displacement_m`` over ``window_s``) or ``"delay"`` (hover or
+        wait on the ground at ``window_s[0]`` for ``delay_s``).
+    source : str
+        ``"prediction"`` (the paper's segment-wise CPA at a computation time) or ``"exact"``
+        (a window from the exact check).
+    t_m_s : float
+        The computation time t'_m (prediction) or the window start (exact), seconds.
+    t_cpa_s : float
+        Predicted time of closest approach, seconds.
+    miss_m : float
+        Predicted miss distance before the change, metres.
+    window_s : tuple of float
+        Conflict window the change clears (detour), or (hover start, hover end) (delay), s.
+    displacement_m : tuple of float
+        ENU displacement of the plateau, metres (zeros for a delay).
+    delay_s : float
+        Seconds of delay (0 for a detour).
+    swapped : bool
+        True when the higher-priority vehicle had to give way because the other could not.
+    """
+
+    vehicle: int
+    against: int
+    kind: str
+    source: str
+    t_m_s: float
+    t_cpa_s: float
+    miss_m: float
+    window_s: tuple[float, float]
+    displacement_m: tuple[float, float, float]
+    delay_s: float
+    swapped: bool = False
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of :func:`plan`.
+
+    Attributes
+    ----------
+    original, tracks : tuple of Trajectory
+        Input and planned tracks, input order, one ENU frame.
+    rank : tuple of int
+        Priority rank per vehicle, 0 = highest (keeps its path).
+    before, after : Detection
+        Exact checks of the input and of the result (all pairs listed).
+    manoeuvres : tuple of Manoeuvre
+    inserted : tuple of AvoidanceState
+        Points present in the planned tracks that the input did not have.
+    sweeps : int
+        Sweeps run (each: the paper's pass over all conflicting pairs, then exact repair).
+    hit_cap : bool
+        True when the iteration cap stopped the planner.
+    parameters : dict
+    """
+
+    original: tuple[Trajectory, ...]
+    tracks: tuple[Trajectory, ...]
+    rank: tuple[int, ...]
+    before: Detection
+    after: Detection
+    manoeuvres: tuple[Manoeuvre, ...]
+    inserted: tuple[AvoidanceState, ...]
+    sweeps: int
+    hit_cap: bool
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def conflict_free(self) -> bool:
+        """The exact check's verdict on the planned tracks."""
+        return self.after.conflict_free
+
+    def delays_s(self, vehicle: int) -> list[tuple[float, float]]:
+        """``(at_s, delay_s)`` of every delay given to ``vehicle``."""
+        return [(m.window_s[0], m.delay_s) for m in self.manoeuvres
+                if m.vehicle == vehicle and m.kind == "delay"]
+
+
+# ---- steps 1, 3, 4, 6: pairs, state differences, active segments, prediction ------------------
+
+
+def _ranks(names: Sequence[str], priority: Sequence[str | int] | None) -> list[int]:
+    """Rank per vehicle: listed vehicles first, in the given order, then the rest by index."""
+    order: list[int] = []
+    for p in priority or ():
+        if isinstance(p, str):
+            if p not in names:
+                raise InputError(f"priority names vehicle {p!r}, which is not in the plan "
+                                 f"(vehicles: {', '.join(names)})")
+            k = list(names).index(p)
+        else:
+            k = int(p)
+            if not 0 <= k < len(names):
+                raise InputError(f"priority index {k} is out of range 0..{len(names) - 1}")
+        if k in order:
+            raise InputError(f"priority lists vehicle {names[k]!r} twice")
+        order.append(k)
+    order += [k for k in range(len(names)) if k not in order]
+    rank = [0] * len(names)
+    for r, k in enumerate(order):
+        rank[k] = r
+    return rank
+
+
+def _pairs_in_order(pairs: Sequence[tuple[int, int]], rank: Sequence[int]) -> list[tuple[int, int]]:
+    """Step 1: ``(give_way, keeper)`` per pair, the pairs of the highest-ranked keepers first."""
+    out = []
+    for i, j in pairs:
+        g, k = (i, j) if rank[i] > rank[j] else (j, i)
+        out.append((g, k))
+    return sorted(out, key=lambda gk: (rank[gk[1]], rank[gk[0]]))
+
+
+def _segment_states(track: Trajectory, t_s: np.ndarray):
+    """Steps 3-4: position, active-segment velocity (Eq. 11) and time left in it, at ``t_s``.
+
+    Before its start a vehicle holds its first point (velocity 0, "segment" until the start);
+    after its end it holds the last one for ever.
+
+    Returns
+    -------
+    p_m (M, 3), v_m_s (M, 3), left_s (M,)
+    """
+    t = np.asarray(t_s, dtype=float)
+    ts, ps = track.t_s, track.enu_m
+    j = np.searchsorted(ts, t, side="right") - 1  # the paper's h(): last state at or before t
+    before = j < 0
+    after = j >= len(ts) - 1
+    jj = np.clip(j, 0, max(len(ts) - 2, 0))
+    if len(ts) > 1:
+        vel = track.segment_velocity_m_s()[jj]
+        p = ps[jj] + vel * (t - ts[jj])[:, None]
+        left = ts[np.minimum(jj + 1, len(ts) - 1)] - t
+    else:
+        vel = np.zeros((t.size, 3))
+        p = np.repeat(ps[:1], t.size, axis=0)
+        left = np.full(t.size, np.inf)
+    vel = np.where((before | after)[:, None], 0.0, vel)
+    p = np.where(before[:, None], ps[0], np.where(after[:, None], ps[-1], p))
+    left = np.where(before, ts[0] - t, np.where(after, np.inf, left))
+    return p, vel, left
+
+
+def predict(r_m, c_m_s, left_s, separation_h_m: float, separation_v_m: float):
+    """Step 6, the paper's function g, vectorised over computation times.
+
+    Parameters
+    ----------
+    r_m : array (M, 3)
+        Relative position of the keeper seen from the give-way vehicle at t'_m, metres.
+    c_m_s : array (M, 3)
+        Relative velocity on the active segments, m/s.
+    left_s : array (M,)
+        Time both stay on those segments, seconds.
+    separation_h_m, separation_v_m : float
+        Protected cylinder, metres.
+
+    Returns
+    -------
+    t2_s : array (M,)
+        Time to closest approach t'' (s).
+    miss_m : array (M, 3)
+        Miss-distance vector r + c t'' (m).
+    hit : array of bool (M,)
+        Collision predicted: ``0 < t'' <= left`` and the CPA is inside the cylinder.
+    """
+    t2, miss = cpa(r_m, c_m_s)
+    inside = (np.hypot(miss[:, 0], miss[:, 1]) < separation_h_m) & (
+        np.abs(miss[:, 2]) < separation_v_m
+    )
+    return t2, miss, (t2 > 0) & (t2 <= left_s) & inside
+
+
+# ---- steps 7, 8, 2: direction, avoidance point, merged track -----------------------------------
+
+
+def _snap(t_s: float) -> float:
+    return round(t_s / TIME_GRID_S) * TIME_GRID_S
+
+
+def _merge_times(old_t: np.ndarray, new_t: Sequence[float]) -> tuple[np.ndarray, list[float]]:
+    """Union of breakpoint times, dropping new ones within the grid of an existing one."""
+    added = []
+    for t in new_t:
+        near = np.abs(old_t - t).min() if old_t.size else np.inf
+        if near >= TIME_GRID_S * 0.999 and all(abs(t - a) >= TIME_GRID_S * 0.999 for a in added):
+            added.append(t)
+    return np.sort(np.concatenate([old_t, np.array(added, dtype=float)])), added
+
+
+def _detour(track: Trajectory, d_m: np.ndarray, t_in_s: float, t_out_s: float, t_cpa_s: float,
+            ramp_s: float) -> tuple[Trajectory, list[tuple[float, str]]] | None:
+    """Steps 2, 7, 8: the track displaced by ``d_m`` over the window, with ramps either side.
+
+    The displacement is 0 at ``t_in - ramp`` and ``t_out + ramp`` and ``d_m`` between ``t_in`` and
+    ``t_out``; the paper's avoidance point (at the CPA time) lies on that plateau. Returns None when
+    the ramps would move the first or last point (a vehicle on the ground).
+    """
+    a, b = _snap(t_in_s - ramp_s), _snap(t_in_s)
+    e, f = _snap(t_out_s), _snap(t_out_s + ramp_s)
+    c = _snap(min(max(t_cpa_s, b), e))
+    if e - b < TIME_GRID_S:
+        b, e = _snap(c - TIME_GRID_S), _snap(c + TIME_GRID_S)
+        a, f = min(a, _snap(b - ramp_s)), max(f, _snap(e + ramp_s))
+    if a <= track.start_s or f >= track.end_s:
+        return None
+    times, added = _merge_times(track.t_s, [a, b, c, e, f])
+    prof = np.interp(times, [a, b, e, f], [0.0, 1.0, 1.0, 0.0])
+    pos = track.position_at(times) + prof[:, None] * d_m[None, :]
+    roles = {a: "ramp", f: "ramp", b: "plateau", e: "plateau", c: "avoidance"}
+    return track.replace(t_s=times, enu_m=pos), [(t, roles.get(t, "plateau")) for t in added]
+
+
+def _hover(track: Trajectory, t_hold_s: float, delay_s: float) -> Trajectory:
+    """The track with a hover (or a longer wait on the ground) of ``delay_s`` at ``t_hold_s``."""
+    t_h = _snap(max(t_hold_s, track.start_s))
+    if t_h >= track.end_s:
+        return track
+    times, _ = _merge_times(track.t_s, [t_h])
+    pos = track.position_at(times)
+    k = int(np.searchsorted(times, t_h - TIME_GRID_S / 2))
+    t_h = float(times[k])  # the breakpoint the hover starts at
+    new_t = np.concatenate([times[: k + 1], [t_h + delay_s], times[k + 1:] + delay_s])
+    new_p = np.concatenate([pos[: k + 1], pos[k : k + 1], pos[k + 1:]], axis=0)
+    return track.replace(t_s=new_t, enu_m=new_p)
+
+
+def _candidates(miss_m: np.ndarray, c_m_s: np.ndarray, h_m: float, v_m: float, buffer_m: float):
+    """Step 7: avoidance displacements for the give-way vehicle, cheapest first.
+
+    ``miss_m`` points from the give-way vehicle to the keeper at CPA; the give-way vehicle moves
+    the other way (along -U). Vanishing components get the deterministic choice: climb, and
+    sideways to the right of the relative motion (east if there is none).
+    """
+    rz = float(miss_m[2])
+    rh = np.asarray(miss_m[:2], dtype=float)
+    nh = float(np.hypot(*rh))
+    cands = []
+    if abs(rz) > NO_DIRECTION_M:
+        away = -math.copysign(1.0, rz)
+        cands.append(np.array([0, 0, away * (v_m + buffer_m - abs(rz))]))
+        cands.append(np.array([0, 0, -away * (v_m + buffer_m + abs(rz))]))
+    else:
+        cands.append(np.array([0, 0, v_m + buffer_m]))
+        cands.append(np.array([0, 0, -(v_m + buffer_m)]))
+    if nh > NO_DIRECTION_M:
+        u = -rh / nh
+        cands.append(np.append(u * (h_m + buffer_m - nh), 0.0))
+        cands.append(np.append(-u * (h_m + buffer_m + nh), 0.0))
+    else:
+        ch = np.asarray(c_m_s[:2], dtype=float)
+        nc = float(np.hypot(*ch))
+        u = np.array([ch[1], -ch[0]]) / nc if nc > 1e-9 else np.array([1.0, 0.0])
+        cands.append(np.append(u * (h_m + buffer_m), 0.0))
+        cands.append(np.append(-u * (h_m + buffer_m), 0.0))
+    # cheapest first; the away-directions win ties (stable sort)
+    cands.sort(key=lambda d: float(np.linalg.norm(d)))
+    return cands
+
+
+# ---- the planner state ------------------------------------------------------------------------
+
+
+class _Planner:
+    def __init__(self, tracks, rank, h_m, v_m, step_s, vmax_h, vmax_v, buffer_m, max_delay_s):
+        self.tracks = list(tracks)
+        self.original = tuple(tracks)
+        self.rank = rank
+        self.h, self.v = h_m, v_m
+        self.step = step_s
+        self.vmax_h, self.vmax_v = vmax_h, vmax_v
+        self.buffer = buffer_m
+        self.max_delay = max_delay_s
+        self.floor = [float(tr.enu_m[:, 2].min()) for tr in tracks]
+        self.speed_cap = [self._speeds(tr) for tr in tracks]
+        self.manoeuvres: list[Manoeuvre] = []
+
+    @staticmethod
+    def _speeds(tr: Trajectory) -> tuple[float, float]:
+        if len(tr) < 2:
+            return 0.0, 0.0
+        v = tr.segment_velocity_m_s()
+        return float(np.hypot(v[:, 0], v[:, 1]).max()), float(np.abs(v[:, 2]).max())
+
+    def _durations(self, g: int, track: Trajectory) -> dict[int, float]:
+        """Conflict time (s) of ``track`` (as vehicle g) with every other vehicle."""
+        others = [*self.tracks[:g], track, *self.tracks[g + 1:]]
+        n = len(others)
+        pairs = np.array([(min(g, o), max(g, o)) for o in range(n) if o != g])
+        det = detect(others, separation_h_m=self.h, separation_v_m=self.v, near_m=0.0,
+                     pairs=pairs)
+        out = {}
+        for p in det.conflicts:
+            out[p.j if p.i == g else p.i] = p.conflict_duration_s
+        return out
+
+    def _feasible(self, g: int, track: Trajectory) -> bool:
+        if float(track.enu_m[:, 2].min()) < self.floor[g] - 1e-6:
+            return False
+        sh, sv = self._speeds(track)
+        cap_h = max(self.vmax_h, self.speed_cap[g][0]) + 1e-6
+        cap_v = max(self.vmax_v, self.speed_cap[g][1]) + 1e-6
+        return sh <= cap_h and sv <= cap_v
+
+    def _better(self, g: int, k: int, old: dict[int, float], new: dict[int, float]) -> bool:
+        """No new or longer conflict with a third vehicle, and less conflict with ``k``."""
+        for o, dur in new.items():
+            if o != k and dur > old.get(o, 0.0) + 1e-6:
+                return False
+        return new.get(k, 0.0) < old.get(k, 0.0) - 1e-3
+
+    def resolve(self, g: int, k: int, t_m: float, t_in: float, t_out: float, t_cpa: float,
+                miss: np.ndarray, c: np.ndarray, source: str, swapped: bool = False) -> bool:
+        """Try a detour, then a delay, for ``g`` against ``k``; apply the first acceptable one."""
+        track = self.tracks[g]
+        old = self._durations(g, track)
+        if old.get(k, 0.0) <= 0.0:
+            return False
+        for d in _candidates(miss, c, self.h, self.v, self.buffer):
+            dh, dz = float(np.hypot(d[0], d[1])), abs(float(d[2]))
+            ramp0 = max(dh / self.vmax_h, dz / self.vmax_v, 2 * TIME_GRID_S)
+            for ramp in (ramp0 * 1.25, ramp0 * 2.5, ramp0 * 5.0):
+                got = _detour(track, d, t_in, t_out, t_cpa, ramp)
+                if got is None or not self._feasible(g, got[0]):
+                    continue
+                if self._better(g, k, old, self._durations(g, got[0])):
+                    self.tracks[g] = got[0]
+                    self.manoeuvres.append(Manoeuvre(
+                        g, k, "detour", source, t_m, t_cpa, float(np.linalg.norm(miss)),
+                        (t_in, t_out), tuple(float(x) for x in d), 0.0, swapped))
+                    return True
+        # time-shift fallback: hover (or wait on the ground) just before the conflict
+        t_hold = min(t_m, t_in - self.step)
+        steps = int(self.max_delay / self.step)
+        for n in range(1, steps + 1):
+            delay = n * self.step
+            cand = _hover(track, t_hold, delay)
+            if cand is track:
+                break
+            if self._better(g, k, old, self._durations(g, cand)):
+                self.tracks[g] = cand
+                t_h = max(_snap(t_hold), track.start_s)
+                self.manoeuvres.append(Manoeuvre(
+                    g, k, "delay", source, t_m, t_cpa, float(np.linalg.norm(miss)),
+                    (t_h, t_h + delay), (0.0, 0.0, 0.0), delay, swapped))
+                return True
+        return False
+
+    # ---- step 9: the paper's pass over one pair ----------------------------------------------
+
+    def paper_pass(self, g: int, k: int) -> int:
+        """Steps 3-8 for one pair over all computation times t'_m; returns points added."""
+        added = 0
+        t0 = min(self.tracks[g].start_s, self.tracks[k].start_s)
+        m_start = 0
+        for _ in range(64):  # bound on re-predictions after changes to this pair
+            t1 = max(self.tracks[g].end_s, self.tracks[k].end_s)
+            t_m = t0 + self.step * np.arange(m_start, math.floor((t1 - t0) / self.step) + 1)
+            if t_m.size == 0:
+                break
+            pg, vg, lg = _segment_states(self.tracks[g], t_m)
+            pk, vk, lk = _segment_states(self.tracks[k], t_m)
+            r, c, left = pk - pg, vk - vg, np.minimum(lg, lk)
+            t2, miss, hit = predict(r, c, left, self.h, self.v)
+            hits = np.flatnonzero(hit)
+            if hits.size == 0:
+                break
+            m = int(hits[0])
+            t_in, t_out = cylinder_window(r[m], c[m], self.h, self.v, 0.0, left[m])
+            t_in, t_out = float(t_m[m] + t_in), float(t_m[m] + t_out)
+            t_cpa = float(t_m[m] + t2[m])
+            if self.resolve(g, k, float(t_m[m]), t_in, t_out, t_cpa, miss[m], c[m],
+                            "prediction"):
+                added += 1
+                m_start += m  # predict again from the same t'_m on the merged track (step 2)
+            else:
+                # nothing acceptable: move on past this predicted window
+                m_start += max(m + 1, math.ceil((t_out - t0) / self.step) - m_start)
+        return added
+
+    def exact_pass(self, det: Detection) -> int:
+        """Fallback on the exact windows for conflicts the segment-wise prediction missed."""
+        added = 0
+        for p in det.conflicts:
+            g, k = (p.i, p.j) if self.rank[p.i] > self.rank[p.j] else (p.j, p.i)
+            for w in p.windows:
+                if self._try_window(g, k, w, swapped=False) or self._try_window(
+                    k, g, w, swapped=True
+                ):
+                    added += 1
+                    break  # the windows of this pair changed; the next sweep sees them anew
+        return added
+
+    def _try_window(self, g: int, k: int, w, *, swapped: bool) -> bool:
+        tc = w.t_min_s
+        pg, vg, _ = _segment_states(self.tracks[g], np.array([tc]))
+        pk, vk, _ = _segment_states(self.tracks[k], np.array([tc]))
+        return self.resolve(g, k, w.start_s - self.step, w.start_s, w.end_s, tc,
+                            (pk - pg)[0], (vk - vg)[0], "exact", swapped)
+
+
+def _inserted(original: Sequence[Trajectory], planned: Sequence[Trajectory],
+              manoeuvres: Sequence[Manoeuvre]) -> list[AvoidanceState]:
+    """Points of the planned tracks that the input did not have (time-shifted ones excluded)."""
+    out = []
+    for n, (a, b) in enumerate(zip(original, planned, strict=True)):
+        if a is b or (len(a) == len(b) and np.array_equal(a.t_s, b.t_s)):
+            continue
+        against = {m.vehicle: m.against for m in manoeuvres}
+        new = ~np.isin(np.round(b.t_s, 6), np.round(a.t_s, 6))
+        for t, p in zip(b.t_s[new], b.enu_m[new], strict=True):
+            role = "plateau"
+            for m in manoeuvres:
+                if m.vehicle == n and m.kind == "detour" and abs(m.t_cpa_s - t) < TIME_GRID_S:
+                    role = "avoidance"
+            out.append(AvoidanceState(n, against.get(n, -1), float(t),
+                                      tuple(float(x) for x in p), role))
+    return out
+
+
+def plan(
+    tracks: Sequence[Trajectory],
+    *,
+    separation_h_m: float = 5.0,
+    separation_v_m: float = 2.0,
+    step_s: float = 1.0,
+    priority: Sequence[str | int] | None = None,
+    max_speed_h_m_s: float = 10.0,
+    max_speed_v_m_s: float = 3.0,
+    buffer_m: float = 0.5,
+    max_sweeps: int = 8,
+    max_delay_s: float = 60.0,
+) -> PlanResult:
+    """Plan avoidance for ``tracks`` (the paper's stage 3) and verify the result exactly.
+
+    Parameters
+    ----------
+    tracks : sequence of Trajectory
+        Revised tracks on one clock (seconds) and in one ENU frame.
+    separation_h_m, separation_v_m : float
+        Protected cylinder: horizontal radius and half-height, metres.
+    step_s : float
+        Spacing of the computation times t'_m, seconds (the paper: 1 s).
+    priority : sequence of str or int, optional
+        Vehicle names (or indices), highest priority first: a vehicle keeps its path against the
+        ones listed after it. Unlisted vehicles follow in input order. Default: input order
+        (the lower index keeps its path).
+    max_speed_h_m_s, max_speed_v_m_s : float
+        What the vehicles can fly, m/s; inserted points never need more (or more than the
+        vehicle's own track already flies).
+    buffer_m : float
+        Extra clearance beyond the cylinder an avoidance aims for, metres.
+    max_sweeps : int
+        Iteration cap on sweeps over the conflicting pairs.
+    max_delay_s : float
+        Longest delay the time-shift fallback gives a vehicle at once, seconds.
+
+    Returns
+    -------
+    PlanResult
+        ``conflict_free`` is the verdict of the exact check on the planned tracks.
+    """
+    tracks = list(tracks)
+    names = [tr.name for tr in tracks]
+    if len(set(names)) != len(names):
+        raise InputError(f"vehicle names must be unique, got {', '.join(names)}")
+    if not step_s > 0:
+        raise PlanError("step_s must be positive")
+    if not (max_speed_h_m_s > 0 and max_speed_v_m_s > 0):
+        raise PlanError("maximum speeds must be positive")
+    rank = _ranks(names, priority)
+    h_m, v_m = float(separation_h_m), float(separation_v_m)
+    before = detect(tracks, separation_h_m=h_m, separation_v_m=v_m)
+    pl = _Planner(tracks, rank, h_m, v_m, float(step_s), float(max_speed_h_m_s),
+                  float(max_speed_v_m_s), float(buffer_m), float(max_delay_s))
+    det = before
+    sweeps, hit_cap = 0, False
+    while not det.conflict_free:
+        if sweeps >= max_sweeps:
+            hit_cap = True
+            break
+        sweeps += 1
+        added = 0
+        for g, k in _pairs_in_order([(p.i, p.j) for p in det.conflicts], rank):
+            added += pl.paper_pass(g, k)
+        det = detect(pl.tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=0.0)
+        if added == 0 and not det.conflict_free:
+            added += pl.exact_pass(det)
+            det = detect(pl.tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=0.0)
+        if added == 0:
+            break
+    after = detect(pl.tracks, separation_h_m=h_m, separation_v_m=v_m)
+    params = {
+        "separation_h_m": h_m, "separation_v_m": v_m, "step_s": float(step_s),
+        "priority": [names[k] for k in sorted(range(len(names)), key=lambda n: rank[n])],
+        "max_speed_h_m_s": float(max_speed_h_m_s), "max_speed_v_m_s": float(max_speed_v_m_s),
+        "buffer_m": float(buffer_m), "max_sweeps": int(max_sweeps),
+        "max_delay_s": float(max_delay_s),
+    }
+    return PlanResult(
+        original=tuple(tracks),
+        tracks=tuple(pl.tracks),
+        rank=tuple(rank),
+        before=before,
+        after=after,
+        manoeuvres=tuple(pl.manoeuvres),
+        inserted=tuple(_inserted(tracks, pl.tracks, pl.manoeuvres)),
+        sweeps=sweeps,
+        hit_cap=hit_cap,
+        parameters=params,
+    )
