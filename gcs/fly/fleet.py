@@ -78,7 +78,7 @@ class Fleet:
     time_scale : float
         Vehicle seconds per wall second (simulator speedup).
     heartbeat_timeout_s : float
-        A vehicle whose heartbeats stop for this long (wall seconds) is shown as lost.
+        A vehicle whose heartbeats stop for this long (vehicle seconds) is shown as lost.
     discover_timeout_s : float
         How long to wait for all vehicles to appear, wall seconds.
     raw_sink : callable, optional
@@ -203,7 +203,8 @@ class Fleet:
         for idx, (k, sysid, system, kind) in enumerate(found):
             name = self.names[idx] if self.names else f"v{sysid}"
             link = MavsdkLink(system, name, sysid, autopilot_for(kind),
-                              command_timeout_s=self.command_timeout_s)
+                              command_timeout_s=self.command_timeout_s,
+                              time_scale=self.time_scale)
             link.endpoint = self.endpoints[k]
             self.links.append(link)
 

@@ -292,11 +292,13 @@ class MavsdkLink(VehicleLink):
     system_id : int
     autopilot : Autopilot
     command_timeout_s : float
-        Deadline of one command attempt, seconds.
+        Deadline of one command attempt, wall seconds.
+    time_scale : float
+        Vehicle seconds per wall second (heartbeat timeouts are in vehicle seconds).
     """
 
     def __init__(self, system, name: str, system_id: int, autopilot: Autopilot, *,
-                 command_timeout_s: float = 5.0):
+                 command_timeout_s: float = 5.0, time_scale: float = 1.0):
         super().__init__()
         from mavsdk.asyncio.plugins.action import ActionAsync
         from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
@@ -310,6 +312,7 @@ class MavsdkLink(VehicleLink):
         self.autopilot = autopilot
         self.state = VehicleState()
         self.command_timeout_s = command_timeout_s
+        self.time_scale = time_scale
         # Created early: cached getters return NaN until a plugin has received a message.
         self.telemetry = TelemetryAsync(system)
         self.action = ActionAsync(system)
@@ -366,8 +369,9 @@ class MavsdkLink(VehicleLink):
 
     async def _watchdog(self, timeout_s: float) -> None:
         while True:
-            await asyncio.sleep(min(0.2, timeout_s / 5))
-            alive = time.monotonic() - self.state.last_heartbeat <= timeout_s
+            await asyncio.sleep(min(0.2, timeout_s / 5 / self.time_scale))
+            # Vehicle seconds: heartbeats come at 1 Hz of the vehicle's clock.
+            alive = (time.monotonic() - self.state.last_heartbeat) * self.time_scale <= timeout_s
             if alive != self.state.link_alive:
                 self.state.link_alive = alive
                 if alive:
