@@ -1,0 +1,360 @@
+"""A fleet of simulated vehicles on loopback UDP, run in the current asyncio loop.
+
+``async with SimFleet(3) as fleet:`` opens one UDP socket per vehicle, and one task steps every
+vehicle's physics to the simulated clock (``speedup`` x wall time), sends its due streams and
+events, and writes ground truth. Vehicle i has system id i + 1 and streams to
+``target_host:(base_port + i)``, as PX4 SITL instance i does, so a client listens with
+``udpin://0.0.0.0:(base_port + i)`` (``fleet.endpoints``).
+
+Fault durations and all timestamps are in simulated seconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import os
+import socket
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
+from gcs.errors import SimError
+from gcs.sim.autopilot import Autopilot, TrueState
+from gcs.sim.endpoint import UdpLink, VehicleEndpoint
+from gcs.sim.model import Environment
+from gcs.sim.modes import flavour
+
+log = logging.getLogger(__name__)
+
+#: PX4 SITL's default home (Zurich), lat/lon degrees and AMSL metres.
+DEFAULT_HOME = (47.397742, 8.545594, 488.0)
+#: Wall seconds between fleet ticks.
+TICK_S = 0.01
+#: Largest physics step, simulated seconds.
+MAX_STEP_S = 0.02
+#: Ground truth is written at this simulated rate.
+TRUTH_RATE_HZ = 10.0
+#: Simulated seconds from boot until armable, per flavour (PX4 SITL ~5 s, ArduPilot ~40 s).
+READY_AFTER_S = {"px4": 3.0, "ardupilot": 8.0}
+
+
+class Faults:
+    """Fault injection for one vehicle (durations in simulated seconds)."""
+
+    def __init__(self, vehicle: SimVehicle):
+        self._v = vehicle
+        self._glitch_until_s = -math.inf
+
+    def link_silence(self, duration_s: float) -> None:
+        """Send nothing and ignore everything received for ``duration_s``."""
+        ep = self._v.endpoint
+        ep.silent_until_s = self._v.autopilot.t_s + float(duration_s)
+
+    def gps_glitch(self, offset_m: float | Sequence[float], duration_s: float) -> None:
+        """Offset the *reported* position by ``offset_m`` (north metres, or an ENU vector)."""
+        off = np.asarray(offset_m, dtype=float)
+        vec = np.array([0.0, float(off), 0.0]) if off.ndim == 0 else off.reshape(3)
+        self._v.autopilot.body.gps_offset_m = vec
+        self._glitch_until_s = self._v.autopilot.t_s + float(duration_s)
+
+    def reject_next_upload(self) -> None:
+        """Answer the next MISSION_COUNT with MISSION_ACK MAV_MISSION_DENIED."""
+        self._v.endpoint.reject_next_upload = True
+
+    def low_battery(self) -> None:
+        """Drop the battery below the low threshold: warning, and RTL when flying."""
+        self._v.autopilot.low_battery()
+
+    def _expire(self) -> None:
+        if self._v.autopilot.t_s >= self._glitch_until_s:
+            self._v.autopilot.body.gps_offset_m = np.zeros(3)
+            self._glitch_until_s = math.inf
+
+
+class _TruthWriter:
+    """Ground-truth CSV of one vehicle, one line per sample, flushed as written."""
+
+    HEADER = (
+        "t_s,lat_deg,lon_deg,alt_m,east_m,north_m,up_m,ve_m_s,vn_m_s,vu_m_s,mode,armed,in_air\n"
+    )
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._f = open(path, "w", encoding="utf-8", newline="")
+        self._f.write(self.HEADER)
+        self._f.flush()
+
+    def write(self, s: TrueState) -> None:
+        e, n, u = s.enu_m
+        ve, vn, vu = s.velocity_enu_m_s
+        self._f.write(
+            f"{s.t_s:.3f},{s.lat_deg:.8f},{s.lon_deg:.8f},{s.alt_m:.3f},{e:.3f},{n:.3f},{u:.3f},"
+            f"{ve:.3f},{vn:.3f},{vu:.3f},{s.mode},{int(s.armed)},{int(s.in_air)}\n"
+        )
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
+
+
+class SimVehicle:
+    """One simulated vehicle of a :class:`SimFleet`.
+
+    Attributes
+    ----------
+    system_id : int
+        MAVLink system id.
+    port : int
+        UDP port it streams to (the client listens there).
+    home : GeodeticOrigin
+        Boot position (lat/lon degrees, AMSL metres).
+    autopilot : Autopilot
+        The pure flight logic (for tests that need to look inside).
+    faults : Faults
+        Fault injection.
+    """
+
+    def __init__(self, autopilot: Autopilot, endpoint: VehicleEndpoint, port: int,
+                 link: UdpLink, truth: _TruthWriter | None):
+        self.autopilot = autopilot
+        self.endpoint = endpoint
+        self.system_id = autopilot.system_id
+        self.port = port
+        self.home = autopilot.origin
+        self.link = link
+        self.truth = truth
+        self.faults = Faults(self)
+        self._next_truth_s = 0.0
+
+    @property
+    def local_port(self) -> int:
+        """The vehicle's own UDP port (a client may also ``udpout`` to it)."""
+        assert self.link.transport is not None
+        return self.link.transport.get_extra_info("sockname")[1]
+
+    def true_state(self) -> TrueState:
+        """Exact state now: time, ENU (home frame) and geodetic position, velocity, mode."""
+        return self.autopilot.true_state()
+
+    def advance(self, sim_t_s: float, wall_s: float) -> None:
+        """Step physics to ``sim_t_s``, then send what is due."""
+        ap = self.autopilot
+        while ap.t_s < sim_t_s - 1e-9:
+            ap.step(min(MAX_STEP_S, sim_t_s - ap.t_s))
+            if self.truth is not None and ap.t_s >= self._next_truth_s:
+                self.truth.write(ap.true_state())
+                self._next_truth_s = ap.t_s + 1.0 / TRUTH_RATE_HZ
+        self.faults._expire()
+        self.endpoint.tick(wall_s)
+
+
+def _home_grid(home: tuple[float, float, float], count: int, spacing_m: float):
+    """Homes in a row eastwards from ``home``, ``spacing_m`` apart."""
+    origin = GeodeticOrigin(*home)
+    enu = np.zeros((count, 3))
+    enu[:, 0] = np.arange(count) * spacing_m
+    lat, lon, alt = enu_to_geodetic(enu, origin)
+    return [
+        GeodeticOrigin(float(a), float(b), float(c))
+        for a, b, c in zip(np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt), strict=True)
+    ]
+
+
+class SimFleet:
+    """Simulated multicopters speaking MAVLink 2 over UDP, like N PX4/ArduPilot SITL instances.
+
+    Parameters
+    ----------
+    count : int
+        Number of vehicles.
+    autopilot : "px4" or "ardupilot", or a list with one per vehicle
+        Flavour of each vehicle.
+    base_port : int
+        Vehicle i streams to ``target_host:(base_port + i)``.
+    target_host : str
+        Where streams go.
+    home : (lat_deg, lon_deg, alt_m)
+        Home of vehicle 0 (AMSL); the others stand ``spacing_m`` further east each.
+    spacing_m : float
+        Distance between neighbouring homes, m.
+    homes : list of (lat_deg, lon_deg, alt_m), optional
+        Explicit home per vehicle (overrides ``home``/``spacing_m``).
+    speedup : float
+        Simulated seconds per wall second.
+    truth_dir : path, optional
+        Write ``vehicle-<sysid>.truth.csv`` ground truth here.
+    seed : int
+        Seed of all noise (vehicle i uses a generator spawned from it).
+    telemetry_rate_hz : float
+        Position/attitude stream rate, simulated Hz.
+    wind_enu_m_s, gust_std_m_s, gps_noise_m : optional
+        Environment: steady wind (ENU m/s), gust strength (m/s), GPS noise std (m, horizontal).
+    ready_after_s : float, optional
+        Simulated seconds after boot until armable (default per flavour, PX4 3 s, ArduPilot 8 s).
+    quiet_streams : bool
+        ArduPilot vehicles stream only HEARTBEAT until asked (like a bare ArduPilot port).
+    bind_host : str
+        Local address of the vehicles' sockets.
+    """
+
+    def __init__(
+        self,
+        count: int,
+        *,
+        autopilot: str | Sequence[str] = "px4",
+        base_port: int = 14540,
+        target_host: str = "127.0.0.1",
+        home: tuple[float, float, float] = DEFAULT_HOME,
+        spacing_m: float = 10.0,
+        homes: Sequence[tuple[float, float, float]] | None = None,
+        speedup: float = 1.0,
+        truth_dir: str | os.PathLike | None = None,
+        seed: int = 0,
+        telemetry_rate_hz: float = 10.0,
+        wind_enu_m_s: Sequence[float] = (0.0, 0.0, 0.0),
+        gust_std_m_s: float = 0.0,
+        gps_noise_m: float = 0.3,
+        ready_after_s: float | None = None,
+        quiet_streams: bool = False,
+        bind_host: str = "127.0.0.1",
+    ):
+        if count < 1:
+            raise SimError(f"need at least one vehicle, not {count}")
+        if not speedup > 0:
+            raise SimError(f"speedup must be > 0, not {speedup}")
+        names = [autopilot] * count if isinstance(autopilot, str) else list(autopilot)
+        if len(names) != count:
+            raise SimError(f"{len(names)} autopilot flavours given for {count} vehicles")
+        try:
+            self.flavours = [flavour(n) for n in names]
+        except ValueError as e:
+            raise SimError(str(e)) from None
+        if homes is not None:
+            if len(homes) != count:
+                raise SimError(f"{len(homes)} homes given for {count} vehicles")
+            self.homes = [GeodeticOrigin(*map(float, h)) for h in homes]
+        else:
+            self.homes = _home_grid(home, count, spacing_m)
+        self.count = count
+        self.base_port = base_port
+        self.target_host = target_host
+        self.speedup = float(speedup)
+        self.truth_dir = None if truth_dir is None else Path(truth_dir)
+        self.seed = seed
+        self.telemetry_rate_hz = telemetry_rate_hz
+        self.environment = dict(
+            wind_enu_m_s=np.asarray(wind_enu_m_s, dtype=float),
+            gust_std_m_s=gust_std_m_s,
+            gps_noise_h_m=gps_noise_m,
+            gps_noise_v_m=gps_noise_m * 0.5,  # the estimator fuses the barometer
+        )
+        self.ready_after_s = ready_after_s
+        self.quiet_streams = quiet_streams
+        self.bind_host = bind_host
+        self.vehicles: list[SimVehicle] = []
+        self._task: asyncio.Task | None = None
+        self._wall0 = 0.0
+        self.ticks = 0
+        self.late_ticks = 0
+
+    @property
+    def endpoints(self) -> list[str]:
+        """Connection URLs for a MAVSDK client, one per vehicle."""
+        return [f"udpin://0.0.0.0:{self.base_port + i}" for i in range(self.count)]
+
+    def sim_time_s(self) -> float:
+        """Simulated seconds since the fleet started."""
+        return (time.monotonic() - self._wall0) * self.speedup
+
+    async def sleep_sim(self, duration_s: float) -> None:
+        """Wait ``duration_s`` simulated seconds."""
+        await asyncio.sleep(duration_s / self.speedup)
+
+    async def __aenter__(self) -> SimFleet:
+        loop = asyncio.get_running_loop()
+        rng_root = np.random.SeedSequence(self.seed)
+        children = rng_root.spawn(self.count)
+        if self.truth_dir is not None:
+            self.truth_dir.mkdir(parents=True, exist_ok=True)
+        self._wall0 = time.monotonic()
+        epoch = time.time()
+        try:
+            for i in range(self.count):
+                fl = self.flavours[i]
+                ap = Autopilot(
+                    fl, i + 1, self.homes[i], np.random.default_rng(children[i]),
+                    environment=Environment(**self.environment),
+                    ready_after_s=(
+                        READY_AFTER_S[fl.name] if self.ready_after_s is None
+                        else self.ready_after_s
+                    ),
+                )  # fmt: skip
+                ap.manual_timeout_s = max(1.0, self.speedup)
+                try:
+                    _transport, link = await loop.create_datagram_endpoint(
+                        lambda: UdpLink(time.monotonic),
+                        local_addr=(self.bind_host, 0),
+                        family=socket.AF_INET,
+                    )
+                except OSError as e:
+                    raise SimError(f"vehicle {i + 1}: cannot open a UDP socket: {e}") from e
+                target = (self.target_host, self.base_port + i)
+                ep = VehicleEndpoint(
+                    ap, link.sendto, target,
+                    telemetry_rate_hz=self.telemetry_rate_hz,
+                    quiet=self.quiet_streams and not fl.is_px4,
+                    speedup=self.speedup, unix_epoch_s=epoch,
+                )  # fmt: skip
+                link.endpoint = ep
+                truth = None
+                if self.truth_dir is not None:
+                    truth = _TruthWriter(self.truth_dir / f"vehicle-{i + 1}.truth.csv")
+                self.vehicles.append(SimVehicle(ap, ep, self.base_port + i, link, truth))
+        except BaseException:
+            self._close_all()
+            raise
+        self._task = asyncio.create_task(self._run(), name="gcs-sim-fleet")
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        self._close_all()
+
+    def _close_all(self) -> None:
+        for v in self.vehicles:
+            if v.link.transport is not None:
+                v.link.transport.close()
+            if v.truth is not None:
+                v.truth.close()
+
+    async def _run(self) -> None:
+        next_wall = time.monotonic()
+        while True:
+            now = time.monotonic()
+            sim_t = (now - self._wall0) * self.speedup
+            for v in self.vehicles:
+                v.advance(sim_t, now)
+            self.ticks += 1
+            next_wall += TICK_S
+            delay = next_wall - time.monotonic()
+            if delay < 0:
+                self.late_ticks += 1
+                next_wall = time.monotonic()
+                delay = 0
+            await asyncio.sleep(delay)
+
+    def stream_stats(self) -> tuple[int, int]:
+        """(stream messages sent, of them late by more than one interval) over all vehicles."""
+        sent = sum(v.endpoint.stats.sent for v in self.vehicles)
+        late = sum(v.endpoint.stats.late for v in self.vehicles)
+        return sent, late
