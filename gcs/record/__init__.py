@@ -1,0 +1,11 @@
+"""Stage 1: recorded flights in.
+
+``read_track(path)`` opens a recorded flight from a track CSV, a MAVLink ``.tlog``, an ArduPilot
+DataFlash ``.bin`` or a PX4 ``.ulg`` (see :mod:`gcs.record.files`); :mod:`gcs.record.synthetic`
+makes flights with a known truth for tests and benchmarks. Recording live telemetry is in
+:mod:`gcs.record.live`.
+"""
+
+from gcs.record.files import read_track
+
+__all__ = ["read_track"]
