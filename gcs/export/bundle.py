@@ -1,0 +1,190 @@
+"""The plan folder: written by ``gcs plan``, read by ``gcs fly`` and ``gcs sim``.
+
+Per vehicle ``NAME.trajectory.csv`` (planned track, ``t_s`` on the shared clock), ``NAME.plan``
+(QGroundControl), ``NAME.waypoints`` (QGC WPL 110); and ``report.json`` (its ``"vehicles"`` give
+the order, ``"parameters"`` the separations) and ``report.png``. Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gcs.core.atomic import write_atomic
+from gcs.core.trackcsv import HEADER, track_csv_text
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.deconflict.planner import PlanResult
+from gcs.errors import InputError, TrajectoryError
+from gcs.export.formats import plan_json, wpl_text
+from gcs.export.mission import mission_items
+from gcs.export.report import report_dict, report_png
+
+
+@dataclass(frozen=True)
+class PlannedVehicle:
+    """One vehicle of a plan folder: name, planned track (shared origin), priority rank."""
+
+    name: str
+    track: Trajectory
+    priority: int
+
+
+@dataclass(frozen=True)
+class PlanBundle:
+    """A loaded plan folder (see :func:`load_plan_dir`)."""
+
+    path: Path
+    vehicles: list[PlannedVehicle]
+    separation_h_m: float
+    separation_v_m: float
+    origin: GeodeticOrigin
+    report: dict
+
+
+def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
+                   inputs: Sequence[dict] = (), parameters: dict | None = None,
+                   takeoff_alt_m: float = 5.0, end: str = "land") -> list[Path]:
+    """Write the plan folder for ``result``; returns the files written (report.json last).
+
+    Parameters
+    ----------
+    out_dir : path
+        Created if needed.
+    result : PlanResult
+    inputs : sequence of dict
+        Per vehicle, where its track came from (recorded into report.json).
+    parameters : dict, optional
+        Extra run parameters for report.json (tolerance, revise, ...).
+    takeoff_alt_m : float
+        Lowest takeoff altitude above home written into the missions, metres.
+    end : str
+        ``"land"`` or ``"rtl"``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    params = {**(parameters or {}), "takeoff_alt_m": float(takeoff_alt_m), "end": end}
+    vmax_h = result.parameters.get("max_speed_h_m_s")
+    vmax_v = result.parameters.get("max_speed_v_m_s")
+    written: list[Path] = []
+    missions = []
+    for tr in result.tracks:
+        px4 = mission_items(tr, autopilot="px4", takeoff_alt_m=takeoff_alt_m, end=end,
+                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
+        apm = mission_items(tr, autopilot="ardupilot", takeoff_alt_m=takeoff_alt_m, end=end,
+                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
+        lat, lon, alt = tr.geodetic()
+        home = (float(lat[0]), float(lon[0]), float(alt[0]))
+        written.append(write_atomic(out / f"{tr.name}.trajectory.csv", track_csv_text(tr)))
+        written.append(write_atomic(out / f"{tr.name}.plan", plan_json(px4, home)))
+        written.append(write_atomic(out / f"{tr.name}.waypoints", wpl_text(apm)))
+        missions.append({
+            "items_px4": len(px4.items), "items_ardupilot": len(apm.items),
+            "takeoff_alt_m": round(px4.items[px4.takeoff_seq].z, 3),
+            "start_seq_px4": px4.start_seq, "start_seq_ardupilot": apm.start_seq,
+            "waypoints": len(px4.waypoint_points), "warnings": list(px4.warnings),
+            "home": {"lat_deg": home[0], "lon_deg": home[1], "alt_m": home[2]},
+        })
+    written.append(write_atomic(out / "report.png", report_png(result)))
+    rep = report_dict(result, inputs=inputs, parameters=params, missions=missions)
+    written.append(write_atomic(out / "report.json", json.dumps(rep, indent=2) + "\n"))
+    return written
+
+
+# ---- reading ---------------------------------------------------------------------------------
+
+
+def _read_csv(path: Path, name: str, origin: GeodeticOrigin) -> Trajectory:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("planned trajectory file is missing", path=path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read it: {e}", path=path) from None
+    lines = text.splitlines()
+    if not lines or tuple(c.strip() for c in lines[0].split(",")) != HEADER:
+        raise InputError(f"header must be {','.join(HEADER)}", path=path, where="line 1")
+    rows = []
+    for n, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        parts = line.split(",")
+        try:
+            if len(parts) != 4:
+                raise ValueError
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            raise InputError(f"expected 4 numbers, got {line!r}", path=path,
+                             where=f"line {n}") from None
+    if not rows:
+        raise InputError("no trajectory points", path=path)
+    a = np.array(rows)
+    try:
+        return Trajectory.from_geodetic(a[:, 0], a[:, 1], a[:, 2], a[:, 3], name=name,
+                                        origin=origin)
+    except TrajectoryError as e:
+        raise InputError(e.problem, path=path) from None
+
+
+def _need(d: dict, key: str, kind, path: Path, where: str):
+    if not isinstance(d, dict) or key not in d or not isinstance(d[key], kind):
+        raise InputError(f"{where}{key!r} is missing or not a {getattr(kind, '__name__', kind)}",
+                         path=path)
+    return d[key]
+
+
+def load_plan_dir(path: str | os.PathLike) -> PlanBundle:
+    """Load a plan folder written by :func:`write_plan_dir` (``gcs plan``).
+
+    Returns
+    -------
+    PlanBundle
+        ``vehicles`` in report order, all tracks in the report's origin frame.
+
+    Raises
+    ------
+    InputError
+        Naming the file: a missing folder, report or trajectory, or one that does not parse.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise InputError("plan folder does not exist", path=folder)
+    rp = folder / "report.json"
+    try:
+        rep = json.loads(rp.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("report.json is missing: not a plan folder (make one with gcs plan)",
+                         path=rp) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InputError(f"cannot read it as JSON: {e}", path=rp) from None
+    num = (int, float)
+    params = _need(rep, "parameters", dict, rp, "")
+    h = float(_need(params, "separation_h_m", num, rp, "parameters."))
+    v = float(_need(params, "separation_v_m", num, rp, "parameters."))
+    org = _need(rep, "origin", dict, rp, "")
+    try:
+        origin = GeodeticOrigin(float(_need(org, "lat_deg", num, rp, "origin.")),
+                                float(_need(org, "lon_deg", num, rp, "origin.")),
+                                float(_need(org, "alt_m", num, rp, "origin.")))
+    except TrajectoryError as e:
+        raise InputError(f"origin: {e.problem}", path=rp) from None
+    entries = _need(rep, "vehicles", list, rp, "")
+    if not entries:
+        raise InputError("'vehicles' is empty", path=rp)
+    vehicles = []
+    for k, ent in enumerate(entries):
+        name = _need(ent, "name", str, rp, f"vehicles[{k}].")
+        if not name or "/" in name or name.startswith("."):
+            raise InputError(f"vehicles[{k}].name {name!r} is not a plain file name", path=rp)
+        prio = ent.get("priority", k)
+        if not isinstance(prio, int):
+            raise InputError(f"vehicles[{k}].priority must be an integer", path=rp)
+        track = _read_csv(folder / f"{name}.trajectory.csv", name, origin)
+        vehicles.append(PlannedVehicle(name, track, prio))
+    if len({pv.name for pv in vehicles}) != len(vehicles):
+        raise InputError("vehicle names repeat", path=rp)
+    return PlanBundle(folder, vehicles, h, v, origin, rep)

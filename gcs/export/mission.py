@@ -1,0 +1,194 @@
+"""Encode a planned 4D trajectory as a MAVLink mission whose flight reproduces its timing.
+
+Layout (see ``docs/mission-files.md``), all in MAV_FRAME_GLOBAL_RELATIVE_ALT with altitudes
+relative to the track's first point (the recorded departure on the ground = the plan's home):
+
+- ArduPilot only: seq 0 is a home placeholder (ArduPilot overwrites seq 0 with home on upload);
+- ``NAV_TAKEOFF`` over the first point to ``max(takeoff_alt_m, first airborne altitude)``;
+- for every later point: ``DO_CHANGE_SPEED`` (ground speed = leg length / leg duration) then
+  ``NAV_WAYPOINT``; a leg that does not move (a hover, or a wait before the start) adds its
+  duration to the hold time (param1) of the waypoint before it instead;
+- ``NAV_LAND`` at the last point (or ``NAV_RETURN_TO_LAUNCH``).
+
+``start_seq`` is the first item after the takeoff: the fleet sets it current and starts every
+mission at the shared clock's t = 0. Pure: no I/O, no MAVSDK.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.core.trajectory import Trajectory
+from gcs.errors import ExportError
+
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_MISSION = 2
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
+
+#: A leg shorter than this (m, horizontally and vertically) is a hover: a hold time, not a leg.
+HOVER_M = 0.1
+#: A point this high above the first one (m) is airborne.
+AIRBORNE_M = 1.0
+#: Slowest speed (m/s) a DO_CHANGE_SPEED asks for: autopilots read 0 or less as "no change".
+MIN_SPEED_M_S = 0.1
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One raw MAVLink mission item (the fields of MISSION_ITEM_INT / MAVSDK MissionRaw).
+
+    ``x``/``y`` are latitude/longitude in degrees * 1e7 (int), ``z`` metres (relative to home
+    for frame 3, AMSL for frame 0). Unused params are 0, except yaw (param4) of navigation
+    items on PX4, which is NaN ("keep the current heading").
+    """
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = 0
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A vehicle's mission.
+
+    Attributes
+    ----------
+    items : list of MissionItem
+    takeoff_seq : int
+        Seq of the NAV_TAKEOFF item (its ``z`` is the takeoff altitude, m above home).
+    start_seq : int
+        First item after the takeoff: set current and start there at the shared t = 0.
+    waypoint_points : tuple of int
+        For each NAV_WAYPOINT, in order, the index of the trajectory point it flies to.
+    warnings : tuple of str
+        Legs the vehicle cannot fly as planned (speed clamped or vertical speed too high).
+    """
+
+    items: list[MissionItem]
+    takeoff_seq: int
+    start_seq: int
+    waypoint_points: tuple[int, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+
+def _deg7(v: float) -> int:
+    return round(float(v) * 1e7)
+
+
+def mission_items(
+    track: Trajectory,
+    *,
+    autopilot: str = "px4",
+    takeoff_alt_m: float = 5.0,
+    end: str = "land",
+    acceptance_radius_m: float = 1.0,
+    max_speed_h_m_s: float | None = None,
+    max_speed_v_m_s: float | None = None,
+) -> Mission:
+    """The mission that flies ``track`` with its timing.
+
+    Parameters
+    ----------
+    track : Trajectory
+        Planned track; its first point is home (on the ground), times on the shared clock (s).
+    autopilot : str
+        ``"px4"`` or ``"ardupilot"`` (case-insensitive); ArduPilot gets a home placeholder at 0.
+    takeoff_alt_m : float
+        Lowest takeoff altitude above home, metres.
+    end : str
+        ``"land"`` (NAV_LAND at the last point) or ``"rtl"`` (NAV_RETURN_TO_LAUNCH).
+    acceptance_radius_m : float
+        Waypoint acceptance radius (param2), metres.
+    max_speed_h_m_s, max_speed_v_m_s : float, optional
+        What the vehicle can fly (m/s): faster legs are clamped (horizontal) and flagged.
+
+    Returns
+    -------
+    Mission
+    """
+    ap = str(autopilot).lower()
+    if ap not in ("px4", "ardupilot"):
+        raise ExportError(
+            f"{track.name}: autopilot must be 'px4' or 'ardupilot', got {autopilot!r}"
+        )
+    if end not in ("land", "rtl"):
+        raise ExportError(f"{track.name}: end must be 'land' or 'rtl', got {end!r}")
+    lat, lon, alt = track.geodetic()
+    rel = alt - alt[0]
+    yaw = math.nan if ap == "px4" else 0.0
+    items: list[MissionItem] = []
+    warnings: list[str] = []
+
+    def add(frame, command, p1=0.0, p2=0.0, p3=0.0, p4=0.0, x=0, y=0, z=0.0):
+        items.append(MissionItem(len(items), frame, command, 1 if not items else 0, 1,
+                                 float(p1), float(p2), float(p3), float(p4), int(x), int(y),
+                                 float(z)))
+
+    if ap == "ardupilot":
+        add(MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, x=_deg7(lat[0]), y=_deg7(lon[0]), z=alt[0])
+    airborne = np.flatnonzero(rel[1:] > AIRBORNE_M)
+    first_air = float(rel[1 + airborne[0]]) if airborne.size else 0.0
+    takeoff_z = max(float(takeoff_alt_m), first_air)
+    takeoff_seq = len(items)
+    add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_TAKEOFF, p4=yaw, x=_deg7(lat[0]),
+        y=_deg7(lon[0]), z=takeoff_z)
+    start_seq = len(items)
+
+    d = np.diff(track.enu_m, axis=0)
+    dt = np.diff(track.t_s)
+    leg_h = np.hypot(d[:, 0], d[:, 1])
+    leg_v = np.abs(d[:, 2])
+    last_wp: int | None = None  # index into items of the latest NAV_WAYPOINT
+    wp_points: list[int] = []
+    for i in range(1, len(track)):
+        L = math.hypot(leg_h[i - 1], leg_v[i - 1])
+        if leg_h[i - 1] < HOVER_M and leg_v[i - 1] < HOVER_M:
+            if last_wp is None:
+                # a wait before the first leg: hold over the first point at takeoff altitude
+                add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0.0,
+                    acceptance_radius_m, 0.0, yaw, _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+                last_wp = len(items) - 1
+                wp_points.append(0)
+            w = items[last_wp]
+            items[last_wp] = MissionItem(**{**vars(w), "param1": w.param1 + float(dt[i - 1])})
+            continue
+        speed = L / dt[i - 1]
+        vs = leg_v[i - 1] / dt[i - 1]
+        hs = leg_h[i - 1] / dt[i - 1]
+        if max_speed_h_m_s is not None and hs > max_speed_h_m_s * (1 + 1e-6):
+            warnings.append(f"{track.name}: leg to point {i} needs {hs:.1f} m/s horizontally, "
+                            f"more than {max_speed_h_m_s:g} m/s: clamped, it will arrive late")
+            speed = min(speed, math.hypot(max_speed_h_m_s, vs))
+        if max_speed_v_m_s is not None and vs > max_speed_v_m_s * (1 + 1e-6):
+            warnings.append(f"{track.name}: leg to point {i} needs {vs:.1f} m/s vertically, "
+                            f"more than {max_speed_v_m_s:g} m/s: it will arrive late")
+        add(MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED, 1.0, max(speed, MIN_SPEED_M_S), -1.0, 0.0)
+        add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0.0, acceptance_radius_m, 0.0,
+            yaw, _deg7(lat[i]), _deg7(lon[i]), rel[i])
+        last_wp = len(items) - 1
+        wp_points.append(i)
+    if end == "land":
+        add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
+            y=_deg7(lon[-1]), z=0.0)
+    else:
+        add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    return Mission(items, takeoff_seq, start_seq, tuple(wp_points), tuple(warnings))

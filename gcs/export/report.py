@@ -1,0 +1,228 @@
+"""The plan report: ``report.json`` (what was planned and why) and ``report.png`` (a picture).
+
+``report_dict`` is pure; ``report_png`` renders with matplotlib's Agg backend to bytes.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from gcs.core.trajectory import Trajectory, enu_to_geodetic
+from gcs.deconflict.detect import Detection, PairSeparation
+from gcs.deconflict.planner import PlanResult
+
+REPORT_FORMAT = "gcs-plan"
+REPORT_VERSION = 1
+
+
+def _f(v: float, nd: int = 3):
+    v = float(v)
+    return None if not math.isfinite(v) else round(v, nd)
+
+
+def pair_entry(p: PairSeparation, names: Sequence[str]) -> dict:
+    """JSON form of one pair's exact separations and conflict windows."""
+    return {
+        "vehicles": [names[p.i], names[p.j]],
+        "min_horizontal_m": _f(p.min_horizontal_m), "t_min_horizontal_s": _f(p.t_min_horizontal_s),
+        "min_vertical_m": _f(p.min_vertical_m), "t_min_vertical_s": _f(p.t_min_vertical_s),
+        "min_distance_m": _f(p.min_distance_m), "t_min_distance_s": _f(p.t_min_distance_s),
+        "conflict_windows": [
+            {"start_s": _f(w.start_s), "end_s": _f(w.end_s), "min_distance_m": _f(w.min_distance_m),
+             "t_min_s": _f(w.t_min_s), "min_horizontal_m": _f(w.min_horizontal_m)}
+            for w in p.windows
+        ],
+    }
+
+
+def conflict_lines(det: Detection) -> list[str]:
+    """One human line per remaining conflict window: pair, window, closest distance."""
+    out = []
+    for p in det.conflicts:
+        for w in p.windows:
+            out.append(f"{det.names[p.i]} / {det.names[p.j]}: t = {w.start_s:.2f} .. "
+                       f"{w.end_s:.2f} s, closest {w.min_distance_m:.2f} m "
+                       f"(horizontal {w.min_horizontal_m:.2f} m) at t = {w.t_min_s:.2f} s")
+    return out
+
+
+def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
+                missions: Sequence[dict]) -> dict:
+    """The content of ``report.json``.
+
+    Parameters
+    ----------
+    result : PlanResult
+    inputs : sequence of dict
+        Per vehicle: where it came from and what revision did (``path``, ``points_in``, ...).
+    parameters : dict
+        Everything the run was given (merged over the planner's own parameters).
+    missions : sequence of dict
+        Per vehicle: mission summary (items, start_seq, takeoff_alt_m, warnings).
+    """
+    names = [tr.name for tr in result.tracks]
+    origin = result.tracks[0].origin
+    vehicles = []
+    for n, (orig, tr) in enumerate(zip(result.original, result.tracks, strict=True)):
+        ins = [s for s in result.inserted if s.vehicle == n]
+        lat, lon, alt = enu_to_geodetic(np.array([s.enu_m for s in ins]).reshape(-1, 3), origin)
+        vehicles.append({
+            "name": tr.name,
+            "priority": result.rank[n],
+            "input": dict(inputs[n]) if n < len(inputs) else {},
+            "points_planned": len(tr),
+            "start_s": _f(tr.start_s), "end_s": _f(tr.end_s),
+            "files": {"trajectory": f"{tr.name}.trajectory.csv", "plan": f"{tr.name}.plan",
+                      "waypoints": f"{tr.name}.waypoints"},
+            "changes": {
+                "inserted_points": [
+                    {"t_s": _f(s.t_s), "lat_deg": _f(la, 9), "lon_deg": _f(lo, 9),
+                     "alt_m": _f(al), "enu_m": [_f(x) for x in s.enu_m], "role": s.role,
+                     "avoids": names[s.against] if s.against >= 0 else None}
+                    for s, la, lo, al in zip(ins, lat, lon, alt, strict=True)
+                ],
+                "detours": [
+                    {"avoids": names[m.against], "source": m.source, "t_m_s": _f(m.t_m_s),
+                     "t_cpa_s": _f(m.t_cpa_s), "predicted_miss_m": _f(m.miss_m),
+                     "window_s": [_f(m.window_s[0]), _f(m.window_s[1])],
+                     "displacement_m": [_f(x) for x in m.displacement_m],
+                     "gave_way_for_higher_priority_failure": m.swapped}
+                    for m in result.manoeuvres if m.vehicle == n and m.kind == "detour"
+                ],
+                "time_shifts": [
+                    {"avoids": names[m.against], "source": m.source, "at_s": _f(m.window_s[0]),
+                     "delay_s": _f(m.delay_s), "gave_way_for_higher_priority_failure": m.swapped}
+                    for m in result.manoeuvres if m.vehicle == n and m.kind == "delay"
+                ],
+                "total_delay_s": _f(tr.end_s - orig.end_s),
+            },
+            "mission": dict(missions[n]) if n < len(missions) else {},
+        })
+    after = result.after
+    return {
+        "format": REPORT_FORMAT,
+        "version": REPORT_VERSION,
+        "origin": {"lat_deg": origin.lat_deg, "lon_deg": origin.lon_deg, "alt_m": origin.alt_m},
+        "clock": "t_s is seconds on the fleet's shared clock; t = 0 is the common start",
+        "vehicles": vehicles,
+        "parameters": {**result.parameters, **parameters},
+        "conflicts_before": [pair_entry(p, names) for p in result.before.conflicts],
+        "separations_after": [pair_entry(p, names) for p in after.pairs],
+        "conflicts_after": [pair_entry(p, names) for p in after.conflicts],
+        "sweeps": result.sweeps,
+        "hit_iteration_cap": result.hit_cap,
+        "conflict_free": result.conflict_free,
+        "verdict": "conflict-free" if result.conflict_free else "conflicts remain",
+    }
+
+
+# ---- picture -------------------------------------------------------------------------------
+
+
+def closest_coaltitude_separation(tracks: Sequence[Trajectory], t_s: np.ndarray,
+                                  separation_v_m: float) -> np.ndarray:
+    """Per time: smallest horizontal distance (m) among pairs closer than V vertically (NaN if
+    no pair is): below H means a conflict at that instant."""
+    pos = np.stack([tr.position_at(t_s) for tr in tracks], axis=1)  # (T, N, 3)
+    n = pos.shape[1]
+    i, j = np.triu_indices(n, 1)
+    out = np.full(t_s.size, np.inf)
+    chunk = max(1, 2_000_000 // max(1, i.size))
+    for a in range(0, t_s.size, chunk):
+        d = pos[a:a + chunk, j] - pos[a:a + chunk, i]
+        dh = np.hypot(d[..., 0], d[..., 1])
+        dh = np.where(np.abs(d[..., 2]) < separation_v_m, dh, np.inf)
+        out[a:a + chunk] = dh.min(axis=1)
+    return np.where(np.isfinite(out), out, np.nan)
+
+
+def report_png(result: PlanResult) -> bytes:
+    """The report picture: plan view, altitude over time, closest co-altitude pair vs H."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    H = result.parameters["separation_h_m"]
+    V = result.parameters["separation_v_m"]
+    orig, plan = result.original, result.tracks
+    names = [tr.name for tr in plan]
+    fig = plt.figure(figsize=(15, 9.5), dpi=110, layout="constrained")
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.05, 1], height_ratios=[1, 1])
+    ax_xy = fig.add_subplot(gs[:, 0])
+    ax_z = fig.add_subplot(gs[0, 1])
+    ax_s = fig.add_subplot(gs[1, 1])
+    colours = plt.get_cmap("tab10")
+    few = len(plan) <= 10
+    for n, (a, b) in enumerate(zip(orig, plan, strict=True)):
+        col = colours(n % 10)
+        ax_xy.plot(a.enu_m[:, 0], a.enu_m[:, 1], "--", color=col, lw=1, alpha=0.6)
+        ax_xy.plot(b.enu_m[:, 0], b.enu_m[:, 1], "-", color=col, lw=1.8,
+                   label=names[n] if few else None)
+        ax_xy.plot(*b.enu_m[0, :2], "^", color=col, ms=8)
+        ax_z.plot(a.t_s, a.enu_m[:, 2], "--", color=col, lw=1, alpha=0.6)
+        ax_z.plot(b.t_s, b.enu_m[:, 2], "-", color=col, lw=1.8, label=names[n] if few else None)
+    ins = [s for s in result.inserted if s.role == "avoidance"]
+    if ins:
+        p = np.array([s.enu_m for s in ins])
+        ax_xy.plot(p[:, 0], p[:, 1], "o", mfc="none", mec="k", ms=9,
+                   label="avoidance point (t'_m + t'')")
+        ax_z.plot([s.t_s for s in ins], p[:, 2], "o", mfc="none", mec="k", ms=9)
+    for det, tracks, mark, lab in ((result.before, orig, "X", "conflict before planning"),
+                                   (result.after, plan, "P", "conflict remaining")):
+        first = True
+        for pr in det.conflicts:
+            for w in pr.windows:
+                for k in (pr.i, pr.j):
+                    q = tracks[k].position_at(w.t_min_s)
+                    ax_xy.plot(q[0], q[1], mark, color="red" if mark == "X" else "black",
+                               ms=11, label=lab if first else None)
+                    ax_z.plot(w.t_min_s, q[2], mark, color="red" if mark == "X" else "black",
+                              ms=11)
+                    first = False
+                ax_z.axvspan(w.start_s, w.end_s, color="red" if mark == "X" else "black",
+                             alpha=0.12)
+    ax_xy.set_xlabel("east (m)")
+    ax_xy.set_ylabel("north (m)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.grid(alpha=0.3)
+    ax_xy.set_title("Plan view: planned (solid), original (dashed), start ▲")
+    ax_xy.legend(loc="best", fontsize=9)
+    ax_z.set_xlabel("time on the shared clock (s)")
+    ax_z.set_ylabel("altitude above origin (m)")
+    ax_z.set_title("Altitude over time (shaded: conflict windows)")
+    ax_z.grid(alpha=0.3)
+    if few:
+        ax_z.legend(loc="best", fontsize=9)
+    t0 = min(tr.start_s for tr in orig + plan)
+    t1 = max(tr.end_s for tr in orig + plan)
+    ts = np.linspace(t0, t1, int(min(6000, max(200, (t1 - t0) * 20))))
+    if len(plan) >= 2:
+        so = closest_coaltitude_separation(orig, ts, V)
+        sp = closest_coaltitude_separation(plan, ts, V)
+        ax_s.plot(ts, so, "--", color="grey", lw=1.2, label="original")
+        ax_s.plot(ts, sp, "-", color="tab:blue", lw=1.8, label="planned")
+        ax_s.fill_between(ts, 0, H, where=np.nan_to_num(sp, nan=np.inf) < H, color="black",
+                          alpha=0.25, label="planned conflict")
+        ax_s.fill_between(ts, 0, H, where=np.nan_to_num(so, nan=np.inf) < H, color="red",
+                          alpha=0.12, label="original conflict")
+        top = np.nanmax(np.concatenate([so, sp, [H * 3]]))
+        ax_s.set_ylim(0, min(top * 1.05, max(8 * H, 50.0)))
+    ax_s.axhline(H, color="red", lw=1.5, label=f"H = {H:g} m")
+    ax_s.set_xlabel("time on the shared clock (s)")
+    ax_s.set_ylabel("horizontal separation (m)")
+    ax_s.set_title(f"Closest pair within V = {V:g} m vertically (gaps: none is)")
+    ax_s.grid(alpha=0.3)
+    ax_s.legend(loc="upper right", fontsize=9)
+    verdict = "conflict-free (exact check)" if result.conflict_free else (
+        f"{sum(len(p.windows) for p in result.after.conflicts)} conflict window(s) remain")
+    fig.suptitle(f"gcs plan: {len(plan)} vehicles, H = {H:g} m, V = {V:g} m — {verdict}",
+                 fontsize=14)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
