@@ -234,7 +234,12 @@ class VehicleLink(abc.ABC):
     def on_position(self, fn: Callable[[VehicleLink], None]) -> Callable[[], None]:
         """Call ``fn(link)`` after each position update; returns a function that removes it."""
         self._position_listeners.append(fn)
-        return lambda: self._position_listeners.remove(fn)
+
+        def remove() -> None:
+            if fn in self._position_listeners:
+                self._position_listeners.remove(fn)
+
+        return remove
 
     def _notify_position(self) -> None:
         for fn in list(self._position_listeners):
