@@ -87,6 +87,7 @@ def wpl_text(mission: Mission) -> str:
         lines.append("\t".join([
             str(it.seq), str(it.current), str(it.frame), str(it.command),
             _g(it.param1), _g(it.param2), _g(it.param3), _g(it.param4),
-            f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", f"{it.z + 0.0:.3f}", str(it.autocontinue),
+            f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", f"{round(it.z, 3) + 0.0:.3f}",
+            str(it.autocontinue),
         ]))
     return "\n".join(lines) + "\n"

@@ -1,0 +1,83 @@
+"""``gcs plan``: deconflict recorded flights and write the plan folder (missions + report)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "plan",
+        help="deconflict recorded flights in 4D and export missions",
+        description="Revise recorded flights, plan avoidance (the paper's stage 3), check the "
+        "result exactly over continuous time and write per vehicle NAME.trajectory.csv, "
+        "NAME.plan, NAME.waypoints, plus report.json and report.png. Exit 0: conflict-free; "
+        "1: conflicts remain (files still written, conflicts printed); 2: bad input.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("flights", nargs="+", metavar="FLIGHT",
+                   help="recorded flight per vehicle (CSV t_s,lat_deg,lon_deg,alt_m, .tlog, "
+                   ".bin, .ulg); the vehicle is named after the file stem")
+    p.add_argument("--out", required=True, metavar="DIR", help="plan folder to write")
+    p.add_argument("--separation-h-m", type=float, default=5.0,
+                   help="horizontal radius of the protected cylinder (m)")
+    p.add_argument("--separation-v-m", type=float, default=2.0,
+                   help="half-height of the protected cylinder (m)")
+    p.add_argument("--tolerance-m", type=float, default=1.0,
+                   help="revision tolerance: max deviation of the revised track at any time (m)")
+    p.add_argument("--step-s", type=float, default=1.0,
+                   help="spacing of the planner's computation times t'_m (s)")
+    p.add_argument("--priority", default=None, metavar="NAME,...",
+                   help="vehicle names, highest priority first (keeps its path); "
+                   "default: the order of FLIGHT")
+    p.add_argument("--no-revise", dest="revise", action="store_false",
+                   help="plan the flights as recorded, without revision")
+    p.add_argument("--max-speed-h-m-s", type=float, default=10.0,
+                   help="fastest horizontal speed the vehicles fly (m/s)")
+    p.add_argument("--max-speed-v-m-s", type=float, default=3.0,
+                   help="fastest vertical speed the vehicles fly (m/s)")
+    p.add_argument("--takeoff-alt-m", type=float, default=5.0,
+                   help="lowest takeoff altitude above home in the missions (m)")
+    p.add_argument("--end", choices=("land", "rtl"), default="land",
+                   help="how each mission ends")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from gcs.deconflict.pipeline import plan_files
+    from gcs.errors import InputError
+
+    for flag in ("separation_h_m", "separation_v_m", "step_s", "max_speed_h_m_s",
+                 "max_speed_v_m_s"):
+        if not getattr(args, flag) > 0:
+            raise InputError(f"--{flag.replace('_', '-')} must be positive")
+    if args.tolerance_m < 0:
+        raise InputError("--tolerance-m must not be negative")
+    priority = [n.strip() for n in args.priority.split(",") if n.strip()] if args.priority else None
+    out = plan_files(
+        args.flights, args.out,
+        separation_h_m=args.separation_h_m, separation_v_m=args.separation_v_m,
+        tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
+        revise=args.revise, max_speed_h_m_s=args.max_speed_h_m_s,
+        max_speed_v_m_s=args.max_speed_v_m_s, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
+    )
+    res = out.result
+    names = [tr.name for tr in res.tracks]
+    print(f"{len(names)} vehicles; conflicts before planning: "
+          f"{sum(len(p.windows) for p in res.before.conflicts)} window(s)")
+    for m in res.manoeuvres:
+        what = (f"detour {tuple(round(x, 2) for x in m.displacement_m)} m over "
+                f"t = {m.window_s[0]:.2f}..{m.window_s[1]:.2f} s" if m.kind == "detour"
+                else f"delay {m.delay_s:g} s at t = {m.window_s[0]:.2f} s")
+        print(f"  {names[m.vehicle]} gives way to {names[m.against]}: {what} "
+              f"(predicted CPA t = {m.t_cpa_s:.2f} s, miss {m.miss_m:.2f} m, {m.source})")
+    for w in out.warnings:
+        print(f"  warning: {w}")
+    print(f"wrote {len(out.files)} files to {out.out_dir}")
+    if out.conflict_free:
+        print("verdict: conflict-free (exact check over continuous time)")
+        return 0
+    print(f"verdict: {len(out.remaining)} conflict window(s) remain:")
+    for line in out.remaining:
+        print(f"  {line}")
+    return 1
