@@ -1,0 +1,110 @@
+"""Upload + read-back verification on simulated PX4 and ArduPilot vehicles, and its failures."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.errors import UploadError
+from gcs.export import mission_items
+from gcs.fly.fleet import Fleet
+from gcs.fly.link import FaultyLink
+from gcs.fly.testing import free_udp_base
+from gcs.fly.upload import compare_missions, to_link_items, upload_all, upload_one
+
+HOME = (47.3977, 8.5456, 488.0)
+SPEEDUP = 5.0
+
+
+def _track(name, east0_m):
+    o = GeodeticOrigin(*HOME)
+    t = np.array([0.0, 3.0, 8.0, 14.0, 20.0])
+    enu = np.array([(0, 0, 0), (0, 0, 5), (15, 0, 5), (15, 12, 7), (0, 12, 7)], float)
+    enu[:, 0] += east0_m
+    return Trajectory(t, enu, o, name)
+
+
+def _missions(fleet, tracks):
+    return [to_link_items(mission_items(tr, autopilot=link.autopilot.name))
+            for link, tr in zip(fleet.links, tracks, strict=True)]
+
+
+@pytest.fixture
+async def fleet2():
+    from gcs.sim import SimFleet
+
+    async with SimFleet(2, autopilot=["px4", "ardupilot"], base_port=free_udp_base(2),
+                        home=HOME, spacing_m=10.0, speedup=SPEEDUP) as sim:
+        async with Fleet(sim.endpoints, names=["a", "b"], time_scale=SPEEDUP) as fleet:
+            yield sim, fleet
+
+
+async def test_upload_and_verify_px4_and_ardupilot(fleet2):
+    _sim, fleet = fleet2
+    assert [link.autopilot.name for link in fleet.links] == ["px4", "ardupilot"]
+    tracks = [_track("a", 0.0), _track("b", 10.0)]
+    missions = _missions(fleet, tracks)
+    # ArduPilot carries a home placeholder at seq 0: one item more
+    assert len(missions[1]) == len(missions[0]) + 1
+    progress = []
+    res = await upload_all(fleet.links, missions, progress=progress.append)
+    assert [r.vehicle for r in res] == ["a", "b"]
+    assert [r.items for r in res] == [len(m) for m in missions]
+    assert any("verified (2/2 ready)" in p for p in progress)
+    # what the vehicles hold is what was sent (read back independently of upload_all)
+    for link, items in zip(fleet.links, missions, strict=True):
+        compare_missions(items, await link.download_mission(), vehicle=link.name,
+                         from_seq=link.autopilot.compare_from_seq)
+
+
+async def test_rejected_upload_names_the_vehicle_and_nobody_is_ready(fleet2):
+    sim, fleet = fleet2
+    missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+    sim.vehicles[1].faults.reject_next_upload()
+    with pytest.raises(UploadError) as ei:
+        await upload_all(fleet.links, missions)
+    assert ei.value.vehicle == "b"
+    assert "vehicle b" in str(ei.value)
+
+
+async def test_link_drop_during_upload(fleet2):
+    sim, fleet = fleet2
+    missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+
+    # The link goes silent as the transfer starts (the heartbeat watchdog has not noticed
+    # yet, so the upload is attempted and must fail on its own deadline).
+    sim.vehicles[0].faults.link_silence(60.0 * SPEEDUP)
+    assert fleet.links[0].state.link_alive
+    with pytest.raises(UploadError) as ei:
+        await upload_one(fleet.links[0], missions[0], timeout_s=3.0)
+    assert ei.value.vehicle == "a"
+
+
+async def test_readback_mismatch_is_an_error(fleet2):
+    _sim, fleet = fleet2
+    missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+
+    class Tampering(FaultyLink):
+        async def download_mission(self):
+            got = await self.inner.download_mission()
+            got[3] = dataclasses.replace(got[3], z=got[3].z + 1.0)
+            return got
+
+    link = Tampering(fleet.links[0])
+    with pytest.raises(UploadError) as ei:
+        await upload_all([link, fleet.links[1]], missions)
+    assert ei.value.vehicle == "a" and "seq 3" in str(ei.value)
+
+
+def test_compare_missions_tolerates_float32_and_skips_home():
+    tr = _track("a", 0.0)
+    sent = to_link_items(mission_items(tr, autopilot="ardupilot"))
+    got = [dataclasses.replace(it) for it in sent]
+    got[0] = dataclasses.replace(got[0], x=0, y=0, z=0.0)  # ArduPilot rewrote home
+    got[2] = dataclasses.replace(got[2], param2=float(np.float32(got[2].param2)))
+    compare_missions(sent, got, vehicle="a", from_seq=1)
+    with pytest.raises(UploadError):
+        compare_missions(sent, got, vehicle="a", from_seq=0)
+    with pytest.raises(UploadError, match="2 mission items"):
+        compare_missions(sent, got[:2], vehicle="a")
