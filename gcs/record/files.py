@@ -166,11 +166,6 @@ def checked_track(path: Path, s: Samples, *, name: str) -> Trajectory:
     return Trajectory.from_geodetic(s.t_s, s.lat_deg, s.lon_deg, s.alt_m, name=name)
 
 
-def departure_index(t_s: np.ndarray, armed_t_s: float | None) -> int:
-    """Index of the first sample at or after arming (0 when arming is unknown)."""
-    if armed_t_s is None:
-        return 0
-    return int(np.searchsorted(t_s, armed_t_s, side="left"))
 
 
 def pick_system(
