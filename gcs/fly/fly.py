@@ -386,6 +386,8 @@ async def _conformance_loop(fleet, links, planned, records, missions, opt: FlyOp
                 if k in monitor.held:
                     continue
                 plan_t = t - records[k].schedule_shift_s
+                if plan_t > planned[k].track.end_s:
+                    continue  # past the plan's end: landing, nothing left to time
                 c = conformance(planned[k].track, p, plan_t)
                 records[k].timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
