@@ -487,6 +487,7 @@ class VehicleEndpoint:
         ap = self.ap
         C = mavlink
         follow_up = None
+        log.debug("vehicle %d: command %d %s frame %s", ap.system_id, cmd, p, frame)
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             force = abs(p[1] - FORCE_MAGIC) < 0.5
             result = ap.arm(force=force) if p[0] >= 0.5 else ap.disarm(force=force)
@@ -548,6 +549,7 @@ class VehicleEndpoint:
             result, follow_up = ACCEPTED, self._home_position()
         else:
             result = UNSUPPORTED
+        log.debug("vehicle %d: command %d -> result %d", ap.system_id, cmd, result)
         self._ack(cmd, result, addr, msg)
         if follow_up is not None:
             self.send(follow_up, addr)

@@ -1,0 +1,321 @@
+"""An unmodified MAVSDK 4.x client against the simulator, for both flavours."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+import pymap3d
+import pytest
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
+from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync, MissionRawError
+from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.sim import SimFleet
+
+from .simtools import horizontal_distance_m, wait_until
+
+SPEEDUP = 10.0
+HOME = (47.397742, 8.545594, 488.0)
+
+
+class Client:
+    """One MAVSDK connection to one simulated vehicle, plugins created up front."""
+
+    def __init__(self, mavsdk, system):
+        self.mavsdk = mavsdk
+        self.system = system
+        self.telemetry = TelemetryAsync(system)
+        self.action = ActionAsync(system)
+        self.mission = MissionRawAsync(system)
+        self.manual = ManualControlAsync(system)
+        self.param = ParamAsync(system)
+        self.progress = None
+        self._tasks: list[asyncio.Task] = []
+
+    def follow_progress(self) -> None:
+        async def run():
+            async for p in self.mission.subscribe_mission_progress():
+                self.progress = (p.current, p.total)
+
+        self._tasks.append(asyncio.create_task(run()))
+
+    async def close(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await t
+
+    async def wait_armable(self) -> None:
+        async def ok():
+            return (await self.telemetry.health()).is_armable
+
+        await wait_until(ok, timeout_s=5, what="is_armable")
+
+    async def wait_alt(self, above_m: float, *, timeout_s: float = 5.0) -> None:
+        async def ok():
+            return (await self.telemetry.position()).relative_altitude_m > above_m
+
+        await wait_until(ok, timeout_s=timeout_s, what=f"altitude above {above_m} m")
+
+    async def wait_disarmed(self, *, timeout_s: float = 10.0) -> None:
+        async def ok():
+            return not await self.telemetry.armed()
+
+        await wait_until(ok, timeout_s=timeout_s, what="landed and disarmed")
+
+
+@contextlib.asynccontextmanager
+async def connected(fleet: SimFleet):
+    """One Mavsdk instance with a connection per vehicle; yields a Client per vehicle."""
+    async with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as m:
+        for url in fleet.endpoints:
+            await m.add_any_connection(url.replace("0.0.0.0", "127.0.0.1"))
+        async def all_seen():
+            return len(await m.get_systems()) >= fleet.count
+
+        await wait_until(all_seen, timeout_s=10, what="all systems discovered")
+        systems = {await s.get_system_id(): s for s in await m.get_systems()}
+
+        async def types_known():
+            # A system appears with its first message; its autopilot type with its first
+            # HEARTBEAT, which may come a moment later.
+            for s in systems.values():
+                if (await s.autopilot_type()).name in ("GENERIC", "UNKNOWN"):
+                    return False
+            return True
+
+        await wait_until(types_known, timeout_s=10, what="autopilot types")
+        clients = [Client(m, systems[i + 1]) for i in range(fleet.count)]
+        try:
+            yield clients
+        finally:
+            for c in clients:
+                await c.close()
+
+
+def offset(home, east_m: float, north_m: float) -> tuple[int, int]:
+    lat, lon, _ = pymap3d.enu2geodetic(east_m, north_m, 0.0, home[0], home[1], home[2])
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def mission_items(home, *, ardupilot: bool) -> list[MissionItem]:
+    """Takeoff, speed, waypoint with hold, speed, waypoint, land: like gcs.export encodes."""
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    mis = mavlink.MAV_FRAME_MISSION
+    hx, hy = offset(home, 0, 0)
+    ax, ay = offset(home, 0, 20)
+    bx, by = offset(home, 15, 20)
+    rows = [
+        (rel, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, hx, hy, 5.0),
+        (mis, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 6.0, 0, 0, 0.0),
+        (rel, mavlink.MAV_CMD_NAV_WAYPOINT, 1.0, 1.0, ax, ay, 5.0),
+        (mis, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 4.0, 0, 0, 0.0),
+        (rel, mavlink.MAV_CMD_NAV_WAYPOINT, 0.0, 1.0, bx, by, 7.0),
+        (rel, mavlink.MAV_CMD_NAV_LAND, 0, 0, bx, by, 0.0),
+    ]
+    if ardupilot:
+        rows.insert(0, (mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, hx, hy,
+                        home[2]))
+    items = []
+    for seq, (frame, cmd, p1, p2, x, y, z) in enumerate(rows):
+        p3 = -1.0 if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED else 0.0
+        items.append(MissionItem(seq, frame, cmd, 1 if seq == 0 else 0, 1, float(p1), float(p2),
+                                 p3, float("nan") if cmd != mavlink.MAV_CMD_DO_CHANGE_SPEED
+                                 else 0.0, x, y, z, 0))
+    return items
+
+
+async def take_off(c: Client, flavour: str, alt_m: float = 3.0) -> None:
+    await c.wait_armable()
+    await c.action.set_takeoff_altitude(alt_m)
+    await c.action.arm()  # for ArduPilot, MAVSDK itself switches to GUIDED before the takeoff
+    await c.action.takeoff()
+    await c.wait_alt(alt_m - 0.8)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_discovery_telemetry_arm_takeoff_land(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
+                        seed=1) as fleet, connected(fleet) as (c,):
+        expected = "PX4" if flavour == "px4" else "ARDUPILOT"
+        assert (await c.system.autopilot_type()).name == expected
+        await c.wait_armable()
+        pos = await c.telemetry.position()
+        assert horizontal_distance_m(pos.latitude_deg, pos.longitude_deg, *HOME[:2]) < 3.0
+        home = await c.telemetry.home()
+        assert home.absolute_altitude_m == pytest.approx(HOME[2], abs=0.5)
+        assert not await c.telemetry.in_air()
+        await take_off(c, flavour)
+        assert await c.telemetry.in_air()
+        assert fleet.vehicles[0].true_state().enu_m[2] > 2.0
+        await c.action.land()
+        await c.wait_disarmed()
+        assert fleet.vehicles[0].true_state().in_air is False
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_mission_raw_upload_download_fly_to_completion(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
+                        seed=2) as fleet, connected(fleet) as (c,):
+        items = mission_items(HOME, ardupilot=flavour == "ardupilot")
+        c.follow_progress()
+        await c.mission.upload_mission(items)
+        back = await c.mission.download_mission()
+        assert len(back) == len(items)
+        first = 1 if flavour == "ardupilot" else 0
+        for a, b in zip(items[first:], back[first:], strict=True):
+            assert (a.command, a.x, a.y, a.z, a.param1) == (b.command, b.x, b.y, b.z, b.param1)
+        await take_off(c, flavour, alt_m=5.0)
+        start_seq = first + 1  # the item after the takeoff, as the fleet starts missions
+        await c.mission.set_current_mission_item(start_seq)
+        await c.mission.start_mission()
+
+        async def done():
+            return c.progress is not None and c.progress[0] == c.progress[1] == len(items)
+
+        await wait_until(done, timeout_s=15, what="mission progress to completion")
+        await c.wait_disarmed()
+        truth = fleet.vehicles[0].true_state()
+        bx, by = offset(HOME, 15, 20)
+        assert horizontal_distance_m(truth.lat_deg, truth.lon_deg, bx / 1e7, by / 1e7) < 1.5
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_pause_resume_and_rtl(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
+                        seed=3) as fleet, connected(fleet) as (c,):
+        items = mission_items(HOME, ardupilot=flavour == "ardupilot")
+        await c.mission.upload_mission(items)
+        await take_off(c, flavour, alt_m=5.0)
+        await c.mission.start_mission()
+        v = fleet.vehicles[0]
+
+        async def moving_north():
+            return v.true_state().enu_m[1] > 5.0
+
+        await wait_until(moving_north, timeout_s=5, what="flying the first leg")
+        await c.mission.pause_mission()
+        await fleet.sleep_sim(3.0)
+        a = v.true_state().enu_m
+        await fleet.sleep_sim(3.0)
+        b = v.true_state().enu_m
+        assert abs(b[1] - a[1]) < 0.5, "paused vehicle kept moving"
+        assert b[1] < 19.0
+        await c.mission.start_mission()
+
+        async def passed():
+            return v.true_state().enu_m[1] > 19.0
+
+        await wait_until(passed, timeout_s=5, what="resumed mission reaching the waypoint")
+        await c.action.return_to_launch()
+        assert (await c.telemetry.flight_mode()).name in ("RETURN_TO_LAUNCH", "MISSION", "HOLD")
+        await c.wait_disarmed(timeout_s=20)
+        end = v.true_state().enu_m
+        assert abs(end[0]) < 1.0 and abs(end[1]) < 1.0, "RTL did not land at home"
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_manual_control_moves_vehicle(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP / 2,
+                        seed=4) as fleet, connected(fleet) as (c,):
+        await take_off(c, flavour, alt_m=4.0)
+        await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+        await c.manual.start_position_control()
+        v = fleet.vehicles[0]
+        start = v.true_state().enu_m
+        for _ in range(10):  # forward stick (the vehicle faces north after takeoff)
+            await c.manual.set_manual_control_input(0.6, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.05)
+        moved = v.true_state().enu_m
+        assert moved[1] - start[1] > 2.0, "forward stick did not move the vehicle north"
+        for _ in range(10):  # centred sticks: it stops and holds
+            await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.05)
+        a = v.true_state().enu_m
+        for _ in range(6):
+            await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.05)
+        b = v.true_state().enu_m
+        assert abs(b[1] - a[1]) < 0.5 and abs(b[2] - start[2]) < 1.0
+
+
+async def test_three_vehicles_discovered_and_fly_together(base_port_for):
+    port = base_port_for(3)
+    async with SimFleet(3, base_port=port, home=HOME, spacing_m=10.0, speedup=SPEEDUP,
+                        seed=5) as fleet, connected(fleet) as clients:
+        assert [await c.system.get_system_id() for c in clients] == [1, 2, 3]
+        for c in clients:
+            await c.wait_armable()
+
+            async def has_position(c=c):
+                return (await c.telemetry.position()).latitude_deg == (
+                    await c.telemetry.position()).latitude_deg  # NaN until the first message
+
+            await wait_until(has_position, timeout_s=5, what="position")
+        positions = [await c.telemetry.position() for c in clients]
+        for i, p in enumerate(positions):
+            e, _n, _ = pymap3d.geodetic2enu(p.latitude_deg, p.longitude_deg, HOME[2], *HOME)
+            assert e == pytest.approx(10.0 * i, abs=2.0)
+        async with asyncio.TaskGroup() as tg:
+            for c in clients:
+                tg.create_task(take_off(c, "px4", alt_m=3.0))
+        assert all(v.true_state().in_air for v in fleet.vehicles)
+        async with asyncio.TaskGroup() as tg:
+            for c in clients:
+                tg.create_task(c.action.land())
+        for c in clients:
+            await c.wait_disarmed()
+
+
+async def test_arm_refused_until_ready(base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, speedup=1.0, ready_after_s=30.0) as fleet, \
+            connected(fleet) as (c,):
+        assert not (await c.telemetry.health()).is_armable
+        with pytest.raises(ActionError) as e:
+            await c.action.arm()
+        # TEMPORARILY_REJECTED on the wire; MAVSDK reports it as a refusal, not a timeout.
+        assert e.value.result.name in ("COMMAND_DENIED", "BUSY"), e.value.result.name
+        assert not fleet.vehicles[0].true_state().armed
+
+
+async def test_params_read_and_set_change_speed_limit(base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
+        assert await c.param.get_param_float("MPC_XY_CRUISE") == pytest.approx(5.0)
+        await c.param.set_param_float("MPC_XY_CRUISE", 7.5)
+        assert fleet.vehicles[0].autopilot.settings.cruise_h_m_s == pytest.approx(7.5)
+        assert await c.param.get_param_int("MAV_SYS_ID") == 1
+
+
+async def test_rejected_upload_fault(base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
+        fleet.vehicles[0].faults.reject_next_upload()
+        items = mission_items(HOME, ardupilot=False)
+        with pytest.raises(MissionRawError):
+            await c.mission.upload_mission(items)
+        await c.mission.upload_mission(items)  # only the next one is rejected
+        assert len(await c.mission.download_mission()) == len(items)
+
+
+async def test_low_battery_fault_returns_to_launch(base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
+        await take_off(c, "px4", alt_m=4.0)
+        fleet.vehicles[0].faults.low_battery()
+
+        async def rtl():
+            return (await c.telemetry.flight_mode()).name == "RETURN_TO_LAUNCH"
+
+        await wait_until(rtl, timeout_s=5, what="RTL after low battery")
+        assert (await c.telemetry.battery()).remaining_percent < 15.0
