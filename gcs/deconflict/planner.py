@@ -286,9 +286,12 @@ def _detour(track: Trajectory, d_m: np.ndarray, t_in_s: float, t_out_s: float, t
             ramp_s: float) -> tuple[Trajectory, list[tuple[float, str]]] | None:
     """Steps 2, 7, 8: the track displaced by ``d_m`` over the window, with ramps either side.
 
-    The displacement is 0 at ``t_in - ramp`` and ``t_out + ramp`` and ``d_m`` between ``t_in`` and
-    ``t_out``; the paper's avoidance point (at the CPA time) lies on that plateau. Returns None when
-    the ramps would move the first or last point (a vehicle on the ground).
+    Between ``t_in`` and ``t_out`` every point moves by ``d_m``; the paper's avoidance point P
+    (at the CPA time t'_m + t'') lies on that plateau. The ramps are straight lines from the
+    track's point at ``t_in - ramp`` to the displaced one at ``t_in`` (and back after ``t_out``):
+    breakpoints inside a ramp are dropped, so a detour that follows another one bridges from it
+    instead of stacking a second dip on its way back. Returns None when a ramp would move the
+    first or last point (a vehicle on the ground).
     """
     a, b = _snap(t_in_s - ramp_s), _snap(t_in_s)
     e, f = _snap(t_out_s), _snap(t_out_s + ramp_s)
@@ -298,11 +301,18 @@ def _detour(track: Trajectory, d_m: np.ndarray, t_in_s: float, t_out_s: float, t
         a, f = min(a, _snap(b - ramp_s)), max(f, _snap(e + ramp_s))
     if a <= track.start_s or f >= track.end_s:
         return None
-    times, added = _merge_times(track.t_s, [a, b, c, e, f])
-    prof = np.interp(times, [a, b, e, f], [0.0, 1.0, 1.0, 0.0])
-    pos = track.position_at(times) + prof[:, None] * d_m[None, :]
+    ts = track.t_s
+    keep = ~(((ts > a) & (ts < b)) | ((ts > e) & (ts < f)))
+    kept = ts[keep]
+    new_t = [t for t in (a, b, c, e, f) if not np.any(np.abs(kept - t) < TIME_GRID_S * 0.999)]
+    times = np.unique(np.concatenate([kept, new_t]))
+    times = times[np.concatenate([[True], np.diff(times) >= TIME_GRID_S * 0.999])]
+    pos = track.position_at(times)
+    on_plateau = (times >= b - 1e-9) & (times <= e + 1e-9)
+    pos[on_plateau] += d_m
     roles = {a: "ramp", f: "ramp", b: "plateau", e: "plateau", c: "avoidance"}
-    return track.replace(t_s=times, enu_m=pos), [(t, roles.get(t, "plateau")) for t in added]
+    added = [(float(t), roles[t]) for t in new_t if np.any(np.abs(times - t) < 1e-9)]
+    return track.replace(t_s=times, enu_m=pos), added
 
 
 def _hover(track: Trajectory, t_hold_s: float, delay_s: float) -> Trajectory:
@@ -413,7 +423,7 @@ class _Planner:
         for d in _candidates(miss, c, self.h, self.v, self.buffer):
             dh, dz = float(np.hypot(d[0], d[1])), abs(float(d[2]))
             ramp0 = max(dh / self.vmax_h, dz / self.vmax_v, 2 * TIME_GRID_S)
-            for ramp in (ramp0 * 1.25, ramp0 * 2.5, ramp0 * 5.0):
+            for ramp in ramp0 * np.array([1.0, 1.5, 2.5, 4.0, 8.0]):
                 got = _detour(track, d, t_in, t_out, t_cpa, ramp)
                 if got is None or not self._feasible(g, got[0]):
                     continue
@@ -440,6 +450,21 @@ class _Planner:
                 return True
         return False
 
+    def _whole_window(self, g: int, k: int, t_in: float, t_out: float) -> tuple[float, float]:
+        """The predicted window grown to the exact one it belongs to.
+
+        The prediction only sees the current segments, so its window ends where either segment
+        ends; the conflict may go on. Clearing the whole window at once saves sweeps.
+        """
+        pair = np.array([(min(g, k), max(g, k))])
+        det = detect(self.tracks, separation_h_m=self.h, separation_v_m=self.v, near_m=0.0,
+                     pairs=pair)
+        for p in det.conflicts:
+            for w in p.windows:
+                if w.start_s <= t_out + 1e-9 and w.end_s >= t_in - 1e-9:
+                    t_in, t_out = min(t_in, w.start_s), max(t_out, w.end_s)
+        return t_in, t_out
+
     # ---- step 9: the paper's pass over one pair ----------------------------------------------
 
     def paper_pass(self, g: int, k: int) -> int:
@@ -461,7 +486,7 @@ class _Planner:
                 break
             m = int(hits[0])
             t_in, t_out = cylinder_window(r[m], c[m], self.h, self.v, 0.0, left[m])
-            t_in, t_out = float(t_m[m] + t_in), float(t_m[m] + t_out)
+            t_in, t_out = self._whole_window(g, k, float(t_m[m] + t_in), float(t_m[m] + t_out))
             t_cpa = float(t_m[m] + t2[m])
             if self.resolve(g, k, float(t_m[m]), t_in, t_out, t_cpa, miss[m], c[m],
                             "prediction"):

@@ -159,6 +159,8 @@ def mission_items(
     leg_v = np.abs(d[:, 2])
     last_wp: int | None = None  # index into items of the latest NAV_WAYPOINT
     wp_points: list[int] = []
+    fast_h: list[tuple[int, float]] = []
+    fast_v: list[tuple[int, float]] = []
     for i in range(1, len(track)):
         L = math.hypot(leg_h[i - 1], leg_v[i - 1])
         if leg_h[i - 1] < HOVER_M and leg_v[i - 1] < HOVER_M:
@@ -175,12 +177,10 @@ def mission_items(
         vs = leg_v[i - 1] / dt[i - 1]
         hs = leg_h[i - 1] / dt[i - 1]
         if max_speed_h_m_s is not None and hs > max_speed_h_m_s * (1 + 1e-6):
-            warnings.append(f"{track.name}: leg to point {i} needs {hs:.1f} m/s horizontally, "
-                            f"more than {max_speed_h_m_s:g} m/s: clamped, it will arrive late")
+            fast_h.append((i, hs))
             speed = min(speed, math.hypot(max_speed_h_m_s, vs))
         if max_speed_v_m_s is not None and vs > max_speed_v_m_s * (1 + 1e-6):
-            warnings.append(f"{track.name}: leg to point {i} needs {vs:.1f} m/s vertically, "
-                            f"more than {max_speed_v_m_s:g} m/s: it will arrive late")
+            fast_v.append((i, vs))
         add(MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED, 1.0, max(speed, MIN_SPEED_M_S), -1.0, 0.0)
         add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0.0, acceptance_radius_m, 0.0,
             yaw, _deg7(lat[i]), _deg7(lon[i]), rel[i])
@@ -191,4 +191,13 @@ def mission_items(
             y=_deg7(lon[-1]), z=0.0)
     else:
         add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    for fast, how, limit, what in ((fast_h, "horizontally", max_speed_h_m_s, "clamped, "),
+                                   (fast_v, "vertically", max_speed_v_m_s, "")):
+        if fast:
+            legs = ", ".join(str(i) for i, _ in fast[:8]) + (", ..." if len(fast) > 8 else "")
+            warnings.append(
+                f"{track.name}: {len(fast)} leg(s) (to points {legs}) need up to "
+                f"{max(v for _, v in fast):.1f} m/s {how}, more than {limit:g} m/s: "
+                f"{what}they will arrive late"
+            )
     return Mission(items, takeoff_seq, start_seq, tuple(wp_points), tuple(warnings))

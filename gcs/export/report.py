@@ -87,6 +87,7 @@ def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
                 ],
                 "detours": [
                     {"avoids": names[m.against], "source": m.source, "t_m_s": _f(m.t_m_s),
+                     "avoidance_point_enu_m": [_f(x) for x in tr.position_at(m.t_cpa_s)],
                      "t_cpa_s": _f(m.t_cpa_s), "predicted_miss_m": _f(m.miss_m),
                      "window_s": [_f(m.window_s[0]), _f(m.window_s[1])],
                      "displacement_m": [_f(x) for x in m.displacement_m],
@@ -166,12 +167,17 @@ def report_png(result: PlanResult) -> bytes:
         ax_xy.plot(*b.enu_m[0, :2], "^", color=col, ms=8)
         ax_z.plot(a.t_s, a.enu_m[:, 2], "--", color=col, lw=1, alpha=0.6)
         ax_z.plot(b.t_s, b.enu_m[:, 2], "-", color=col, lw=1.8, label=names[n] if few else None)
-    ins = [s for s in result.inserted if s.role == "avoidance"]
-    if ins:
-        p = np.array([s.enu_m for s in ins])
-        ax_xy.plot(p[:, 0], p[:, 1], "o", mfc="none", mec="k", ms=9,
+    det_m = [m for m in result.manoeuvres if m.kind == "detour"]
+    if det_m:
+        p = np.array([plan[m.vehicle].position_at(m.t_cpa_s) for m in det_m])
+        ax_xy.plot(p[:, 0], p[:, 1], "o", mfc="none", mec="k", ms=10, mew=1.5,
                    label="avoidance point (t'_m + t'')")
-        ax_z.plot([s.t_s for s in ins], p[:, 2], "o", mfc="none", mec="k", ms=9)
+        ax_z.plot([m.t_cpa_s for m in det_m], p[:, 2], "o", mfc="none", mec="k", ms=10, mew=1.5)
+    for m in result.manoeuvres:
+        if m.kind == "delay":
+            q = plan[m.vehicle].position_at(m.window_s[0])
+            ax_z.plot([m.window_s[0], m.window_s[1]], [q[2], q[2]], "-", color="k", lw=4,
+                      alpha=0.5, solid_capstyle="butt")
     for det, tracks, mark, lab in ((result.before, orig, "X", "conflict before planning"),
                                    (result.after, plan, "P", "conflict remaining")):
         first = True
@@ -194,7 +200,7 @@ def report_png(result: PlanResult) -> bytes:
     ax_xy.legend(loc="best", fontsize=9)
     ax_z.set_xlabel("time on the shared clock (s)")
     ax_z.set_ylabel("altitude above origin (m)")
-    ax_z.set_title("Altitude over time (shaded: conflict windows)")
+    ax_z.set_title("Altitude over time (shaded: conflict windows; bar: delay)")
     ax_z.grid(alpha=0.3)
     if few:
         ax_z.legend(loc="best", fontsize=9)
@@ -217,7 +223,7 @@ def report_png(result: PlanResult) -> bytes:
     ax_s.set_ylabel("horizontal separation (m)")
     ax_s.set_title(f"Closest pair within V = {V:g} m vertically (gaps: none is)")
     ax_s.grid(alpha=0.3)
-    ax_s.legend(loc="upper right", fontsize=9)
+    ax_s.legend(loc="best", fontsize=9, framealpha=0.9)
     verdict = "conflict-free (exact check)" if result.conflict_free else (
         f"{sum(len(p.windows) for p in result.after.conflicts)} conflict window(s) remain")
     fig.suptitle(f"gcs plan: {len(plan)} vehicles, H = {H:g} m, V = {V:g} m — {verdict}",
