@@ -8,7 +8,7 @@ from gcs.core.trajectory import Trajectory
 from gcs.errors import InputError
 from gcs.revise.outliers import find_outliers
 from gcs.revise.simplify import Mode, _check, deviations_m, douglas_peucker
-from gcs.revise.smooth import smooth
+from gcs.revise.smoothing import smooth
 
 
 @dataclass(frozen=True, eq=False)
