@@ -44,7 +44,8 @@ class ConflictWindow:
     Attributes
     ----------
     start_s, end_s : float
-        Window, seconds on the plan's clock (clipped to the span of the tracks).
+        Window, seconds on the plan's clock, within the span of all tracks checked together
+        (before and after it nothing moves: a window touching an end goes on beyond it).
     min_distance_m : float
         Smallest 3D distance inside the window, metres, reached at ``t_min_s``.
     t_min_s : float
@@ -248,7 +249,11 @@ def _narrow_phase(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
     local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
     from_i = local < ni[pid]
     src = np.where(from_i, packed.off[ia][pid] + local, packed.off[ja][pid] + local - ni[pid])
-    t = packed.t[src]
+    # every pair is looked at over the whole plan span: a conflict between two vehicles that
+    # have both landed lasts until the last vehicle lands, not only until the later of the two
+    ends = np.repeat(np.arange(len(pairs)), 2)
+    pid = np.concatenate([pid, ends])
+    t = np.concatenate([packed.t[src], np.tile([packed.t0, packed.t1], len(pairs))])
     order = np.lexsort((t, pid))
     pid, t = pid[order], t[order]
     keep = np.ones(t.size, dtype=bool)

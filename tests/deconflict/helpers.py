@@ -1,0 +1,52 @@
+"""Track builders and an independent sampled checker shared by the deconfliction tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+
+ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+
+
+def track(points, name="v"):
+    """Trajectory from ``(t_s, east_m, north_m, up_m)`` rows."""
+    a = np.asarray(points, dtype=float)
+    return Trajectory(a[:, 0], a[:, 1:], ORIGIN, name)
+
+
+def sampled(tracks, t_s, h_m=5.0, v_m=2.0):
+    """Dense-sampled reference: per pair (i, j) the inside mask and distances at ``t_s``."""
+    pos = np.stack([tr.position_at(t_s) for tr in tracks], axis=1)
+    out = {}
+    for i in range(len(tracks)):
+        for j in range(i + 1, len(tracks)):
+            d = pos[:, j] - pos[:, i]
+            dh = np.hypot(d[:, 0], d[:, 1])
+            dz = np.abs(d[:, 2])
+            out[i, j] = ((dh < h_m) & (dz < v_m), dh, dz, np.linalg.norm(d, axis=1))
+    return out
+
+
+def random_crossing_tracks(rng, n, *, span_m=120.0, duration_s=40.0, points=4, alt_m=10.0):
+    """``n`` tracks through a common area, each taking off, crossing it, landing."""
+    out = []
+    for k in range(n):
+        ang = rng.uniform(0, 2 * np.pi)
+        start = np.array([np.cos(ang), np.sin(ang)]) * span_m / 2 + rng.normal(0, 5, 2)
+        end = -start + rng.normal(0, 10, 2)
+        mids = [start + (end - start) * f + rng.normal(0, 8, 2)
+                for f in np.sort(rng.uniform(0.15, 0.85, points - 2))]
+        xy = np.vstack([start, *mids, end])
+        alt = alt_m + rng.normal(0, 1.0, len(xy))
+        t_air = np.linspace(4.0, duration_s - 4.0, len(xy)) + rng.uniform(-2, 2)
+        t_air = np.maximum.accumulate(t_air + np.arange(len(xy)) * 1e-3)
+        t = np.concatenate([[t_air[0] - 3.0], t_air, [t_air[-1] + 3.0]])
+        pts = np.column_stack([
+            t,
+            np.concatenate([[xy[0, 0]], xy[:, 0], [xy[-1, 0]]]),
+            np.concatenate([[xy[0, 1]], xy[:, 1], [xy[-1, 1]]]),
+            np.concatenate([[0.0], alt, [0.0]]),
+        ])
+        out.append(track(pts - [[min(0.0, t[0]), 0, 0, 0]], name=f"v{k}"))
+    return out
