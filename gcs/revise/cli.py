@@ -9,7 +9,7 @@ from gcs.core.trackcsv import write_track_csv
 from gcs.errors import InputError
 from gcs.record import read_track
 from gcs.revise.revision import revise
-from gcs.revise.simplify import MODES
+from gcs.revise.simplify import MODES, check_parameters
 
 
 def register(subparsers) -> None:
@@ -44,6 +44,12 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Revise every input; print one line per track. Returns the exit code."""
+    try:
+        check_parameters(args.tolerance_m, args.tolerance_v_m, args.mode)
+    except ValueError as e:
+        raise InputError(
+            str(e).replace("tolerance_", "--tolerance-").replace("_m ", "-m ")
+        ) from None
     paths = [Path(x) for x in args.inputs]
     names = [p.stem for p in paths]
     dup = sorted({n for n in names if names.count(n) > 1})

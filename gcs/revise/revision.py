@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from gcs.core.trajectory import Trajectory
 from gcs.errors import InputError
 from gcs.revise.outliers import find_outliers
-from gcs.revise.simplify import Mode, _check, deviations_m, douglas_peucker
+from gcs.revise.simplify import Mode, check_parameters, deviations_m, douglas_peucker
 from gcs.revise.smoothing import smooth
 
 
@@ -86,7 +86,7 @@ def revise(
         For a tolerance that is not a positive number of metres or an unknown mode.
     """
     try:
-        _check(tolerance_m, tolerance_v_m, mode)
+        check_parameters(tolerance_m, tolerance_v_m, mode)
     except ValueError as e:
         raise InputError(str(e)) from None
     n_in = len(track)

@@ -59,7 +59,8 @@ def _score(d: np.ndarray, mode: str, tol_h: float, tol_v: float | None) -> np.nd
     return np.maximum(dh, dv)
 
 
-def _check(tolerance_m: float, tolerance_v_m: float | None, mode: str) -> None:
+def check_parameters(tolerance_m: float, tolerance_v_m: float | None, mode: str) -> None:
+    """Raise ValueError for a tolerance that is not a positive number of metres or a bad mode."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     for name, tol in (("tolerance_m", tolerance_m), ("tolerance_v_m", tolerance_v_m)):
@@ -95,7 +96,7 @@ def douglas_peucker(
     numpy.ndarray of int, shape (K,)
         Sorted indices, always including 0 and N - 1 (K = N when N <= 2).
     """
-    _check(tolerance_m, tolerance_v_m, mode)
+    check_parameters(tolerance_m, tolerance_v_m, mode)
     t = np.asarray(t_s, dtype=float)
     p = np.asarray(enu_m, dtype=float)
     n = len(t)
