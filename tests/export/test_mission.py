@@ -1,0 +1,194 @@
+"""Mission encoding and the plan folder, checked with MAVSDK's and pymavlink's own loaders."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavwp
+
+from gcs.deconflict import plan
+from gcs.errors import ExportError, InputError
+from gcs.export import load_plan_dir, mission_items, write_plan_dir
+from gcs.export.mission import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_NAV_WAYPOINT,
+)
+
+from ..deconflict.helpers import track
+
+FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3",
+          "param4", "x", "y", "z")
+
+
+def _flight(name="v", dx=0.0):
+    # take off, fly, hover 6 s, fly on, land; a wait of 4 s before leaving
+    return track([(0, dx, 0, 0), (4, dx, 0, 0.05), (6, dx, 0, 8), (16, dx + 100, 0, 8),
+                  (22, dx + 100, 0, 8), (30, dx + 100, 60, 12), (34, dx + 100, 60, 0)], name)
+
+
+def _same(a, b, *, z_tol=1e-3):
+    """Items equal field by field (NaN == NaN; float32 on MAVSDK's side)."""
+    for f in FIELDS:
+        va, vb = getattr(a, f), getattr(b, f)
+        if isinstance(va, float) or isinstance(vb, float):
+            if math.isnan(va) or math.isnan(vb):
+                assert math.isnan(va) and math.isnan(vb), f
+            else:
+                assert vb == pytest.approx(va, rel=1e-6, abs=z_tol), f
+        else:
+            assert va == vb, f
+
+
+def _check_against_track(mission, tr):
+    """Waypoints sit on the track's points; speeds and holds reproduce its timing."""
+    lat, lon, alt = tr.geodetic()
+    rel = alt - alt[0]
+    items = mission.items
+    assert items[mission.takeoff_seq].command == MAV_CMD_NAV_TAKEOFF
+    assert mission.start_seq == mission.takeoff_seq + 1
+    wps = [it for it in items if it.command == MAV_CMD_NAV_WAYPOINT and it.frame == 3]
+    assert len(wps) == len(mission.waypoint_points)
+    for it, k in zip(wps, mission.waypoint_points, strict=True):
+        assert it.x == round(lat[k] * 1e7) and it.y == round(lon[k] * 1e7)
+        if k > 0:
+            assert it.z == pytest.approx(rel[k], abs=1e-6)
+    # fly it: every moving leg (trajectory point k-1 to k) at its DO_CHANGE_SPEED speed, then the
+    # hold; the waypoint before a leg is where point k-1 is, to within a hover's drift
+    t, pos_k, speed = tr.start_s, 0, None
+    for it in items[mission.start_seq:]:
+        if it.command == MAV_CMD_DO_CHANGE_SPEED:
+            assert (it.param1, it.param3) == (1.0, -1.0)
+            speed = it.param2
+        elif it.command == MAV_CMD_NAV_WAYPOINT:
+            k = mission.waypoint_points[wps.index(it)]
+            if k != pos_k:
+                assert np.linalg.norm(tr.enu_m[k - 1] - tr.enu_m[pos_k]) < 0.2
+                t += np.linalg.norm(tr.enu_m[k] - tr.enu_m[k - 1]) / speed
+                assert t == pytest.approx(tr.t_s[k], abs=1e-6)  # on time at every waypoint
+            t += it.param1
+            pos_k = k
+    assert t == pytest.approx(tr.end_s, abs=1e-6)
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot", "PX4", "ARDUPILOT"])
+def test_mission_layout_and_timing(autopilot):
+    tr = _flight()
+    m = mission_items(tr, autopilot=autopilot, takeoff_alt_m=5.0)
+    ap = autopilot.lower() == "ardupilot"
+    assert m.takeoff_seq == (1 if ap else 0)
+    if ap:  # home placeholder, AMSL, global frame
+        assert (m.items[0].frame, m.items[0].command) == (0, MAV_CMD_NAV_WAYPOINT)
+        assert m.items[0].z == pytest.approx(tr.geodetic()[2][0])
+    to = m.items[m.takeoff_seq]
+    assert to.z == pytest.approx(8.0)  # max(5, first airborne point's altitude)
+    assert [it.seq for it in m.items] == list(range(len(m.items)))
+    assert [it.current for it in m.items] == [1] + [0] * (len(m.items) - 1)
+    assert m.items[-1].command == MAV_CMD_NAV_LAND
+    _check_against_track(m, tr)
+    # the 4 s wait before leaving and the 6 s hover are hold times
+    holds = [it.param1 for it in m.items if it.command == MAV_CMD_NAV_WAYPOINT and it.param1 > 0]
+    assert holds == [pytest.approx(4.0), pytest.approx(6.0)]
+    rtl = mission_items(tr, autopilot=autopilot, end="rtl")
+    assert rtl.items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH
+
+
+def test_speed_limits_clamp_and_warn():
+    tr = track([(0, 0, 0, 0), (3, 0, 0, 10), (8, 100, 0, 10), (20, 100, 0, 0)], "fast")
+    m = mission_items(tr, max_speed_h_m_s=12.0, max_speed_v_m_s=3.0)
+    speeds = [it.param2 for it in m.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+    assert speeds[1] == pytest.approx(12.0)  # 20 m/s asked, 12 possible
+    assert len(m.warnings) == 2 and "20.0 m/s horizontally" in m.warnings[0]
+    assert "3.3 m/s vertically" in m.warnings[1]
+    with pytest.raises(ExportError, match="autopilot"):
+        mission_items(tr, autopilot="inav")
+
+
+@pytest.fixture()
+def plan_dir(tmp_path):
+    a = _flight("alpha")
+    b = track([(0, 50, -60, 0), (2, 50, -60, 8), (20, 50, 60, 8), (23, 50, 60, 0)], "bravo")
+    res = plan([a, b])
+    assert res.manoeuvres  # the plan changed something: inserted points or a delay
+    write_plan_dir(tmp_path / "out", res, inputs=[{"path": "a.csv"}, {"path": "b.csv"}],
+                   parameters={"tolerance_m": 1.0})
+    return tmp_path / "out", res
+
+
+def test_exported_files_load_in_mavsdk_and_pymavlink(plan_dir, mavsdk_importer):
+    out, res = plan_dir
+    for tr in res.tracks:
+        px4 = mission_items(tr, autopilot="px4")
+        apm = mission_items(tr, autopilot="ardupilot")
+        _check_against_track(px4, tr)
+        _check_against_track(apm, tr)
+        got = mavsdk_importer.qgc((out / f"{tr.name}.plan").read_text())
+        assert len(got) == len(px4.items)
+        for a, b in zip(px4.items, got, strict=True):
+            _same(a, b)
+        got = mavsdk_importer.mission_planner((out / f"{tr.name}.waypoints").read_text())
+        assert len(got) == len(apm.items)
+        for a, b in zip(apm.items, got, strict=True):
+            _same(a, b, z_tol=2e-3)
+        loader = mavwp.MAVWPLoader()
+        assert loader.load(str(out / f"{tr.name}.waypoints")) == len(apm.items)
+        for k, a in enumerate(apm.items):
+            w = loader.wp(k)
+            assert (w.seq, w.frame, w.command, w.current, w.autocontinue) == (
+                a.seq, a.frame, a.command, a.current, a.autocontinue)
+            assert w.x == pytest.approx(a.x / 1e7, abs=1e-9)
+            assert w.y == pytest.approx(a.y / 1e7, abs=1e-9)
+            assert w.z == pytest.approx(a.z, abs=1e-3)
+            assert w.param1 == pytest.approx(a.param1, rel=1e-7)
+            assert w.param2 == pytest.approx(a.param2, rel=1e-7)
+        doc = json.loads((out / f"{tr.name}.plan").read_text())
+        assert (doc["fileType"], doc["version"], doc["mission"]["version"]) == ("Plan", 1, 2)
+        lat, lon, alt = tr.geodetic()
+        assert doc["mission"]["plannedHomePosition"] == [
+            pytest.approx(lat[0], abs=1e-9), pytest.approx(lon[0], abs=1e-9),
+            pytest.approx(alt[0], abs=1e-3)]
+
+
+def test_plan_folder_round_trip(plan_dir):
+    out, res = plan_dir
+    bundle = load_plan_dir(out)
+    assert [pv.name for pv in bundle.vehicles] == ["alpha", "bravo"]
+    assert [pv.priority for pv in bundle.vehicles] == [0, 1]
+    assert (bundle.separation_h_m, bundle.separation_v_m) == (5.0, 2.0)
+    assert len({pv.track.origin for pv in bundle.vehicles}) == 1
+    for pv, tr in zip(bundle.vehicles, res.tracks, strict=True):
+        np.testing.assert_allclose(pv.track.t_s, tr.t_s, atol=1e-4)
+        np.testing.assert_allclose(pv.track.enu_m, tr.enu_m, atol=2e-3)
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["verdict"] == "conflict-free" and rep["conflict_free"] is True
+    assert rep["conflicts_before"] and not rep["conflicts_after"]
+    assert len(rep["separations_after"]) == 1
+    changed = [v for v in rep["vehicles"] if v["changes"]["detours"] or
+               v["changes"]["time_shifts"]]
+    assert [v["name"] for v in changed] == ["bravo"]
+    png = (out / "report.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_plan_folder_errors_name_the_file(plan_dir):
+    out, _ = plan_dir
+    csv = out / "bravo.trajectory.csv"
+    lines = csv.read_text().splitlines()
+    csv.write_text("\n".join([*lines[:3], "1.0,abc,8.5,400", *lines[4:]]) + "\n")
+    with pytest.raises(InputError, match=r"bravo\.trajectory\.csv: line 4"):
+        load_plan_dir(out)
+    csv.unlink()
+    with pytest.raises(InputError, match=r"bravo\.trajectory\.csv.*missing"):
+        load_plan_dir(out)
+    (out / "report.json").write_text("{not json")
+    with pytest.raises(InputError, match=r"report\.json"):
+        load_plan_dir(out)
+    (out / "report.json").unlink()
+    with pytest.raises(InputError, match=r"report\.json is missing"):
+        load_plan_dir(out)
+    with pytest.raises(InputError, match="does not exist"):
+        load_plan_dir(Path(out) / "nope")
