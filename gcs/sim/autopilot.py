@@ -134,6 +134,7 @@ class Autopilot:
         self._item_phase = ""
         self._item_timer_s = 0.0
         self._item_target: np.ndarray | None = None
+        self._item_start = np.zeros(3)
         self._manual = (0.0, 0.0, 0.5, 0.0)
         self._manual_t_s = -math.inf
         self._manual_hold: np.ndarray | None = None
@@ -579,11 +580,33 @@ class Autopilot:
             return (self._offboard_vel if self._offboard_vel is not None else np.zeros(3)), None
         return np.zeros(3), None
 
-    def _fly_to(self, target: np.ndarray, speed_m_s: float | None = None) -> np.ndarray:
+    def _fly_to(
+        self, target: np.ndarray, speed_m_s: float | None = None, pass_speed_m_s: float = 0.0
+    ) -> np.ndarray:
         speed = speed_m_s or self._target_speed_m_s or self.settings.cruise_h_m_s
         return velocity_towards(
-            self.body.pos_enu_m, target, speed_h_m_s=speed, limits=self.body.limits
-        )
+            self.body.pos_enu_m, target, speed_h_m_s=speed, limits=self.body.limits,
+            pass_speed_m_s=min(pass_speed_m_s, speed),
+        )  # fmt: skip
+
+    def _pass_speed(self, target: np.ndarray, speed_m_s: float) -> float:
+        """Speed to fly through the current waypoint at: the cosine of the turn onto the next
+        leg times the speed (0 for turns of 90 degrees or more, or when nothing follows)."""
+        items = self.mission
+        prev = self._item_start
+        for nxt in items[self.mission_current + 1:]:
+            if nxt.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and nxt.param2 > 0:
+                speed_m_s = min(speed_m_s, nxt.param2)
+                continue
+            if nxt.command not in (mavlink.MAV_CMD_NAV_WAYPOINT,):
+                return 0.0
+            after = item_target_enu_m(nxt, self.origin, target)
+            a, b = (target - prev)[:2], (after - target)[:2]
+            na, nb = float(np.hypot(*a)), float(np.hypot(*b))
+            if na < 0.5 or nb < 0.5:
+                return 0.0
+            return max(0.0, float(a @ b) / (na * nb)) * speed_m_s
+        return 0.0
 
     def _yaw_towards(self, target: np.ndarray) -> float | None:
         d = target[:2] - self.body.pos_enu_m[:2]
@@ -686,6 +709,7 @@ class Autopilot:
             self._item_phase = "go"
             self._item_timer_s = 0.0
             self._item_target = item_target_enu_m(item, self.origin, pos)
+            self._item_start = pos.copy()
             if cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
                 self._item_target[:2] = pos[:2]
             if cmd == mavlink.MAV_CMD_NAV_LAND and item.x == 0 and item.y == 0:
@@ -746,7 +770,8 @@ class Autopilot:
                 else:
                     return self._complete_item(pos)
             else:
-                return self._fly_to(target, speed), self._yaw_towards(target)
+                pass_speed = 0.0 if hold_s > 0 else self._pass_speed(target, speed)
+                return self._fly_to(target, speed, pass_speed), self._yaw_towards(target)
         if self._item_phase == "hold":
             self._item_timer_s -= dt_s
             if self._item_timer_s <= 0:

@@ -265,6 +265,7 @@ def velocity_towards(
     speed_h_m_s: float,
     limits: Limits,
     gain_1_s: float = 1.0,
+    pass_speed_m_s: float = 0.0,
 ) -> np.ndarray:
     """Ground velocity that flies a straight 3D line to ``target_enu_m`` and stops on it.
 
@@ -272,6 +273,8 @@ def velocity_towards(
     (so both arrive together), and when that would exceed the vertical limit the horizontal speed
     is reduced instead. Near the target the speed ramps down so the vehicle can stop within its
     acceleration limit (``sqrt(2 a d)``) and then as ``gain_1_s * distance`` to settle.
+    ``pass_speed_m_s`` > 0 is for a waypoint the vehicle flies through rather than stops at (the
+    next leg goes on in about the same direction): the ramp ends at that speed instead of zero.
 
     Returns
     -------
@@ -284,8 +287,8 @@ def velocity_towards(
     vh_cap = min(
         speed_h_m_s,
         limits.speed_h_m_s,
-        math.sqrt(2.0 * 0.8 * limits.accel_h_m_s2 * dist_h),
-        gain_1_s * dist_h,
+        math.sqrt(pass_speed_m_s**2 + 2.0 * 0.8 * limits.accel_h_m_s2 * dist_h),
+        pass_speed_m_s + gain_1_s * dist_h,
     )
     vz_cap = min(v_max_z, math.sqrt(2.0 * 0.8 * limits.accel_v_m_s2 * abs(dz)), gain_1_s * abs(dz))
     out = np.zeros(3)
