@@ -102,12 +102,13 @@ class Detection:
     separation_h_m, separation_v_m : float
         Protected cylinder: horizontal radius and half-height, metres.
     near_m : float
-        Pairs are listed in ``pairs`` when they may come closer than this (3D, box test); every
+        Pairs are listed in ``pairs`` when they conflict or come closer than this (3D, m); every
         pair left out stays at least ``near_m`` apart at all times. ``inf``: all pairs listed.
     pairs : tuple of PairSeparation
         Sorted by ``(i, j)``; always includes every pair in conflict.
     candidate_pairs : int
-        Pairs that went to the narrow phase (the broad phase's output).
+        Pairs the broad phase passed on to the slab-wise narrow phase (all pairs for
+        ``near_m = inf``).
     """
 
     names: tuple[str, ...]
@@ -173,12 +174,19 @@ class _Packed:
 # ---- broad phase -------------------------------------------------------------------------------
 
 
+#: Aim for slabs about this long (s) ...
+_SLAB_S = 10.0
+#: ... but no more slabs than this in all (tracks x slabs boxes).
+_MAX_BOXES = 2_000_000
+
+
 def _slab_edges(packed: _Packed, count: int) -> np.ndarray:
     span = packed.t1 - packed.t0
-    # About four breakpoints per track per slab keeps boxes tight without too many slabs.
-    per_track = float(packed.n.mean())
-    slabs = int(np.clip(math.ceil(per_track / 4.0), 1, 4096)) if span > 0 else 1
-    return np.linspace(packed.t0, packed.t1 if span > 0 else packed.t0 + 1.0, slabs + 1)
+    if span <= 0:
+        return np.array([packed.t0, packed.t0 + 1.0])
+    # Short slabs keep boxes tight (a vehicle moves ~100 m in 10 s); the cap bounds the work.
+    slabs = int(np.clip(math.ceil(span / _SLAB_S), 1, max(1, _MAX_BOXES // max(count, 1))))
+    return np.linspace(packed.t0, packed.t1, slabs + 1)
 
 
 def _boxes(packed: _Packed, count: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,9 +209,8 @@ def _boxes(packed: _Packed, count: int, edges: np.ndarray) -> tuple[np.ndarray, 
     return lo.reshape(count, s, 3), hi.reshape(count, s, 3)
 
 
-def _broad_phase(packed: _Packed, count: int, grow_m: np.ndarray) -> np.ndarray:
-    """Candidate pairs (P, 2), ``i < j``, whose grown boxes overlap in some slab."""
-    edges = _slab_edges(packed, count)
+def _broad_phase(packed: _Packed, count: int, edges: np.ndarray, grow_m: np.ndarray):
+    """Candidate ``(i, j, slab)`` triples, ``i < j``, whose grown boxes overlap in that slab."""
     lo, hi = _boxes(packed, count, edges)
     s = edges.size - 1
     lo = (lo - grow_m / 2).reshape(-1, 3)
@@ -226,10 +233,9 @@ def _broad_phase(packed: _Packed, count: int, grow_m: np.ndarray) -> np.ndarray:
     ia, ib = order[a], order[b]
     ok = (lo[ia, 1] <= hi[ib, 1]) & (lo[ib, 1] <= hi[ia, 1])
     ok &= (lo[ia, 2] <= hi[ib, 2]) & (lo[ib, 2] <= hi[ia, 2])
-    ok &= track[ia] != track[ib]
-    ta, tb = track[ia[ok]], track[ib[ok]]
-    code = np.unique(np.minimum(ta, tb) * count + np.maximum(ta, tb))
-    return np.stack([code // count, code % count], axis=1)
+    ta, tb, sl = track[ia[ok]], track[ib[ok]], slab[ia[ok]]
+    i, j = np.minimum(ta, tb), np.maximum(ta, tb)
+    return i, j, sl
 
 
 def _all_pairs(count: int) -> np.ndarray:
@@ -240,69 +246,79 @@ def _all_pairs(count: int) -> np.ndarray:
 # ---- narrow phase ------------------------------------------------------------------------------
 
 
-def _narrow_phase(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
-    """Exact per-interval geometry for every candidate pair; returns flat arrays per interval."""
-    ia, ja = pairs[:, 0], pairs[:, 1]
-    ni, nj = packed.n[ia], packed.n[ja]
-    cnt = ni + nj
-    pid = np.repeat(np.arange(len(pairs)), cnt)
+def _intervals(packed: _Packed, ia, ja, first_i, cnt_i, first_j, cnt_j, t_lo, t_hi):
+    """Merged breakpoints per group and the linear relative motion on every interval between.
+
+    Group ``g`` looks at tracks ``ia[g]``, ``ja[g]`` between ``t_lo[g]`` and ``t_hi[g]``, using
+    the breakpoints ``first_i[g] .. first_i[g] + cnt_i[g]`` of one (global indices into the
+    packed arrays) and likewise of the other.
+
+    Returns
+    -------
+    pid, t, rel : merged breakpoints (group id, time, relative position j - i)
+    ipid, ta, tb, dp, dv : per interval (group id, start, end, relative position at start,
+        relative velocity)
+    """
+    groups = ia.size
+    cnt = cnt_i + cnt_j
+    pid = np.repeat(np.arange(groups), cnt)
     local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    from_i = local < ni[pid]
-    src = np.where(from_i, packed.off[ia][pid] + local, packed.off[ja][pid] + local - ni[pid])
-    # every pair is looked at over the whole plan span: a conflict between two vehicles that
-    # have both landed lasts until the last vehicle lands, not only until the later of the two
-    ends = np.repeat(np.arange(len(pairs)), 2)
-    pid = np.concatenate([pid, ends])
-    t = np.concatenate([packed.t[src], np.tile([packed.t0, packed.t1], len(pairs))])
+    from_i = local < cnt_i[pid]
+    src = np.where(from_i, first_i[pid] + local, first_j[pid] + local - cnt_i[pid])
+    pid = np.concatenate([pid, np.repeat(np.arange(groups), 2)])
+    t = np.concatenate([packed.t[src], np.column_stack([t_lo, t_hi]).ravel()])
     order = np.lexsort((t, pid))
     pid, t = pid[order], t[order]
     keep = np.ones(t.size, dtype=bool)
     keep[1:] = (pid[1:] != pid[:-1]) | (t[1:] > t[:-1])
     pid, t = pid[keep], t[keep]
-    pi = packed.position(ia[pid], t)
-    pj = packed.position(ja[pid], t)
-    rel = pj - pi
-    # intervals between consecutive merged breakpoints of the same pair
-    same = pid[1:] == pid[:-1]
-    a = np.flatnonzero(same)
-    ipid = pid[a]
+    rel = packed.position(ja[pid], t) - packed.position(ia[pid], t)
+    a = np.flatnonzero(pid[1:] == pid[:-1])
     ta, tb = t[a], t[a + 1]
-    dt = tb - ta
     dp = rel[a]
-    dv = (rel[a + 1] - rel[a]) / dt[:, None]
-    # single-point evaluations cover pairs with no interval at all (both tracks one point)
-    return pid, t, rel, ipid, ta, tb, dp, dv
+    dv = (rel[a + 1] - rel[a]) / (tb - ta)[:, None]
+    return pid, t, rel, pid[a], ta, tb, dp, dv
 
 
-def _reduce_min(groups: int, gid: np.ndarray, value: np.ndarray, when: np.ndarray):
-    """Per group minimum of ``value`` and the ``when`` at it (groups without entries: inf)."""
+def _group_min(groups: int, gid: np.ndarray, value: np.ndarray, when: np.ndarray):
+    """Per group minimum of ``value`` (``gid`` sorted) and the ``when`` at its first minimum."""
     best = np.full(groups, np.inf)
     t_best = np.full(groups, np.nan)
     if value.size == 0:
         return best, t_best
-    order = np.lexsort((value, gid))
-    g, v, w = gid[order], value[order], when[order]
-    first = np.ones(g.size, dtype=bool)
-    first[1:] = g[1:] != g[:-1]
-    best[g[first]] = v[first]
-    t_best[g[first]] = w[first]
+    starts = np.flatnonzero(np.concatenate([[True], gid[1:] != gid[:-1]]))
+    mins = np.minimum.reduceat(value, starts)
+    g = gid[starts]
+    best[g] = mins
+    at = np.flatnonzero(value == np.repeat(mins, np.diff(np.append(starts, value.size))))
+    first = at[np.concatenate([[True], gid[at][1:] != gid[at][:-1]])]
+    t_best[gid[first]] = when[first]
     return best, t_best
 
 
-def _evaluate(packed: _Packed, names, pairs: np.ndarray, h_m: float, v_m: float):
+def _evaluate(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
+    """Exact separations and windows of ``pairs`` over the whole span."""
     P = len(pairs)
-    pid, t, rel, ipid, ta, tb, dp, dv = _narrow_phase(packed, pairs, h_m, v_m)
-    # minima over intervals (relative time from interval start) and at breakpoints
+    ia, ja = pairs[:, 0], pairs[:, 1]
+    pid, t, rel, ipid, ta, tb, dp, dv = _intervals(
+        packed, ia, ja, packed.off[ia], packed.n[ia], packed.off[ja], packed.n[ja],
+        np.full(P, packed.t0), np.full(P, packed.t1))
+    # minima over the intervals (end points included); pairs without any interval (everything
+    # at one instant) use their single breakpoint
     dh, th = closest_approach(dp[:, :2], dv[:, :2], 0.0, tb - ta)
     dz, tz = closest_approach(dp[:, 2:], dv[:, 2:], 0.0, tb - ta)
     d3, t3 = closest_approach(dp, dv, 0.0, tb - ta)
-    pt_h = np.linalg.norm(rel[:, :2], axis=1)
-    pt_z = np.abs(rel[:, 2])
-    pt_3 = np.linalg.norm(rel, axis=1)
-    gid = np.concatenate([ipid, pid])
-    min_h, t_min_h = _reduce_min(P, gid, np.concatenate([dh, pt_h]), np.concatenate([ta + th, t]))
-    min_z, t_min_z = _reduce_min(P, gid, np.concatenate([dz, pt_z]), np.concatenate([ta + tz, t]))
-    min_3, t_min_3 = _reduce_min(P, gid, np.concatenate([d3, pt_3]), np.concatenate([ta + t3, t]))
+    min_h, t_min_h = _group_min(P, ipid, dh, ta + th)
+    min_z, t_min_z = _group_min(P, ipid, dz, ta + tz)
+    min_3, t_min_3 = _group_min(P, ipid, d3, ta + t3)
+    lone = ~np.isfinite(min_3)
+    if lone.any():
+        q = np.flatnonzero(lone)
+        at = np.searchsorted(pid, q)
+        min_h[q] = np.hypot(rel[at, 0], rel[at, 1])
+        min_z[q] = np.abs(rel[at, 2])
+        min_3[q] = np.linalg.norm(rel[at], axis=1)
+        t_min_h[q] = t_min_z[q] = t_min_3[q] = t[at]
 
     # conflict windows: per interval, then joined where they touch
     t_in, t_out = cylinder_window(dp, dv, h_m, v_m, 0.0, tb - ta)
@@ -310,7 +326,6 @@ def _evaluate(packed: _Packed, names, pairs: np.ndarray, h_m: float, v_m: float)
     wp = ipid[hit]
     w_in = ta[hit] + t_in[hit]
     w_out = ta[hit] + t_out[hit]
-    # also: a pair whose tracks are single points (no interval) but sits inside the cylinder
     windows: dict[int, list[ConflictWindow]] = {}
     if wp.size:
         wd, wt = closest_approach(dp[hit], dv[hit], t_in[hit], t_out[hit])
@@ -331,30 +346,60 @@ def _evaluate(packed: _Packed, names, pairs: np.ndarray, h_m: float, v_m: float)
                     min_horizontal_m=float(wh[s0:s1].min()),
                 )
             )
-    # pairs of single-point tracks (no interval): inside the cylinder forever
-    single = np.setdiff1d(np.arange(P), ipid)
-    for q in single:
+    for q in np.flatnonzero(lone):
         if min_h[q] < h_m and min_z[q] < v_m:
-            windows[int(q)] = [
-                ConflictWindow(packed.t0, packed.t1, float(min_3[q]), float(t_min_3[q]),
-                               float(min_h[q]))
-            ]
-    out = []
-    for q in range(P):
-        out.append(
-            PairSeparation(
-                i=int(pairs[q, 0]),
-                j=int(pairs[q, 1]),
-                min_horizontal_m=float(min_h[q]),
-                t_min_horizontal_s=float(t_min_h[q]),
-                min_vertical_m=float(min_z[q]),
-                t_min_vertical_s=float(t_min_z[q]),
-                min_distance_m=float(min_3[q]),
-                t_min_distance_s=float(t_min_3[q]),
-                windows=tuple(windows.get(q, ())),
-            )
+            windows[int(q)] = [ConflictWindow(packed.t0, packed.t1, float(min_3[q]),
+                                              float(t_min_3[q]), float(min_h[q]))]
+    return [
+        PairSeparation(
+            i=int(pairs[q, 0]), j=int(pairs[q, 1]),
+            min_horizontal_m=float(min_h[q]), t_min_horizontal_s=float(t_min_h[q]),
+            min_vertical_m=float(min_z[q]), t_min_vertical_s=float(t_min_z[q]),
+            min_distance_m=float(min_3[q]), t_min_distance_s=float(t_min_3[q]),
+            windows=tuple(windows.get(q, ())),
         )
-    return out
+        for q in range(P)
+    ]
+
+
+def _screen(packed: _Packed, count: int, h_m: float, v_m: float, near_m: float,
+            want: np.ndarray | None) -> tuple[np.ndarray, int]:
+    """Pairs that conflict or come within ``near_m``, found slab by slab; and the candidates."""
+    edges = _slab_edges(packed, count)
+    grow = np.array([max(h_m, near_m), max(h_m, near_m), max(v_m, near_m)])
+    # boxes grown by grow/2 each overlap iff the boxes are within grow of each other per axis
+    i, j, sl = _broad_phase(packed, count, edges, grow)
+    code = (i * count + j) * (edges.size - 1) + sl
+    code = np.unique(code)
+    if want is not None:
+        wcode = np.minimum(want[:, 0], want[:, 1]) * count + np.maximum(want[:, 0], want[:, 1])
+        code = code[np.isin(code // (edges.size - 1), wcode)]
+    sl = code % (edges.size - 1)
+    pair = code // (edges.size - 1)
+    i, j = pair // count, pair % count
+    candidates = int(np.unique(pair).size)
+    if code.size == 0:
+        return np.zeros((0, 2), dtype=np.int64), candidates
+    # each track's breakpoints strictly inside each candidate slab
+    t0, t1 = edges[sl], edges[sl + 1]
+
+    def inside(k):
+        a = np.searchsorted(packed.key, (t0 - packed.t0) + k * packed.band, side="right")
+        b = np.searchsorted(packed.key, (t1 - packed.t0) + k * packed.band, side="left")
+        a = np.clip(a, packed.off[k], packed.off[k] + packed.n[k])
+        b = np.clip(b, a, packed.off[k] + packed.n[k])
+        return a, b - a
+
+    fi, ci = inside(i)
+    fj, cj = inside(j)
+    _, _, _, ipid, ta, tb, dp, dv = _intervals(packed, i, j, fi, ci, fj, cj, t0, t1)
+    t_in, t_out = cylinder_window(dp, dv, h_m, v_m, 0.0, tb - ta)
+    hit = ipid[t_in < t_out]
+    if np.isfinite(near_m) and near_m > 0:
+        d3, _ = closest_approach(dp, dv, 0.0, tb - ta)
+        hit = np.concatenate([hit, ipid[d3 < near_m]])
+    found = np.unique(pair[np.unique(hit)])
+    return np.stack([found // count, found % count], axis=1), candidates
 
 
 def _check(tracks: Sequence[Trajectory]) -> list[Trajectory]:
@@ -388,7 +433,7 @@ def detect(
     separation_v_m : float
         Half-height of the protected cylinder, metres.
     near_m : float
-        Besides the conflicts, list the exact minimum distances of every pair that may come
+        Besides the conflicts, list the exact minimum distances of every pair that comes
         within this 3D distance (metres). ``inf`` (default) lists all pairs; for large fleets a
         finite value (e.g. ``2 * separation_h_m``) keeps the work proportional to the encounters.
     pairs : array (P, 2) of int, optional
@@ -408,21 +453,20 @@ def detect(
     if count < 2:
         return empty
     packed = _Packed(tracks)
+    want = None if pairs is None else np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     if math.isinf(near_m):
         cand = _all_pairs(count)
+        if want is not None:
+            wcode = np.minimum(want[:, 0], want[:, 1]) * count + np.maximum(want[:, 0],
+                                                                            want[:, 1])
+            cand = cand[np.isin(cand[:, 0] * count + cand[:, 1], wcode)]
+        screened = len(cand)
     else:
-        grow = np.array([max(h_m, near_m), max(h_m, near_m), max(v_m, near_m)])
-        # Boxes grown by ``grow/2`` each overlap iff the boxes are within ``grow`` per axis.
-        cand = _broad_phase(packed, count, grow)
-    if pairs is not None:
-        want = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-        wcode = np.minimum(want[:, 0], want[:, 1]) * count + np.maximum(want[:, 0], want[:, 1])
-        ccode = cand[:, 0] * count + cand[:, 1]
-        cand = cand[np.isin(ccode, wcode)]
+        cand, screened = _screen(packed, count, h_m, v_m, float(near_m), want)
     if len(cand) == 0:
-        return empty
-    result = _evaluate(packed, names, cand, h_m, v_m)
-    return Detection(names, h_m, v_m, float(near_m), tuple(result), len(cand))
+        return Detection(names, h_m, v_m, float(near_m), (), screened)
+    result = _evaluate(packed, cand, h_m, v_m)
+    return Detection(names, h_m, v_m, float(near_m), tuple(result), screened)
 
 
 def detect_conflicts(tracks: Sequence[Trajectory], *, separation_h_m: float = 5.0,
