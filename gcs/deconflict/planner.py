@@ -549,6 +549,7 @@ def plan(
     buffer_m: float = 0.5,
     max_sweeps: int = 8,
     max_delay_s: float = 60.0,
+    near_m: float | None = None,
 ) -> PlanResult:
     """Plan avoidance for ``tracks`` (the paper's stage 3) and verify the result exactly.
 
@@ -573,6 +574,9 @@ def plan(
         Iteration cap on sweeps over the conflicting pairs.
     max_delay_s : float
         Longest delay the time-shift fallback gives a vehicle at once, seconds.
+    near_m : float, optional
+        ``before``/``after`` list the exact separations of pairs within this distance (m) and
+        of all conflicts. Default: every pair up to 100 vehicles, else pairs within 10 H.
 
     Returns
     -------
@@ -589,7 +593,9 @@ def plan(
         raise PlanError("maximum speeds must be positive")
     rank = _ranks(names, priority)
     h_m, v_m = float(separation_h_m), float(separation_v_m)
-    before = detect(tracks, separation_h_m=h_m, separation_v_m=v_m)
+    if near_m is None:
+        near_m = math.inf if len(tracks) <= 100 else 10.0 * h_m
+    before = detect(tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=near_m)
     pl = _Planner(tracks, rank, h_m, v_m, float(step_s), float(max_speed_h_m_s),
                   float(max_speed_v_m_s), float(buffer_m), float(max_delay_s))
     det = before
@@ -608,7 +614,7 @@ def plan(
             det = detect(pl.tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=0.0)
         if added == 0:
             break
-    after = detect(pl.tracks, separation_h_m=h_m, separation_v_m=v_m)
+    after = detect(pl.tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=near_m)
     params = {
         "separation_h_m": h_m, "separation_v_m": v_m, "step_s": float(step_s),
         "priority": [names[k] for k in sorted(range(len(names)), key=lambda n: rank[n])],
