@@ -73,7 +73,9 @@ class AvoidanceState:
         Position, metres ENU.
     role : str
         ``"avoidance"`` (the paper's P at t'_m + t''), ``"plateau"`` (window entry/exit at the
-        same displacement) or ``"ramp"`` (where the displacement starts/ends).
+        same displacement), ``"ramp"`` (where the displacement starts/ends), ``"hover"`` (end of
+        a delay) or ``"shifted"`` (an input point moved later by a delay). ``against`` is -1
+        for shifted points.
     """
 
     vehicle: int
@@ -111,6 +113,8 @@ class Manoeuvre:
         Seconds of delay (0 for a detour).
     swapped : bool
         True when the higher-priority vehicle had to give way because the other could not.
+    points : tuple of (float, str)
+        Times (s) and roles of the points this change inserted.
     """
 
     vehicle: int
@@ -124,6 +128,7 @@ class Manoeuvre:
     displacement_m: tuple[float, float, float]
     delay_s: float
     swapped: bool = False
+    points: tuple[tuple[float, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -431,7 +436,8 @@ class _Planner:
                     self.tracks[g] = got[0]
                     self.manoeuvres.append(Manoeuvre(
                         g, k, "detour", source, t_m, t_cpa, float(np.linalg.norm(miss)),
-                        (t_in, t_out), tuple(float(x) for x in d), 0.0, swapped))
+                        (t_in, t_out), tuple(float(x) for x in d), 0.0, swapped,
+                        tuple(got[1])))
                     return True
         # time-shift fallback: hover (or wait on the ground) just before the conflict
         t_hold = min(t_m, t_in - self.step)
@@ -525,15 +531,17 @@ def _inserted(original: Sequence[Trajectory], planned: Sequence[Trajectory],
     for n, (a, b) in enumerate(zip(original, planned, strict=True)):
         if a is b or (len(a) == len(b) and np.array_equal(a.t_s, b.t_s)):
             continue
-        against = {m.vehicle: m.against for m in manoeuvres}
+        made: dict[float, tuple[int, str]] = {}
+        for m in manoeuvres:
+            if m.vehicle == n:
+                for t, role in m.points:
+                    made[round(t, 6)] = (m.against, role)
+                if m.kind == "delay":
+                    made[round(m.window_s[1], 6)] = (m.against, "hover")
         new = ~np.isin(np.round(b.t_s, 6), np.round(a.t_s, 6))
         for t, p in zip(b.t_s[new], b.enu_m[new], strict=True):
-            role = "plateau"
-            for m in manoeuvres:
-                if m.vehicle == n and m.kind == "detour" and abs(m.t_cpa_s - t) < TIME_GRID_S:
-                    role = "avoidance"
-            out.append(AvoidanceState(n, against.get(n, -1), float(t),
-                                      tuple(float(x) for x in p), role))
+            against, role = made.get(round(float(t), 6), (-1, "shifted"))
+            out.append(AvoidanceState(n, against, float(t), tuple(float(x) for x in p), role))
     return out
 
 
