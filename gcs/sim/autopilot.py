@@ -125,6 +125,8 @@ class Autopilot:
         self.mission_current = 0
         self.mission_finished = False
         self.mission_speed_m_s: float | None = None
+        #: Pilot / offboard input older than this (and half of it for offboard) counts as lost,
+        #: simulated s. The fleet scales it with the speedup: clients send at wall-clock rates.
         self.manual_timeout_s = 1.0
         self.failsafe_low_battery = False
         self._events: list[Event] = []
@@ -276,7 +278,7 @@ class Autopilot:
         """MAV_CMD_DO_SET_MODE / mode switch; ACCEPTED or DENIED."""
         if mode is Mode.MISSION:
             return self.start_mission()
-        if mode is Mode.OFFBOARD and self.t_s - self._offboard_t_s > 0.5:
+        if mode is Mode.OFFBOARD and self.t_s - self._offboard_t_s > 0.5 * self.manual_timeout_s:
             self._text("Switching to Offboard is currently not available", SEV_CRITICAL)
             return DENIED
         if mode in (Mode.TAKEOFF,):
@@ -415,9 +417,10 @@ class Autopilot:
         self.set_mission(mission_type, [])
 
     def _home_item(self) -> MissionItem:
+        # ArduPilot reports home as item 0 in frame 0 (GLOBAL, AMSL) even over MISSION_ITEM_INT.
         lat, lon, alt = self.geodetic(self.home_enu_m)
         return MissionItem(
-            0, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1,
+            0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1,
             0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), alt,
         )  # fmt: skip
 
@@ -530,9 +533,7 @@ class Autopilot:
 
     def _on_touchdown(self) -> None:
         if self.mode is Mode.LAND or self.mode is Mode.RTL:
-            self._rtl_phase = ""
-            if not self.flavour.is_px4:
-                self._enter(Mode.LAND)
+            self._rtl_phase = ""  # both autopilots stay in RTL / LAND once down, and disarm
 
     def _check_battery(self) -> None:
         s = self.settings
@@ -571,7 +572,7 @@ class Autopilot:
         if mode in (Mode.POSCTL, Mode.ALTCTL, Mode.MANUAL, Mode.STABILIZED):
             return self._manual_velocity(dt_s)
         if mode is Mode.OFFBOARD:
-            if self.t_s - self._offboard_t_s > 0.5:
+            if self.t_s - self._offboard_t_s > 0.5 * self.manual_timeout_s:
                 self._text("Offboard setpoints lost: holding", SEV_WARNING)
                 self._enter(Mode.HOLD)
                 return np.zeros(3), None

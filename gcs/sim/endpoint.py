@@ -229,6 +229,8 @@ class VehicleEndpoint:
         self._cache_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def _default_hz(self, msg_id: int) -> float:
+        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION and not self.ap.flavour.is_px4:
+            return 0.0  # ArduPilot sends HOME_POSITION only when it changes or is requested
         hz = DEFAULT_RATES_HZ.get(msg_id, 0.0)
         return self.telemetry_rate_hz if hz is None else hz
 
