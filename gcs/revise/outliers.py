@@ -8,7 +8,8 @@ samples are compared with the line through the next two). A sample is an outlier
 is larger than ``min_spike_m`` *and* the acceleration is more than ``max_accel_m_s2`` -- the
 first condition spares GPS noise at high rates, the second spares real manoeuvres at low rates.
 Only the worst sample of a neighbourhood goes in one round (its neighbours look bad only because
-of it), and rounds repeat until nothing more is found. Every round is vectorised.
+of it), and rounds repeat until nothing more is found; after the first, a round only looks at
+the few samples around those just dropped (nothing else changed). Every round is vectorised.
 """
 
 from __future__ import annotations
@@ -19,28 +20,33 @@ import numpy as np
 END_FACTOR = 1.6
 
 
-def _gaps(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Gap (m), implied acceleration (m/s^2) and threshold scale for each of ``len(t) >= 3``."""
-    n = len(t)
-    pred = np.empty_like(p)
-    h1 = np.empty(n)
-    h2 = np.empty(n)
-    # interior: interpolate the neighbours at the sample's own time
-    ta, tb = t[:-2], t[2:]
-    w = ((t[1:-1] - ta) / (tb - ta))[:, None]
-    pred[1:-1] = p[:-2] + (p[2:] - p[:-2]) * w
-    h1[1:-1] = t[1:-1] - ta
-    h2[1:-1] = tb - t[1:-1]
-    # ends: extrapolate the line through the next two samples
-    for i, j, k in ((0, 1, 2), (n - 1, n - 2, n - 3)):
-        pred[i] = p[j] + (p[j] - p[k]) * ((t[i] - t[j]) / (t[j] - t[k]))
-        h1[i] = abs(t[i] - t[j])
-        h2[i] = abs(t[i] - t[k])
-    gap = np.linalg.norm(p - pred, axis=1)
-    accel = 2.0 * gap / (h1 * h2)
-    scale = np.ones(n)
-    scale[[0, -1]] = END_FACTOR
-    return gap, accel, scale
+def _gaps_at(t, x, y, z, idx: np.ndarray, pos: np.ndarray):
+    """Squared gap (m^2), ``h1 h2`` (s^2) and threshold scale at open positions ``pos``.
+
+    ``idx`` lists the samples still in (sorted); ``pos`` indexes it. Sample ``idx[pos]`` is
+    compared with the line through its neighbours in ``idx`` (the next two at the ends) at its
+    own time.
+    """
+    m = len(idx)
+    lo, hi = pos == 0, pos == m - 1
+    j = np.where(lo, 1, np.where(hi, m - 2, pos - 1))
+    k = np.where(lo, 2, np.where(hi, m - 3, pos + 1))
+    i, j, k = idx[pos], idx[j], idx[k]
+    ti, tj, tk = t[i], t[j], t[k]
+    w = (ti - tj) / (tk - tj)
+    gap2 = np.zeros(len(pos))
+    for c in (x, y, z):
+        cj = c[j]
+        d = c[i] - cj - (c[k] - cj) * w
+        gap2 += d * d
+    h = np.abs(ti - tj) * np.abs(tk - ti)
+    scale = np.where(lo | hi, END_FACTOR, 1.0)
+    return gap2, h, scale
+
+
+def _around(q: np.ndarray, lo: int, hi: int, m: int) -> np.ndarray:
+    """Sorted unique positions ``q + lo .. q + hi - 1``, clipped to ``0 .. m - 1``."""
+    return np.unique(np.clip((q[:, None] + np.arange(lo, hi)).ravel(), 0, m - 1))
 
 
 def find_outliers(
@@ -75,20 +81,37 @@ def find_outliers(
     """
     t = np.asarray(t_s, dtype=float)
     p = np.asarray(enu_m, dtype=float)
+    x, y, z = (np.ascontiguousarray(p[:, c]) for c in range(3))
     out = np.zeros(len(t), dtype=bool)
+    removed = None
     for _ in range(max_rounds):
         idx = np.flatnonzero(~out)
-        if len(idx) < 4:  # dropping one more would leave too little to judge the rest by
+        m = len(idx)
+        if m < 4:  # dropping one more would leave too little to judge the rest by
             break
-        gap, accel, scale = _gaps(t[idx], p[idx])
-        bad = (gap > min_spike_m * scale) & (accel > max_accel_m_s2)
+        if removed is None:  # first round: every sample
+            look = np.arange(m)
+            judge = np.ones(m, dtype=bool)
+        else:
+            # later rounds: dropping the sample between open positions q-1 and q changed the
+            # gaps at q-1 and q, so only q-2 .. q+1 can turn into local maxima (q-3 .. q+2 are
+            # needed to tell); the ends are extrapolated from two neighbours, so look there too
+            q = np.r_[np.searchsorted(idx, removed), 1, m - 1]
+            look = _around(q, -3, 3, m)
+            judge = np.isin(look, _around(q, -2, 2, m))
+        gap2, h, scale = _gaps_at(t, x, y, z, idx, look)
+        bad = (gap2 > (min_spike_m * scale) ** 2) & (gap2 > (0.5 * max_accel_m_s2 * h) ** 2)
+        bad &= judge
         if not bad.any():
             break
         # keep only local maxima of the gap: a spike also spoils its neighbours' lines
-        left = np.r_[-np.inf, gap[:-1]]
-        right = np.r_[gap[1:], -np.inf]
-        worst = bad & (gap >= left) & (gap > right)
+        full = np.full(m + 2, -np.inf)  # padded: full[pos + 1] is the gap at pos
+        full[look + 1] = gap2
+        cand = look[bad]
+        g = full[cand + 1]
+        worst = (g >= full[cand]) & (g > full[cand + 2])
         if not worst.any():  # a plateau of equal gaps: take its first sample
-            worst[np.flatnonzero(bad)[0]] = True
-        out[idx[worst]] = True
+            worst[0] = True
+        removed = idx[cand[worst]]
+        out[removed] = True
     return out

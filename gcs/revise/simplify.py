@@ -103,35 +103,130 @@ def douglas_peucker(
     if n <= 2:
         return np.arange(n)
     if mode == "spatial" and tolerance_v_m is not None:
-        p = p * np.array([1.0, 1.0, tolerance_m / tolerance_v_m])
+        p = p * np.array([1.0, 1.0, tolerance_m / tolerance_v_m])  # the ellipsoid metric
     keep = np.zeros(n, dtype=bool)
     keep[[0, -1]] = True
-    # open points and, for each, the chord (a, b) that covers it; sorted by index throughout
-    idx = np.arange(1, n - 1)
-    a = np.zeros(n - 2, dtype=np.intp)
-    b = np.full(n - 2, n - 1, dtype=np.intp)
-    pos = np.arange(n - 2)
-    while idx.size:
-        score = _score(_offsets(t, p, idx, a, b, mode), mode, tolerance_m, tolerance_v_m)
-        starts = np.flatnonzero(np.r_[True, a[1:] != a[:-1]])
-        counts = np.diff(np.r_[starts, idx.size])
+    metric = _Metric(t, p, tolerance_m, tolerance_v_m if mode == "sed" else None, mode)
+    # open chords; every point strictly between a chord's ends is still undecided
+    ga = np.array([0])
+    gb = np.array([n - 1])
+    while ga.size:
+        counts = gb - ga - 1
+        big = counts >= BIG_CHORD
+        new_a: list[np.ndarray] = []
+        new_b: list[np.ndarray] = []
+        # long chords one at a time, on contiguous slices (no gathers)
+        for a, b in zip(ga[big].tolist(), gb[big].tolist(), strict=True):
+            score = metric.chord(a, b)
+            k = int(np.argmax(score))
+            if score[k] > 1.0:
+                m = a + 1 + k
+                keep[m] = True
+                new_a.append(np.array([a, m]))
+                new_b.append(np.array([m, b]))
+        # short chords all together, one pass over their points
+        small = ~big
+        if small.any():
+            sa, sb = metric.batch(ga[small], gb[small], counts[small])
+            keep[sb[::2]] = True
+            new_a.append(sa)
+            new_b.append(sb)
+        if not new_a:
+            break
+        ga = np.concatenate(new_a)
+        gb = np.concatenate(new_b)
+        interior = gb - ga > 1
+        ga, gb = ga[interior], gb[interior]
+    return np.flatnonzero(keep)
+
+
+#: Chords over this many points are checked one by one on array slices; shorter ones in batches.
+BIG_CHORD = 2000
+
+
+class _Metric:
+    """Squared distance in units of the tolerance (> 1: out of tolerance) of chord points.
+
+    For SED the chord is uniform motion ``c + v t``; subtracting it needs no interpolation
+    fraction per point. Times are taken relative to the first so ``c`` stays well conditioned.
+    """
+
+    def __init__(self, t, p, tol_h: float, tol_v: float | None, mode: str):
+        self.t = t - t[0]
+        self.x, self.y, self.z = (np.ascontiguousarray(p[:, k]) for k in range(3))
+        self.sed = mode == "sed"
+        self.inv_h2 = 1.0 / (tol_h * tol_h)
+        self.inv_v2 = None if tol_v is None else 1.0 / (tol_v * tol_v)
+
+    def _lines(self, a, b):
+        """Per chord: (cx, cy, cz, vx, vy, vz) for SED, (ax, ay, az, ux, uy, uz, 1/|u|^2) else."""
+        x, y, z, t = self.x, self.y, self.z, self.t
+        ux, uy, uz = x[b] - x[a], y[b] - y[a], z[b] - z[a]
+        if self.sed:
+            inv_dt = 1.0 / (t[b] - t[a])
+            vx, vy, vz = ux * inv_dt, uy * inv_dt, uz * inv_dt
+            return (x[a] - vx * t[a], y[a] - vy * t[a], z[a] - vz * t[a], vx, vy, vz)
+        uu = ux * ux + uy * uy + uz * uz
+        with np.errstate(divide="ignore"):
+            inv_uu = np.where(uu > 0, 1.0 / np.where(uu > 0, uu, 1.0), 0.0)
+        return (x[a], y[a], z[a], ux, uy, uz, inv_uu)
+
+    def _score(self, pt, px, py, pz, line) -> np.ndarray:
+        if self.sed:
+            cx, cy, cz, vx, vy, vz = line
+            dx = px - (cx + vx * pt)
+            dy = py - (cy + vy * pt)
+            dz = pz - (cz + vz * pt)
+        else:
+            ax, ay, az, ux, uy, uz, inv_uu = line
+            wx, wy, wz = px - ax, py - ay, pz - az
+            f = (wx * ux + wy * uy + wz * uz) * inv_uu
+            np.clip(f, 0.0, 1.0, out=f)
+            dx = wx - ux * f
+            dy = wy - uy * f
+            dz = wz - uz * f
+        dx *= dx
+        dy *= dy
+        dz *= dz
+        dx += dy
+        if self.inv_v2 is None:
+            dx += dz
+            dx *= self.inv_h2
+            return dx
+        dx *= self.inv_h2
+        dz *= self.inv_v2
+        return np.maximum(dx, dz, out=dx)
+
+    def chord(self, a: int, b: int) -> np.ndarray:
+        """Scores of points ``a+1 .. b-1`` against chord ``a``-``b``."""
+        sl = slice(a + 1, b)
+        line = self._lines(a, b)
+        return self._score(self.t[sl], self.x[sl], self.y[sl], self.z[sl], line)
+
+    def batch(self, ga, gb, counts):
+        """Split every chord whose worst point is out of tolerance at that point.
+
+        Returns the new chords' ends ``(a, b)``, two per split chord (left, right), the split
+        points being ``b[::2]``.
+        """
+        total = int(counts.sum())
+        starts = np.cumsum(counts) - counts
+        g = np.repeat(np.arange(ga.size), counts)  # chord of each point
+        idx = np.arange(total) + np.repeat(ga + 1 - starts, counts)
+        line = [v[g] for v in self._lines(ga, gb)]
+        score = self._score(self.t[idx], self.x[idx], self.y[idx], self.z[idx], line)
         worst = np.maximum.reduceat(score, starts)
-        worst_each = np.repeat(worst, counts)
-        # first position of the maximum within each chord
-        at = np.minimum.reduceat(np.where(score == worst_each, pos[: idx.size], idx.size), starts)
         split = worst > 1.0
         if not split.any():
-            break
-        mid = idx[at[split]]
-        keep[mid] = True
-        split_each = np.repeat(split, counts)
-        mid_each = np.repeat(np.where(split, idx[np.minimum(at, idx.size - 1)], -1), counts)
-        live = split_each & (idx != mid_each)
-        idx, a, b, mid_each = idx[live], a[live], b[live], mid_each[live]
-        left = idx < mid_each
-        b = np.where(left, mid_each, b)
-        a = np.where(left, a, mid_each)
-    return np.flatnonzero(keep)
+            return np.empty(0, np.intp), np.empty(0, np.intp)
+        hits = np.flatnonzero(score == worst[g])
+        hit_g = g[hits]
+        first = np.r_[True, hit_g[1:] != hit_g[:-1]]  # the first maximum of each chord
+        hits, hit_g = hits[first], hit_g[first]
+        sel = split[hit_g]
+        mid = idx[hits[sel]]
+        a, b = ga[hit_g[sel]], gb[hit_g[sel]]
+        return np.column_stack([a, mid]).ravel(), np.column_stack([mid, b]).ravel()
 
 
 def deviations_m(

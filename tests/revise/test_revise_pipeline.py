@@ -82,6 +82,39 @@ def test_a_sharp_corner_is_kept():
         assert np.degrees(np.arccos(cos)) > 80.0
 
 
+def _outliers_full_rounds(t, p, min_spike_m=5.0, max_accel_m_s2=20.0):
+    """The gate as documented, every round over every remaining sample."""
+    out = np.zeros(len(t), dtype=bool)
+    while True:
+        idx = np.flatnonzero(~out)
+        q, r = t[idx], p[idx]
+        gap = np.zeros(len(idx))
+        h = np.zeros(len(idx))
+        for i in range(len(idx)):
+            j, k = (1, 2) if i == 0 else (len(idx) - 2, len(idx) - 3) if i == len(idx) - 1 \
+                else (i - 1, i + 1)
+            line = r[j] + (r[k] - r[j]) * (q[i] - q[j]) / (q[k] - q[j])
+            gap[i] = np.linalg.norm(r[i] - line)
+            h[i] = abs(q[i] - q[j]) * abs(q[k] - q[i])
+        scale = np.ones(len(idx))
+        scale[[0, -1]] = 1.6
+        bad = (gap > min_spike_m * scale) & (2 * gap / h > max_accel_m_s2)
+        padded = np.r_[-np.inf, gap, -np.inf]
+        worst = bad & (gap >= padded[:-2]) & (gap > padded[2:])
+        if not worst.any():
+            return out
+        out[idx[worst]] = True
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_outlier_rounds_match_the_plain_definition(seed):
+    # 10 % spikes: plenty of neighbouring spikes, which need several rounds
+    rec = noisy_recording(turning_track(duration_s=20.0), spike_fraction=0.1, rng=seed)
+    got = find_outliers(rec.t_s, rec.enu_m)
+    np.testing.assert_array_equal(got, _outliers_full_rounds(rec.t_s, rec.enu_m))
+    assert got.sum() >= 15
+
+
 def test_real_manoeuvres_at_low_rate_are_not_outliers():
     # 1 Hz log of a 90-degree turn at 10 m/s: the corner sample is 7 m off its neighbours' line
     truth = waypoint_track([[0, 0, 20], [100, 0, 20], [100, 100, 20]], speed_m_s=10.0, rate_hz=1)

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from gcs.core.trajectory import Trajectory
 from gcs.errors import InputError
-from gcs.record.synthetic import DEFAULT_ORIGIN
-from gcs.revise import deviations_m, douglas_peucker, revise
+from gcs.record.synthetic import DEFAULT_ORIGIN, noisy_recording, turning_track
+from gcs.revise import deviations_m, douglas_peucker, revise, simplify
 
 
 def _reference(t, p, tol, tol_v, mode):
@@ -50,7 +50,10 @@ def _reference(t, p, tol, tol_v, mode):
 @pytest.mark.parametrize("mode", ["sed", "spatial"])
 @pytest.mark.parametrize("tol_v", [None, 0.3])
 @pytest.mark.parametrize("seed", range(4))
-def test_same_points_as_the_recursive_textbook_version(mode, tol_v, seed):
+@pytest.mark.parametrize("big_chord", [10**9, 40])
+def test_same_points_as_the_recursive_textbook_version(mode, tol_v, seed, big_chord, monkeypatch):
+    # big_chord 40: long chords take the one-at-a-time path, short ones the batched path
+    monkeypatch.setattr(simplify, "BIG_CHORD", big_chord)
     rng = np.random.default_rng(seed)
     n = 300
     t = np.cumsum(rng.uniform(0.05, 0.3, n))
@@ -58,6 +61,17 @@ def test_same_points_as_the_recursive_textbook_version(mode, tol_v, seed):
     got = douglas_peucker(t, p, tolerance_m=1.0, tolerance_v_m=tol_v, mode=mode)
     np.testing.assert_array_equal(got, _reference(t, p, 1.0, tol_v, mode))
     assert 2 < len(got) < n
+
+
+@pytest.mark.parametrize("mode", ["sed", "spatial"])
+def test_both_chord_paths_agree_on_a_long_track(mode, monkeypatch):
+    track = noisy_recording(turning_track(duration_s=1000.0), rng=0)
+    t, p = track.t_s, track.enu_m
+    monkeypatch.setattr(simplify, "BIG_CHORD", 10**9)
+    batched = douglas_peucker(t, p, mode=mode)
+    monkeypatch.setattr(simplify, "BIG_CHORD", 2)
+    single = douglas_peucker(t, p, mode=mode)
+    np.testing.assert_array_equal(batched, single)
 
 
 def test_tiny_tracks_and_bad_parameters():
