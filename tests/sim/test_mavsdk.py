@@ -319,3 +319,53 @@ async def test_low_battery_fault_returns_to_launch(base_port_for):
 
         await wait_until(rtl, timeout_s=5, what="RTL after low battery")
         assert (await c.telemetry.battery()).remaining_percent < 15.0
+
+
+async def test_high_level_mission_plugin_px4(base_port_for):
+    from mavsdk.asyncio.plugins.mission import MissionAsync, MissionPlan
+    from mavsdk.asyncio.plugins.mission import MissionItem as Item
+
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, home=HOME, speedup=SPEEDUP, seed=6) as fleet, \
+            connected(fleet) as (c,):
+        mission = MissionAsync(c.system)
+        pts = [(0, 12), (12, 12), (12, 0)]
+        plan_items = []
+        for east, north in pts:
+            lat, lon, _ = pymap3d.enu2geodetic(east, north, 0, *HOME)
+            plan_items.append(Item(latitude_deg=float(lat), longitude_deg=float(lon),
+                                   relative_altitude_m=4.0, speed_m_s=5.0, is_fly_through=True,
+                                   loiter_time_s=float("nan"), acceptance_radius_m=1.0,
+                                   camera_action=Item.CameraAction.NONE,
+                                   vehicle_action=Item.VehicleAction.NONE))
+        await mission.upload_mission(MissionPlan(plan_items))
+        back = await mission.download_mission()
+        assert len(back.mission_items) == len(pts)
+        assert back.mission_items[1].latitude_deg == pytest.approx(plan_items[1].latitude_deg,
+                                                                   abs=1e-7)
+        await take_off(c, "px4", alt_m=3.0)
+        await mission.start_mission()
+
+        async def finished():
+            return await mission.is_mission_finished()
+
+        await wait_until(finished, timeout_s=15, what="high-level mission finished")
+        end = fleet.vehicles[0].true_state().enu_m
+        assert end[0] == pytest.approx(12, abs=1.5) and end[1] == pytest.approx(0, abs=1.5)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_goto_location(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
+                        seed=7) as fleet, connected(fleet) as (c,):
+        await take_off(c, flavour, alt_m=3.0)
+        lat, lon, _ = pymap3d.enu2geodetic(-15.0, 10.0, 0, *HOME)
+        await c.action.goto_location(float(lat), float(lon), HOME[2] + 6.0, float("nan"))
+        v = fleet.vehicles[0]
+
+        async def there():
+            e, n, u = v.true_state().enu_m
+            return abs(e + 15) < 0.5 and abs(n - 10) < 0.5 and abs(u - 6) < 0.5
+
+        await wait_until(there, timeout_s=10, what="arrival at the goto point")
