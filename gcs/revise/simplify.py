@@ -141,7 +141,7 @@ def douglas_peucker(
 
 
 #: Chords over this many points are checked one by one on array slices; shorter ones in batches.
-BIG_CHORD = 2000
+BIG_CHORD = 300
 
 
 class _Metric:

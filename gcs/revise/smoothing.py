@@ -53,21 +53,24 @@ def smooth(
     step = float(np.median(dt))
     even = bool(np.all(np.abs(dt - step) <= EVEN_TOLERANCE * step))
     if even:
-        return _savgol(p, window_s / step, polyorder)
+        return _savgol(p.T, window_s / step, polyorder).T.copy()
     span = t[-1] - t[0]
     m = int(np.ceil(span / step)) + 1
     if m > MAX_GRID_FACTOR * n:
         m = MAX_GRID_FACTOR * n
     grid = np.linspace(t[0], t[-1], m)
     step = span / (m - 1)
-    on_grid = np.column_stack([np.interp(grid, t, p[:, k]) for k in range(3)])
+    on_grid = np.stack([np.interp(grid, t, p[:, k]) for k in range(3)])
     smoothed = _savgol(on_grid, window_s / step, polyorder)
-    return np.column_stack([np.interp(t, grid, smoothed[:, k]) for k in range(3)])
+    return np.column_stack([np.interp(t, grid, smoothed[k]) for k in range(3)])
 
 
-def _savgol(p: np.ndarray, window_samples: float, polyorder: int) -> np.ndarray:
+def _savgol(rows: np.ndarray, window_samples: float, polyorder: int) -> np.ndarray:
+    """Savitzky-Golay along the last axis of ``rows`` (one row per axis, contiguous)."""
+    rows = np.ascontiguousarray(rows)
+    n = rows.shape[-1]
     w = round(window_samples) | 1  # odd, centred
-    w = min(w, len(p) if len(p) % 2 else len(p) - 1)
+    w = min(w, n if n % 2 else n - 1)
     if w <= polyorder:
-        return p.copy()
-    return savgol_filter(p, w, polyorder, axis=0, mode="interp")
+        return rows.copy()
+    return savgol_filter(rows, w, polyorder, axis=-1, mode="interp")
