@@ -137,12 +137,12 @@ class SpeedPolicy:
         The command stays within planned / max_factor .. planned * max_factor.
     """
 
-    threshold_s: float = 1.5
-    release_s: float = 0.5
-    horizon_s: float = 10.0
+    threshold_s: float = 1.0
+    release_s: float = 0.3
+    horizon_s: float = 6.0
     min_speed_m_s: float = 0.5
     max_speed_m_s: float = 12.0
-    max_factor: float = 1.6
+    max_factor: float = 2.0
 
 
 def speed_correction(

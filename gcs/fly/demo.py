@@ -40,15 +40,20 @@ BUILTIN_SPEEDS_M_S = [2.0, 3.0]
 def _example_flights():
     """(names, homes (lat, lon, alt), routes ENU, speeds) of the example to fly."""
     missions = Path(__file__).resolve().parents[2] / "missions"
-    files = sorted(p for p in missions.glob("*") if p.suffix in (".csv", ".tlog", ".ulg",
-                                                                  ".bin", ".waypoints"))
-    files = [p for p in files if not p.name.endswith(".trajectory.csv")]
+    files: list[Path] = []
+    for folder in [missions / "paper-crossing", missions, *sorted(missions.glob("*/"))]:
+        found = sorted(p for p in folder.glob("*.csv") if not p.name.endswith(".trajectory.csv"))
+        if len(found) >= 2:
+            files = found
+            break
     if len(files) >= 2:
         try:
             from gcs.record import read_track
             from gcs.record.pilot import route_from_track
+            from gcs.revise import revise
 
-            tracks = [read_track(p) for p in files[:2]]
+            # Fly the shape of the revised flight: the raw one carries the recording's GPS noise.
+            tracks = [revise(read_track(p)).track for p in files[:2]]
             names = [t.name for t in tracks]
             homes = [tuple(float(v[0]) for v in t.geodetic()) for t in tracks]
             routes = [route_from_track(t) for t in tracks]
@@ -56,7 +61,7 @@ def _example_flights():
             for t in tracks:
                 d = np.linalg.norm(np.diff(np.asarray(t.enu_m), axis=0), axis=1).sum()
                 speeds.append(float(np.clip(d / max(t.duration_s, 1e-6), 1.0, 5.0)))
-            return names, homes, routes, speeds, "missions/"
+            return names, homes, routes, speeds, str(files[0].parent.relative_to(missions.parent))
         except Exception as e:  # the example folder is someone else's: fall back, say why
             log.warning("demo: cannot use missions/ (%s); flying the built-in example", e)
     origin = GeodeticOrigin(*HOME)

@@ -64,6 +64,13 @@ class FlyOptions:
         Deadlines in vehicle seconds: for every vehicle to be airborne; beyond the plan's
         duration for every mission to finish.
     upload_concurrency : int
+    resume_clear_s : float
+        Clear time before a held vehicle resumes, vehicle seconds.
+    use_intent : bool
+        Let a critical alert that comes only from the straight-line look-ahead pass without
+        action when both vehicles are within ``intent_cross_track_m`` (m) and
+        ``intent_timing_s`` (s) of their plans and the plans keep them apart over the
+        look-ahead (planned turns otherwise look like conflicts).
     """
 
     takeoff_alt_m: float = 5.0
@@ -73,11 +80,14 @@ class FlyOptions:
     thresholds: Thresholds | None = None
     speed_policy: SpeedPolicy = field(default_factory=SpeedPolicy)
     correct_timing: bool = True
-    conformance_hz: float = 2.0
+    conformance_hz: float = 4.0
     airborne_timeout_s: float = 60.0
     finish_margin_s: float = 60.0
     upload_concurrency: int = 4
     resume_clear_s: float = 2.0
+    use_intent: bool = True
+    intent_cross_track_m: float = 3.0
+    intent_timing_s: float = 3.0
 
 
 @dataclass
@@ -277,6 +287,11 @@ async def fly_plan(
                 records[v].schedule_shift_s += clock_s() - held_at.pop(v)
             spawn(links[v].start_mission(), f"resume {names[v]}")
 
+        def intent_clear(i, j):
+            return _plans_keep_apart(planned, records, (i, j), clock_s(), th, opt)
+
+        if opt.use_intent:
+            monitor.intent_clear = intent_clear
         monitor.do_hold = do_hold
         monitor.do_resume = do_resume
         monitor.do_rtl = lambda v: spawn(links[v].return_to_launch(), f"rtl {names[v]}")
@@ -348,6 +363,26 @@ async def fly_plan(
     )
 
 
+def _plans_keep_apart(planned, records, pair, t_s: float, th: Thresholds,
+                      opt: FlyOptions) -> bool:
+    """Whether both vehicles follow their plans and the plans keep the pair separated."""
+    taus = np.linspace(0.0, th.advisory_ttlos_s, 41)
+    pos = []
+    for k in pair:
+        errs = records[k].timing_error_s
+        if not errs:
+            return False
+        _, err_s, cross_m = errs[-1]
+        if abs(err_s) > opt.intent_timing_s or cross_m > opt.intent_cross_track_m:
+            return False
+        plan_t = t_s - records[k].schedule_shift_s - err_s  # where it really is on its plan
+        pos.append(planned[k].track.position_at(plan_t + taus))
+    d = pos[1] - pos[0]
+    norm = np.maximum(np.hypot(d[:, 0], d[:, 1]) / th.separation_h_m,
+                      np.abs(d[:, 2]) / th.separation_v_m)
+    return bool(norm.min() >= 1.0)
+
+
 async def _truth_loop(fleet, links, tracker: TruthTracker, clock_s) -> None:
     while True:
         airborne = np.array([link.state.in_air for link in links])
@@ -394,8 +429,9 @@ async def _conformance_loop(fleet, links, planned, records, missions, opt: FlyOp
                 if not opt.correct_timing or k in busy:
                     continue
                 want = speed_correction(c, opt.speed_policy, correcting=correcting[k])
-                leg_changed = c.leg != last_leg[k]
-                last_leg[k] = c.leg
+                # The mission's own DO_CHANGE_SPEED at each new item resets the speed.
+                leg_changed = st.mission_current != last_leg[k]
+                last_leg[k] = st.mission_current
                 if want is None:
                     if correcting[k]:
                         # back to the plan's speed for this leg

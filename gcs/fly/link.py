@@ -373,8 +373,16 @@ class MavsdkLink(VehicleLink):
                 self._on_home(h)
 
     async def _watchdog(self, timeout_s: float) -> None:
+        period = min(0.2, timeout_s / 5 / self.time_scale)
         while True:
-            await asyncio.sleep(min(0.2, timeout_s / 5 / self.time_scale))
+            t0 = time.monotonic()
+            await asyncio.sleep(period)
+            if time.monotonic() - t0 > 2 * period + 0.05:
+                # The loop itself was stalled (busy CPU): heartbeats may be waiting in the
+                # queue. Let them in before judging the link.
+                for _ in range(3):
+                    await asyncio.sleep(0)
+                continue
             # Vehicle seconds: heartbeats come at 1 Hz of the vehicle's clock.
             alive = (time.monotonic() - self.state.last_heartbeat) * self.time_scale <= timeout_s
             if alive != self.state.link_alive:

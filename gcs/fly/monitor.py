@@ -7,8 +7,10 @@ minimum separations per pair, and decides actions per level:
 
 - ``log``: only record it;
 - ``hold``: pause the give-way vehicle (lower priority = later in plan order) and resume it when
-  the pair is clear again (below critical and not closing) for ``resume_clear_s``; if the pair
-  keeps closing while the give-way vehicle holds, the other one is held too;
+  the pair is clear again (below critical and not closing) for ``resume_clear_s``. If stopping
+  the give-way vehicle would leave it in the other's way (the other's live velocity still
+  enters the cylinder around it) while stopping the other would not, the other holds instead;
+  if the pair keeps closing while one holds, both hold;
 - ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
 
 Actions run as tasks through callbacks given by the flying code, so a slow command never delays
@@ -26,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
+from gcs.deconflict.geometry import cylinder_window
 from gcs.fly.separation import Assessment, Level, Thresholds, assess
 
 log = logging.getLogger(__name__)
@@ -82,6 +85,10 @@ class Monitor:
     do_resume: Callable[[int], None] | None = None
     do_rtl: Callable[[int], None] | None = None
     do_land: Callable[[int], None] | None = None
+    #: ``intent_clear(i, j)`` -> True when both vehicles conform to their plans and the plans
+    #: keep the pair separated over the look-ahead; a critical alert from the straight-line
+    #: look-ahead alone (not a loss of separation now, not stale) then takes no action.
+    intent_clear: Callable[[int, int], bool] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.links)
@@ -93,6 +100,7 @@ class Monitor:
         self._held_since: dict[int, float] = {}
         self._clear_since: dict[tuple[int, int], float] = {}
         self._sent_away: set[int] = set()
+        self._intent_noted: set[tuple[int, int]] = set()
         self.ticks = 0
         self.last: Assessment | None = None
         self._wake = asyncio.Event()
@@ -123,6 +131,7 @@ class Monitor:
     def tick(self) -> Assessment:
         """Assess now, log level changes, update statistics, trigger actions."""
         pos, vel, age, active = self.snapshot()
+        self._pos, self._vel = pos, vel
         a = assess(pos, vel, age, self.thresholds, rank=self.rank, active=active)
         self.last = a
         self.ticks += 1
@@ -175,15 +184,35 @@ class Monitor:
         crit_pairs = set()
         for al in a.alerts(Level.ADVISORY):
             what = self.actions.get(al.level, "log")
+            if what == "log":
+                if al.level == Level.CRITICAL:
+                    crit_pairs.add((al.i, al.j))
+                continue
+            lost_now = (al.distance_h_m < self.thresholds.separation_h_m
+                        and al.distance_v_m < self.thresholds.separation_v_m)
+            if (al.level == Level.CRITICAL and not lost_now and not al.stale
+                    and self.intent_clear is not None and self.intent_clear(al.i, al.j)):
+                # Straight-line extrapolation of a turn the plan makes: no action.
+                if (al.i, al.j) not in self._intent_noted:
+                    self._intent_noted.add((al.i, al.j))
+                    self.log.append({"t_s": round(now, 2), "kind": "intent",
+                                     "pair": [self.names[al.i], self.names[al.j]],
+                                     "note": "critical by look-ahead, but both vehicles are on "
+                                             "their plans and the plans stay separated"})
+                continue
             if al.level == Level.CRITICAL:
                 crit_pairs.add((al.i, al.j))
-            if what == "log":
-                continue
             gw = al.give_way
             other = al.j if gw == al.i else al.i
             reason = (f"{al.level.name.lower()} with {self.names[other]}: "
                       f"d={al.distance_m:.1f} m ttlos={al.ttlos_s:.1f} s")
             if what == "hold":
+                if gw not in self.held and other not in self.held:
+                    # Hold the give-way vehicle, unless stopping it there leaves it in the
+                    # other's way while stopping the other would not: then the other holds.
+                    if not self._stop_clears(gw, other) and self._stop_clears(other, gw):
+                        gw, other = other, gw
+                        reason += " (give-way would stop in its path)"
                 self._hold(gw, (al.i, al.j), reason, now)
                 # Still closing while the give-way holds: hold the other vehicle too.
                 if (now - self._held_since.get(gw, now) > 1.0 and np.isfinite(al.ttlos_s)
@@ -196,6 +225,15 @@ class Monitor:
                 if cb:
                     cb(gw)
         self._release(a, now, crit_pairs)
+
+    def _stop_clears(self, stop: int, go: int) -> bool:
+        """Whether, with ``stop`` stationary and ``go`` on its live velocity, the pair stays
+        out of the protected cylinder over the look-ahead."""
+        th = self.thresholds
+        dp = self._pos[go] - self._pos[stop]
+        t_in, t_out = cylinder_window(dp, self._vel[go], th.separation_h_m, th.separation_v_m,
+                                      0.0, th.advisory_ttlos_s)
+        return not bool(np.isfinite(dp).all() and t_in < t_out)
 
     def _hold(self, v: int, pair, reason: str, now: float) -> None:
         if v in self._sent_away:

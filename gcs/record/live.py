@@ -81,6 +81,7 @@ class TrackRecorder:
         self.rows = 0
         self.done = False
         self._was_airborne = False
+        self._last_t = -math.inf
         self._remove = link.on_position(self._on_position)
 
     def _on_position(self, link) -> None:
@@ -98,6 +99,11 @@ class TrackRecorder:
         if not (math.isfinite(st.lat_deg) and math.isfinite(st.alt_amsl_m)):
             return
         t = self.clock_s() - self.t0_s
+        # MAVSDK can deliver two position updates (GLOBAL_POSITION_INT and its GPS twin) in
+        # one go; keep strictly increasing times with a resolution the CSV can hold.
+        if t < self._last_t + 0.005:
+            return
+        self._last_t = t
         self._f.write(f"{t:.4f},{st.lat_deg:.9f},{st.lon_deg:.9f},{st.alt_amsl_m:.3f}\n")
         self._f.flush()  # a crash loses at most the row in flight
         self.rows += 1
