@@ -224,6 +224,15 @@ class VehicleEndpoint:
             M.MAVLINK_MSG_ID_BATTERY_STATUS: self._battery_status,
             M.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
+            # Off unless asked for (SET_MESSAGE_INTERVAL / REQUEST_MESSAGE):
+            M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._attitude_quaternion,
+            M.MAVLINK_MSG_ID_ALTITUDE: self._altitude,
+            M.MAVLINK_MSG_ID_HIGHRES_IMU: self._highres_imu,
+            M.MAVLINK_MSG_ID_SCALED_IMU: self._scaled_imu,
+            M.MAVLINK_MSG_ID_RAW_IMU: self._raw_imu,
+            M.MAVLINK_MSG_ID_ODOMETRY: self._odometry,
+            M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: self._ekf_status_report,
+            M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: self._ground_truth,
         }
         self._cache_t = -1.0
         self._cache_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -374,6 +383,85 @@ class VehicleEndpoint:
         roll, pitch, yaw = self.ap.body.attitude_rad()
         yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
         return self.mav.attitude_encode(self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, 0.0)
+
+    def _quaternion(self) -> list[float]:
+        roll, pitch, yaw = self.ap.body.attitude_rad()
+        cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+        cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+        cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+        return [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+
+    def _accel_frd_m_s2(self) -> tuple[float, float, float]:
+        """Specific force in the body frame (what an accelerometer reads), m/s^2."""
+        roll, pitch, _ = self.ap.body.attitude_rad()
+        g = 9.80665
+        if self.ap.body.landed:
+            return 0.0, 0.0, -g
+        return g * math.sin(pitch), -g * math.sin(roll) * math.cos(pitch), -g * math.cos(
+            roll) * math.cos(pitch)
+
+    def _attitude_quaternion(self):
+        q = self._quaternion()
+        return self.mav.attitude_quaternion_encode(self._time_boot_ms(), *q, 0.0, 0.0, 0.0)
+
+    def _altitude(self):
+        _, _, alt = self._reported_geo()
+        rel = alt - self.ap.origin.alt_m - self.ap.home_enu_m[2]
+        local = self.ap.body.reported_enu_m()[2]
+        return self.mav.altitude_encode(int(self.ap.t_s * 1e6), alt, alt, local, rel, math.nan,
+                                        max(self.ap.body.pos_enu_m[2], 0.0))
+
+    def _highres_imu(self):
+        ax, ay, az = self._accel_frd_m_s2()
+        return self.mav.highres_imu_encode(int(self.ap.t_s * 1e6), ax, ay, az, 0.0, 0.0, 0.0,
+                                           0.2, 0.0, 0.4, 950.0, 0.0, 0.0, 25.0, 0x1FFF)
+
+    def _scaled_imu(self):
+        ax, ay, az = (int(v / 9.80665 * 1000) for v in self._accel_frd_m_s2())
+        return self.mav.scaled_imu_encode(self._time_boot_ms(), ax, ay, az, 0, 0, 0, 200, 0, 400)
+
+    def _raw_imu(self):
+        ax, ay, az = (int(v / 9.80665 * 1000) for v in self._accel_frd_m_s2())
+        return self.mav.raw_imu_encode(int(self.ap.t_s * 1e6), ax, ay, az, 0, 0, 0, 200, 0, 400)
+
+    def _odometry(self):
+        p = self.ap.body.reported_enu_m()
+        v = self.ap.body.vel_enu_m_s
+        nan21 = [math.nan] * 21
+        return self.mav.odometry_encode(
+            int(self.ap.t_s * 1e6), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+            p[1], p[0], -p[2], self._quaternion(), v[1], v[0], -v[2], 0.0, 0.0, 0.0,
+            nan21, nan21,
+        )  # fmt: skip
+
+    def _ekf_status_report(self):
+        flags = 0
+        if self.ap.ready:
+            flags = (
+                mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_VELOCITY_VERT
+                | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS | mavlink.EKF_POS_VERT_ABS
+                | mavlink.EKF_PRED_POS_HORIZ_REL | mavlink.EKF_PRED_POS_HORIZ_ABS
+            )
+        return self.mav.ekf_status_report_encode(flags, 0.02, 0.02, 0.02, 0.02, 0.0)
+
+    def _ground_truth(self):
+        """HIL_STATE_QUATERNION with the *true* state, as PX4 SITL's ground-truth stream."""
+        ap = self.ap
+        lat, lon, alt = ap.geodetic(ap.body.pos_enu_m)
+        v = ap.body.vel_enu_m_s
+        ax, ay, az = (int(a / 9.80665 * 1000) for a in self._accel_frd_m_s2())
+        return self.mav.hil_state_quaternion_encode(
+            int(ap.t_s * 1e6), self._quaternion(), 0.0, 0.0, 0.0,
+            round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            int(v[1] * 100), int(v[0] * 100), int(-v[2] * 100),
+            int(np.linalg.norm(ap.body.air_vel_enu_m_s) * 100),
+            int(np.linalg.norm(ap.body.air_vel_enu_m_s) * 100), ax, ay, az,
+        )  # fmt: skip
 
     def _vfr_hud(self):
         ap = self.ap

@@ -369,3 +369,21 @@ async def test_goto_location(flavour, base_port_for):
             return abs(e + 15) < 0.5 and abs(n - 10) < 0.5 and abs(u - 6) < 0.5
 
         await wait_until(there, timeout_s=10, what="arrival at the goto point")
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_set_rate_calls_are_accepted(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, speedup=SPEEDUP,
+                        quiet_streams=True) as fleet, connected(fleet) as (c,):
+        t = c.telemetry
+        for setter in (t.set_rate_position, t.set_rate_velocity_ned, t.set_rate_home,
+                       t.set_rate_in_air, t.set_rate_battery, t.set_rate_gps_info,
+                       t.set_rate_health, t.set_rate_attitude_quaternion,
+                       t.set_rate_ground_truth):
+            await setter(5.0)
+
+        async def armable():
+            return (await t.health()).is_armable
+
+        await wait_until(armable, timeout_s=5, what="armable once streams are set")

@@ -256,3 +256,15 @@ async def test_fault_gps_glitch_moves_reported_not_true_position(base_port_for):
         c.drain()
         after = await c.recv("GLOBAL_POSITION_INT")
         assert abs(after.lat - before.lat) < 50  # within ~0.5 m again
+
+
+async def test_every_offered_message_can_be_requested(base_port_for):
+    async with sim_and_client(base_port_for(1)) as (fleet, c):
+        ids = sorted(fleet.vehicles[0].endpoint._builders)
+        assert len(ids) >= 20
+        for msg_id in ids:
+            ack = await c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id)
+            assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+            await c.recv(mavlink.mavlink_map[msg_id].msgname)
+        ack = await c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_DEBUG)
+        assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
