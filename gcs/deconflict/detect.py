@@ -109,6 +109,10 @@ class Detection:
     candidate_pairs : int
         Pairs the broad phase passed on to the slab-wise narrow phase (all pairs for
         ``near_m = inf``).
+    span_s : (float, float)
+        First and last time of all tracks, seconds: a window that starts at the first is a
+        conflict on the ground before departure (pads closer than H), one that ends at the last
+        goes on after everyone has landed.
     """
 
     names: tuple[str, ...]
@@ -117,6 +121,7 @@ class Detection:
     near_m: float
     pairs: tuple[PairSeparation, ...]
     candidate_pairs: int
+    span_s: tuple[float, float] = (math.nan, math.nan)
 
     @property
     def conflicts(self) -> tuple[PairSeparation, ...]:
@@ -453,6 +458,7 @@ def detect(
     if count < 2:
         return empty
     packed = _Packed(tracks)
+    span = (packed.t0, packed.t1)
     want = None if pairs is None else np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     if math.isinf(near_m):
         cand = _all_pairs(count)
@@ -464,9 +470,9 @@ def detect(
     else:
         cand, screened = _screen(packed, count, h_m, v_m, float(near_m), want)
     if len(cand) == 0:
-        return Detection(names, h_m, v_m, float(near_m), (), screened)
+        return Detection(names, h_m, v_m, float(near_m), (), screened, span)
     result = _evaluate(packed, cand, h_m, v_m)
-    return Detection(names, h_m, v_m, float(near_m), tuple(result), screened)
+    return Detection(names, h_m, v_m, float(near_m), tuple(result), screened, span)
 
 
 def detect_conflicts(tracks: Sequence[Trajectory], *, separation_h_m: float = 5.0,

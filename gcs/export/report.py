@@ -24,7 +24,16 @@ def _f(v: float, nd: int = 3):
     return None if not math.isfinite(v) else round(v, nd)
 
 
-def pair_entry(p: PairSeparation, names: Sequence[str]) -> dict:
+def _ground(w, span_s) -> str | None:
+    """Where a window touches the plan's ends: vehicles still (or already) on their pads."""
+    if w.start_s <= span_s[0] + 1e-9:
+        return "before departure"
+    if w.end_s >= span_s[1] - 1e-9:
+        return "after the plan ends"
+    return None
+
+
+def pair_entry(p: PairSeparation, names: Sequence[str], span_s=(math.nan, math.nan)) -> dict:
     """JSON form of one pair's exact separations and conflict windows."""
     return {
         "vehicles": [names[p.i], names[p.j]],
@@ -33,7 +42,8 @@ def pair_entry(p: PairSeparation, names: Sequence[str]) -> dict:
         "min_distance_m": _f(p.min_distance_m), "t_min_distance_s": _f(p.t_min_distance_s),
         "conflict_windows": [
             {"start_s": _f(w.start_s), "end_s": _f(w.end_s), "min_distance_m": _f(w.min_distance_m),
-             "t_min_s": _f(w.t_min_s), "min_horizontal_m": _f(w.min_horizontal_m)}
+             "t_min_s": _f(w.t_min_s), "min_horizontal_m": _f(w.min_horizontal_m),
+             "touches": _ground(w, span_s)}
             for w in p.windows
         ],
     }
@@ -44,9 +54,13 @@ def conflict_lines(det: Detection) -> list[str]:
     out = []
     for p in det.conflicts:
         for w in p.windows:
+            where = _ground(w, det.span_s)
+            note = {"before departure": " — pads closer than the protected volume",
+                    "after the plan ends": " — still this close when the plan ends "
+                    "(landing spots)"}.get(where, "")
             out.append(f"{det.names[p.i]} / {det.names[p.j]}: t = {w.start_s:.2f} .. "
                        f"{w.end_s:.2f} s, closest {w.min_distance_m:.2f} m "
-                       f"(horizontal {w.min_horizontal_m:.2f} m) at t = {w.t_min_s:.2f} s")
+                       f"(horizontal {w.min_horizontal_m:.2f} m) at t = {w.t_min_s:.2f} s{note}")
     return out
 
 
@@ -111,9 +125,10 @@ def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
         "clock": "t_s is seconds on the fleet's shared clock; t = 0 is the common start",
         "vehicles": vehicles,
         "parameters": {**result.parameters, **parameters},
-        "conflicts_before": [pair_entry(p, names) for p in result.before.conflicts],
-        "separations_after": [pair_entry(p, names) for p in after.pairs],
-        "conflicts_after": [pair_entry(p, names) for p in after.conflicts],
+        "conflicts_before": [pair_entry(p, names, result.before.span_s)
+                             for p in result.before.conflicts],
+        "separations_after": [pair_entry(p, names, after.span_s) for p in after.pairs],
+        "conflicts_after": [pair_entry(p, names, after.span_s) for p in after.conflicts],
         "sweeps": result.sweeps,
         "hit_iteration_cap": result.hit_cap,
         "conflict_free": result.conflict_free,
