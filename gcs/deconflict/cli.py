@@ -18,7 +18,8 @@ def register(subparsers) -> None:
     p.add_argument("flights", nargs="+", metavar="FLIGHT",
                    help="recorded flight per vehicle (CSV t_s,lat_deg,lon_deg,alt_m, .tlog, "
                    ".bin, .ulg); the vehicle is named after the file stem")
-    p.add_argument("--out", required=True, metavar="DIR", help="plan folder to write")
+    p.add_argument("--out", required=True, metavar="DIR", default=argparse.SUPPRESS,
+                   help="plan folder to write")
     p.add_argument("--separation-h-m", type=float, default=5.0,
                    help="horizontal radius of the protected cylinder (m)")
     p.add_argument("--separation-v-m", type=float, default=2.0,
@@ -27,10 +28,11 @@ def register(subparsers) -> None:
                    help="revision tolerance: max deviation of the revised track at any time (m)")
     p.add_argument("--step-s", type=float, default=1.0,
                    help="spacing of the planner's computation times t'_m (s)")
-    p.add_argument("--priority", default=None, metavar="NAME,...",
+    p.add_argument("--priority", default=argparse.SUPPRESS, metavar="NAME,...",
                    help="vehicle names, highest priority first (keeps its path); "
                    "default: the order of FLIGHT")
     p.add_argument("--no-revise", dest="revise", action="store_false",
+                   default=argparse.SUPPRESS,
                    help="plan the flights as recorded, without revision")
     p.add_argument("--max-speed-h-m-s", type=float, default=10.0,
                    help="fastest horizontal speed the vehicles fly (m/s)")
@@ -40,7 +42,7 @@ def register(subparsers) -> None:
                    help="lowest takeoff altitude above home in the missions (m)")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="how each mission ends")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, revise=True, priority=None)
 
 
 def run(args) -> int:
