@@ -42,7 +42,7 @@ def register(subparsers) -> None:
                    help="lowest takeoff altitude above home in the missions (m)")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="how each mission ends")
-    p.set_defaults(func=run, revise=True, priority=None)
+    p.set_defaults(func=run)
 
 
 def run(args) -> int:
@@ -55,12 +55,13 @@ def run(args) -> int:
             raise InputError(f"--{flag.replace('_', '-')} must be positive")
     if args.tolerance_m < 0:
         raise InputError("--tolerance-m must not be negative")
-    priority = [n.strip() for n in args.priority.split(",") if n.strip()] if args.priority else None
+    given = getattr(args, "priority", None)
+    priority = [n.strip() for n in given.split(",") if n.strip()] if given else None
     out = plan_files(
         args.flights, args.out,
         separation_h_m=args.separation_h_m, separation_v_m=args.separation_v_m,
         tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
-        revise=args.revise, max_speed_h_m_s=args.max_speed_h_m_s,
+        revise=getattr(args, "revise", True), max_speed_h_m_s=args.max_speed_h_m_s,
         max_speed_v_m_s=args.max_speed_v_m_s, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
     )
     res = out.result
