@@ -222,9 +222,15 @@ def _cmd_fly(args) -> int:
     opts = _fly_options(args, bundle)
     say = Progress()
 
+    endpoints = _endpoints(args)
+    if len(endpoints) * args.per_endpoint != len(bundle.vehicles):
+        raise InputError(f"the plan has {len(bundle.vehicles)} vehicles but "
+                         f"{len(endpoints)} endpoint(s) x {args.per_endpoint} vehicle(s) were "
+                         "given (vehicle k of the plan flies on the k-th)", path=args.plan_dir)
+
     async def main():
         names = [pv.name for pv in bundle.vehicles]
-        async with Fleet(_endpoints(args), per_endpoint=args.per_endpoint, names=names,
+        async with Fleet(endpoints, per_endpoint=args.per_endpoint, names=names,
                          time_scale=args.time_scale, discover_timeout_s=args.connect_timeout_s,
                          progress=say) as fleet:
             result = await fly_plan(fleet, bundle, opts, progress=say,
