@@ -29,7 +29,7 @@ def _plan_here(fleet):
         p0 = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, o)
         alt = 5.0 + 3.0 * k
         t = np.array([0.0, 3.0, 13.0, 16.0])
-        enu = np.array([p0, p0 + (0, 0, alt), p0 + (15, 0, alt), p0 + (15, 0, alt)])
+        enu = p0 + np.array([(0, 0, 0), (0, 0, alt), (15, 0, alt), (15, 0, alt)])
         tracks.append(Trajectory(t, enu, o, f"sitl{k}"))
     return tracks
 
