@@ -23,12 +23,10 @@ class Importer:
 
 @pytest.fixture(scope="session")
 def mavsdk_importer():
-    import mavsdk.logging
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.mission_raw import MissionRaw
     from pymavlink.dialects.v20 import common as mav
 
-    mavsdk.logging.log_subscribe(lambda *args: True)  # keep MAVSDK's console lines out
     m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     m.add_any_connection("raw://")
     m.subscribe_raw_bytes_to_be_sent(lambda data: None)  # nowhere to send: drop
