@@ -129,6 +129,9 @@ class Autopilot:
         #: simulated s. The fleet scales it with the speedup: clients send at wall-clock rates.
         self.manual_timeout_s = 1.0
         self.failsafe_low_battery = False
+        #: Fault: refuse the next switch to mission mode once (as PX4 sometimes does right
+        #: after an upload).
+        self.deny_next_mission_start = False
         self._events: list[Event] = []
         self._target_enu_m: np.ndarray | None = None
         self._target_speed_m_s: float | None = None
@@ -365,6 +368,10 @@ class Autopilot:
         items = self.mission
         if not items or (self.flavour.mission_home_at_seq0 and len(items) < 2):
             self._text("Mission rejected: no mission available", SEV_CRITICAL)
+            return DENIED
+        if self.deny_next_mission_start:
+            self.deny_next_mission_start = False
+            self._text("Switching to Mission is currently not available", SEV_CRITICAL)
             return DENIED
         if first is not None:
             if not 0 <= first < len(items):

@@ -18,7 +18,9 @@ from pathlib import Path
 
 from gcs.errors import InputError, SimError
 
-FAULT_KINDS = ("link-silence", "gps-glitch", "reject-upload", "low-battery")
+FAULT_KINDS = (
+    "link-silence", "gps-glitch", "reject-upload", "low-battery", "deny-mission-start",
+)
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,9 @@ def register(subparsers) -> None:
     p.add_argument("--base-port", type=int, default=14540,
                    help="UDP port vehicle 1 streams to; vehicle i uses BASE_PORT+i-1")
     p.add_argument("--target-host", default="127.0.0.1", help="host the streams go to")
+    p.add_argument("--gcs-port", type=int, default=14550,
+                   help="also stream all vehicles to TARGET_HOST:GCS_PORT (QGroundControl's "
+                        "default UDP port, like PX4 SITL); 0 turns it off")
     p.add_argument("--home", type=parse_home, default=None,
                    help="home of vehicle 1 as LAT,LON,ALT (deg, deg, m AMSL); "
                         "default PX4 SITL's 47.397742,8.545594,488")
@@ -168,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
         gps_noise_m=args.gps_noise_m,
         ready_after_s=args.ready_after_s,
         quiet_streams=args.quiet_streams,
+        gcs_port=args.gcs_port or None,
     )
     with contextlib.suppress(KeyboardInterrupt):
         asyncio.run(_serve(fleet, args.fault))
@@ -207,6 +213,8 @@ async def _fault_at(fleet, f: FaultSpec, stop: asyncio.Event) -> None:
         v.faults.gps_glitch(f.offset_m, f.duration_s)
     elif f.kind == "reject-upload":
         v.faults.reject_next_upload()
+    elif f.kind == "deny-mission-start":
+        v.faults.deny_next_mission_start()
     else:
         v.faults.low_battery()
     print(f"vehicle {f.system_id}: fault {f.kind} at t = {fleet.sim_time_s():.1f} s", flush=True)

@@ -204,6 +204,8 @@ class VehicleEndpoint:
             on = not quiet or msg_id == M.MAVLINK_MSG_ID_HEARTBEAT
             self.streams[msg_id] = _Stream(1.0 / hz if on and hz > 0 else 0.0)
         self.peers: dict[Address, float] = {}
+        #: Further fixed destinations of the streams (e.g. the shared GCS port 14550).
+        self.extra_targets: list[Address] = []
         self.silent_until_s = -math.inf  # fault: link silence (simulated time)
         self.reject_next_upload = False  # fault: refuse the next mission upload
         self.stats = StreamStats()
@@ -261,8 +263,11 @@ class VehicleEndpoint:
             self._send_raw(data, to)
             return
         self._send_raw(data, self.target)
+        for addr in self.extra_targets:
+            self._send_raw(data, addr)
         for addr, seen in self.peers.items():
-            if addr != self.target and self._wall_s - seen < PEER_TIMEOUT_S:
+            if (addr != self.target and addr not in self.extra_targets
+                    and self._wall_s - seen < PEER_TIMEOUT_S):
                 self._send_raw(data, addr)
 
     def text(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:

@@ -67,6 +67,10 @@ class Faults:
         """Answer the next MISSION_COUNT with MISSION_ACK MAV_MISSION_DENIED."""
         self._v.endpoint.reject_next_upload = True
 
+    def deny_next_mission_start(self) -> None:
+        """Refuse the next switch to mission mode with DENIED (a PX4 quirk after uploads)."""
+        self._v.autopilot.deny_next_mission_start = True
+
     def low_battery(self) -> None:
         """Drop the battery below the low threshold: warning, and RTL when flying."""
         self._v.autopilot.low_battery()
@@ -201,6 +205,9 @@ class SimFleet:
         ArduPilot vehicles stream only HEARTBEAT until asked (like a bare ArduPilot port).
     bind_host : str
         Local address of the vehicles' sockets.
+    gcs_port : int, optional
+        Also stream every vehicle to ``target_host:gcs_port`` (PX4 SITL's shared GCS link is
+        14550, where QGroundControl listens by default).
     """
 
     def __init__(
@@ -223,6 +230,7 @@ class SimFleet:
         ready_after_s: float | None = None,
         quiet_streams: bool = False,
         bind_host: str = "127.0.0.1",
+        gcs_port: int | None = None,
     ):
         if count < 1:
             raise SimError(f"need at least one vehicle, not {count}")
@@ -257,6 +265,7 @@ class SimFleet:
         self.ready_after_s = ready_after_s
         self.quiet_streams = quiet_streams
         self.bind_host = bind_host
+        self.gcs_port = gcs_port
         self.vehicles: list[SimVehicle] = []
         self._task: asyncio.Task | None = None
         self._wall0 = 0.0
@@ -311,6 +320,8 @@ class SimFleet:
                     quiet=self.quiet_streams and not fl.is_px4,
                     speedup=self.speedup, unix_epoch_s=epoch,
                 )  # fmt: skip
+                if self.gcs_port is not None:
+                    ep.extra_targets.append((self.target_host, self.gcs_port))
                 link.endpoint = ep
                 truth = None
                 if self.truth_dir is not None:

@@ -25,12 +25,12 @@ def write_plan_dir(folder, homes):
 async def test_cli_runs_vehicles_from_a_plan_dir_with_a_fault_and_stops(tmp_path, base_port_for):
     homes = [(47.1, 8.1, 400.0), (47.2, 8.2, 410.0)]
     write_plan_dir(tmp_path, homes)
-    port = base_port_for(2)
-    clients = [await RawClient.listen(port + i) for i in range(2)]
+    port = base_port_for(3)  # two vehicles, and the shared GCS port after them
+    clients = [await RawClient.listen(port + i) for i in range(3)]
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "gcs.cli", "sim", "--homes-from", str(tmp_path),
         "--base-port", str(port), "--speedup", "10", "--truth-dir", str(tmp_path / "truth"),
-        "--fault", "2:low-battery:2",
+        "--fault", "2:low-battery:2", "--gcs-port", str(port + 2),
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
     )
     try:
@@ -38,7 +38,10 @@ async def test_cli_runs_vehicles_from_a_plan_dir_with_a_fault_and_stops(tmp_path
         assert lines[0].startswith("vehicle 1:") and f":{port}" in lines[0]
         assert "47.1000000,8.1000000,400.00" in lines[0]
         assert lines[1].startswith("vehicle 2:") and f":{port + 1}" in lines[1]
-        for i, c in enumerate(clients):
+        gcs = clients[2]
+        await gcs.recv("HEARTBEAT", cond=lambda m: m.get_srcSystem() == 1)
+        await gcs.recv("HEARTBEAT", cond=lambda m: m.get_srcSystem() == 2)
+        for i, c in enumerate(clients[:2]):
             pos = await c.recv("GLOBAL_POSITION_INT", timeout_s=5)
             assert pos.get_srcSystem() == i + 1
             assert pos.lat / 1e7 == pytest.approx(homes[i][0], abs=1e-4)

@@ -308,6 +308,19 @@ async def test_rejected_upload_fault(base_port_for):
         assert len(await c.mission.download_mission()) == len(items)
 
 
+async def test_denied_mission_start_fault_then_retry(base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
+        await c.mission.upload_mission(mission_items(HOME, ardupilot=False))
+        await take_off(c, "px4", alt_m=3.0)
+        fleet.vehicles[0].faults.deny_next_mission_start()
+        with pytest.raises(MissionRawError) as e:
+            await c.mission.start_mission()
+        assert e.value.result.name == "DENIED"
+        await c.mission.start_mission()
+        assert fleet.vehicles[0].true_state().mode == "AUTO.MISSION"
+
+
 async def test_low_battery_fault_returns_to_launch(base_port_for):
     port = base_port_for(1)
     async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
