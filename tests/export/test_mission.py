@@ -192,3 +192,30 @@ def test_plan_folder_errors_name_the_file(plan_dir):
         load_plan_dir(out)
     with pytest.raises(InputError, match="does not exist"):
         load_plan_dir(Path(out) / "nope")
+
+
+@pytest.mark.parametrize("seed", [3, 215, 240])
+def test_emitted_folder_verdict_holds_for_the_files(tmp_path, seed):
+    """What report.json says remains is what the written trajectories really have."""
+    from gcs.deconflict import detect
+
+    from ..deconflict.helpers import random_crossing_tracks
+
+    rng = np.random.default_rng(seed)
+    tracks = random_crossing_tracks(rng, 8, span_m=float(rng.uniform(40, 160)))
+    res = plan(tracks)
+    write_plan_dir(tmp_path, res)
+    rep = json.loads((tmp_path / "report.json").read_text())
+    bundle = load_plan_dir(tmp_path)
+    det = detect([pv.track for pv in bundle.vehicles])
+    names = [pv.name for pv in bundle.vehicles]
+    got = [([names[p.i], names[p.j]], [(w.start_s, w.end_s) for w in p.windows])
+           for p in det.conflicts]
+    want = [(c["vehicles"], [(w["start_s"], w["end_s"]) for w in c["conflict_windows"]])
+            for c in rep["conflicts_after"]]
+    assert [g[0] for g in got] == [w[0] for w in want]
+    for (_, gw), (_, ww) in zip(got, want, strict=True):
+        assert len(gw) == len(ww)
+        for a, b in zip(gw, ww, strict=True):
+            assert a == (pytest.approx(b[0], abs=0.01), pytest.approx(b[1], abs=0.01))
+    assert rep["conflict_free"] == det.conflict_free == res.conflict_free
