@@ -272,7 +272,7 @@ class Monitor:
                 if self.do_resume:
                     self.do_resume(v)
 
-    async def run(self, *, max_rate_hz: float = 50.0, on_tick=None) -> None:
+    async def run(self, *, max_rate_hz: float = 100.0, on_tick=None) -> None:
         """Tick on every position update (coalesced, at most ``max_rate_hz``) until cancelled.
 
         Also ticks at least every 0.5 s, so a vehicle that falls silent is seen going stale.

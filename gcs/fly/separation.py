@@ -256,8 +256,9 @@ def assess(
     # doesn't move in the extrapolation (its velocity is unknown, so no look-ahead claim).
     v = np.where(stale[:, None], 0.0, v)
     pi, pj = _pairs(n)
-    dp = p[pj] - p[pi]
-    dv = v[pj] - v[pi]
+    # np.take is markedly faster than fancy indexing on (N, 3) rows.
+    dp = np.take(p, pj, axis=0) - np.take(p, pi, axis=0)
+    dv = np.take(v, pj, axis=0) - np.take(v, pi, axis=0)
     dh = np.hypot(dp[:, 0], dp[:, 1])
     dz = np.abs(dp[:, 2])
     H, V = th.separation_h_m, th.separation_v_m
@@ -288,7 +289,9 @@ def assess(
     advisory = (ttlos <= th.advisory_ttlos_s) | (
         (dh < H + th.advisory_margin_h_m) & (dz < V + th.advisory_margin_v_m)
     )
-    level = np.select([critical, warning, advisory], [3, 2, 1], 0).astype(np.int8)
+    # The levels nest (critical implies warning implies advisory: thresholds are validated to
+    # be ordered), so the level is the count of conditions met.
+    level = advisory.astype(np.int8) + warning + critical
     # Unknown is never safe: at least a warning; critical if the last known geometry says so.
     unknown = stale[pi] | stale[pj]
     level[unknown] = np.maximum(level[unknown], int(Level.WARNING))
