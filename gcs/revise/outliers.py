@@ -18,6 +18,8 @@ import numpy as np
 
 #: The end samples are checked against an extrapolation, which carries about twice the noise.
 END_FACTOR = 1.6
+#: Samples per block of array arithmetic (cache-sized).
+BLOCK = 1 << 15
 
 
 def _gaps_at(t, x, y, z, idx: np.ndarray, pos: np.ndarray):
@@ -99,7 +101,10 @@ def find_outliers(
             q = np.r_[np.searchsorted(idx, removed), 1, m - 1]
             look = _around(q, -3, 3, m)
             judge = np.isin(look, _around(q, -2, 2, m))
-        gap2, h, scale = _gaps_at(t, x, y, z, idx, look)
+        # in cache-sized blocks: the arithmetic is memory-bound on long tracks
+        parts = [_gaps_at(t, x, y, z, idx, look[i : i + BLOCK])
+                 for i in range(0, len(look), BLOCK)]
+        gap2, h, scale = (np.concatenate(v) for v in zip(*parts, strict=True))
         bad = (gap2 > (min_spike_m * scale) ** 2) & (gap2 > (0.5 * max_accel_m_s2 * h) ** 2)
         bad &= judge
         if not bad.any():

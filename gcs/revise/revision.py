@@ -94,7 +94,7 @@ def revise(
         track.t_s, track.enu_m, min_spike_m=min_spike_m, max_accel_m_s2=max_accel_m_s2
     )
     t = track.t_s[~out]
-    p = smooth(t, track.enu_m[~out], window_s=smooth_window_s)
+    p = smooth(track.t_s, track.enu_m, window_s=smooth_window_s, drop=out)
     kept = douglas_peucker(t, p, tolerance_m=tolerance_m, tolerance_v_m=tolerance_v_m, mode=mode)
     dev = deviations_m(t, p, kept, mode=mode)
     smoothed = track.replace(t_s=t, enu_m=p)

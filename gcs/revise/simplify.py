@@ -32,33 +32,6 @@ Mode = Literal["sed", "spatial"]
 MODES = ("sed", "spatial")
 
 
-def _offsets(
-    t: np.ndarray, p: np.ndarray, idx: np.ndarray, a: np.ndarray, b: np.ndarray, mode: str
-) -> np.ndarray:
-    """Offset vectors (m), shape (len(idx), 3), of points ``idx`` from their chords ``a``-``b``."""
-    pa = p[a]
-    u = p[b] - pa
-    if mode == "sed":
-        with np.errstate(invalid="ignore", divide="ignore"):
-            f = (t[idx] - t[a]) / (t[b] - t[a])
-    else:
-        v = p[idx] - pa
-        uu = np.einsum("ij,ij->i", u, u)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            f = np.einsum("ij,ij->i", v, u) / uu
-        f = np.clip(np.nan_to_num(f, nan=0.0), 0.0, 1.0)  # zero-length chord: distance to a point
-    return p[idx] - (pa + u * f[:, None])
-
-
-def _score(d: np.ndarray, mode: str, tol_h: float, tol_v: float | None) -> np.ndarray:
-    """Squared distance in units of the tolerance: > 1 means out of tolerance."""
-    if tol_v is None or mode == "spatial":  # spatial: the vertical axis is already stretched
-        return np.einsum("ij,ij->i", d, d) / (tol_h * tol_h)
-    dh = (d[:, 0] ** 2 + d[:, 1] ** 2) / (tol_h * tol_h)
-    dv = d[:, 2] ** 2 / (tol_v * tol_v)
-    return np.maximum(dh, dv)
-
-
 def check_parameters(tolerance_m: float, tolerance_v_m: float | None, mode: str) -> None:
     """Raise ValueError for a tolerance that is not a positive number of metres or a bad mode."""
     if mode not in MODES:
@@ -117,20 +90,22 @@ def douglas_peucker(
         new_b: list[np.ndarray] = []
         # long chords one at a time, on contiguous slices (no gathers)
         for a, b in zip(ga[big].tolist(), gb[big].tolist(), strict=True):
-            score = metric.chord(a, b)
-            k = int(np.argmax(score))
-            if score[k] > 1.0:
-                m = a + 1 + k
+            worst, m = metric.chord(a, b)
+            if worst > 1.0:
                 keep[m] = True
                 new_a.append(np.array([a, m]))
                 new_b.append(np.array([m, b]))
-        # short chords all together, one pass over their points
-        small = ~big
-        if small.any():
-            sa, sb = metric.batch(ga[small], gb[small], counts[small])
-            keep[sb[::2]] = True
-            new_a.append(sa)
-            new_b.append(sb)
+        # short chords together, in batches of about BLOCK points (cache-sized)
+        small = np.flatnonzero(~big)
+        if small.size:
+            ends = np.cumsum(counts[small])
+            cuts = np.searchsorted(ends, np.arange(BLOCK, ends[-1], BLOCK), side="right")
+            for part in np.split(small, np.unique(cuts)):
+                if part.size:
+                    sa, sb = metric.batch(ga[part], gb[part], counts[part])
+                    keep[sb[::2]] = True
+                    new_a.append(sa)
+                    new_b.append(sb)
         if not new_a:
             break
         ga = np.concatenate(new_a)
@@ -142,6 +117,8 @@ def douglas_peucker(
 
 #: Chords over this many points are checked one by one on array slices; shorter ones in batches.
 BIG_CHORD = 300
+#: Points per block of array arithmetic: small enough for the arrays to stay in cache.
+BLOCK = 1 << 15
 
 
 class _Metric:
@@ -197,11 +174,20 @@ class _Metric:
         dz *= self.inv_v2
         return np.maximum(dx, dz, out=dx)
 
-    def chord(self, a: int, b: int) -> np.ndarray:
-        """Scores of points ``a+1 .. b-1`` against chord ``a``-``b``."""
-        sl = slice(a + 1, b)
+    def chord(self, a: int, b: int) -> tuple[float, int]:
+        """Worst score of points ``a+1 .. b-1`` against chord ``a``-``b``, and its point.
+
+        Long chords go in blocks of BLOCK points so each block's arithmetic stays in cache.
+        """
         line = self._lines(a, b)
-        return self._score(self.t[sl], self.x[sl], self.y[sl], self.z[sl], line)
+        worst, at = -1.0, a + 1
+        for lo in range(a + 1, b, BLOCK):
+            sl = slice(lo, min(lo + BLOCK, b))
+            score = self._score(self.t[sl], self.x[sl], self.y[sl], self.z[sl], line)
+            k = int(np.argmax(score))
+            if score[k] > worst:  # strictly: the first maximum wins, as in one pass
+                worst, at = float(score[k]), lo + k
+        return worst, at
 
     def batch(self, ga, gb, counts):
         """Split every chord whose worst point is out of tolerance at that point.
@@ -251,7 +237,11 @@ def deviations_m(
     kept = np.asarray(kept, dtype=np.intp)
     if len(kept) < 2:
         return np.zeros(len(t))
-    i = np.arange(len(t))
-    seg = np.clip(np.searchsorted(kept, i, side="right") - 1, 0, len(kept) - 2)
-    d = _offsets(t, p, i, kept[seg], kept[seg + 1], mode)
-    return np.linalg.norm(d, axis=1)
+    metric = _Metric(t, p, 1.0, None, mode)  # unit tolerance: the score is the squared distance
+    seg = np.repeat(np.arange(len(kept) - 1), np.diff(kept))  # segment of points kept[0]..[-1]-1
+    i = np.arange(kept[0], kept[-1])
+    line = [v[seg] for v in metric._lines(kept[:-1], kept[1:])]
+    d = np.zeros(len(t))
+    d[i] = np.sqrt(metric._score(metric.t[i], metric.x[i], metric.y[i], metric.z[i], line))
+    d[kept] = 0.0
+    return d

@@ -22,7 +22,12 @@ MAX_GRID_FACTOR = 4
 
 
 def smooth(
-    t_s: np.ndarray, enu_m: np.ndarray, *, window_s: float = 3.0, polyorder: int = 3
+    t_s: np.ndarray,
+    enu_m: np.ndarray,
+    *,
+    window_s: float = 3.0,
+    polyorder: int = 3,
+    drop: np.ndarray | None = None,
 ) -> np.ndarray:
     """Savitzky-Golay smoothed positions at the same times.
 
@@ -37,32 +42,50 @@ def smooth(
         and rounds turns more.
     polyorder : int
         Degree of the local polynomial.
+    drop : numpy.ndarray of bool, shape (N,), optional
+        Samples to leave out (outliers): the track is smoothed as if they had never been
+        recorded, and only the others are returned.
 
     Returns
     -------
-    numpy.ndarray, shape (N, 3)
-        A new array (the input is not modified). Tracks too short for the window come back as a
-        copy.
+    numpy.ndarray, shape (M, 3)
+        A new array (the input is not modified), M = N minus the dropped samples. Tracks too
+        short for the window come back as a copy.
     """
     t = np.asarray(t_s, dtype=float)
-    p = np.array(enu_m, dtype=float)
-    n = len(t)
+    p = np.asarray(enu_m, dtype=float)
+    keep = None if drop is None or not np.any(drop) else ~np.asarray(drop, dtype=bool)
+    tk, pk = (t, p) if keep is None else (t[keep], p[keep])
+    n = len(tk)
     if window_s <= 0 or n < polyorder + 2:
-        return p
+        return pk.copy()
+    step, even = _spacing(t)
+    if even and keep is not None:
+        # evenly recorded, a few samples dropped: bridge them by straight lines at their own
+        # times, smooth on the original even grid, keep the rest
+        rows = np.stack([p[:, k] for k in range(3)])
+        for k in range(3):
+            rows[k, ~keep] = np.interp(t[~keep], tk, pk[:, k])
+        return _savgol(rows, window_s / step, polyorder)[:, keep].T.copy()
+    if keep is not None:
+        step, even = _spacing(tk)
+    if even:
+        return _savgol(pk.T, window_s / step, polyorder).T.copy()
+    span = tk[-1] - tk[0]
+    m = min(int(np.ceil(span / step)) + 1, MAX_GRID_FACTOR * n)
+    grid = np.linspace(tk[0], tk[-1], m)
+    on_grid = np.stack([np.interp(grid, tk, pk[:, k]) for k in range(3)])
+    smoothed = _savgol(on_grid, window_s / (span / (m - 1)), polyorder)
+    return np.column_stack([np.interp(tk, grid, smoothed[k]) for k in range(3)])
+
+
+def _spacing(t: np.ndarray) -> tuple[float, bool]:
+    """Median step (s) and whether every step is within EVEN_TOLERANCE of it."""
+    if len(t) < 2:
+        return 1.0, True
     dt = np.diff(t)
     step = float(np.median(dt))
-    even = bool(np.all(np.abs(dt - step) <= EVEN_TOLERANCE * step))
-    if even:
-        return _savgol(p.T, window_s / step, polyorder).T.copy()
-    span = t[-1] - t[0]
-    m = int(np.ceil(span / step)) + 1
-    if m > MAX_GRID_FACTOR * n:
-        m = MAX_GRID_FACTOR * n
-    grid = np.linspace(t[0], t[-1], m)
-    step = span / (m - 1)
-    on_grid = np.stack([np.interp(grid, t, p[:, k]) for k in range(3)])
-    smoothed = _savgol(on_grid, window_s / step, polyorder)
-    return np.column_stack([np.interp(t, grid, smoothed[k]) for k in range(3)])
+    return step, bool(np.all(np.abs(dt - step) <= EVEN_TOLERANCE * step))
 
 
 def _savgol(rows: np.ndarray, window_samples: float, polyorder: int) -> np.ndarray:

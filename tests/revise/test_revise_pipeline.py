@@ -12,7 +12,7 @@ from gcs.record.synthetic import (
     turning_track,
     waypoint_track,
 )
-from gcs.revise import douglas_peucker, find_outliers, revise, smooth
+from gcs.revise import douglas_peucker, find_outliers, outliers, revise, smooth
 
 
 def _rms_m(revised, truth) -> float:
@@ -107,7 +107,8 @@ def _outliers_full_rounds(t, p, min_spike_m=5.0, max_accel_m_s2=20.0):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_outlier_rounds_match_the_plain_definition(seed):
+def test_outlier_rounds_match_the_plain_definition(seed, monkeypatch):
+    monkeypatch.setattr(outliers, "BLOCK", 16 + seed)  # blocks of arithmetic must not matter
     # 10 % spikes: plenty of neighbouring spikes, which need several rounds
     rec = noisy_recording(turning_track(duration_s=20.0), spike_fraction=0.1, rng=seed)
     got = find_outliers(rec.t_s, rec.enu_m)

@@ -64,14 +64,19 @@ def test_same_points_as_the_recursive_textbook_version(mode, tol_v, seed, big_ch
 
 
 @pytest.mark.parametrize("mode", ["sed", "spatial"])
-def test_both_chord_paths_agree_on_a_long_track(mode, monkeypatch):
+def test_both_chord_paths_and_blocking_agree_on_a_long_track(mode, monkeypatch):
     track = noisy_recording(turning_track(duration_s=1000.0), rng=0)
     t, p = track.t_s, track.enu_m
-    monkeypatch.setattr(simplify, "BIG_CHORD", 10**9)
-    batched = douglas_peucker(t, p, mode=mode)
-    monkeypatch.setattr(simplify, "BIG_CHORD", 2)
-    single = douglas_peucker(t, p, mode=mode)
-    np.testing.assert_array_equal(batched, single)
+    results = []
+    # (BIG_CHORD, BLOCK): all batched in one block; one chord at a time in blocks of 7 points;
+    # a mix, batches split every 64 points
+    for big, block in ((10**9, 10**9), (2, 7), (50, 64)):
+        monkeypatch.setattr(simplify, "BIG_CHORD", big)
+        monkeypatch.setattr(simplify, "BLOCK", block)
+        results.append(douglas_peucker(t, p, mode=mode))
+    for other in results[1:]:
+        np.testing.assert_array_equal(results[0], other)
+    assert 100 < len(results[0]) < 0.9 * len(t)
 
 
 def test_tiny_tracks_and_bad_parameters():
