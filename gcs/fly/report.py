@@ -56,6 +56,7 @@ def report_dict(result) -> dict:
         "vehicles": vehicles,
         "alerts": [e for e in result.log if e["kind"] == "alert"],
         "actions": [e for e in result.log if e["kind"] in ("action", "error")],
+        "notes": [e for e in result.log if e["kind"] == "intent"],
         "link_events": result.events,
     }
 

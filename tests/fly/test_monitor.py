@@ -1,0 +1,122 @@
+"""The monitor's decisions on hand-made telemetry: logging, hold/resume, give-way, intent."""
+
+import math
+import time
+
+import numpy as np
+
+from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
+from gcs.fly.link import VehicleState
+from gcs.fly.monitor import Monitor, parse_actions
+from gcs.fly.separation import Level, Thresholds
+
+ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
+
+
+class FakeLink:
+    def __init__(self, name):
+        self.name = name
+        self.state = VehicleState(link_alive=True, armed=True, in_air=True)
+
+    def on_position(self, fn):
+        return lambda: None
+
+    def put(self, enu, vel_enu):
+        lat, lon, alt = enu_to_geodetic(np.array(enu, float), ORIGIN)
+        s = self.state
+        s.lat_deg, s.lon_deg, s.alt_amsl_m = float(lat), float(lon), float(alt)
+        s.vel_ned_m_s = (vel_enu[1], vel_enu[0], -vel_enu[2])
+        s.last_position = time.monotonic()
+
+
+def _monitor(n=2, **kw):
+    links = [FakeLink(f"v{k}") for k in range(n)]
+    clock = {"t": 0.0}
+    calls = []
+    m = Monitor(links, ORIGIN, Thresholds(), lambda stamp: time.monotonic() - stamp,
+                lambda: clock["t"], resume_clear_s=1.0,
+                do_hold=lambda v: calls.append(("hold", v)),
+                do_resume=lambda v: calls.append(("resume", v)), **kw)
+    return links, m, clock, calls
+
+
+def test_head_on_holds_give_way_then_resumes_when_clear():
+    (a, b), m, clock, calls = _monitor()
+    # b (later in plan order) comes at a from 40 m east at 10 m/s; a hovers off b's line
+    a.put((0, 3, 10), (0, 0, 0))
+    b.put((40, 0, 10), (-10, 0, 0))
+    m.tick()
+    assert m.pairs[(0, 1)].level == Level.CRITICAL
+    assert calls == [("hold", 1)]
+    # b has stopped 20 m away: not closing any more -> resumes after the clear time
+    b.put((20, 0, 10), (0, 0, 0))
+    clock["t"] = 1.0
+    m.tick()
+    clock["t"] = 2.5
+    m.tick()
+    assert calls == [("hold", 1), ("resume", 1)]
+    kinds = [(e["kind"], e.get("action", e.get("level"))) for e in m.log]
+    assert ("alert", "critical") in kinds and ("action", "hold") in kinds
+    assert ("action", "resume") in kinds
+    entry = next(e for e in m.log if e["kind"] == "alert" and e["level"] == "critical")
+    assert entry["pair"] == ["v0", "v1"] and entry["distance_m"] > 39
+
+
+def test_give_way_that_would_stop_in_the_path_lets_the_other_hold():
+    (a, b), m, _clock, calls = _monitor()
+    # a (priority) flies east along y=0 at 6 m/s; b creeps north 3 m short of a's line:
+    # stopping b there leaves it in a's way (3 m < H), stopping a does not
+    a.put((-20, 0, 10), (6, 0, 0))
+    b.put((0, -3, 10), (0, 1, 0))
+    m.tick()
+    assert calls == [("hold", 0)]
+    assert "give-way would stop in its path" in next(
+        e["reason"] for e in m.log if e["kind"] == "action")
+
+
+def test_stale_vehicle_raises_alert_and_is_logged_as_stale():
+    (a, b), m, _clock, calls = _monitor()
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((300, 0, 10), (0, 0, 0))
+    m.tick()
+    assert m.pairs[(0, 1)].level == Level.NONE
+    b.state.link_alive = False
+    m.tick()
+    e = m.log[-1]
+    assert e["level"] == "warning" and e["stale"]
+    assert calls == []  # warning: log only by default
+
+
+def test_intent_gate_skips_action_for_lookahead_only_critical():
+    (a, b), m, _clock, calls = _monitor(intent_clear=lambda i, j: True)
+    a.put((0, 3, 10), (0, 0, 0))
+    b.put((40, 0, 10), (-10, 0, 0))
+    m.tick()
+    assert calls == [] and m.log[-1]["kind"] == "intent"
+    # a real loss of separation is never waved through
+    b.put((2, 0, 10), (-8, 0, 0))
+    m.tick()
+    assert calls == [("hold", 1)]
+
+
+def test_flown_minimum_separation_statistics():
+    (a, b), m, _clock, _calls = _monitor()
+    for x in (30.0, 12.0, 20.0):
+        a.put((0, 0, 10), (0, 0, 0))
+        b.put((x, 0, 13), (0, 0, 0))
+        m.tick()
+    (p,) = m.pair_report()
+    assert p["min_distance_h_m"] == np.float64(12.0).round(3)
+    assert math.isclose(p["min_normalised_separation"], max(12 / 5, 3 / 2), rel_tol=1e-3)
+
+
+def test_parse_actions():
+    assert parse_actions("critical=rtl")[Level.CRITICAL] == "rtl"
+    assert parse_actions(None)[Level.CRITICAL] == "hold"
+    for bad in ("critical=explode", "severe=hold"):
+        try:
+            parse_actions(bad)
+        except ValueError as e:
+            assert bad.split("=")[0 if "severe" in bad else 1] in str(e)
+        else:
+            raise AssertionError(bad)
