@@ -334,12 +334,16 @@ class SimFleet:
         return self
 
     async def __aexit__(self, *exc) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
-        self._close_all()
+        task, self._task = self._task, None
+        try:
+            if task is not None:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+        except Exception as e:
+            raise SimError(f"the simulator stopped: {e!r}") from e
+        finally:
+            self._close_all()
 
     def _close_all(self) -> None:
         for v in self.vehicles:
@@ -349,6 +353,13 @@ class SimFleet:
                 v.truth.close()
 
     async def _run(self) -> None:
+        try:
+            await self._loop()
+        except Exception:
+            log.exception("simulator stopped")  # at once, not only when the fleet is closed
+            raise
+
+    async def _loop(self) -> None:
         next_wall = time.monotonic()
         while True:
             now = time.monotonic()
