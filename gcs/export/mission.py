@@ -6,8 +6,11 @@ relative to the track's first point (the recorded departure on the ground = the 
 - ArduPilot only: seq 0 is a home placeholder (ArduPilot overwrites seq 0 with home on upload);
 - ``NAV_TAKEOFF`` over the first point to ``max(takeoff_alt_m, first airborne altitude)``;
 - for every later point: ``DO_CHANGE_SPEED`` (ground speed = leg length / leg duration) then
-  ``NAV_WAYPOINT``; a leg that does not move (a hover, or a wait before the start) adds its
-  duration to the hold time (param1) of the waypoint before it instead;
+  ``NAV_WAYPOINT``; a leg is measured from where the vehicle is when it starts it (the first one
+  from the takeoff position over the first point); a leg that does not move (a hover, a wait
+  before the start, or the recorded time on the pad and climb-out up to the first airborne point,
+  which the takeoff already flies) adds its duration to the hold time (param1) of the waypoint
+  before it instead;
 - ``NAV_LAND`` at the last point (or ``NAV_RETURN_TO_LAUNCH``).
 
 ``start_seq`` is the first item after the takeoff: the fleet sets it current and starts every
@@ -38,6 +41,9 @@ MAV_CMD_DO_CHANGE_SPEED = 178
 HOVER_M = 0.1
 #: A point this high above the first one (m) is airborne.
 AIRBORNE_M = 1.0
+#: Before the first airborne point, points this close (m, horizontally) to the first one are
+#: still on the pad.
+PAD_M = 1.0
 #: Slowest speed (m/s) a DO_CHANGE_SPEED asks for: autopilots read 0 or less as "no change".
 MIN_SPEED_M_S = 0.1
 
@@ -153,17 +159,25 @@ def mission_items(
         y=_deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
 
-    d = np.diff(track.enu_m, axis=0)
+    enu = np.asarray(track.enu_m)
     dt = np.diff(track.t_s)
-    leg_h = np.hypot(d[:, 0], d[:, 1])
-    leg_v = np.abs(d[:, 2])
+    # Each leg is measured from where the vehicle really is when it starts: after the takeoff
+    # that is over the first point at takeoff altitude, not on the ground. A recorded vertical
+    # climb to the takeoff altitude is then a wait, and the first leg keeps its time.
+    here = enu[0] + np.array([0.0, 0.0, takeoff_z])
     last_wp: int | None = None  # index into items of the latest NAV_WAYPOINT
     wp_points: list[int] = []
     fast_h: list[tuple[int, float]] = []
     fast_v: list[tuple[int, float]] = []
+    # Points before the first airborne one, still over the pad, are the recorded ground time
+    # and climb-out: the takeoff covers them, their time becomes a wait.
+    k_air = int(1 + airborne[0]) if airborne.size else len(track)
+    on_pad = np.zeros(len(track), dtype=bool)
+    on_pad[:k_air] = np.hypot(*(enu[:k_air, :2] - enu[0, :2]).T) < PAD_M
     for i in range(1, len(track)):
-        L = math.hypot(leg_h[i - 1], leg_v[i - 1])
-        if leg_h[i - 1] < HOVER_M and leg_v[i - 1] < HOVER_M:
+        d = enu[i] - here
+        leg_h, leg_v = math.hypot(d[0], d[1]), abs(float(d[2]))
+        if (leg_h < HOVER_M and leg_v < HOVER_M) or (on_pad[i] and last_wp is None):
             if last_wp is None:
                 # a wait before the first leg: hold over the first point at takeoff altitude
                 add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0.0,
@@ -173,9 +187,9 @@ def mission_items(
             w = items[last_wp]
             items[last_wp] = MissionItem(**{**vars(w), "param1": w.param1 + float(dt[i - 1])})
             continue
-        speed = L / dt[i - 1]
-        vs = leg_v[i - 1] / dt[i - 1]
-        hs = leg_h[i - 1] / dt[i - 1]
+        speed = math.hypot(leg_h, leg_v) / dt[i - 1]
+        vs = leg_v / dt[i - 1]
+        hs = leg_h / dt[i - 1]
         if max_speed_h_m_s is not None and hs > max_speed_h_m_s * (1 + 1e-6):
             fast_h.append((i, hs))
             speed = min(speed, math.hypot(max_speed_h_m_s, vs))
@@ -186,6 +200,7 @@ def mission_items(
             yaw, _deg7(lat[i]), _deg7(lon[i]), rel[i])
         last_wp = len(items) - 1
         wp_points.append(i)
+        here = enu[i]
     if end == "land":
         add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
             y=_deg7(lon[-1]), z=0.0)

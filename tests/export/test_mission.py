@@ -57,21 +57,21 @@ def _check_against_track(mission, tr):
         assert it.x == round(lat[k] * 1e7) and it.y == round(lon[k] * 1e7)
         if k > 0:
             assert it.z == pytest.approx(rel[k], abs=1e-6)
-    # fly it: every moving leg (trajectory point k-1 to k) at its DO_CHANGE_SPEED speed, then the
-    # hold; the waypoint before a leg is where point k-1 is, to within a hover's drift
-    t, pos_k, speed = tr.start_s, 0, None
+    # fly it: every moving leg from where the vehicle is (first: over point 0 at takeoff
+    # altitude) at its DO_CHANGE_SPEED speed, then the hold: on time at every waypoint
+    here = tr.enu_m[0] + [0, 0, items[mission.takeoff_seq].z]
+    t, speed = tr.start_s, None
     for it in items[mission.start_seq:]:
         if it.command == MAV_CMD_DO_CHANGE_SPEED:
             assert (it.param1, it.param3) == (1.0, -1.0)
             speed = it.param2
         elif it.command == MAV_CMD_NAV_WAYPOINT:
             k = mission.waypoint_points[wps.index(it)]
-            if k != pos_k:
-                assert np.linalg.norm(tr.enu_m[k - 1] - tr.enu_m[pos_k]) < 0.2
-                t += np.linalg.norm(tr.enu_m[k] - tr.enu_m[k - 1]) / speed
-                assert t == pytest.approx(tr.t_s[k], abs=1e-6)  # on time at every waypoint
+            if k > 0:
+                t += np.linalg.norm(tr.enu_m[k] - here) / speed
+                assert t == pytest.approx(tr.t_s[k], abs=1e-6)
+                here = tr.enu_m[k]
             t += it.param1
-            pos_k = k
     assert t == pytest.approx(tr.end_s, abs=1e-6)
 
 
@@ -90,18 +90,30 @@ def test_mission_layout_and_timing(autopilot):
     assert [it.current for it in m.items] == [1] + [0] * (len(m.items) - 1)
     assert m.items[-1].command == MAV_CMD_NAV_LAND
     _check_against_track(m, tr)
-    # the 4 s wait before leaving and the 6 s hover are hold times
+    # the 4 s on the pad plus the 2 s climb (the takeoff flies it) and the 6 s hover are holds
     holds = [it.param1 for it in m.items if it.command == MAV_CMD_NAV_WAYPOINT and it.param1 > 0]
-    assert holds == [pytest.approx(4.0), pytest.approx(6.0)]
+    assert holds == [pytest.approx(6.0), pytest.approx(6.0)]
     rtl = mission_items(tr, autopilot=autopilot, end="rtl")
     assert rtl.items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH
 
 
+def test_recorded_climb_to_takeoff_altitude_becomes_a_wait():
+    # climbs straight up to 10 m in 4 s, then flies: the takeoff already brings it to 10 m, so
+    # the mission waits 4 s over the pad and leaves at t = 4 s as recorded
+    tr = track([(0, 0, 0, 0), (4, 0, 0, 10), (14, 80, 0, 10), (18, 80, 0, 0)], "climb")
+    m = mission_items(tr, takeoff_alt_m=5.0)
+    assert m.items[m.takeoff_seq].z == pytest.approx(10)
+    first = m.items[m.start_seq]
+    assert (first.command, first.param1) == (MAV_CMD_NAV_WAYPOINT, pytest.approx(4.0))
+    assert m.waypoint_points[0] == 0
+    _check_against_track(m, tr)
+
+
 def test_speed_limits_clamp_and_warn():
-    tr = track([(0, 0, 0, 0), (3, 0, 0, 10), (8, 100, 0, 10), (20, 100, 0, 0)], "fast")
+    tr = track([(0, 0, 0, 0), (3, 0, 0, 10), (8, 100, 0, 10), (11, 100, 0, 0)], "fast")
     m = mission_items(tr, max_speed_h_m_s=12.0, max_speed_v_m_s=3.0)
     speeds = [it.param2 for it in m.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
-    assert speeds[1] == pytest.approx(12.0)  # 20 m/s asked, 12 possible
+    assert speeds[0] == pytest.approx(12.0)  # 20 m/s asked, 12 possible
     assert len(m.warnings) == 2 and "20.0 m/s horizontally" in m.warnings[0]
     assert "3.3 m/s vertically" in m.warnings[1]
     with pytest.raises(ExportError, match="autopilot"):
