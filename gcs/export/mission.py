@@ -41,8 +41,8 @@ MAV_CMD_DO_CHANGE_SPEED = 178
 HOVER_M = 0.1
 #: A point this high above the first one (m) is airborne.
 AIRBORNE_M = 1.0
-#: Before the first airborne point, points this close (m, horizontally) to the first one are
-#: still on the pad.
+#: Leading points this close (m, horizontally) to the first one, and not above the takeoff
+#: altitude, are on the pad or climbing out of it.
 PAD_M = 1.0
 #: Slowest speed (m/s) a DO_CHANGE_SPEED asks for: autopilots read 0 or less as "no change".
 MIN_SPEED_M_S = 0.1
@@ -169,11 +169,10 @@ def mission_items(
     wp_points: list[int] = []
     fast_h: list[tuple[int, float]] = []
     fast_v: list[tuple[int, float]] = []
-    # Points before the first airborne one, still over the pad, are the recorded ground time
-    # and climb-out: the takeoff covers them, their time becomes a wait.
-    k_air = int(1 + airborne[0]) if airborne.size else len(track)
-    on_pad = np.zeros(len(track), dtype=bool)
-    on_pad[:k_air] = np.hypot(*(enu[:k_air, :2] - enu[0, :2]).T) < PAD_M
+    # The leading points over the pad, no higher than the takeoff altitude, are the recorded
+    # ground time and climb-out: the takeoff flies them, their time becomes a wait.
+    over_pad = (np.hypot(*(enu[:, :2] - enu[0, :2]).T) < PAD_M) & (rel <= takeoff_z + HOVER_M)
+    on_pad = np.cumprod(over_pad).astype(bool)
     for i in range(1, len(track)):
         d = enu[i] - here
         leg_h, leg_v = math.hypot(d[0], d[1]), abs(float(d[2]))

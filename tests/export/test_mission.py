@@ -107,6 +107,15 @@ def test_recorded_climb_to_takeoff_altitude_becomes_a_wait():
     assert (first.command, first.param1) == (MAV_CMD_NAV_WAYPOINT, pytest.approx(4.0))
     assert m.waypoint_points[0] == 0
     _check_against_track(m, tr)
+    # a climb recorded in steps: the takeoff (5 m) covers the 3 m point, the mission climbs on
+    # to 10 m on time
+    tr = track([(0, 0, 0, 0), (2, 0, 0, 3), (4, 0.2, 0, 10), (14, 80, 0, 10), (18, 80, 0, 0)],
+               "steps")
+    m = mission_items(tr, takeoff_alt_m=5.0)
+    assert m.items[m.takeoff_seq].z == pytest.approx(5)
+    assert m.waypoint_points[:2] == (0, 2)
+    assert m.items[m.start_seq].param1 == pytest.approx(2.0)
+    _check_against_track(m, tr)
 
 
 def test_speed_limits_clamp_and_warn():
