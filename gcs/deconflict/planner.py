@@ -407,8 +407,8 @@ class _Planner:
         if float(track.enu_m[:, 2].min()) < self.floor[g] - 1e-6:
             return False
         sh, sv = self._speeds(track)
-        cap_h = max(self.vmax_h, self.speed_cap[g][0]) + 1e-6
-        cap_v = max(self.vmax_v, self.speed_cap[g][1]) + 1e-6
+        cap_h = max(self.vmax_h[g], self.speed_cap[g][0]) + 1e-6
+        cap_v = max(self.vmax_v[g], self.speed_cap[g][1]) + 1e-6
         return sh <= cap_h and sv <= cap_v
 
     def _better(self, g: int, k: int, old: dict[int, float], new: dict[int, float]) -> bool:
@@ -427,7 +427,7 @@ class _Planner:
             return False
         for d in _candidates(miss, c, self.h, self.v, self.buffer):
             dh, dz = float(np.hypot(d[0], d[1])), abs(float(d[2]))
-            ramp0 = max(dh / self.vmax_h, dz / self.vmax_v, 2 * TIME_GRID_S)
+            ramp0 = max(dh / self.vmax_h[g], dz / self.vmax_v[g], 2 * TIME_GRID_S)
             for ramp in ramp0 * np.array([1.0, 1.5, 2.5, 4.0, 8.0]):
                 got = _detour(track, d, t_in, t_out, t_cpa, ramp)
                 if got is None or not self._feasible(g, got[0]):
@@ -545,6 +545,10 @@ def _inserted(original: Sequence[Trajectory], planned: Sequence[Trajectory],
     return out
 
 
+def _one_or_list(v: np.ndarray):
+    return float(v[0]) if v.size and (v == v[0]).all() else [float(x) for x in v]
+
+
 def plan(
     tracks: Sequence[Trajectory],
     *,
@@ -552,8 +556,8 @@ def plan(
     separation_v_m: float = 2.0,
     step_s: float = 1.0,
     priority: Sequence[str | int] | None = None,
-    max_speed_h_m_s: float = 10.0,
-    max_speed_v_m_s: float = 3.0,
+    max_speed_h_m_s: float | Sequence[float] = 10.0,
+    max_speed_v_m_s: float | Sequence[float] = 3.0,
     buffer_m: float = 0.5,
     max_sweeps: int = 8,
     max_delay_s: float = 60.0,
@@ -573,9 +577,9 @@ def plan(
         Vehicle names (or indices), highest priority first: a vehicle keeps its path against the
         ones listed after it. Unlisted vehicles follow in input order. Default: input order
         (the lower index keeps its path).
-    max_speed_h_m_s, max_speed_v_m_s : float
-        What the vehicles can fly, m/s; inserted points never need more (or more than the
-        vehicle's own track already flies).
+    max_speed_h_m_s, max_speed_v_m_s : float or sequence of float
+        What the vehicles can fly, m/s (one value for all, or one per vehicle); inserted points
+        never need more (or more than the vehicle's own track already flies).
     buffer_m : float
         Extra clearance beyond the cylinder an avoidance aims for, metres.
     max_sweeps : int
@@ -597,15 +601,17 @@ def plan(
         raise InputError(f"vehicle names must be unique, got {', '.join(names)}")
     if not step_s > 0:
         raise PlanError("step_s must be positive")
-    if not (max_speed_h_m_s > 0 and max_speed_v_m_s > 0):
+    vmax_h = np.broadcast_to(np.asarray(max_speed_h_m_s, dtype=float), (len(tracks),)).copy()
+    vmax_v = np.broadcast_to(np.asarray(max_speed_v_m_s, dtype=float), (len(tracks),)).copy()
+    if not ((vmax_h > 0).all() and (vmax_v > 0).all()):
         raise PlanError("maximum speeds must be positive")
     rank = _ranks(names, priority)
     h_m, v_m = float(separation_h_m), float(separation_v_m)
     if near_m is None:
         near_m = math.inf if len(tracks) <= 100 else 10.0 * h_m
     before = detect(tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=near_m)
-    pl = _Planner(tracks, rank, h_m, v_m, float(step_s), float(max_speed_h_m_s),
-                  float(max_speed_v_m_s), float(buffer_m), float(max_delay_s))
+    pl = _Planner(tracks, rank, h_m, v_m, float(step_s), vmax_h, vmax_v, float(buffer_m),
+                  float(max_delay_s))
     det = before
     sweeps, hit_cap = 0, False
     while not det.conflict_free:
@@ -626,7 +632,7 @@ def plan(
     params = {
         "separation_h_m": h_m, "separation_v_m": v_m, "step_s": float(step_s),
         "priority": [names[k] for k in sorted(range(len(names)), key=lambda n: rank[n])],
-        "max_speed_h_m_s": float(max_speed_h_m_s), "max_speed_v_m_s": float(max_speed_v_m_s),
+        "max_speed_h_m_s": _one_or_list(vmax_h), "max_speed_v_m_s": _one_or_list(vmax_v),
         "buffer_m": float(buffer_m), "max_sweeps": int(max_sweeps),
         "max_delay_s": float(max_delay_s),
     }

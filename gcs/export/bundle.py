@@ -68,11 +68,14 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = {**(parameters or {}), "takeoff_alt_m": float(takeoff_alt_m), "end": end}
-    vmax_h = result.parameters.get("max_speed_h_m_s")
-    vmax_v = result.parameters.get("max_speed_v_m_s")
+    def per_vehicle(v, n):
+        return v[n] if isinstance(v, list) else v
+
     written: list[Path] = []
     missions = []
-    for tr in result.tracks:
+    for n, tr in enumerate(result.tracks):
+        vmax_h = per_vehicle(result.parameters.get("max_speed_h_m_s"), n)
+        vmax_v = per_vehicle(result.parameters.get("max_speed_v_m_s"), n)
         px4 = mission_items(tr, autopilot="px4", takeoff_alt_m=takeoff_alt_m, end=end,
                             max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
         apm = mission_items(tr, autopilot="ardupilot", takeoff_alt_m=takeoff_alt_m, end=end,

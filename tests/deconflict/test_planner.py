@@ -167,3 +167,13 @@ def test_plan_is_verified_or_lists_exactly_what_remains(seed, n):
     # no pair that was clear before planning is in conflict after it
     before = {(p.i, p.j) for p in res.before.conflicts}
     assert {(p.i, p.j) for p in res.after.conflicts} <= before
+
+
+def test_speed_limits_per_vehicle():
+    a = track([(0, -100, 0, 0), (5, -100, 0, 10), (25, 100, 0, 10), (30, 100, 0, 0)], "a")
+    b = track([(0, 0, -100, 0), (5, 0, -100, 10), (25, 0, 100, 10), (30, 0, 100, 0)], "b")
+    # b may not change height at all beyond its own climb: it has to wait instead
+    res = plan([a, b], max_speed_v_m_s=[3.0, 0.05])
+    assert {m.kind for m in res.manoeuvres} == {"delay"} and res.conflict_free
+    assert res.parameters["max_speed_v_m_s"] == [3.0, 0.05]
+    assert {m.kind for m in plan([a, b], max_speed_v_m_s=3.0).manoeuvres} == {"detour"}
