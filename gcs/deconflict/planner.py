@@ -371,7 +371,8 @@ def _candidates(miss_m: np.ndarray, c_m_s: np.ndarray, h_m: float, v_m: float, b
 
 
 class _Planner:
-    def __init__(self, tracks, rank, h_m, v_m, step_s, vmax_h, vmax_v, buffer_m, max_delay_s):
+    def __init__(self, tracks, rank, h_m, v_m, step_s, vmax_h, vmax_v, buffer_m, max_delay_s,
+                 min_agl_m):
         self.tracks = list(tracks)
         self.original = tuple(tracks)
         self.rank = rank
@@ -381,6 +382,8 @@ class _Planner:
         self.buffer = buffer_m
         self.max_delay = max_delay_s
         self.floor = [float(tr.enu_m[:, 2].min()) for tr in tracks]
+        self.home_z = [float(tr.enu_m[0, 2]) for tr in tracks]
+        self.min_agl = min_agl_m
         self.speed_cap = [self._speeds(tr) for tr in tracks]
         self.manoeuvres: list[Manoeuvre] = []
 
@@ -405,6 +408,13 @@ class _Planner:
 
     def _feasible(self, g: int, track: Trajectory) -> bool:
         if float(track.enu_m[:, 2].min()) < self.floor[g] - 1e-6:
+            return False
+        # a detour never takes a vehicle lower than min_agl_m above its pad (unless its own
+        # track is lower there already)
+        was = self.tracks[g].position_at(track.t_s)[:, 2]
+        low = np.minimum(was, self.home_z[g] + self.min_agl) - 1e-6
+        moved = np.abs(track.enu_m[:, 2] - was) > 1e-6
+        if (moved & (track.enu_m[:, 2] < low)).any():
             return False
         sh, sv = self._speeds(track)
         cap_h = max(self.vmax_h[g], self.speed_cap[g][0]) + 1e-6
@@ -562,6 +572,7 @@ def plan(
     max_sweeps: int = 8,
     max_delay_s: float = 60.0,
     near_m: float | None = None,
+    min_agl_m: float = 2.0,
 ) -> PlanResult:
     """Plan avoidance for ``tracks`` (the paper's stage 3) and verify the result exactly.
 
@@ -586,6 +597,9 @@ def plan(
         Iteration cap on sweeps over the conflicting pairs.
     max_delay_s : float
         Longest delay the time-shift fallback gives a vehicle at once, seconds.
+    min_agl_m : float
+        A detour never takes a vehicle lower than this above its first point (its pad), metres,
+        unless its own track is lower there already.
     near_m : float, optional
         ``before``/``after`` list the exact separations of pairs within this distance (m) and
         of all conflicts. Default: every pair up to 100 vehicles, else pairs within 10 H.
@@ -611,7 +625,7 @@ def plan(
         near_m = math.inf if len(tracks) <= 100 else 10.0 * h_m
     before = detect(tracks, separation_h_m=h_m, separation_v_m=v_m, near_m=near_m)
     pl = _Planner(tracks, rank, h_m, v_m, float(step_s), vmax_h, vmax_v, float(buffer_m),
-                  float(max_delay_s))
+                  float(max_delay_s), float(min_agl_m))
     det = before
     sweeps, hit_cap = 0, False
     while not det.conflict_free:
@@ -634,7 +648,7 @@ def plan(
         "priority": [names[k] for k in sorted(range(len(names)), key=lambda n: rank[n])],
         "max_speed_h_m_s": _one_or_list(vmax_h), "max_speed_v_m_s": _one_or_list(vmax_v),
         "buffer_m": float(buffer_m), "max_sweeps": int(max_sweeps),
-        "max_delay_s": float(max_delay_s),
+        "max_delay_s": float(max_delay_s), "min_agl_m": float(min_agl_m),
     }
     return PlanResult(
         original=tuple(tracks),
