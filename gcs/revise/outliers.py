@@ -117,6 +117,9 @@ def find_outliers(
         worst = (g >= full[cand]) & (g > full[cand + 2])
         if not worst.any():  # a plateau of equal gaps: take its first sample
             worst[0] = True
-        removed = idx[cand[worst]]
+        chosen = cand[worst]
+        if m - chosen.size < 3:  # never judge the rest by fewer than three samples
+            chosen = chosen[np.argsort(-g[worst], kind="stable")[: m - 3]]
+        removed = np.sort(idx[chosen])
         out[removed] = True
     return out

@@ -116,7 +116,7 @@ def douglas_peucker(
 
 
 #: Chords over this many points are checked one by one on array slices; shorter ones in batches.
-BIG_CHORD = 300
+BIG_CHORD = 1000
 #: Points per block of array arithmetic: small enough for the arrays to stay in cache.
 BLOCK = 1 << 15
 
@@ -147,6 +147,19 @@ class _Metric:
         with np.errstate(divide="ignore"):
             inv_uu = np.where(uu > 0, 1.0 / np.where(uu > 0, uu, 1.0), 0.0)
         return (x[a], y[a], z[a], ux, uy, uz, inv_uu)
+
+    def _line(self, a: int, b: int) -> tuple[float, ...]:
+        """:meth:`_lines` for one chord, in Python floats (numpy scalars are slow one by one)."""
+        x, y, z, t = self.x, self.y, self.z, self.t
+        xa, ya, za = x.item(a), y.item(a), z.item(a)
+        ux, uy, uz = x.item(b) - xa, y.item(b) - ya, z.item(b) - za
+        if self.sed:
+            ta = t.item(a)
+            inv_dt = 1.0 / (t.item(b) - ta)
+            vx, vy, vz = ux * inv_dt, uy * inv_dt, uz * inv_dt
+            return (xa - vx * ta, ya - vy * ta, za - vz * ta, vx, vy, vz)
+        uu = ux * ux + uy * uy + uz * uz
+        return (xa, ya, za, ux, uy, uz, 1.0 / uu if uu > 0 else 0.0)
 
     def _score(self, pt, px, py, pz, line) -> np.ndarray:
         if self.sed:
@@ -179,7 +192,7 @@ class _Metric:
 
         Long chords go in blocks of BLOCK points so each block's arithmetic stays in cache.
         """
-        line = self._lines(a, b)
+        line = self._line(a, b)
         worst, at = -1.0, a + 1
         for lo in range(a + 1, b, BLOCK):
             sl = slice(lo, min(lo + BLOCK, b))

@@ -116,6 +116,17 @@ def test_outlier_rounds_match_the_plain_definition(seed, monkeypatch):
     assert got.sum() >= 15
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_tiny_and_wild_tracks_keep_at_least_three_samples(n):
+    t = np.arange(n, dtype=float)
+    p = np.random.default_rng(n).normal(0, 50, (n, 3))  # every sample looks like a spike
+    out = find_outliers(t, p)
+    assert (~out).sum() >= min(n, 3)
+    r = revise(straight_track().replace(t_s=t, enu_m=p))
+    assert r.points_out == len(r.track) >= min(n, 2)
+    assert r.track.t_s[0] == r.smoothed.t_s[0] and r.track.t_s[-1] == r.smoothed.t_s[-1]
+
+
 def test_real_manoeuvres_at_low_rate_are_not_outliers():
     # 1 Hz log of a 90-degree turn at 10 m/s: the corner sample is 7 m off its neighbours' line
     truth = waypoint_track([[0, 0, 20], [100, 0, 20], [100, 100, 20]], speed_m_s=10.0, rate_hz=1)
