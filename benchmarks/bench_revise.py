@@ -5,9 +5,10 @@ Run: ``.venv/bin/python benchmarks/bench_revise.py`` (needs the ``bench`` extra)
 Baselines, timed in the same run on the same noisy track (the recording a revision starts from):
 
 * ``rdp`` -- the pure-Python Ramer-Douglas-Peucker package, on the 3D points. It is slow enough
-  that it is timed on 2,500 and 5,000 points first, then at each size only while the run is
-  predicted (from its own fitted growth exponent) to take under ``--rdp-budget-s``; beyond that
-  its time is *extrapolated* with that exponent, and the output says so.
+  that it is timed on 2,500 and 5,000 points first, then on 1e4 (the goal's size) and on bigger
+  sizes only while the run is predicted (from its own fitted growth exponent) to take under
+  ``--rdp-budget-s``; beyond that its time is *extrapolated* with that exponent, and the output
+  says so.
 * ``simplification`` -- Rust-backed Douglas-Peucker, on the 2D (east, north) projection (it is
   2D only).
 
@@ -93,7 +94,7 @@ def main() -> int:
         n_simp = len(simplify_coords_idx(xy, TOLERANCE_M))
         # rdp: run it only when the prediction from smaller sizes fits the budget
         predicted = rdp_times[-1] * (n / rdp_sizes[-1]) ** exponent(rdp_sizes, rdp_times)
-        if predicted <= args.rdp_budget_s:
+        if n == SIZES[0] or predicted <= args.rdp_budget_s:  # the goal's size is always run
             t_rdp = best_s(1, rdp, xyz, epsilon=TOLERANCE_M, algo="iter", return_mask=True)
             rdp_sizes.append(n)
             rdp_times.append(t_rdp)
