@@ -69,8 +69,9 @@ class FlyOptions:
     use_intent : bool
         Let a critical alert that comes only from the straight-line look-ahead pass without
         action when both vehicles are within ``intent_cross_track_m`` (m) and
-        ``intent_timing_s`` (s) of their plans and the plans keep them apart over the
-        look-ahead (planned turns otherwise look like conflicts).
+        ``intent_timing_s`` (s) of their plans and the plans, followed from where the vehicles
+        really are, keep them ``intent_margin`` times the cylinder apart over the look-ahead
+        (planned turns otherwise look like conflicts).
     """
 
     takeoff_alt_m: float = 5.0
@@ -86,8 +87,9 @@ class FlyOptions:
     upload_concurrency: int = 4
     resume_clear_s: float = 2.0
     use_intent: bool = True
-    intent_cross_track_m: float = 3.0
-    intent_timing_s: float = 3.0
+    intent_cross_track_m: float = 2.0
+    intent_timing_s: float = 1.5
+    intent_margin: float = 1.2
 
 
 @dataclass
@@ -380,7 +382,7 @@ def _plans_keep_apart(planned, records, pair, t_s: float, th: Thresholds,
     d = pos[1] - pos[0]
     norm = np.maximum(np.hypot(d[:, 0], d[:, 1]) / th.separation_h_m,
                       np.abs(d[:, 2]) / th.separation_v_m)
-    return bool(norm.min() >= 1.0)
+    return bool(norm.min() >= opt.intent_margin)
 
 
 async def _truth_loop(fleet, links, tracker: TruthTracker, clock_s) -> None:
