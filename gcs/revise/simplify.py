@@ -252,7 +252,7 @@ def deviations_m(
         return np.zeros(len(t))
     metric = _Metric(t, p, 1.0, None, mode)  # unit tolerance: the score is the squared distance
     seg = np.repeat(np.arange(len(kept) - 1), np.diff(kept))  # segment of points kept[0]..[-1]-1
-    i = np.arange(kept[0], kept[-1])
+    i = slice(kept[0], kept[-1])
     line = [v[seg] for v in metric._lines(kept[:-1], kept[1:])]
     d = np.zeros(len(t))
     d[i] = np.sqrt(metric._score(metric.t[i], metric.x[i], metric.y[i], metric.z[i], line))
