@@ -82,19 +82,21 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     print(f"{'N':>6} {'points':>8} {'baseline s':>11} {'exact s':>9} {'ratio':>7} "
-          f"{'pairs->narrow':>14} {'conflicts':>10} {'sampled hits':>13}")
+          f"{'pairs->narrow':>14} {'windows':>8} {'missed at 1 s':>14}")
     scenes = {}
     for n in args.sizes:
         tracks = scene(n, rng)
         scenes[n] = tracks
-        tb, hits = best_of(lambda tracks=tracks: sampled_all_pairs(tracks), 1 if n >= 1000 else
+        tb, _ = best_of(lambda tracks=tracks: sampled_all_pairs(tracks), 1 if n >= 1000 else
                            args.repeat)
         te, det = best_of(lambda tracks=tracks: detect(tracks, separation_h_m=H_M,
                                                        separation_v_m=V_M, near_m=0.0),
                           args.repeat)
-        windows = sum(len(p.windows) for p in det.conflicts)
+        ws = [w for p in det.conflicts for w in p.windows]
+        # windows the 1 s sampling cannot see: no sample instant strictly inside them
+        missed = sum(1 for w in ws if np.floor(w.start_s) + 1 >= w.end_s)
         print(f"{n:>6} {sum(len(t) for t in tracks):>8} {tb:>11.3f} {te:>9.3f} {tb / te:>6.1f}x "
-              f"{det.candidate_pairs:>14} {windows:>10} {hits:>13}")
+              f"{det.candidate_pairs:>14} {len(ws):>8} {missed:>14}")
     print()
     print(f"{'N':>6} {'baseline s':>11} {'plan s':>9} {'plan/baseline':>14} "
           f"{'before':>7} {'after':>6} {'manoeuvres':>11} {'verdict':>16}")
