@@ -15,7 +15,7 @@ Baselines, timed in the same run on the same noisy track (the recording a revisi
 Goals: >= 100x faster than rdp at 1e4 points, within 2x of simplification at 1e6 points, and
 roughly linear growth (the fitted exponent of time against size is printed).
 
-Timings are the best of a few runs (one at 1e6) with ``time.perf_counter``. Two figures are
+Timings are the best of five runs (three at 1e6) with ``time.perf_counter``. Two figures are
 given for gcs: the whole revision (spike gate + smoothing + SED Douglas-Peucker) and its
 Douglas-Peucker step alone (spatial 3D distance, as the baselines use), both on the noisy track.
 """
@@ -84,7 +84,7 @@ def main() -> int:
         track = noisy_track(n)
         xyz = np.ascontiguousarray(track.enu_m)
         xy = np.ascontiguousarray(xyz[:, :2])
-        repeat = 3 if n <= 100_000 else 1
+        repeat = 5 if n <= 100_000 else 3
         t_rev = best_s(repeat, revise, track, tolerance_m=TOLERANCE_M)
         r = revise(track, tolerance_m=TOLERANCE_M)
         t_dp = best_s(repeat, douglas_peucker, track.t_s, xyz, tolerance_m=TOLERANCE_M,

@@ -15,11 +15,13 @@ With a separate vertical tolerance, ``"sed"`` checks horizontal and vertical gap
 cylinder, like a protected volume); ``"spatial"`` stretches the vertical axis by
 ``tolerance_m / tolerance_v_m`` and then measures 3D (an ellipsoid).
 
-The work list is processed a whole level at a time: every open chord is checked in the same numpy
-pass over the points it covers, each is split at its own farthest point, and chords whose points
-are all within tolerance drop out with their points. That gives exactly the classical result
-(each chord's decision depends only on its own points) with a few dozen array passes instead of a
-Python step per chord, and no recursion.
+No recursion: the work list of open chords is processed a whole level at a time. A chord over
+``BIG_CHORD`` points is checked on contiguous slices of the coordinate arrays (in cache-sized
+blocks); the many short chords of the deeper levels are checked together in batches, with
+segment-wise maxima. Each chord is split at its own farthest point or, when every point is within
+tolerance, dropped with its points. Each chord's decision depends only on its own points, so the
+result is exactly the textbook recursion's (the first farthest point wins ties), for a few dozen
+array passes per level instead of a Python step per point.
 """
 
 from __future__ import annotations
