@@ -133,13 +133,14 @@ def test_unresolvable_ground_conflict_is_reported():
 
 
 def test_iteration_cap_stops_and_reports():
-    rng = np.random.default_rng(5)
-    tracks = random_crossing_tracks(rng, 8, span_m=60)
-    res = plan(tracks, max_sweeps=1)
-    if not res.conflict_free:
-        assert res.hit_cap or res.sweeps == 1
-        exact = detect(res.tracks)
-        assert [(p.i, p.j) for p in exact.conflicts] == [(p.i, p.j) for p in res.after.conflicts]
+    rng = np.random.default_rng(0)
+    tracks = random_crossing_tracks(rng, 8, span_m=100)
+    capped = plan(tracks, max_sweeps=1)
+    assert capped.hit_cap and capped.sweeps == 1 and not capped.conflict_free
+    exact = detect(capped.tracks)
+    assert [(p.i, p.j) for p in exact.conflicts] == [(p.i, p.j) for p in capped.after.conflicts]
+    full = plan(tracks)  # the same scene, given the sweeps it needs
+    assert full.conflict_free and not full.hit_cap and full.sweeps > 1
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
