@@ -89,10 +89,15 @@ def test_pairs_left_out_stay_farther_than_near():
     tracks = random_crossing_tracks(rng, 30, span_m=400)
     det = detect(tracks, near_m=20.0)
     listed = {(p.i, p.j) for p in det.pairs}
+    assert 0 < len(listed) < 30 * 29 // 2  # some pairs are near, most are not
     ref = sampled(tracks, np.arange(0, 50, 0.05))
     for (i, j), (_, _, _, d3) in ref.items():
         if (i, j) not in listed:
             assert d3.min() >= 20.0
+        else:
+            p = det.pair(i, j)
+            assert p.min_distance_m < 20.0 or p.in_conflict
+            assert p.min_distance_m == pytest.approx(d3.min(), abs=0.05)
 
 
 def test_single_point_tracks_and_errors():
