@@ -97,7 +97,7 @@ def test_pairs_left_out_stay_farther_than_near():
         else:
             p = det.pair(i, j)
             assert p.min_distance_m < 20.0 or p.in_conflict
-            assert p.min_distance_m == pytest.approx(d3.min(), abs=0.05)
+            assert d3.min() - 0.3 <= p.min_distance_m <= d3.min() + 1e-9  # 0.05 s samples
 
 
 def test_single_point_tracks_and_errors():
