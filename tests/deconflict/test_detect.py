@@ -90,14 +90,14 @@ def test_pairs_left_out_stay_farther_than_near():
     det = detect(tracks, near_m=20.0)
     listed = {(p.i, p.j) for p in det.pairs}
     assert 0 < len(listed) < 30 * 29 // 2  # some pairs are near, most are not
-    ref = sampled(tracks, np.arange(0, 50, 0.05))
+    ref = sampled(tracks, np.arange(0, 50, 0.004))
     for (i, j), (_, _, _, d3) in ref.items():
         if (i, j) not in listed:
             assert d3.min() >= 20.0
         else:
             p = det.pair(i, j)
             assert p.min_distance_m < 20.0 or p.in_conflict
-            assert d3.min() - 0.3 <= p.min_distance_m <= d3.min() + 1e-9  # 0.05 s samples
+            assert d3.min() - 0.1 <= p.min_distance_m <= d3.min() + 1e-9  # 4 ms samples
 
 
 def test_single_point_tracks_and_errors():
