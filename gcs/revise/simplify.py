@@ -136,6 +136,9 @@ class _Metric:
         self.sed = mode == "sed"
         self.inv_h2 = 1.0 / (tol_h * tol_h)
         self.inv_v2 = None if tol_v is None else 1.0 / (tol_v * tol_v)
+        size = min(len(t), BLOCK + BIG_CHORD)
+        self._buf = np.empty((6, size))  # arithmetic
+        self._gather = np.empty((11, size))  # batched chords: 4 point arrays, up to 7 line arrays
 
     def _lines(self, a, b):
         """Per chord: (cx, cy, cz, vx, vy, vz) for SED, (ax, ay, az, ux, uy, uz, 1/|u|^2) else."""
@@ -164,30 +167,56 @@ class _Metric:
         return (xa, ya, za, ux, uy, uz, 1.0 / uu if uu > 0 else 0.0)
 
     def _score(self, pt, px, py, pz, line) -> np.ndarray:
+        """Scores of points against their lines (scalars, or arrays like the points).
+
+        Works in preallocated buffers (a fresh large temporary per operation costs more than
+        the arithmetic); the result is a view of one, valid until the next call.
+        """
+        m = len(pt)
+        buf = self._buf if m <= self._buf.shape[1] else np.empty((6, m))
+        d, e = buf[0, :m], buf[1, :m]
         if self.sed:
             cx, cy, cz, vx, vy, vz = line
-            dx = px - (cx + vx * pt)
-            dy = py - (cy + vy * pt)
-            dz = pz - (cz + vz * pt)
+            np.multiply(pt, vx, out=d)
+            d += cx
+            np.subtract(px, d, out=d)
+            np.square(d, out=d)
+            np.multiply(pt, vy, out=e)
+            e += cy
+            np.subtract(py, e, out=e)
+            np.square(e, out=e)
+            d += e
+            np.multiply(pt, vz, out=e)
+            e += cz
+            np.subtract(pz, e, out=e)
+            np.square(e, out=e)
         else:
             ax, ay, az, ux, uy, uz, inv_uu = line
-            wx, wy, wz = px - ax, py - ay, pz - az
-            f = (wx * ux + wy * uy + wz * uz) * inv_uu
+            wx, wy, wz, f = buf[2, :m], buf[3, :m], buf[4, :m], buf[5, :m]
+            np.subtract(px, ax, out=wx)
+            np.subtract(py, ay, out=wy)
+            np.subtract(pz, az, out=wz)
+            np.multiply(wx, ux, out=f)
+            np.multiply(wy, uy, out=e)
+            f += e
+            np.multiply(wz, uz, out=e)
+            f += e
+            f *= inv_uu
             np.clip(f, 0.0, 1.0, out=f)
-            dx = wx - ux * f
-            dy = wy - uy * f
-            dz = wz - uz * f
-        dx *= dx
-        dy *= dy
-        dz *= dz
-        dx += dy
+            for w, u in ((wx, ux), (wy, uy), (wz, uz)):
+                np.multiply(u, f, out=e)
+                w -= e
+                np.square(w, out=w)
+            np.add(wx, wy, out=d)
+            e[:] = wz
+        # d: horizontal squared distance, e: vertical squared distance
         if self.inv_v2 is None:
-            dx += dz
-            dx *= self.inv_h2
-            return dx
-        dx *= self.inv_h2
-        dz *= self.inv_v2
-        return np.maximum(dx, dz, out=dx)
+            d += e
+            d *= self.inv_h2
+            return d
+        d *= self.inv_h2
+        e *= self.inv_v2
+        return np.maximum(d, e, out=d)
 
     def chord(self, a: int, b: int) -> tuple[float, int]:
         """Worst score of points ``a+1 .. b-1`` against chord ``a``-``b``, and its point.
@@ -214,8 +243,13 @@ class _Metric:
         starts = np.cumsum(counts) - counts
         g = np.repeat(np.arange(ga.size), counts)  # chord of each point
         idx = np.arange(total) + np.repeat(ga + 1 - starts, counts)
-        line = [v[g] for v in self._lines(ga, gb)]
-        score = self._score(self.t[idx], self.x[idx], self.y[idx], self.z[idx], line)
+        gather = self._gather if total <= self._gather.shape[1] else np.empty((11, total))
+        lines = self._lines(ga, gb)  # 6 (SED) or 7 (spatial) arrays
+        line = [np.take(v, g, out=row[:total])
+                for v, row in zip(lines, gather[4 : 4 + len(lines)], strict=True)]
+        pts = [np.take(v, idx, out=row[:total])
+               for v, row in zip((self.t, self.x, self.y, self.z), gather[:4], strict=True)]
+        score = self._score(*pts, line)
         worst = np.maximum.reduceat(score, starts)
         split = worst > 1.0
         if not split.any():
@@ -257,6 +291,7 @@ def deviations_m(
     i = slice(kept[0], kept[-1])
     line = [v[seg] for v in metric._lines(kept[:-1], kept[1:])]
     d = np.zeros(len(t))
-    d[i] = np.sqrt(metric._score(metric.t[i], metric.x[i], metric.y[i], metric.z[i], line))
+    d[i] = metric._score(metric.t[i], metric.x[i], metric.y[i], metric.z[i], line)
+    np.sqrt(d, out=d)
     d[kept] = 0.0
     return d
