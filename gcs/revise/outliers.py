@@ -46,6 +46,38 @@ def _gaps_at(t, x, y, z, idx: np.ndarray, pos: np.ndarray):
     return gap2, h, scale
 
 
+def _gaps_all(t, x, y, z):
+    """:func:`_gaps_at` for every sample of a track nothing was dropped from yet.
+
+    The neighbours are then plain shifted slices: no gathers, in cache-sized blocks.
+    """
+    n = len(t)
+    gap2 = np.empty(n)
+    h = np.empty(n)
+    for lo in range(1, n - 1, BLOCK):
+        hi = min(lo + BLOCK, n - 1)
+        i, j, k = slice(lo, hi), slice(lo - 1, hi - 1), slice(lo + 1, hi + 1)
+        h1 = t[i] - t[j]
+        h2 = t[k] - t[i]
+        w = h1 / (h1 + h2)
+        acc = gap2[i]
+        acc[:] = 0.0
+        for c in (x, y, z):
+            d = c[k] - c[j]
+            d *= w
+            d += c[j]
+            np.subtract(c[i], d, out=d)
+            d *= d
+            acc += d
+        np.multiply(h1, h2, out=h[i])
+    ends = np.array([0, n - 1])
+    g_end, h_end, _ = _gaps_at(t, x, y, z, np.arange(n), ends)
+    gap2[ends], h[ends] = g_end, h_end
+    scale = np.ones(n)
+    scale[ends] = END_FACTOR
+    return gap2, h, scale
+
+
 def _around(q: np.ndarray, lo: int, hi: int, m: int) -> np.ndarray:
     """Sorted unique positions ``q + lo .. q + hi - 1``, clipped to ``0 .. m - 1``."""
     return np.unique(np.clip((q[:, None] + np.arange(lo, hi)).ravel(), 0, m - 1))
@@ -101,10 +133,10 @@ def find_outliers(
             q = np.r_[np.searchsorted(idx, removed), 1, m - 1]
             look = _around(q, -3, 3, m)
             judge = np.isin(look, _around(q, -2, 2, m))
-        # in cache-sized blocks: the arithmetic is memory-bound on long tracks
-        parts = [_gaps_at(t, x, y, z, idx, look[i : i + BLOCK])
-                 for i in range(0, len(look), BLOCK)]
-        gap2, h, scale = (np.concatenate(v) for v in zip(*parts, strict=True))
+        if removed is None:
+            gap2, h, scale = _gaps_all(t, x, y, z)
+        else:
+            gap2, h, scale = _gaps_at(t, x, y, z, idx, look)
         bad = (gap2 > (min_spike_m * scale) ** 2) & (gap2 > (0.5 * max_accel_m_s2 * h) ** 2)
         bad &= judge
         if not bad.any():
