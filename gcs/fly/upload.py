@@ -3,7 +3,8 @@
 For each (link, planned track) pair: encode the mission for that vehicle's autopilot
 (``gcs.export.mission_items``), upload it with MAVSDK MissionRaw, download it again and compare
 every field that the autopilot keeps (ArduPilot overwrites seq 0 with home, so the comparison
-starts where the autopilot adapter says). Uploads run concurrently, bounded by a semaphore. Any
+starts where the autopilot adapter says; a frame and its ``_INT`` twin count as equal, PX4
+answers with the latter). Uploads run concurrently, bounded by a semaphore. Any
 rejection, timeout, lost link or mismatch is an :class:`~gcs.errors.UploadError` naming the
 vehicle; all vehicles are tried, and the call fails if any one is not ready — no vehicle starts
 unless every vehicle is.
@@ -24,6 +25,14 @@ log = logging.getLogger(__name__)
 
 _FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")
 _EXACT_FIELDS = ("frame", "command", "autocontinue", "x", "y", "mission_type")
+
+
+#: MAV_FRAME_*_INT frames mean the same as their float twins (PX4 answers with the INT ones).
+_FRAME_TWINS = {5: 0, 6: 3, 11: 10}
+
+
+def _frame(f: int) -> int:
+    return _FRAME_TWINS.get(int(f), int(f))
 
 
 def _float32_equal(a: float, b: float) -> bool:
@@ -53,8 +62,11 @@ def compare_missions(sent: Sequence[MissionItemData], got: Sequence[MissionItemD
             continue
         if a.seq != b.seq:
             raise UploadError(vehicle, f"read-back item order differs at seq {a.seq} ({b.seq})")
+        if _frame(a.frame) != _frame(b.frame):
+            raise UploadError(vehicle, f"read-back differs at seq {a.seq}: frame {b.frame} "
+                                       f"!= sent {a.frame}")
         for f in _EXACT_FIELDS:
-            if int(getattr(a, f)) != int(getattr(b, f)):
+            if f != "frame" and int(getattr(a, f)) != int(getattr(b, f)):
                 raise UploadError(vehicle, f"read-back differs at seq {a.seq}: {f} "
                                            f"{getattr(b, f)} != sent {getattr(a, f)}")
         for f in _FLOAT_FIELDS:
