@@ -333,6 +333,11 @@ class Autopilot:
                 up = self.home_enu_m[2] + s.takeoff_alt_m
             else:
                 up = alt_amsl_m - self.origin.alt_m if not rel else alt_amsl_m
+                floor = self.home_enu_m[2] + s.takeoff_alt_m
+                if up < floor:  # PX4 never takes off lower than MIS_TAKEOFF_ALT
+                    self._text(f"Using minimum takeoff altitude: {s.takeoff_alt_m:.2f} m",
+                               SEV_WARNING)
+                    up = floor
             if self.in_air and self.mode is not Mode.TAKEOFF:
                 return DENIED
             self._enter(Mode.TAKEOFF)

@@ -66,6 +66,8 @@ _SENSORS = (
     | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
     | mavlink.MAV_SYS_STATUS_PREARM_CHECK
 )
+#: Geofence: never breached (reported healthy although not present, as ArduPilot does).
+_FENCE_OK = mavlink.MAV_SYS_STATUS_GEOFENCE
 #: Health bits that only come up once the estimator has converged.
 _NEEDS_READY = (
     mavlink.MAV_SYS_STATUS_SENSOR_GPS
@@ -334,7 +336,7 @@ class VehicleEndpoint:
 
     def _sys_status(self):
         ap = self.ap
-        health = _SENSORS if ap.ready else _SENSORS & ~_NEEDS_READY
+        health = (_SENSORS if ap.ready else _SENSORS & ~_NEEDS_READY) | _FENCE_OK
         if ap.body.battery_remaining < ap.settings.low_battery_fraction:
             health &= ~(mavlink.MAV_SYS_STATUS_SENSOR_BATTERY | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
         rem = ap.body.battery_remaining
@@ -713,6 +715,21 @@ class VehicleEndpoint:
         e, n, u = pymap3d.geodetic2enu(msg.lat_int / 1e7, msg.lon_int / 1e7, alt,
                                        o.lat_deg, o.lon_deg, o.alt_m)
         ap.offboard_setpoint(position_enu_m=np.array([float(e), float(n), float(u)]))
+
+    def _on_file_transfer_protocol(self, msg, addr: Address) -> None:
+        # No MAVLink FTP here: NAK every request at once (error "unknown command") so that
+        # clients fall back to the parameter and mission protocols without waiting for timeouts.
+        req = bytes(msg.payload)
+        seq = (req[0] | req[1] << 8) + 1
+        nak = bytearray(251)
+        nak[0:2] = (seq & 0xFFFF).to_bytes(2, "little")
+        nak[2] = req[2]  # session
+        nak[3] = 129  # NAK
+        nak[4] = 1  # size
+        nak[5] = req[3]  # the opcode refused
+        nak[12] = 7  # kErrUnknownCommand (no such command here)
+        self.send(self.mav.file_transfer_protocol_encode(
+            0, msg.get_srcSystem(), msg.get_srcComponent(), list(nak)), addr)
 
     def _on_timesync(self, msg, addr: Address) -> None:
         if msg.tc1 == 0:

@@ -331,7 +331,11 @@ async def test_low_battery_fault_returns_to_launch(base_port_for):
             return (await c.telemetry.flight_mode()).name == "RETURN_TO_LAUNCH"
 
         await wait_until(rtl, timeout_s=5, what="RTL after low battery")
-        assert (await c.telemetry.battery()).remaining_percent < 15.0
+
+        async def low():
+            return (await c.telemetry.battery()).remaining_percent < 15.0
+
+        await wait_until(low, timeout_s=3, what="battery reported below 15 %")
 
 
 async def test_high_level_mission_plugin_px4(base_port_for):

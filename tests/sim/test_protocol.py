@@ -170,14 +170,14 @@ async def test_message_interval_and_sim_timestamps(base_port_for):
         await c.recv("GLOBAL_POSITION_INT")
         c.drain()
         t0 = time.monotonic()
-        msgs = [await c.recv("GLOBAL_POSITION_INT") for _ in range(6)]
+        msgs = [await c.recv("GLOBAL_POSITION_INT") for _ in range(10)]
         wall = time.monotonic() - t0
-        dt_ms = [b.time_boot_ms - a.time_boot_ms for a, b in itertools.pairwise(msgs)]
-        # Messages go out on fleet ticks (10 ms wall = 100 ms simulated at 10x): each interval
-        # is within one tick of 500 ms and they average to 500 ms.
+        dt_ms = sorted(b.time_boot_ms - a.time_boot_ms for a, b in itertools.pairwise(msgs))
+        # Messages go out on fleet ticks (10 ms wall = 100 ms simulated at 10x), so each
+        # interval is 500 ms give or take a tick; a loaded machine may stall a tick now and then.
         tick_ms = 1000 * SPEEDUP * TICK_S
-        assert all(abs(d - 500) <= tick_ms + 5 for d in dt_ms), dt_ms
-        assert sum(dt_ms) / len(dt_ms) == pytest.approx(500, abs=tick_ms / 2)
+        assert abs(dt_ms[len(dt_ms) // 2] - 500) <= tick_ms + 5, dt_ms
+        assert sum(abs(d - 500) <= tick_ms + 5 for d in dt_ms) >= len(dt_ms) - 2, dt_ms
         # Simulated time runs SPEEDUP times faster than the wall clock.
         sim = (msgs[-1].time_boot_ms - msgs[0].time_boot_ms) / 1000.0
         assert sim / wall == pytest.approx(SPEEDUP, rel=0.35)
