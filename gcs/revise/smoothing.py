@@ -55,18 +55,24 @@ def smooth(
     t = np.asarray(t_s, dtype=float)
     p = np.asarray(enu_m, dtype=float)
     keep = None if drop is None or not np.any(drop) else ~np.asarray(drop, dtype=bool)
-    tk, pk = (t, p) if keep is None else (t[keep], p[keep])
-    n = len(tk)
+    n = len(t) if keep is None else int(keep.sum())
     if window_s <= 0 or n < polyorder + 2:
-        return pk.copy()
+        return p.copy() if keep is None else p[keep]
     step, even = _spacing(t)
     if even and keep is not None:
-        # evenly recorded, a few samples dropped: bridge them by straight lines at their own
-        # times, smooth on the original even grid, keep the rest
-        rows = np.stack([p[:, k] for k in range(3)])
-        for k in range(3):
-            rows[k, ~keep] = np.interp(t[~keep], tk, pk[:, k])
-        return _savgol(rows, window_s / step, polyorder)[:, keep].T.copy()
+        # evenly recorded, a few samples dropped: bridge them by straight lines between their
+        # kept neighbours, at their own times; smooth on the original even grid; keep the rest
+        # (dropped samples before the first or after the last kept one are cut off, not held)
+        kept = np.flatnonzero(keep)
+        lo, hi = kept[0], kept[-1] + 1
+        rows = np.array(p[lo:hi].T)
+        gone = np.flatnonzero(~keep[lo:hi]) + lo
+        at = np.searchsorted(kept, gone)
+        left, right = kept[at - 1], kept[at]
+        w = (t[gone] - t[left]) / (t[right] - t[left])
+        rows[:, gone - lo] = rows[:, left - lo] + (rows[:, right - lo] - rows[:, left - lo]) * w
+        return _savgol(rows, window_s / step, polyorder).T[keep[lo:hi]]
+    tk, pk = (t, p) if keep is None else (t[keep], p[keep])
     if keep is not None:
         step, even = _spacing(tk)
     if even:

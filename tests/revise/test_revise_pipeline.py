@@ -156,6 +156,20 @@ def test_smoothing_does_not_shift_time_and_removes_noise():
     assert abs(lag_s(sm2, clean[keep], vel[keep])) < 0.03
 
 
+def test_dropped_samples_do_not_reach_the_smoothed_track():
+    rec = noisy_recording(turning_track(duration_s=60.0), spike_fraction=0.0, rng=8)
+    drop = np.zeros(len(rec), dtype=bool)
+    drop[[0, 17, 18, 300, len(rec) - 1]] = True
+    a = smooth(rec.t_s, rec.enu_m, drop=drop)
+    garbage = rec.enu_m.copy()
+    garbage[drop] = 1e4
+    np.testing.assert_array_equal(smooth(rec.t_s, garbage, drop=drop), a)
+    # the same as smoothing only the kept samples (which are uneven: on an even grid)
+    b = smooth(rec.t_s[~drop], rec.enu_m[~drop])
+    assert a.shape == b.shape == (len(rec) - 5, 3)
+    np.testing.assert_allclose(a, b, atol=1e-9)
+
+
 @pytest.mark.parametrize("make", [straight_track, turning_track, hover_track])
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_goal_ten_times_fewer_points_and_rms_under_a_metre(make, seed):
