@@ -35,7 +35,7 @@ FAILED = mavlink.MAV_RESULT_FAILED
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arming/disarming.
 FORCE_MAGIC = 21196.0
-#: Time armed on the ground after which a landing counts as such, s.
+#: Stick deflection (of full scale) below which a stick counts as centred.
 _STICK_DEADZONE = 0.05
 
 SEV_INFO = mavlink.MAV_SEVERITY_INFO
@@ -136,6 +136,7 @@ class Autopilot:
         self._target_enu_m: np.ndarray | None = None
         self._target_speed_m_s: float | None = None
         self._rtl_phase = ""
+        self._rtl_alt = 0.0
         self._item_phase = ""
         self._item_timer_s = 0.0
         self._item_target: np.ndarray | None = None
@@ -320,36 +321,30 @@ class Autopilot:
         self._enter(Mode.HOLD)
         return ACCEPTED
 
-    def takeoff(self, alt_amsl_m: float | None, *, rel: bool = False) -> int:
-        """MAV_CMD_NAV_TAKEOFF.
+    def takeoff(self, param7_m: float | None) -> int:
+        """MAV_CMD_NAV_TAKEOFF with ``param7_m`` as each autopilot reads it.
 
-        PX4 reads param7 as AMSL (NaN: ``MIS_TAKEOFF_ALT`` above home) and switches to
-        AUTO.TAKEOFF even when disarmed (it lifts off once armed). ArduPilot reads param7 as
-        metres above home and needs GUIDED and armed.
+        PX4 reads param7 as AMSL metres (NaN/None: ``MIS_TAKEOFF_ALT`` above home, never lower)
+        and switches to AUTO.TAKEOFF even when disarmed (it lifts off once armed). ArduPilot
+        reads it as metres above home and needs GUIDED and armed.
         """
         s = self.settings
+        given = param7_m is not None and math.isfinite(param7_m)
         if self.flavour.is_px4:
-            if alt_amsl_m is None or not math.isfinite(alt_amsl_m):
-                up = self.home_enu_m[2] + s.takeoff_alt_m
-            else:
-                up = alt_amsl_m - self.origin.alt_m if not rel else alt_amsl_m
-                floor = self.home_enu_m[2] + s.takeoff_alt_m
-                if up < floor:  # PX4 never takes off lower than MIS_TAKEOFF_ALT
-                    self._text(f"Using minimum takeoff altitude: {s.takeoff_alt_m:.2f} m",
-                               SEV_WARNING)
-                    up = floor
+            floor = self.home_enu_m[2] + s.takeoff_alt_m
+            up = param7_m - self.origin.alt_m if given else floor
+            if up < floor:
+                self._text(f"Using minimum takeoff altitude: {s.takeoff_alt_m:.2f} m",
+                           SEV_WARNING)
+                up = floor
             if self.in_air and self.mode is not Mode.TAKEOFF:
                 return DENIED
             self._enter(Mode.TAKEOFF)
         else:
-            if self.mode is not Mode.GUIDED or not self.armed:
-                self._text("Takeoff: not armed or not in GUIDED", SEV_WARNING)
+            if self.mode is not Mode.GUIDED or not self.armed or self.in_air:
+                self._text("Takeoff: not armed, not in GUIDED or already flying", SEV_WARNING)
                 return FAILED
-            if self.in_air:
-                return FAILED
-            rel_m = s.takeoff_alt_m if alt_amsl_m is None or not math.isfinite(alt_amsl_m) else (
-                alt_amsl_m)
-            up = self.home_enu_m[2] + rel_m
+            up = self.home_enu_m[2] + (param7_m if given else s.takeoff_alt_m)
         here = self.body.pos_enu_m
         self._target_enu_m = np.array([here[0], here[1], max(up, 0.5)])
         self._text(f"Takeoff to {self._target_enu_m[2]:.1f} m above home")
