@@ -14,7 +14,6 @@ after the last disarm are left out (see :mod:`gcs.record.files`).
 
 from __future__ import annotations
 
-import os
 import struct
 from pathlib import Path
 
@@ -31,13 +30,11 @@ MAV_AUTOPILOT_INVALID = 8
 MAV_COMP_ID_AUTOPILOT1 = 1
 
 
-def _mavlink():
-    # MAVLink 2 parser (it reads MAVLink 1 frames too); a private instance, no global dialect
-    os.environ.setdefault("MAVLINK20", "1")
+def _parser():
+    """A private MAVLink 2 decoder (it reads MAVLink 1 frames too); no global dialect is set."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-    mav = mavlink2.MAVLink(None)
-    return mavlink2, mav
+    return mavlink2.MAVLink(None)
 
 
 def _frames(data: bytes, path: Path):
@@ -80,7 +77,7 @@ def read(path: Path, *, system_id: int | None = None) -> Samples:
     data = Path(path).read_bytes()
     if not data:
         raise InputError("the file is empty", path=path)
-    _mavlink2, mav = _mavlink()
+    mav = _parser()
     pos: dict[int, list[tuple]] = {}  # sysid -> (compid, rec, stamp_us, boot_ms, lat, lon, alt)
     beats: dict[int, list[tuple[float, bool]]] = {}  # sysid -> (stamp_us, armed)
     for rec, off, stamp_us, _stx, sysid, compid, msgid, frame in _frames(data, path):
