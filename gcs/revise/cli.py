@@ -27,6 +27,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("inputs", nargs="+", metavar="IN", help="recorded flight files")
     p.add_argument("-o", "--out-dir", required=True, metavar="OUTDIR", type=Path,
+                   default=argparse.SUPPRESS,  # required: no default to show
                    help="folder for the revised track CSVs (created if needed)")
     p.add_argument("--tolerance-m", type=float, default=1.0, metavar="M",
                    help="Douglas-Peucker tolerance in metres (3D, or horizontal when "
