@@ -3,7 +3,8 @@
 pymavlink's DFReader decodes the messages and applies the format multipliers (Lat/Lng to
 degrees, centimetre altitudes to metres). DFReader quietly skips damaged bytes and drops a
 message cut short at the end of the file; a track must not silently lose samples, so the framing
-is checked here first: every byte of the file must belong to a whole message.
+is checked here first: every byte of the file must belong to a whole message (a tail of 0x00 or
+0xFF padding, as block-based logging leaves, is allowed).
 
 POS (the EKF's estimate, the same solution MAVLink's GLOBAL_POSITION_INT carries) is preferred;
 without POS, GPS samples of the first receiver with a 3D fix are used. Times are ``TimeUS`` (the
@@ -29,6 +30,7 @@ FMT_TYPE = 0x80
 FMT_LEN = 89
 EV_ARMED, EV_DISARMED = 10, 11
 GPS_FIX_3D = 3
+PADDING = (0x00, 0xFF)
 
 
 def check_framing(data: bytes, path: Path) -> None:
@@ -38,6 +40,8 @@ def check_framing(data: bytes, path: Path) -> None:
     while off < n:
         rec += 1
         where = f"record {rec} (byte {off})"
+        if data[off] in PADDING and data[off:].count(data[off]) == n - off:
+            return  # block-based logging pads the last page with 0x00 / erased-flash 0xFF
         if off + 3 > n:
             raise InputError("truncated: the file ends inside a message header",
                              path=path, where=where)

@@ -229,6 +229,13 @@ def test_dataflash_arming_and_system_id(tmp_path):
     assert "system id 4" in str(_error(path, system_id=5))
 
 
+@pytest.mark.parametrize("pad", [b"\x00" * 249, b"\xff" * 100])
+def test_dataflash_page_padding_at_the_end_is_fine(tmp_path, pad):
+    path = tmp_path / "padded.bin"
+    path.write_bytes(dataflash_bytes(T, LAT, LON, ALT) + pad)
+    _assert_track(read_track(path), T, LAT, LON, ALT, atol_m=1e-4)
+
+
 def test_dataflash_broken_files(tmp_path):
     good = dataflash_bytes(T, LAT, LON, ALT)
     cut = tmp_path / "cut.bin"
