@@ -185,6 +185,9 @@ async def test_mission_raw_upload_download_fly_to_completion(flavour, base_port_
         truth = fleet.vehicles[0].true_state()
         bx, by = offset(HOME, 15, 20)
         assert horizontal_distance_m(truth.lat_deg, truth.lon_deg, bx / 1e7, by / 1e7) < 1.5
+        await c.mission.clear_mission()
+        left = await c.mission.download_mission()
+        assert len(left) == (1 if flavour == "ardupilot" else 0)  # ArduPilot keeps home
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
@@ -248,11 +251,14 @@ async def test_manual_control_moves_vehicle(flavour, base_port_for):
         assert abs(b[1] - a[1]) < 0.5 and abs(b[2] - start[2]) < 1.0
 
 
-async def test_three_vehicles_discovered_and_fly_together(base_port_for):
+@pytest.mark.parametrize("flavours", [["px4"] * 3, ["ardupilot", "px4", "ardupilot"]])
+async def test_three_vehicles_discovered_and_fly_together(flavours, base_port_for):
     port = base_port_for(3)
-    async with SimFleet(3, base_port=port, home=HOME, spacing_m=10.0, speedup=SPEEDUP,
-                        seed=5) as fleet, connected(fleet) as clients:
+    async with SimFleet(3, autopilot=flavours, base_port=port, home=HOME, spacing_m=10.0,
+                        speedup=SPEEDUP, seed=5) as fleet, connected(fleet) as clients:
         assert [await c.system.get_system_id() for c in clients] == [1, 2, 3]
+        kinds = [(await c.system.autopilot_type()).name for c in clients]
+        assert kinds == [f.upper() for f in flavours]
         for c in clients:
             await c.wait_armable()
 
@@ -267,7 +273,7 @@ async def test_three_vehicles_discovered_and_fly_together(base_port_for):
             assert e == pytest.approx(10.0 * i, abs=2.0)
         async with asyncio.TaskGroup() as tg:
             for c in clients:
-                tg.create_task(take_off(c, "px4", alt_m=3.0))
+                tg.create_task(take_off(c, "any", alt_m=3.0))
         assert all(v.true_state().in_air for v in fleet.vehicles)
         async with asyncio.TaskGroup() as tg:
             for c in clients:
@@ -404,3 +410,22 @@ async def test_set_rate_calls_are_accepted(flavour, base_port_for):
             return (await t.health()).is_armable
 
         await wait_until(armable, timeout_s=5, what="armable once streams are set")
+
+
+async def test_offboard_velocity_px4(base_port_for):
+    from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityNedYaw
+
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, home=HOME, speedup=SPEEDUP / 2) as fleet, \
+            connected(fleet) as (c,):
+        off = OffboardAsync(c.system)
+        await take_off(c, "px4", alt_m=3.0)
+        await off.set_velocity_ned(VelocityNedYaw(0.0, 3.0, 0.0, 90.0))
+        await off.start()
+        v = fleet.vehicles[0]
+        assert v.true_state().mode == "OFFBOARD"
+        for _ in range(10):
+            await off.set_velocity_ned(VelocityNedYaw(0.0, 3.0, 0.0, 90.0))
+            await asyncio.sleep(0.05)
+        assert v.true_state().velocity_enu_m_s[0] == pytest.approx(3.0, abs=0.3)
+        await off.stop()
