@@ -8,7 +8,8 @@ QGroundControl or MAVProxy sees PX4-like (or ArduPilot-like) vehicles. Layout::
     params.py     real parameter names and their SI settings
     mission.py    stored mission items and their targets
     autopilot.py  commands, modes and mission execution (pure)
-    endpoint.py   MAVLink protocol per vehicle (streams, commands, mission, params)
+    endpoint.py   MAVLink protocol per vehicle (streams, commands, parameters)
+    missionlink.py  the mission protocol (upload, download, clear, set current)
     fleet.py      SimFleet: sockets, the simulated clock, faults, ground truth
     cli.py        ``gcs sim``
 """

@@ -1,4 +1,4 @@
-"""MAVLink 2 over UDP for one simulated vehicle: streams, commands, mission and parameter protocol.
+"""MAVLink 2 over UDP for one simulated vehicle: streams, commands, parameters.
 
 Like PX4 SITL, the vehicle sends its streams to a fixed target (``target_host:port``) from its own
 socket, and answers whoever talks to it at the address the request came from; any peer heard in
@@ -9,7 +9,8 @@ Stream intervals are in simulated seconds (as PX4 SITL in lockstep), so at ``spe
 stream arrives 10 K times per wall second, capped at :data:`MAX_WALL_RATE_HZ` per stream.
 Timestamps (``time_boot_ms``, ``time_usec``) are simulated time since boot.
 
-The protocol logic lives in :class:`VehicleEndpoint`, which the fleet drives with
+The mission protocol is :class:`~gcs.sim.missionlink.MissionServer`'s. The rest lives in
+:class:`VehicleEndpoint`, which the fleet drives with
 :meth:`VehicleEndpoint.tick`; it holds no clock of its own and sends through a callable, so tests
 can run it without sockets.
 """
@@ -35,7 +36,8 @@ from gcs.sim.autopilot import (
     Autopilot,
     Event,
 )
-from gcs.sim.mission import GLOBAL_FRAMES, MissionItem, item_problem
+from gcs.sim.mission import GLOBAL_FRAMES
+from gcs.sim.missionlink import MissionServer
 from gcs.sim.modes import Mode
 
 log = logging.getLogger(__name__)
@@ -44,9 +46,6 @@ log = logging.getLogger(__name__)
 MAX_WALL_RATE_HZ = 50.0
 #: A peer that has not sent anything for this many wall seconds stops getting streams.
 PEER_TIMEOUT_S = 5.0
-#: Mission transfer: re-request an item after this many wall seconds, give up after N tries.
-TRANSFER_RETRY_S = 0.25
-TRANSFER_RETRIES = 10
 
 Address = tuple[str, int]
 
@@ -129,17 +128,6 @@ class _Stream:
     next_s: float = 0.0
 
 
-@dataclass
-class _Upload:
-    mission_type: int
-    count: int
-    items: list
-    addr: Address
-    last_wall_s: float
-    retries: int = 0
-    use_int: bool = True
-
-
 class StreamStats:
     """Counters for the benchmark: stream messages sent on time and late."""
 
@@ -209,10 +197,7 @@ class VehicleEndpoint:
         #: Further fixed destinations of the streams (e.g. the shared GCS port 14550).
         self.extra_targets: list[Address] = []
         self.silent_until_s = -math.inf  # fault: link silence (simulated time)
-        self.reject_next_upload = False  # fault: refuse the next mission upload
         self.stats = StreamStats()
-        self._upload: _Upload | None = None
-        self._last_upload_done: tuple[int, int] | None = None  # (type, count) for lost ACKs
         self._wall_s = 0.0
         self._builders: dict[int, Callable[[], object]] = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
@@ -238,6 +223,8 @@ class VehicleEndpoint:
             M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: self._ekf_status_report,
             M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: self._ground_truth,
         }
+        self.missions = MissionServer(autopilot, self.mav, self.send, self.text,
+                                      self._mission_current)
         self._cache_t = -1.0
         self._cache_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -292,7 +279,7 @@ class VehicleEndpoint:
             self.stats.sent += 1
             st.next_s = max(st.next_s + interval, now) if st.next_s > 0 else now + interval
             self.send(self._builders[msg_id]())
-        self._retry_upload()
+        self.missions.tick(wall_s)
 
     def _event(self, ev: Event) -> None:
         if ev.kind == "text":
@@ -559,6 +546,8 @@ class VehicleEndpoint:
             handler = getattr(self, "_on_" + msg.get_type().lower(), None)
             if handler is not None:
                 handler(msg, addr)
+            else:
+                self.missions.handle(msg, addr, wall_s)
 
     def _ack(self, command: int, result: int, addr: Address, msg) -> None:
         self.send(
@@ -774,151 +763,6 @@ class VehicleEndpoint:
         ap.set_param(name, value)
         self.send(self._param_value(name), addr)
 
-    # --- mission protocol -----------------------------------------------------------------------
-    def _mission_ack(self, addr: Address, result: int, mission_type: int, msg) -> None:
-        self.send(
-            self.mav.mission_ack_encode(
-                msg.get_srcSystem(), msg.get_srcComponent(), result, mission_type
-            ),
-            addr,
-        )
-
-    def _request_item(self, up: _Upload) -> None:
-        seq = len(up.items)
-        ts, tc = self._peer_ids
-        if up.use_int:
-            m = self.mav.mission_request_int_encode(ts, tc, seq, up.mission_type)
-        else:
-            m = self.mav.mission_request_encode(ts, tc, seq, up.mission_type)
-        up.last_wall_s = self._wall_s
-        self.send(m, up.addr)
-
-    def _on_mission_count(self, msg, addr: Address) -> None:
-        mission_type = getattr(msg, "mission_type", 0)
-        self._peer_ids = (msg.get_srcSystem(), msg.get_srcComponent())
-        if self.reject_next_upload:
-            self.reject_next_upload = False
-            self._upload = None
-            self.text("Mission upload rejected", mavlink.MAV_SEVERITY_CRITICAL)
-            self._mission_ack(addr, mavlink.MAV_MISSION_DENIED, mission_type, msg)
-            return
-        if msg.count == 0:
-            self.ap.set_mission(mission_type, [])
-            self._upload = None
-            self._mission_ack(addr, mavlink.MAV_MISSION_ACCEPTED, mission_type, msg)
-            return
-        if msg.count > 1000:
-            self._mission_ack(addr, mavlink.MAV_MISSION_NO_SPACE, mission_type, msg)
-            return
-        self._upload = _Upload(mission_type, msg.count, [], addr, self._wall_s)
-        self._request_item(self._upload)
-
-    def _on_mission_item_int(self, msg, addr: Address) -> None:
-        self._mission_item(MissionItem.from_int_message(msg), msg, addr, use_int=True)
-
-    def _on_mission_item(self, msg, addr: Address) -> None:
-        self._mission_item(MissionItem.from_float_message(msg), msg, addr, use_int=False)
-
-    def _mission_item(self, item: MissionItem, msg, addr: Address, *, use_int: bool) -> None:
-        up = self._upload
-        if up is None:
-            # Our ACK got lost and the client resends the last item: ACK again.
-            if self._last_upload_done == (item.mission_type, item.seq + 1):
-                self._mission_ack(addr, mavlink.MAV_MISSION_ACCEPTED, item.mission_type, msg)
-            return
-        up.use_int = use_int
-        if item.mission_type != up.mission_type:
-            self._mission_ack(addr, mavlink.MAV_MISSION_INVALID_SEQUENCE, up.mission_type, msg)
-            self._upload = None
-            return
-        if item.seq != len(up.items):
-            self._request_item(up)  # duplicate or out of order: ask again for the one we need
-            return
-        problem = item_problem(item)
-        if problem is not None:
-            self._mission_ack(addr, problem, up.mission_type, msg)
-            self._upload = None
-            return
-        up.items.append(item)
-        up.retries = 0
-        if len(up.items) < up.count:
-            self._request_item(up)
-            return
-        self.ap.set_mission(up.mission_type, up.items)
-        self._last_upload_done = (up.mission_type, up.count)
-        self._upload = None
-        self._mission_ack(addr, mavlink.MAV_MISSION_ACCEPTED, up.mission_type, msg)
-
-    def _retry_upload(self) -> None:
-        up = self._upload
-        if up is None or self._wall_s - up.last_wall_s < TRANSFER_RETRY_S:
-            return
-        up.retries += 1
-        if up.retries > TRANSFER_RETRIES:
-            self.text("Mission upload timed out", mavlink.MAV_SEVERITY_WARNING)
-            self._upload = None
-            return
-        self._request_item(up)
-
-    def _on_mission_request_list(self, msg, addr: Address) -> None:
-        mission_type = getattr(msg, "mission_type", 0)
-        items = self.ap.mission_for_download(mission_type)
-        self.send(
-            self.mav.mission_count_encode(
-                msg.get_srcSystem(), msg.get_srcComponent(), len(items), mission_type
-            ),
-            addr,
-        )
-
-    def _send_item(self, msg, addr: Address, *, use_int: bool) -> None:
-        mission_type = getattr(msg, "mission_type", 0)
-        items = self.ap.mission_for_download(mission_type)
-        if not 0 <= msg.seq < len(items):
-            self._mission_ack(addr, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type, msg)
-            return
-        it = items[msg.seq]
-        ts, tc = msg.get_srcSystem(), msg.get_srcComponent()
-        current = 1 if msg.seq == self.ap.mission_current else 0
-        if use_int:
-            m = self.mav.mission_item_int_encode(
-                ts, tc, it.seq, it.frame, it.command, current, it.autocontinue,
-                it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mission_type,
-            )  # fmt: skip
-        else:
-            x, y = it.float_xy()
-            frame = {
-                mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
-                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-            }.get(it.frame, it.frame)
-            m = self.mav.mission_item_encode(
-                ts, tc, it.seq, frame, it.command, current, it.autocontinue,
-                it.param1, it.param2, it.param3, it.param4, x, y, it.z, mission_type,
-            )  # fmt: skip
-        self.send(m, addr)
-
-    def _on_mission_request_int(self, msg, addr: Address) -> None:
-        self._send_item(msg, addr, use_int=True)
-
-    def _on_mission_request(self, msg, addr: Address) -> None:
-        self._send_item(msg, addr, use_int=False)
-
-    def _on_mission_clear_all(self, msg, addr: Address) -> None:
-        mission_type = getattr(msg, "mission_type", 0)
-        types = (
-            list(self.ap.missions) if mission_type == mavlink.MAV_MISSION_TYPE_ALL
-            else [mission_type]
-        )
-        for t in types:
-            if t in self.ap.missions:
-                self.ap.clear_mission(t)
-        self._mission_ack(addr, mavlink.MAV_MISSION_ACCEPTED, mission_type, msg)
-
-    def _on_mission_set_current(self, msg, addr: Address) -> None:
-        self.ap.set_mission_current(msg.seq)
-        self.send(self._mission_current(), addr)
-
-    _peer_ids = (255, 190)
 
 
 class UdpLink(asyncio.DatagramProtocol):

@@ -65,7 +65,7 @@ class Faults:
 
     def reject_next_upload(self) -> None:
         """Answer the next MISSION_COUNT with MISSION_ACK MAV_MISSION_DENIED."""
-        self._v.endpoint.reject_next_upload = True
+        self._v.endpoint.missions.reject_next_upload = True
 
     def deny_next_mission_start(self) -> None:
         """Refuse the next switch to mission mode with DENIED (a PX4 quirk after uploads)."""
