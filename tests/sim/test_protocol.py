@@ -268,3 +268,29 @@ async def test_every_offered_message_can_be_requested(base_port_for):
             await c.recv(mavlink.mavlink_map[msg_id].msgname)
         ack = await c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_DEBUG)
         assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+async def test_upload_survives_a_lost_item_and_a_lost_ack(base_port_for):
+    async with sim_and_client(base_port_for(1)) as (fleet, c):
+        items = square_mission()[:3]
+        c.drain()
+        c.send(c.mav.mission_count_encode(1, 1, len(items), 0))
+        first = await c.recv("MISSION_REQUEST_INT")
+        assert first.seq == 0
+        t0 = time.monotonic()
+        again = await c.recv("MISSION_REQUEST_INT")  # we "lost" it: the vehicle asks again
+        assert again.seq == 0 and time.monotonic() - t0 >= 0.2
+
+        def item_msg(seq):
+            frame, cmd, p1, p2, lat, lon, z = items[seq]
+            return c.mav.mission_item_int_encode(1, 1, seq, frame, cmd, 0, 1, p1, p2, 0, 0,
+                                                 round(lat * 1e7), round(lon * 1e7), z, 0)
+
+        for seq in range(len(items)):
+            c.send(item_msg(seq))
+            if seq < len(items) - 1:
+                await c.recv("MISSION_REQUEST_INT", cond=lambda m, s=seq: m.seq == s + 1)
+        assert (await c.recv("MISSION_ACK")).type == mavlink.MAV_MISSION_ACCEPTED
+        c.send(item_msg(len(items) - 1))  # as if our ACK was lost
+        assert (await c.recv("MISSION_ACK")).type == mavlink.MAV_MISSION_ACCEPTED
+        assert len(fleet.vehicles[0].autopilot.mission) == len(items)
