@@ -203,8 +203,9 @@ class SimFleet:
         Simulated seconds after boot until armable (default per flavour, PX4 3 s, ArduPilot 8 s).
     quiet_streams : bool
         ArduPilot vehicles stream only HEARTBEAT until asked (like a bare ArduPilot port).
-    bind_host : str
-        Local address of the vehicles' sockets.
+    bind_host : str, optional
+        Local address of the vehicles' sockets (default: 127.0.0.1 when the target is on
+        loopback, else all interfaces).
     gcs_port : int, optional
         Also stream every vehicle to ``target_host:gcs_port`` (PX4 SITL's shared GCS link is
         14550, where QGroundControl listens by default).
@@ -229,7 +230,7 @@ class SimFleet:
         gps_noise_m: float = 0.3,
         ready_after_s: float | None = None,
         quiet_streams: bool = False,
-        bind_host: str = "127.0.0.1",
+        bind_host: str | None = None,
         gcs_port: int | None = None,
     ):
         if count < 1:
@@ -264,6 +265,12 @@ class SimFleet:
         )
         self.ready_after_s = ready_after_s
         self.quiet_streams = quiet_streams
+        try:
+            self._target_ip = socket.gethostbyname(target_host)
+        except OSError as e:
+            raise SimError(f"cannot resolve target host {target_host!r}: {e}") from None
+        if bind_host is None:
+            bind_host = "127.0.0.1" if self._target_ip.startswith("127.") else "0.0.0.0"
         self.bind_host = bind_host
         self.gcs_port = gcs_port
         self.vehicles: list[SimVehicle] = []
@@ -313,7 +320,7 @@ class SimFleet:
                     )
                 except OSError as e:
                     raise SimError(f"vehicle {i + 1}: cannot open a UDP socket: {e}") from e
-                target = (self.target_host, self.base_port + i)
+                target = (self._target_ip, self.base_port + i)
                 ep = VehicleEndpoint(
                     ap, link.sendto, target,
                     telemetry_rate_hz=self.telemetry_rate_hz,
@@ -321,7 +328,7 @@ class SimFleet:
                     speedup=self.speedup, unix_epoch_s=epoch,
                 )  # fmt: skip
                 if self.gcs_port is not None:
-                    ep.extra_targets.append((self.target_host, self.gcs_port))
+                    ep.extra_targets.append((self._target_ip, self.gcs_port))
                 link.endpoint = ep
                 truth = None
                 if self.truth_dir is not None:

@@ -294,3 +294,12 @@ async def test_upload_survives_a_lost_item_and_a_lost_ack(base_port_for):
         c.send(item_msg(len(items) - 1))  # as if our ACK was lost
         assert (await c.recv("MISSION_ACK")).type == mavlink.MAV_MISSION_ACCEPTED
         assert len(fleet.vehicles[0].autopilot.mission) == len(items)
+
+
+async def test_target_host_by_name_and_bad_host(base_port_for):
+    from gcs.errors import SimError
+
+    async with sim_and_client(base_port_for(1), target_host="localhost") as (_fleet, c):
+        assert (await c.recv("HEARTBEAT")).autopilot == mavlink.MAV_AUTOPILOT_PX4
+    with pytest.raises(SimError, match="cannot resolve"):
+        SimFleet(1, target_host="no-such-host.invalid")
