@@ -429,3 +429,24 @@ async def test_offboard_velocity_px4(base_port_for):
             await asyncio.sleep(0.05)
         assert v.true_state().velocity_enu_m_s[0] == pytest.approx(3.0, abs=0.3)
         await off.stop()
+
+
+async def test_ground_truth_stream_is_exact_while_position_is_noisy(base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, base_port=port, home=HOME, speedup=SPEEDUP, gps_noise_m=3.0,
+                        seed=9) as fleet, connected(fleet) as (c,):
+        await c.telemetry.set_rate_ground_truth(5.0)
+
+        async def have_truth():
+            return (await c.telemetry.ground_truth()).latitude_deg == pytest.approx(HOME[0])
+
+        await wait_until(have_truth, timeout_s=5, what="ground truth")
+        errors = []
+        for _ in range(10):
+            p = await c.telemetry.position()
+            errors.append(horizontal_distance_m(p.latitude_deg, p.longitude_deg, *HOME[:2]))
+            await asyncio.sleep(0.1)
+        assert max(errors) > 0.5  # the reported position wanders, the truth does not
+        g = await c.telemetry.ground_truth()
+        t = fleet.vehicles[0].true_state()
+        assert horizontal_distance_m(g.latitude_deg, g.longitude_deg, t.lat_deg, t.lon_deg) < 0.01
