@@ -129,7 +129,10 @@ class Multicopter:
         self.battery_remaining = 1.0
         self._gust_m_s = np.zeros(3)
         self._wind_estimate_m_s = self.env.wind_enu_m_s.copy()
-        self._gps_bias_m = np.zeros(3)
+        # The GPS error exists from the start: draw it from its stationary distribution.
+        self._gps_bias_m = rng.standard_normal(3) * np.array(
+            [self.env.gps_noise_h_m, self.env.gps_noise_h_m, self.env.gps_noise_v_m]
+        )
         self.gps_offset_m = np.zeros(3)  # injected glitch, added to the reported position
 
     # --- derived quantities -------------------------------------------------------------------

@@ -169,18 +169,17 @@ async def test_message_interval_and_sim_timestamps(base_port_for):
         assert ack.result == mavlink.MAV_RESULT_ACCEPTED
         await c.recv("GLOBAL_POSITION_INT")
         c.drain()
-        t0 = time.monotonic()
-        msgs = [await c.recv("GLOBAL_POSITION_INT") for _ in range(10)]
-        wall = time.monotonic() - t0
+        msgs = [await c.recv("GLOBAL_POSITION_INT") for _ in range(20)]
         dt_ms = sorted(b.time_boot_ms - a.time_boot_ms for a, b in itertools.pairwise(msgs))
         # Messages go out on fleet ticks (10 ms wall = 100 ms simulated at 10x), so each
         # interval is 500 ms give or take a tick; a loaded machine may stall a tick now and then.
         tick_ms = 1000 * SPEEDUP * TICK_S
         assert abs(dt_ms[len(dt_ms) // 2] - 500) <= tick_ms + 5, dt_ms
-        assert sum(abs(d - 500) <= tick_ms + 5 for d in dt_ms) >= len(dt_ms) - 2, dt_ms
-        # Simulated time runs SPEEDUP times faster than the wall clock.
+        assert sum(abs(d - 500) <= tick_ms + 5 for d in dt_ms) >= 0.75 * len(dt_ms), dt_ms
+        # Simulated time runs SPEEDUP times faster than the wall clock (arrival times).
         sim = (msgs[-1].time_boot_ms - msgs[0].time_boot_ms) / 1000.0
-        assert sim / wall == pytest.approx(SPEEDUP, rel=0.35)
+        wall = msgs[-1]._wall - msgs[0]._wall
+        assert sim / wall == pytest.approx(SPEEDUP, rel=0.2)
 
 
 async def test_params_list_and_set(base_port_for):
