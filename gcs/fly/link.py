@@ -167,6 +167,16 @@ class Autopilot:
     #: Telemetry the client must ask for explicitly (topic -> Hz).
     stream_rates_hz: ClassVar[dict[str, float]] = {}
 
+    #: Smallest altitude step the autopilot stores, metres (PX4: float32; ArduPilot: cm).
+    z_resolution_m = 0.0
+
+    def readback_ignores(self, command: int) -> frozenset[str]:
+        """Item fields this autopilot does not keep for ``command`` (not compared)."""
+        return frozenset()
+
+    async def before_arm(self, link: MavsdkLink) -> None:
+        """Bring the vehicle into a mode it can arm in (nothing to do on PX4)."""
+
     def mode_name(self, mavsdk_mode: str) -> str:
         return self.mode_names.get(mavsdk_mode, mavsdk_mode)
 
@@ -197,13 +207,39 @@ class ArduPilot(Autopilot):
     name = "ardupilot"
     compare_from_seq = 1
     mode_names: ClassVar[dict[str, str]] = {
-        "HOLD": "LOITER", "MISSION": "AUTO", "RETURN_TO_LAUNCH": "RTL", "LAND": "LAND",
+        "HOLD": "BRAKE/LOITER", "MISSION": "AUTO", "RETURN_TO_LAUNCH": "RTL", "LAND": "LAND",
         "TAKEOFF": "GUIDED", "OFFBOARD": "GUIDED", "POSCTL": "POSHOLD", "ALTCTL": "ALT_HOLD",
     }
     stream_rates_hz: ClassVar[dict[str, float]] = {
         "position": 10.0, "velocity_ned": 10.0, "home": 1.0, "in_air": 2.0, "battery": 1.0,
         "gps_info": 1.0, "health": 1.0,
     }
+
+    z_resolution_m = 0.01  # AP_Mission stores altitudes in centimetres
+    #: Seen on ArduCopter 4.7 SITL: it drops NAV_WAYPOINT's acceptance/pass radius, answers
+    #: frame 0 for commands without a location, and fills NAV_LAND's yaw/precision params.
+    _IGNORED: ClassVar[dict[int, frozenset[str]]] = {
+        16: frozenset({"param2", "param3"}),  # NAV_WAYPOINT
+        21: frozenset({"param1", "param2", "param3", "param4"}),  # NAV_LAND
+        20: frozenset({"frame"}),  # NAV_RETURN_TO_LAUNCH
+        178: frozenset({"frame"}),  # DO_CHANGE_SPEED
+    }
+
+    def readback_ignores(self, command: int) -> frozenset[str]:
+        return self._IGNORED.get(int(command), frozenset())
+
+    #: Modes ArduCopter arms in (seen: it stays in LAND after a mission's NAV_LAND, and
+    #: MAVSDK's hold puts it in BRAKE; neither is armable).
+    _ARMABLE = frozenset({"GUIDED", "STABILIZED", "STABILIZE", "ALT_HOLD", "POSHOLD", "LOITER"})
+    COPTER_GUIDED = 4
+
+    async def before_arm(self, link: MavsdkLink) -> None:
+        if link.state.mode in self._ARMABLE:
+            return
+        link.event(f"mode {link.state.mode} is not armable: switching to GUIDED")
+        # MAVSDK has no "set GUIDED" call: send MAV_CMD_DO_SET_MODE (custom mode) directly.
+        await link.command_long(176, 1.0, float(self.COPTER_GUIDED), what="set mode GUIDED")
+        await asyncio.sleep(0.3)
 
     def mission_finished(self, current: int, total: int, uploaded: int) -> bool:
         # MAVSDK reports total = 0 on ArduPilot; done when current reaches the item count.
@@ -437,8 +473,31 @@ class MavsdkLink(VehicleLink):
 
     # ---- commands ----------------------------------------------------------------------
 
+    async def command_long(self, command: int, *params: float, what: str) -> None:
+        """Send a COMMAND_LONG through MAVSDK's MavlinkDirect and require ACCEPTED."""
+        from mavsdk.plugins.mavlink_direct import MavlinkMessage
+
+        fields = {"target_system": self.system_id, "target_component": 1, "command": command,
+                  "confirmation": 0}
+        for k in range(7):
+            fields[f"param{k + 1}"] = float(params[k]) if k < len(params) else 0.0
+        msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0,
+                             target_system_id=self.system_id, target_component_id=1,
+                             fields_json=json.dumps(fields))
+
+        async def once():
+            ack = await self.direct.send_command(msg)
+            result = int(json.loads(ack.fields_json or "{}").get("result", -1))
+            if result != 0:  # MAV_RESULT_ACCEPTED
+                raise CommandRejected(self.name, f"{what} refused", f"MAV_RESULT {result}")
+
+        await self._cmd(what, once, attempts=2)
+
     async def arm(self) -> None:
-        await self._cmd("arm", self.action.arm, attempts=5)
+        await self.autopilot.before_arm(self)
+        # FAILED covers pre-arm checks that are still settling (EKF, GPS): worth a few tries.
+        await self._cmd("arm", self.action.arm, attempts=5,
+                        transient=TRANSIENT_RESULTS | {"FAILED"})
 
     async def takeoff(self, alt_m: float) -> None:
         await self._cmd("set takeoff altitude",

@@ -43,7 +43,7 @@ def _float32_equal(a: float, b: float) -> bool:
 
 
 def compare_missions(sent: Sequence[MissionItemData], got: Sequence[MissionItemData], *,
-                     vehicle: str, from_seq: int = 0) -> None:
+                     vehicle: str, from_seq: int = 0, autopilot=None) -> None:
     """Raise :class:`UploadError` naming the first difference between two missions.
 
     Parameters
@@ -54,7 +54,11 @@ def compare_missions(sent: Sequence[MissionItemData], got: Sequence[MissionItemD
         Name for the message.
     from_seq : int
         Items before this seq are not compared (ArduPilot keeps home at seq 0).
+    autopilot : Autopilot, optional
+        Its ``readback_ignores(command)`` fields are not compared, and ``z`` only to its
+        ``z_resolution_m``.
     """
+    z_tol = getattr(autopilot, "z_resolution_m", 0.0)
     if len(sent) != len(got):
         raise UploadError(vehicle, f"read-back has {len(got)} mission items, sent {len(sent)}")
     for a, b in zip(sent, got, strict=True):
@@ -62,15 +66,21 @@ def compare_missions(sent: Sequence[MissionItemData], got: Sequence[MissionItemD
             continue
         if a.seq != b.seq:
             raise UploadError(vehicle, f"read-back item order differs at seq {a.seq} ({b.seq})")
-        if _frame(a.frame) != _frame(b.frame):
+        skip = autopilot.readback_ignores(a.command) if autopilot is not None else frozenset()
+        if "frame" not in skip and _frame(a.frame) != _frame(b.frame):
             raise UploadError(vehicle, f"read-back differs at seq {a.seq}: frame {b.frame} "
                                        f"!= sent {a.frame}")
         for f in _EXACT_FIELDS:
-            if f != "frame" and int(getattr(a, f)) != int(getattr(b, f)):
+            if f != "frame" and f not in skip and int(getattr(a, f)) != int(getattr(b, f)):
                 raise UploadError(vehicle, f"read-back differs at seq {a.seq}: {f} "
                                            f"{getattr(b, f)} != sent {getattr(a, f)}")
         for f in _FLOAT_FIELDS:
-            if not _float32_equal(float(getattr(a, f)), float(getattr(b, f))):
+            if f in skip:
+                continue
+            va, vb = float(getattr(a, f)), float(getattr(b, f))
+            if f == "z" and z_tol and abs(va - vb) <= z_tol / 2 + 1e-6:
+                continue
+            if not _float32_equal(va, vb):
                 raise UploadError(vehicle, f"read-back differs at seq {a.seq}: {f} "
                                            f"{getattr(b, f)!r} != sent {getattr(a, f)!r}")
 
@@ -105,7 +115,8 @@ async def upload_one(link: VehicleLink, items: list[MissionItemData], *,
         raise
     except GcsError as e:
         raise UploadError(link.name, f"upload failed: {getattr(e, 'problem', e)}") from e
-    compare_missions(items, got, vehicle=link.name, from_seq=link.autopilot.compare_from_seq)
+    compare_missions(items, got, vehicle=link.name, from_seq=link.autopilot.compare_from_seq,
+                     autopilot=link.autopilot)
     return UploadResult(link.name, len(items), loop.time() - t0)
 
 
