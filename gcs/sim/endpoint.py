@@ -277,7 +277,10 @@ class VehicleEndpoint:
             if st.next_s > 0.0 and now - st.next_s > interval:
                 self.stats.late += 1
             self.stats.sent += 1
-            st.next_s = max(st.next_s + interval, now) if st.next_s > 0 else now + interval
+            # Keep the average rate through small delays, but after a stall do not bunch the
+            # catch-up: successive messages stay at least half an interval apart.
+            nxt = st.next_s + interval if st.next_s > 0 else now + interval
+            st.next_s = max(nxt, now + 0.5 * interval)
             self.send(self._builders[msg_id]())
         self.missions.tick(wall_s)
 
