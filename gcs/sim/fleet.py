@@ -297,7 +297,10 @@ class SimFleet:
         rng_root = np.random.SeedSequence(self.seed)
         children = rng_root.spawn(self.count)
         if self.truth_dir is not None:
-            self.truth_dir.mkdir(parents=True, exist_ok=True)
+            try:
+                self.truth_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise SimError(f"{self.truth_dir}: cannot create the truth folder: {e}") from e
         self._wall0 = time.monotonic()
         epoch = time.time()
         try:
@@ -312,6 +315,13 @@ class SimFleet:
                     ),
                 )  # fmt: skip
                 ap.manual_timeout_s = max(1.0, self.speedup)
+                truth = None
+                if self.truth_dir is not None:
+                    path = self.truth_dir / f"vehicle-{i + 1}.truth.csv"
+                    try:
+                        truth = _TruthWriter(path)
+                    except OSError as e:
+                        raise SimError(f"{path}: cannot write ground truth: {e}") from e
                 try:
                     _transport, link = await loop.create_datagram_endpoint(
                         lambda: UdpLink(time.monotonic),
@@ -319,6 +329,8 @@ class SimFleet:
                         family=socket.AF_INET,
                     )
                 except OSError as e:
+                    if truth is not None:
+                        truth.close()
                     raise SimError(f"vehicle {i + 1}: cannot open a UDP socket: {e}") from e
                 target = (self._target_ip, self.base_port + i)
                 ep = VehicleEndpoint(
@@ -330,9 +342,6 @@ class SimFleet:
                 if self.gcs_port is not None:
                     ep.extra_targets.append((self._target_ip, self.gcs_port))
                 link.endpoint = ep
-                truth = None
-                if self.truth_dir is not None:
-                    truth = _TruthWriter(self.truth_dir / f"vehicle-{i + 1}.truth.csv")
                 self.vehicles.append(SimVehicle(ap, ep, self.base_port + i, link, truth))
         except BaseException:
             self._close_all()
