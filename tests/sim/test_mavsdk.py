@@ -450,3 +450,27 @@ async def test_ground_truth_stream_is_exact_while_position_is_noisy(base_port_fo
         g = await c.telemetry.ground_truth()
         t = fleet.vehicles[0].true_state()
         assert horizontal_distance_m(g.latitude_deg, g.longitude_deg, t.lat_deg, t.lon_deg) < 0.01
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+async def test_altitude_control_throttle_climbs_and_centred_holds(flavour, base_port_for):
+    port = base_port_for(1)
+    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP / 2,
+                        seed=10) as fleet, connected(fleet) as (c,):
+        await take_off(c, flavour, alt_m=3.0)
+        await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+        await c.manual.start_altitude_control()
+        v = fleet.vehicles[0]
+        assert v.true_state().mode in ("ALTCTL", "ALT_HOLD")
+        start = v.true_state().enu_m[2]
+        for _ in range(10):
+            await c.manual.set_manual_control_input(0.0, 0.0, 0.9, 0.0)
+            await asyncio.sleep(0.05)
+        climbed = v.true_state().enu_m[2]
+        assert climbed - start > 1.0
+        for _ in range(16):
+            await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.05)
+        a = v.true_state().enu_m[2]
+        await asyncio.sleep(0.3)
+        assert abs(v.true_state().enu_m[2] - a) < 0.3
