@@ -117,6 +117,9 @@ def _add_fly_options(p) -> None:
                    help="correct speed when behind/ahead of the plan by more than this, s")
     p.add_argument("--no-timing-correction", action="store_true",
                    help="report timing errors but send no speed commands")
+    p.add_argument("--max-start-offset-m", type=float, default=25.0,
+                   help="refuse to fly when a vehicle stands further than this from its plan's "
+                        "first point, m")
     p.add_argument("--quiet", action="store_true", help="no live view")
 
 
@@ -137,7 +140,8 @@ def _fly_options(args, bundle):
         raise InputError(str(e)) from None
     return FlyOptions(takeoff_alt_m=args.takeoff_alt_m, end=args.end, actions=actions,
                       thresholds=th, correct_timing=not args.no_timing_correction,
-                      speed_policy=SpeedPolicy(threshold_s=args.timing_threshold_s))
+                      speed_policy=SpeedPolicy(threshold_s=args.timing_threshold_s),
+                      max_start_offset_m=args.max_start_offset_m)
 
 
 def _cmd_record(args) -> int:

@@ -17,9 +17,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import threading
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures.thread import _worker
 
 from gcs.errors import InputError, VehicleTimeout
 from gcs.fly.link import MavsdkLink, VehicleLink, autopilot_for
@@ -53,6 +56,53 @@ def sitl_endpoints(count: int, base_port: int = 14540) -> list[str]:
     if count < 1:
         raise InputError(f"--sitl needs at least 1 vehicle, got {count}")
     return [f"udpin://0.0.0.0:{base_port + i}" for i in range(count)]
+
+
+class FleetExecutor(ThreadPoolExecutor):
+    """The loop's default executor while a fleet is open (MAVSDK runs its blocking calls there).
+
+    Counts calls in flight, so the fleet can let them finish before it destroys the MAVSDK
+    instances (destroying one under a running call can leave that call stuck), and uses daemon
+    threads with a bounded join, so a C call that never returns cannot hang the process exit.
+    """
+
+    def __init__(self, max_workers: int):
+        super().__init__(max_workers=max_workers, thread_name_prefix="mavsdk")
+        self._count_lock = threading.Lock()
+        self.in_flight = 0
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut = super().submit(fn, *args, **kwargs)
+        with self._count_lock:
+            self.in_flight += 1
+        fut.add_done_callback(self._done)
+        return fut
+
+    def _done(self, _fut) -> None:
+        with self._count_lock:
+            self.in_flight -= 1
+
+    def _adjust_thread_count(self) -> None:
+        # As ThreadPoolExecutor's, but daemon threads not registered for the exit-time join.
+        if self._idle_semaphore.acquire(timeout=0):
+            return
+
+        def weakref_cb(_, q=self._work_queue):
+            q.put(None)
+
+        if len(self._threads) < self._max_workers:
+            t = threading.Thread(
+                name=f"{self._thread_name_prefix}_{len(self._threads)}", target=_worker,
+                args=(weakref.ref(self, weakref_cb), self._work_queue, self._initializer,
+                      self._initargs), daemon=True)
+            t.start()
+            self._threads.add(t)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        super().shutdown(wait=False, cancel_futures=cancel_futures)
+        if wait:
+            for t in list(self._threads):
+                t.join(timeout=2.0)
 
 
 class _RawSink(asyncio.DatagramProtocol):
@@ -176,8 +226,9 @@ class Fleet:
         loop = asyncio.get_running_loop()
         # MAVSDK runs each blocking C call in the default executor: size it so one slow
         # vehicle's command does not queue the others (a few calls in flight per vehicle).
-        executor = ThreadPoolExecutor(max_workers=8 + 4 * n, thread_name_prefix="mavsdk")
+        executor = FleetExecutor(max_workers=8 + 4 * n)
         loop.set_default_executor(executor)
+        self._executor = executor
         self._stack.callback(executor.shutdown, wait=False, cancel_futures=True)
 
         instances = []
@@ -199,6 +250,8 @@ class Fleet:
                 await m.add_any_connection(f"udpout://127.0.0.1:{port}", ForwardingOption.ON)
             instances.append(m)
 
+        # Runs after the link tasks are gone and before the MAVSDK instances are destroyed.
+        self._stack.push_async_callback(self._let_calls_finish)
         found = await self._discover(instances)
         for idx, (k, sysid, system, kind) in enumerate(found):
             name = self.names[idx] if self.names else f"v{sysid}"
@@ -218,6 +271,14 @@ class Fleet:
                                               name=f"link-{link.name}"))
         await self.wait_for(lambda: all(x.state.link_alive for x in self.links),
                             what="first heartbeat from every vehicle", timeout_s=10.0)
+
+    async def _let_calls_finish(self, timeout_s: float = 5.0) -> None:
+        try:
+            async with asyncio.timeout(timeout_s):
+                while self._executor.in_flight > 0:  # noqa: ASYNC110 - counter set by threads
+                    await asyncio.sleep(0.05)
+        except TimeoutError:
+            log.info("fleet: %d MAVSDK call(s) still running at close", self._executor.in_flight)
 
     def _cancel_tasks(self) -> None:
         for t in self._tasks:

@@ -66,6 +66,9 @@ class FlyOptions:
     upload_concurrency : int
     resume_clear_s : float
         Clear time before a held vehicle resumes, vehicle seconds.
+    max_start_offset_m : float
+        Refuse to fly when a vehicle stands further than this from its plan's first point,
+        metres (the takeoff is over where it stands).
     use_intent : bool
         Let a critical alert that comes only from the straight-line look-ahead pass without
         action when both vehicles are within ``intent_cross_track_m`` (m) and
@@ -87,6 +90,7 @@ class FlyOptions:
     upload_concurrency: int = 4
     resume_clear_s: float = 2.0
     use_intent: bool = True
+    max_start_offset_m: float = 25.0
     intent_cross_track_m: float = 2.0
     intent_timing_s: float = 1.5
     intent_margin: float = 1.2
@@ -217,6 +221,18 @@ async def fly_plan(
     H, V = bundle.separation_h_m, bundle.separation_v_m
     th = opt.thresholds or Thresholds(separation_h_m=H, separation_v_m=V)
     rank = np.argsort(np.argsort([getattr(pv, "priority", k) for k, pv in enumerate(planned)]))
+
+    # ---- are the vehicles where their plans start? ----------------------------------------
+    await fleet.wait_for(lambda: all(math.isfinite(x.state.lat_deg) for x in links),
+                         what="a position from every vehicle", timeout_s=30.0)
+    for link, pv in zip(links, planned, strict=True):
+        st = link.state
+        here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, pv.track.origin)
+        off_m = float(np.hypot(*(here[:2] - pv.track.enu_m[0][:2])))
+        if off_m > opt.max_start_offset_m:
+            raise VehicleError(link.name, f"stands {off_m:.0f} m from the start of its plan "
+                                          f"(limit {opt.max_start_offset_m:g} m): wrong vehicle "
+                                          "order or plan? (vehicle k flies plan vehicle k)")
 
     # ---- missions ------------------------------------------------------------------------
     missions, items = [], []
