@@ -77,8 +77,6 @@ async def bench_latency(speedup: float = 1.0) -> None:
             await fleet.wait_for(lambda: a.state.in_air and b.state.in_air and
                                  a.state.rel_alt_m > 4.5 and b.state.rel_alt_m > 4.5,
                                  what="airborne", timeout_s=60)
-            origin = sim.vehicles[0].true_state()
-            del origin
             lat0, lon0, alt0 = a.state.lat_deg, a.state.lon_deg, a.state.alt_amsl_m
             from gcs.core.trajectory import GeodeticOrigin
 
@@ -98,7 +96,7 @@ async def bench_latency(speedup: float = 1.0) -> None:
                 # the first position pair whose geometry is critical (computed independently)
                 if first_seen:
                     return
-                pos, vel, age, act = mon.snapshot()
+                pos, vel, age, _active = mon.snapshot()
                 asm = assess(pos, vel, age, th)
                 if asm.worst == Level.CRITICAL:
                     first_seen.append(time.monotonic())
