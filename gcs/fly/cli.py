@@ -91,7 +91,7 @@ def register(subparsers) -> None:
                     "pilot and records them, plans them conflict-free, uploads, flies the plan "
                     "with live monitoring and writes recordings, plan and flight report to DIR.")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder")
-    p.add_argument("--speedup", type=float, default=4.0,
+    p.add_argument("--speedup", type=float, default=3.0,
                    help="simulator time factor (vehicle seconds per wall second)")
     p.add_argument("--base-port", type=int, default=14640,
                    help="first UDP port of the simulated vehicles")

@@ -102,7 +102,7 @@ def _geodetic_of(state):
     raise TypeError(f"cannot read a geodetic position from {type(state).__name__}")
 
 
-async def run_demo(out_dir: Path, *, speedup: float = 4.0, base_port: int = 14640,
+async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 14640,
                    quiet: bool = False) -> int:
     from gcs.deconflict import plan_files
     from gcs.export import load_plan_dir

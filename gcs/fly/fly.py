@@ -310,6 +310,11 @@ async def fly_plan(
 
         if opt.use_intent:
             monitor.intent_clear = intent_clear
+        def do_escape(v, alt_amsl_m):
+            st = links[v].state
+            spawn(links[v].goto(st.lat_deg, st.lon_deg, alt_amsl_m), f"escape {names[v]}")
+
+        monitor.do_escape = do_escape
         monitor.do_hold = do_hold
         monitor.do_resume = do_resume
         monitor.do_rtl = lambda v: spawn(links[v].return_to_launch(), f"rtl {names[v]}")

@@ -10,7 +10,9 @@ minimum separations per pair, and decides actions per level:
   the pair is clear again (below critical and not closing) for ``resume_clear_s``. If stopping
   the give-way vehicle would leave it in the other's way (the other's live velocity still
   enters the cylinder around it) while stopping the other would not, the other holds instead;
-  if the pair keeps closing while one holds, both hold;
+  if the pair keeps closing while one holds (or is already inside the cylinder), both hold;
+  if both hold inside each other's cylinder, the give-way vehicle climbs V + 1.5 m above the
+  other (``escape``) before they resume;
 - ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
 
 Actions run as tasks through callbacks given by the flying code, so a slow command never delays
@@ -89,6 +91,8 @@ class Monitor:
     #: keep the pair separated over the look-ahead; a critical alert from the straight-line
     #: look-ahead alone (not a loss of separation now, not stale) then takes no action.
     intent_clear: Callable[[int, int], bool] | None = None
+    #: ``do_escape(vehicle, alt_amsl_m)``: move the vehicle vertically to that altitude.
+    do_escape: Callable[[int, float], None] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.links)
@@ -101,6 +105,7 @@ class Monitor:
         self._clear_since: dict[tuple[int, int], float] = {}
         self._sent_away: set[int] = set()
         self._intent_noted: set[tuple[int, int]] = set()
+        self._escaped: set[tuple[int, int]] = set()
         self.ticks = 0
         self.last: Assessment | None = None
         self._wake = asyncio.Event()
@@ -204,20 +209,36 @@ class Monitor:
                 crit_pairs.add((al.i, al.j))
             gw = al.give_way
             other = al.j if gw == al.i else al.i
+            note = ""
+            if what == "hold" and gw not in self.held and other not in self.held:
+                # Hold the give-way vehicle, unless stopping it there leaves it in the
+                # other's way while stopping the other would not: then the other holds.
+                if not self._stop_clears(gw, other) and self._stop_clears(other, gw):
+                    gw, other = other, gw
+                    note = " (give-way would stop in its path)"
             reason = (f"{al.level.name.lower()} with {self.names[other]}: "
-                      f"d={al.distance_m:.1f} m ttlos={al.ttlos_s:.1f} s")
+                      f"d={al.distance_m:.1f} m ttlos={al.ttlos_s:.1f} s{note}")
             if what == "hold":
-                if gw not in self.held and other not in self.held:
-                    # Hold the give-way vehicle, unless stopping it there leaves it in the
-                    # other's way while stopping the other would not: then the other holds.
-                    if not self._stop_clears(gw, other) and self._stop_clears(other, gw):
-                        gw, other = other, gw
-                        reason += " (give-way would stop in its path)"
-                self._hold(gw, (al.i, al.j), reason, now)
-                # Still closing while the give-way holds: hold the other vehicle too.
-                if (now - self._held_since.get(gw, now) > 1.0 and np.isfinite(al.ttlos_s)
-                        and al.ttlos_s <= self.thresholds.critical_ttlos_s and not al.stale):
-                    self._hold(other, (al.i, al.j), reason + " (still closing)", now)
+                pair = (al.i, al.j)
+                self._hold(gw, pair, reason, now)
+                # Lost already, or still closing while one holds: hold the other one too.
+                if not al.stale and (lost_now or (
+                        now - self._held_since.get(gw, now) > 1.0 and np.isfinite(al.ttlos_s)
+                        and al.ttlos_s <= self.thresholds.critical_ttlos_s)):
+                    self._hold(other, pair, reason + (" (lost)" if lost_now
+                                                      else " (still closing)"), now)
+                # Both holding inside each other's cylinder: nobody will move out of it by
+                # waiting. The give-way vehicle climbs clear of the other (once per episode).
+                if (lost_now and not al.stale and gw in self.held and other in self.held
+                        and pair not in self._escaped and self.do_escape is not None
+                        and now - max(self._held_since[gw], self._held_since[other]) > 1.0):
+                    self._escaped.add(pair)
+                    up_m = self.thresholds.separation_v_m + 1.5
+                    target = float(self.links[other].state.alt_amsl_m) + up_m
+                    self.record_action(gw, "escape", f"loss of separation with "
+                                                     f"{self.names[other]} while both hold: "
+                                                     f"climb to {up_m:.1f} m above it")
+                    self.do_escape(gw, target)
             elif what in ("rtl", "land") and gw not in self._sent_away:
                 self._sent_away.add(gw)
                 self.record_action(gw, what, reason)
@@ -265,6 +286,7 @@ class Monitor:
                 t_clear = self._clear_since.setdefault(pair, now)
                 if now - t_clear >= self.resume_clear_s:
                     self.held[v].discard(pair)
+                    self._escaped.discard(pair)
             if not self.held[v]:
                 del self.held[v]
                 held_s = now - self._held_since.pop(v, now)

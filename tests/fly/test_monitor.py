@@ -36,7 +36,8 @@ def _monitor(n=2, **kw):
     m = Monitor(links, ORIGIN, Thresholds(), lambda stamp: time.monotonic() - stamp,
                 lambda: clock["t"], resume_clear_s=1.0,
                 do_hold=lambda v: calls.append(("hold", v)),
-                do_resume=lambda v: calls.append(("resume", v)), **kw)
+                do_resume=lambda v: calls.append(("resume", v)),
+                do_escape=lambda v, alt: calls.append(("escape", v, round(alt, 1))), **kw)
     return links, m, clock, calls
 
 
@@ -93,10 +94,10 @@ def test_intent_gate_skips_action_for_lookahead_only_critical():
     b.put((40, 0, 10), (-10, 0, 0))
     m.tick()
     assert calls == [] and m.log[-1]["kind"] == "intent"
-    # a real loss of separation is never waved through
+    # a real loss of separation is never waved through: both hold at once
     b.put((2, 0, 10), (-8, 0, 0))
     m.tick()
-    assert calls == [("hold", 1)]
+    assert calls == [("hold", 1), ("hold", 0)]
 
 
 def test_flown_minimum_separation_statistics():
@@ -120,3 +121,21 @@ def test_parse_actions():
             assert bad.split("=")[0 if "severe" in bad else 1] in str(e)
         else:
             raise AssertionError(bad)
+
+
+def test_both_holding_inside_the_cylinder_escape_vertically_then_resume():
+    (a, b), m, clock, calls = _monitor()
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((3, 0, 10.5), (0, 0, 0))
+    m.tick()
+    assert calls == [("hold", 1), ("hold", 0)]
+    clock["t"] = 1.5
+    m.tick()
+    # the give-way vehicle (b) climbs V + 1.5 m above a (a at 510 m AMSL)
+    assert calls[-1] == ("escape", 1, 513.5)
+    assert sum(c[0] == "escape" for c in calls) == 1
+    b.put((3, 0, 13.5), (0, 0, 0))  # up there: outside the cylinder, not closing
+    for t in (2.0, 3.5):
+        clock["t"] = t
+        m.tick()
+    assert ("resume", 0) in calls and ("resume", 1) in calls
