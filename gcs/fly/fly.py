@@ -308,8 +308,13 @@ async def fly_plan(
         def intent_clear(i, j):
             return _plans_keep_apart(planned, records, (i, j), clock_s(), th, opt)
 
+        def intent_ttlos(i, j):
+            return _plans_ttlos(planned, records, links, monitor.held, (i, j), clock_s(), th,
+                                opt)
+
         if opt.use_intent:
             monitor.intent_clear = intent_clear
+            monitor.intent_ttlos = intent_ttlos
         def do_escape(v, alt_amsl_m):
             st = links[v].state
             spawn(links[v].goto(st.lat_deg, st.lon_deg, alt_amsl_m), f"escape {names[v]}")
@@ -404,6 +409,34 @@ def _plans_keep_apart(planned, records, pair, t_s: float, th: Thresholds,
     norm = np.maximum(np.hypot(d[:, 0], d[:, 1]) / th.separation_h_m,
                       np.abs(d[:, 2]) / th.separation_v_m)
     return bool(norm.min() >= opt.intent_margin)
+
+
+def _plans_ttlos(planned, records, links, held, pair, t_s: float, th: Thresholds,
+                 opt: FlyOptions) -> float:
+    """When the pair enters the cylinder if each vehicle flies on along its plan from where it
+    really is (a held vehicle stays put), seconds; inf if not within the look-ahead or if a
+    vehicle is too far off its plan for its plan to say where it goes."""
+    taus = np.arange(0.0, th.advisory_ttlos_s + 1e-9, 0.25)
+    pos = []
+    for k in pair:
+        st = links[k].state
+        errs = records[k].timing_error_s
+        if k in held or not errs:
+            here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m,
+                                   planned[0].track.origin)
+            if not np.isfinite(here).all():
+                return math.inf
+            pos.append(np.broadcast_to(here, (len(taus), 3)))
+            continue
+        _, err_s, cross_m = errs[-1]
+        if cross_m > 2 * opt.intent_cross_track_m:
+            return math.inf
+        plan_t = t_s - records[k].schedule_shift_s - err_s
+        pos.append(planned[k].track.position_at(plan_t + taus))
+    d = pos[1] - pos[0]
+    inside = (np.hypot(d[:, 0], d[:, 1]) < th.separation_h_m) & \
+        (np.abs(d[:, 2]) < th.separation_v_m)
+    return float(taus[np.argmax(inside)]) if inside.any() else math.inf
 
 
 async def _truth_loop(fleet, links, tracker: TruthTracker, clock_s) -> None:

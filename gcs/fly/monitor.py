@@ -22,6 +22,7 @@ the next tick.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -91,6 +92,12 @@ class Monitor:
     #: keep the pair separated over the look-ahead; a critical alert from the straight-line
     #: look-ahead alone (not a loss of separation now, not stale) then takes no action.
     intent_clear: Callable[[int, int], bool] | None = None
+    #: ``intent_ttlos(i, j)`` -> seconds until the pair loses separation if both fly on along
+    #: their plans from where they are (inf: not within the look-ahead). Sees planned turns
+    #: the straight-line look-ahead cannot: a pair at advisory/warning whose plans meet within
+    #: ``critical_ttlos_s + intent_lead_s`` is acted on as critical.
+    intent_ttlos: Callable[[int, int], float] | None = None
+    intent_lead_s: float = 2.0
     #: ``do_escape(vehicle, alt_amsl_m)``: move the vehicle vertically to that altitude.
     do_escape: Callable[[int, float], None] | None = None
 
@@ -106,6 +113,7 @@ class Monitor:
         self._sent_away: set[int] = set()
         self._intent_noted: set[tuple[int, int]] = set()
         self._escaped: set[tuple[int, int]] = set()
+        self._plan_noted: set[tuple[int, int]] = set()
         self.ticks = 0
         self.last: Assessment | None = None
         self._wake = asyncio.Event()
@@ -188,6 +196,20 @@ class Monitor:
     def _act(self, a: Assessment, now: float) -> None:
         crit_pairs = set()
         for al in a.alerts(Level.ADVISORY):
+            level = al.level
+            if level < Level.CRITICAL and self.intent_ttlos is not None and not al.stale:
+                t_plan = self.intent_ttlos(al.i, al.j)
+                if t_plan <= self.thresholds.critical_ttlos_s + self.intent_lead_s:
+                    level = Level.CRITICAL
+                    if (al.i, al.j) not in self._plan_noted:
+                        self._plan_noted.add((al.i, al.j))
+                        self.log.append({"t_s": round(now, 2), "kind": "intent",
+                                         "pair": [self.names[al.i], self.names[al.j]],
+                                         "note": f"plans meet in {t_plan:.1f} s from where the "
+                                                 "vehicles are: acted on as critical"})
+                    al = dataclasses.replace(al, level=level, ttlos_s=min(al.ttlos_s, t_plan))
+                else:
+                    self._plan_noted.discard((al.i, al.j))
             what = self.actions.get(al.level, "log")
             if what == "log":
                 if al.level == Level.CRITICAL:

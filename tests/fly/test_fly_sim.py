@@ -86,7 +86,9 @@ async def test_planned_crossing_keeps_separation(tmp_path):
 async def test_conflicting_pair_hold_keeps_truth_separation():
     bundle = _bundle(_crossing())  # deliberately conflicting: same point at the same time
     result = await _fly(bundle)
-    alerts = [e for e in result.log if e["kind"] == "alert" and e["level"] == "critical"]
+    # critical by the live look-ahead, or by the plans met from where the vehicles are
+    alerts = [e for e in result.log if (e["kind"] == "alert" and e["level"] == "critical")
+              or e["kind"] == "intent"]
     holds = [e for e in result.log if e["kind"] == "action" and e["action"] == "hold"]
     resumes = [e for e in result.log if e["kind"] == "action" and e["action"] == "resume"]
     assert alerts and holds and resumes
