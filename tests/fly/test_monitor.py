@@ -139,3 +139,22 @@ def test_both_holding_inside_the_cylinder_escape_vertically_then_resume():
         clock["t"] = t
         m.tick()
     assert ("resume", 0) in calls and ("resume", 1) in calls
+
+
+def test_plans_meeting_soon_escalate_a_warning_to_a_hold():
+    (a, b), m, _clock, calls = _monitor(intent_ttlos=lambda i, j: 3.0)
+    # 12 m apart, not closing: only a warning by distance, but their plans meet in 3 s
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((8, 0, 10), (0, 0, 0))
+    m.tick()
+    assert m.pairs[(0, 1)].level == Level.WARNING
+    assert calls == [("hold", 1)]
+    assert any(e["kind"] == "intent" and "plans meet in 3.0 s" in e["note"] for e in m.log)
+
+
+def test_plans_meeting_late_do_not_escalate():
+    (a, b), m, _clock, calls = _monitor(intent_ttlos=lambda i, j: 15.0)
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((8, 0, 10), (0, 0, 0))
+    m.tick()
+    assert calls == []
