@@ -18,6 +18,7 @@ from __future__ import annotations
 import abc
 import asyncio
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from gcs.errors import CommandRejected, LinkLost, VehicleError, VehicleTimeout
+from gcs.export.mission import MissionItem
 
 log = logging.getLogger(__name__)
 
@@ -107,27 +109,9 @@ async def retry(
     ) from last
 
 
-@dataclass
-class MissionItemData:
-    """A raw MAVLink mission item as plain data (what the link uploads and downloads)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = 0
-
-    @classmethod
-    def from_any(cls, item: Any) -> MissionItemData:
-        return cls(**{f: getattr(item, f) for f in cls.__dataclass_fields__})
+def mission_item_from(item: Any) -> MissionItem:
+    """A :class:`MissionItem` from anything with its fields (e.g. a MAVSDK MissionRaw item)."""
+    return MissionItem(**{f.name: getattr(item, f.name) for f in dataclasses.fields(MissionItem)})
 
 
 @dataclass
@@ -300,9 +284,9 @@ class VehicleLink(abc.ABC):
     @abc.abstractmethod
     async def set_speed(self, speed_m_s: float) -> None: ...
     @abc.abstractmethod
-    async def upload_mission(self, items: list[MissionItemData]) -> None: ...
+    async def upload_mission(self, items: list[MissionItem]) -> None: ...
     @abc.abstractmethod
-    async def download_mission(self) -> list[MissionItemData]: ...
+    async def download_mission(self) -> list[MissionItem]: ...
     @abc.abstractmethod
     async def set_current_item(self, seq: int) -> None: ...
     @abc.abstractmethod
@@ -521,7 +505,7 @@ class MavsdkLink(VehicleLink):
         await self._cmd("change speed", lambda: self.action.set_current_speed(float(speed_m_s)),
                         attempts=2)
 
-    async def upload_mission(self, items: list[MissionItemData]) -> None:
+    async def upload_mission(self, items: list[MissionItem]) -> None:
         from mavsdk.plugins.mission_raw import MissionItem
 
         raw = [MissionItem(**vars(it)) for it in items]
@@ -530,11 +514,11 @@ class MavsdkLink(VehicleLink):
                         transient={"BUSY", "TIMEOUT"})
         self.uploaded_count = len(items)
 
-    async def download_mission(self) -> list[MissionItemData]:
+    async def download_mission(self) -> list[MissionItem]:
         got = await self._cmd("mission download", self.mission.download_mission, attempts=2,
                               timeout_s=max(10.0, 0.2 * self.uploaded_count),
                               transient={"BUSY", "TIMEOUT"})
-        return [MissionItemData.from_any(it) for it in got]
+        return [mission_item_from(it) for it in got]
 
     async def set_current_item(self, seq: int) -> None:
         await self._cmd("set current item", lambda: self.mission.set_current_mission_item(seq))

@@ -19,7 +19,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from gcs.errors import GcsError, UploadError
-from gcs.fly.link import MissionItemData, VehicleLink
+from gcs.export.mission import MissionItem
+from gcs.fly.link import VehicleLink, mission_item_from
 
 log = logging.getLogger(__name__)
 
@@ -42,13 +43,13 @@ def _float32_equal(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b)) + 1e-5
 
 
-def compare_missions(sent: Sequence[MissionItemData], got: Sequence[MissionItemData], *,
+def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
                      vehicle: str, from_seq: int = 0, autopilot=None) -> None:
     """Raise :class:`UploadError` naming the first difference between two missions.
 
     Parameters
     ----------
-    sent, got : sequences of MissionItemData
+    sent, got : sequences of MissionItem
         What was uploaded and what the vehicle returned.
     vehicle : str
         Name for the message.
@@ -85,9 +86,9 @@ def compare_missions(sent: Sequence[MissionItemData], got: Sequence[MissionItemD
                                            f"{getattr(b, f)!r} != sent {getattr(a, f)!r}")
 
 
-def to_link_items(mission) -> list[MissionItemData]:
+def to_link_items(mission) -> list[MissionItem]:
     """``gcs.export`` Mission items as link items (same fields, plain data)."""
-    return [MissionItemData.from_any(it) for it in mission.items]
+    return [mission_item_from(it) for it in mission.items]
 
 
 @dataclass
@@ -99,7 +100,7 @@ class UploadResult:
     duration_s: float
 
 
-async def upload_one(link: VehicleLink, items: list[MissionItemData], *,
+async def upload_one(link: VehicleLink, items: list[MissionItem], *,
                      timeout_s: float = 60.0) -> UploadResult:
     """Upload, read back and compare one vehicle's mission (``timeout_s`` for all of it)."""
     loop = asyncio.get_running_loop()
@@ -122,7 +123,7 @@ async def upload_one(link: VehicleLink, items: list[MissionItemData], *,
 
 async def upload_all(
     links: Sequence[VehicleLink],
-    missions: Sequence[list[MissionItemData]],
+    missions: Sequence[list[MissionItem]],
     *,
     concurrency: int = 4,
     timeout_s: float = 60.0,
@@ -133,7 +134,7 @@ async def upload_all(
     Parameters
     ----------
     links : sequence of VehicleLink
-    missions : sequence of lists of MissionItemData, same order as ``links``
+    missions : sequence of lists of MissionItem, same order as ``links``
     concurrency : int
         Uploads in flight at once.
     timeout_s : float

@@ -15,6 +15,7 @@ import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.core.trajectory import GeodeticOrigin
+from gcs.export.mission import MissionItem as PlanItem
 
 #: Frames whose z is relative to home (terrain frames are taken as relative: the ground is flat).
 RELATIVE_FRAMES = {
@@ -44,22 +45,8 @@ NAV_COMMANDS = {
 
 
 @dataclass(frozen=True)
-class MissionItem:
-    """One stored mission item (MISSION_ITEM_INT fields)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION
+class MissionItem(PlanItem):
+    """One stored mission item: gcs's MISSION_ITEM_INT fields plus the wire conversions."""
 
     @classmethod
     def from_int_message(cls, m) -> MissionItem:
