@@ -22,6 +22,7 @@ import time
 
 from gcs.sim import SimFleet
 from gcs.sim.fleet import TICK_S
+from gcs.sim.ports import free_udp_base
 
 GPI_ID = 33  # GLOBAL_POSITION_INT
 
@@ -57,28 +58,8 @@ def _receiver(base_port: int, count: int, ready, stop, out) -> None:
         s.close()
 
 
-def free_base(count: int) -> int:
-    import random
-
-    for _ in range(100):
-        base = random.randrange(20000, 60000 - count)
-        socks = []
-        try:
-            for i in range(count):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free port range")
-
-
 async def run_fleet(count: int, speedup: float, seconds: float, *, receive: bool):
-    base = free_base(count)
+    base = free_udp_base(count)
     ctx = mp.get_context("spawn")
     ready, stop, out = ctx.Event(), ctx.Event(), ctx.Queue()
     proc = None

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.fly.testing import free_udp_base
+from gcs.sim.ports import free_udp_base
 
 SPEEDUP = 6.0
 

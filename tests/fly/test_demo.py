@@ -3,7 +3,7 @@
 import json
 
 from gcs.fly.demo import run_demo
-from gcs.fly.testing import free_udp_base
+from gcs.sim.ports import free_udp_base
 
 
 async def test_demo_writes_recordings_plan_and_flight_report(tmp_path):

@@ -15,7 +15,7 @@ from gcs.fly.fleet import Fleet
 from gcs.fly.fly import FlyOptions, fly_plan
 from gcs.fly.report import write_report
 from gcs.fly.separation import Level
-from gcs.fly.testing import free_udp_base
+from gcs.sim.ports import free_udp_base
 
 HOME = (47.3977, 8.5456, 488.0)
 SPEEDUP = 6.0

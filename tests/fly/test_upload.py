@@ -10,8 +10,8 @@ from gcs.errors import UploadError
 from gcs.export import mission_items
 from gcs.fly.fleet import Fleet
 from gcs.fly.link import FaultyLink
-from gcs.fly.testing import free_udp_base
 from gcs.fly.upload import compare_missions, to_link_items, upload_all, upload_one
+from gcs.sim.ports import free_udp_base
 
 HOME = (47.3977, 8.5456, 488.0)
 SPEEDUP = 5.0

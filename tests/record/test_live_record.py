@@ -8,9 +8,9 @@ import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
 from gcs.fly.fleet import Fleet
-from gcs.fly.testing import free_udp_base
 from gcs.record.live import Recording
 from gcs.record.pilot import PilotStyle, fly_route
+from gcs.sim.ports import free_udp_base
 
 SPEEDUP = 5.0
 

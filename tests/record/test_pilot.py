@@ -7,8 +7,8 @@ import pytest
 
 from gcs.errors import InputError
 from gcs.fly.fleet import Fleet
-from gcs.fly.testing import free_udp_base
 from gcs.record.pilot import PilotStyle, fly_route, route_from_text
+from gcs.sim.ports import free_udp_base
 
 SPEEDUP = 5.0
 

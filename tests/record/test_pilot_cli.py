@@ -5,7 +5,7 @@ import signal
 import subprocess
 import sys
 
-from gcs.fly.testing import free_udp_base
+from gcs.sim.ports import free_udp_base
 
 SPEEDUP = 6.0
 

@@ -6,7 +6,7 @@ import logging
 
 import pytest
 
-from .simtools import free_base_port
+from gcs.sim.ports import free_udp_base
 
 log = logging.getLogger("tests.sim")
 
@@ -14,7 +14,7 @@ log = logging.getLogger("tests.sim")
 @pytest.fixture
 def base_port_for():
     """Callable giving a base port with ``count`` consecutive free UDP ports."""
-    return free_base_port
+    return free_udp_base
 
 
 @pytest.fixture(scope="session", autouse=True)

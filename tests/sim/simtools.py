@@ -4,32 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import math
-import random
-import socket
 import time
 from collections.abc import Awaitable, Callable
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-
-def free_base_port(count: int) -> int:
-    """A base port such that base..base+count-1 are free UDP ports on loopback now."""
-    for _ in range(200):
-        base = random.randrange(20000, 60000 - count)
-        socks = []
-        try:
-            for i in range(count):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port range")
 
 
 async def wait_until(
