@@ -42,6 +42,9 @@ def register(subparsers) -> None:
                    help="lowest takeoff altitude above home in the missions (m)")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="how each mission ends")
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="read a .tlog/.bin/.ulg that ends inside a message (power-off, crash) "
+                        "up to the cut, with a warning, instead of refusing it")
     p.set_defaults(func=run)
 
 
@@ -63,6 +66,7 @@ def run(args) -> int:
         tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
         revise=getattr(args, "revise", True), max_speed_h_m_s=args.max_speed_h_m_s,
         max_speed_v_m_s=args.max_speed_v_m_s, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
+        allow_truncated=args.allow_truncated,
     )
     res = out.result
     names = [tr.name for tr in res.tracks]

@@ -67,6 +67,7 @@ def plan_files(
     max_speed_v_m_s: float = 3.0,
     takeoff_alt_m: float = 5.0,
     end: str = "land",
+    allow_truncated: bool = False,
 ) -> PlanOutcome:
     """Plan recorded flights and write the plan folder.
 
@@ -92,6 +93,8 @@ def plan_files(
         Lowest takeoff altitude above home, metres.
     end : str
         ``"land"`` or ``"rtl"``.
+    allow_truncated : bool
+        Read binary logs cut inside their last message up to the cut (``read_track``).
 
     Returns
     -------
@@ -111,7 +114,7 @@ def plan_files(
         raise InputError("no flights given")
     tracks, inputs = [], []
     for p in paths:
-        tr = read_track(p)
+        tr = read_track(p, allow_truncated=allow_truncated)
         if not _NAME_OK.match(tr.name):
             raise InputError(f"vehicle name {tr.name!r} (the file stem) cannot name plan files",
                              path=p)

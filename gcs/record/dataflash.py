@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.errors import InputError
-from gcs.record.files import Samples, where_from
+from gcs.record.files import Samples, TruncatedTail, parse_copy, where_from, whole_messages
 
 HEAD = b"\xa3\x95"
 FMT_TYPE = 0x80
@@ -43,8 +43,7 @@ def check_framing(data: bytes, path: Path) -> None:
         if data[off] in PADDING and data[off:].count(data[off]) == n - off:
             return  # block-based logging pads the last page with 0x00 / erased-flash 0xFF
         if off + 3 > n:
-            raise InputError("truncated: the file ends inside a message header",
-                             path=path, where=where)
+            raise TruncatedTail(off, "truncated: the file ends inside a message header", where)
         if data[off : off + 2] != HEAD:
             raise InputError("corrupt: no DataFlash message header here", path=path, where=where)
         mtype = data[off + 2]
@@ -53,8 +52,7 @@ def check_framing(data: bytes, path: Path) -> None:
                              path=path, where=where)
         size = lengths[mtype]
         if off + size > n:
-            raise InputError("truncated: the file ends inside this message", path=path,
-                             where=where)
+            raise TruncatedTail(off, "truncated: the file ends inside this message", where)
         if mtype == FMT_TYPE:
             ftype, flen = data[off + 3], data[off + 4]
             if flen < 3:
@@ -63,18 +61,19 @@ def check_framing(data: bytes, path: Path) -> None:
         off += size
 
 
-def read(path: Path, *, system_id: int | None = None) -> Samples:
-    """Position samples from a DataFlash log."""
+def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
+    """Position samples from a DataFlash log (see ``read_track`` for ``allow_truncated``)."""
     from pymavlink import DFReader
 
     data = Path(path).read_bytes()
     if not data:
         raise InputError("the file is empty", path=path)
-    check_framing(data, path)
+    whole = whole_messages(data, path, check_framing, allow_truncated=allow_truncated)
     noise = io.StringIO()
     try:
-        with contextlib.redirect_stderr(noise), contextlib.redirect_stdout(noise):
-            log = DFReader.DFReader_binary(str(path), zero_time_base=True)
+        with contextlib.redirect_stderr(noise), contextlib.redirect_stdout(noise), \
+                parse_copy(path, data, whole) as src:
+            log = DFReader.DFReader_binary(src, zero_time_base=True)
     except Exception as e:  # DFReader raises bare Exceptions on malformed formats
         raise InputError(f"not a readable DataFlash log ({e})", path=path) from None
     try:

@@ -12,7 +12,10 @@ before arming (sitting on the pad) are left out. CSV times are taken as written.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -75,7 +78,11 @@ def sniff(head: bytes) -> str | None:
 
 
 def read_track(
-    path: str | os.PathLike, *, system_id: int | None = None, name: str | None = None
+    path: str | os.PathLike,
+    *,
+    system_id: int | None = None,
+    name: str | None = None,
+    allow_truncated: bool = False,
 ) -> Trajectory:
     """Read one vehicle's recorded flight from a CSV, ``.tlog``, ``.bin`` or ``.ulg`` file.
 
@@ -88,6 +95,10 @@ def read_track(
         for a single-vehicle log it must match the log's id when the log states one.
     name : str, optional
         Vehicle name; default the file stem.
+    allow_truncated : bool
+        For binary logs (.tlog, .bin, .ulg) that end inside a message — a log cut by power-off
+        or a crash —, read the whole messages before the cut and log a warning naming the file
+        and the byte, instead of raising. Damage anywhere else is still an error.
 
     Returns
     -------
@@ -118,7 +129,7 @@ def read_track(
             path=p,
         )
     reader = importlib.import_module(FORMATS[fmt])
-    samples = reader.read(p, system_id=system_id)
+    samples = reader.read(p, system_id=system_id, allow_truncated=allow_truncated)
     return checked_track(p, samples, name=name if name is not None else p.stem)
 
 
@@ -190,3 +201,53 @@ def pick_system(
             path=path,
         )
     return system_id
+
+
+class TruncatedTail(Exception):
+    """Internal: a binary log ends inside the message starting at byte ``offset``."""
+
+    def __init__(self, offset: int, problem: str, where: str):
+        super().__init__(problem)
+        self.offset = offset
+        self.problem = problem
+        self.where = where
+
+
+@contextlib.contextmanager
+def parse_copy(path: Path, data: bytes, whole: bytes):
+    """The file name a parser should open: ``path`` itself, or a temporary copy of ``whole``."""
+    if whole is data:
+        yield str(path)
+        return
+    with tempfile.NamedTemporaryFile(suffix=path.suffix) as f:
+        f.write(whole)
+        f.flush()
+        yield f.name
+
+
+def refuse_or_warn(cut: TruncatedTail, path: Path, *, allow_truncated: bool) -> int:
+    """Raise the cut as an :class:`InputError`, or log it and return where whole data ends."""
+    if not allow_truncated:
+        raise InputError(
+            cut.problem + " (allow_truncated / --allow-truncated reads the whole "
+            "messages before the cut)", path=path, where=cut.where,
+        ) from None
+    logging.getLogger("gcs.record").warning(
+        "%s: %s: %s; reading the %d bytes before it", path, cut.where,
+        cut.problem, cut.offset,
+    )
+    return cut.offset
+
+
+def whole_messages(data: bytes, path: Path, check, *, allow_truncated: bool) -> bytes:
+    """``data`` cut to its whole messages, as ``check(data, path)`` frames them.
+
+    ``check`` raises :class:`TruncatedTail` where the file ends inside a message; that is an
+    error unless ``allow_truncated``, when the cut is logged and the whole messages kept.
+    """
+    try:
+        check(data, path)
+        return data
+    except TruncatedTail as cut:
+        return data[: refuse_or_warn(cut, path, allow_truncated=allow_truncated)]
+

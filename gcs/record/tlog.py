@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.errors import InputError
-from gcs.record.files import Samples, pick_system, where_from
+from gcs.record.files import Samples, TruncatedTail, pick_system, refuse_or_warn, where_from
 
 MSG_HEARTBEAT = 0
 MSG_GLOBAL_POSITION_INT = 33
@@ -46,8 +46,7 @@ def _frames(data: bytes, path: Path):
         rec += 1
         where = f"record {rec} (byte {off})"
         if off + 8 + 8 > n:
-            raise InputError("truncated: the file ends inside this record", path=path,
-                             where=where)
+            raise TruncatedTail(off, "truncated: the file ends inside this record", where)
         (stamp_us,) = struct.unpack_from(">Q", data, off)
         stx = data[off + 8]
         length = data[off + 9]
@@ -66,21 +65,30 @@ def _frames(data: bytes, path: Path):
             )
         end = off + 8 + size
         if end > n:
-            raise InputError("truncated: the file ends inside this MAVLink frame", path=path,
-                             where=where)
+            raise TruncatedTail(off, "truncated: the file ends inside this MAVLink frame", where)
         yield rec, off, stamp_us, stx, sysid, compid, msgid, data[off + 8 : end]
         off = end
 
 
-def read(path: Path, *, system_id: int | None = None) -> Samples:
-    """Position samples of one vehicle from a tlog."""
+def _whole_frames(data: bytes, path: Path, *, allow_truncated: bool):
+    """:func:`_frames`, stopping at a cut last record when ``allow_truncated``."""
+    try:
+        yield from _frames(data, path)
+    except TruncatedTail as cut:
+        refuse_or_warn(cut, path, allow_truncated=allow_truncated)
+
+
+def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
+    """Position samples of one vehicle from a tlog (see ``read_track`` for ``allow_truncated``)."""
     data = Path(path).read_bytes()
     if not data:
         raise InputError("the file is empty", path=path)
     mav = _parser()
     pos: dict[int, list[tuple]] = {}  # sysid -> (compid, rec, stamp_us, boot_ms, lat, lon, alt)
     beats: dict[int, list[tuple[float, bool]]] = {}  # sysid -> (stamp_us, armed)
-    for rec, off, stamp_us, _stx, sysid, compid, msgid, frame in _frames(data, path):
+    for rec, off, stamp_us, _stx, sysid, compid, msgid, frame in _whole_frames(
+        data, path, allow_truncated=allow_truncated
+    ):
         if msgid not in (MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT):
             continue
         try:

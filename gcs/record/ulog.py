@@ -21,7 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from gcs.errors import InputError
-from gcs.record.files import ULOG_MAGIC, Samples, where_from
+from gcs.record.files import (
+    ULOG_MAGIC,
+    Samples,
+    TruncatedTail,
+    parse_copy,
+    where_from,
+    whole_messages,
+)
 
 HEADER_LEN = 16
 #: Message types of ULog file format version 1.
@@ -40,30 +47,29 @@ def check_framing(data: bytes, path: Path) -> None:
         rec += 1
         where = f"record {rec} (byte {off})"
         if off + 3 > n:
-            raise InputError("truncated: the file ends inside a message header", path=path,
-                             where=where)
+            raise TruncatedTail(off, "truncated: the file ends inside a message header", where)
         size, mtype = struct.unpack_from("<HB", data, off)
         if mtype not in MESSAGE_TYPES:
             raise InputError(f"corrupt: unknown message type 0x{mtype:02x}", path=path,
                              where=where)
         if off + 3 + size > n:
-            raise InputError("truncated: the file ends inside this message", path=path,
-                             where=where)
+            raise TruncatedTail(off, "truncated: the file ends inside this message", where)
         off += 3 + size
 
 
-def read(path: Path, *, system_id: int | None = None) -> Samples:
-    """Position samples from a ULog."""
+def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
+    """Position samples from a ULog (see ``read_track`` for ``allow_truncated``)."""
     from pyulog import ULog
 
     data = Path(path).read_bytes()
     if not data:
         raise InputError("the file is empty", path=path)
-    check_framing(data, path)
+    whole = whole_messages(data, path, check_framing, allow_truncated=allow_truncated)
     noise = io.StringIO()
     try:
-        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
-            log = ULog(str(path), message_name_filter_list=[TOPIC, "vehicle_status"])
+        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise), \
+                parse_copy(path, data, whole) as src:
+            log = ULog(src, message_name_filter_list=[TOPIC, "vehicle_status"])
     except Exception as e:  # pyulog raises ULogException, struct and index errors
         raise InputError(f"not a readable ULog ({e})", path=path) from None
     if log.file_corruption:

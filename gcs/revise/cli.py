@@ -40,6 +40,9 @@ def register(subparsers) -> None:
     p.add_argument("--system-id", type=int, default=None, metavar="ID",
                    help="MAVLink system id of the vehicle to take from logs holding several; "
                         "None: the only vehicle in the log")
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="read a .tlog/.bin/.ulg that ends inside a message (power-off, crash) "
+                        "up to the cut, with a warning, instead of refusing it")
     p.set_defaults(func=run)
 
 
@@ -58,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             f"several inputs would write {dup[0]}.csv: give inputs with different file names"
         )
-    tracks = [read_track(p, system_id=args.system_id) for p in paths]  # all checked first
+    tracks = [read_track(p, system_id=args.system_id, allow_truncated=args.allow_truncated)
+              for p in paths]  # all checked first
     for track in tracks:
         r = revise(
             track, tolerance_m=args.tolerance_m, tolerance_v_m=args.tolerance_v_m, mode=args.mode

@@ -294,3 +294,36 @@ def test_ulog_broken_files(tmp_path):
     no_pos = tmp_path / "nopos.ulg"
     no_pos.write_bytes(ulog_bytes(T[:0], LAT[:0], LON[:0], ALT[:0]))
     assert "no position messages" in _error(no_pos).problem
+
+
+@pytest.mark.parametrize("fmt", ["tlog", "bin", "ulg"])
+def test_log_cut_at_the_end_reads_up_to_the_cut_when_allowed(tmp_path, fmt, caplog):
+    # A log cut by power-off or a crash ends inside its last message: refused by default (the
+    # error says how to read it anyway), read up to the cut with a warning when allowed.
+    if fmt == "tlog":
+        good = write_tlog(tmp_path / "g.tlog", tlog_records(1, T, LAT, LON, ALT)).read_bytes()
+    elif fmt == "bin":
+        good = dataflash_bytes(T, LAT, LON, ALT)
+    else:
+        good = ulog_bytes(T, LAT, LON, ALT)
+    path = tmp_path / f"cut.{fmt}"
+    path.write_bytes(good[:-5])
+    err = _error(path)
+    assert "truncated" in err.problem and "--allow-truncated" in err.problem
+    with caplog.at_level("WARNING", logger="gcs.record"):
+        tr = read_track(path, allow_truncated=True)
+    assert any(str(path) in r.getMessage() and "truncated" in r.getMessage()
+               for r in caplog.records)
+    n = len(tr)
+    assert len(T) - 1 <= n <= len(T)  # at most the cut message is lost
+    _assert_track(tr, T[:n], LAT[:n], LON[:n], ALT[:n], atol_m=1e-4)
+
+
+def test_damage_before_the_end_is_an_error_even_when_cuts_are_allowed(tmp_path):
+    good = dataflash_bytes(T, LAT, LON, ALT)
+    mid = len(good) // 2
+    garbage = tmp_path / "garbage.bin"
+    garbage.write_bytes(good[:mid] + b"\x00\x01\x02" + good[mid:])
+    with pytest.raises(InputError, match="corrupt"):
+        read_track(garbage, allow_truncated=True)
+

@@ -71,3 +71,16 @@ def test_revise_help_shows_units_and_defaults(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "tolerance in metres" in text and "(default: 1.0)" in text
     assert "(default: sed)" in text and "vertical tolerance in metres" in text
+
+
+def test_revise_reads_a_cut_log_only_with_allow_truncated(tmp_path, capsys):
+    truth = turning_track(duration_s=30)
+    lat, lon, alt = truth.geodetic()
+    good = write_tlog(tmp_path / "g.tlog", tlog_records(1, truth.t_s, lat, lon, alt)).read_bytes()
+    cut = tmp_path / "cut.tlog"
+    cut.write_bytes(good[:-4])
+    out = tmp_path / "out"
+    assert main(["revise", str(cut), "-o", str(out)]) == 2
+    assert "--allow-truncated" in capsys.readouterr().err
+    assert main(["revise", str(cut), "-o", str(out), "--allow-truncated"]) == 0
+    assert len(read_track(out / "cut.csv")) >= 2
