@@ -28,8 +28,10 @@ def test_compose_file_validates():
 
 def test_compose_file_names_the_pieces_gcs_relies_on():
     text = (ROOT / "docker-compose.yml").read_text()
-    # The gcs service flies with --sitl N over the PX4 instance ports 14540 + i.
+    # The gcs service flies with --sitl N over the PX4 instance ports 14540 + i, which PX4 sends
+    # to on 127.0.0.1: the PX4 services must share the gcs service's network namespace.
     assert '"fly"' in text and '"--sitl"' in text
+    assert 'network_mode: "service:gcs"' in text
     for i in range(2):
-        assert f"px4 -i {i}" in text and f"{14540 + i}/udp" in text
+        assert f"px4 -i {i}" in text
     assert (ROOT / "docker" / "Dockerfile").is_file()
