@@ -15,15 +15,13 @@ ARMED, 11 DISARMED); time zero is the first position at or after arming. The log
 
 from __future__ import annotations
 
-import contextlib
-import io
 import struct
 from pathlib import Path
 
 import numpy as np
 
 from gcs.errors import InputError
-from gcs.record.files import Samples, TruncatedTail, parse_copy, where_from, whole_messages
+from gcs.record.files import Samples, TruncatedTail, open_log, quiet, where_from
 
 HEAD = b"\xa3\x95"
 FMT_TYPE = 0x80
@@ -65,22 +63,14 @@ def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = Fa
     """Position samples from a DataFlash log (see ``read_track`` for ``allow_truncated``)."""
     from pymavlink import DFReader
 
-    data = Path(path).read_bytes()
-    if not data:
-        raise InputError("the file is empty", path=path)
-    whole = whole_messages(data, path, check_framing, allow_truncated=allow_truncated)
-    noise = io.StringIO()
-    try:
-        with contextlib.redirect_stderr(noise), contextlib.redirect_stdout(noise), \
-                parse_copy(path, data, whole) as src:
-            log = DFReader.DFReader_binary(src, zero_time_base=True)
-    except Exception as e:  # DFReader raises bare Exceptions on malformed formats
-        raise InputError(f"not a readable DataFlash log ({e})", path=path) from None
+    log = open_log(path, check_framing,
+                   lambda src: DFReader.DFReader_binary(src, zero_time_base=True),
+                   allow_truncated=allow_truncated, what="DataFlash log")
     try:
         rows: dict[str, list[tuple]] = {"POS": [], "GPS": []}
         arm_events: list[tuple[float, bool]] = []
         sysid_param = None
-        with contextlib.redirect_stderr(noise), contextlib.redirect_stdout(noise):
+        with quiet():
             while True:
                 m = log.recv_match(type=["POS", "GPS", "EV", "ARM", "PARM"])
                 if m is None:

@@ -13,6 +13,7 @@ before arming (sitting on the pad) are left out. CSV times are taken as written.
 from __future__ import annotations
 
 import contextlib
+import io
 import logging
 import os
 import tempfile
@@ -250,4 +251,30 @@ def whole_messages(data: bytes, path: Path, check, *, allow_truncated: bool) -> 
         return data
     except TruncatedTail as cut:
         return data[: refuse_or_warn(cut, path, allow_truncated=allow_truncated)]
+
+
+@contextlib.contextmanager
+def quiet():
+    """Swallow what a third-party log parser prints to stdout/stderr (it is not our UI)."""
+    noise = io.StringIO()
+    with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
+        yield
+
+
+def open_log(path: Path, check, parser, *, allow_truncated: bool, what: str):
+    """Parse a binary log after checking its framing; ``parser(file_name)`` builds the reader.
+
+    ``check(data, path)`` verifies the framing (see :func:`whole_messages`); the parser sees the
+    whole messages only, quietly, and any exception it raises becomes one :class:`InputError`
+    ``not a readable <what>``.
+    """
+    data = Path(path).read_bytes()
+    if not data:
+        raise InputError("the file is empty", path=path)
+    whole = whole_messages(data, path, check, allow_truncated=allow_truncated)
+    try:
+        with quiet(), parse_copy(path, data, whole) as src:
+            return parser(src)
+    except Exception as e:  # parsers raise bare Exceptions, struct and index errors
+        raise InputError(f"not a readable {what} ({e})", path=path) from None
 

@@ -13,8 +13,6 @@ after arming. The ``MAV_SYS_ID`` parameter, when present, must match a requested
 
 from __future__ import annotations
 
-import contextlib
-import io
 import struct
 from pathlib import Path
 
@@ -25,9 +23,8 @@ from gcs.record.files import (
     ULOG_MAGIC,
     Samples,
     TruncatedTail,
-    parse_copy,
+    open_log,
     where_from,
-    whole_messages,
 )
 
 HEADER_LEN = 16
@@ -61,17 +58,9 @@ def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = Fa
     """Position samples from a ULog (see ``read_track`` for ``allow_truncated``)."""
     from pyulog import ULog
 
-    data = Path(path).read_bytes()
-    if not data:
-        raise InputError("the file is empty", path=path)
-    whole = whole_messages(data, path, check_framing, allow_truncated=allow_truncated)
-    noise = io.StringIO()
-    try:
-        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise), \
-                parse_copy(path, data, whole) as src:
-            log = ULog(src, message_name_filter_list=[TOPIC, "vehicle_status"])
-    except Exception as e:  # pyulog raises ULogException, struct and index errors
-        raise InputError(f"not a readable ULog ({e})", path=path) from None
+    log = open_log(path, check_framing,
+                   lambda src: ULog(src, message_name_filter_list=[TOPIC, "vehicle_status"]),
+                   allow_truncated=allow_truncated, what="ULog")
     if log.file_corruption:
         raise InputError("corrupt: pyulog found damaged data in the log", path=path)
     sysid_param = log.initial_parameters.get("MAV_SYS_ID")
