@@ -49,14 +49,6 @@ class InputError(GcsError, ValueError):
         parts = [p for p in (self.path, where) if p]
         super().__init__(f"{': '.join(parts)}: {problem}" if parts else problem)
 
-    def at(self, *, path: str | PathLike | None = None, where: str | None = None) -> InputError:
-        """Return a copy of this error with the file and/or location filled in."""
-        return type(self)(
-            self.problem,
-            path=path if path is not None else self.path,
-            where=where if where is not None else self.where,
-        )
-
 
 class TrajectoryError(InputError):
     """A trajectory that is not finite, not time-ordered, or not shaped right."""
