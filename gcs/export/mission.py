@@ -1,9 +1,10 @@
 """Encode a planned 4D trajectory as a MAVLink mission whose flight reproduces its timing.
 
-Layout (see ``docs/mission-files.md``), all in MAV_FRAME_GLOBAL_RELATIVE_ALT with altitudes
+Layout (see ``docs/mission-files.md``), all in _REL with altitudes
 relative to the track's first point (the recorded departure on the ground = the plan's home):
 
-- ArduPilot only: seq 0 is a home placeholder (ArduPilot overwrites seq 0 with home on upload);
+- where the autopilot keeps home in seq 0 (ArduPilot: :attr:`Autopilot.home_at_seq0`), a home
+  placeholder there (it overwrites seq 0 with home on upload);
 - ``NAV_TAKEOFF`` over the first point to ``max(takeoff_alt_m, first airborne altitude)``;
 - for every later point: ``DO_CHANGE_SPEED`` (ground speed = leg length / leg duration) then
   ``NAV_WAYPOINT``; a leg is measured from where the vehicle is when it starts it (the first one
@@ -14,7 +15,8 @@ relative to the track's first point (the recorded departure on the ground = the 
 - ``NAV_LAND`` at the last point (or ``NAV_RETURN_TO_LAUNCH``).
 
 ``start_seq`` is the first item after the takeoff: the fleet sets it current and starts every
-mission at the shared clock's t = 0. Pure: no I/O, no MAVSDK.
+mission at the shared clock's t = 0. What differs between autopilots (the home item, the yaw of
+navigation items) comes from :mod:`gcs.autopilot`. Pure: no I/O, no MAVSDK.
 """
 
 from __future__ import annotations
@@ -24,18 +26,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.autopilot import MAV_CMD, MAV_FRAME, Autopilot, MissionItem, autopilot_for
+from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.trajectory import Trajectory
 from gcs.errors import ExportError
 
-MAV_FRAME_GLOBAL = 0
-MAV_FRAME_MISSION = 2
-MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+__all__ = ["Mission", "MissionItem", "mission_items"]
 
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_CHANGE_SPEED = 178
+#: The frame of items without a position (formats.py tells them apart by it).
+MAV_FRAME_MISSION = MAV_FRAME.MISSION
+_REL = MAV_FRAME.GLOBAL_RELATIVE_ALT
 
 #: A leg shorter than this (m, horizontally and vertically) is a hover: a hold time, not a leg.
 HOVER_M = 0.1
@@ -46,30 +46,6 @@ AIRBORNE_M = 1.0
 PAD_M = 1.0
 #: Slowest speed (m/s) a DO_CHANGE_SPEED asks for: autopilots read 0 or less as "no change".
 MIN_SPEED_M_S = 0.1
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    """One raw MAVLink mission item (the fields of MISSION_ITEM_INT / MAVSDK MissionRaw).
-
-    ``x``/``y`` are latitude/longitude in degrees * 1e7 (int), ``z`` metres (relative to home
-    for frame 3, AMSL for frame 0). Unused params are 0, except yaw (param4) of navigation
-    items on PX4, which is NaN ("keep the current heading").
-    """
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = 0
 
 
 @dataclass(frozen=True)
@@ -103,8 +79,8 @@ def _deg7(v: float) -> int:
 def mission_items(
     track: Trajectory,
     *,
-    autopilot: str = "px4",
-    takeoff_alt_m: float = 5.0,
+    autopilot: str | Autopilot = "px4",
+    takeoff_alt_m: float = TAKEOFF_ALT_M,
     end: str = "land",
     acceptance_radius_m: float = 1.0,
     max_speed_h_m_s: float | None = None,
@@ -116,8 +92,8 @@ def mission_items(
     ----------
     track : Trajectory
         Planned track; its first point is home (on the ground), times on the shared clock (s).
-    autopilot : str
-        ``"px4"`` or ``"ardupilot"`` (case-insensitive); ArduPilot gets a home placeholder at 0.
+    autopilot : str or Autopilot
+        ``"px4"`` or ``"ardupilot"`` (case-insensitive), or the :class:`Autopilot` itself.
     takeoff_alt_m : float
         Lowest takeoff altitude above home, metres.
     end : str
@@ -131,31 +107,30 @@ def mission_items(
     -------
     Mission
     """
-    ap = str(autopilot).lower()
-    if ap not in ("px4", "ardupilot"):
-        raise ExportError(
-            f"{track.name}: autopilot must be 'px4' or 'ardupilot', got {autopilot!r}"
-        )
+    try:
+        ap = autopilot_for(autopilot)
+    except ValueError as e:
+        raise ExportError(f"{track.name}: {e}") from None
     if end not in ("land", "rtl"):
         raise ExportError(f"{track.name}: end must be 'land' or 'rtl', got {end!r}")
     lat, lon, alt = track.geodetic()
     rel = alt - alt[0]
-    yaw = math.nan if ap == "px4" else 0.0
+    yaw = ap.nav_yaw_deg
     items: list[MissionItem] = []
     warnings: list[str] = []
 
     def add(frame, command, p1=0.0, p2=0.0, p3=0.0, p4=0.0, x=0, y=0, z=0.0):
-        items.append(MissionItem(len(items), frame, command, 1 if not items else 0, 1,
+        items.append(MissionItem(len(items), int(frame), int(command), 1 if not items else 0, 1,
                                  float(p1), float(p2), float(p3), float(p4), int(x), int(y),
                                  float(z)))
 
-    if ap == "ardupilot":
-        add(MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, x=_deg7(lat[0]), y=_deg7(lon[0]), z=alt[0])
+    if ap.home_at_seq0:
+        add(MAV_FRAME.GLOBAL, MAV_CMD.NAV_WAYPOINT, x=_deg7(lat[0]), y=_deg7(lon[0]), z=alt[0])
     airborne = np.flatnonzero(rel[1:] > AIRBORNE_M)
     first_air = float(rel[1 + airborne[0]]) if airborne.size else 0.0
     takeoff_z = max(float(takeoff_alt_m), first_air)
     takeoff_seq = len(items)
-    add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_TAKEOFF, p4=yaw, x=_deg7(lat[0]),
+    add(_REL, MAV_CMD.NAV_TAKEOFF, p4=yaw, x=_deg7(lat[0]),
         y=_deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
 
@@ -179,7 +154,7 @@ def mission_items(
         if (leg_h < HOVER_M and leg_v < HOVER_M) or (on_pad[i] and last_wp is None):
             if last_wp is None:
                 # a wait before the first leg: hold over the first point at takeoff altitude
-                add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0.0,
+                add(_REL, MAV_CMD.NAV_WAYPOINT, 0.0,
                     acceptance_radius_m, 0.0, yaw, _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
                 last_wp = len(items) - 1
                 wp_points.append(0)
@@ -194,17 +169,17 @@ def mission_items(
             speed = min(speed, math.hypot(max_speed_h_m_s, vs))
         if max_speed_v_m_s is not None and vs > max_speed_v_m_s * (1 + 1e-6):
             fast_v.append((i, vs))
-        add(MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED, 1.0, max(speed, MIN_SPEED_M_S), -1.0, 0.0)
-        add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0.0, acceptance_radius_m, 0.0,
+        add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, max(speed, MIN_SPEED_M_S), -1.0, 0.0)
+        add(_REL, MAV_CMD.NAV_WAYPOINT, 0.0, acceptance_radius_m, 0.0,
             yaw, _deg7(lat[i]), _deg7(lon[i]), rel[i])
         last_wp = len(items) - 1
         wp_points.append(i)
         here = enu[i]
     if end == "land":
-        add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
+        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
             y=_deg7(lon[-1]), z=0.0)
     else:
-        add(MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
     for fast, how, limit, what in ((fast_h, "horizontally", max_speed_h_m_s, "clamped, "),
                                    (fast_v, "vertically", max_speed_v_m_s, "")):
         if fast:

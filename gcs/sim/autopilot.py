@@ -21,10 +21,11 @@ import numpy as np
 import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.autopilot import Autopilot as Firmware
+from gcs.autopilot import Mode
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.sim.mission import NAV_COMMANDS, MissionItem, item_target_enu_m
 from gcs.sim.model import Environment, Limits, Multicopter, velocity_towards
-from gcs.sim.modes import Flavour, Mode
 from gcs.sim.params import default_params, settings_from_params
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -82,8 +83,8 @@ class Autopilot:
 
     Parameters
     ----------
-    flavour : Flavour
-        PX4 or ArduPilot conventions.
+    firmware : gcs.autopilot.Autopilot
+        The autopilot imitated (PX4 or ArduPilot conventions).
     system_id : int
         MAVLink system id (also the ``MAV_SYS_ID`` / ``SYSID_THISMAV`` parameter).
     home : GeodeticOrigin
@@ -98,7 +99,7 @@ class Autopilot:
 
     def __init__(
         self,
-        flavour: Flavour,
+        firmware: Firmware,
         system_id: int,
         home: GeodeticOrigin,
         rng: np.random.Generator,
@@ -106,15 +107,15 @@ class Autopilot:
         environment: Environment | None = None,
         ready_after_s: float = 3.0,
     ):
-        self.flavour = flavour
+        self.firmware = firmware
         self.system_id = system_id
         self.origin = home
         self.rng = rng
-        self.params = default_params(flavour.name, system_id)
-        self.settings = settings_from_params(flavour.name, self.params)
+        self.params = default_params(firmware, system_id)
+        self.settings = settings_from_params(firmware, self.params)
         self.body = Multicopter(rng, limits=self._limits(), environment=environment)
         self.ready_after_s = ready_after_s
-        self.mode = Mode.HOLD if flavour.is_px4 else Mode.STABILIZED
+        self.mode = firmware.boot_mode
         self.armed = False
         self.home_enu_m = np.zeros(3)
         self.missions: dict[int, list[MissionItem]] = {
@@ -201,7 +202,7 @@ class Autopilot:
             alt_m=alt,
             enu_m=self.body.pos_enu_m.copy(),
             velocity_enu_m_s=self.body.vel_enu_m_s.copy(),
-            mode=self.flavour.mode_name(self.mode),
+            mode=self.firmware.mode_name(self.mode),
             armed=self.armed,
             in_air=self.in_air,
             battery_remaining=self.body.battery_remaining,
@@ -234,7 +235,7 @@ class Autopilot:
             return False
         kind = self.params[name][1]
         self.params[name] = (int(value) if kind == mavlink.MAV_PARAM_TYPE_INT32 else value, kind)
-        self.settings = settings_from_params(self.flavour.name, self.params)
+        self.settings = settings_from_params(self.firmware, self.params)
         self.body.limits = self._limits()
         return True
 
@@ -250,7 +251,7 @@ class Autopilot:
             if self.body.battery_remaining < self.settings.low_battery_fraction:
                 self._text("Arming denied: low battery", SEV_CRITICAL)
                 return DENIED
-            if not self.flavour.is_px4 and self.mode in (Mode.RTL, Mode.LAND):
+            if self.mode in self.firmware.unarmable_modes:
                 self._text("Arm: Mode not armable", SEV_CRITICAL)
                 return FAILED
         self.armed = True
@@ -329,22 +330,25 @@ class Autopilot:
         reads it as metres above home and needs GUIDED and armed.
         """
         s = self.settings
+        fw = self.firmware
         given = param7_m is not None and math.isfinite(param7_m)
-        if self.flavour.is_px4:
+        if fw.takeoff_needs_guided:
+            if self.mode is not Mode.GUIDED or not self.armed or self.in_air:
+                self._text("Takeoff: not armed, not in GUIDED or already flying", SEV_WARNING)
+                return fw.refused
+        if fw.takeoff_alt_is_amsl:
             floor = self.home_enu_m[2] + s.takeoff_alt_m
             up = param7_m - self.origin.alt_m if given else floor
             if up < floor:
                 self._text(f"Using minimum takeoff altitude: {s.takeoff_alt_m:.2f} m",
                            SEV_WARNING)
                 up = floor
-            if self.in_air and self.mode is not Mode.TAKEOFF:
-                return DENIED
-            self._enter(Mode.TAKEOFF)
         else:
-            if self.mode is not Mode.GUIDED or not self.armed or self.in_air:
-                self._text("Takeoff: not armed, not in GUIDED or already flying", SEV_WARNING)
-                return FAILED
             up = self.home_enu_m[2] + (param7_m if given else s.takeoff_alt_m)
+        if not fw.takeoff_needs_guided:
+            if self.in_air and self.mode is not Mode.TAKEOFF:
+                return fw.refused
+            self._enter(Mode.TAKEOFF)
         here = self.body.pos_enu_m
         self._target_enu_m = np.array([here[0], here[1], max(up, 0.5)])
         self._text(f"Takeoff to {self._target_enu_m[2]:.1f} m above home")
@@ -358,7 +362,7 @@ class Autopilot:
     def rtl(self) -> int:
         """MAV_CMD_NAV_RETURN_TO_LAUNCH."""
         if not self.in_air and not self.armed:
-            return DENIED if self.flavour.is_px4 else FAILED
+            return self.firmware.refused
         self._enter(Mode.RTL)
         self._text("RTL: start return")
         return ACCEPTED
@@ -366,7 +370,7 @@ class Autopilot:
     def start_mission(self, first: int | None = None) -> int:
         """Switch to mission mode (MAV_CMD_MISSION_START or DO_SET_MODE AUTO.MISSION / AUTO)."""
         items = self.mission
-        if not items or (self.flavour.mission_home_at_seq0 and len(items) < 2):
+        if not items or (self.firmware.home_at_seq0 and len(items) < 2):
             self._text("Mission rejected: no mission available", SEV_CRITICAL)
             return DENIED
         if self.deny_next_mission_start:
@@ -379,7 +383,7 @@ class Autopilot:
             self._set_current(first)
         elif self.mission_finished:
             self._set_current(0)
-        if self.flavour.mission_home_at_seq0 and self.mission_current == 0:
+        if self.firmware.home_at_seq0 and self.mission_current == 0:
             self._set_current(1)
         self.mission_finished = False
         if self.mode is not Mode.MISSION:
@@ -405,7 +409,7 @@ class Autopilot:
     def set_mission(self, mission_type: int, items: list[MissionItem]) -> None:
         """Replace the stored items of one type (after a completed upload)."""
         if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
-            if self.flavour.mission_home_at_seq0 and items:
+            if self.firmware.home_at_seq0 and items:
                 # ArduPilot keeps home in item 0 and overwrites whatever was uploaded there.
                 items = [self._home_item(), *items[1:]]
             self.missions[mission_type] = list(items)
@@ -414,7 +418,7 @@ class Autopilot:
             self._item_phase = ""
             self.mission_speed_m_s = None
             if self.mode is Mode.MISSION:
-                self._enter(Mode.HOLD if self.flavour.is_px4 else Mode.GUIDED)
+                self._enter(self.firmware.goto_mode)
             self._events.append(Event("current"))
         else:
             self.missions[mission_type] = list(items)
@@ -436,7 +440,7 @@ class Autopilot:
         items = self.missions[mission_type]
         if (
             mission_type == mavlink.MAV_MISSION_TYPE_MISSION
-            and self.flavour.mission_home_at_seq0
+            and self.firmware.home_at_seq0
         ):
             return [self._home_item(), *items[1:]]
         return items
@@ -445,7 +449,7 @@ class Autopilot:
                    speed_m_s: float | None = None) -> int:
         """MAV_CMD_DO_REPOSITION / goto: fly to a point and hold there."""
         if not self.armed or not self.in_air:
-            return DENIED if self.flavour.is_px4 else FAILED
+            return self.firmware.refused
         here = self.body.pos_enu_m
         if math.isfinite(lat_deg) and math.isfinite(lon_deg):
             e, n, _ = pymap3d.geodetic2enu(
@@ -455,7 +459,7 @@ class Autopilot:
         else:
             e, n = here[0], here[1]
         up = alt_amsl_m - self.origin.alt_m if math.isfinite(alt_amsl_m) else here[2]
-        self._enter(Mode.HOLD if self.flavour.is_px4 else Mode.GUIDED)
+        self._enter(self.firmware.goto_mode)
         self._target_enu_m = np.array([float(e), float(n), max(float(up), 0.5)])
         if speed_m_s is not None and speed_m_s > 0:
             self._target_speed_m_s = speed_m_s
@@ -481,7 +485,7 @@ class Autopilot:
         self._offboard_t_s = self.t_s
         self._offboard_vel = None if velocity_enu_m_s is None else np.asarray(velocity_enu_m_s)
         self._offboard_pos = None if position_enu_m is None else np.asarray(position_enu_m)
-        if not self.flavour.is_px4 and self.mode is Mode.GUIDED and self.in_air:
+        if self.firmware.setpoint_mode is Mode.GUIDED and self.mode is Mode.GUIDED and self.in_air:
             if self._offboard_pos is not None:
                 self._target_enu_m = self._offboard_pos.copy()
 
@@ -566,7 +570,7 @@ class Autopilot:
                 return np.zeros(3), None
             if mode is Mode.TAKEOFF and abs(pos[2] - target[2]) < 0.3:
                 self._text("Takeoff complete, holding")
-                if self.flavour.is_px4:
+                if self.firmware.holds_after_takeoff:
                     self._enter(Mode.HOLD)
                     self._target_enu_m = target
             return self._fly_to(target), self._yaw_towards(target)

@@ -189,7 +189,7 @@ async def _serve(fleet, faults: list[FaultSpec]) -> None:
     async with fleet:
         for v in fleet.vehicles:
             h = v.home
-            print(f"vehicle {v.system_id}: {v.autopilot.flavour.name} streaming to "
+            print(f"vehicle {v.system_id}: {v.autopilot.firmware.name} streaming to "
                   f"{fleet.target_host}:{v.port} (connect udpin://0.0.0.0:{v.port}), "
                   f"home {h.lat_deg:.7f},{h.lon_deg:.7f},{h.alt_m:.2f}", flush=True)
         print(f"simulating at {fleet.speedup:g}x; Ctrl-C to stop", flush=True)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.autopilot import Mode
 from gcs.sim.autopilot import (
     ACCEPTED,
     DENIED,
@@ -38,7 +39,6 @@ from gcs.sim.autopilot import (
 )
 from gcs.sim.mission import GLOBAL_FRAMES
 from gcs.sim.missionlink import MissionServer
-from gcs.sim.modes import Mode
 
 log = logging.getLogger(__name__)
 
@@ -229,7 +229,7 @@ class VehicleEndpoint:
         self._cache_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def _default_hz(self, msg_id: int) -> float:
-        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION and not self.ap.flavour.is_px4:
+        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION and not self.ap.firmware.streams_home_position:
             return 0.0  # ArduPilot sends HOME_POSITION only when it changes or is requested
         hz = DEFAULT_RATES_HZ.get(msg_id, 0.0)
         return self.telemetry_rate_hz if hz is None else hz
@@ -318,9 +318,9 @@ class VehicleEndpoint:
             status = mavlink.MAV_STATE_STANDBY
         return self.mav.heartbeat_encode(
             mavlink.MAV_TYPE_QUADROTOR,
-            ap.flavour.autopilot,
-            ap.flavour.base_mode(ap.mode, ap.armed),
-            ap.flavour.custom_mode(ap.mode),
+            ap.firmware.heartbeat_autopilot,
+            ap.firmware.base_mode(ap.mode, ap.armed),
+            ap.firmware.custom_mode(ap.mode),
             status,
         )
 
@@ -500,7 +500,7 @@ class VehicleEndpoint:
     def _mission_current(self):
         ap = self.ap
         items = ap.mission
-        total = len(items) - (1 if ap.flavour.mission_home_at_seq0 and items else 0)
+        total = len(items) - (1 if ap.firmware.home_at_seq0 and items else 0)
         if not items:
             state, total = mavlink.MISSION_STATE_NO_MISSION, 65535
         elif ap.mission_finished:
@@ -517,12 +517,12 @@ class VehicleEndpoint:
         ap = self.ap
         caps = _CAPABILITIES | (
             mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-            if ap.flavour.is_px4
+            if ap.firmware.params_bytewise
             else mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
         )
-        # PX4 v1.15.0 / ArduCopter 4.5.0, release type "official" in the low byte.
-        version = (1 << 24) | (15 << 16) | 255 if ap.flavour.is_px4 else (
-            (4 << 24) | (5 << 16) | 255)
+        # major.minor.patch, release type "official" in the low byte.
+        major, minor, patch = ap.firmware.firmware_version
+        version = (major << 24) | (minor << 16) | (patch << 8) | 255
         return self.mav.autopilot_version_encode(
             caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x1234, 0x5000 + ap.system_id,
             0x6763730000000000 + ap.system_id,
@@ -583,7 +583,7 @@ class VehicleEndpoint:
         elif cmd == C.MAV_CMD_NAV_TAKEOFF:
             alt = p[6]
             rel = frame in (C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-            if ap.flavour.is_px4 and rel and math.isfinite(alt):
+            if ap.firmware.takeoff_alt_is_amsl and rel and math.isfinite(alt):
                 alt = alt + ap.origin.alt_m + ap.home_enu_m[2]
             result = ap.takeoff(alt if math.isfinite(alt) else None)
         elif cmd == C.MAV_CMD_NAV_LAND:
@@ -593,7 +593,7 @@ class VehicleEndpoint:
         elif cmd == C.MAV_CMD_NAV_LOITER_UNLIM:
             result = ap.hold()
         elif cmd == C.MAV_CMD_DO_SET_MODE:
-            mode = ap.flavour.decode_set_mode(p[0], p[1], p[2])
+            mode = ap.firmware.decode_set_mode(p[0], p[1], p[2])
             result = DENIED if mode is None else ap.set_mode(mode)
         elif cmd == C.MAV_CMD_MISSION_START:
             first = int(p[0]) if p[0] > 0 else None
@@ -732,7 +732,7 @@ class VehicleEndpoint:
         ap = self.ap
         names = list(ap.params)
         value, kind = ap.params[name]
-        if kind == mavlink.MAV_PARAM_TYPE_INT32 and ap.flavour.is_px4:
+        if kind == mavlink.MAV_PARAM_TYPE_INT32 and ap.firmware.params_bytewise:
             wire = struct.unpack("<f", struct.pack("<i", int(value)))[0]
         else:
             wire = float(value)
@@ -759,7 +759,7 @@ class VehicleEndpoint:
         kind = ap.params[name][1]
         value = msg.param_value
         if kind == mavlink.MAV_PARAM_TYPE_INT32:
-            if ap.flavour.is_px4 and msg.param_type == mavlink.MAV_PARAM_TYPE_INT32:
+            if ap.firmware.params_bytewise and msg.param_type == mavlink.MAV_PARAM_TYPE_INT32:
                 value = struct.unpack("<i", struct.pack("<f", value))[0]
             else:
                 value = round(value)

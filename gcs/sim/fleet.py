@@ -23,12 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.autopilot import autopilot_for
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.errors import SimError
 from gcs.sim.autopilot import Autopilot, TrueState
 from gcs.sim.endpoint import UdpLink, VehicleEndpoint
 from gcs.sim.model import Environment
-from gcs.sim.modes import flavour
 
 log = logging.getLogger(__name__)
 
@@ -241,7 +241,7 @@ class SimFleet:
         if len(names) != count:
             raise SimError(f"{len(names)} autopilot flavours given for {count} vehicles")
         try:
-            self.flavours = [flavour(n) for n in names]
+            self.firmwares = [autopilot_for(n) for n in names]
         except ValueError as e:
             raise SimError(str(e)) from None
         if homes is not None:
@@ -305,12 +305,12 @@ class SimFleet:
         epoch = time.time()
         try:
             for i in range(self.count):
-                fl = self.flavours[i]
+                fw = self.firmwares[i]
                 ap = Autopilot(
-                    fl, i + 1, self.homes[i], np.random.default_rng(children[i]),
+                    fw, i + 1, self.homes[i], np.random.default_rng(children[i]),
                     environment=Environment(**self.environment),
                     ready_after_s=(
-                        READY_AFTER_S[fl.name] if self.ready_after_s is None
+                        READY_AFTER_S[fw.name] if self.ready_after_s is None
                         else self.ready_after_s
                     ),
                 )  # fmt: skip
@@ -336,7 +336,7 @@ class SimFleet:
                 ep = VehicleEndpoint(
                     ap, link.sendto, target,
                     telemetry_rate_hz=self.telemetry_rate_hz,
-                    quiet=self.quiet_streams and not fl.is_px4,
+                    quiet=self.quiet_streams and fw.quiet_until_asked,
                     speedup=self.speedup, unix_epoch_s=epoch,
                 )  # fmt: skip
                 if self.gcs_port is not None:

@@ -14,8 +14,8 @@ import numpy as np
 import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.autopilot.items import MissionItem as PlanItem
 from gcs.core.trajectory import GeodeticOrigin
-from gcs.export.mission import MissionItem as PlanItem
 
 #: Frames whose z is relative to home (terrain frames are taken as relative: the ground is flat).
 RELATIVE_FRAMES = {

@@ -1,19 +1,24 @@
 """Parameters of the simulated autopilots: real PX4 / ArduPilot names, mapped to SI settings.
 
-Each flavour exposes a few of its real parameters (speed limits, takeoff and RTL altitude,
-acceptance radius, auto-disarm, battery failsafe) with the real units (ArduPilot's are often cm
-and cm/s). :func:`settings_from_params` converts them once into :class:`Settings` in SI units,
-which is what the autopilot logic reads. PARAM_SET on any of them takes effect at once.
+Each autopilot exposes a few of its real parameters (speed and acceleration limits, takeoff and
+RTL altitude, acceptance radius, setpoint timeout, auto-disarm, battery failsafe) with the real
+units (ArduPilot's are often cm and cm/s). :func:`settings_from_params` converts them once into
+:class:`Settings` in SI units, which is what the autopilot logic reads; the parameters gcs
+itself uses are named by :attr:`gcs.autopilot.Autopilot.params` (names and units in one place).
+PARAM_SET on any of them takes effect at once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from gcs.autopilot import MAV_PARAM_TYPE, ArduPilot, Autopilot, Px4
 
-REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-INT32 = mavlink.MAV_PARAM_TYPE_INT32
+REAL32 = MAV_PARAM_TYPE.REAL32
+INT32 = MAV_PARAM_TYPE.INT32
+
+Params = dict[str, tuple[float, int]]
 
 
 @dataclass
@@ -25,6 +30,7 @@ class Settings:
     speed_up_m_s: float
     speed_down_m_s: float
     accel_h_m_s2: float
+    jerk_m_s3: float
     land_speed_m_s: float
     manual_speed_h_m_s: float
     takeoff_alt_m: float
@@ -35,37 +41,50 @@ class Settings:
     disarm_preflight_s: float
     low_battery_fraction: float
     low_battery_rtl: bool
+    #: Setpoints older than this stop being followed (PX4 COM_OF_LOSS_T, ArduPilot
+    #: GUID_TIMEOUT), simulated s.
+    setpoint_timeout_s: float
+    #: PX4 COM_OBL_RC_ACT (what to do then); ArduPilot always stops and holds (-1).
+    setpoint_loss_action: int
 
 
-def default_params(flavour_name: str, system_id: int) -> dict[str, tuple[float, int]]:
-    """Name -> (value, MAV_PARAM_TYPE) of the flavour's parameters with their stock defaults."""
-    if flavour_name == "px4":
-        return {
-            "MPC_XY_VEL_MAX": (12.0, REAL32),
-            "MPC_XY_CRUISE": (5.0, REAL32),
-            "MPC_Z_VEL_MAX_UP": (3.0, REAL32),
-            "MPC_Z_VEL_MAX_DN": (1.5, REAL32),
-            "MPC_ACC_HOR": (3.0, REAL32),
-            "MPC_LAND_SPEED": (0.7, REAL32),
-            "MPC_VEL_MANUAL": (10.0, REAL32),
-            "MIS_TAKEOFF_ALT": (2.5, REAL32),
-            "RTL_RETURN_ALT": (30.0, REAL32),
-            "NAV_ACC_RAD": (2.0, REAL32),
-            "NAV_MC_ALT_RAD": (0.8, REAL32),
-            "COM_DISARM_LAND": (2.0, REAL32),
-            "COM_DISARM_PRFLT": (10.0, REAL32),
-            "BAT_LOW_THR": (0.15, REAL32),
-            "COM_LOW_BAT_ACT": (3, INT32),
-            "MAV_SYS_ID": (system_id, INT32),
-            "MAV_TYPE": (2, INT32),
-            "SYS_AUTOSTART": (10040, INT32),
-        }
+def _px4_defaults(system_id: int) -> Params:
+    n = Px4.params
     return {
-        "WPNAV_SPEED": (1000.0, REAL32),
-        "WPNAV_SPEED_UP": (250.0, REAL32),
-        "WPNAV_SPEED_DN": (150.0, REAL32),
-        "WPNAV_ACCEL": (250.0, REAL32),
-        "WPNAV_RADIUS": (200.0, REAL32),
+        n.speed_h_m_s.name: (12.0, REAL32),
+        n.cruise_h_m_s.name: (5.0, REAL32),
+        n.climb_m_s.name: (3.0, REAL32),
+        n.descent_m_s.name: (1.5, REAL32),
+        n.accel_h_m_s2.name: (3.0, REAL32),
+        n.jerk_m_s3.name: (4.0, REAL32),
+        "MPC_LAND_SPEED": (0.7, REAL32),
+        "MPC_VEL_MANUAL": (10.0, REAL32),
+        "MIS_TAKEOFF_ALT": (2.5, REAL32),
+        "RTL_RETURN_ALT": (30.0, REAL32),
+        n.acceptance_radius_m.name: (2.0, REAL32),
+        "NAV_MC_ALT_RAD": (0.8, REAL32),
+        n.setpoint_timeout_s.name: (1.0, REAL32),
+        "COM_OBL_RC_ACT": (0, INT32),
+        "COM_DISARM_LAND": (2.0, REAL32),
+        "COM_DISARM_PRFLT": (10.0, REAL32),
+        "BAT_LOW_THR": (0.15, REAL32),
+        "COM_LOW_BAT_ACT": (3, INT32),
+        "MAV_SYS_ID": (system_id, INT32),
+        "MAV_TYPE": (2, INT32),
+        "SYS_AUTOSTART": (10040, INT32),
+    }
+
+
+def _ardupilot_defaults(system_id: int) -> Params:
+    n = ArduPilot.params
+    return {
+        n.speed_h_m_s.name: (1000.0, REAL32),
+        n.climb_m_s.name: (250.0, REAL32),
+        n.descent_m_s.name: (150.0, REAL32),
+        n.accel_h_m_s2.name: (250.0, REAL32),
+        n.jerk_m_s3.name: (1.0, REAL32),
+        n.acceptance_radius_m.name: (200.0, REAL32),
+        n.setpoint_timeout_s.name: (3.0, REAL32),
         "LOIT_SPEED": (1250.0, REAL32),
         "LAND_SPEED": (50.0, REAL32),
         "PILOT_SPEED_UP": (250.0, REAL32),
@@ -79,44 +98,75 @@ def default_params(flavour_name: str, system_id: int) -> dict[str, tuple[float, 
     }
 
 
-def settings_from_params(flavour_name: str, p: dict[str, tuple[float, int]]) -> Settings:
-    """Convert the parameter values (real units) into SI :class:`Settings`."""
-    v = {k: float(val) for k, (val, _t) in p.items()}
-    if flavour_name == "px4":
-        return Settings(
-            cruise_h_m_s=v["MPC_XY_CRUISE"],
-            speed_h_m_s=v["MPC_XY_VEL_MAX"],
-            speed_up_m_s=v["MPC_Z_VEL_MAX_UP"],
-            speed_down_m_s=v["MPC_Z_VEL_MAX_DN"],
-            accel_h_m_s2=v["MPC_ACC_HOR"],
-            land_speed_m_s=v["MPC_LAND_SPEED"],
-            manual_speed_h_m_s=v["MPC_VEL_MANUAL"],
-            takeoff_alt_m=v["MIS_TAKEOFF_ALT"],
-            rtl_alt_m=v["RTL_RETURN_ALT"],
-            acceptance_radius_m=v["NAV_ACC_RAD"],
-            alt_acceptance_m=v["NAV_MC_ALT_RAD"],
-            disarm_after_land_s=v["COM_DISARM_LAND"],
-            disarm_preflight_s=v["COM_DISARM_PRFLT"],
-            low_battery_fraction=v["BAT_LOW_THR"],
-            low_battery_rtl=int(v["COM_LOW_BAT_ACT"]) in (2, 3),
-        )
-    # ArduPilot: the low-voltage threshold becomes a remaining fraction through the same
-    # linear voltage curve the model uses (4 cells, 3.5..4.2 V).
-    low_fraction = (v["BATT_LOW_VOLT"] / 4.0 - 3.5) / 0.7
+def _common(firmware: Autopilot, v: dict[str, float]) -> dict[str, float]:
+    """The settings every autopilot names in :attr:`Autopilot.params`, in SI units."""
+    n = firmware.params
+    return {
+        "cruise_h_m_s": n.cruise_h_m_s.to_si(v[n.cruise_h_m_s.name]),
+        "speed_up_m_s": n.climb_m_s.to_si(v[n.climb_m_s.name]),
+        "speed_down_m_s": n.descent_m_s.to_si(v[n.descent_m_s.name]),
+        "accel_h_m_s2": n.accel_h_m_s2.to_si(v[n.accel_h_m_s2.name]),
+        "jerk_m_s3": n.jerk_m_s3.to_si(v[n.jerk_m_s3.name]),
+        "setpoint_timeout_s": n.setpoint_timeout_s.to_si(v[n.setpoint_timeout_s.name]),
+    }
+
+
+def _px4_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
+    n = fw.params
     return Settings(
-        cruise_h_m_s=v["WPNAV_SPEED"] / 100.0,
-        speed_h_m_s=max(v["WPNAV_SPEED"], v["LOIT_SPEED"]) / 100.0,
-        speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0,
-        speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
-        accel_h_m_s2=v["WPNAV_ACCEL"] / 100.0,
+        **_common(fw, v),
+        speed_h_m_s=v[n.speed_h_m_s.name],
+        land_speed_m_s=v["MPC_LAND_SPEED"],
+        manual_speed_h_m_s=v["MPC_VEL_MANUAL"],
+        takeoff_alt_m=v["MIS_TAKEOFF_ALT"],
+        rtl_alt_m=v["RTL_RETURN_ALT"],
+        acceptance_radius_m=v[n.acceptance_radius_m.name],
+        alt_acceptance_m=v["NAV_MC_ALT_RAD"],
+        disarm_after_land_s=v["COM_DISARM_LAND"],
+        disarm_preflight_s=v["COM_DISARM_PRFLT"],
+        low_battery_fraction=v["BAT_LOW_THR"],
+        low_battery_rtl=int(v["COM_LOW_BAT_ACT"]) in (2, 3),
+        setpoint_loss_action=int(v["COM_OBL_RC_ACT"]),
+    )
+
+
+def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
+    n = fw.params
+    # The low-voltage threshold becomes a remaining fraction through the same linear voltage
+    # curve the model uses (4 cells, 3.5..4.2 V).
+    low_fraction = (v["BATT_LOW_VOLT"] / 4.0 - 3.5) / 0.7
+    disarm_s = v["DISARM_DELAY"] if v["DISARM_DELAY"] > 0 else float("inf")
+    return Settings(
+        **_common(fw, v),
+        speed_h_m_s=max(n.speed_h_m_s.to_si(v[n.speed_h_m_s.name]), v["LOIT_SPEED"] / 100.0),
         land_speed_m_s=v["LAND_SPEED"] / 100.0,
         manual_speed_h_m_s=v["LOIT_SPEED"] / 100.0,
         takeoff_alt_m=max(v["PILOT_TKOFF_ALT"] / 100.0, 1.0),
         rtl_alt_m=v["RTL_ALT"] / 100.0,
-        acceptance_radius_m=max(v["WPNAV_RADIUS"] / 100.0, 0.05),
+        acceptance_radius_m=max(n.acceptance_radius_m.to_si(v[n.acceptance_radius_m.name]),
+                                0.05),
         alt_acceptance_m=0.8,
-        disarm_after_land_s=v["DISARM_DELAY"] if v["DISARM_DELAY"] > 0 else float("inf"),
-        disarm_preflight_s=v["DISARM_DELAY"] if v["DISARM_DELAY"] > 0 else float("inf"),
+        disarm_after_land_s=disarm_s,
+        disarm_preflight_s=disarm_s,
         low_battery_fraction=min(max(low_fraction, 0.0), 1.0),
         low_battery_rtl=int(v["BATT_FS_LOW_ACT"]) in (1, 2),
+        setpoint_loss_action=-1,
     )
+
+
+_DEFAULTS: dict[str, Callable[[int], Params]] = {
+    Px4.name: _px4_defaults, ArduPilot.name: _ardupilot_defaults,
+}
+_SETTINGS: dict[str, Callable[[Autopilot, dict[str, float]], Settings]] = {
+    Px4.name: _px4_settings, ArduPilot.name: _ardupilot_settings,
+}
+
+
+def default_params(firmware: Autopilot, system_id: int) -> Params:
+    """Name -> (value, MAV_PARAM_TYPE) of the autopilot's parameters with their stock defaults."""
+    return _DEFAULTS[firmware.name](system_id)
+
+
+def settings_from_params(firmware: Autopilot, p: Params) -> Settings:
+    """Convert the parameter values (real units) into SI :class:`Settings`."""
+    return _SETTINGS[firmware.name](firmware, {k: float(val) for k, (val, _t) in p.items()})

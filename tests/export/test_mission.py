@@ -8,16 +8,10 @@ import numpy as np
 import pytest
 from pymavlink import mavwp
 
+from gcs.autopilot import MAV_CMD
 from gcs.deconflict import plan
 from gcs.errors import ExportError, InputError
 from gcs.export import load_plan_dir, mission_items, write_plan_dir
-from gcs.export.mission import (
-    MAV_CMD_DO_CHANGE_SPEED,
-    MAV_CMD_NAV_LAND,
-    MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    MAV_CMD_NAV_TAKEOFF,
-    MAV_CMD_NAV_WAYPOINT,
-)
 
 from ..deconflict.helpers import track
 
@@ -49,9 +43,9 @@ def _check_against_track(mission, tr):
     lat, lon, alt = tr.geodetic()
     rel = alt - alt[0]
     items = mission.items
-    assert items[mission.takeoff_seq].command == MAV_CMD_NAV_TAKEOFF
+    assert items[mission.takeoff_seq].command == MAV_CMD.NAV_TAKEOFF
     assert mission.start_seq == mission.takeoff_seq + 1
-    wps = [it for it in items if it.command == MAV_CMD_NAV_WAYPOINT and it.frame == 3]
+    wps = [it for it in items if it.command == MAV_CMD.NAV_WAYPOINT and it.frame == 3]
     assert len(wps) == len(mission.waypoint_points)
     for it, k in zip(wps, mission.waypoint_points, strict=True):
         assert it.x == round(lat[k] * 1e7) and it.y == round(lon[k] * 1e7)
@@ -62,10 +56,10 @@ def _check_against_track(mission, tr):
     here = tr.enu_m[0] + [0, 0, items[mission.takeoff_seq].z]
     t, speed = tr.start_s, None
     for it in items[mission.start_seq:]:
-        if it.command == MAV_CMD_DO_CHANGE_SPEED:
+        if it.command == MAV_CMD.DO_CHANGE_SPEED:
             assert (it.param1, it.param3) == (1.0, -1.0)
             speed = it.param2
-        elif it.command == MAV_CMD_NAV_WAYPOINT:
+        elif it.command == MAV_CMD.NAV_WAYPOINT:
             k = mission.waypoint_points[wps.index(it)]
             if k > 0:
                 t += np.linalg.norm(tr.enu_m[k] - here) / speed
@@ -82,19 +76,19 @@ def test_mission_layout_and_timing(autopilot):
     ap = autopilot.lower() == "ardupilot"
     assert m.takeoff_seq == (1 if ap else 0)
     if ap:  # home placeholder, AMSL, global frame
-        assert (m.items[0].frame, m.items[0].command) == (0, MAV_CMD_NAV_WAYPOINT)
+        assert (m.items[0].frame, m.items[0].command) == (0, MAV_CMD.NAV_WAYPOINT)
         assert m.items[0].z == pytest.approx(tr.geodetic()[2][0])
     to = m.items[m.takeoff_seq]
     assert to.z == pytest.approx(8.0)  # max(5, first airborne point's altitude)
     assert [it.seq for it in m.items] == list(range(len(m.items)))
     assert [it.current for it in m.items] == [1] + [0] * (len(m.items) - 1)
-    assert m.items[-1].command == MAV_CMD_NAV_LAND
+    assert m.items[-1].command == MAV_CMD.NAV_LAND
     _check_against_track(m, tr)
     # the 4 s on the pad plus the 2 s climb (the takeoff flies it) and the 6 s hover are holds
-    holds = [it.param1 for it in m.items if it.command == MAV_CMD_NAV_WAYPOINT and it.param1 > 0]
+    holds = [it.param1 for it in m.items if it.command == MAV_CMD.NAV_WAYPOINT and it.param1 > 0]
     assert holds == [pytest.approx(6.0), pytest.approx(6.0)]
     rtl = mission_items(tr, autopilot=autopilot, end="rtl")
-    assert rtl.items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH
+    assert rtl.items[-1].command == MAV_CMD.NAV_RETURN_TO_LAUNCH
 
 
 def test_recorded_climb_to_takeoff_altitude_becomes_a_wait():
@@ -104,7 +98,7 @@ def test_recorded_climb_to_takeoff_altitude_becomes_a_wait():
     m = mission_items(tr, takeoff_alt_m=5.0)
     assert m.items[m.takeoff_seq].z == pytest.approx(10)
     first = m.items[m.start_seq]
-    assert (first.command, first.param1) == (MAV_CMD_NAV_WAYPOINT, pytest.approx(4.0))
+    assert (first.command, first.param1) == (MAV_CMD.NAV_WAYPOINT, pytest.approx(4.0))
     assert m.waypoint_points[0] == 0
     _check_against_track(m, tr)
     # a climb recorded in steps: the takeoff (5 m) covers the 3 m point, the mission climbs on
@@ -121,7 +115,7 @@ def test_recorded_climb_to_takeoff_altitude_becomes_a_wait():
 def test_speed_limits_clamp_and_warn():
     tr = track([(0, 0, 0, 0), (3, 0, 0, 10), (8, 100, 0, 10), (11, 100, 0, 0)], "fast")
     m = mission_items(tr, max_speed_h_m_s=12.0, max_speed_v_m_s=3.0)
-    speeds = [it.param2 for it in m.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+    speeds = [it.param2 for it in m.items if it.command == MAV_CMD.DO_CHANGE_SPEED]
     assert speeds[0] == pytest.approx(12.0)  # 20 m/s asked, 12 possible
     assert len(m.warnings) == 2 and "20.0 m/s horizontally" in m.warnings[0]
     assert "3.3 m/s vertically" in m.warnings[1]

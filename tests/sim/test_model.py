@@ -7,11 +7,11 @@ import pymap3d
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.autopilot import ARDUPILOT, PX4, Mode
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.sim.autopilot import ACCEPTED, TEMPORARILY_REJECTED, Autopilot
 from gcs.sim.mission import MissionItem
 from gcs.sim.model import Environment, Limits, Multicopter, velocity_towards
-from gcs.sim.modes import ARDUPILOT, PX4, Mode
 
 DT = 0.02
 HOME = GeodeticOrigin(47.397742, 8.545594, 488.0)
@@ -223,21 +223,3 @@ def test_low_battery_in_flight_returns_home():
     assert ap.mode is Mode.RTL
     assert any(e.kind == "text" and "battery" in e.text.lower() for e in events)
     assert ap.arm() == ACCEPTED  # still armed: arming again is a no-op
-
-
-@pytest.mark.parametrize("mode", [m for m in Mode if m is not Mode.GUIDED])
-def test_px4_mode_encoding_round_trips(mode):
-    cm = PX4.custom_mode(mode)
-    main, sub = cm >> 16 & 0xFF, cm >> 24 & 0xFF
-    assert cm & 0xFFFF == 0
-    assert PX4.decode_set_mode(1, main, sub) is mode
-
-
-def test_px4_and_copter_numbers():
-    assert PX4.custom_mode(Mode.MISSION) == (4 << 16) | (4 << 24)  # AUTO.MISSION
-    assert PX4.custom_mode(Mode.POSCTL) == 3 << 16
-    assert PX4.mode_name(Mode.RTL) == "AUTO.RTL"
-    assert ARDUPILOT.custom_mode(Mode.MISSION) == 3  # AUTO
-    assert ARDUPILOT.custom_mode(Mode.GUIDED) == 4
-    assert ARDUPILOT.decode_set_mode(1, 16, 0) is Mode.POSCTL  # POSHOLD
-    assert ARDUPILOT.decode_set_mode(0, 4, 0) is None  # custom-mode flag missing

@@ -1,0 +1,184 @@
+"""ArduPilot Copter: home in mission item 0, centimetre altitudes, GUIDED setpoints.
+
+What AP_Mission keeps of an uploaded item (``mavlink_int_to_mission_cmd`` and back): lat/lon
+as the int32 1e-7 degrees sent; altitude as int32 *centimetres*, converted with
+``packet.z * 100.0f`` (float32, truncated towards zero) and read back as ``alt * 0.01f`` — so
+3.099 m comes back as 3.0899999 m; NAV_WAYPOINT keeps only param1 (the delay, a uint16: whole
+seconds), NAV_TAKEOFF only param1, NAV_LAND param1 and the sign of param4 (read back as +-1),
+DO_CHANGE_SPEED param1 as a uint8 and params 2-3 as float32. Items without a location come back
+in frame 0 with x = y = z = 0; items with one in frame 3 (relative) or 0 (AMSL).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import ClassVar
+
+import numpy as np
+
+from gcs.autopilot.base import Autopilot, Param, ParamNames, _f32
+from gcs.autopilot.items import MissionItem
+from gcs.autopilot.mavlink import (
+    COPTER_MODE,
+    MAV_AUTOPILOT,
+    MAV_CMD,
+    MAV_FRAME,
+    MAV_MODE_FLAG,
+    MAV_RESULT,
+)
+from gcs.autopilot.modes import Mode
+
+_ENCODE: dict[Mode, int] = {
+    Mode.MANUAL: COPTER_MODE.STABILIZE,
+    Mode.STABILIZED: COPTER_MODE.STABILIZE,
+    Mode.ALTCTL: COPTER_MODE.ALT_HOLD,
+    Mode.POSCTL: COPTER_MODE.POSHOLD,
+    Mode.HOLD: COPTER_MODE.LOITER,
+    Mode.GUIDED: COPTER_MODE.GUIDED,
+    Mode.TAKEOFF: COPTER_MODE.GUIDED,
+    Mode.OFFBOARD: COPTER_MODE.GUIDED,
+    Mode.READY: COPTER_MODE.GUIDED,
+    Mode.MISSION: COPTER_MODE.AUTO,
+    Mode.RTL: COPTER_MODE.RTL,
+    Mode.LAND: COPTER_MODE.LAND,
+}
+_DECODE: dict[int, Mode] = {
+    COPTER_MODE.STABILIZE: Mode.STABILIZED,
+    COPTER_MODE.ACRO: Mode.STABILIZED,
+    COPTER_MODE.ALT_HOLD: Mode.ALTCTL,
+    COPTER_MODE.AUTO: Mode.MISSION,
+    COPTER_MODE.GUIDED: Mode.GUIDED,
+    COPTER_MODE.LOITER: Mode.HOLD,
+    COPTER_MODE.RTL: Mode.RTL,
+    COPTER_MODE.SMART_RTL: Mode.RTL,
+    COPTER_MODE.LAND: Mode.LAND,
+    COPTER_MODE.BRAKE: Mode.HOLD,
+    COPTER_MODE.POSHOLD: Mode.POSCTL,
+}
+
+#: Commands AP_Mission stores with a location (``AP_Mission::stored_in_location``), of those
+#: gcs uses or the simulator flies.
+_WITH_LOCATION = frozenset({
+    MAV_CMD.NAV_WAYPOINT, MAV_CMD.NAV_LOITER_UNLIM, MAV_CMD.NAV_LOITER_TURNS,
+    MAV_CMD.NAV_LOITER_TIME, MAV_CMD.NAV_LAND, MAV_CMD.NAV_TAKEOFF,
+    MAV_CMD.NAV_CONTINUE_AND_CHANGE_ALT, MAV_CMD.NAV_LOITER_TO_ALT, MAV_CMD.NAV_SPLINE_WAYPOINT,
+    MAV_CMD.NAV_GUIDED_ENABLE, MAV_CMD.DO_SET_HOME, MAV_CMD.DO_LAND_START,
+    MAV_CMD.DO_SET_ROI_LOCATION, MAV_CMD.DO_SET_ROI,
+})
+_RELATIVE = frozenset({
+    MAV_FRAME.GLOBAL_RELATIVE_ALT, MAV_FRAME.GLOBAL_RELATIVE_ALT_INT,
+    MAV_FRAME.GLOBAL_TERRAIN_ALT, MAV_FRAME.GLOBAL_TERRAIN_ALT_INT,
+})
+
+
+def _uint(v: float, bits: int) -> float:
+    """A float param stored in an unsigned integer field (C conversion: truncation)."""
+    if not math.isfinite(v) or v <= 0:
+        return 0.0
+    return float(min(int(v), (1 << bits) - 1))
+
+
+def _centimetres(z_m: float) -> float:
+    """``z`` through AP_Mission's int32 centimetres: ``(int)(z * 100.0f) * 0.01f``."""
+    cm = int(np.float32(z_m) * np.float32(100.0))  # int() truncates towards zero, as C does
+    return float(np.float32(cm) * np.float32(0.01))
+
+
+class ArduPilot(Autopilot):
+    """ArduPilot Copter: seq 0 is home, nothing streamed until asked, progress via
+    MISSION_CURRENT."""
+
+    name = "ardupilot"
+    heartbeat_autopilot = MAV_AUTOPILOT.ARDUPILOTMEGA
+    home_at_seq0 = True
+    nav_yaw_deg = 0.0
+    z_resolution_m = 0.01
+    params: ClassVar[ParamNames] = ParamNames(
+        speed_h_m_s=Param("WPNAV_SPEED", 0.01),
+        cruise_h_m_s=Param("WPNAV_SPEED", 0.01),
+        accel_h_m_s2=Param("WPNAV_ACCEL", 0.01),
+        jerk_m_s3=Param("WPNAV_JERK"),
+        climb_m_s=Param("WPNAV_SPEED_UP", 0.01),
+        descent_m_s=Param("WPNAV_SPEED_DN", 0.01),
+        acceptance_radius_m=Param("WPNAV_RADIUS", 0.01),
+        setpoint_timeout_s=Param("GUID_TIMEOUT"),
+    )
+    setpoint_mode = Mode.GUIDED
+    goto_mode = Mode.GUIDED
+    boot_mode = Mode.STABILIZED
+    refused = MAV_RESULT.FAILED
+    takeoff_alt_is_amsl = False
+    takeoff_needs_guided = True
+    holds_after_takeoff = False
+    unarmable_modes = frozenset({Mode.RTL, Mode.LAND})
+    params_bytewise = False
+    streams_home_position = False
+    quiet_until_asked = True
+    firmware_version = (4, 5, 0)
+    mavsdk_mode_names: ClassVar[dict[str, str]] = {
+        "HOLD": "BRAKE/LOITER", "MISSION": "AUTO", "RETURN_TO_LAUNCH": "RTL", "LAND": "LAND",
+        "TAKEOFF": "GUIDED", "OFFBOARD": "GUIDED", "POSCTL": "POSHOLD", "ALTCTL": "ALT_HOLD",
+    }
+    stream_rates_hz: ClassVar[dict[str, float]] = {
+        "position": 10.0, "velocity_ned": 10.0, "home": 1.0, "in_air": 2.0, "battery": 1.0,
+        "gps_info": 1.0, "health": 1.0,
+    }
+    #: Seen on ArduCopter SITL: it stays in LAND after a mission's NAV_LAND, and MAVSDK's hold
+    #: puts it in BRAKE; neither is armable.
+    armable_modes: ClassVar[frozenset[str] | None] = frozenset(
+        {"GUIDED", "STABILIZED", "STABILIZE", "ALT_HOLD", "POSHOLD", "LOITER"})
+    _readback_ignored: ClassVar[dict[int, frozenset[str]]] = {
+        MAV_CMD.NAV_WAYPOINT: frozenset({"param2", "param3", "param4"}),
+        MAV_CMD.NAV_TAKEOFF: frozenset({"param2", "param3", "param4"}),
+        MAV_CMD.NAV_LAND: frozenset({"param1", "param2", "param3", "param4"}),
+        MAV_CMD.NAV_RETURN_TO_LAUNCH: frozenset({"frame"}),
+        MAV_CMD.DO_CHANGE_SPEED: frozenset({"frame"}),
+    }
+
+    def quantise(self, item: MissionItem) -> MissionItem:
+        cmd = item.command
+        p1, p2, p3, p4 = (_f32(item.param1), _f32(item.param2), _f32(item.param3),
+                          _f32(item.param4))
+        if cmd in (MAV_CMD.NAV_WAYPOINT, MAV_CMD.NAV_TAKEOFF, MAV_CMD.NAV_SPLINE_WAYPOINT):
+            p1, p2, p3, p4 = _uint(p1, 16), 0.0, 0.0, 0.0
+        elif cmd == MAV_CMD.NAV_LAND:
+            p1, p2, p3 = _uint(p1, 16), 0.0, 0.0
+            p4 = -1.0 if (math.isfinite(p4) and p4 < 0) else 1.0
+        elif cmd == MAV_CMD.NAV_LOITER_TIME:
+            p1, p2 = _uint(p1, 16), 0.0
+            p3, p4 = (-1.0 if p3 < 0 else 1.0), (1.0 if p4 > 0 else 0.0)
+        elif cmd == MAV_CMD.NAV_RETURN_TO_LAUNCH:
+            p1 = p2 = p3 = p4 = 0.0
+        elif cmd == MAV_CMD.DO_CHANGE_SPEED:
+            p1, p4 = _uint(p1, 8), 0.0
+        if cmd in _WITH_LOCATION:
+            frame = (MAV_FRAME.GLOBAL_RELATIVE_ALT if item.frame in _RELATIVE
+                     else MAV_FRAME.GLOBAL)
+            x, y, z = item.x, item.y, _centimetres(item.z)
+        else:
+            frame, x, y, z = MAV_FRAME.GLOBAL, 0, 0, 0.0
+        return replace(item, frame=int(frame), param1=p1, param2=p2, param3=p3, param4=p4,
+                       x=int(x), y=int(y), z=z, autocontinue=1)
+
+    def mission_finished(self, current: int, total: int, uploaded: int) -> bool:
+        # MAVSDK reports total = 0 on ArduPilot; done when current reaches the item count.
+        return uploaded > 0 and current >= uploaded
+
+    def custom_mode(self, mode: Mode) -> int:
+        return int(_ENCODE[mode])
+
+    def mode_from_custom(self, custom_mode: int) -> Mode | None:
+        return _DECODE.get(int(custom_mode))
+
+    def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
+        return float(MAV_MODE_FLAG.CUSTOM_MODE_ENABLED), float(_ENCODE[mode]), 0.0
+
+    def decode_set_mode(self, base_mode: float, custom_main: float,
+                        custom_sub: float) -> Mode | None:
+        if not int(base_mode) & MAV_MODE_FLAG.CUSTOM_MODE_ENABLED:
+            return None
+        return _DECODE.get(int(custom_main))
+
+    def mode_name(self, mode: Mode) -> str:
+        return COPTER_MODE(_ENCODE[mode]).name

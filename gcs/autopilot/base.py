@@ -1,0 +1,198 @@
+"""What every autopilot has to say about itself; :mod:`.px4` and :mod:`.ardupilot` fill it in.
+
+An :class:`Autopilot` holds the differences between PX4 and ArduPilot Copter that export, fly
+and the simulator need, as data and small pure methods: how a mission is laid out (a home item
+at seq 0 or not, the yaw of navigation items), what the vehicle keeps of each uploaded item
+(:meth:`Autopilot.quantise`: exactly what a read-back returns), how flight modes go on the wire,
+the names and units of the parameters gcs reads or sets, and the MAVSDK-facing names the fly
+side shows. No I/O, no asyncio, no MAVSDK.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+from typing import ClassVar
+
+import numpy as np
+
+from gcs.autopilot.items import MissionItem
+from gcs.autopilot.mavlink import MAV_AUTOPILOT, MAV_MODE_FLAG, MAV_RESULT
+from gcs.autopilot.modes import AUTO_MODES, MANUAL_MODES, Mode
+
+
+@dataclass(frozen=True)
+class Param:
+    """One autopilot parameter: its real name and the SI value of one unit of it.
+
+    ``si_per_unit`` is 0.01 for ArduPilot's centimetre parameters (``WPNAV_SPEED`` in cm/s), 1
+    for parameters already in SI units.
+    """
+
+    name: str
+    si_per_unit: float = 1.0
+
+    def to_si(self, raw: float) -> float:
+        """The parameter's raw value in SI units."""
+        return float(raw) * self.si_per_unit
+
+    def from_si(self, si: float) -> float:
+        """The raw value for an SI value."""
+        return float(si) / self.si_per_unit
+
+
+@dataclass(frozen=True)
+class ParamNames:
+    """The parameters behind the limits gcs plans and flies with (SI meaning in each name)."""
+
+    speed_h_m_s: Param
+    cruise_h_m_s: Param
+    accel_h_m_s2: Param
+    jerk_m_s3: Param
+    climb_m_s: Param
+    descent_m_s: Param
+    acceptance_radius_m: Param
+    #: Seconds without setpoints after which the autopilot stops following them.
+    setpoint_timeout_s: Param
+    #: What the autopilot does then (PX4 only: COM_OBL_RC_ACT); None where it is fixed.
+    setpoint_loss_action: Param | None = None
+
+    def all(self) -> tuple[Param, ...]:
+        """Every parameter named here."""
+        return tuple(p for p in vars(self).values() if isinstance(p, Param))
+
+
+def _f32(v: float) -> float:
+    """``v`` as a float32 holds it (NaN stays NaN)."""
+    return float(np.float32(v))
+
+
+class Autopilot:
+    """One autopilot family's conventions. Use :func:`gcs.autopilot.autopilot_for` to get one."""
+
+    #: ``"px4"`` or ``"ardupilot"``.
+    name: ClassVar[str] = "generic"
+    #: HEARTBEAT ``autopilot`` field.
+    heartbeat_autopilot: ClassVar[int] = MAV_AUTOPILOT.GENERIC
+    #: The vehicle keeps home in mission item 0 (overwriting what was uploaded there).
+    home_at_seq0: ClassVar[bool] = False
+    #: param4 (yaw, degrees) of navigation items gcs writes: NaN keeps the heading on PX4.
+    nav_yaw_deg: ClassVar[float] = math.nan
+    #: Smallest altitude step the autopilot stores, metres (0: float32).
+    z_resolution_m: ClassVar[float] = 0.0
+    #: The parameters behind speed, acceleration, acceptance radius and setpoint timeout.
+    params: ClassVar[ParamNames]
+    #: The mode that follows streamed position/velocity setpoints.
+    setpoint_mode: ClassVar[Mode] = Mode.OFFBOARD
+    #: The mode a goto / reposition flies in and holds in afterwards.
+    goto_mode: ClassVar[Mode] = Mode.HOLD
+    #: The mode the vehicle boots in.
+    boot_mode: ClassVar[Mode] = Mode.HOLD
+    #: COMMAND_ACK result of a command refused in the current state.
+    refused: ClassVar[int] = MAV_RESULT.DENIED
+    #: NAV_TAKEOFF param7 is AMSL (PX4) rather than metres above home (ArduPilot).
+    takeoff_alt_is_amsl: ClassVar[bool] = True
+    #: NAV_TAKEOFF is only taken armed, on the ground and in the setpoint (GUIDED) mode.
+    takeoff_needs_guided: ClassVar[bool] = False
+    #: After a commanded takeoff the vehicle switches to :attr:`Mode.HOLD`.
+    holds_after_takeoff: ClassVar[bool] = True
+    #: Modes the vehicle refuses to arm in.
+    unarmable_modes: ClassVar[frozenset[Mode]] = frozenset()
+    #: Integer parameters travel bytewise in PARAM_VALUE's float (else as a C cast).
+    params_bytewise: ClassVar[bool] = True
+    #: HOME_POSITION is streamed (else sent only when home changes or is asked for).
+    streams_home_position: ClassVar[bool] = True
+    #: A bare port streams only HEARTBEAT until the client asks for streams.
+    quiet_until_asked: ClassVar[bool] = False
+    #: Firmware release the simulator imitates (major, minor, patch).
+    firmware_version: ClassVar[tuple[int, int, int]] = (0, 0, 0)
+    #: MAVSDK ``FlightMode`` name -> this autopilot's own name for it.
+    mavsdk_mode_names: ClassVar[dict[str, str]] = {}
+    #: Telemetry a client must ask for (MAVSDK telemetry topic -> Hz).
+    stream_rates_hz: ClassVar[dict[str, float]] = {}
+    #: Native mode names the vehicle arms in (None: any).
+    armable_modes: ClassVar[frozenset[str] | None] = None
+    #: Item fields the autopilot does not keep, per MAV_CMD (not compared after read-back).
+    _readback_ignored: ClassVar[dict[int, frozenset[str]]] = {}
+
+    def __repr__(self) -> str:
+        return f"<autopilot {self.name}>"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Autopilot) and other.name == self.name
+
+    def __hash__(self) -> int:
+        return hash(self.name)
+
+    # --- missions ----------------------------------------------------------------------------
+    @property
+    def compare_from_seq(self) -> int:
+        """First mission seq worth comparing after a read-back (ArduPilot rewrites seq 0)."""
+        return 1 if self.home_at_seq0 else 0
+
+    @property
+    def first_mission_seq(self) -> int:
+        """Seq of the first item the vehicle flies."""
+        return 1 if self.home_at_seq0 else 0
+
+    def readback_ignores(self, command: int) -> frozenset[str]:
+        """Item fields this autopilot does not keep for ``command``."""
+        return self._readback_ignored.get(int(command), frozenset())
+
+    def quantise(self, item: MissionItem) -> MissionItem:
+        """``item`` exactly as the autopilot will hand it back on a read-back."""
+        return replace(item, param1=_f32(item.param1), param2=_f32(item.param2),
+                       param3=_f32(item.param3), param4=_f32(item.param4), z=_f32(item.z))
+
+    def quantise_mission(self, items: Iterable[MissionItem]) -> list[MissionItem]:
+        """:meth:`quantise` of every item."""
+        return [self.quantise(it) for it in items]
+
+    def mission_finished(self, current: int, total: int, uploaded: int) -> bool:
+        """Whether mission progress (MAVSDK ``current``/``total``) says the mission is done."""
+        n = total if total > 0 else uploaded
+        return n > 0 and current >= n
+
+    def speed_note(self) -> str:
+        """How a DO_CHANGE_SPEED acts, for messages."""
+        return "DO_CHANGE_SPEED holds until the next speed item of the mission"
+
+    # --- modes -------------------------------------------------------------------------------
+    def custom_mode(self, mode: Mode) -> int:
+        """HEARTBEAT ``custom_mode`` for ``mode``."""
+        raise NotImplementedError
+
+    def mode_from_custom(self, custom_mode: int) -> Mode | None:
+        """The mode a HEARTBEAT ``custom_mode`` says; None if not one gcs knows."""
+        raise NotImplementedError
+
+    def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
+        """MAV_CMD_DO_SET_MODE params 1..3 that switch to ``mode``."""
+        raise NotImplementedError
+
+    def decode_set_mode(self, base_mode: float, custom_main: float,
+                        custom_sub: float) -> Mode | None:
+        """The mode asked for by MAV_CMD_DO_SET_MODE (params 1..3); None if not one gcs flies."""
+        raise NotImplementedError
+
+    def mode_name(self, mode: Mode) -> str:
+        """The name the autopilot's own ground station shows for ``mode``."""
+        raise NotImplementedError
+
+    def mavsdk_mode_name(self, mavsdk_mode: str) -> str:
+        """This autopilot's name for a MAVSDK ``FlightMode`` name."""
+        return self.mavsdk_mode_names.get(mavsdk_mode, mavsdk_mode)
+
+    def base_mode(self, mode: Mode, armed: bool) -> int:
+        """HEARTBEAT ``base_mode`` flags for ``mode``."""
+        flags = MAV_MODE_FLAG.CUSTOM_MODE_ENABLED | MAV_MODE_FLAG.STABILIZE_ENABLED
+        if armed:
+            flags |= MAV_MODE_FLAG.SAFETY_ARMED
+        if mode in MANUAL_MODES:
+            flags |= MAV_MODE_FLAG.MANUAL_INPUT_ENABLED
+        if mode not in (Mode.MANUAL, Mode.STABILIZED, Mode.ALTCTL):
+            flags |= MAV_MODE_FLAG.GUIDED_ENABLED
+        if mode in AUTO_MODES:
+            flags |= MAV_MODE_FLAG.AUTO_ENABLED
+        return int(flags)

@@ -1,0 +1,132 @@
+"""PX4 multicopter: modes as main/sub mode, float32 mission storage, OFFBOARD setpoints.
+
+PX4 packs its mode into HEARTBEAT ``custom_mode`` as MAVSDK's ``px4_custom_mode`` union reads
+it: the main mode in bits 16..23, the AUTO sub mode in bits 24..31. Mission items are stored
+with float32 params and altitude and integer lat/lon, so a read-back returns them as sent up to
+float32 rounding. Offboard needs setpoints streaming (> 2 Hz) before the switch; when they
+stop for ``COM_OF_LOSS_T`` seconds PX4 does ``COM_OBL_RC_ACT``.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import ClassVar
+
+from gcs.autopilot.base import Autopilot, Param, ParamNames
+from gcs.autopilot.mavlink import MAV_AUTOPILOT, MAV_MODE_FLAG, MAV_RESULT
+from gcs.autopilot.modes import Mode
+
+
+class Px4Main(enum.IntEnum):
+    """PX4_CUSTOM_MAIN_MODE."""
+
+    MANUAL = 1
+    ALTCTL = 2
+    POSCTL = 3
+    AUTO = 4
+    ACRO = 5
+    OFFBOARD = 6
+    STABILIZED = 7
+
+
+class Px4Auto(enum.IntEnum):
+    """PX4_CUSTOM_SUB_MODE_AUTO."""
+
+    READY = 1
+    TAKEOFF = 2
+    LOITER = 3
+    MISSION = 4
+    RTL = 5
+    LAND = 6
+
+
+class OffboardLossAction(enum.IntEnum):
+    """``COM_OBL_RC_ACT``: what PX4 does when offboard setpoints stop."""
+
+    POSITION = 0
+    ALTITUDE = 1
+    STABILIZED = 2
+    RETURN = 3
+    LAND = 4
+    HOLD = 5
+    TERMINATE = 6
+    DISARM = 7
+
+
+_ENCODE: dict[Mode, tuple[Px4Main, int]] = {
+    Mode.MANUAL: (Px4Main.MANUAL, 0),
+    Mode.STABILIZED: (Px4Main.STABILIZED, 0),
+    Mode.ALTCTL: (Px4Main.ALTCTL, 0),
+    Mode.POSCTL: (Px4Main.POSCTL, 0),
+    Mode.OFFBOARD: (Px4Main.OFFBOARD, 0),
+    Mode.READY: (Px4Main.AUTO, Px4Auto.READY),
+    Mode.TAKEOFF: (Px4Main.AUTO, Px4Auto.TAKEOFF),
+    Mode.HOLD: (Px4Main.AUTO, Px4Auto.LOITER),
+    Mode.GUIDED: (Px4Main.AUTO, Px4Auto.LOITER),  # PX4 has no GUIDED: a goto holds in LOITER
+    Mode.MISSION: (Px4Main.AUTO, Px4Auto.MISSION),
+    Mode.RTL: (Px4Main.AUTO, Px4Auto.RTL),
+    Mode.LAND: (Px4Main.AUTO, Px4Auto.LAND),
+}
+_DECODE: dict[tuple[int, int], Mode] = {
+    (int(m), int(s) if m == Px4Main.AUTO else 0): mode
+    for mode, (m, s) in _ENCODE.items() if mode is not Mode.GUIDED
+}
+
+
+class Px4(Autopilot):
+    """PX4: seq 0 is the first item; a start right after upload is sometimes DENIED."""
+
+    name = "px4"
+    heartbeat_autopilot = MAV_AUTOPILOT.PX4
+    home_at_seq0 = False
+    params: ClassVar[ParamNames] = ParamNames(
+        speed_h_m_s=Param("MPC_XY_VEL_MAX"),
+        cruise_h_m_s=Param("MPC_XY_CRUISE"),
+        accel_h_m_s2=Param("MPC_ACC_HOR"),
+        jerk_m_s3=Param("MPC_JERK_AUTO"),
+        climb_m_s=Param("MPC_Z_VEL_MAX_UP"),
+        descent_m_s=Param("MPC_Z_VEL_MAX_DN"),
+        acceptance_radius_m=Param("NAV_ACC_RAD"),
+        setpoint_timeout_s=Param("COM_OF_LOSS_T"),
+        setpoint_loss_action=Param("COM_OBL_RC_ACT"),
+    )
+    setpoint_mode = Mode.OFFBOARD
+    goto_mode = Mode.HOLD
+    boot_mode = Mode.HOLD
+    refused = MAV_RESULT.DENIED
+    takeoff_alt_is_amsl = True
+    takeoff_needs_guided = False
+    holds_after_takeoff = True
+    params_bytewise = True
+    streams_home_position = True
+    quiet_until_asked = False
+    firmware_version = (1, 15, 0)
+    mavsdk_mode_names: ClassVar[dict[str, str]] = {
+        "HOLD": "AUTO.LOITER", "MISSION": "AUTO.MISSION", "RETURN_TO_LAUNCH": "AUTO.RTL",
+        "LAND": "AUTO.LAND", "TAKEOFF": "AUTO.TAKEOFF", "POSCTL": "POSCTL", "ALTCTL": "ALTCTL",
+    }
+    # PX4 streams everything on its onboard link; asking anyway is harmless and sets the rate.
+    stream_rates_hz: ClassVar[dict[str, float]] = {"position": 10.0, "velocity_ned": 10.0}
+
+    def custom_mode(self, mode: Mode) -> int:
+        main, sub = _ENCODE[mode]
+        return (int(main) << 16) | (int(sub) << 24)
+
+    def mode_from_custom(self, custom_mode: int) -> Mode | None:
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        return _DECODE.get((main, sub if main == Px4Main.AUTO else 0))
+
+    def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
+        main, sub = _ENCODE[mode]
+        return float(MAV_MODE_FLAG.CUSTOM_MODE_ENABLED), float(main), float(sub)
+
+    def decode_set_mode(self, base_mode: float, custom_main: float,
+                        custom_sub: float) -> Mode | None:
+        if not int(base_mode) & MAV_MODE_FLAG.CUSTOM_MODE_ENABLED:
+            return None
+        main, sub = int(custom_main), int(custom_sub)
+        return _DECODE.get((main, sub if main == Px4Main.AUTO else 0))
+
+    def mode_name(self, mode: Mode) -> str:
+        main, sub = _ENCODE[mode]
+        return f"AUTO.{Px4Auto(sub).name}" if main == Px4Main.AUTO else main.name

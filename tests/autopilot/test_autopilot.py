@@ -1,0 +1,136 @@
+"""Autopilot knowledge: enums from the dialect, mode encodings, stored precision, parameters."""
+
+from __future__ import annotations
+
+import ast
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as dialect
+
+from gcs.autopilot import (
+    ARDUPILOT,
+    MAV_CMD,
+    MAV_FRAME,
+    PX4,
+    ArduPilot,
+    MissionItem,
+    Mode,
+    Px4,
+    autopilot_for,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def wp(z: float, *, p1=0.0, p2=1.0, p4=0.0, command=MAV_CMD.NAV_WAYPOINT,
+       frame=MAV_FRAME.GLOBAL_RELATIVE_ALT) -> MissionItem:
+    return MissionItem(3, int(frame), int(command), 0, 1, p1, p2, 0.0, p4, 473977420, 85455940, z)
+
+
+def test_enums_are_the_dialects_numbers():
+    assert MAV_CMD.NAV_WAYPOINT == dialect.MAV_CMD_NAV_WAYPOINT
+    assert MAV_CMD.DO_CHANGE_SPEED == dialect.MAV_CMD_DO_CHANGE_SPEED
+    assert MAV_FRAME.GLOBAL_RELATIVE_ALT_INT == dialect.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    assert MAV_CMD(dialect.MAV_CMD_NAV_LAND) is MAV_CMD.NAV_LAND
+
+
+def test_lookup_by_name_and_bad_name():
+    assert autopilot_for("PX4") is PX4 and autopilot_for("ArduPilot") is ARDUPILOT
+    assert autopilot_for(PX4) is PX4
+    with pytest.raises(ValueError, match="ardupilot, px4"):
+        autopilot_for("betaflight")
+
+
+def test_ardupilot_keeps_truncated_centimetres():
+    # The read-back seen on ArduCopter SITL: "z 3.0899999 != sent 3.0989999".
+    got = ARDUPILOT.quantise(wp(3.099))
+    assert got.z == float(np.float32(3.09))
+    assert f"{got.z:.7f}" == "3.0899999"
+    assert ARDUPILOT.quantise(wp(-1.234)).z == float(np.float32(-1.23))  # towards zero
+    assert ARDUPILOT.quantise(wp(10.0)).z == float(np.float32(10.0))
+
+
+def test_ardupilot_waypoint_keeps_whole_second_delay_only():
+    got = ARDUPILOT.quantise(wp(5.0, p1=2.7, p2=1.5, p4=90.0))
+    assert (got.param1, got.param2, got.param3, got.param4) == (2.0, 0.0, 0.0, 0.0)
+    assert (got.x, got.y, got.frame) == (473977420, 85455940, MAV_FRAME.GLOBAL_RELATIVE_ALT)
+    # an *_INT relative frame comes back as the plain relative frame
+    assert ARDUPILOT.quantise(wp(5.0, frame=MAV_FRAME.GLOBAL_RELATIVE_ALT_INT)).frame == 3
+
+
+def test_ardupilot_items_without_location_and_land():
+    speed = MissionItem(4, MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 0, 1, 1.0, 4.3, -1.0, 0.0,
+                        0, 0, 0.0)
+    got = ARDUPILOT.quantise(speed)
+    assert got.frame == MAV_FRAME.GLOBAL and (got.x, got.y, got.z) == (0, 0, 0.0)
+    assert (got.param1, got.param2, got.param3) == (1.0, float(np.float32(4.3)), -1.0)
+    land = ARDUPILOT.quantise(wp(0.0, p2=0.0, command=MAV_CMD.NAV_LAND))
+    assert land.param4 == 1.0  # ArduPilot reports its yaw-direction flag as +-1
+    rtl = ARDUPILOT.quantise(wp(7.0, command=MAV_CMD.NAV_RETURN_TO_LAUNCH))
+    assert (rtl.frame, rtl.x, rtl.z, rtl.param2) == (MAV_FRAME.GLOBAL, 0, 0.0, 0.0)
+
+
+def test_quantise_is_idempotent():
+    for ap in (PX4, ARDUPILOT):
+        for item in (wp(3.099, p1=2.7), wp(123.456, command=MAV_CMD.NAV_TAKEOFF)):
+            once = ap.quantise(item)
+            assert ap.quantise(once) == once
+
+
+def test_px4_keeps_float32():
+    got = PX4.quantise(wp(3.099, p1=2.7, p4=math.nan))
+    assert got.z == float(np.float32(3.099)) and got.param1 == float(np.float32(2.7))
+    assert got.param2 == 1.0 and math.isnan(got.param4)
+
+
+def test_mission_layout_facts():
+    assert ARDUPILOT.home_at_seq0 and not PX4.home_at_seq0
+    assert (ARDUPILOT.compare_from_seq, PX4.compare_from_seq) == (1, 0)
+    assert math.isnan(PX4.nav_yaw_deg) and ARDUPILOT.nav_yaw_deg == 0.0
+
+
+@pytest.mark.parametrize("mode", [m for m in Mode if m is not Mode.GUIDED])
+def test_px4_mode_encoding_round_trips(mode):
+    cm = PX4.custom_mode(mode)
+    main, sub = cm >> 16 & 0xFF, cm >> 24 & 0xFF
+    assert cm & 0xFFFF == 0
+    assert PX4.decode_set_mode(1, main, sub) is mode
+    assert PX4.mode_from_custom(cm) is mode
+    assert PX4.decode_set_mode(*PX4.set_mode_params(mode)) is mode
+
+
+def test_px4_and_copter_numbers():
+    assert PX4.custom_mode(Mode.MISSION) == (4 << 16) | (4 << 24)  # AUTO.MISSION
+    assert PX4.custom_mode(Mode.POSCTL) == 3 << 16
+    assert PX4.mode_name(Mode.RTL) == "AUTO.RTL"
+    assert ARDUPILOT.custom_mode(Mode.MISSION) == 3  # AUTO
+    assert ARDUPILOT.custom_mode(Mode.GUIDED) == 4
+    assert ARDUPILOT.decode_set_mode(1, 16, 0) is Mode.POSCTL  # POSHOLD
+    assert ARDUPILOT.decode_set_mode(0, 4, 0) is None  # custom-mode flag missing
+    assert ARDUPILOT.set_mode_params(Mode.GUIDED) == (1.0, 4.0, 0.0)
+    assert ARDUPILOT.mode_name(Mode.HOLD) == "LOITER"
+
+
+def test_parameter_names_and_units():
+    ap = ArduPilot.params
+    assert ap.speed_h_m_s.name == "WPNAV_SPEED" and ap.speed_h_m_s.to_si(1000) == 10.0
+    assert ap.accel_h_m_s2.from_si(2.5) == pytest.approx(250.0)
+    assert ap.setpoint_timeout_s.name == "GUID_TIMEOUT" and ap.jerk_m_s3.to_si(1.0) == 1.0
+    px = Px4.params
+    assert {p.name for p in px.all()} >= {"MPC_XY_VEL_MAX", "MPC_ACC_HOR", "MPC_JERK_AUTO",
+                                         "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN", "NAV_ACC_RAD",
+                                         "COM_OF_LOSS_T", "COM_OBL_RC_ACT"}
+    assert all(p.si_per_unit == 1.0 for p in px.all())
+
+
+def test_autopilot_package_is_pure():
+    for path in (ROOT / "gcs" / "autopilot").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
+                 for a in n.names}
+        names |= {(n.module or "").split(".")[0] for n in ast.walk(tree)
+                  if isinstance(n, ast.ImportFrom)}
+        assert not names & {"asyncio", "mavsdk", "socket"}, path.name
