@@ -18,7 +18,7 @@ from gcs.errors import InputError
 from gcs.record.files import Samples, where_from
 
 
-def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
+def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> Samples:
     """Samples of a track CSV; ``system_id`` is not used (a CSV holds one vehicle)."""
     try:
         text = Path(path).read_bytes().decode("utf-8-sig")

@@ -59,13 +59,13 @@ def check_framing(data: bytes, path: Path) -> None:
         off += size
 
 
-def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
-    """Position samples from a DataFlash log (see ``read_track`` for ``allow_truncated``)."""
+def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> Samples:
+    """Position samples from a DataFlash log (see ``read_track`` for ``strict``)."""
     from pymavlink import DFReader
 
     log = open_log(path, check_framing,
                    lambda src: DFReader.DFReader_binary(src, zero_time_base=True),
-                   allow_truncated=allow_truncated, what="DataFlash log")
+                   strict=strict, what="DataFlash log")
     try:
         rows: dict[str, list[tuple]] = {"POS": [], "GPS": []}
         arm_events: list[tuple[float, bool]] = []

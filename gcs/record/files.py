@@ -13,6 +13,7 @@ before arming (sitting on the pad) are left out. CSV times are taken as written.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import logging
 import os
@@ -83,7 +84,7 @@ def read_track(
     *,
     system_id: int | None = None,
     name: str | None = None,
-    allow_truncated: bool = False,
+    strict: bool = False,
 ) -> Trajectory:
     """Read one vehicle's recorded flight from a CSV, ``.tlog``, ``.bin`` or ``.ulg`` file.
 
@@ -96,10 +97,11 @@ def read_track(
         for a single-vehicle log it must match the log's id when the log states one.
     name : str, optional
         Vehicle name; default the file stem.
-    allow_truncated : bool
-        For binary logs (.tlog, .bin, .ulg) that end inside a message — a log cut by power-off
-        or a crash —, read the whole messages before the cut and log a warning naming the file
-        and the byte, instead of raising. Damage anywhere else is still an error.
+    strict : bool
+        A binary log (.tlog, .bin, .ulg) that ends inside a message — every log cut by
+        power-off or a crash — is by default read up to the cut, with a one-line warning naming
+        the file and the byte (as pymavlink and pyulog read such logs); ``strict`` refuses it.
+        Damage anywhere before the end is an error either way.
 
     Returns
     -------
@@ -109,11 +111,10 @@ def read_track(
     Raises
     ------
     InputError
-        Unreadable, empty, truncated or corrupt file, unknown format, no position samples, a
-        non-finite or out-of-range value, or time that goes backwards or repeats.
+        Unreadable, empty or corrupt file (or cut, when ``strict``), unknown format, fewer than
+        two position samples, a non-finite or out-of-range value, or time that goes backwards
+        or repeats.
     """
-    import importlib
-
     p = Path(path)
     try:
         with open(p, "rb") as f:
@@ -130,7 +131,7 @@ def read_track(
             path=p,
         )
     reader = importlib.import_module(FORMATS[fmt])
-    samples = reader.read(p, system_id=system_id, allow_truncated=allow_truncated)
+    samples = reader.read(p, system_id=system_id, strict=strict)
     return checked_track(p, samples, name=name if name is not None else p.stem)
 
 
@@ -167,6 +168,9 @@ def checked_track(path: Path, s: Samples, *, name: str) -> Trajectory:
                 + _range_hint(column, float(values[i])),
                 path=path, where=s.where(i),
             )
+    if s.t_s.size == 1:
+        raise InputError(f"only one position sample ({s.where(0)}): a flight needs at least two",
+                         path=path)
     dt = np.diff(s.t_s)
     if (dt <= 0).any():
         i = int(np.flatnonzero(dt <= 0)[0]) + 1
@@ -176,8 +180,6 @@ def checked_track(path: Path, s: Samples, *, name: str) -> Trajectory:
             path=path, where=s.where(i),
         )
     return Trajectory.from_geodetic(s.t_s, s.lat_deg, s.lon_deg, s.alt_m, name=name)
-
-
 
 
 def pick_system(
@@ -226,12 +228,13 @@ def parse_copy(path: Path, data: bytes, whole: bytes):
         yield f.name
 
 
-def refuse_or_warn(cut: TruncatedTail, path: Path, *, allow_truncated: bool) -> int:
-    """Raise the cut as an :class:`InputError`, or log it and return where whole data ends."""
-    if not allow_truncated:
+def refuse_or_warn(cut: TruncatedTail, path: Path, *, strict: bool) -> int:
+    """Raise the cut as an :class:`InputError` (``strict``), or log it and return where whole
+    data ends."""
+    if strict:
         raise InputError(
-            cut.problem + " (allow_truncated / --allow-truncated reads the whole "
-            "messages before the cut)", path=path, where=cut.where,
+            cut.problem + " (without --strict the whole messages before the cut are read)",
+            path=path, where=cut.where,
         ) from None
     logging.getLogger("gcs.record").warning(
         "%s: %s: %s; reading the %d bytes before it", path, cut.where,
@@ -240,17 +243,17 @@ def refuse_or_warn(cut: TruncatedTail, path: Path, *, allow_truncated: bool) -> 
     return cut.offset
 
 
-def whole_messages(data: bytes, path: Path, check, *, allow_truncated: bool) -> bytes:
+def whole_messages(data: bytes, path: Path, check, *, strict: bool) -> bytes:
     """``data`` cut to its whole messages, as ``check(data, path)`` frames them.
 
-    ``check`` raises :class:`TruncatedTail` where the file ends inside a message; that is an
-    error unless ``allow_truncated``, when the cut is logged and the whole messages kept.
+    ``check`` raises :class:`TruncatedTail` where the file ends inside a message; the cut is
+    logged and the whole messages kept, or, when ``strict``, it is an error.
     """
     try:
         check(data, path)
         return data
     except TruncatedTail as cut:
-        return data[: refuse_or_warn(cut, path, allow_truncated=allow_truncated)]
+        return data[: refuse_or_warn(cut, path, strict=strict)]
 
 
 @contextlib.contextmanager
@@ -261,7 +264,7 @@ def quiet():
         yield
 
 
-def open_log(path: Path, check, parser, *, allow_truncated: bool, what: str):
+def open_log(path: Path, check, parser, *, strict: bool, what: str):
     """Parse a binary log after checking its framing; ``parser(file_name)`` builds the reader.
 
     ``check(data, path)`` verifies the framing (see :func:`whole_messages`); the parser sees the
@@ -271,7 +274,7 @@ def open_log(path: Path, check, parser, *, allow_truncated: bool, what: str):
     data = Path(path).read_bytes()
     if not data:
         raise InputError("the file is empty", path=path)
-    whole = whole_messages(data, path, check, allow_truncated=allow_truncated)
+    whole = whole_messages(data, path, check, strict=strict)
     try:
         with quiet(), parse_copy(path, data, whole) as src:
             return parser(src)

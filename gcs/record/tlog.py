@@ -70,16 +70,16 @@ def _frames(data: bytes, path: Path):
         off = end
 
 
-def _whole_frames(data: bytes, path: Path, *, allow_truncated: bool):
-    """:func:`_frames`, stopping at a cut last record when ``allow_truncated``."""
+def _whole_frames(data: bytes, path: Path, *, strict: bool):
+    """:func:`_frames`, stopping at a cut last record unless ``strict``."""
     try:
         yield from _frames(data, path)
     except TruncatedTail as cut:
-        refuse_or_warn(cut, path, allow_truncated=allow_truncated)
+        refuse_or_warn(cut, path, strict=strict)
 
 
-def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
-    """Position samples of one vehicle from a tlog (see ``read_track`` for ``allow_truncated``)."""
+def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> Samples:
+    """Position samples of one vehicle from a tlog (see ``read_track`` for ``strict``)."""
     data = Path(path).read_bytes()
     if not data:
         raise InputError("the file is empty", path=path)
@@ -87,7 +87,7 @@ def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = Fa
     pos: dict[int, list[tuple]] = {}  # sysid -> (compid, rec, stamp_us, boot_ms, lat, lon, alt)
     beats: dict[int, list[tuple[float, bool]]] = {}  # sysid -> (stamp_us, armed)
     for rec, off, stamp_us, _stx, sysid, compid, msgid, frame in _whole_frames(
-        data, path, allow_truncated=allow_truncated
+        data, path, strict=strict
     ):
         if msgid not in (MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT):
             continue

@@ -54,13 +54,13 @@ def check_framing(data: bytes, path: Path) -> None:
         off += 3 + size
 
 
-def read(path: Path, *, system_id: int | None = None, allow_truncated: bool = False) -> Samples:
-    """Position samples from a ULog (see ``read_track`` for ``allow_truncated``)."""
+def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> Samples:
+    """Position samples from a ULog (see ``read_track`` for ``strict``)."""
     from pyulog import ULog
 
     log = open_log(path, check_framing,
                    lambda src: ULog(src, message_name_filter_list=[TOPIC, "vehicle_status"]),
-                   allow_truncated=allow_truncated, what="ULog")
+                   strict=strict, what="ULog")
     if log.file_corruption:
         raise InputError("corrupt: pyulog found damaged data in the log", path=path)
     sysid_param = log.initial_parameters.get("MAV_SYS_ID")

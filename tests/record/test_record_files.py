@@ -180,7 +180,7 @@ def test_tlog_truncated(tmp_path):
     for cut in (3, 20):
         path = tmp_path / f"cut{cut}.tlog"
         path.write_bytes(good[:-cut])
-        err = _error(path)
+        err = _error(path, strict=True)
         assert "truncated" in err.problem and err.where.startswith("record ")
 
 
@@ -240,7 +240,7 @@ def test_dataflash_broken_files(tmp_path):
     good = dataflash_bytes(T, LAT, LON, ALT)
     cut = tmp_path / "cut.bin"
     cut.write_bytes(good[:-7])
-    err = _error(cut)
+    err = _error(cut, strict=True)
     assert "truncated" in err.problem and err.where.startswith("record ")
     garbage = tmp_path / "garbage.bin"
     mid = len(good) // 2
@@ -281,7 +281,7 @@ def test_ulog_broken_files(tmp_path):
     good = ulog_bytes(T, LAT, LON, ALT)
     cut = tmp_path / "cut.ulg"
     cut.write_bytes(good[:-5])
-    err = _error(cut)
+    err = _error(cut, strict=True)
     assert "truncated" in err.problem and err.where.startswith("record ")
     header_only = tmp_path / "hdr.ulg"
     header_only.write_bytes(good[:10])
@@ -297,9 +297,9 @@ def test_ulog_broken_files(tmp_path):
 
 
 @pytest.mark.parametrize("fmt", ["tlog", "bin", "ulg"])
-def test_log_cut_at_the_end_reads_up_to_the_cut_when_allowed(tmp_path, fmt, caplog):
-    # A log cut by power-off or a crash ends inside its last message: refused by default (the
-    # error says how to read it anyway), read up to the cut with a warning when allowed.
+def test_log_cut_at_the_end_is_read_up_to_the_cut_unless_strict(tmp_path, fmt, caplog):
+    # A log cut by power-off or a crash ends inside its last message: read up to the cut with
+    # one warning by default (as pymavlink and pyulog read it), refused with strict.
     if fmt == "tlog":
         good = write_tlog(tmp_path / "g.tlog", tlog_records(1, T, LAT, LON, ALT)).read_bytes()
     elif fmt == "bin":
@@ -308,22 +308,35 @@ def test_log_cut_at_the_end_reads_up_to_the_cut_when_allowed(tmp_path, fmt, capl
         good = ulog_bytes(T, LAT, LON, ALT)
     path = tmp_path / f"cut.{fmt}"
     path.write_bytes(good[:-5])
-    err = _error(path)
-    assert "truncated" in err.problem and "--allow-truncated" in err.problem
+    with pytest.raises(InputError) as exc:
+        read_track(path, strict=True)
+    assert "truncated" in exc.value.problem and exc.value.path == str(path)
     with caplog.at_level("WARNING", logger="gcs.record"):
-        tr = read_track(path, allow_truncated=True)
-    assert any(str(path) in r.getMessage() and "truncated" in r.getMessage()
-               for r in caplog.records)
+        tr = read_track(path)
+    warned = [r for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warned) == 1 and str(path) in warned[0].getMessage()
+    assert "truncated" in warned[0].getMessage() and "\n" not in warned[0].getMessage()
     n = len(tr)
     assert len(T) - 1 <= n <= len(T)  # at most the cut message is lost
     _assert_track(tr, T[:n], LAT[:n], LON[:n], ALT[:n], atol_m=1e-4)
 
 
-def test_damage_before_the_end_is_an_error_even_when_cuts_are_allowed(tmp_path):
+@pytest.mark.parametrize("fmt", ["csv", "tlog"])
+def test_a_one_sample_recording_is_an_error_naming_the_file(tmp_path, fmt):
+    path = tmp_path / f"one.{fmt}"
+    if fmt == "csv":
+        path.write_text("t_s,lat_deg,lon_deg,alt_m\n0,47.0,8.0,488\n")
+    else:
+        write_tlog(path, tlog_records(1, T[:1], LAT[:1], LON[:1], ALT[:1]))
+    err = _error(path)
+    assert err.path == str(path) and "only one position sample" in err.problem
+
+
+def test_damage_before_the_end_is_an_error_even_when_not_strict(tmp_path):
     good = dataflash_bytes(T, LAT, LON, ALT)
     mid = len(good) // 2
     garbage = tmp_path / "garbage.bin"
     garbage.write_bytes(good[:mid] + b"\x00\x01\x02" + good[mid:])
     with pytest.raises(InputError, match="corrupt"):
-        read_track(garbage, allow_truncated=True)
+        read_track(garbage)
 
