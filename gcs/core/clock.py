@@ -64,14 +64,14 @@ class LoopClock:
         await asyncio.sleep(max(0.0, duration_s) / self.scale)
 
 
-class _JumpingSelector(selectors.DefaultSelector):  # type: ignore[misc,valid-type]
+class _JumpingSelector(selectors.DefaultSelector):
     """Polls for real I/O without blocking, and moves virtual time on instead of waiting."""
 
     def __init__(self) -> None:
         super().__init__()
         self.loop: VirtualTimeLoop | None = None
 
-    def select(self, timeout: float | None = None):  # type: ignore[override]
+    def select(self, timeout: float | None = None):
         ready = super().select(0)
         if ready or timeout == 0 or self.loop is None:
             return ready

@@ -351,7 +351,7 @@ def _evaluate(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
                     min_horizontal_m=float(wh[s0:s1].min()),
                 )
             )
-    for q in np.flatnonzero(lone):
+    for q in np.flatnonzero(lone):  # type: ignore[assignment]
         if min_h[q] < h_m and min_z[q] < v_m:
             windows[int(q)] = [ConflictWindow(packed.t0, packed.t1, float(min_3[q]),
                                               float(t_min_3[q]), float(min_h[q]))]

@@ -279,7 +279,7 @@ def _snap(t_s: float) -> float:
 
 def _merge_times(old_t: np.ndarray, new_t: Sequence[float]) -> tuple[np.ndarray, list[float]]:
     """Union of breakpoint times, dropping new ones within the grid of an existing one."""
-    added = []
+    added = []  # type: ignore[var-annotated]
     for t in new_t:
         near = np.abs(old_t - t).min() if old_t.size else np.inf
         if near >= TIME_GRID_S * 0.999 and all(abs(t - a) >= TIME_GRID_S * 0.999 for a in added):
@@ -446,7 +446,7 @@ class _Planner:
                     self.tracks[g] = got[0]
                     self.manoeuvres.append(Manoeuvre(
                         g, k, "detour", source, t_m, t_cpa, float(np.linalg.norm(miss)),
-                        (t_in, t_out), tuple(float(x) for x in d), 0.0, swapped,
+                        (t_in, t_out), tuple(float(x) for x in d), 0.0, swapped,  # type: ignore[arg-type]
                         tuple(got[1])))
                     return True
         # time-shift fallback: hover (or wait on the ground) just before the conflict
@@ -551,7 +551,7 @@ def _inserted(original: Sequence[Trajectory], planned: Sequence[Trajectory],
         new = ~np.isin(np.round(b.t_s, 6), np.round(a.t_s, 6))
         for t, p in zip(b.t_s[new], b.enu_m[new], strict=True):
             against, role = made.get(round(float(t), 6), (-1, "shifted"))
-            out.append(AvoidanceState(n, against, float(t), tuple(float(x) for x in p), role))
+            out.append(AvoidanceState(n, against, float(t), tuple(float(x) for x in p), role))  # type: ignore[arg-type]
     return out
 
 

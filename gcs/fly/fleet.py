@@ -96,7 +96,7 @@ class FleetExecutor(ThreadPoolExecutor):
                 args=(weakref.ref(self, weakref_cb), self._work_queue, self._initializer,
                       self._initargs), daemon=True)
             t.start()
-            self._threads.add(t)
+            self._threads.add(t)  # type: ignore[attr-defined]
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         super().shutdown(wait=False, cancel_futures=cancel_futures)
@@ -243,7 +243,7 @@ class Fleet:
             if self.raw_sink:
                 sink = self.raw_sink
                 transport, _ = await loop.create_datagram_endpoint(
-                    lambda k=k, sink=sink: _RawSink(lambda data: sink(k, data)),
+                    lambda k=k, sink=sink: _RawSink(lambda data: sink(k, data)),  # type: ignore[misc]
                     local_addr=("127.0.0.1", 0))
                 self._stack.callback(transport.close)
                 port = transport.get_extra_info("sockname")[1]
@@ -258,7 +258,7 @@ class Fleet:
             link = MavsdkLink(system, name, sysid, autopilot_for(kind),
                               command_timeout_s=self.command_timeout_s,
                               time_scale=self.time_scale)
-            link.endpoint = self.endpoints[k]
+            link.endpoint = self.endpoints[k]  # type: ignore[attr-defined]
             self.links.append(link)
 
         tg = asyncio.TaskGroup()
@@ -266,7 +266,7 @@ class Fleet:
         # Registered after the group is entered, so it runs first on exit: the link tasks are
         # endless by design, the group would otherwise wait for them forever.
         self._stack.callback(self._cancel_tasks)
-        for link in self.links:
+        for link in self.links:  # type: ignore[assignment]
             self._tasks.append(tg.create_task(link.run(self.heartbeat_timeout_s),
                                               name=f"link-{link.name}"))
         await self.wait_for(lambda: all(x.state.link_alive for x in self.links),
@@ -342,7 +342,7 @@ class Fleet:
 
         async def one(link):
             async with sem:
-                return await fn(link)
+                return await fn(link)  # type: ignore[misc]
 
         async with asyncio.TaskGroup() as tg:
             tasks = [tg.create_task(one(link)) for link in self.links]

@@ -275,7 +275,7 @@ async def fly_plan(
         return fleet.now_s() - t_start
 
     monitor = Monitor(links, origin, th, fleet.age_s, clock_s, actions=dict(opt.actions),
-                      rank=rank, resume_clear_s=opt.resume_clear_s)
+                      rank=rank, resume_clear_s=opt.resume_clear_s)  # type: ignore[arg-type]
     end_s = max(pv.track.end_s for pv in planned)
     held_at: dict[int, float] = {}
     pending: set[asyncio.Task] = set()
@@ -497,7 +497,7 @@ async def _conformance_loop(fleet, links, planned, records, missions, opt: FlyOp
                             tg.create_task(command(k, c.planned_speed_m_s, t))
                     continue
                 # The mission's next DO_CHANGE_SPEED resets the speed: re-send on a new leg.
-                if (last_cmd[k] is None or abs(want - last_cmd[k]) > 0.3 or leg_changed):
+                if (last_cmd[k] is None or abs(want - last_cmd[k]) > 0.3 or leg_changed):  # type: ignore[operator]
                     correcting[k] = True
                     last_cmd[k] = want
                     tg.create_task(command(k, want, t))

@@ -105,7 +105,7 @@ async def retry(
     if isinstance(last, TimeoutError):
         raise VehicleTimeout(vehicle, f"{what}: no answer after {attempts} attempts") from last
     raise CommandRejected(
-        vehicle, f"{what} still refused after {attempts} attempts", _result_name(last)
+        vehicle, f"{what} still refused after {attempts} attempts", _result_name(last)  # type: ignore[arg-type]
     ) from last
 
 
@@ -383,7 +383,7 @@ class MavsdkLink(VehicleLink):
         for topic, hz in self.autopilot.stream_rates_hz.items():
             setter = getattr(self.telemetry, f"set_rate_{topic}")
             try:
-                await retry(lambda s=setter, h=hz: s(h), vehicle=self.name,
+                await retry(lambda s=setter, h=hz: s(h), vehicle=self.name,  # type: ignore[misc]
                             what=f"set_rate_{topic}", attempts=2, timeout_s=3.0)
             except VehicleError as e:
                 log.info("%s", e)
@@ -464,7 +464,7 @@ class MavsdkLink(VehicleLink):
         fields = {"target_system": self.system_id, "target_component": 1, "command": command,
                   "confirmation": 0}
         for k in range(7):
-            fields[f"param{k + 1}"] = float(params[k]) if k < len(params) else 0.0
+            fields[f"param{k + 1}"] = float(params[k]) if k < len(params) else 0.0  # type: ignore[assignment]
         msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0,
                              target_system_id=self.system_id, target_component_id=1,
                              fields_json=json.dumps(fields))

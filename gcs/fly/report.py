@@ -109,7 +109,7 @@ def _picture(result, rep) -> bytes:
     ax = axes[2]
     colors = {"advisory": "gold", "warning": "orange", "critical": "red", "none": "green"}
     names = [r.name for r in result.vehicles]
-    ypos = {}
+    ypos = {}  # type: ignore[var-annotated]
     for e in result.log:
         if e["kind"] == "alert":
             key = "-".join(e["pair"])

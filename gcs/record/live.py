@@ -19,6 +19,7 @@ import struct
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TextIO
 
 from gcs.errors import InputError
 
@@ -76,8 +77,8 @@ class TrackRecorder:
         self.path = Path(path)
         self.clock_s = clock_s
         self.start_on = start_on
-        self._f = None
-        self.t0_s: float | None = None
+        self._f: TextIO | None = None
+        self.t0_s = 0.0  # clock time the first row is written
         self.rows = 0
         self.done = False
         self._was_airborne = False

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,9 +80,9 @@ def route_from_track(track, *, min_spacing_m: float = 4.0) -> np.ndarray:
 
 async def fly_route(
     link,
-    route_enu_m: Sequence,
+    route_enu_m: np.ndarray | Sequence,
     *,
-    sleep: Callable[[float], object],
+    sleep: Callable[[float], Awaitable[object]],
     style: PilotStyle = PilotStyle(),
     rng: np.random.Generator | None = None,
     takeoff_alt_m: float | None = None,

@@ -249,7 +249,8 @@ class _Metric:
                 for v, row in zip(lines, gather[4 : 4 + len(lines)], strict=True)]
         pts = [np.take(v, idx, out=row[:total])
                for v, row in zip((self.t, self.x, self.y, self.z), gather[:4], strict=True)]
-        score = self._score(*pts, line)
+        pt, px, py, pz = pts
+        score = self._score(pt, px, py, pz, line)
         worst = np.maximum.reduceat(score, starts)
         split = worst > 1.0
         if not split.any():

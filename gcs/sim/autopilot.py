@@ -332,7 +332,7 @@ class Autopilot:
         given = param7_m is not None and math.isfinite(param7_m)
         if self.flavour.is_px4:
             floor = self.home_enu_m[2] + s.takeoff_alt_m
-            up = param7_m - self.origin.alt_m if given else floor
+            up = param7_m - self.origin.alt_m if given else floor  # type: ignore[operator]
             if up < floor:
                 self._text(f"Using minimum takeoff altitude: {s.takeoff_alt_m:.2f} m",
                            SEV_WARNING)

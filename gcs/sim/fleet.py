@@ -308,7 +308,7 @@ class SimFleet:
                 fl = self.flavours[i]
                 ap = Autopilot(
                     fl, i + 1, self.homes[i], np.random.default_rng(children[i]),
-                    environment=Environment(**self.environment),
+                    environment=Environment(**self.environment),  # type: ignore[arg-type]
                     ready_after_s=(
                         READY_AFTER_S[fl.name] if self.ready_after_s is None
                         else self.ready_after_s
