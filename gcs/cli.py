@@ -1,29 +1,36 @@
 """The ``gcs`` command: one entry point, a subcommand per stage.
 
-Each stage's package provides ``register(subparsers)``, adding its subcommand with a
-``func(args) -> int`` default. Exit codes: 0 ok, 1 a result the user must look at (e.g. conflicts
-remain), 2 bad input or a failure, printed as one line ``gcs: error: ...``; 130 on Ctrl-C.
+Each command module (``gcs.app.commands.*``, and ``gcs.sim.cli`` for the simulator) provides
+``register(subparsers)``, adding its subcommands with a ``func(args) -> int`` default.
+Exit codes: 0 ok, 1 a result the user must look at (e.g. conflicts remain), 2 bad input or a
+failure, printed as one line ``gcs: error: ...``; 130 on Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
+from collections.abc import Sequence
 
 from gcs import __version__
+from gcs.app.commands import COMMANDS
 from gcs.errors import GcsError
 
-#: Modules that add subcommands, in the order of the pipeline.
-COMMAND_MODULES = (
-    "gcs.revise.cli",
-    "gcs.deconflict.cli",
-    "gcs.sim.cli",
-    "gcs.fly.cli",
-)
+
+def command_in(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is one), or None."""
+    return next((a for a in argv if a in COMMANDS), None)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None, *, load: bool = True) -> argparse.ArgumentParser:
+    """The ``gcs`` parser: every command fully built, or only ``command``'s.
+
+    With ``command`` (or ``load=False``), only that command's module is imported (none); the
+    others are listed with their help from :data:`~gcs.app.commands.COMMANDS`. So
+    ``gcs --help`` imports no workflow, and ``gcs plan`` not the flight modules.
+    """
     parser = argparse.ArgumentParser(
         prog="gcs",
         description="Record, revise, deconflict, export and fly missions for several drones.",
@@ -32,16 +39,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"gcs {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    registered: set[str] = set()
+    for name, cmd in COMMANDS.items():
+        wanted = cmd.module == COMMANDS[command].module if command else load
+        if wanted:
+            if cmd.module not in registered:
+                importlib.import_module(cmd.module).register(sub)
+                registered.add(cmd.module)
+        else:
+            sub.add_parser(name, help=cmd.help)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    import logging
-
+def main(argv: Sequence[str] | None = None) -> int:
+    args_in = sys.argv[1:] if argv is None else list(argv)
+    command = command_in(args_in)
+    parser = build_parser(command, load=False)
+    args = parser.parse_args(args_in)
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",

@@ -2,7 +2,7 @@
 
 1. start simulated vehicles (``gcs.sim.SimFleet``, sped up) at the example flights' homes;
 2. fly each example route with the scripted pilot while recording (``DIR/recordings``);
-3. plan the recordings conflict-free (``gcs.deconflict.plan_files`` -> ``DIR/plan``);
+3. plan the recordings conflict-free (:func:`gcs.app.plan.plan_files` -> ``DIR/plan``);
 4. restart the vehicles at the plan's homes, upload, take off, common start, fly with the live
    monitor, land;
 5. write the flight report (``DIR/flight.json``, ``DIR/flight.png``) with flown separation from
@@ -23,7 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
+from gcs.app.plan import plan_files
+from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
+from gcs.export.bundle import load_plan_dir
+from gcs.fly.fleet import Fleet
+from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.report import write_report
+from gcs.fly.view import LiveView, Progress
+from gcs.record import read_track
+from gcs.record.live import Recording
+from gcs.record.pilot import PilotStyle, fly_route, route_from_track
+from gcs.revise.revision import revise
+from gcs.sim import SimFleet
 
 log = logging.getLogger(__name__)
 
@@ -48,10 +59,6 @@ def _example_flights():
             break
     if len(files) >= 2:
         try:
-            from gcs.record import read_track
-            from gcs.record.pilot import route_from_track
-            from gcs.revise import revise
-
             # Fly the shape of the revised flight: the raw one carries the recording's GPS noise.
             tracks = [revise(read_track(p)).track for p in files[:2]]
             names = [t.name for t in tracks]
@@ -65,11 +72,9 @@ def _example_flights():
         except Exception as e:  # the example folder is someone else's: fall back, say why
             log.warning("demo: cannot use missions/ (%s); flying the built-in example", e)
     origin = GeodeticOrigin(*HOME)
-    from gcs.core.trajectory import enu_to_geodetic
-
     homes = []
-    for e in BUILTIN_HOMES_ENU:
-        lat, lon, alt = enu_to_geodetic(np.array(e), origin)
+    for enu in BUILTIN_HOMES_ENU:
+        lat, lon, alt = enu_to_geodetic(np.array(enu), origin)
         homes.append((float(lat), float(lon), float(alt)))
     return ["uav1", "uav2"], homes, BUILTIN_ROUTES, BUILTIN_SPEEDS_M_S, "built-in"
 
@@ -104,16 +109,6 @@ def _geodetic_of(state):
 
 async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 14640,
                    quiet: bool = False) -> int:
-    from gcs.deconflict import plan_files
-    from gcs.export import load_plan_dir
-    from gcs.fly.fleet import Fleet
-    from gcs.fly.fly import FlyOptions, fly_plan
-    from gcs.fly.report import write_report
-    from gcs.fly.view import LiveView, Progress
-    from gcs.record.live import Recording
-    from gcs.record.pilot import PilotStyle, fly_route
-    from gcs.sim import SimFleet
-
     t_wall0 = time.monotonic()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240 - once, before anything runs

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.core.atomic import write_atomic
+from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.trackcsv import HEADER, track_csv_text
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.deconflict.planner import PlanResult
@@ -46,10 +47,41 @@ class PlanBundle:
     report: dict
 
 
+@dataclass(frozen=True)
+class PlanWritten:
+    """What :func:`write_plan_dir` wrote.
+
+    Attributes
+    ----------
+    out_dir : Path
+    files : tuple of Path
+        Every file written, ``report.json`` last.
+    warnings : tuple of str
+        The report's warnings: the caller's (inputs) then the missions' (legs flown late).
+    conflict_free : bool
+        The exact check's verdict on the written plan.
+    """
+
+    out_dir: Path
+    files: tuple[Path, ...]
+    warnings: tuple[str, ...]
+    conflict_free: bool
+
+    @property
+    def report(self) -> Path:
+        """``report.json``."""
+        return self.files[-1]
+
+    @property
+    def verdict(self) -> str:
+        return "conflict-free" if self.conflict_free else "conflicts remain"
+
+
 def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
                    inputs: Sequence[dict] = (), parameters: dict | None = None,
-                   takeoff_alt_m: float = 5.0, end: str = "land") -> list[Path]:
-    """Write the plan folder for ``result``; returns the files written (report.json last).
+                   takeoff_alt_m: float = TAKEOFF_ALT_M, end: str = "land",
+                   warnings: Sequence[str] = ()) -> PlanWritten:
+    """Write the plan folder for ``result``.
 
     Parameters
     ----------
@@ -64,15 +96,20 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
         Lowest takeoff altitude above home written into the missions, metres.
     end : str
         ``"land"`` or ``"rtl"``.
+    warnings : sequence of str
+        What the caller found about the inputs (e.g. a flight that starts in the air); goes into
+        report.json's ``"warnings"`` ahead of the missions' own.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = {**(parameters or {}), "takeoff_alt_m": float(takeoff_alt_m), "end": end}
+
     def per_vehicle(v, n):
         return v[n] if isinstance(v, list) else v
 
     written: list[Path] = []
     missions = []
+    mission_warnings: list[str] = []
     for n, tr in enumerate(result.tracks):
         vmax_h = per_vehicle(result.parameters.get("max_speed_h_m_s"), n)
         vmax_v = per_vehicle(result.parameters.get("max_speed_v_m_s"), n)
@@ -85,6 +122,7 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
         written.append(write_atomic(out / f"{tr.name}.trajectory.csv", track_csv_text(tr)))
         written.append(write_atomic(out / f"{tr.name}.plan", plan_json(px4, home)))
         written.append(write_atomic(out / f"{tr.name}.waypoints", wpl_text(apm)))
+        mission_warnings.extend(px4.warnings)
         missions.append({
             "items_px4": len(px4.items), "items_ardupilot": len(apm.items),
             "takeoff_alt_m": round(px4.items[px4.takeoff_seq].z, 3),
@@ -92,10 +130,12 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
             "waypoints": len(px4.waypoint_points), "warnings": list(px4.warnings),
             "home": {"lat_deg": home[0], "lon_deg": home[1], "alt_m": home[2]},
         })
+    all_warnings = (*warnings, *mission_warnings)
     written.append(write_atomic(out / "report.png", report_png(result)))
-    rep = report_dict(result, inputs=inputs, parameters=params, missions=missions)
+    rep = report_dict(result, inputs=inputs, parameters=params, missions=missions,
+                      warnings=all_warnings)
     written.append(write_atomic(out / "report.json", json.dumps(rep, indent=2) + "\n"))
-    return written
+    return PlanWritten(out, tuple(written), all_warnings, result.conflict_free)
 
 
 # ---- reading ---------------------------------------------------------------------------------

@@ -57,7 +57,7 @@ def conflict_lines(det: Detection) -> list[str]:
             where = _ground(w, det.span_s)
             note = {"before departure": " — pads closer than the protected volume",
                     "after the plan ends": " — still this close when the plan ends "
-                    "(landing spots)"}.get(where, "")
+                    "(landing spots)"}.get(where or "", "")
             out.append(f"{det.names[p.i]} / {det.names[p.j]}: t = {w.start_s:.2f} .. "
                        f"{w.end_s:.2f} s, closest {w.min_distance_m:.2f} m "
                        f"(horizontal {w.min_horizontal_m:.2f} m) at t = {w.t_min_s:.2f} s{note}")
@@ -65,7 +65,7 @@ def conflict_lines(det: Detection) -> list[str]:
 
 
 def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
-                missions: Sequence[dict]) -> dict:
+                missions: Sequence[dict], warnings: Sequence[str] = ()) -> dict:
     """The content of ``report.json``.
 
     Parameters
@@ -77,6 +77,8 @@ def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
         Everything the run was given (merged over the planner's own parameters).
     missions : sequence of dict
         Per vehicle: mission summary (items, start_seq, takeoff_alt_m, warnings).
+    warnings : sequence of str
+        Everything the user should look at, one line each (inputs, then missions).
     """
     names = [tr.name for tr in result.tracks]
     origin = result.tracks[0].origin
@@ -132,6 +134,7 @@ def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
         "sweeps": result.sweeps,
         "hit_iteration_cap": result.hit_cap,
         "conflict_free": result.conflict_free,
+        "warnings": list(warnings),
         "verdict": "conflict-free" if result.conflict_free else "conflicts remain",
     }
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 
@@ -221,6 +220,8 @@ def noisy_recording(
         a = float(np.exp(-dt / drift_tau_s))
         w = rng.normal(0.0, drift_m * np.sqrt(1 - a * a), (n, 3))
         w[0] = rng.normal(0.0, drift_m, 3)
+        from scipy.signal import lfilter  # heavy: loaded on first use
+
         noise += lfilter([1.0], [1.0, -a], w, axis=0)
     n_spikes = round(spike_fraction * n)
     if n_spikes:

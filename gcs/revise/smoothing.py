@@ -13,7 +13,6 @@ at the median step, smoothed there and read back at the recorded times.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 #: Spacing counted as even when every step is within this fraction of the median step.
 EVEN_TOLERANCE = 0.05
@@ -102,4 +101,6 @@ def _savgol(rows: np.ndarray, window_samples: float, polyorder: int) -> np.ndarr
     w = min(w, n if n % 2 else n - 1)
     if w <= polyorder:
         return rows.copy()
+    from scipy.signal import savgol_filter  # heavy (0.7 s): loaded on first use, not by the CLI
+
     return savgol_filter(rows, w, polyorder, axis=-1, mode="interp")

@@ -2,7 +2,7 @@
 
 import json
 
-from gcs.fly.demo import run_demo
+from gcs.app.demo import run_demo
 from gcs.sim.ports import free_udp_base
 
 

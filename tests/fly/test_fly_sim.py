@@ -8,9 +8,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from gcs.app.demo import truth_sampler
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.export import PlannedVehicle, load_plan_dir, write_plan_dir
-from gcs.fly.demo import truth_sampler
 from gcs.fly.fleet import Fleet
 from gcs.fly.fly import FlyOptions, fly_plan
 from gcs.fly.report import write_report

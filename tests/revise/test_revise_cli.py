@@ -73,14 +73,18 @@ def test_revise_help_shows_units_and_defaults(capsys):
     assert "(default: sed)" in text and "vertical tolerance in metres" in text
 
 
-def test_revise_reads_a_cut_log_only_with_allow_truncated(tmp_path, capsys):
+def test_revise_reads_a_cut_log_up_to_the_cut_unless_strict(tmp_path, capsys, caplog):
     truth = turning_track(duration_s=30)
     lat, lon, alt = truth.geodetic()
     good = write_tlog(tmp_path / "g.tlog", tlog_records(1, truth.t_s, lat, lon, alt)).read_bytes()
     cut = tmp_path / "cut.tlog"
     cut.write_bytes(good[:-4])
     out = tmp_path / "out"
-    assert main(["revise", str(cut), "-o", str(out)]) == 2
-    assert "--allow-truncated" in capsys.readouterr().err
-    assert main(["revise", str(cut), "-o", str(out), "--allow-truncated"]) == 0
+    assert main(["revise", str(cut), "-o", str(out), "--strict"]) == 2
+    err = capsys.readouterr().err
+    assert str(cut) in err and "truncated" in err and "--strict" in err
+    assert not out.exists()
+    with caplog.at_level("WARNING", logger="gcs.record"):
+        assert main(["revise", str(cut), "-o", str(out)]) == 0
+    assert [r for r in caplog.records if str(cut) in r.getMessage()]
     assert len(read_track(out / "cut.csv")) >= 2

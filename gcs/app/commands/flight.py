@@ -1,4 +1,4 @@
-"""Subcommands of the flying stage: ``gcs record``, ``gcs pilot``, ``gcs fly``, ``gcs demo``.
+"""``gcs record``, ``gcs pilot``, ``gcs fly``, ``gcs demo``: the commands that talk to vehicles.
 
 Each runs one asyncio program (``asyncio.run``); Ctrl-C cancels it, every ``async with`` closes
 its files and links on the way out, and the top-level CLI turns it into exit code 130.
@@ -11,7 +11,24 @@ import asyncio
 import logging
 from pathlib import Path
 
+import numpy as np
+
+from gcs.app.commands import COMMANDS
+from gcs.app.commands.common import add_strict
+from gcs.app.demo import run_demo
+from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.errors import InputError
+from gcs.export.bundle import PlanBundle, load_plan_dir
+from gcs.fly.conformance import SpeedPolicy
+from gcs.fly.fleet import Fleet, sitl_endpoints
+from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.monitor import parse_actions
+from gcs.fly.report import write_report
+from gcs.fly.separation import Thresholds
+from gcs.fly.view import LiveView, Progress
+from gcs.record import read_track
+from gcs.record.live import Recording
+from gcs.record.pilot import PilotStyle, fly_route, route_from_text, route_from_track
 
 log = logging.getLogger(__name__)
 
@@ -36,15 +53,13 @@ def _add_connect(p: argparse.ArgumentParser) -> None:
 
 
 def _endpoints(args) -> list[str]:
-    from gcs.fly.fleet import sitl_endpoints
-
     return list(args.connect) if args.connect else sitl_endpoints(args.sitl, args.base_port)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "record", formatter_class=_FMT,
-        help="record live flights: DIR/NAME.csv (t_s,lat_deg,lon_deg,alt_m) and NAME.tlog",
+        help=COMMANDS["record"].help,
         description="Record every connected vehicle's position at the telemetry rate from "
                     "arming until it has landed and disarmed. Rows are flushed as written.")
     _add_connect(p)
@@ -58,7 +73,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "pilot", formatter_class=_FMT,
-        help="fly a route with a scripted, imperfect pilot through manual-control sticks",
+        help=COMMANDS["pilot"].help,
         description="Arms, takes off, flies the route in position control with human-like "
                     "imperfections (uneven speed, wobble, overshoot) and lands; optionally "
                     "records the flight like `gcs record`.")
@@ -70,11 +85,12 @@ def register(subparsers) -> None:
     p.add_argument("--wobble-m-s", type=float, default=0.4, help="sideways wobble, m/s")
     p.add_argument("--seed", type=int, default=0, help="seed of the pilot's imperfections")
     p.add_argument("--record", type=Path, default=None, help="also record into this folder")
+    add_strict(p)
     p.set_defaults(func=_cmd_pilot)
 
     p = subparsers.add_parser(
         "fly", formatter_class=_FMT,
-        help="upload a plan, fly all vehicles together on one clock, monitor, report",
+        help=COMMANDS["fly"].help,
         description="PLAN_DIR is a `gcs plan` output folder. Vehicle k of its report.json "
                     "flies on the k-th endpoint (or the k-th lowest system id).")
     p.add_argument("plan_dir", type=Path, metavar="PLAN_DIR", help="`gcs plan` output folder")
@@ -86,7 +102,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "demo", formatter_class=_FMT,
-        help="the whole workflow on simulated vehicles: pilot+record, plan, upload, fly, report",
+        help=COMMANDS["demo"].help,
         description="Starts simulated vehicles, flies the example flights with the scripted "
                     "pilot and records them, plans them conflict-free, uploads, flies the plan "
                     "with live monitoring and writes recordings, plan and flight report to DIR.")
@@ -100,7 +116,7 @@ def register(subparsers) -> None:
 
 
 def _add_fly_options(p) -> None:
-    p.add_argument("--takeoff-alt-m", type=float, default=5.0,
+    p.add_argument("--takeoff-alt-m", type=float, default=TAKEOFF_ALT_M,
                    help="minimum takeoff altitude above home, m")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="what each mission does at its end")
@@ -123,12 +139,7 @@ def _add_fly_options(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no live view")
 
 
-def _fly_options(args, bundle):
-    from gcs.fly.conformance import SpeedPolicy
-    from gcs.fly.fly import FlyOptions
-    from gcs.fly.monitor import parse_actions
-    from gcs.fly.separation import Thresholds
-
+def _fly_options(args, bundle: PlanBundle) -> FlyOptions:
     try:
         actions = parse_actions(args.actions)
         th = Thresholds(separation_h_m=bundle.separation_h_m,
@@ -145,10 +156,6 @@ def _fly_options(args, bundle):
 
 
 def _cmd_record(args) -> int:
-    from gcs.fly.fleet import Fleet
-    from gcs.fly.view import Progress
-    from gcs.record.live import Recording
-
     say = Progress()
 
     async def main():
@@ -168,27 +175,16 @@ def _cmd_record(args) -> int:
     return asyncio.run(main())
 
 
-def _load_route(text: str):
-    from gcs.record.pilot import route_from_text, route_from_track
-
+def _load_route(text: str, *, strict: bool) -> np.ndarray:
     path = Path(text)
     if path.exists():
-        from gcs.record import read_track
-
-        return route_from_track(read_track(path))
+        return route_from_track(read_track(path, strict=strict))
     return route_from_text(text)
 
 
 def _cmd_pilot(args) -> int:
-    import numpy as np
-
-    from gcs.fly.fleet import Fleet
-    from gcs.fly.view import Progress
-    from gcs.record.live import Recording
-    from gcs.record.pilot import PilotStyle, fly_route
-
     say = Progress()
-    route = _load_route(args.route)
+    route = _load_route(args.route, strict=args.strict)
 
     async def main():
         rec = Recording(args.record) if args.record else None
@@ -216,12 +212,6 @@ def _cmd_pilot(args) -> int:
 
 
 def _cmd_fly(args) -> int:
-    from gcs.export import load_plan_dir
-    from gcs.fly.fleet import Fleet
-    from gcs.fly.fly import fly_plan
-    from gcs.fly.report import write_report
-    from gcs.fly.view import LiveView, Progress
-
     bundle = load_plan_dir(args.plan_dir)
     opts = _fly_options(args, bundle)
     say = Progress()
@@ -250,7 +240,5 @@ def _cmd_fly(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from gcs.fly.demo import run_demo
-
     return asyncio.run(run_demo(args.out, speedup=args.speedup, base_port=args.base_port,
                                 quiet=args.quiet))

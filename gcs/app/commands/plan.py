@@ -4,25 +4,30 @@ from __future__ import annotations
 
 import argparse
 
+from gcs.app.commands import COMMANDS
+from gcs.app.commands.common import FLIGHT_HELP, add_strict
+from gcs.app.plan import plan_files
+from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.errors import InputError
+
 
 def register(subparsers) -> None:
+    """Add the ``plan`` subcommand."""
     p = subparsers.add_parser(
         "plan",
-        help="deconflict recorded flights in 4D and export missions",
+        help=COMMANDS["plan"].help,
         description="Revise recorded flights, plan avoidance (the paper's stage 3), check the "
         "result exactly over continuous time and write per vehicle NAME.trajectory.csv, "
         "NAME.plan, NAME.waypoints, plus report.json and report.png. Exit 0: conflict-free; "
         "1: conflicts remain (files still written, conflicts printed); 2: bad input.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("flights", nargs="+", metavar="FLIGHT",
-                   help="recorded flight per vehicle (CSV t_s,lat_deg,lon_deg,alt_m, .tlog, "
-                   ".bin, .ulg); the vehicle is named after the file stem")
+    p.add_argument("flights", nargs="+", metavar="FLIGHT", help=FLIGHT_HELP)
     p.add_argument("--out", required=True, metavar="DIR", default=argparse.SUPPRESS,
                    help="plan folder to write")
-    p.add_argument("--separation-h-m", type=float, default=5.0,
+    p.add_argument("--separation-h-m", type=float, default=DEFAULT_SEPARATION.h_m,
                    help="horizontal radius of the protected cylinder (m)")
-    p.add_argument("--separation-v-m", type=float, default=2.0,
+    p.add_argument("--separation-v-m", type=float, default=DEFAULT_SEPARATION.v_m,
                    help="half-height of the protected cylinder (m)")
     p.add_argument("--tolerance-m", type=float, default=1.0,
                    help="revision tolerance: max deviation of the revised track at any time (m)")
@@ -34,24 +39,20 @@ def register(subparsers) -> None:
     p.add_argument("--no-revise", dest="revise", action="store_false",
                    default=argparse.SUPPRESS,
                    help="plan the flights as recorded, without revision")
-    p.add_argument("--max-speed-h-m-s", type=float, default=10.0,
+    p.add_argument("--max-speed-h-m-s", type=float, default=DEFAULT_KINEMATICS.speed_h_m_s,
                    help="fastest horizontal speed the vehicles fly (m/s)")
-    p.add_argument("--max-speed-v-m-s", type=float, default=3.0,
+    p.add_argument("--max-speed-v-m-s", type=float, default=DEFAULT_KINEMATICS.climb_m_s,
                    help="fastest vertical speed the vehicles fly (m/s)")
-    p.add_argument("--takeoff-alt-m", type=float, default=5.0,
+    p.add_argument("--takeoff-alt-m", type=float, default=TAKEOFF_ALT_M,
                    help="lowest takeoff altitude above home in the missions (m)")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="how each mission ends")
-    p.add_argument("--allow-truncated", action="store_true",
-                   help="read a .tlog/.bin/.ulg that ends inside a message (power-off, crash) "
-                        "up to the cut, with a warning, instead of refusing it")
+    add_strict(p)
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from gcs.deconflict.pipeline import plan_files
-    from gcs.errors import InputError
-
+def run(args: argparse.Namespace) -> int:
+    """Plan, print the manoeuvres, warnings and verdict. Exit 0 conflict-free, 1 conflicts."""
     for flag in ("separation_h_m", "separation_v_m", "step_s", "max_speed_h_m_s",
                  "max_speed_v_m_s"):
         if not getattr(args, flag) > 0:
@@ -66,7 +67,7 @@ def run(args) -> int:
         tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
         revise=getattr(args, "revise", True), max_speed_h_m_s=args.max_speed_h_m_s,
         max_speed_v_m_s=args.max_speed_v_m_s, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
-        allow_truncated=args.allow_truncated,
+        strict=args.strict,
     )
     res = out.result
     names = [tr.name for tr in res.tracks]

@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from gcs.app.commands import COMMANDS
+from gcs.app.commands.common import FLIGHT_HELP, add_strict
+from gcs.app.inputs import read_flights
 from gcs.core.trackcsv import write_track_csv
 from gcs.errors import InputError
-from gcs.record import read_track
 from gcs.revise.revision import revise
 from gcs.revise.simplify import MODES, check_parameters
 
@@ -16,7 +18,7 @@ def register(subparsers) -> None:
     """Add the ``revise`` subcommand."""
     p = subparsers.add_parser(
         "revise",
-        help="remove spikes, smooth and simplify recorded flights (3D Douglas-Peucker)",
+        help=COMMANDS["revise"].help,
         description=(
             "Read recorded flights (track CSV t_s,lat_deg,lon_deg,alt_m; MAVLink .tlog; "
             "ArduPilot .bin; PX4 .ulg), drop single-sample spikes, smooth without shifting "
@@ -25,7 +27,7 @@ def register(subparsers) -> None:
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("inputs", nargs="+", metavar="IN", help="recorded flight files")
+    p.add_argument("inputs", nargs="+", metavar="IN", help=FLIGHT_HELP)
     p.add_argument("-o", "--out-dir", required=True, metavar="OUTDIR", type=Path,
                    default=argparse.SUPPRESS,  # required: no default to show
                    help="folder for the revised track CSVs (created if needed)")
@@ -40,9 +42,7 @@ def register(subparsers) -> None:
     p.add_argument("--system-id", type=int, default=None, metavar="ID",
                    help="MAVLink system id of the vehicle to take from logs holding several; "
                         "None: the only vehicle in the log")
-    p.add_argument("--allow-truncated", action="store_true",
-                   help="read a .tlog/.bin/.ulg that ends inside a message (power-off, crash) "
-                        "up to the cut, with a warning, instead of refusing it")
+    add_strict(p)
     p.set_defaults(func=run)
 
 
@@ -54,16 +54,11 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             str(e).replace("tolerance_", "--tolerance-").replace("_m ", "-m ")
         ) from None
-    paths = [Path(x) for x in args.inputs]
-    names = [p.stem for p in paths]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise InputError(
-            f"several inputs would write {dup[0]}.csv: give inputs with different file names"
-        )
-    tracks = [read_track(p, system_id=args.system_id, allow_truncated=args.allow_truncated)
-              for p in paths]  # all checked first
-    for track in tracks:
+    flights = read_flights(args.inputs, system_id=args.system_id, strict=args.strict)
+    for flight in flights:
+        track = flight.track
+        for w in flight.warnings:
+            print(f"warning: {w}")
         r = revise(
             track, tolerance_m=args.tolerance_m, tolerance_v_m=args.tolerance_v_m, mode=args.mode
         )

@@ -1,0 +1,137 @@
+"""Who may import whom (docs/architecture.md), checked on the source: every import in gcs/,
+function-local ones included, and what ``gcs --help`` really loads."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gcs.app.commands import COMMANDS
+
+GCS = Path(__file__).resolve().parents[1] / "gcs"
+
+#: Layer -> the layers it may import (besides itself and the package root ``gcs``).
+BASE = {"errors"}
+PURE = BASE | {"core"}
+ALLOWED: dict[str, set[str]] = {
+    "errors": set(),
+    "core": BASE,
+    "autopilot": PURE,
+    "record": PURE | {"autopilot"},
+    "revise": PURE,
+    "deconflict": PURE | {"autopilot"},
+    # export consumes deconflict's result types (a plan is what it writes); never the reverse
+    "export": PURE | {"autopilot", "deconflict"},
+    "fly": PURE | {"autopilot", "record", "revise", "deconflict", "export"},
+    "sim": PURE | {"autopilot", "record", "revise", "deconflict", "export"},
+    "app": PURE | {"autopilot", "record", "revise", "deconflict", "export", "fly", "sim"},
+    "cli": PURE | {"app"},
+}
+#: Pure layers: no event loop, no vehicle link, even inside a function.
+NO_IO = ("asyncio", "mavsdk")
+PURE_LAYERS = ("core", "autopilot", "record", "revise", "deconflict", "export")
+#: Loaded on first use only, never when a module is imported.
+HEAVY = ("scipy", "matplotlib", "mavsdk")
+#: May use asyncio in a pure layer: the shared clock (its virtual-time loop *is* an asyncio
+#: loop, shared by fly and sim), and live recording and the scripted pilot until they move
+#: from record/ to fly/.
+EVENT_LOOP_OK = {"core/clock.py", "record/live.py", "record/pilot.py"}
+
+
+def layer_of(module: str) -> str | None:
+    """``gcs.deconflict.detect`` -> ``deconflict``; ``gcs.cli`` -> ``cli``; None: not ours."""
+    parts = module.split(".")
+    if parts[0] != "gcs":
+        return None
+    return parts[1] if len(parts) > 1 else "root"
+
+
+def module_of(path: Path) -> str:
+    """``gcs/deconflict/detect.py`` -> ``gcs.deconflict.detect``; a package's ``__init__``
+    -> the package."""
+    parts = ("gcs", *path.relative_to(GCS).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path: Path) -> list[tuple[int, str, bool]]:
+    """(line, module, at module level) for every import statement in ``path``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    me = module_of(path)
+    package = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    top = {id(n) for n in tree.body}
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                names = [".".join([*base, node.module] if node.module else base)]
+            else:
+                names = [node.module or ""]
+        else:
+            continue
+        out.extend((node.lineno, name, id(node) in top) for name in names)
+    return out
+
+
+SOURCES = sorted(GCS.rglob("*.py"))
+
+
+def test_the_walk_sees_every_package():
+    found = {layer_of(module_of(p)) for p in SOURCES}
+    assert {"core", "record", "revise", "deconflict", "export", "fly", "sim", "app"} <= found
+    assert found - {"root", "cli"} <= set(ALLOWED), "a new package needs a place in the layers"
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(GCS)))
+def test_imports_follow_the_layers(path):
+    rel = str(path.relative_to(GCS))
+    me = layer_of(module_of(path))
+    bad = []
+    for line, module, module_level in imports(path):
+        them = layer_of(module)
+        if them not in (None, "root", me) and them not in ALLOWED.get(me or "", set()):
+            bad.append(f"{rel}:{line}: {me} imports {module}")
+        top = module.split(".")[0]
+        if me in PURE_LAYERS and top in NO_IO and rel not in EVENT_LOOP_OK:
+            bad.append(f"{rel}:{line}: pure layer {me} imports {module}")
+        if module_level and top in HEAVY:
+            bad.append(f"{rel}:{line}: {module} at import time (load it where it is used)")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_checker_catches_a_local_import_across_layers(tmp_path, monkeypatch):
+    fake = tmp_path / "gcs" / "deconflict" / "sneaky.py"
+    fake.parent.mkdir(parents=True)
+    fake.write_text("def f():\n    from gcs.export import bundle\n    import asyncio\n")
+    monkeypatch.setattr(sys.modules[__name__], "GCS", tmp_path / "gcs")
+    with pytest.raises(AssertionError) as exc:
+        test_imports_follow_the_layers(fake)
+    assert "deconflict/sneaky.py:2: deconflict imports gcs.export" in str(exc.value)
+    assert "deconflict/sneaky.py:3: pure layer deconflict imports asyncio" in str(exc.value)
+
+
+def _loaded_by(*argv: str) -> set[str]:
+    """Top-level modules a fresh ``python -m gcs.cli ARGV`` imports."""
+    code = ("import sys, runpy; sys.argv = ['gcs', *sys.argv[1:]]\n"
+            "try:\n    runpy.run_module('gcs.cli', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "print('MODULES', ' '.join(sorted({m.split('.')[0] for m in sys.modules})))")
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         timeout=60, check=True).stdout
+    return set(out.rsplit("MODULES", 1)[1].split())
+
+
+def test_gcs_help_imports_no_workflow():
+    loaded = _loaded_by("--help")
+    assert not loaded & {"numpy", "scipy", "matplotlib", "mavsdk", "asyncio", "pymavlink"}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_a_command_s_help_loads_nothing_heavy(command):
+    assert not _loaded_by(command, "--help") & set(HEAVY)
