@@ -338,7 +338,7 @@ class Autopilot:
                 return fw.refused
         if fw.takeoff_alt_is_amsl:
             floor = self.home_enu_m[2] + s.takeoff_alt_m
-            up = param7_m - self.origin.alt_m if given else floor
+            up = param7_m - self.origin.alt_m if given else floor  # type: ignore[operator]
             if up < floor:
                 self._text(f"Using minimum takeoff altitude: {s.takeoff_alt_m:.2f} m",
                            SEV_WARNING)

@@ -308,7 +308,7 @@ class SimFleet:
                 fw = self.firmwares[i]
                 ap = Autopilot(
                     fw, i + 1, self.homes[i], np.random.default_rng(children[i]),
-                    environment=Environment(**self.environment),
+                    environment=Environment(**self.environment),  # type: ignore[arg-type]
                     ready_after_s=(
                         READY_AFTER_S[fw.name] if self.ready_after_s is None
                         else self.ready_after_s
