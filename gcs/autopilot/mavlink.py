@@ -9,6 +9,7 @@ drop the enum's prefix (``MAV_CMD_NAV_WAYPOINT`` -> ``MAV_CMD.NAV_WAYPOINT``).
 from __future__ import annotations
 
 import enum
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as dialect
 
@@ -31,14 +32,16 @@ __all__ = [
 ]
 
 
-def _int_enum(name: str, prefix: str | None = None) -> type[enum.IntEnum]:
+def _int_enum(name: str, prefix: str | None = None) -> Any:
+    # Typed Any: the members come from the dialect at import time, which a type checker
+    # cannot see (tests/autopilot checks the names gcs uses exist).
     prefix = (name if prefix is None else prefix) + "_"
     members = {
         entry.name.removeprefix(prefix): value
         for value, entry in dialect.enums[name].items()
         if not entry.name.endswith("_ENUM_END")
     }
-    return enum.IntEnum(name, members)  # type: ignore[return-value]
+    return enum.IntEnum(name, members)
 
 
 MAV_CMD = _int_enum("MAV_CMD")

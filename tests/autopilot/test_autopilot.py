@@ -134,3 +134,19 @@ def test_autopilot_package_is_pure():
         names |= {(n.module or "").split(".")[0] for n in ast.walk(tree)
                   if isinstance(n, ast.ImportFrom)}
         assert not names & {"asyncio", "mavsdk", "socket"}, path.name
+
+
+def test_every_enum_member_gcs_names_exists():
+    # The enums are built at import time (a type checker cannot see their members): check
+    # every ``MAV_X.MEMBER`` written anywhere in gcs/ against them.
+    import re
+
+    import gcs.autopilot.mavlink as m
+
+    pattern = re.compile(r"\b(" + "|".join(m.__all__[:-1]) + r")\.([A-Z][A-Z0-9_]*)\b")
+    seen = 0
+    for path in (ROOT / "gcs").rglob("*.py"):
+        for enum_name, member in pattern.findall(path.read_text()):
+            assert hasattr(getattr(m, enum_name), member), f"{path.name}: {enum_name}.{member}"
+            seen += 1
+    assert seen > 20
