@@ -26,8 +26,9 @@ import numpy as np
 from gcs.autopilot import autopilot_for
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.errors import SimError
-from gcs.sim.autopilot import Autopilot, TrueState
+from gcs.sim.autopilot import SimAutopilot
 from gcs.sim.endpoint import UdpLink, VehicleEndpoint
+from gcs.sim.events import TrueState
 from gcs.sim.model import Environment
 
 log = logging.getLogger(__name__)
@@ -118,13 +119,13 @@ class SimVehicle:
         UDP port it streams to (the client listens there).
     home : GeodeticOrigin
         Boot position (lat/lon degrees, AMSL metres).
-    autopilot : Autopilot
+    autopilot : SimAutopilot
         The pure flight logic (for tests that need to look inside).
     faults : Faults
         Fault injection.
     """
 
-    def __init__(self, autopilot: Autopilot, endpoint: VehicleEndpoint, port: int,
+    def __init__(self, autopilot: SimAutopilot, endpoint: VehicleEndpoint, port: int,
                  link: UdpLink, truth: _TruthWriter | None):
         self.autopilot = autopilot
         self.endpoint = endpoint
@@ -306,7 +307,7 @@ class SimFleet:
         try:
             for i in range(self.count):
                 fw = self.firmwares[i]
-                ap = Autopilot(
+                ap = SimAutopilot(
                     fw, i + 1, self.homes[i], np.random.default_rng(children[i]),
                     environment=Environment(**self.environment),  # type: ignore[arg-type]
                     ready_after_s=(

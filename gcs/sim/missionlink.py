@@ -5,7 +5,7 @@ legacy float MISSION_ITEMs) per item -> MISSION_ACK; lost items are re-requested
 :data:`TRANSFER_RETRY_S` wall seconds, and a resent last item gets the ACK again. Download:
 MISSION_REQUEST_LIST -> MISSION_COUNT, MISSION_REQUEST_INT / MISSION_REQUEST -> the item.
 MISSION_CLEAR_ALL and MISSION_SET_CURRENT. Items go to and come from the
-:class:`~gcs.sim.autopilot.Autopilot`, which flies them.
+:class:`~gcs.sim.autopilot.SimAutopilot`, which flies them.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.sim.autopilot import Autopilot
+from gcs.sim.autopilot import SimAutopilot
 from gcs.sim.mission import MissionItem, item_problem
 
 #: Re-request an item after this many wall seconds, give up after this many tries.
@@ -43,7 +43,7 @@ class MissionServer:
 
     Parameters
     ----------
-    autopilot : Autopilot
+    autopilot : SimAutopilot
         Where missions are stored and flown.
     mav : pymavlink MAVLink
         Encoder of the vehicle's link.
@@ -54,7 +54,7 @@ class MissionServer:
     current_msg : callable() -> MISSION_CURRENT message
     """
 
-    def __init__(self, autopilot: Autopilot, mav, send: Callable, text: Callable,
+    def __init__(self, autopilot: SimAutopilot, mav, send: Callable, text: Callable,
                  current_msg: Callable):
         self.ap = autopilot
         self.mav = mav

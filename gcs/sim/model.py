@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs.core.limits import DEFAULT_KINEMATICS
+
 GRAVITY_M_S2 = 9.80665
 
 
@@ -30,16 +32,16 @@ GRAVITY_M_S2 = 9.80665
 class Limits:
     """Speed and acceleration limits of the airframe, SI units.
 
-    Defaults follow PX4's multicopter defaults (``MPC_XY_VEL_MAX``, ``MPC_XY_CRUISE``,
-    ``MPC_Z_VEL_MAX_UP``, ``MPC_Z_VEL_MAX_DN``, ``MPC_ACC_HOR``, ``MPC_LAND_SPEED``).
+    Defaults are :data:`gcs.core.limits.DEFAULT_KINEMATICS` (PX4's multicopter defaults) plus
+    PX4's ``MPC_XY_CRUISE`` and ``MPC_LAND_SPEED``; the autopilot sets them from its parameters.
     """
 
-    speed_h_m_s: float = 12.0
+    speed_h_m_s: float = DEFAULT_KINEMATICS.speed_h_m_s
     cruise_h_m_s: float = 5.0
-    speed_up_m_s: float = 3.0
-    speed_down_m_s: float = 1.5
-    accel_h_m_s2: float = 3.0
-    accel_v_m_s2: float = 3.0
+    speed_up_m_s: float = DEFAULT_KINEMATICS.climb_m_s
+    speed_down_m_s: float = DEFAULT_KINEMATICS.descent_m_s
+    accel_h_m_s2: float = DEFAULT_KINEMATICS.accel_h_m_s2
+    accel_v_m_s2: float = DEFAULT_KINEMATICS.accel_v_m_s2
     land_speed_m_s: float = 0.7
     yaw_rate_rad_s: float = math.radians(90.0)
 

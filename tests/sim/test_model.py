@@ -9,7 +9,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.autopilot import ARDUPILOT, PX4, Mode
 from gcs.core.trajectory import GeodeticOrigin
-from gcs.sim.autopilot import ACCEPTED, TEMPORARILY_REJECTED, Autopilot
+from gcs.sim.autopilot import ACCEPTED, TEMPORARILY_REJECTED
+from gcs.sim.autopilot import SimAutopilot as Autopilot
+from gcs.sim.events import EventKind
 from gcs.sim.mission import MissionItem
 from gcs.sim.model import Environment, Limits, Multicopter, velocity_towards
 
@@ -176,7 +178,7 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
     for _ in range(round(60.0 / DT)):
         ap.step(DT)
         for ev in ap.pop_events():
-            if ev.kind == "reached":
+            if ev.kind is EventKind.REACHED:
                 reached_at[ev.seq] = ap.t_s
         if arrived_at is None and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < 0.5:
             arrived_at = ap.t_s
@@ -200,7 +202,7 @@ def test_rtl_climbs_to_return_altitude_then_lands_home():
                                         HOME.alt_m))
     step_for(ap, 15.0)
     assert ap.body.pos_enu_m[0] == pytest.approx(30.0, abs=0.5)
-    ap.rtl()
+    ap.return_to_launch()
     alts, easts = [], []
     for _ in range(round(90.0 / DT)):
         ap.step(DT)
@@ -221,5 +223,5 @@ def test_low_battery_in_flight_returns_home():
     ap.low_battery()
     events = step_for(ap, 0.1)
     assert ap.mode is Mode.RTL
-    assert any(e.kind == "text" and "battery" in e.text.lower() for e in events)
+    assert any(e.kind is EventKind.TEXT and "battery" in e.text.lower() for e in events)
     assert ap.arm() == ACCEPTED  # still armed: arming again is a no-op

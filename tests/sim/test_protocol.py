@@ -261,7 +261,7 @@ async def test_fault_gps_glitch_moves_reported_not_true_position(base_port_for):
 
 async def test_every_offered_message_can_be_requested(base_port_for):
     async with sim_and_client(base_port_for(1)) as (fleet, c):
-        ids = sorted(fleet.vehicles[0].endpoint._builders)
+        ids = sorted(fleet.vehicles[0].endpoint.telemetry.builders)
         assert len(ids) >= 20
         for msg_id in ids:
             ack = await c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id)

@@ -1,0 +1,290 @@
+"""The simulated autopilot's mission: the stored items and flying them one by one.
+
+:class:`MissionExecutor` keeps the uploaded mission, fence and rally items, the current item
+and the mission speed, and in mission mode turns the current item into a velocity command for
+the airframe: a navigation item is flown in :class:`ItemPhase` steps (go there, descend for a
+land item, hold for the item's time), DO_ items take effect at once. Waypoints with no hold time
+are flown through at the speed the turn onto the next leg allows (see
+:meth:`MissionExecutor.pass_speed_m_s`). Pure: the autopilot calls :meth:`MissionExecutor.step`
+with an explicit ``dt_s``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_MISSION_TYPE
+from gcs.sim.events import Event, EventKind
+from gcs.sim.mission import NAV_COMMANDS, MissionItem, item_target_enu_m
+
+if TYPE_CHECKING:
+    from gcs.sim.autopilot import SimAutopilot
+
+Command = tuple[np.ndarray, float | None]  # (velocity ENU m/s, yaw rad or None)
+
+#: Navigation items after which the vehicle is still going up or on (liftoff is wanted).
+_FLYING_ITEMS = NAV_COMMANDS - {MAV_CMD.NAV_LAND, MAV_CMD.NAV_RETURN_TO_LAUNCH}
+
+
+class ItemPhase(enum.Enum):
+    """Where the executor is in the current item."""
+
+    START = enum.auto()  # not begun: its target is worked out on the next step
+    GO = enum.auto()  # flying to the item's position
+    DESCEND = enum.auto()  # NAV_LAND: over the point, going down
+    HOLD = enum.auto()  # at the point, waiting out the item's hold time
+
+
+class MissionExecutor:
+    """Mission storage and execution for one :class:`~gcs.sim.autopilot.SimAutopilot`."""
+
+    def __init__(self, ap: SimAutopilot):
+        self.ap = ap
+        self.missions: dict[int, list[MissionItem]] = {
+            MAV_MISSION_TYPE.MISSION: [], MAV_MISSION_TYPE.FENCE: [], MAV_MISSION_TYPE.RALLY: [],
+        }
+        self.current = 0
+        self.finished = False
+        #: Speed set by DO_CHANGE_SPEED (item or command), m/s; None: the cruise speed.
+        self.speed_m_s: float | None = None
+        self.phase = ItemPhase.START
+        self._timer_s = 0.0
+        self._target: np.ndarray | None = None
+        self._start = np.zeros(3)
+
+    @property
+    def items(self) -> list[MissionItem]:
+        return self.missions[MAV_MISSION_TYPE.MISSION]
+
+    # --- storage -------------------------------------------------------------------------------
+    def store(self, mission_type: int, items: list[MissionItem]) -> None:
+        """Replace the stored items of one type (after a completed upload)."""
+        if mission_type != MAV_MISSION_TYPE.MISSION:
+            self.missions[mission_type] = list(items)
+            return
+        if self.ap.firmware.home_at_seq0 and items:
+            # ArduPilot keeps home in item 0 and overwrites whatever was uploaded there.
+            items = [self.home_item(), *items[1:]]
+        self.missions[mission_type] = list(items)
+        self.current = 0
+        self.finished = False
+        self.phase = ItemPhase.START
+        self.speed_m_s = None
+        self.ap.emit(Event(EventKind.CURRENT))
+
+    def home_item(self) -> MissionItem:
+        """Home as ArduPilot reports it in item 0: frame 0 (GLOBAL, AMSL), even over
+        MISSION_ITEM_INT."""
+        lat, lon, alt = self.ap.geodetic(self.ap.home_enu_m)
+        return MissionItem(
+            0, MAV_FRAME.GLOBAL, MAV_CMD.NAV_WAYPOINT, 0, 1,
+            0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), alt,
+        )  # fmt: skip
+
+    def for_download(self, mission_type: int) -> list[MissionItem]:
+        """Items as a download returns them (ArduPilot: home in item 0)."""
+        items = self.missions[mission_type]
+        if mission_type == MAV_MISSION_TYPE.MISSION and self.ap.firmware.home_at_seq0:
+            return [self.home_item(), *items[1:]]
+        return items
+
+    # --- progress ------------------------------------------------------------------------------
+    def refusal(self) -> str | None:
+        """Why the mission cannot start now (None: it can)."""
+        if not self.items or (self.ap.firmware.home_at_seq0 and len(self.items) < 2):
+            return "no mission available"
+        return None
+
+    def set_current(self, seq: int) -> None:
+        self.current = seq
+        self.ap.emit(Event(EventKind.CURRENT))
+
+    def jump_to(self, seq: int) -> bool:
+        """MISSION_SET_CURRENT: restart at ``seq``; False if out of range."""
+        if not 0 <= seq < max(len(self.items), 1):
+            return False
+        self.set_current(seq)
+        self.finished = False
+        self.phase = ItemPhase.START
+        return True
+
+    def begin(self, first: int | None) -> bool:
+        """Prepare to fly from ``first`` (or where it stands); False if it is out of range."""
+        if first is not None:
+            if not 0 <= first < len(self.items):
+                return False
+            self.set_current(first)
+        elif self.finished:
+            self.set_current(0)
+        if self.current < self.ap.firmware.first_mission_seq:
+            self.set_current(self.ap.firmware.first_mission_seq)
+        self.finished = False
+        self.phase = ItemPhase.START
+        return True
+
+    def wants_liftoff(self) -> bool:
+        """The current item takes the vehicle (back) into the air."""
+        items = self.items
+        return (not self.finished and 0 <= self.current < len(items)
+                and items[self.current].command in _FLYING_ITEMS)
+
+    # --- flying ---------------------------------------------------------------------------------
+    def step(self, dt_s: float) -> Command:
+        """The velocity command for this step in mission mode."""
+        ap = self.ap
+        items = self.items
+        pos = ap.body.pos_enu_m
+        if self.finished or not 0 <= self.current < len(items):
+            if not self.finished and items:
+                self._finish()
+            if ap.body.landed:
+                return np.zeros(3), None
+            if ap.target_enu_m is None:
+                ap.target_enu_m = ap.stopping_point()
+            return ap.fly_to(ap.target_enu_m), None
+        item = items[self.current]
+        if self.phase is ItemPhase.START:
+            self._begin_item(item, pos)
+        cmd = item.command
+        if cmd == MAV_CMD.DO_CHANGE_SPEED:
+            if item.param2 > 0:
+                self.speed_m_s = min(item.param2, ap.settings.speed_h_m_s)
+            return self._complete(pos)
+        if cmd not in NAV_COMMANDS:
+            return self._complete(pos)  # DO_/CONDITION_ items: take effect at once
+        return self._NAV[cmd](self, item, pos, dt_s) if cmd in self._NAV else (
+            self._waypoint(item, pos, dt_s))
+
+    def _begin_item(self, item: MissionItem, pos: np.ndarray) -> None:
+        cmd = item.command
+        self.phase = ItemPhase.GO
+        self._timer_s = 0.0
+        self._target = item_target_enu_m(item, self.ap.origin, pos)
+        self._start = pos.copy()
+        if cmd == MAV_CMD.NAV_TAKEOFF:
+            self._target[:2] = pos[:2]
+        if cmd == MAV_CMD.NAV_LAND and item.x == 0 and item.y == 0:
+            self._target[2] = pos[2]
+        if cmd in (MAV_CMD.NAV_DELAY, MAV_CMD.NAV_RETURN_TO_LAUNCH):
+            self._target = self.ap.stopping_point()
+        if cmd == MAV_CMD.NAV_RETURN_TO_LAUNCH:
+            self.ap.rtl.start()
+
+    @property
+    def _speed(self) -> float:
+        return self.speed_m_s or self.ap.settings.cruise_h_m_s
+
+    def _takeoff(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
+        assert self._target is not None
+        if pos[2] >= self._target[2] - self.ap.settings.alt_acceptance_m:
+            return self._complete(pos)
+        return self.ap.fly_to(self._target, self._speed), None
+
+    def _delay(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
+        assert self._target is not None
+        self._timer_s += dt_s
+        if self._timer_s >= max(item.param1, 0.0):
+            return self._complete(pos)
+        return self.ap.fly_to(self._target), None
+
+    def _return(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
+        ap = self.ap
+        if ap.body.landed and ap.rtl.landing:
+            return self._complete(pos)
+        if ap.body.landed:
+            return np.zeros(3), None
+        return ap.rtl.velocity()
+
+    def _land(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
+        ap = self.ap
+        target = self._target
+        assert target is not None
+        if self.phase is ItemPhase.GO:
+            if float(np.hypot(*(target[:2] - pos[:2]))) <= 0.5:
+                self.phase = ItemPhase.DESCEND
+                ap.target_enu_m = target.copy()
+            else:
+                level = np.array([target[0], target[1], pos[2]])
+                return ap.fly_to(level, self._speed), ap.yaw_towards(target)
+        if ap.body.landed:
+            return self._complete(pos)
+        return ap.land_velocity(), None
+
+    def _waypoint(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
+        """Waypoint-like items: go there, then hold for the item's time."""
+        ap = self.ap
+        s = ap.settings
+        target = self._target
+        assert target is not None
+        cmd = item.command
+        if self.phase is ItemPhase.GO:
+            radius = s.acceptance_radius_m
+            if cmd == MAV_CMD.NAV_WAYPOINT and item.param2 > 0:
+                radius = item.param2
+            hold_s = item.param1 if cmd in (MAV_CMD.NAV_WAYPOINT, MAV_CMD.NAV_LOITER_TIME) else 0.0
+            if cmd == MAV_CMD.NAV_LOITER_UNLIM:
+                hold_s = math.inf
+            d_h = float(np.hypot(*(target[:2] - pos[:2])))
+            if d_h <= radius and abs(target[2] - pos[2]) <= max(s.alt_acceptance_m, 0.3):
+                if hold_s <= 0:
+                    return self._complete(pos)
+                self.phase = ItemPhase.HOLD
+                self._timer_s = hold_s
+            else:
+                pass_speed = 0.0 if hold_s > 0 else self.pass_speed_m_s(target, self._speed)
+                return ap.fly_to(target, self._speed, pass_speed), ap.yaw_towards(target)
+        if self.phase is ItemPhase.HOLD:
+            self._timer_s -= dt_s
+            if self._timer_s <= 0:
+                return self._complete(pos)
+            return ap.fly_to(target, self._speed), None
+        return np.zeros(3), None
+
+    _NAV: ClassVar[dict[int, Callable[..., Command]]] = {
+        MAV_CMD.NAV_TAKEOFF: _takeoff,
+        MAV_CMD.NAV_DELAY: _delay,
+        MAV_CMD.NAV_RETURN_TO_LAUNCH: _return,
+        MAV_CMD.NAV_LAND: _land,
+    }
+
+    def pass_speed_m_s(self, target: np.ndarray, speed_m_s: float) -> float:
+        """Speed to fly through the current waypoint at: the cosine of the turn onto the next
+        leg times the speed (0 for turns of 90 degrees or more, or when nothing follows)."""
+        prev = self._start
+        for nxt in self.items[self.current + 1:]:
+            if nxt.command == MAV_CMD.DO_CHANGE_SPEED and nxt.param2 > 0:
+                speed_m_s = min(speed_m_s, nxt.param2)
+                continue
+            if nxt.command != MAV_CMD.NAV_WAYPOINT:
+                return 0.0
+            after = item_target_enu_m(nxt, self.ap.origin, target)
+            a, b = (target - prev)[:2], (after - target)[:2]
+            na, nb = float(np.hypot(*a)), float(np.hypot(*b))
+            if na < 0.5 or nb < 0.5:
+                return 0.0
+            return max(0.0, float(a @ b) / (na * nb)) * speed_m_s
+        return 0.0
+
+    def _complete(self, pos: np.ndarray) -> Command:
+        ap = self.ap
+        seq = self.current
+        ap.emit(Event(EventKind.REACHED, seq=seq))
+        self.phase = ItemPhase.START
+        if seq + 1 >= len(self.items):
+            self._finish()
+        else:
+            self.set_current(seq + 1)
+        ap.target_enu_m = pos.copy() if ap.in_air else None
+        return (ap.fly_to(pos) if ap.in_air else np.zeros(3)), None
+
+    def _finish(self) -> None:
+        ap = self.ap
+        self.finished = True
+        ap.text("Mission finished" + (", loitering" if ap.in_air else ""))
+        ap.target_enu_m = ap.stopping_point()
+        ap.emit(Event(EventKind.CURRENT))
