@@ -2,7 +2,7 @@
 
 1. Tick cost of :func:`gcs.fly.separation.assess` (all pairs, look-ahead, levels) for 10, 100
    and 500 vehicles, against a plain per-pair Python loop doing the same maths
-   (:func:`gcs.fly.separation.assess_loop`) measured in the same run. Goal: < 1 ms at 100.
+   (`tests/fly/pairloop.py`) measured in the same run. Goal: < 1 ms at 100.
 2. Telemetry-to-alert latency on the built-in simulator: two simulated vehicles are flown
    towards each other; for every monitor tick we take the time from the position update that
    woke it (MAVSDK callback in the GCS) to the finished assessment, and the time from the first
@@ -17,11 +17,17 @@ from __future__ import annotations
 import argparse
 import asyncio
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from gcs.fly.separation import Thresholds, assess, assess_loop
+from gcs.fly.separation import Thresholds, assess
+
+# The per-pair baseline lives with the tests that check the vectorised maths against it.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.fly.pairloop import assess_loop
 
 
 def _scene(n: int, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -81,7 +87,7 @@ async def bench_latency(speedup: float = 1.0) -> None:
             from gcs.core.trajectory import GeodeticOrigin
 
             mon = Monitor([a, b], GeodeticOrigin(lat0, lon0, alt0), th, fleet.age_s,
-                          fleet.now_s, actions={})
+                          fleet.now_s, policy={})
             lat_ticks: list[float] = []
             alert_at: list[float] = []
             first_seen: list[float] = []

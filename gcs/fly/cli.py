@@ -11,7 +11,7 @@ import asyncio
 import logging
 from pathlib import Path
 
-from gcs.errors import InputError
+from gcs.errors import GcsError, InputError
 
 log = logging.getLogger(__name__)
 
@@ -29,8 +29,9 @@ def _add_connect(p: argparse.ArgumentParser) -> None:
                    help="first UDP port for --sitl (vehicle i on base + i)")
     p.add_argument("--per-endpoint", type=int, default=1,
                    help="vehicles expected on each endpoint (several system ids on one port)")
-    p.add_argument("--time-scale", type=float, default=1.0,
-                   help="vehicle seconds per wall second (the simulator's --speedup; 1 = real)")
+    p.add_argument("--time-scale", type=float, default=None,
+                   help="fix the plan clock at this many vehicle seconds per wall second "
+                        "(default: follow the vehicles' own clocks, time_boot_ms)")
     p.add_argument("--connect-timeout-s", type=float, default=60.0,
                    help="wait this long (wall s) for all vehicles to appear")
 
@@ -100,6 +101,11 @@ def register(subparsers) -> None:
 
 
 def _add_fly_options(p) -> None:
+    p.add_argument("--follow", choices=("trajectory", "mission"), default="trajectory",
+                   help="trajectory: stream the plan as position+velocity setpoints on the "
+                        "shared clock (PX4 offboard / ArduPilot GUIDED), the mission as "
+                        "fallback; mission: fly the uploaded missions in AUTO with speed "
+                        "correction")
     p.add_argument("--takeoff-alt-m", type=float, default=5.0,
                    help="minimum takeoff altitude above home, m")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
@@ -138,7 +144,8 @@ def _fly_options(args, bundle):
                         advisory_ttlos_s=args.advisory_ttlos_s)
     except ValueError as e:
         raise InputError(str(e)) from None
-    return FlyOptions(takeoff_alt_m=args.takeoff_alt_m, end=args.end, actions=actions,
+    return FlyOptions(follow=args.follow, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
+                      actions=actions,
                       thresholds=th, correct_timing=not args.no_timing_correction,
                       speed_policy=SpeedPolicy(threshold_s=args.timing_threshold_s),
                       max_start_offset_m=args.max_start_offset_m)
@@ -146,8 +153,8 @@ def _fly_options(args, bundle):
 
 def _cmd_record(args) -> int:
     from gcs.fly.fleet import Fleet
+    from gcs.fly.recorder import Recording
     from gcs.fly.view import Progress
-    from gcs.record.live import Recording
 
     say = Progress()
 
@@ -169,7 +176,7 @@ def _cmd_record(args) -> int:
 
 
 def _load_route(text: str):
-    from gcs.record.pilot import route_from_text, route_from_track
+    from gcs.fly.pilot import route_from_text, route_from_track
 
     path = Path(text)
     if path.exists():
@@ -183,9 +190,9 @@ def _cmd_pilot(args) -> int:
     import numpy as np
 
     from gcs.fly.fleet import Fleet
+    from gcs.fly.pilot import PilotStyle, fly_route
+    from gcs.fly.recorder import Recording
     from gcs.fly.view import Progress
-    from gcs.record.live import Recording
-    from gcs.record.pilot import PilotStyle, fly_route
 
     say = Progress()
     route = _load_route(args.route)
@@ -198,17 +205,27 @@ def _cmd_pilot(args) -> int:
             if rec:
                 rec.attach(fleet)
             style = PilotStyle(speed_m_s=args.speed_m_s, wobble_m_s=args.wobble_m_s)
+            say(f"flying a {len(route)}-point route on {len(fleet.links)} vehicle(s)")
+            failed: list[str] = []
+
+            async def one(k, link):
+                try:
+                    await fly_route(link, route, sleep=fleet.sleep, style=style,
+                                    rng=np.random.default_rng(args.seed + k),
+                                    rate_hz=min(20.0, 50.0 / fleet.time_scale))
+                except GcsError as e:  # one line for this vehicle; the others fly on
+                    say(f"{e}")
+                    failed.append(link.name)
+
             try:
                 async with asyncio.TaskGroup() as tg:
                     for k, link in enumerate(fleet.links):
-                        tg.create_task(fly_route(
-                            link, route, sleep=fleet.sleep, style=style,
-                            rng=np.random.default_rng(args.seed + k),
-                            rate_hz=min(20.0, 50.0 / fleet.time_scale)))
-                    say(f"flying a {len(route)}-point route on {len(fleet.links)} vehicle(s)")
+                        tg.create_task(one(k, link))
             finally:
                 if rec:
                     rec.close()
+        if failed:
+            raise GcsError(f"vehicle(s) {', '.join(failed)} did not fly the route (see above)")
         say("done")
         return 0
 
@@ -244,7 +261,11 @@ def _cmd_fly(args) -> int:
         for pr in result.pairs:
             say(f"pair {'-'.join(pr['pair'])}: min distance {pr['min_distance_m']} m "
                 f"(normalised {pr['min_normalised_separation']}), worst {pr['worst_level']}")
-        return 0 if result.completed else 1
+        if not result.separation_kept:
+            say("separation was lost (see the report)")
+        if not result.completed:
+            say("not every vehicle finished its plan")
+        return result.exit_code
 
     return asyncio.run(main())
 

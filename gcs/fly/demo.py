@@ -48,8 +48,8 @@ def _example_flights():
             break
     if len(files) >= 2:
         try:
+            from gcs.fly.pilot import route_from_track
             from gcs.record import read_track
-            from gcs.record.pilot import route_from_track
             from gcs.revise import revise
 
             # Fly the shape of the revised flight: the raw one carries the recording's GPS noise.
@@ -108,10 +108,10 @@ async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 1464
     from gcs.export import load_plan_dir
     from gcs.fly.fleet import Fleet
     from gcs.fly.fly import FlyOptions, fly_plan
+    from gcs.fly.pilot import PilotStyle, fly_route
+    from gcs.fly.recorder import Recording
     from gcs.fly.report import write_report
     from gcs.fly.view import LiveView, Progress
-    from gcs.record.live import Recording
-    from gcs.record.pilot import PilotStyle, fly_route
     from gcs.sim import SimFleet
 
     t_wall0 = time.monotonic()

@@ -8,8 +8,12 @@ every link's telemetry tasks in one ``TaskGroup`` owned by the fleet. Leaving th
 on error or on Ctrl-C/cancellation) cancels those tasks and destroys the MAVSDK instances, so
 nothing keeps running.
 
-Time: ``fleet.now_s()`` is the fleet's clock in *vehicle* seconds — wall time multiplied by
-``time_scale`` (the simulator's speedup; 1 for real vehicles), so plans, ages and speeds agree.
+:class:`LinkFleet` is the part that does not know MAVSDK: it runs any :class:`VehicleLink`
+(in-process simulated vehicles in virtual time, in tests) the same way.
+
+Time: ``fleet.now_s()`` is the fleet's clock in *vehicle* seconds. By default it follows the
+vehicles' own clocks (:class:`~gcs.fly.vclock.VehicleClock`), so a simulator at any speedup stays
+on plan; ``time_scale=`` fixes it to that many vehicle seconds per wall second instead.
 """
 
 from __future__ import annotations
@@ -18,7 +22,6 @@ import asyncio
 import contextlib
 import logging
 import threading
-import time
 import weakref
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -26,6 +29,7 @@ from concurrent.futures.thread import _worker
 
 from gcs.errors import InputError, VehicleTimeout
 from gcs.fly.link import MavsdkLink, VehicleLink, autopilot_for
+from gcs.fly.vclock import ScaledClock, VehicleClock
 
 log = logging.getLogger(__name__)
 
@@ -113,7 +117,133 @@ class _RawSink(asyncio.DatagramProtocol):
         self.callback(data)
 
 
-class Fleet:
+class LinkFleet:
+    """Vehicle links, their telemetry tasks, and the fleet clock.
+
+    ``async with LinkFleet(links) as fleet:`` runs every link's :meth:`VehicleLink.run` in one
+    ``TaskGroup`` and waits for the first heartbeat of each; leaving the block cancels them.
+
+    Parameters
+    ----------
+    links : sequence of VehicleLink
+    time_scale : float, optional
+        Fixed vehicle seconds per loop second; None (default): follow the vehicles' clocks.
+    heartbeat_timeout_s : float
+        A vehicle whose heartbeats stop for this long (vehicle seconds) is shown as lost.
+    progress : callable, optional
+        ``progress(text)`` for long waits.
+    """
+
+    def __init__(self, links: Sequence[VehicleLink] = (), *, time_scale: float | None = None,
+                 heartbeat_timeout_s: float = 2.5,
+                 progress: Callable[[str], None] | None = None):
+        if time_scale is not None and not time_scale > 0:
+            raise InputError(f"--time-scale must be > 0, got {time_scale}")
+        self.links: list[VehicleLink] = list(links)
+        self.fixed_scale = time_scale
+        self.heartbeat_timeout_s = heartbeat_timeout_s
+        self.progress = progress or (lambda text: None)
+        self._stack = contextlib.AsyncExitStack()
+        self._tasks: list[asyncio.Task] = []
+        self.clock: VehicleClock | ScaledClock | None = None
+
+    # ---- clock -------------------------------------------------------------------------
+
+    def _clock(self) -> VehicleClock | ScaledClock:
+        if self.clock is None:
+            self.clock = ScaledClock(self.fixed_scale) if self.fixed_scale is not None \
+                else VehicleClock([x.state for x in self.links])
+        return self.clock
+
+    @property
+    def time_scale(self) -> float:
+        """Vehicle seconds per loop second, as measured (or as fixed)."""
+        return self._clock().rate()
+
+    def now_s(self) -> float:
+        """Fleet clock, vehicle seconds since the fleet opened (or since :meth:`zero_clock`)."""
+        return self._clock().now_s()
+
+    def zero_clock(self) -> None:
+        """Make now t = 0 of the fleet clock (the plan's common start)."""
+        self._clock().zero()
+
+    def age_s(self, stamp: float) -> float:
+        """Age in vehicle seconds of a loop-clock stamp."""
+        return self._clock().age_s(stamp)
+
+    async def sleep(self, vehicle_s: float) -> None:
+        await self._clock().sleep(vehicle_s)
+
+    def __getitem__(self, k: int) -> VehicleLink:
+        return self.links[k]
+
+    def __len__(self) -> int:
+        return len(self.links)
+
+    def by_name(self, name: str) -> VehicleLink:
+        for link in self.links:
+            if link.name == name:
+                return link
+        raise KeyError(name)
+
+    def links_by_endpoint(self) -> dict[int, list[VehicleLink]]:
+        """Links grouped by the index of the endpoint they were found on (0 if not known)."""
+        out: dict[int, list[VehicleLink]] = {}
+        for link in self.links:
+            out.setdefault(int(getattr(link, "endpoint", 0)), []).append(link)
+        return out
+
+    # ---- lifecycle ---------------------------------------------------------------------
+
+    async def __aenter__(self):
+        try:
+            await self._open()
+        except BaseException:
+            await self._stack.aclose()
+            raise
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self._stack.aclose()
+
+    async def _open(self) -> None:
+        await self._run_links()
+
+    async def _run_links(self) -> None:
+        tg = asyncio.TaskGroup()
+        await self._stack.enter_async_context(tg)
+        # Registered after the group is entered, so it runs first on exit: the link tasks are
+        # endless by design, the group would otherwise wait for them forever.
+        self._stack.callback(self._cancel_tasks)
+        for link in self.links:
+            self._tasks.append(tg.create_task(link.run(self.heartbeat_timeout_s),
+                                              name=f"link-{link.name}"))
+        self._clock()
+        await self.wait_for(lambda: all(x.state.link_alive for x in self.links),
+                            what="first heartbeat from every vehicle", timeout_s=10.0)
+
+    def _cancel_tasks(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+
+    # ---- waiting -----------------------------------------------------------------------
+
+    async def wait_for(self, predicate: Callable[[], bool], *, what: str, timeout_s: float,
+                       poll_s: float = 0.05, vehicle: str = "fleet") -> None:
+        """Wait (loop ``timeout_s``) until ``predicate()`` holds, else :class:`VehicleTimeout`."""
+        try:
+            async with asyncio.timeout(timeout_s):
+                # The state is written by the link tasks; polling it is simpler than an Event
+                # per predicate and costs nothing at this rate.
+                while not predicate():  # noqa: ASYNC110
+                    await asyncio.sleep(poll_s)
+        except TimeoutError:
+            raise VehicleTimeout(vehicle, f"{what}: not reached within {timeout_s:g} s") \
+                from None
+
+
+class Fleet(LinkFleet):
     """A set of vehicles reached through MAVSDK, with their live state.
 
     Parameters
@@ -125,8 +255,8 @@ class Fleet:
         system ids).
     names : sequence of str, optional
         Vehicle names in fleet order; default ``v<system id>``.
-    time_scale : float
-        Vehicle seconds per wall second (simulator speedup).
+    time_scale : float, optional
+        Fixed vehicle seconds per wall second; None (default): follow the vehicles' clocks.
     heartbeat_timeout_s : float
         A vehicle whose heartbeats stop for this long (vehicle seconds) is shown as lost.
     discover_timeout_s : float
@@ -144,13 +274,15 @@ class Fleet:
         *,
         per_endpoint: int | Sequence[int] = 1,
         names: Sequence[str] | None = None,
-        time_scale: float = 1.0,
+        time_scale: float | None = None,
         heartbeat_timeout_s: float = 2.5,
         discover_timeout_s: float = 60.0,
         command_timeout_s: float = 5.0,
         raw_sink: Callable[[int, bytes], None] | None = None,
         progress: Callable[[str], None] | None = None,
     ):
+        super().__init__(time_scale=time_scale, heartbeat_timeout_s=heartbeat_timeout_s,
+                         progress=progress)
         if not endpoints:
             raise InputError("no vehicle endpoints given (use --connect URL... or --sitl N)")
         self.endpoints = list(endpoints)
@@ -163,54 +295,9 @@ class Fleet:
         if self.names is not None and len(self.names) != sum(counts):
             raise InputError(
                 f"{len(self.names)} vehicle names for {sum(counts)} expected vehicles")
-        self.time_scale = float(time_scale)
-        self.heartbeat_timeout_s = heartbeat_timeout_s
         self.discover_timeout_s = discover_timeout_s
         self.command_timeout_s = command_timeout_s
         self.raw_sink = raw_sink
-        self.progress = progress or (lambda text: None)
-        self.links: list[VehicleLink] = []
-        self._stack = contextlib.AsyncExitStack()
-        self._tasks: list[asyncio.Task] = []
-        self._t0 = time.monotonic()
-
-    # ---- clock -------------------------------------------------------------------------
-
-    def now_s(self) -> float:
-        """Fleet clock, vehicle seconds since the fleet opened."""
-        return (time.monotonic() - self._t0) * self.time_scale
-
-    def age_s(self, wall_stamp: float) -> float:
-        """Age in vehicle seconds of a ``time.monotonic()`` stamp."""
-        return (time.monotonic() - wall_stamp) * self.time_scale
-
-    async def sleep(self, vehicle_s: float) -> None:
-        await asyncio.sleep(vehicle_s / self.time_scale)
-
-    def __getitem__(self, k: int) -> VehicleLink:
-        return self.links[k]
-
-    def __len__(self) -> int:
-        return len(self.links)
-
-    def by_name(self, name: str) -> VehicleLink:
-        for link in self.links:
-            if link.name == name:
-                return link
-        raise KeyError(name)
-
-    # ---- lifecycle ---------------------------------------------------------------------
-
-    async def __aenter__(self) -> Fleet:
-        try:
-            await self._open()
-        except BaseException:
-            await self._stack.aclose()
-            raise
-        return self
-
-    async def __aexit__(self, *exc) -> None:
-        await self._stack.aclose()
 
     async def _open(self) -> None:
         from mavsdk.asyncio import (
@@ -255,22 +342,10 @@ class Fleet:
         found = await self._discover(instances)
         for idx, (k, sysid, system, kind) in enumerate(found):
             name = self.names[idx] if self.names else f"v{sysid}"
-            link = MavsdkLink(system, name, sysid, autopilot_for(kind),
-                              command_timeout_s=self.command_timeout_s,
-                              time_scale=self.time_scale)
-            link.endpoint = self.endpoints[k]
-            self.links.append(link)
-
-        tg = asyncio.TaskGroup()
-        await self._stack.enter_async_context(tg)
-        # Registered after the group is entered, so it runs first on exit: the link tasks are
-        # endless by design, the group would otherwise wait for them forever.
-        self._stack.callback(self._cancel_tasks)
-        for link in self.links:
-            self._tasks.append(tg.create_task(link.run(self.heartbeat_timeout_s),
-                                              name=f"link-{link.name}"))
-        await self.wait_for(lambda: all(x.state.link_alive for x in self.links),
-                            what="first heartbeat from every vehicle", timeout_s=10.0)
+            self.links.append(MavsdkLink(system, name, sysid, autopilot_for(kind), endpoint=k,
+                                         command_timeout_s=self.command_timeout_s,
+                                         time_scale=self.fixed_scale or 1.0))
+        await self._run_links()
 
     async def _let_calls_finish(self, timeout_s: float = 5.0) -> None:
         try:
@@ -279,10 +354,6 @@ class Fleet:
                     await asyncio.sleep(0.05)
         except TimeoutError:
             log.info("fleet: %d MAVSDK call(s) still running at close", self._executor.in_flight)
-
-    def _cancel_tasks(self) -> None:
-        for t in self._tasks:
-            t.cancel()
 
     async def _discover(self, instances) -> list[tuple[int, int, object, str]]:
         """Wait until every endpoint shows its expected number of autopilots."""
@@ -320,30 +391,3 @@ class Fleet:
                 s, kind = seen[k][sysid]
                 out.append((k, sysid, s, kind))
         return out
-
-    # ---- waiting -----------------------------------------------------------------------
-
-    async def wait_for(self, predicate: Callable[[], bool], *, what: str, timeout_s: float,
-                       poll_s: float = 0.05, vehicle: str = "fleet") -> None:
-        """Wait (wall ``timeout_s``) until ``predicate()`` holds, else :class:`VehicleTimeout`."""
-        try:
-            async with asyncio.timeout(timeout_s):
-                # The state is written by the link tasks; polling it is simpler than an Event
-                # per predicate and costs nothing at this rate.
-                while not predicate():  # noqa: ASYNC110
-                    await asyncio.sleep(poll_s)
-        except TimeoutError:
-            raise VehicleTimeout(vehicle, f"{what}: not reached within {timeout_s:g} s") \
-                from None
-
-    async def gather(self, fn: Callable[[VehicleLink], object], *, limit: int = 8) -> list:
-        """Run ``fn(link)`` for every vehicle concurrently (at most ``limit`` at once)."""
-        sem = asyncio.Semaphore(limit)
-
-        async def one(link):
-            async with sem:
-                return await fn(link)
-
-        async with asyncio.TaskGroup() as tg:
-            tasks = [tg.create_task(one(link)) for link in self.links]
-        return [t.result() for t in tasks]

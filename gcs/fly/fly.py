@@ -1,23 +1,37 @@
-"""Fly a plan together: upload -> take off all -> common start -> monitor -> land -> report.
+"""Fly a plan together: check, upload, ready, take off, common start, fly, land, report.
 
-The mission semantics are those of the plan folder contract: every vehicle's mission is
-uploaded and verified first; then all are armed and take off over their first point; once all
-are airborne at their takeoff altitude, one common instant becomes t = 0 of the plan's shared
-clock, and every vehicle gets "current item = start_seq" and "start mission" at that instant, so
-each leg's DO_CHANGE_SPEED reproduces the planned timing.
+:class:`Flight` does it, one method per phase:
 
-While flying, two loops run in the flight's TaskGroup:
+1. :meth:`Flight.check`: every vehicle has a position and stands at its plan's first point.
+2. :meth:`Flight.upload`: each vehicle's mission, quantised to what its autopilot stores, is
+   uploaded and read back exactly (it is the fallback in trajectory mode).
+3. :meth:`Flight.ready`: wait, with progress and a deadline, until every vehicle is armable.
+4. :meth:`Flight.takeoff`: arm and take off all over their first points; wait until airborne.
+5. :meth:`Flight.start`: one common instant becomes t = 0 of the plan's shared clock.
+6. :meth:`Flight.fly`: each vehicle follows its plan (below), the separation monitor runs on
+   every telemetry tick, conformance at ``conformance_hz``; ends when every vehicle has
+   finished, or at the deadline.
+7. :meth:`Flight.land_all`: whatever is still in the air lands (or returns).
+8. :meth:`Flight.result`: the :class:`FlightResult`.
 
-- the separation :class:`~gcs.fly.monitor.Monitor` on every telemetry tick (holds and resumes
-  give-way vehicles on critical alerts by default);
-- conformance at ``conformance_hz``: each vehicle's along-track timing error and cross-track
-  error against its planned track, with a speed command when it is behind or ahead beyond the
-  threshold (and back to the plan's speed once within the release band). A vehicle the monitor
-  held has its schedule shifted by the time it held, so it does not race to catch up into the
-  conflict it just avoided.
+Two ways to follow the plan (``follow``):
 
-The flight ends when every vehicle has finished its mission and is on the ground (or
-disarmed), or on the deadline; then all still-flying vehicles are sent to land/RTL.
+- ``trajectory``: gcs plays each planned trajectory as position + velocity setpoints at
+  ``setpoint_hz`` on the shared clock (PX4 offboard, ArduPilot GUIDED, through MAVSDK Offboard).
+  A hold freezes that vehicle's plan time. A vehicle whose link drops is left to its autopilot's
+  setpoint-loss failsafe and, once its link is back, flies the rest of its uploaded mission
+  (the fallback) while the others go on.
+- ``mission``: the uploaded missions in AUTO; every vehicle gets "current item = start_seq" and
+  "start mission" at t = 0, each leg's DO_CHANGE_SPEED gives the planned timing, and the
+  conformance loop sends a speed command (checked by its COMMAND_ACK) when a vehicle is behind or
+  ahead beyond the threshold.
+
+A vehicle the monitor held has its schedule shifted by the time it held, so it does not race to
+catch up into the conflict it just avoided.
+
+Failures: anything that goes wrong after a vehicle has left the ground lands the vehicles in the
+air and raises :class:`FlightAborted` naming the vehicle (one line, exit 2) — never a raw
+exception group.
 """
 
 from __future__ import annotations
@@ -25,21 +39,30 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.core.trajectory import geodetic_to_enu
-from gcs.errors import GcsError, InputError, VehicleError
+from gcs.core.limits import TAKEOFF_ALT_M, is_airborne
+from gcs.core.trajectory import enu_to_geodetic, geodetic_to_enu
+from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
+from gcs.export.mission import mission_items
 from gcs.fly.conformance import SpeedPolicy, conformance, speed_correction
-from gcs.fly.fleet import Fleet
+from gcs.fly.intent import PlanIntent
+from gcs.fly.link import VehicleLink
 from gcs.fly.monitor import Monitor
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
 
 log = logging.getLogger(__name__)
+
+FOLLOW_MODES = ("trajectory", "mission")
+
+
+class FlightAborted(VehicleError):
+    """The flight could not go on; the vehicles in the air were landed or held."""
 
 
 @dataclass
@@ -48,21 +71,26 @@ class FlyOptions:
 
     Parameters
     ----------
+    follow : str
+        ``"trajectory"`` (setpoints on the shared clock; missions where a vehicle cannot follow
+        setpoints) or ``"mission"`` (the uploaded missions in AUTO with speed correction).
     takeoff_alt_m : float
         Minimum takeoff altitude above home, metres (the mission may ask for more).
     end : str
-        ``"land"`` or ``"rtl"`` at the end of each mission.
+        ``"land"`` or ``"rtl"`` at the end of each plan.
     actions : dict Level -> str
         Monitor actions per alert level.
     thresholds : Thresholds or None
         Monitor thresholds; None = defaults with the plan's H and V.
     speed_policy : SpeedPolicy
-        Timing correction; ``correct_timing=False`` disables speed commands.
-    conformance_hz : float
-        Conformance checks per vehicle-second.
+        Timing correction in mission mode; ``correct_timing=False`` disables speed commands.
+    conformance_hz, setpoint_hz : float
+        Conformance checks / setpoints per vehicle second.
+    ready_timeout_s : float
+        Deadline for every vehicle to become armable, wall seconds.
     airborne_timeout_s, finish_margin_s : float
         Deadlines in vehicle seconds: for every vehicle to be airborne; beyond the plan's
-        duration for every mission to finish.
+        duration for every vehicle to finish.
     upload_concurrency : int
     resume_clear_s : float
         Clear time before a held vehicle resumes, vehicle seconds.
@@ -70,14 +98,12 @@ class FlyOptions:
         Refuse to fly when a vehicle stands further than this from its plan's first point,
         metres (the takeoff is over where it stands).
     use_intent : bool
-        Let a critical alert that comes only from the straight-line look-ahead pass without
-        action when both vehicles are within ``intent_cross_track_m`` (m) and
-        ``intent_timing_s`` (s) of their plans and the plans, followed from where the vehicles
-        really are, keep them ``intent_margin`` times the cylinder apart over the look-ahead
-        (planned turns otherwise look like conflicts).
+        Give the monitor the plans' intent (see :mod:`gcs.fly.intent`) with the conformance
+        bounds ``intent_cross_track_m`` (m), ``intent_timing_s`` (s) and ``intent_margin``.
     """
 
-    takeoff_alt_m: float = 5.0
+    follow: str = "trajectory"
+    takeoff_alt_m: float = TAKEOFF_ALT_M
     end: str = "land"
     actions: dict = field(default_factory=lambda: {Level.ADVISORY: "log", Level.WARNING: "log",
                                                    Level.CRITICAL: "hold"})
@@ -85,6 +111,8 @@ class FlyOptions:
     speed_policy: SpeedPolicy = field(default_factory=SpeedPolicy)
     correct_timing: bool = True
     conformance_hz: float = 4.0
+    setpoint_hz: float = 20.0
+    ready_timeout_s: float = 120.0
     airborne_timeout_s: float = 60.0
     finish_margin_s: float = 60.0
     upload_concurrency: int = 4
@@ -95,6 +123,13 @@ class FlyOptions:
     intent_timing_s: float = 1.5
     intent_margin: float = 1.2
 
+    def __post_init__(self) -> None:
+        if self.follow not in FOLLOW_MODES:
+            raise InputError(f"--follow must be one of {', '.join(FOLLOW_MODES)}, "
+                             f"got {self.follow!r}")
+        if self.end not in ("land", "rtl"):
+            raise InputError(f"--end must be land or rtl, got {self.end!r}")
+
 
 @dataclass
 class VehicleRecord:
@@ -103,16 +138,18 @@ class VehicleRecord:
     name: str
     system_id: int
     autopilot: str
+    follow: str = "mission"
     timing_error_s: list = field(default_factory=list)  # (t_s, err_s, cross_m)
     speed_commands: list = field(default_factory=list)  # (t_s, speed_m_s or None)
     track: list = field(default_factory=list)  # (t_s, e, n, u) telemetry
     schedule_shift_s: float = 0.0
     finished: bool = False
+    fell_back_at_s: float | None = None
 
 
 @dataclass
 class FlightResult:
-    """Outcome of :func:`fly_plan`; :mod:`gcs.fly.report` writes it out."""
+    """Outcome of a :class:`Flight`; :mod:`gcs.fly.report` writes it out."""
 
     vehicles: list[VehicleRecord]
     pairs: list[dict]
@@ -125,6 +162,18 @@ class FlightResult:
     truth_pairs: list[dict] | None = None
     truth_tracks: dict | None = None
     events: list = field(default_factory=list)
+
+    @property
+    def separation_kept(self) -> bool:
+        """No pair entered the protected cylinder (by truth when there is one)."""
+        basis = self.truth_pairs if self.truth_pairs else self.pairs
+        return all(p["min_normalised_separation"] is None or p["min_normalised_separation"] >= 1.0
+                   for p in basis)
+
+    @property
+    def exit_code(self) -> int:
+        """0: every vehicle finished and separation was kept; 1 otherwise."""
+        return 0 if self.completed and self.separation_kept else 1
 
 
 class TruthTracker:
@@ -164,32 +213,43 @@ class TruthTracker:
                 for k, (a, b) in enumerate(zip(*self.iu, strict=True))]
 
 
-async def _all(fleet_links, fn, *, limit: int = 16):
-    sem = asyncio.Semaphore(limit)
+async def each(links: Sequence[VehicleLink], fn: Callable[[VehicleLink], Awaitable], *,
+               limit: int = 16) -> list:
+    """Run ``fn(link)`` for every link concurrently; on failure raise one error naming the vehicle.
 
-    async def one(link):
+    Every vehicle is tried; exceptions are not grouped: one failure is raised as it is, several
+    as one :class:`VehicleError` naming each vehicle (the first one's reason in the message).
+    """
+    sem = asyncio.Semaphore(limit)
+    errors: dict[int, BaseException] = {}
+    results: dict[int, object] = {}
+
+    async def one(k: int, link: VehicleLink) -> None:
         async with sem:
-            return await fn(link)
+            try:
+                results[k] = await fn(link)
+            except Exception as e:  # collected, raised below as one error
+                errors[k] = e
 
     async with asyncio.TaskGroup() as tg:
-        tasks = [tg.create_task(one(link)) for link in fleet_links]
-    return [t.result() for t in tasks]
+        for k, link in enumerate(links):
+            tg.create_task(one(k, link))
+    if errors:
+        ks = sorted(errors)
+        first = errors[ks[0]]
+        if len(ks) == 1:
+            raise first
+        names = ", ".join(links[k].name for k in ks)
+        raise VehicleError(names, f"{len(ks)} vehicles failed; first: {first}") from first
+    return [results[k] for k in range(len(links))]
 
 
-async def fly_plan(
-    fleet: Fleet,
-    bundle,
-    options: FlyOptions | None = None,
-    *,
-    progress: Callable[[str], None] | None = None,
-    on_tick: Callable | None = None,
-    truth: Callable[[], np.ndarray] | None = None,
-) -> FlightResult:
-    """Fly a loaded plan (``gcs.export.load_plan_dir``) on a connected fleet.
+class Flight:
+    """One flight of a loaded plan on a connected fleet (see module docstring).
 
     Parameters
     ----------
-    fleet : Fleet
+    fleet : LinkFleet
         Connected; vehicle k flies plan vehicle k.
     bundle : PlanBundle
         ``.vehicles`` (name, track, priority), ``.separation_h_m``, ``.separation_v_m``.
@@ -197,307 +257,480 @@ async def fly_plan(
     progress : callable, optional
         ``progress(text)`` for phases and long waits.
     on_tick : callable, optional
-        ``on_tick(assessment, flight)`` after every monitor tick (the live view).
+        ``on_tick(assessment, ctx)`` after every monitor tick (the live view).
     truth : callable, optional
         Returns true ENU positions (N, 3) in the plan's frame, for the truth statistics.
-
-    Returns
-    -------
-    FlightResult
     """
-    from gcs.export import mission_items
 
-    opt = options or FlyOptions()
-    say = progress or (lambda text: None)
-    planned = list(bundle.vehicles)
-    links = list(fleet.links)
-    if len(links) != len(planned):
-        raise InputError(f"the plan has {len(planned)} vehicles but {len(links)} are connected "
-                         "(vehicle k of the plan flies on the k-th endpoint)")
-    for link, pv in zip(links, planned, strict=True):
-        link.name = pv.name
-    names = [pv.name for pv in planned]
-    origin = planned[0].track.origin
-    H, V = bundle.separation_h_m, bundle.separation_v_m
-    th = opt.thresholds or Thresholds(separation_h_m=H, separation_v_m=V)
-    rank = np.argsort(np.argsort([getattr(pv, "priority", k) for k, pv in enumerate(planned)]))
+    def __init__(self, fleet, bundle, options: FlyOptions | None = None, *,
+                 progress: Callable[[str], None] | None = None,
+                 on_tick: Callable | None = None,
+                 truth: Callable[[], np.ndarray] | None = None):
+        self.fleet = fleet
+        self.opt = options or FlyOptions()
+        self.say = progress or (lambda text: None)
+        self.on_tick = on_tick
+        self.truth = truth
+        self.planned = list(bundle.vehicles)
+        self.links: list[VehicleLink] = list(fleet.links)
+        if len(self.links) != len(self.planned):
+            raise InputError(f"the plan has {len(self.planned)} vehicles but {len(self.links)} "
+                             "are connected (vehicle k of the plan flies on the k-th endpoint)")
+        for link, pv in zip(self.links, self.planned, strict=True):
+            link.name = pv.name
+        self.names = [pv.name for pv in self.planned]
+        self.origin = self.planned[0].track.origin
+        self.plans = [pv.track.in_frame(self.origin) for pv in self.planned]
+        self.H, self.V = bundle.separation_h_m, bundle.separation_v_m
+        self.th = self.opt.thresholds or Thresholds(separation_h_m=self.H,
+                                                    separation_v_m=self.V)
+        self.rank = np.argsort(np.argsort(
+            [getattr(pv, "priority", k) for k, pv in enumerate(self.planned)]))
+        self.records = [VehicleRecord(pv.name, link.system_id, link.autopilot.name)
+                        for link, pv in zip(self.links, self.planned, strict=True)]
+        self.missions: list = []
+        self.items: list = []
+        self.takeoff_alt_m: list[float] = []
+        self.following = [False] * len(self.links)  # trajectory mode, per vehicle
+        self.end_s = max(p.end_s for p in self.plans)
+        self.completed = False
+        self._t_start_s: float | None = None
+        self._held_at: dict[int, float] = {}
+        self._escape_alt: dict[int, float] = {}
+        self._tg: asyncio.TaskGroup | None = None
+        self._landing_started = False
+        self.monitor: Monitor | None = None
+        self.truth_tracker: TruthTracker | None = None
 
-    # ---- are the vehicles where their plans start? ----------------------------------------
-    await fleet.wait_for(lambda: all(math.isfinite(x.state.lat_deg) for x in links),
-                         what="a position from every vehicle", timeout_s=30.0)
-    for link, pv in zip(links, planned, strict=True):
-        st = link.state
-        here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, pv.track.origin)
-        off_m = float(np.hypot(*(here[:2] - pv.track.enu_m[0][:2])))
-        if off_m > opt.max_start_offset_m:
-            raise VehicleError(link.name, f"stands {off_m:.0f} m from the start of its plan "
-                                          f"(limit {opt.max_start_offset_m:g} m): wrong vehicle "
-                                          "order or plan? (vehicle k flies plan vehicle k)")
+    # ---- time ----------------------------------------------------------------------------
 
-    # ---- missions ------------------------------------------------------------------------
-    missions, items = [], []
-    for link, pv in zip(links, planned, strict=True):
-        m = mission_items(pv.track, autopilot=link.autopilot.name,
-                          takeoff_alt_m=opt.takeoff_alt_m, end=opt.end)
-        missions.append(m)
-        items.append(to_link_items(m))
-    say(f"uploading {len(links)} missions")
-    await upload_all(links, items, concurrency=opt.upload_concurrency, progress=say)
+    def clock_s(self) -> float:
+        """Shared plan clock: vehicle seconds since the common start (0 before it)."""
+        return 0.0 if self._t_start_s is None else self.fleet.now_s()
 
-    records = [VehicleRecord(pv.name, link.system_id, link.autopilot.name)
-               for link, pv in zip(links, planned, strict=True)]
-    takeoff_alt = [float(m.items[m.takeoff_seq].z) for m in missions]
+    def plan_time_s(self, k: int) -> float:
+        """Where on its plan vehicle ``k`` should be now (its holds shift its schedule)."""
+        t = self.clock_s() - self.records[k].schedule_shift_s
+        if k in self._held_at:
+            t -= self.clock_s() - self._held_at[k]
+        return t
 
-    # ---- take off all --------------------------------------------------------------------
-    say("arming and taking off")
+    def position(self, k: int) -> np.ndarray:
+        st = self.links[k].state
+        return geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, self.origin)
 
-    async def up(link):
-        k = links.index(link)
-        await link.arm()
-        await link.takeoff(takeoff_alt[k])
+    # ---- the phases ------------------------------------------------------------------------
 
-    await _all(links, up)
-    await fleet.wait_for(
-        lambda: all(link.state.in_air and link.state.rel_alt_m >= 0.9 * takeoff_alt[k]
-                    for k, link in enumerate(links)),
-        what="all vehicles airborne at takeoff altitude",
-        timeout_s=opt.airborne_timeout_s / fleet.time_scale)
-    # Let the climb settle: the takeoff mode holds once at altitude.
-    await fleet.sleep(1.0)
-    say("all airborne: common start")
+    async def run(self) -> FlightResult:
+        """All phases in order; returns the result (a failure in the air raises FlightAborted)."""
+        await self.check()
+        await self.upload()
+        await self.ready()
+        try:
+            await self.takeoff()
+            await self.start()
+            await self.fly()
+        except GcsError as e:
+            await self._abort(e)
+        await self.land_all()
+        return self.result()
 
-    # ---- common start ---------------------------------------------------------------------
-    await _all(links, lambda link: link.set_current_item(missions[links.index(link)].start_seq))
-    t_start = fleet.now_s()
-    await _all(links, lambda link: link.start_mission())
+    async def check(self) -> None:
+        """Every vehicle has a position and stands where its plan starts."""
+        await self.fleet.wait_for(lambda: all(x.state.has_position for x in self.links),
+                                  what="a position from every vehicle", timeout_s=30.0)
+        for k, link in enumerate(self.links):
+            off_m = float(np.hypot(*(self.position(k)[:2] - self.plans[k].enu_m[0][:2])))
+            if off_m > self.opt.max_start_offset_m:
+                raise VehicleError(
+                    link.name, f"stands {off_m:.0f} m from the start of its plan (limit "
+                               f"{self.opt.max_start_offset_m:g} m): wrong vehicle order or "
+                               "plan? (vehicle k flies plan vehicle k)")
 
-    def clock_s() -> float:
-        return fleet.now_s() - t_start
+    async def upload(self) -> None:
+        """Encode, quantise, upload and verify every vehicle's mission."""
+        for link, pv in zip(self.links, self.planned, strict=True):
+            m = mission_items(pv.track, autopilot=link.autopilot.name,
+                              takeoff_alt_m=self.opt.takeoff_alt_m, end=self.opt.end)
+            self.missions.append(m)
+            self.items.append(to_link_items(m, link.autopilot))
+        self.takeoff_alt_m = [float(m.items[m.takeoff_seq].z) for m in self.missions]
+        self.say(f"uploading {len(self.links)} missions")
+        await upload_all(self.links, self.items, concurrency=self.opt.upload_concurrency,
+                         progress=self.say)
 
-    monitor = Monitor(links, origin, th, fleet.age_s, clock_s, actions=dict(opt.actions),
-                      rank=rank, resume_clear_s=opt.resume_clear_s)
-    end_s = max(pv.track.end_s for pv in planned)
-    held_at: dict[int, float] = {}
-    pending: set[asyncio.Task] = set()
-    result_holder: dict = {}
+    async def ready(self) -> None:
+        """Wait until every vehicle reports itself armable (position fix, home, pre-arm)."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.opt.ready_timeout_s
+        last_say = -math.inf
+        while True:
+            waiting = [x for x in self.links if not (x.state.health_ok and x.state.link_alive)]
+            if not waiting:
+                break
+            now = loop.time()
+            if now >= deadline:
+                w = waiting[0]
+                raise VehicleTimeout(
+                    ", ".join(x.name for x in waiting),
+                    f"not armable within {self.opt.ready_timeout_s:g} s "
+                    f"({w.name}: {w.state.health_note})")
+            if now - last_say >= 5.0:
+                last_say = now
+                self.say("waiting until armable: " + ", ".join(
+                    f"{x.name} ({x.state.health_note})" for x in waiting))
+            await asyncio.sleep(0.2)
+        self.say(f"all {len(self.links)} vehicles armable")
 
-    async with asyncio.TaskGroup() as tg:
+    def _airborne(self, k: int) -> bool:
+        st = self.links[k].state
+        return is_airborne(st.in_air, st.rel_alt_m, self.takeoff_alt_m[k])
 
-        def spawn(coro, what):
-            async def guarded():
-                try:
-                    await coro
-                except GcsError as e:
-                    monitor.log.append({"t_s": round(clock_s(), 2), "kind": "error",
-                                        "what": what, "error": str(e)})
-                    log.warning("%s: %s", what, e)
+    async def takeoff(self) -> None:
+        """Arm and take off every vehicle; wait until all are airborne at takeoff height."""
+        self.say("arming and taking off")
 
-            t = tg.create_task(guarded())
-            pending.add(t)
-            t.add_done_callback(pending.discard)
+        async def up(link: VehicleLink) -> None:
+            k = self.links.index(link)
+            await link.arm()
+            await link.takeoff(self.takeoff_alt_m[k])
 
-        def do_hold(v):
-            held_at[v] = clock_s()
-            spawn(links[v].pause_mission(), f"hold {names[v]}")
+        await each(self.links, up)
+        await self.fleet.wait_for(
+            lambda: all(self._airborne(k) for k in range(len(self.links))),
+            what="all vehicles airborne at takeoff altitude",
+            timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
+        # Let the climb settle: the takeoff mode holds once at altitude.
+        await self.fleet.sleep(1.0)
+        self.say("all airborne: common start")
 
-        def do_resume(v):
-            if v in held_at:
-                records[v].schedule_shift_s += clock_s() - held_at.pop(v)
-            spawn(links[v].start_mission(), f"resume {names[v]}")
+    async def start(self) -> None:
+        """t = 0 of the shared clock: setpoints or missions start together."""
+        want = self.opt.follow == "trajectory"
+        self.following = [want and link.supports_setpoints for link in self.links]
+        for k, rec in enumerate(self.records):
+            rec.follow = "trajectory" if self.following[k] else "mission"
+        mission_links = [x for k, x in enumerate(self.links) if not self.following[k]]
+        await each(mission_links, lambda x: x.set_current_item(
+            self.missions[self.links.index(x)].start_seq))
+        self.fleet.zero_clock()
+        self._t_start_s = 0.0
 
-        def intent_clear(i, j):
-            return _plans_keep_apart(planned, records, (i, j), clock_s(), th, opt)
+        async def go(link: VehicleLink) -> None:
+            k = self.links.index(link)
+            if self.following[k]:
+                geo, vel = self._setpoint(k, 0.0)
+                await link.start_setpoints(geo, vel)
+            else:
+                await link.start_mission()
 
-        def intent_ttlos(i, j):
-            return _plans_ttlos(planned, records, links, monitor.held, (i, j), clock_s(), th,
-                                opt)
+        await each(self.links, go)
 
-        if opt.use_intent:
-            monitor.intent_clear = intent_clear
-            monitor.intent_ttlos = intent_ttlos
-        def do_escape(v, alt_amsl_m):
-            st = links[v].state
-            spawn(links[v].goto(st.lat_deg, st.lon_deg, alt_amsl_m), f"escape {names[v]}")
-
-        monitor.do_escape = do_escape
-        monitor.do_hold = do_hold
-        monitor.do_resume = do_resume
-        monitor.do_rtl = lambda v: spawn(links[v].return_to_launch(), f"rtl {names[v]}")
-        monitor.do_land = lambda v: spawn(links[v].land(), f"land {names[v]}")
-
-        def tick_cb(a):
-            if on_tick is not None:
-                on_tick(a, {"t_s": clock_s(), "records": records, "monitor": monitor,
-                            "links": links, "missions": missions})
-
-        mon_task = tg.create_task(monitor.run(on_tick=tick_cb))
-        conf_task = tg.create_task(_conformance_loop(
-            fleet, links, planned, records, missions, opt, clock_s, monitor, origin))
-        tt = None
-        truth_tracker = None
-        if truth is not None:
-            truth_tracker = TruthTracker(names, truth, H, V)
-            tt = tg.create_task(_truth_loop(fleet, links, truth_tracker, clock_s))
-
-        async def finish():
-            def done():
-                out = True
-                for k, link in enumerate(links):
-                    st = link.state
-                    fin = link.autopilot.mission_finished(
-                        st.mission_current, st.mission_total, len(items[k]))
-                    if fin or (not st.in_air and clock_s() > 2.0):
-                        records[k].finished = records[k].finished or fin or not st.in_air
-                    landed = not st.in_air or not st.armed
-                    out = out and records[k].finished and (landed or opt.end != "land")
-                return out
-
-            deadline_wall = (end_s + opt.finish_margin_s) / fleet.time_scale
+    async def fly(self) -> None:
+        """Follow the plans under the monitor until all have finished or the deadline."""
+        self.monitor = Monitor(
+            self.links, self.origin, self.th, self.fleet.age_s, self.clock_s, actions=self,
+            intent=self._intent() if self.opt.use_intent else None,
+            policy=dict(self.opt.actions), rank=self.rank,
+            resume_clear_s=self.opt.resume_clear_s)
+        if self.truth is not None:
+            self.truth_tracker = TruthTracker(self.names, self.truth, self.H, self.V)
+        async with asyncio.TaskGroup() as tg:
+            self._tg = tg
+            loops = [tg.create_task(self.monitor.run(on_tick=self._tick)),
+                     tg.create_task(self._conformance_loop())]
+            if self.truth_tracker is not None:
+                loops.append(tg.create_task(self._truth_loop()))
+            for k in range(len(self.links)):
+                if self.following[k]:
+                    loops.append(tg.create_task(self._follow(k)))
             try:
-                await fleet.wait_for(done, what="all missions finished", timeout_s=deadline_wall)
-                result_holder["completed"] = True
-            except VehicleError as e:
-                say(f"deadline: {e}")
-                result_holder["completed"] = False
+                await self.fleet.wait_for(
+                    self._all_done, what="all vehicles finished",
+                    timeout_s=(self.end_s + self.opt.finish_margin_s) / self.fleet.time_scale)
+                self.completed = True
+            except VehicleTimeout as e:
+                self.say(f"deadline: {e}")
             finally:
-                for t in (mon_task, conf_task, tt):
-                    if t is not None:
-                        t.cancel()
+                for t in loops:
+                    t.cancel()
+        self._tg = None
 
-        await finish()
+    async def land_all(self) -> None:
+        """Land (or return) whatever is still in the air."""
+        still = [x for x in self.links if x.state.in_air and x.state.link_alive]
+        if not still:
+            return
+        self.say(f"sending {len(still)} vehicle(s) to {self.opt.end}")
 
-    # ---- land anything still up ------------------------------------------------------------
-    still = [link for link in links if link.state.in_air and link.state.link_alive]
-    if still:
-        say(f"sending {len(still)} vehicle(s) to {opt.end}")
-
-        async def down(link):
+        async def down(link: VehicleLink) -> None:
             try:
-                await (link.land() if opt.end == "land" else link.return_to_launch())
+                await (link.land() if self.opt.end == "land" else link.return_to_launch())
             except GcsError as e:
                 log.warning("%s", e)
 
-        await _all(still, down)
-    events = sorted(((t, link.name, text) for link in links for t, text in link.state.events))
-    t_wall0 = time.monotonic()
-    return FlightResult(
-        vehicles=records, pairs=monitor.pair_report(), log=monitor.log,
-        separation_h_m=H, separation_v_m=V, duration_s=clock_s(),
-        completed=bool(result_holder.get("completed")), monitor_ticks=monitor.ticks,
-        truth_pairs=truth_tracker.report() if truth_tracker else None,
-        truth_tracks=truth_tracker.tracks if truth_tracker else None,
-        events=[{"t_wall_ago_s": round(t_wall0 - t, 2), "vehicle": v, "event": e}
-                for t, v, e in events],
-    )
+        await each(still, down)
 
+    def result(self) -> FlightResult:
+        loop = asyncio.get_running_loop()
+        now = loop.time()
+        events = sorted((t, x.name, text) for x in self.links for t, text in x.state.events)
+        mon = self.monitor
+        tt = self.truth_tracker
+        return FlightResult(
+            vehicles=self.records, pairs=mon.pair_report() if mon else [],
+            log=mon.log if mon else [], separation_h_m=self.H, separation_v_m=self.V,
+            duration_s=self.clock_s(), completed=self.completed,
+            monitor_ticks=mon.ticks if mon else 0,
+            truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
+            events=[{"t_wall_ago_s": round(now - t, 2), "vehicle": v, "event": e}
+                    for t, v, e in events])
 
-def _plans_keep_apart(planned, records, pair, t_s: float, th: Thresholds,
-                      opt: FlyOptions) -> bool:
-    """Whether both vehicles follow their plans and the plans keep the pair separated."""
-    taus = np.linspace(0.0, th.advisory_ttlos_s, 41)
-    pos = []
-    for k in pair:
-        errs = records[k].timing_error_s
-        if not errs:
-            return False
-        _, err_s, cross_m = errs[-1]
-        if abs(err_s) > opt.intent_timing_s or cross_m > opt.intent_cross_track_m:
-            return False
-        plan_t = t_s - records[k].schedule_shift_s - err_s  # where it really is on its plan
-        pos.append(planned[k].track.position_at(plan_t + taus))
-    d = pos[1] - pos[0]
-    norm = np.maximum(np.hypot(d[:, 0], d[:, 1]) / th.separation_h_m,
-                      np.abs(d[:, 2]) / th.separation_v_m)
-    return bool(norm.min() >= opt.intent_margin)
+    async def _abort(self, e: GcsError) -> None:
+        """Something failed with vehicles in the air: land those, then one line naming it."""
+        up = [x for x in self.links if x.state.in_air or x.state.armed]
+        if up:
+            self.say(f"aborting ({e}): landing {', '.join(x.name for x in up)}")
+            await self.land_all()
+        vehicle = getattr(e, "vehicle", "fleet")
+        problem = getattr(e, "problem", str(e))
+        raise FlightAborted(vehicle, f"{problem} (flight aborted, vehicles in the air landed)") \
+            from e
 
+    # ---- following the plan ------------------------------------------------------------------
 
-def _plans_ttlos(planned, records, links, held, pair, t_s: float, th: Thresholds,
-                 opt: FlyOptions) -> float:
-    """When the pair enters the cylinder if each vehicle flies on along its plan from where it
-    really is (a held vehicle stays put), seconds; inf if not within the look-ahead or if a
-    vehicle is too far off its plan for its plan to say where it goes."""
-    taus = np.arange(0.0, th.advisory_ttlos_s + 1e-9, 0.25)
-    pos = []
-    for k in pair:
-        st = links[k].state
-        errs = records[k].timing_error_s
-        if k in held or not errs:
-            here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m,
-                                   planned[0].track.origin)
-            if not np.isfinite(here).all():
-                return math.inf
-            pos.append(np.broadcast_to(here, (len(taus), 3)))
-            continue
-        _, err_s, cross_m = errs[-1]
-        if cross_m > 2 * opt.intent_cross_track_m:
-            return math.inf
-        plan_t = t_s - records[k].schedule_shift_s - err_s
-        pos.append(planned[k].track.position_at(plan_t + taus))
-    d = pos[1] - pos[0]
-    inside = (np.hypot(d[:, 0], d[:, 1]) < th.separation_h_m) & \
-        (np.abs(d[:, 2]) < th.separation_v_m)
-    return float(taus[np.argmax(inside)]) if inside.any() else math.inf
+    def _setpoint(self, k: int, t_s: float):
+        """Geodetic position and NED velocity of vehicle ``k``'s plan at plan time ``t_s``."""
+        plan = self.plans[k]
+        t = float(np.clip(t_s, plan.start_s, plan.end_s))
+        pos = np.asarray(plan.position_at(t), float).copy()
+        held = k in self._held_at
+        seg = np.searchsorted(plan.t_s, t, side="right") - 1
+        vel = np.zeros(3) if held or t_s >= plan.end_s else \
+            np.asarray(plan.segment_velocity_m_s()[min(seg, len(plan) - 2)], float)
+        # The takeoff already climbed: never below takeoff height over the pad.
+        floor = float(plan.enu_m[0][2]) + self.takeoff_alt_m[k]
+        if pos[2] < floor and t <= self._first_air_s(k):
+            pos[2], vel[2] = floor, 0.0
+        if k in self._escape_alt:
+            pos[2] = self._escape_alt[k] - self.origin.alt_m
+            vel[2] = 0.0
+        lat, lon, alt = enu_to_geodetic(pos, self.origin)
+        return (float(lat), float(lon), float(alt)), (float(vel[1]), float(vel[0]),
+                                                      float(-vel[2]))
 
+    def _first_air_s(self, k: int) -> float:
+        plan = self.plans[k]
+        rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
+        up = np.flatnonzero(rel >= self.takeoff_alt_m[k] - 0.5)
+        return float(plan.t_s[up[0]]) if up.size else plan.end_s
 
-async def _truth_loop(fleet, links, tracker: TruthTracker, clock_s) -> None:
-    while True:
-        airborne = np.array([link.state.in_air for link in links])
-        tracker.sample(clock_s(), airborne)
-        await fleet.sleep(0.05)
+    def _air_end_s(self, k: int) -> float:
+        """Plan time of the last point before the plan's final descent."""
+        plan = self.plans[k]
+        rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
+        up = np.flatnonzero(rel >= 0.5 * self.takeoff_alt_m[k])
+        return float(plan.t_s[up[-1]]) if up.size else plan.end_s
 
+    async def _follow(self, k: int) -> None:
+        """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
+        link = self.links[k]
+        period_s = 1.0 / self.opt.setpoint_hz
+        air_end = self._air_end_s(k)
+        while self.plan_time_s(k) < air_end:
+            if not link.state.link_alive:
+                await self._fall_back(k)
+                return
+            geo, vel = self._setpoint(k, self.plan_time_s(k))
+            try:
+                async with asyncio.timeout(1.0):
+                    await link.send_setpoint(geo, vel)
+            except (TimeoutError, GcsError) as e:
+                log.info("vehicle %s: setpoint not sent: %s", link.name, e)
+            await self.fleet.sleep(period_s)
+        self.records[k].finished = True
+        self.say(f"{link.name}: plan flown, {self.opt.end}")
+        await (link.land() if self.opt.end == "land" else link.return_to_launch())
 
-async def _conformance_loop(fleet, links, planned, records, missions, opt: FlyOptions,
-                            clock_s, monitor: Monitor, origin) -> None:
-    """Timing error per vehicle; speed commands when behind/ahead beyond the threshold."""
-    correcting = [False] * len(links)
-    last_cmd: list[float | None] = [None] * len(links)
-    last_leg = [-1] * len(links)
-    busy: set[int] = set()
+    async def _fall_back(self, k: int) -> None:
+        """Link lost while following: once it is back, fly the rest of the uploaded mission."""
+        link = self.links[k]
+        self.record_note(k, "link lost while following setpoints: the autopilot's "
+                            f"setpoint-loss failsafe acts ({link.autopilot.setpoint_loss}); "
+                            "the mission takes over when the link is back")
+        await self.fleet.wait_for(lambda: link.state.link_alive, what=f"{link.name} link back",
+                                  timeout_s=(self.end_s + self.opt.finish_margin_s)
+                                  / self.fleet.time_scale, vehicle=link.name)
+        t = self.plan_time_s(k)
+        seq = self._seq_at(k, t)
+        self.following[k] = False
+        self.records[k].follow = "mission"
+        self.records[k].fell_back_at_s = round(self.clock_s(), 2)
+        await link.set_current_item(seq)
+        await link.start_mission()
+        self.record_note(k, f"flying its mission from item {seq} (plan time {t:.1f} s)")
 
-    async def command(k, speed, t):
-        busy.add(k)
-        try:
-            await links[k].set_speed(speed)
-            records[k].speed_commands.append((round(t, 2), round(speed, 2)))
-        except GcsError as e:
-            log.info("%s", e)
-        finally:
-            busy.discard(k)
+    def _seq_at(self, k: int, t_s: float) -> int:
+        """Mission item to resume at for plan time ``t_s``: the speed item before the next
+        waypoint."""
+        m, plan = self.missions[k], self.plans[k]
+        wp_seqs = [it.seq for it in m.items[m.start_seq:]
+                   if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
+        for seq, point in zip(wp_seqs, m.waypoint_points, strict=False):
+            if plan.t_s[point] > t_s:
+                return max(m.start_seq, seq - 1)
+        return len(m.items) - 1
 
-    async with asyncio.TaskGroup() as tg:
+    def record_note(self, k: int, text: str) -> None:
+        if self.monitor is not None:
+            self.monitor.log.append({"t_s": round(self.clock_s(), 2), "kind": "note",
+                                     "vehicle": self.names[k], "note": text})
+        self.links[k].event(text)
+
+    # ---- the monitor's actions (gcs.fly.monitor.Actions) -------------------------------------
+
+    def _spawn(self, coro, what: str) -> None:
+        async def guarded():
+            try:
+                await coro
+            except GcsError as e:
+                if self.monitor is not None:
+                    self.monitor.log.append({"t_s": round(self.clock_s(), 2), "kind": "error",
+                                             "what": what, "error": str(e)})
+                log.warning("%s: %s", what, e)
+
+        if self._tg is None:
+            coro.close()
+            return
+        self._tg.create_task(guarded())
+
+    def hold(self, v: int) -> None:
+        self._held_at[v] = self.clock_s()
+        if not self.following[v]:
+            self._spawn(self.links[v].pause_mission(), f"hold {self.names[v]}")
+
+    def resume(self, v: int) -> None:
+        if v in self._held_at:
+            self.records[v].schedule_shift_s += self.clock_s() - self._held_at.pop(v)
+        self._escape_alt.pop(v, None)
+        if not self.following[v]:
+            self._spawn(self.links[v].start_mission(), f"resume {self.names[v]}")
+
+    def escape(self, v: int, alt_amsl_m: float) -> None:
+        self._escape_alt[v] = alt_amsl_m
+        if not self.following[v]:
+            st = self.links[v].state
+            self._spawn(self.links[v].goto(st.lat_deg, st.lon_deg, alt_amsl_m),
+                        f"escape {self.names[v]}")
+
+    def rtl(self, v: int) -> None:
+        self.following[v] = False
+        self._spawn(self.links[v].return_to_launch(), f"rtl {self.names[v]}")
+
+    def land(self, v: int) -> None:
+        self.following[v] = False
+        self._spawn(self.links[v].land(), f"land {self.names[v]}")
+
+    # ---- loops -------------------------------------------------------------------------
+
+    def _intent(self) -> PlanIntent:
+        def latest(k):
+            errs = self.records[k].timing_error_s
+            return (errs[-1][1], errs[-1][2]) if errs else None
+
+        return PlanIntent(
+            self.plans, plan_time_s=self.plan_time_s, latest=latest, position=self.position,
+            held=lambda k: self.monitor is not None and k in self.monitor.held,
+            thresholds=self.th, cross_track_m=self.opt.intent_cross_track_m,
+            timing_s=self.opt.intent_timing_s, margin=self.opt.intent_margin)
+
+    def _tick(self, a) -> None:
+        if self.on_tick is not None:
+            self.on_tick(a, {"t_s": self.clock_s(), "records": self.records,
+                             "monitor": self.monitor, "links": self.links,
+                             "missions": self.missions})
+
+    def _all_done(self) -> bool:
+        out = True
+        for k, link in enumerate(self.links):
+            st = link.state
+            rec = self.records[k]
+            if not rec.finished and not self.following[k]:
+                fin = link.autopilot.mission_finished(st.mission_current, st.mission_total,
+                                                      len(self.items[k]))
+                if fin or (not st.in_air and self.clock_s() > 2.0):
+                    rec.finished = True
+            landed = not st.in_air or not st.armed
+            out = out and rec.finished and (landed or self.opt.end != "land")
+        return out
+
+    async def _truth_loop(self) -> None:
+        assert self.truth_tracker is not None
         while True:
-            await fleet.sleep(1.0 / opt.conformance_hz)
-            t = clock_s()
-            for k, link in enumerate(links):
-                st = link.state
-                if not (math.isfinite(st.lat_deg) and st.in_air) or records[k].finished:
-                    continue
-                p = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, origin)
-                records[k].track.append((round(t, 3), *map(float, p)))
-                if k in monitor.held:
-                    continue
-                plan_t = t - records[k].schedule_shift_s
-                if plan_t > planned[k].track.end_s:
-                    continue  # past the plan's end: landing, nothing left to time
-                c = conformance(planned[k].track, p, plan_t)
-                records[k].timing_error_s.append(
-                    (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
-                if not opt.correct_timing or k in busy:
-                    continue
-                want = speed_correction(c, opt.speed_policy, correcting=correcting[k])
-                # The mission's own DO_CHANGE_SPEED at each new item resets the speed.
-                leg_changed = st.mission_current != last_leg[k]
-                last_leg[k] = st.mission_current
-                if want is None:
-                    if correcting[k]:
-                        # back to the plan's speed for this leg
-                        correcting[k] = False
-                        last_cmd[k] = None
-                        if c.planned_speed_m_s > 0.1:
-                            tg.create_task(command(k, c.planned_speed_m_s, t))
-                    continue
-                # The mission's next DO_CHANGE_SPEED resets the speed: re-send on a new leg.
-                if (last_cmd[k] is None or abs(want - last_cmd[k]) > 0.3 or leg_changed):
-                    correcting[k] = True
-                    last_cmd[k] = want
-                    tg.create_task(command(k, want, t))
+            airborne = np.array([x.state.in_air for x in self.links])
+            self.truth_tracker.sample(self.clock_s(), airborne)
+            await self.fleet.sleep(0.05)
+
+    async def _conformance_loop(self) -> None:
+        """Timing error per vehicle; in mission mode, speed commands beyond the threshold."""
+        n = len(self.links)
+        correcting = [False] * n
+        last_cmd: list[float | None] = [None] * n
+        last_leg = [-1] * n
+        busy: set[int] = set()
+        opt = self.opt
+
+        async def command(k: int, speed: float, t: float) -> None:
+            busy.add(k)
+            try:
+                await self.links[k].set_speed(speed)  # raises unless ACCEPTED
+                self.records[k].speed_commands.append((round(t, 2), round(speed, 2)))
+            except GcsError as e:
+                log.info("%s", e)
+            finally:
+                busy.discard(k)
+
+        async with asyncio.TaskGroup() as tg:
+            while True:
+                await self.fleet.sleep(1.0 / opt.conformance_hz)
+                t = self.clock_s()
+                for k, link in enumerate(self.links):
+                    st = link.state
+                    rec = self.records[k]
+                    if not (st.has_position and st.in_air) or rec.finished:
+                        continue
+                    p = self.position(k)
+                    rec.track.append((round(t, 3), *map(float, p)))
+                    if self.monitor is not None and k in self.monitor.held:
+                        continue
+                    plan_t = self.plan_time_s(k)
+                    if plan_t > self.plans[k].end_s:
+                        continue  # past the plan's end: landing, nothing left to time
+                    c = conformance(self.plans[k], p, plan_t)
+                    rec.timing_error_s.append(
+                        (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
+                    if self.following[k] or not opt.correct_timing or k in busy:
+                        continue
+                    want = speed_correction(c, opt.speed_policy, correcting=correcting[k])
+                    # The mission's own DO_CHANGE_SPEED at each new item resets the speed.
+                    leg_changed = st.mission_current != last_leg[k]
+                    last_leg[k] = st.mission_current
+                    if want is None:
+                        if correcting[k]:
+                            correcting[k] = False
+                            last_cmd[k] = None
+                            if c.planned_speed_m_s > 0.1:
+                                tg.create_task(command(k, c.planned_speed_m_s, t))
+                        continue
+                    if last_cmd[k] is None or abs(want - last_cmd[k]) > 0.3 or leg_changed:
+                        correcting[k] = True
+                        last_cmd[k] = want
+                        tg.create_task(command(k, want, t))
+
+
+async def fly_plan(fleet, bundle, options: FlyOptions | None = None, *,
+                   progress: Callable[[str], None] | None = None, on_tick: Callable | None = None,
+                   truth: Callable[[], np.ndarray] | None = None) -> FlightResult:
+    """Fly a loaded plan (``gcs.export.load_plan_dir``) on a connected fleet: :meth:`Flight.run`."""
+    return await Flight(fleet, bundle, options, progress=progress, on_tick=on_tick,
+                        truth=truth).run()

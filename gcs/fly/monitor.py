@@ -15,8 +15,11 @@ minimum separations per pair, and decides actions per level:
   other (``escape``) before they resume;
 - ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
 
-Actions run as tasks through callbacks given by the flying code, so a slow command never delays
-the next tick.
+The monitor is built with what it needs: the vehicles' links, an :class:`Actions` object that
+carries out its decisions (the flight implements it: each action runs as a task there, so a slow
+command never delays the next tick) and, optionally, the plan's :class:`Intent` (where each
+vehicle's own plan takes it from where it really is), which sees planned turns the straight-line
+look-ahead cannot.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -37,6 +41,47 @@ from gcs.fly.separation import Assessment, Level, Thresholds, assess
 log = logging.getLogger(__name__)
 
 ACTIONS = ("log", "hold", "rtl", "land")
+
+
+class Actions(Protocol):
+    """What the monitor can do to vehicle ``v`` (an index into its links)."""
+
+    def hold(self, v: int) -> None:
+        """Stop where it is (pause its mission / setpoints)."""
+
+    def resume(self, v: int) -> None:
+        """Go on with its plan after a hold."""
+
+    def escape(self, v: int, alt_amsl_m: float) -> None:
+        """Move vertically to ``alt_amsl_m`` where it stands."""
+
+    def rtl(self, v: int) -> None:
+        """Return to launch (not resumed)."""
+
+    def land(self, v: int) -> None:
+        """Land where it is (not resumed)."""
+
+
+class Intent(Protocol):
+    """The plan's view of a pair, from where the vehicles really are along their plans."""
+
+    def keeps_apart(self, i: int, j: int) -> bool:
+        """Both vehicles conform to their plans and the plans keep them apart over the
+        look-ahead."""
+
+    def ttlos_s(self, i: int, j: int) -> float:
+        """Seconds until the pair loses separation flying on along their plans (inf: not
+        within the look-ahead, or a vehicle too far off its plan to tell)."""
+
+
+class LogOnly:
+    """:class:`Actions` that do nothing (the monitor only records what it would do)."""
+
+    def hold(self, v: int) -> None: ...
+    def resume(self, v: int) -> None: ...
+    def escape(self, v: int, alt_amsl_m: float) -> None: ...
+    def rtl(self, v: int) -> None: ...
+    def land(self, v: int) -> None: ...
 
 
 @dataclass
@@ -68,7 +113,14 @@ class Monitor:
         ``age_s(monotonic_stamp)`` -> vehicle-seconds age (the fleet's clock scale).
     clock_s : callable
         ``clock_s()`` -> current time for the log (shared-clock seconds).
-    actions : dict Level -> str
+    actions : Actions
+        Carries out holds, resumes, escapes, RTL and landing.
+    intent : Intent, optional
+        The plan's view of each pair. A critical alert from the straight-line look-ahead alone
+        (not a loss of separation now, not stale) takes no action when it says the plans keep
+        the pair apart; a pair at advisory/warning whose plans meet within
+        ``critical_ttlos_s + intent_lead_s`` is acted on as critical.
+    policy : dict Level -> str
         What to do at each level, one of :data:`ACTIONS`.
     resume_clear_s : float
         Clear time before a held vehicle resumes, vehicle seconds.
@@ -79,27 +131,14 @@ class Monitor:
     thresholds: Thresholds
     age_s: Callable[[float], float]
     clock_s: Callable[[], float]
-    actions: dict = field(default_factory=lambda: {Level.ADVISORY: "log",
-                                                   Level.WARNING: "log",
-                                                   Level.CRITICAL: "hold"})
+    actions: Actions = field(default_factory=LogOnly)
+    intent: Intent | None = None
+    policy: dict = field(default_factory=lambda: {Level.ADVISORY: "log",
+                                                  Level.WARNING: "log",
+                                                  Level.CRITICAL: "hold"})
     rank: Sequence[int] | None = None
     resume_clear_s: float = 2.0
-    do_hold: Callable[[int], None] | None = None
-    do_resume: Callable[[int], None] | None = None
-    do_rtl: Callable[[int], None] | None = None
-    do_land: Callable[[int], None] | None = None
-    #: ``intent_clear(i, j)`` -> True when both vehicles conform to their plans and the plans
-    #: keep the pair separated over the look-ahead; a critical alert from the straight-line
-    #: look-ahead alone (not a loss of separation now, not stale) then takes no action.
-    intent_clear: Callable[[int, int], bool] | None = None
-    #: ``intent_ttlos(i, j)`` -> seconds until the pair loses separation if both fly on along
-    #: their plans from where they are (inf: not within the look-ahead). Sees planned turns
-    #: the straight-line look-ahead cannot: a pair at advisory/warning whose plans meet within
-    #: ``critical_ttlos_s + intent_lead_s`` is acted on as critical.
-    intent_ttlos: Callable[[int, int], float] | None = None
     intent_lead_s: float = 2.0
-    #: ``do_escape(vehicle, alt_amsl_m)``: move the vehicle vertically to that altitude.
-    do_escape: Callable[[int, float], None] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.links)
@@ -197,8 +236,8 @@ class Monitor:
         crit_pairs = set()
         for al in a.alerts(Level.ADVISORY):
             level = al.level
-            if level < Level.CRITICAL and self.intent_ttlos is not None and not al.stale:
-                t_plan = self.intent_ttlos(al.i, al.j)
+            if level < Level.CRITICAL and self.intent is not None and not al.stale:
+                t_plan = self.intent.ttlos_s(al.i, al.j)
                 if t_plan <= self.thresholds.critical_ttlos_s + self.intent_lead_s:
                     level = Level.CRITICAL
                     if (al.i, al.j) not in self._plan_noted:
@@ -210,7 +249,7 @@ class Monitor:
                     al = dataclasses.replace(al, level=level, ttlos_s=min(al.ttlos_s, t_plan))
                 else:
                     self._plan_noted.discard((al.i, al.j))
-            what = self.actions.get(al.level, "log")
+            what = self.policy.get(al.level, "log")
             if what == "log":
                 if al.level == Level.CRITICAL:
                     crit_pairs.add((al.i, al.j))
@@ -218,7 +257,7 @@ class Monitor:
             lost_now = (al.distance_h_m < self.thresholds.separation_h_m
                         and al.distance_v_m < self.thresholds.separation_v_m)
             if (al.level == Level.CRITICAL and not lost_now and not al.stale
-                    and self.intent_clear is not None and self.intent_clear(al.i, al.j)):
+                    and self.intent is not None and self.intent.keeps_apart(al.i, al.j)):
                 # Straight-line extrapolation of a turn the plan makes: no action.
                 if (al.i, al.j) not in self._intent_noted:
                     self._intent_noted.add((al.i, al.j))
@@ -252,7 +291,7 @@ class Monitor:
                 # Both holding inside each other's cylinder: nobody will move out of it by
                 # waiting. The give-way vehicle climbs clear of the other (once per episode).
                 if (lost_now and not al.stale and gw in self.held and other in self.held
-                        and pair not in self._escaped and self.do_escape is not None
+                        and pair not in self._escaped
                         and now - max(self._held_since[gw], self._held_since[other]) > 1.0):
                     self._escaped.add(pair)
                     up_m = self.thresholds.separation_v_m + 1.5
@@ -260,13 +299,11 @@ class Monitor:
                     self.record_action(gw, "escape", f"loss of separation with "
                                                      f"{self.names[other]} while both hold: "
                                                      f"climb to {up_m:.1f} m above it")
-                    self.do_escape(gw, target)
+                    self.actions.escape(gw, target)
             elif what in ("rtl", "land") and gw not in self._sent_away:
                 self._sent_away.add(gw)
                 self.record_action(gw, what, reason)
-                cb = self.do_rtl if what == "rtl" else self.do_land
-                if cb:
-                    cb(gw)
+                (self.actions.rtl if what == "rtl" else self.actions.land)(gw)
         self._release(a, now, crit_pairs)
 
     def _stop_clears(self, stop: int, go: int) -> bool:
@@ -287,8 +324,7 @@ class Monitor:
         if first:
             self._held_since[v] = now
             self.record_action(v, "hold", reason)
-            if self.do_hold:
-                self.do_hold(v)
+            self.actions.hold(v)
 
     def _release(self, a: Assessment, now: float, crit_pairs: set) -> None:
         if not self.held:
@@ -313,8 +349,7 @@ class Monitor:
                 del self.held[v]
                 held_s = now - self._held_since.pop(v, now)
                 self.record_action(v, "resume", f"clear after {held_s:.1f} s")
-                if self.do_resume:
-                    self.do_resume(v)
+                self.actions.resume(v)
 
     async def run(self, *, max_rate_hz: float = 100.0, on_tick=None) -> None:
         """Tick on every position update (coalesced, at most ``max_rate_hz``) until cancelled.

@@ -28,6 +28,8 @@ def report_dict(result) -> dict:
         vehicles.append({
             "name": r.name, "system_id": r.system_id, "autopilot": r.autopilot,
             "finished": r.finished,
+            "follow": getattr(r, "follow", "mission"),
+            "fell_back_to_mission_at_s": getattr(r, "fell_back_at_s", None),
             "timing_error_s": {
                 "mean": round(float(errs.mean()), 3) if errs.size else None,
                 "max_abs": round(float(np.abs(errs).max()), 3) if errs.size else None,
@@ -50,6 +52,7 @@ def report_dict(result) -> dict:
         "duration_s": round(result.duration_s, 2),
         "monitor_ticks": result.monitor_ticks,
         "separation_kept": bool(all(n >= 1.0 for n in norms)),
+        "notes_per_vehicle": [e for e in result.log if e["kind"] == "note"],
         "separation_basis": "truth" if result.truth_pairs else "telemetry",
         "pairs_telemetry": result.pairs,
         "pairs_truth": result.truth_pairs,

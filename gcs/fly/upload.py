@@ -2,9 +2,11 @@
 
 For each (link, planned track) pair: encode the mission for that vehicle's autopilot
 (``gcs.export.mission_items``), upload it with MAVSDK MissionRaw, download it again and compare
-every field that the autopilot keeps (ArduPilot overwrites seq 0 with home, so the comparison
-starts where the autopilot adapter says; a frame and its ``_INT`` twin count as equal, PX4
-answers with the latter). Uploads run concurrently, bounded by a semaphore. Any
+every field that the autopilot keeps, exactly at the precision it stores them: items are
+quantised before upload (ArduPilot keeps whole centimetres of altitude, PX4 float32), so the
+read-back must match to the bit (ArduPilot overwrites seq 0 with home, so the comparison starts
+where the autopilot adapter says; a frame and its ``_INT`` twin count as equal, PX4 answers with
+the latter). Uploads run concurrently, bounded by a semaphore. Any
 rejection, timeout, lost link or mismatch is an :class:`~gcs.errors.UploadError` naming the
 vehicle; all vehicles are tried, and the call fails if any one is not ready — no vehicle starts
 unless every vehicle is.
@@ -18,34 +20,40 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from gcs.errors import GcsError, UploadError
 from gcs.export.mission import MissionItem
-from gcs.fly.link import VehicleLink, mission_item_from
+from gcs.fly.link import Autopilot, VehicleLink, mission_item_from
 
 log = logging.getLogger(__name__)
 
-_FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")
-_EXACT_FIELDS = ("frame", "command", "autocontinue", "x", "y", "mission_type")
-
+_FIELDS = ("frame", "command", "autocontinue", "x", "y", "mission_type",
+           "param1", "param2", "param3", "param4", "z")
 
 #: MAV_FRAME_*_INT frames mean the same as their float twins (PX4 answers with the INT ones).
-_FRAME_TWINS = {5: 0, 6: 3, 11: 10}
+_FRAME_TWINS = {
+    mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+}
 
 
-def _frame(f: int) -> int:
-    return _FRAME_TWINS.get(int(f), int(f))
-
-
-def _float32_equal(a: float, b: float) -> bool:
-    # Parameters travel as float32: compare at that precision (NaN matches NaN).
-    if math.isnan(a) and math.isnan(b):
-        return True
-    return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b)) + 1e-5
+def _same(field: str, a, b) -> bool:
+    if field == "frame":
+        return _FRAME_TWINS.get(int(a), int(a)) == _FRAME_TWINS.get(int(b), int(b))
+    if isinstance(a, float) and math.isnan(a):
+        return isinstance(b, float) and math.isnan(b)
+    return a == b
 
 
 def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
-                     vehicle: str, from_seq: int = 0, autopilot=None) -> None:
+                     vehicle: str, from_seq: int = 0, autopilot: Autopilot | None = None) -> None:
     """Raise :class:`UploadError` naming the first difference between two missions.
+
+    Both sides are compared exactly as the autopilot stores them
+    (:meth:`~gcs.fly.link.Autopilot.quantise`: float32 on PX4, whole centimetres of altitude
+    on ArduPilot), so what is sent should already be quantised.
 
     Parameters
     ----------
@@ -56,10 +64,9 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
     from_seq : int
         Items before this seq are not compared (ArduPilot keeps home at seq 0).
     autopilot : Autopilot, optional
-        Its ``readback_ignores(command)`` fields are not compared, and ``z`` only to its
-        ``z_resolution_m``.
+        How it stores items; its ``readback_ignores(command)`` fields are not compared.
     """
-    z_tol = getattr(autopilot, "z_resolution_m", 0.0)
+    ap = autopilot or Autopilot()
     if len(sent) != len(got):
         raise UploadError(vehicle, f"read-back has {len(got)} mission items, sent {len(sent)}")
     for a, b in zip(sent, got, strict=True):
@@ -67,28 +74,18 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
             continue
         if a.seq != b.seq:
             raise UploadError(vehicle, f"read-back item order differs at seq {a.seq} ({b.seq})")
-        skip = autopilot.readback_ignores(a.command) if autopilot is not None else frozenset()
-        if "frame" not in skip and _frame(a.frame) != _frame(b.frame):
-            raise UploadError(vehicle, f"read-back differs at seq {a.seq}: frame {b.frame} "
-                                       f"!= sent {a.frame}")
-        for f in _EXACT_FIELDS:
-            if f != "frame" and f not in skip and int(getattr(a, f)) != int(getattr(b, f)):
-                raise UploadError(vehicle, f"read-back differs at seq {a.seq}: {f} "
-                                           f"{getattr(b, f)} != sent {getattr(a, f)}")
-        for f in _FLOAT_FIELDS:
-            if f in skip:
-                continue
-            va, vb = float(getattr(a, f)), float(getattr(b, f))
-            if f == "z" and z_tol and abs(va - vb) <= z_tol / 2 + 1e-6:
-                continue
-            if not _float32_equal(va, vb):
+        qa, qb = ap.quantise(a), ap.quantise(b)
+        skip = ap.readback_ignores(a.command)
+        for f in _FIELDS:
+            if f not in skip and not _same(f, getattr(qa, f), getattr(qb, f)):
                 raise UploadError(vehicle, f"read-back differs at seq {a.seq}: {f} "
                                            f"{getattr(b, f)!r} != sent {getattr(a, f)!r}")
 
 
-def to_link_items(mission) -> list[MissionItem]:
-    """``gcs.export`` Mission items as link items (same fields, plain data)."""
-    return [mission_item_from(it) for it in mission.items]
+def to_link_items(mission, autopilot: Autopilot | None = None) -> list[MissionItem]:
+    """``gcs.export`` Mission items as link items, quantised to what ``autopilot`` stores."""
+    ap = autopilot or Autopilot()
+    return [ap.quantise(mission_item_from(it)) for it in mission.items]
 
 
 @dataclass

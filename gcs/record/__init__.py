@@ -2,8 +2,8 @@
 
 ``read_track(path)`` opens a recorded flight from a track CSV, a MAVLink ``.tlog``, an ArduPilot
 DataFlash ``.bin`` or a PX4 ``.ulg`` (see :mod:`gcs.record.files`); :mod:`gcs.record.synthetic`
-makes flights with a known truth for tests and benchmarks. Recording live telemetry is in
-:mod:`gcs.record.live`.
+makes flights with a known truth for tests and benchmarks. Recording live telemetry is on
+the flying side, :mod:`gcs.fly.recorder`.
 """
 
 from gcs.record.files import read_track

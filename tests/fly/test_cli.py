@@ -32,15 +32,19 @@ def _gcs(*args):
     return [sys.executable, "-m", "gcs.cli", *map(str, args)]
 
 
-def test_gcs_fly_against_gcs_sim(tmp_path):
+@pytest.mark.parametrize(("autopilot", "follow"), [("px4", "trajectory"),
+                                                 ("ardupilot", "mission")])
+def test_gcs_fly_against_gcs_sim(tmp_path, autopilot, follow):
+    # End to end through MAVSDK over UDP, one flavour each; no --time-scale: the plan clock
+    # follows the simulator's own clock at its speedup.
     plan_dir = _plan(tmp_path)
     base = free_udp_base(2)
     sim = subprocess.Popen(_gcs("sim", "--homes-from", plan_dir, "--base-port", base,
-                                "--speedup", SPEEDUP), stdout=subprocess.DEVNULL,
-                           stderr=subprocess.PIPE, text=True)
+                                "--autopilot", autopilot, "--speedup", SPEEDUP),
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         r = subprocess.run(_gcs("fly", plan_dir, "--sitl", 2, "--base-port", base,
-                                "--time-scale", SPEEDUP, "--quiet",
+                                "--follow", follow, "--quiet",
                                 "--report-dir", tmp_path / "out"),
                            capture_output=True, text=True, timeout=120)
     finally:
@@ -52,6 +56,7 @@ def test_gcs_fly_against_gcs_sim(tmp_path):
     assert [v["name"] for v in rep["vehicles"]] == ["east", "north"]
     assert (tmp_path / "out" / "flight.png").stat().st_size > 10_000
     assert "uploading: east verified" in r.stderr
+    assert {v["follow"] for v in rep["vehicles"]} == {follow}
 
 
 def test_gcs_fly_bad_endpoint_is_one_line_error(tmp_path):

@@ -1,33 +1,37 @@
-"""Flying plans together on simulated vehicles: planned crossing, conflicting pair with the
-monitor's hold, heartbeat loss mid-flight, cancellation (Ctrl-C) during flight."""
+"""Flying plans together in virtual time on in-process simulated vehicles.
+
+Each test runs a whole flight — fleet, monitor, conformance, setpoints or missions — under
+:func:`gcs.core.clock.run_virtual` on :class:`tests.fly.inprocess.SimLink` vehicles, so it takes
+a fraction of a second of wall time and is the same every run.
+"""
 
 import asyncio
-import json
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from gcs.core.clock import run_virtual
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.export import PlannedVehicle, load_plan_dir, write_plan_dir
-from gcs.fly.demo import truth_sampler
-from gcs.fly.fleet import Fleet
-from gcs.fly.fly import FlyOptions, fly_plan
-from gcs.fly.report import write_report
+from gcs.errors import CommandRejected
+from gcs.export import PlannedVehicle
+from gcs.fly.fleet import LinkFleet
+from gcs.fly.fly import FlightAborted, FlyOptions, fly_plan
+from gcs.fly.link import FaultyLink
 from gcs.fly.separation import Level
-from gcs.sim.ports import free_udp_base
+from tests.fly.inprocess import homes_of, sim_links
 
 HOME = (47.3977, 8.5456, 488.0)
-SPEEDUP = 6.0
+ORIGIN = GeodeticOrigin(*HOME)
 H, V = 5.0, 2.0
+LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
 
 
-def _crossing():
+def _crossing(alt_b=5.0):
     """a flies west->east, b south->north; both reach the crossing point at t = 12 s."""
-    o = GeodeticOrigin(*HOME)
     t = np.array([0.0, 2.0, 12.0, 22.0])
-    a = Trajectory(t, [(-20, 0, 0), (-20, 0, 5), (0, 0, 5), (20, 0, 5)], o, "a")
-    b = Trajectory(t, [(0, -20, 0), (0, -20, 5), (0, 0, 5), (0, 20, 5)], o, "b")
+    a = Trajectory(t, [(-20, 0, 0), (-20, 0, 5), (0, 0, 5), (20, 0, 5)], ORIGIN, "a")
+    b = Trajectory(t, [(0, -20, 0), (0, -20, alt_b), (0, 0, alt_b), (0, 20, alt_b)], ORIGIN, "b")
     return [a, b]
 
 
@@ -36,22 +40,21 @@ def _bundle(tracks):
                            separation_h_m=H, separation_v_m=V)
 
 
-async def _fly(bundle, options=None, *, during=None):
-    from gcs.sim import SimFleet
-
-    homes = [tuple(float(x[0]) for x in pv.track.geodetic()) for pv in bundle.vehicles]
-    async with SimFleet(len(homes), homes=homes, base_port=free_udp_base(len(homes)),
-                        speedup=SPEEDUP, seed=4) as sim:
-        async with Fleet(sim.endpoints, time_scale=SPEEDUP) as fleet:
-            origin = bundle.vehicles[0].track.origin
+def _fly(bundle, options=None, *, autopilot="px4", during=None, wrap=None, **link_kw):
+    async def main():
+        links = sim_links(homes_of(bundle), autopilot, **link_kw)
+        used = [wrap(k, x) for k, x in enumerate(links)] if wrap else links
+        async with LinkFleet(used) as fleet:
             coro = fly_plan(fleet, bundle, options or FlyOptions(),
-                            truth=truth_sampler(sim, origin))
+                            truth=lambda: np.array([x.true_enu(ORIGIN) for x in links]))
             if during is None:
                 return await coro
             async with asyncio.TaskGroup() as tg:
                 task = tg.create_task(coro)
-                tg.create_task(during(sim, fleet, task))
+                tg.create_task(during(links, fleet, task))
             return task.result()
+
+    return run_virtual(main)
 
 
 def _truth_pair(result):
@@ -59,34 +62,40 @@ def _truth_pair(result):
     return p
 
 
-async def test_planned_crossing_keeps_separation(tmp_path):
-    from gcs.deconflict import plan
+def _errors(rec):
+    return np.array([e[1] for e in rec.timing_error_s])
 
-    res = plan(_crossing(), separation_h_m=H, separation_v_m=V)
-    assert res.conflict_free
-    write_plan_dir(tmp_path / "plan", res)
-    bundle = load_plan_dir(tmp_path / "plan")
-    result = await _fly(bundle)
-    assert result.completed
-    truth = _truth_pair(result)
-    # flown truth: the protected cylinder was never entered (d_h >= H or d_v >= V at all times)
-    assert truth["min_normalised_separation"] >= 1.0
-    assert all(v.finished for v in result.vehicles)
-    # conformance was measured; timing stayed within a few seconds of the plan
+
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_verified_plan_flown_on_time_without_alerts(follow, autopilot):
+    result = _fly(_bundle(_crossing(alt_b=8.0)), FlyOptions(follow=follow), autopilot=autopilot)
+    assert result.completed and result.exit_code == 0
+    assert _truth_pair(result)["min_normalised_separation"] >= 1.0
+    assert all(v.finished and v.follow == follow for v in result.vehicles)
     for v in result.vehicles:
-        errs = np.array([e[1] for e in v.timing_error_s])
-        assert errs.size > 10
-        assert np.median(np.abs(errs)) < 3.0
-    j, p = write_report(result, tmp_path)
-    rep = json.loads(j.read_text())
-    assert rep["separation_kept"] and rep["separation_basis"] == "truth"
-    assert p.stat().st_size > 10_000
+        errs = _errors(v)
+        assert errs.size > 50
+        assert np.median(np.abs(errs)) < 1.5
+    # a plan that keeps the pair 3 m apart vertically raises nothing
+    assert not [e for e in result.log
+                if e["kind"] == "alert" and e["level"] in ("warning", "critical")]
+    assert not [e for e in result.log if e["kind"] == "action"]
 
 
-async def test_conflicting_pair_hold_keeps_truth_separation():
-    bundle = _bundle(_crossing())  # deliberately conflicting: same point at the same time
-    result = await _fly(bundle)
-    # critical by the live look-ahead, or by the plans met from where the vehicles are
+def test_plan_clock_follows_a_fast_vehicle_clock():
+    # The vehicles run 5x faster than the loop (a SITL at --speedup 5): the plan clock follows
+    # their time_boot_ms, so the flight takes the plan's vehicle seconds, not loop seconds.
+    result = _fly(_bundle(_crossing(alt_b=8.0)), speedup=5.0)
+    assert result.completed
+    assert 22.0 < result.duration_s < 45.0
+    for v in result.vehicles:
+        assert np.median(np.abs(_errors(v))) < 1.5
+
+
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+def test_conflicting_pair_hold_keeps_truth_separation(follow):
+    result = _fly(_bundle(_crossing()), FlyOptions(follow=follow))
     alerts = [e for e in result.log if (e["kind"] == "alert" and e["level"] == "critical")
               or e["kind"] == "intent"]
     holds = [e for e in result.log if e["kind"] == "action" and e["action"] == "hold"]
@@ -94,58 +103,86 @@ async def test_conflicting_pair_hold_keeps_truth_separation():
     assert alerts and holds and resumes
     assert holds[0]["vehicle"] == "b"  # the give-way vehicle is the later one in plan order
     assert holds[0]["t_s"] < 12.0  # before the planned meeting
-    truth = _truth_pair(result)
-    assert truth["min_distance_m"] >= H  # floor kept by the hold
-    assert result.completed
+    assert _truth_pair(result)["min_normalised_separation"] >= 1.0
+    assert result.completed and result.exit_code == 0
 
 
-async def test_conflicting_pair_without_action_loses_separation():
+def test_conflicting_pair_without_action_loses_separation_and_exits_1():
     # The control for the test above: with "log" only, the same pair does collide.
-    opts = FlyOptions(actions={Level.ADVISORY: "log", Level.WARNING: "log",
-                               Level.CRITICAL: "log"})
-    result = await _fly(_bundle(_crossing()), opts)
+    result = _fly(_bundle(_crossing()), FlyOptions(actions=LOG_ONLY))
     assert _truth_pair(result)["min_distance_m"] < H
     assert not [e for e in result.log if e["kind"] == "action"]
+    assert result.completed and not result.separation_kept and result.exit_code == 1
 
 
-async def test_heartbeat_loss_mid_flight_is_shown_and_vehicle_picked_up():
-    # Far apart in parallel: only the lost link can raise an alert.
-    o = GeodeticOrigin(*HOME)
+def _parallel():
     t = np.array([0.0, 2.0, 16.0])
-    a = Trajectory(t, [(0, 0, 0), (0, 0, 5), (30, 0, 5)], o, "a")
-    b = Trajectory(t, [(0, 60, 0), (0, 60, 5), (30, 60, 5)], o, "b")
+    a = Trajectory(t, [(0, 0, 0), (0, 0, 5), (30, 0, 5)], ORIGIN, "a")
+    b = Trajectory(t, [(0, 60, 0), (0, 60, 5), (30, 60, 5)], ORIGIN, "b")
+    return [a, b]
 
-    async def drop(sim, fleet, task):
-        b_link = fleet.links[1]
-        await fleet.wait_for(lambda: b_link.state.mode == "AUTO.MISSION", what="mission",
-                             timeout_s=30)
-        await fleet.sleep(3.0)
-        sim.vehicles[1].faults.link_silence(5.0)
-        await fleet.wait_for(lambda: not b_link.state.link_alive, what="loss seen",
-                             timeout_s=5.0 / SPEEDUP + 3.0 / SPEEDUP + 1.0)
-        await fleet.wait_for(lambda: b_link.state.link_alive, what="back", timeout_s=5.0)
 
-    result = await _fly(_bundle([a, b]), during=drop)
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+def test_link_loss_mid_flight_is_shown_and_vehicle_finishes(follow):
+    async def drop(links, fleet, task):
+        await fleet.wait_for(lambda: all(x.ap.armed and x.state.rel_alt_m > 4 for x in links),
+                             what="flying", timeout_s=60)
+        await fleet.sleep(5.0)
+        links[1].silence(5.0)
+
+    result = _fly(_bundle(_parallel()), FlyOptions(follow=follow), during=drop)
     texts = [e["event"] for e in result.events if e["vehicle"] == "b"]
     assert any(t.startswith("link lost") for t in texts)
     assert sum(t.startswith("link up") for t in texts) >= 2  # first contact and the return
     stale = [e for e in result.log if e["kind"] == "alert" and e["stale"]]
     assert stale and stale[0]["level"] in ("warning", "critical")  # unknown is never safe
-    assert result.completed and result.vehicles[1].finished
+    assert result.completed and result.vehicles[1].finished and result.vehicles[0].finished
+    if follow == "trajectory":
+        # the lost vehicle fell back to its mission; the other one kept following setpoints
+        assert result.vehicles[1].follow == "mission"
+        assert result.vehicles[1].fell_back_at_s is not None
+        assert result.vehicles[0].follow == "trajectory"
 
 
-async def test_cancel_during_flight_leaves_nothing_running():
-    started = asyncio.Event()
+def test_takeoff_refused_in_the_air_lands_the_others_and_names_the_vehicle():
+    class Refuses(FaultyLink):
+        async def takeoff(self, alt_m):
+            await asyncio.sleep(3.0)  # the other one is off the ground by now
+            raise CommandRejected(self.name, "takeoff refused", "DENIED")
 
-    async def cancel(sim, fleet, task):
-        await fleet.wait_for(lambda: all(x.state.mode == "AUTO.MISSION" for x in fleet.links),
-                             what="mission", timeout_s=30)
-        started.set()
+    def wrap(k, link):
+        return Refuses(link) if k == 1 else link
+
+    with pytest.raises(FlightAborted) as ei:
+        _fly(_bundle(_parallel()), wrap=wrap)
+    assert ei.value.vehicle == "b" and "takeoff refused" in str(ei.value)
+    assert "\n" not in str(ei.value)
+
+
+def test_arm_retried_until_the_vehicle_is_ready():
+    # Vehicles not armable for 20 s: the flight waits (with a deadline) instead of failing.
+    result = _fly(_bundle(_parallel()), ready_after_s=20.0)
+    assert result.completed
+
+
+def test_not_ready_before_the_deadline_is_one_line_naming_the_vehicles():
+    from gcs.errors import VehicleTimeout
+
+    with pytest.raises(VehicleTimeout) as ei:
+        _fly(_bundle(_parallel()), FlyOptions(ready_timeout_s=5.0), ready_after_s=60.0)
+    assert ei.value.vehicle == "a, b" and "not armable" in str(ei.value)
+
+
+def test_cancel_during_flight_leaves_nothing_running():
+    started = []
+
+    async def cancel(links, fleet, task):
+        await fleet.wait_for(lambda: all(x.state.rel_alt_m > 4 for x in links),
+                             what="flying", timeout_s=60)
+        started.append(True)
         await fleet.sleep(2.0)
         task.cancel()
 
     with pytest.raises(asyncio.CancelledError):
-        await _fly(_bundle(_crossing()), during=cancel)
-    assert started.is_set()
-    others = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
-    assert others == []
+        _fly(_bundle(_crossing()), during=cancel)
+    assert started

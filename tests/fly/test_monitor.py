@@ -29,16 +29,46 @@ class FakeLink:
         s.last_position = time.monotonic()
 
 
-def _monitor(n=2, **kw):
+class Recorder:
+    """The monitor's actions, recorded."""
+
+    def __init__(self):
+        self.calls = []
+
+    def hold(self, v):
+        self.calls.append(("hold", v))
+
+    def resume(self, v):
+        self.calls.append(("resume", v))
+
+    def escape(self, v, alt_amsl_m):
+        self.calls.append(("escape", v, round(alt_amsl_m, 1)))
+
+    def rtl(self, v):
+        self.calls.append(("rtl", v))
+
+    def land(self, v):
+        self.calls.append(("land", v))
+
+
+class Intent:
+    def __init__(self, keeps_apart=False, ttlos_s=math.inf):
+        self._apart, self._ttlos = keeps_apart, ttlos_s
+
+    def keeps_apart(self, i, j):
+        return self._apart
+
+    def ttlos_s(self, i, j):
+        return self._ttlos
+
+
+def _monitor(n=2, intent=None, **kw):
     links = [FakeLink(f"v{k}") for k in range(n)]
     clock = {"t": 0.0}
-    calls = []
+    actions = Recorder()
     m = Monitor(links, ORIGIN, Thresholds(), lambda stamp: time.monotonic() - stamp,
-                lambda: clock["t"], resume_clear_s=1.0,
-                do_hold=lambda v: calls.append(("hold", v)),
-                do_resume=lambda v: calls.append(("resume", v)),
-                do_escape=lambda v, alt: calls.append(("escape", v, round(alt, 1))), **kw)
-    return links, m, clock, calls
+                lambda: clock["t"], actions=actions, intent=intent, resume_clear_s=1.0, **kw)
+    return links, m, clock, actions.calls
 
 
 def test_head_on_holds_give_way_then_resumes_when_clear():
@@ -89,7 +119,7 @@ def test_stale_vehicle_raises_alert_and_is_logged_as_stale():
 
 
 def test_intent_gate_skips_action_for_lookahead_only_critical():
-    (a, b), m, _clock, calls = _monitor(intent_clear=lambda i, j: True)
+    (a, b), m, _clock, calls = _monitor(intent=Intent(keeps_apart=True))
     a.put((0, 3, 10), (0, 0, 0))
     b.put((40, 0, 10), (-10, 0, 0))
     m.tick()
@@ -142,7 +172,7 @@ def test_both_holding_inside_the_cylinder_escape_vertically_then_resume():
 
 
 def test_plans_meeting_soon_escalate_a_warning_to_a_hold():
-    (a, b), m, _clock, calls = _monitor(intent_ttlos=lambda i, j: 3.0)
+    (a, b), m, _clock, calls = _monitor(intent=Intent(ttlos_s=3.0))
     # 12 m apart, not closing: only a warning by distance, but their plans meet in 3 s
     a.put((0, 0, 10), (0, 0, 0))
     b.put((8, 0, 10), (0, 0, 0))
@@ -153,7 +183,7 @@ def test_plans_meeting_soon_escalate_a_warning_to_a_hold():
 
 
 def test_plans_meeting_late_do_not_escalate():
-    (a, b), m, _clock, calls = _monitor(intent_ttlos=lambda i, j: 15.0)
+    (a, b), m, _clock, calls = _monitor(intent=Intent(ttlos_s=15.0))
     a.put((0, 0, 10), (0, 0, 0))
     b.put((8, 0, 10), (0, 0, 0))
     m.tick()

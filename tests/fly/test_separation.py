@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from gcs.fly.separation import Level, Thresholds, assess, assess_loop
+from gcs.fly.separation import Level, Thresholds, assess
+from tests.fly.pairloop import assess_loop
 
 TH = Thresholds(separation_h_m=5.0, separation_v_m=2.0)
 

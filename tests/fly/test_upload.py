@@ -1,15 +1,18 @@
-"""Upload + read-back verification on simulated PX4 and ArduPilot vehicles, and its failures."""
+"""Upload + read-back verification: through MAVSDK on `gcs sim` vehicles (PX4 and ArduPilot), and
+its failures and the autopilots' stored precision on in-process vehicles in virtual time."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.errors import UploadError
+from gcs.errors import CommandRejected, UploadError
 from gcs.export import mission_items
+from gcs.export.mission import MissionItem
 from gcs.fly.fleet import Fleet
-from gcs.fly.link import FaultyLink
+from gcs.fly.link import ArduPilot, FaultyLink
 from gcs.fly.upload import compare_missions, to_link_items, upload_all, upload_one
 from gcs.sim.ports import free_udp_base
 
@@ -26,8 +29,22 @@ def _track(name, east0_m):
 
 
 def _missions(fleet, tracks):
-    return [to_link_items(mission_items(tr, autopilot=link.autopilot.name))
+    return [to_link_items(mission_items(tr, autopilot=link.autopilot.name), link.autopilot)
             for link, tr in zip(fleet.links, tracks, strict=True)]
+
+
+def _inprocess(test):
+    """Run ``test(links, fleet)`` on a PX4 and an ArduPilot in-process vehicle, virtual time."""
+    from gcs.core.clock import run_virtual
+    from gcs.fly.fleet import LinkFleet
+    from tests.fly.inprocess import sim_links
+
+    async def main():
+        links = sim_links([HOME, HOME], ["px4", "ardupilot"], names=["a", "b"])
+        async with LinkFleet(links) as fleet:
+            return await test(links, fleet)
+
+    return run_virtual(main)
 
 
 @pytest.fixture
@@ -55,51 +72,80 @@ async def test_upload_and_verify_px4_and_ardupilot(fleet2):
     # what the vehicles hold is what was sent (read back independently of upload_all)
     for link, items in zip(fleet.links, missions, strict=True):
         compare_missions(items, await link.download_mission(), vehicle=link.name,
-                         from_seq=link.autopilot.compare_from_seq)
+                         from_seq=link.autopilot.compare_from_seq, autopilot=link.autopilot)
 
 
-async def test_rejected_upload_names_the_vehicle_and_nobody_is_ready(fleet2):
-    sim, fleet = fleet2
-    missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
-    sim.vehicles[1].faults.reject_next_upload()
-    with pytest.raises(UploadError) as ei:
-        await upload_all(fleet.links, missions)
-    assert ei.value.vehicle == "b"
-    assert "vehicle b" in str(ei.value)
+def test_rejected_upload_names_the_vehicle_and_nobody_is_ready():
+    async def test(links, fleet):
+        missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+        bad = FaultyLink(links[1])
+        bad.fail["upload_mission"] = CommandRejected("b", "mission upload refused", "DENIED")
+        with pytest.raises(UploadError) as ei:
+            await upload_all([links[0], bad], missions)
+        assert ei.value.vehicle == "b"
+        assert "vehicle b" in str(ei.value)
+
+    _inprocess(test)
 
 
-async def test_link_drop_during_upload(fleet2):
-    sim, fleet = fleet2
-    missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+def test_link_drop_during_upload():
+    async def test(links, fleet):
+        missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+        # The link goes silent as the transfer starts (the heartbeat watchdog has not noticed
+        # yet, so the upload is attempted and must fail on its own deadline).
+        links[0].silence(60.0)
+        assert links[0].state.link_alive
+        with pytest.raises(UploadError) as ei:
+            await upload_one(links[0], missions[0], timeout_s=3.0)
+        assert ei.value.vehicle == "a"
 
-    # The link goes silent as the transfer starts (the heartbeat watchdog has not noticed
-    # yet, so the upload is attempted and must fail on its own deadline).
-    sim.vehicles[0].faults.link_silence(60.0 * SPEEDUP)
-    assert fleet.links[0].state.link_alive
-    with pytest.raises(UploadError) as ei:
-        await upload_one(fleet.links[0], missions[0], timeout_s=3.0)
-    assert ei.value.vehicle == "a"
+    _inprocess(test)
 
 
-async def test_readback_mismatch_is_an_error(fleet2):
-    _sim, fleet = fleet2
-    missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
-
+def test_readback_mismatch_is_an_error():
     class Tampering(FaultyLink):
         async def download_mission(self):
             got = await self.inner.download_mission()
             got[3] = dataclasses.replace(got[3], z=got[3].z + 1.0)
             return got
 
-    link = Tampering(fleet.links[0])
-    with pytest.raises(UploadError) as ei:
-        await upload_all([link, fleet.links[1]], missions)
-    assert ei.value.vehicle == "a" and "seq 3" in str(ei.value)
+    async def test(links, fleet):
+        missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
+        with pytest.raises(UploadError) as ei:
+            await upload_all([Tampering(links[0]), links[1]], missions)
+        assert ei.value.vehicle == "a" and "seq 3" in str(ei.value)
+
+    _inprocess(test)
+
+
+def test_ardupilot_centimetre_altitudes_read_back_exactly():
+    # ArduPilot keeps whole centimetres, truncated: 3.0989999 m would read back as 3.09 m.
+    # Quantised before upload (and sent so that truncation keeps the centimetre), the
+    # read-back matches exactly, on every centimetre value.
+    ap = ArduPilot()
+    zs = np.arange(0, 20000) / 100.0 + 0.0089999
+    for z in zs[::7]:
+        q = ap.quantise(dataclasses.replace(_ITEM, z=float(z)))
+        wire = ap.to_wire(q).z
+        stored_cm = math.floor(np.float32(wire) * np.float32(100))
+        assert stored_cm == round(q.z * 100)
+        assert ap.quantise(dataclasses.replace(_ITEM, z=stored_cm / 100)) == q
+
+    async def test(links, fleet):
+        tr = _track("b", 10.0)
+        tr = tr.replace(enu_m=np.asarray(tr.enu_m) + np.array([0, 0, 0.0989999]))
+        m = _missions(fleet, [tr, tr])
+        await upload_all(links, m)
+
+    _inprocess(test)
+
+
+_ITEM = MissionItem(5, 3, 16, 0, 1, 0.0, 1.0, 0.0, 0.0, 473977000, 85456000, 3.0)
 
 
 def test_compare_missions_tolerates_float32_and_skips_home():
     tr = _track("a", 0.0)
-    sent = to_link_items(mission_items(tr, autopilot="ardupilot"))
+    sent = to_link_items(mission_items(tr, autopilot="ardupilot"), ArduPilot())
     got = [dataclasses.replace(it) for it in sent]
     got[0] = dataclasses.replace(got[0], x=0, y=0, z=0.0)  # ArduPilot rewrote home
     got[2] = dataclasses.replace(got[2], param2=float(np.float32(got[2].param2)))

@@ -9,6 +9,12 @@ altitude held only roughly. It lands at the end.
 
 Imperfections come from an explicit ``numpy.random.Generator``: the same seed flies the same
 stick inputs.
+
+Every wait has a deadline (``timeout_s`` for the whole flight); on any exit other than a normal
+landing — an error, the deadline, Ctrl-C — a vehicle still in the air is told to land. A link
+that goes away ends that vehicle's flight with one :class:`~gcs.errors.LinkLost` line, not an
+error per stick message. ArduCopter accepts MANUAL_CONTROL only from the GCS id in its
+``MAV_GCS_SYSID`` parameter: the link sets it (see :mod:`gcs.fly.link.autopilots`).
 """
 
 from __future__ import annotations
@@ -20,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.limits import is_airborne
 from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
-from gcs.errors import InputError
+from gcs.errors import GcsError, InputError, LinkLost, VehicleTimeout
 
 
 @dataclass(frozen=True)
@@ -121,57 +128,93 @@ async def fly_route(
     dt = 1.0 / rate_hz
     alt0 = takeoff_alt_m if takeoff_alt_m is not None else max(2.0, float(route[0, 2]))
 
-    async with asyncio.timeout(timeout_s):
-        await link.arm()
-        await link.takeoff(alt0)
-        while not (st.in_air and st.rel_alt_m >= 0.85 * alt0):
-            await sleep(0.1)
-        await link.start_manual()
+    try:
+        async with asyncio.timeout(timeout_s):
+            await _fly(link, route, sleep=sleep, style=style, rng=rng, alt0=alt0, dt=dt,
+                       origin=origin, rate_hz=rate_hz, land=land)
+    except TimeoutError:
+        await _land_if_flying(link, "deadline")
+        raise VehicleTimeout(link.name, f"route not flown within {timeout_s:g} s: landing") \
+            from None
+    except BaseException as e:
+        await _land_if_flying(link, type(e).__name__)
+        raise
 
-        speed_factor = 1.0
-        wobble = 0.0
-        direction = (0.0, 0.0)  # unit vector the pilot is steering along (E, N)
-        for wp in route:
-            overshoot_left = None
-            while True:
-                here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, origin)
-                to = wp - here
-                dist_h = math.hypot(to[0], to[1])
-                if overshoot_left is None and dist_h < style.accept_m:
-                    overshoot_left = style.reaction_s * (0.5 + rng.random())
-                if overshoot_left is not None:
-                    overshoot_left -= dt
-                    if overshoot_left <= 0:
-                        break
-                # Speed drifts (Ornstein-Uhlenbeck), the sideways wobble too.
-                speed_factor += (1.0 - speed_factor) * 0.5 * dt + \
-                    style.speed_jitter * math.sqrt(dt) * rng.normal()
-                speed_factor = min(max(speed_factor, 0.4), 1.6)
-                wobble += -wobble * 0.8 * dt + style.wobble_m_s * math.sqrt(dt) * rng.normal()
-                if overshoot_left is None:
-                    # Slow down near the waypoint, like a person lining up.
-                    v = style.speed_m_s * speed_factor * min(1.0, dist_h / 4.0 + 0.3)
-                    ux, uy = (to[0] / dist_h, to[1] / dist_h) if dist_h > 1e-6 else (0.0, 0.0)
-                    direction = (ux, uy)
-                else:
-                    v = style.speed_m_s * speed_factor  # keeps going: overshoot
-                ve = v * direction[0] - wobble * direction[1]
-                vn = v * direction[1] + wobble * direction[0]
-                # Body frame from heading (position control sticks are body-relative).
-                yaw = math.radians(st.heading_deg if math.isfinite(st.heading_deg) else 0.0)
-                fwd = vn * math.cos(yaw) + ve * math.sin(yaw)
-                right = -vn * math.sin(yaw) + ve * math.cos(yaw)
-                x = max(-1.0, min(1.0, fwd / style.stick_full_m_s))
-                y = max(-1.0, min(1.0, right / style.stick_full_m_s))
-                climb = max(-style.climb_full_m_s, min(style.climb_full_m_s, 0.8 * to[2]))
-                z = 0.5 + 0.5 * climb / style.climb_full_m_s
-                await link.manual_input(x, y, z, 0.0)
-                await sleep(dt)
-        # Centre the sticks: the vehicle holds position.
-        for _ in range(int(rate_hz)):
-            await link.manual_input(0.0, 0.0, 0.5, 0.0)
+
+async def _land_if_flying(link, why: str) -> None:
+    """Best effort, bounded: a vehicle left in the air after an abort is told to land."""
+    st = link.state
+    if not (st.in_air and st.link_alive):
+        return
+    try:
+        async with asyncio.timeout(5.0):
+            await asyncio.shield(link.land())
+        link.event(f"pilot stopped ({why}): landing")
+    except (TimeoutError, GcsError, asyncio.CancelledError):
+        link.event(f"pilot stopped ({why}): could not send land")
+
+
+async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, land) -> None:
+    st = link.state
+
+    def alive() -> None:
+        if not st.link_alive:
+            raise LinkLost(link.name, "link lost while flying the route")
+
+    await link.arm()
+    await link.takeoff(alt0)
+    while not is_airborne(st.in_air, st.rel_alt_m, alt0):
+        alive()
+        await sleep(0.1)
+    await link.start_manual()
+
+    speed_factor = 1.0
+    wobble = 0.0
+    direction = (0.0, 0.0)  # unit vector the pilot is steering along (E, N)
+    for wp in route:
+        overshoot_left = None
+        while True:
+            alive()
+            here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, origin)
+            to = wp - here
+            dist_h = math.hypot(to[0], to[1])
+            if overshoot_left is None and dist_h < style.accept_m:
+                overshoot_left = style.reaction_s * (0.5 + rng.random())
+            if overshoot_left is not None:
+                overshoot_left -= dt
+                if overshoot_left <= 0:
+                    break
+            # Speed drifts (Ornstein-Uhlenbeck), the sideways wobble too.
+            speed_factor += (1.0 - speed_factor) * 0.5 * dt + \
+                style.speed_jitter * math.sqrt(dt) * rng.normal()
+            speed_factor = min(max(speed_factor, 0.4), 1.6)
+            wobble += -wobble * 0.8 * dt + style.wobble_m_s * math.sqrt(dt) * rng.normal()
+            if overshoot_left is None:
+                # Slow down near the waypoint, like a person lining up.
+                v = style.speed_m_s * speed_factor * min(1.0, dist_h / 4.0 + 0.3)
+                ux, uy = (to[0] / dist_h, to[1] / dist_h) if dist_h > 1e-6 else (0.0, 0.0)
+                direction = (ux, uy)
+            else:
+                v = style.speed_m_s * speed_factor  # keeps going: overshoot
+            ve = v * direction[0] - wobble * direction[1]
+            vn = v * direction[1] + wobble * direction[0]
+            # Body frame from heading (position control sticks are body-relative).
+            yaw = math.radians(st.heading_deg if math.isfinite(st.heading_deg) else 0.0)
+            fwd = vn * math.cos(yaw) + ve * math.sin(yaw)
+            right = -vn * math.sin(yaw) + ve * math.cos(yaw)
+            x = max(-1.0, min(1.0, fwd / style.stick_full_m_s))
+            y = max(-1.0, min(1.0, right / style.stick_full_m_s))
+            climb = max(-style.climb_full_m_s, min(style.climb_full_m_s, 0.8 * to[2]))
+            z = 0.5 + 0.5 * climb / style.climb_full_m_s
+            await link.manual_input(x, y, z, 0.0)
             await sleep(dt)
-        if land:
-            await link.land()
-            while st.in_air or st.armed:
-                await sleep(0.2)
+    # Centre the sticks: the vehicle holds position.
+    for _ in range(int(rate_hz)):
+        alive()
+        await link.manual_input(0.0, 0.0, 0.5, 0.0)
+        await sleep(dt)
+    if land:
+        await link.land()
+        while st.in_air or st.armed:
+            alive()
+            await sleep(0.2)

@@ -1,6 +1,7 @@
 """Record live flights: each vehicle's position to ``DIR/NAME.csv`` and its raw MAVLink to a tlog.
 
-Stage 1 of the pipeline. For every vehicle of a :class:`~gcs.fly.fleet.Fleet`, the recorder
+Stage 1 of the pipeline, on the flying side (it needs live links; :mod:`gcs.record` reads the
+files it writes). For every vehicle of a :class:`~gcs.fly.fleet.Fleet`, the recorder
 opens ``NAME.csv`` when the vehicle arms and appends one ``t_s,lat_deg,lon_deg,alt_m`` row per
 position update (the telemetry rate), ``t_s`` in vehicle seconds since arming, flushing every row
 so a crash or Ctrl-C loses nothing already received. The recording of a vehicle stops when it is
@@ -154,12 +155,9 @@ class Recording:
                 TrackRecorder(link, self.out_dir / f"{link.name}.csv", fleet.now_s,
                               start_on=start_on))
         if self.tlog:
-            by_ep: dict[int, dict[int, Path]] = {}
-            for link in fleet.links:
-                ep = fleet.endpoints.index(getattr(link, "endpoint", fleet.endpoints[0]))
-                by_ep.setdefault(ep, {})[link.system_id] = self.out_dir / f"{link.name}.tlog"
-            for ep, paths in by_ep.items():
-                self._splitters[ep] = TlogSplitter(paths)
+            for ep, links in fleet.links_by_endpoint().items():
+                self._splitters[ep] = TlogSplitter(
+                    {link.system_id: self.out_dir / f"{link.name}.tlog" for link in links})
             for ep, data in self._pending:
                 if ep in self._splitters:
                     self._splitters[ep].feed(data)
@@ -172,15 +170,16 @@ class Recording:
         say = progress or (lambda text: None)
         if not self.recorders:
             self.attach(fleet)
+        loop = asyncio.get_running_loop()
         try:
             async with asyncio.timeout(timeout_s):
-                last = 0.0
+                last = -math.inf
                 while not all(r.done for r in self.recorders):
                     if until is not None and until():
                         break
                     await asyncio.sleep(0.1)
-                    if time.monotonic() - last > 2.0:
-                        last = time.monotonic()
+                    if loop.time() - last > 2.0:
+                        last = loop.time()
                         say("recording: " + ", ".join(
                             f"{r.link.name} {'done' if r.done else 'rec' if r._f else 'wait'}"
                             f" {r.rows} rows" for r in self.recorders))

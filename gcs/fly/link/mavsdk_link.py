@@ -1,0 +1,331 @@
+"""A vehicle through MAVSDK 4.x (``mavsdk.asyncio``): :class:`MavsdkLink`.
+
+Telemetry streams are drained each by its own task in the link's ``TaskGroup`` (MAVSDK queues
+updates without limit, so a slow reader would fall behind); the link keeps only the latest value
+in :class:`~gcs.fly.link.state.VehicleState`. Besides MAVSDK's telemetry it reads
+GLOBAL_POSITION_INT through MavlinkDirect for the vehicle's own clock (``time_boot_ms``), which
+the fleet's plan clock follows. Every command goes through :func:`~gcs.fly.link.retry.retry`.
+
+Setpoint following uses MAVSDK Offboard on both autopilots: MAVSDK maps its Offboard mode to
+ArduCopter's GUIDED and sends SET_POSITION_TARGET_LOCAL_NED (position + velocity
+feed-forward), which both PX4 offboard and ArduCopter GUIDED follow.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs.errors import CommandRejected, VehicleError
+from gcs.export.mission import MissionItem
+from gcs.fly.link.autopilots import Autopilot
+from gcs.fly.link.interface import VehicleLink, mission_item_from
+from gcs.fly.link.retry import SETTLING_RESULTS, TRANSIENT_RESULTS, retry
+from gcs.fly.link.state import VehicleState
+
+log = logging.getLogger(__name__)
+
+
+def _now() -> float:
+    return asyncio.get_running_loop().time()
+
+
+class MavsdkLink(VehicleLink):
+    """A vehicle through MAVSDK 4.x plugins on one discovered ``System``.
+
+    Parameters
+    ----------
+    system : mavsdk.asyncio.System
+    name : str
+    system_id : int
+    autopilot : Autopilot
+    endpoint : int
+        Index of the fleet endpoint the vehicle was found on (for per-endpoint tlogs).
+    command_timeout_s : float
+        Deadline of one command attempt, wall seconds.
+    time_scale : float
+        Vehicle seconds per wall second (heartbeat timeouts are in vehicle seconds).
+    """
+
+    supports_setpoints = True
+    #: MAVSDK's own system id as a ground station (its default).
+    gcs_system_id = 245
+
+    def __init__(self, system, name: str, system_id: int, autopilot: Autopilot, *,
+                 endpoint: int = 0, command_timeout_s: float = 5.0, time_scale: float = 1.0):
+        super().__init__()
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+        from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+        from mavsdk.asyncio.plugins.offboard import OffboardAsync
+        from mavsdk.asyncio.plugins.param import ParamAsync
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+        self.system = system
+        self.name = name
+        self.system_id = system_id
+        self.autopilot = autopilot
+        self.endpoint = endpoint
+        self.state = VehicleState()
+        self.command_timeout_s = command_timeout_s
+        self.time_scale = time_scale
+        # Created early: cached getters return NaN until a plugin has received a message.
+        self.telemetry = TelemetryAsync(system)
+        self.action = ActionAsync(system)
+        self.mission = MissionRawAsync(system)
+        self.manual = ManualControlAsync(system)
+        self.direct = MavlinkDirectAsync(system)
+        self.offboard = OffboardAsync(system)
+        self.param = ParamAsync(system)
+        self.uploaded_count = 0
+        self._link_up = asyncio.Event()
+
+    async def _cmd(self, what: str, call, *, attempts: int = 3, transient=TRANSIENT_RESULTS,
+                   timeout_s: float | None = None, delay_s: float = 0.5):
+        self.require_alive(what)
+        return await retry(call, vehicle=self.name, what=what, attempts=attempts,
+                           timeout_s=timeout_s or self.command_timeout_s, transient=transient,
+                           delay_s=delay_s)
+
+    # ---- telemetry ---------------------------------------------------------------------
+
+    async def run(self, heartbeat_timeout_s: float = 2.5) -> None:
+        t, d = self.telemetry, self._drain
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(d(t.subscribe_position(), self._on_position))
+            tg.create_task(d(t.subscribe_velocity_ned(), self._on_vel))
+            tg.create_task(d(t.subscribe_armed(), self._on_armed))
+            tg.create_task(d(t.subscribe_in_air(), self._on_in_air))
+            tg.create_task(d(t.subscribe_flight_mode(), self._on_mode))
+            tg.create_task(d(t.subscribe_battery(), self._on_battery))
+            tg.create_task(d(t.subscribe_home(), self._on_home))
+            tg.create_task(d(t.subscribe_heading(), self._on_heading))
+            tg.create_task(d(t.subscribe_health(), self._on_health))
+            tg.create_task(d(self.mission.subscribe_mission_progress(), self._on_progress))
+            tg.create_task(d(self.direct.subscribe_message("HEARTBEAT"), self._on_heartbeat))
+            tg.create_task(d(self.direct.subscribe_message("GLOBAL_POSITION_INT"),
+                             self._on_global_position))
+            tg.create_task(self._watchdog(heartbeat_timeout_s))
+            tg.create_task(self._stream_requests())
+
+    async def _drain(self, stream, handler) -> None:
+        try:
+            async for value in stream:
+                handler(value)
+        finally:
+            await stream.aclose()
+
+    async def _stream_requests(self) -> None:
+        """On every (re)connection, ask for the telemetry this autopilot does not stream."""
+        while True:
+            await self._link_up.wait()
+            self._link_up.clear()
+            for topic, hz in self.autopilot.stream_rates_hz.items():
+                setter = getattr(self.telemetry, f"set_rate_{topic}")
+                try:
+                    await retry(lambda s=setter, h=hz: s(h), vehicle=self.name,
+                                what=f"set_rate_{topic}", attempts=2, timeout_s=3.0)
+                except VehicleError as e:
+                    log.info("%s", e)
+            with contextlib.suppress(Exception):
+                async with asyncio.timeout(3.0):
+                    self._on_home(await self.telemetry.home())
+
+    async def _watchdog(self, timeout_s: float) -> None:
+        period = min(0.2, timeout_s / 5 / self.time_scale)
+        while True:
+            t0 = _now()
+            await asyncio.sleep(period)
+            if _now() - t0 > 2 * period + 0.05:
+                # The loop itself was stalled (busy CPU): heartbeats may be waiting in the
+                # queue. Let them in before judging the link.
+                for _ in range(3):
+                    await asyncio.sleep(0)
+                continue
+            # Vehicle seconds: heartbeats come at 1 Hz of the vehicle's clock.
+            alive = (_now() - self.state.last_heartbeat) * self.time_scale <= timeout_s
+            if alive != self.state.link_alive:
+                self.state.link_alive = alive
+                if alive:
+                    self._came_up()
+                else:
+                    self.state.link_losses += 1
+                    self.event(f"link lost: no heartbeat for {timeout_s:.1f} s")
+
+    def _came_up(self) -> None:
+        self.event("link up (heartbeat)")
+        self._link_up.set()
+
+    def _on_heartbeat(self, msg) -> None:
+        self.state.last_heartbeat = _now()
+        if not self.state.link_alive:
+            self.state.link_alive = True
+            self._came_up()
+        with contextlib.suppress(Exception):
+            f = json.loads(msg.fields_json)
+            self.state.armed = bool(int(f.get("base_mode", 0))
+                                    & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def _on_global_position(self, msg) -> None:
+        with contextlib.suppress(Exception):
+            boot_ms = int(json.loads(msg.fields_json)["time_boot_ms"])
+            self.state.vehicle_time = (boot_ms / 1000.0, _now())
+
+    def _on_position(self, p) -> None:
+        s = self.state
+        s.lat_deg, s.lon_deg = p.latitude_deg, p.longitude_deg
+        s.alt_amsl_m, s.rel_alt_m = p.absolute_altitude_m, p.relative_altitude_m
+        s.last_position = _now()
+        self._notify_position()
+
+    def _on_vel(self, v) -> None:
+        self.state.vel_ned_m_s = (v.north_m_s, v.east_m_s, v.down_m_s)
+
+    def _on_armed(self, a) -> None:
+        self.state.armed = bool(a)
+
+    def _on_in_air(self, a) -> None:
+        self.state.in_air = bool(a)
+
+    def _on_mode(self, m) -> None:
+        self.state.mode = self.autopilot.mode_name(getattr(m, "name", str(m)))
+
+    def _on_heading(self, h) -> None:
+        self.state.heading_deg = h.heading_deg
+
+    def _on_battery(self, b) -> None:
+        self.state.battery_pct = b.remaining_percent
+
+    def _on_health(self, h) -> None:
+        missing = [what for ok, what in ((h.is_global_position_ok, "position estimate"),
+                                         (h.is_home_position_ok, "home"),
+                                         (h.is_armable, "pre-arm checks")) if not ok]
+        self.state.health_ok = not missing
+        self.state.health_note = "ready" if not missing else "waiting for " + ", ".join(missing)
+
+    def _on_home(self, h) -> None:
+        if math.isfinite(h.latitude_deg):
+            self.state.home = (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
+
+    def _on_progress(self, p) -> None:
+        self.state.mission_current, self.state.mission_total = p.current, p.total
+
+    # ---- commands ----------------------------------------------------------------------
+
+    async def command_long(self, command: int, *params: float, what: str) -> None:
+        """Send a COMMAND_LONG through MAVSDK's MavlinkDirect and require ACCEPTED."""
+        from mavsdk.plugins.mavlink_direct import MavlinkMessage
+
+        fields = {"target_system": self.system_id, "target_component": 1, "command": command,
+                  "confirmation": 0}
+        for k in range(7):
+            fields[f"param{k + 1}"] = float(params[k]) if k < len(params) else 0.0
+        msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0,
+                             target_system_id=self.system_id, target_component_id=1,
+                             fields_json=json.dumps(fields))
+
+        async def once():
+            ack = await self.direct.send_command(msg)
+            result = int(json.loads(ack.fields_json or "{}").get("result", -1))
+            if result != mavlink.MAV_RESULT_ACCEPTED:
+                entry = mavlink.enums["MAV_RESULT"].get(result)
+                name = entry.name.removeprefix("MAV_RESULT_") if entry else str(result)
+                raise CommandRejected(self.name, f"{what} refused", name)
+
+        await self._cmd(what, once, attempts=2)
+
+    async def arm(self) -> None:
+        await self.autopilot.before_arm(self)
+        # FAILED / TEMPORARILY_REJECTED: pre-arm checks still settling (EKF, GPS).
+        await self._cmd("arm", self.action.arm, attempts=8, transient=SETTLING_RESULTS,
+                        delay_s=1.0)
+
+    async def takeoff(self, alt_m: float) -> None:
+        await self._cmd("set takeoff altitude",
+                        lambda: self.action.set_takeoff_altitude(float(alt_m)))
+        await self._cmd("takeoff", self.action.takeoff, attempts=5, transient=SETTLING_RESULTS,
+                        delay_s=1.0)
+
+    async def land(self) -> None:
+        await self._cmd("land", self.action.land)
+
+    async def return_to_launch(self) -> None:
+        await self._cmd("return to launch", self.action.return_to_launch)
+
+    async def hold(self) -> None:
+        await self._cmd("hold", self.action.hold)
+
+    async def goto(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
+        await self._cmd("goto", lambda: self.action.goto_location(
+            float(lat_deg), float(lon_deg), float(alt_amsl_m), float("nan")))
+
+    async def set_speed(self, speed_m_s: float) -> None:
+        await self._cmd("change speed", lambda: self.action.set_current_speed(float(speed_m_s)),
+                        attempts=2)
+
+    async def upload_mission(self, items: list[MissionItem]) -> None:
+        from mavsdk.plugins.mission_raw import MissionItem as RawItem
+
+        raw = [RawItem(**vars(self.autopilot.to_wire(it))) for it in items]
+        await self._cmd("mission upload", lambda: self.mission.upload_mission(raw),
+                        attempts=2, timeout_s=max(10.0, 0.2 * len(raw)),
+                        transient={"BUSY", "TIMEOUT"})
+        self.uploaded_count = len(items)
+
+    async def download_mission(self) -> list[MissionItem]:
+        got = await self._cmd("mission download", self.mission.download_mission, attempts=2,
+                              timeout_s=max(10.0, 0.2 * self.uploaded_count),
+                              transient={"BUSY", "TIMEOUT"})
+        return [mission_item_from(it) for it in got]
+
+    async def set_current_item(self, seq: int) -> None:
+        await self._cmd("set current item", lambda: self.mission.set_current_mission_item(seq))
+
+    async def start_mission(self) -> None:
+        # PX4 sometimes answers DENIED straight after an upload; a retry a second later works.
+        await self._cmd("start mission", self.mission.start_mission, attempts=5, delay_s=1.0,
+                        transient=self.autopilot.start_transient)
+
+    async def pause_mission(self) -> None:
+        await self._cmd("pause mission", self.mission.pause_mission)
+
+    async def set_param_int(self, name: str, value: int) -> None:
+        await self._cmd(f"set {name}", lambda: self.param.set_param_int(name, int(value)),
+                        attempts=2, timeout_s=3.0)
+
+    async def start_manual(self) -> None:
+        await self.autopilot.before_manual(self)
+        # Position control needs a stream of inputs first (else the autopilot refuses).
+        for _ in range(5):
+            await self.manual_input(0.0, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.05)
+        await self._cmd("start position control", self.manual.start_position_control)
+
+    async def manual_input(self, x: float, y: float, z: float, r: float) -> None:
+        await self.manual.set_manual_control_input(float(x), float(y), float(z), float(r))
+
+    # ---- setpoints ---------------------------------------------------------------------
+
+    def _setpoint(self, pos_ned_m, vel_ned_m_s):
+        from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
+
+        yaw = self.state.heading_deg if math.isfinite(self.state.heading_deg) else 0.0
+        return (PositionNedYaw(*map(float, pos_ned_m), yaw),
+                VelocityNedYaw(*map(float, vel_ned_m_s), yaw))
+
+    async def start_setpoints(self, pos_ned_m, vel_ned_m_s) -> None:
+        # Offboard needs a setpoint stream before it is started.
+        await self.send_setpoint(pos_ned_m, vel_ned_m_s)
+        await self._cmd("start offboard", self.offboard.start, attempts=3, delay_s=0.3)
+
+    async def send_setpoint(self, pos_ned_m, vel_ned_m_s) -> None:
+        await self.offboard.set_position_velocity_ned(*self._setpoint(pos_ned_m, vel_ned_m_s))
+
+    async def stop_setpoints(self) -> None:
+        await self._cmd("stop offboard", self.offboard.stop, attempts=2)
