@@ -100,7 +100,7 @@ class FleetExecutor(ThreadPoolExecutor):
                 args=(weakref.ref(self, weakref_cb), self._work_queue, self._initializer,
                       self._initargs), daemon=True)
             t.start()
-            self._threads.add(t)
+            self._threads.add(t)  # type: ignore[attr-defined]
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         super().shutdown(wait=False, cancel_futures=cancel_futures)
@@ -330,7 +330,7 @@ class Fleet(LinkFleet):
             if self.raw_sink:
                 sink = self.raw_sink
                 transport, _ = await loop.create_datagram_endpoint(
-                    lambda k=k, sink=sink: _RawSink(lambda data: sink(k, data)),
+                    lambda k=k, sink=sink: _RawSink(lambda data: sink(k, data)),  # type: ignore[misc]
                     local_addr=("127.0.0.1", 0))
                 self._stack.callback(transport.close)
                 port = transport.get_extra_info("sockname")[1]

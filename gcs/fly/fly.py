@@ -431,7 +431,7 @@ class Flight:
         self.monitor = Monitor(
             self.links, self.origin, self.th, self.fleet.age_s, self.clock_s, actions=self,
             intent=self._intent() if self.opt.use_intent else None,
-            policy=dict(self.opt.actions), rank=self.rank,
+            policy=dict(self.opt.actions), rank=[int(r) for r in self.rank],
             resume_clear_s=self.opt.resume_clear_s)
         if self.truth is not None:
             self.truth_tracker = TruthTracker(self.names, self.truth, self.H, self.V)
@@ -722,7 +722,8 @@ class Flight:
                             if c.planned_speed_m_s > 0.1:
                                 tg.create_task(command(k, c.planned_speed_m_s, t))
                         continue
-                    if last_cmd[k] is None or abs(want - last_cmd[k]) > 0.3 or leg_changed:
+                    prev = last_cmd[k]
+                    if prev is None or abs(want - prev) > 0.3 or leg_changed:
                         correcting[k] = True
                         last_cmd[k] = want
                         tg.create_task(command(k, want, t))

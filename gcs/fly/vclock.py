@@ -109,7 +109,9 @@ class VehicleClock:
                 # First reading after the zero: start this vehicle's time line from the
                 # loop clock's estimate of how long ago the zero was.
                 self._zero_v[k] = v - (loop_now - self._zero_loop) * tr.rate(fallback)
-            elapsed.append(v - self._zero_v[k])
+            zero = self._zero_v[k]
+            assert zero is not None
+            elapsed.append(v - zero)
         if not elapsed:
             return (loop_now - self._zero_loop) * fallback
         return float(np.median(elapsed))

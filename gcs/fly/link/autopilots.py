@@ -15,7 +15,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -54,7 +54,7 @@ class Autopilot:
 
     def quantise(self, item: MissionItem) -> MissionItem:
         """``item`` as this autopilot stores it (PX4: params and z as float32)."""
-        changes = {f: _f32(getattr(item, f)) for f in (*_PARAMS, "z")}
+        changes: dict[str, Any] = {f: _f32(getattr(item, f)) for f in (*_PARAMS, "z")}
         return dataclasses.replace(item, **changes)
 
     def to_wire(self, item: MissionItem) -> MissionItem:

@@ -129,7 +129,7 @@ class MavsdkLink(VehicleLink):
             for topic, hz in self.autopilot.stream_rates_hz.items():
                 setter = getattr(self.telemetry, f"set_rate_{topic}")
                 try:
-                    await retry(lambda s=setter, h=hz: s(h), vehicle=self.name,
+                    await retry(lambda s=setter, h=hz: s(h), vehicle=self.name,  # type: ignore[misc]
                                 what=f"set_rate_{topic}", attempts=2, timeout_s=3.0)
                 except VehicleError as e:
                     log.info("%s", e)
@@ -222,8 +222,8 @@ class MavsdkLink(VehicleLink):
         """Send a COMMAND_LONG through MAVSDK's MavlinkDirect and require ACCEPTED."""
         from mavsdk.plugins.mavlink_direct import MavlinkMessage
 
-        fields = {"target_system": self.system_id, "target_component": 1, "command": command,
-                  "confirmation": 0}
+        fields: dict[str, float] = {"target_system": self.system_id, "target_component": 1,
+                                    "command": command, "confirmation": 0}
         for k in range(7):
             fields[f"param{k + 1}"] = float(params[k]) if k < len(params) else 0.0
         msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0,

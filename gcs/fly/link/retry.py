@@ -100,6 +100,6 @@ async def retry(
             await asyncio.sleep(delay_s)
     if isinstance(last, TimeoutError):
         raise VehicleTimeout(vehicle, f"{what}: no answer after {attempts} attempts") from last
-    name = last.result if isinstance(last, CommandRejected) else result_name(last)  # type: ignore[arg-type]
+    code: object = last.result if isinstance(last, CommandRejected) else result_name(last)  # type: ignore[arg-type]
     raise CommandRejected(
-        vehicle, f"{what} still refused after {attempts} attempts", name) from last
+        vehicle, f"{what} still refused after {attempts} attempts", code) from last
