@@ -19,6 +19,8 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.autopilot import Mode
+from gcs.autopilot import autopilot_for as firmware_for
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
 from gcs.errors import CommandRejected
 from gcs.export.mission import MissionItem
@@ -28,7 +30,6 @@ from gcs.fly.vclock import ScaledClock
 from gcs.sim.autopilot import Autopilot
 from gcs.sim.mission import MissionItem as SimItem
 from gcs.sim.model import Environment
-from gcs.sim.modes import Mode, flavour
 
 STEP_S = 0.02
 TELEMETRY_HZ = 10.0
@@ -56,7 +57,7 @@ class SimLink(VehicleLink):
         self.origin = GeodeticOrigin(*home)
         env = Environment(wind_enu_m_s=np.asarray(wind_enu_m_s, float), gust_std_m_s=gust_std_m_s,
                           gps_noise_h_m=gps_noise_m, gps_noise_v_m=gps_noise_m)
-        self.ap = Autopilot(flavour(autopilot), system_id, self.origin,
+        self.ap = Autopilot(firmware_for(autopilot), system_id, self.origin,
                             np.random.default_rng(seed), environment=env,
                             ready_after_s=ready_after_s)
         self.speedup = speedup
@@ -110,7 +111,7 @@ class SimLink(VehicleLink):
         s.vel_ned_m_s = (float(v[1]), float(v[0]), float(-v[2]))
         s.heading_deg = math.degrees(ap.body.yaw_rad)
         s.armed, s.in_air = ap.armed, ap.in_air
-        s.mode = ap.flavour.mode_name(ap.mode)
+        s.mode = ap.firmware.mode_name(ap.mode)
         s.home = ap.geodetic(ap.home_enu_m)
         s.health_ok = ap.ready
         s.health_note = "ready" if ap.ready else "waiting for position estimate"
@@ -147,7 +148,8 @@ class SimLink(VehicleLink):
 
     async def takeoff(self, alt_m: float) -> None:
         ap = self.ap
-        param7 = (self.origin.alt_m + ap.home_enu_m[2] + alt_m) if ap.flavour.is_px4 else alt_m
+        px4 = ap.firmware.name == "px4"
+        param7 = (self.origin.alt_m + ap.home_enu_m[2] + alt_m) if px4 else alt_m
         await self._do("takeoff", lambda: ap.takeoff(param7), attempts=5,
                        transient=SETTLING_RESULTS, delay_s=1.0)
 
@@ -215,7 +217,7 @@ class SimLink(VehicleLink):
 
     async def start_setpoints(self, geo, vel_ned_m_s) -> None:
         await self.send_setpoint(geo, vel_ned_m_s)
-        mode = Mode.OFFBOARD if self.ap.flavour.is_px4 else Mode.GUIDED
+        mode = Mode.OFFBOARD if self.ap.firmware.name == "px4" else Mode.GUIDED
         await self._do("start offboard", lambda: self.ap.set_mode(mode))
         await self.send_setpoint(geo, vel_ned_m_s)
 
