@@ -1,0 +1,159 @@
+"""Flight fidelity: how closely the vehicles fly a deconflicted plan, per scenario and mode.
+
+Each case is planned conflict-free (``gcs.deconflict.plan``), then flown by :class:`gcs.fly.fly.
+Flight` on in-process simulated vehicles (the simulator's autopilot, ``tests/fly/inprocess.py``)
+in virtual time, with 3 m/s wind and 1 m/s gusts, the monitor only logging. Per case and
+autopilot flavour and execution mode (``trajectory`` / ``mission``):
+
+- ``min_norm``: closest truth approach of any pair as a fraction of the cylinder
+  (max(d_h / H, d_v / V), >= 1.0 = never inside);
+- 4D error: distance between the true position and the plan's position at the plan's clock
+  (p50 / p95 / max, metres, while airborne between the common start and the plan's end);
+- timing error: the conformance timing error (median |err| / max |err|, seconds);
+- alerts (warning or critical) and actions.
+
+Goals: min_norm >= 1.0 everywhere; 4D p95 <= 1 m (trajectory), <= 3 m (mission); no warning or
+critical alert on a conforming flight.
+
+Run: ``.venv/bin/python benchmarks/bench_flight.py [--cases NAME,...] [--quick]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from gcs.core.clock import run_virtual
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.deconflict import plan
+from gcs.export import PlannedVehicle
+from gcs.fly.fleet import LinkFleet
+from gcs.fly.fly import Flight, FlyOptions
+from gcs.fly.separation import Level
+
+# The in-process simulated vehicle lives with the tests that use it.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.fly.inprocess import homes_of, sim_links
+
+HOME = (47.3977, 8.5456, 488.0)
+ORIGIN = GeodeticOrigin(*HOME)
+H, V = 5.0, 2.0
+LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
+WIND = (3.0, 0.0, 0.0)
+GUST_M_S = 1.0
+
+
+def _line(name, p0, p1, *, t_up=3.0, t_leg=None, speed=4.0, alt=6.0, hover_s=0.0):
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    d = float(np.linalg.norm(p1 - p0))
+    t_leg = t_leg or d / speed
+    pts = [(*p0, 0.0), (*p0, alt)]
+    ts = [0.0, t_up]
+    if hover_s:
+        pts.append((*p0, alt))
+        ts.append(t_up + hover_s)
+    pts.append((*p1, alt))
+    ts.append(ts[-1] + t_leg)
+    return Trajectory(np.array(ts), np.array(pts), ORIGIN, name)
+
+
+def cases() -> dict[str, list[Trajectory]]:
+    return {
+        # two recorded-like flights crossing at right angles at the same time and height
+        "paper_crossing": [_line("a", (-30, 0), (30, 0)), _line("b", (0, -30), (0, 30))],
+        "head_on": [_line("a", (-30, 0), (30, 0)), _line("b", (30, 1), (-30, 1))],
+        "overtake": [_line("a", (-30, 0), (30, 0), speed=2.0),
+                     _line("b", (-40, 0.5), (40, 0.5), speed=5.0)],
+        "hover_while_pass": [_line("a", (0, 0), (0, 0.01), t_leg=20.0),
+                             _line("b", (-30, 0.5), (30, 0.5))],
+        "two_pads_crossing": [_line("a1", (-30, 0), (30, 0)), _line("a2", (-30, 8), (30, 8)),
+                              _line("b1", (0, -30), (0, 30)), _line("b2", (8, -30), (8, 30))],
+        "pad_fleet_10": [_line(f"p{k}", (-25, 6 * k), (25, 6 * (9 - k))) for k in range(10)],
+    }
+
+
+def _bundle(tracks):
+    res = plan(tracks, separation_h_m=H, separation_v_m=V)
+    vehicles = [PlannedVehicle(t.name, t, int(r)) for t, r in zip(res.tracks, res.rank,
+                                                                   strict=True)]
+    return SimpleNamespace(vehicles=vehicles, separation_h_m=H, separation_v_m=V), \
+        res.conflict_free
+
+
+def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
+    bundle, conflict_free = _bundle(tracks)
+    samples: list[tuple[float, np.ndarray]] = []
+
+    async def main():
+        links = sim_links(homes_of(bundle), autopilot, seed=seed, wind_enu_m_s=WIND,
+                          gust_std_m_s=GUST_M_S, gps_noise_m=0.0)
+        async with LinkFleet(links) as fleet:
+            def truth():
+                p = np.array([x.true_enu(ORIGIN) for x in links])
+                flight_ref = flight_holder[0]
+                if flight_ref._t_start_s is not None:
+                    plan_t = np.array([flight_ref.plan_time_s(k) for k in range(len(links))])
+                    samples.append((plan_t, p, np.array([x.ap.in_air for x in links])))
+                return p
+
+            flight_holder: list[Flight] = []
+            flight = Flight(fleet, bundle, FlyOptions(follow=follow, actions=LOG_ONLY),
+                            truth=truth)
+            flight_holder.append(flight)
+            return await flight.run()
+
+    r = run_virtual(main)
+    plans = [pv.track for pv in bundle.vehicles]
+    errs = []
+    for plan_t, p, air in samples:
+        for k, tr in enumerate(plans):
+            start_air = tr.t_s[1]
+            if air[k] and start_air <= plan_t[k] <= tr.end_s:
+                errs.append(float(np.linalg.norm(p[k] - tr.position_at(plan_t[k]))))
+    e = np.array(errs) if errs else np.array([np.nan])
+    timing = np.concatenate([np.abs([x[1] for x in v.timing_error_s]) for v in r.vehicles])
+    norms = [p["min_normalised_separation"] for p in (r.truth_pairs or [])
+             if p["min_normalised_separation"] is not None]
+    return {
+        "planned_free": conflict_free, "completed": r.completed,
+        "min_norm": min(norms) if norms else float("inf"),
+        "p50": float(np.percentile(e, 50)), "p95": float(np.percentile(e, 95)),
+        "max": float(e.max()),
+        "timing_med": float(np.median(timing)), "timing_max": float(timing.max()),
+        "alerts": sum(1 for x in r.log if x["kind"] == "alert"
+                      and x["level"] in ("warning", "critical")),
+        "actions": sum(1 for x in r.log if x["kind"] == "action"),
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cases", help="comma-separated case names (default: all)")
+    ap.add_argument("--quick", action="store_true", help="PX4 only")
+    args = ap.parse_args(argv)
+    all_cases = cases()
+    names = args.cases.split(",") if args.cases else list(all_cases)
+    flavours = ["px4"] if args.quick else ["px4", "ardupilot"]
+    print(f"{'case':<18} {'ap':<9} {'mode':<10} {'free':>4} {'done':>4} {'min_norm':>8} "
+          f"{'4D p50':>7} {'p95':>6} {'max':>6} {'|dt| med':>8} {'max':>5} {'alerts':>6} "
+          f"{'acts':>4} {'wall s':>6}")
+    for name in names:
+        for flav in flavours:
+            for follow in ("trajectory", "mission"):
+                t0 = time.perf_counter()
+                m = fly_case(all_cases[name], flav, follow)
+                print(f"{name:<18} {flav:<9} {follow:<10} {m['planned_free']!s:>4.4} "
+                      f"{m['completed']!s:>4.4} {m['min_norm']:>8.2f} {m['p50']:>7.2f} "
+                      f"{m['p95']:>6.2f} {m['max']:>6.2f} {m['timing_med']:>8.2f} "
+                      f"{m['timing_max']:>5.1f} {m['alerts']:>6} {m['actions']:>4} "
+                      f"{time.perf_counter() - t0:>6.1f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
