@@ -37,9 +37,8 @@ PURE_LAYERS = ("core", "autopilot", "record", "revise", "deconflict", "export")
 #: Loaded on first use only, never when a module is imported.
 HEAVY = ("scipy", "matplotlib", "mavsdk")
 #: May use asyncio in a pure layer: the shared clock (its virtual-time loop *is* an asyncio
-#: loop, shared by fly and sim), and live recording and the scripted pilot until they move
-#: from record/ to fly/.
-EVENT_LOOP_OK = {"core/clock.py", "record/live.py", "record/pilot.py"}
+#: loop, shared by fly and sim).
+EVENT_LOOP_OK = {"core/clock.py"}
 
 
 def layer_of(module: str) -> str | None:
