@@ -31,6 +31,9 @@ ALLOWED: dict[str, set[str]] = {
     "app": PURE | {"autopilot", "record", "revise", "deconflict", "export", "fly", "sim"},
     "cli": PURE | {"app"},
 }
+#: Single modules that may reach one layer further: the simulator's in-process vehicle link
+#: implements fly's VehicleLink interface (so flight logic runs on simulated vehicles).
+FILE_EXTRA: dict[str, set[str]] = {"sim/inprocess.py": {"fly"}}
 #: Pure layers: no event loop, no vehicle link, even inside a function.
 NO_IO = ("asyncio", "mavsdk")
 PURE_LAYERS = ("core", "autopilot", "record", "revise", "deconflict", "export")
@@ -94,7 +97,8 @@ def test_imports_follow_the_layers(path):
     bad = []
     for line, module, module_level in imports(path):
         them = layer_of(module)
-        if them not in (None, "root", me) and them not in ALLOWED.get(me or "", set()):
+        allowed = ALLOWED.get(me or "", set()) | FILE_EXTRA.get(rel, set())
+        if them not in (None, "root", me) and them not in allowed:
             bad.append(f"{rel}:{line}: {me} imports {module}")
         top = module.split(".")[0]
         if me in PURE_LAYERS and top in NO_IO and rel not in EVENT_LOOP_OK:

@@ -17,8 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from gcs.autopilot.base import Autopilot, Param, ParamNames, _f32
-from gcs.autopilot.items import MissionItem
+from gcs.autopilot.base import Autopilot, ItemT, Param, ParamNames, _f32
 from gcs.autopilot.mavlink import (
     COPTER_MODE,
     MAV_AUTOPILOT,
@@ -94,6 +93,7 @@ class ArduPilot(Autopilot):
     home_at_seq0 = True
     nav_yaw_deg = 0.0
     z_resolution_m = 0.01
+    hold_resolution_s = 1.0  # AP_Mission keeps the delay in a uint16 of seconds
     params: ClassVar[ParamNames] = ParamNames(
         speed_h_m_s=Param("WPNAV_SPEED", 0.01),
         cruise_h_m_s=Param("WPNAV_SPEED", 0.01),
@@ -116,6 +116,8 @@ class ArduPilot(Autopilot):
     streams_home_position = False
     quiet_until_asked = True
     firmware_version = (4, 5, 0)
+    setpoint_loss = ("GUIDED keeps the last position target; velocity / acceleration targets "
+                     "stop the vehicle after GUID_TIMEOUT s without an update")
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "BRAKE/LOITER", "MISSION": "AUTO", "RETURN_TO_LAUNCH": "RTL", "LAND": "LAND",
         "TAKEOFF": "GUIDED", "OFFBOARD": "GUIDED", "POSCTL": "POSHOLD", "ALTCTL": "ALT_HOLD",
@@ -136,7 +138,7 @@ class ArduPilot(Autopilot):
         MAV_CMD.DO_CHANGE_SPEED: frozenset({"frame"}),
     }
 
-    def quantise(self, item: MissionItem) -> MissionItem:
+    def quantise(self, item: ItemT) -> ItemT:
         cmd = item.command
         p1, p2, p3, p4 = (_f32(item.param1), _f32(item.param2), _f32(item.param3),
                           _f32(item.param4))
@@ -160,6 +162,11 @@ class ArduPilot(Autopilot):
             frame, x, y, z = MAV_FRAME.GLOBAL, 0, 0, 0.0
         return replace(item, frame=int(frame), param1=p1, param2=p2, param3=p3, param4=p4,
                        x=int(x), y=int(y), z=z, autocontinue=1)
+
+    def to_wire(self, item: ItemT) -> ItemT:
+        # float32(k / 100) * 100 truncates to k - 1 for some k: a quarter of a centimetre more
+        # truncates to k for every k.
+        return replace(item, z=_f32(item.z + self.z_resolution_m / 4))
 
     def mission_finished(self, current: int, total: int, uploaded: int) -> bool:
         # MAVSDK reports total = 0 on ArduPilot; done when current reaches the item count.

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
 import numpy as np
 
@@ -63,6 +63,9 @@ class ParamNames:
         return tuple(p for p in vars(self).values() if isinstance(p, Param))
 
 
+ItemT = TypeVar("ItemT", bound=MissionItem)
+
+
 def _f32(v: float) -> float:
     """``v`` as a float32 holds it (NaN stays NaN)."""
     return float(np.float32(v))
@@ -81,6 +84,8 @@ class Autopilot:
     nav_yaw_deg: ClassVar[float] = math.nan
     #: Smallest altitude step the autopilot stores, metres (0: float32).
     z_resolution_m: ClassVar[float] = 0.0
+    #: Smallest step of a waypoint's hold time (param1) the autopilot keeps, s (0: float32).
+    hold_resolution_s: ClassVar[float] = 0.0
     #: The parameters behind speed, acceleration, acceptance radius and setpoint timeout.
     params: ClassVar[ParamNames]
     #: The mode that follows streamed position/velocity setpoints.
@@ -107,6 +112,8 @@ class Autopilot:
     quiet_until_asked: ClassVar[bool] = False
     #: Firmware release the simulator imitates (major, minor, patch).
     firmware_version: ClassVar[tuple[int, int, int]] = (0, 0, 0)
+    #: What the autopilot does when streamed setpoints stop, for reports.
+    setpoint_loss: ClassVar[str] = "unknown"
     #: MAVSDK ``FlightMode`` name -> this autopilot's own name for it.
     mavsdk_mode_names: ClassVar[dict[str, str]] = {}
     #: Telemetry a client must ask for (MAVSDK telemetry topic -> Hz).
@@ -140,10 +147,15 @@ class Autopilot:
         """Item fields this autopilot does not keep for ``command``."""
         return self._readback_ignored.get(int(command), frozenset())
 
-    def quantise(self, item: MissionItem) -> MissionItem:
+    def quantise(self, item: ItemT) -> ItemT:
         """``item`` exactly as the autopilot will hand it back on a read-back."""
         return replace(item, param1=_f32(item.param1), param2=_f32(item.param2),
                        param3=_f32(item.param3), param4=_f32(item.param4), z=_f32(item.z))
+
+    def to_wire(self, item: ItemT) -> ItemT:
+        """What to send so that the vehicle stores ``item`` as it is (``item`` already
+        quantised): quantising is not idempotent where the vehicle truncates."""
+        return item
 
     def quantise_mission(self, items: Iterable[MissionItem]) -> list[MissionItem]:
         """:meth:`quantise` of every item."""

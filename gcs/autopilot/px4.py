@@ -101,6 +101,8 @@ class Px4(Autopilot):
     streams_home_position = True
     quiet_until_asked = False
     firmware_version = (1, 15, 0)
+    setpoint_loss = ("offboard lost after COM_OF_LOSS_T s without setpoints, then "
+                     "COM_OBL_RC_ACT (default: position mode, hold without RC)")
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "AUTO.LOITER", "MISSION": "AUTO.MISSION", "RETURN_TO_LAUNCH": "AUTO.RTL",
         "LAND": "AUTO.LAND", "TAKEOFF": "AUTO.TAKEOFF", "POSCTL": "POSCTL", "ALTCTL": "ALTCTL",

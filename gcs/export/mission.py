@@ -11,7 +11,8 @@ relative to the track's first point (the recorded departure on the ground = the 
   from the takeoff position over the first point); a leg that does not move (a hover, a wait
   before the start, or the recorded time on the pad and climb-out up to the first airborne point,
   which the takeoff already flies) adds its duration to the hold time (param1) of the waypoint
-  before it instead;
+  before it instead (rounded to the whole seconds ArduPilot keeps, the difference given to
+  the next leg);
 - ``NAV_LAND`` at the last point (or ``NAV_RETURN_TO_LAUNCH``).
 
 ``start_seq`` is the first item after the takeoff: the fleet sets it current and starts every
@@ -146,6 +147,16 @@ def mission_items(
     fast_v: list[tuple[int, float]] = []
     # The leading points over the pad, no higher than the takeoff altitude, are the recorded
     # ground time and climb-out: the takeoff flies them, their time becomes a wait.
+    def settle_hold(wp: int | None) -> float:
+        """Round the hold of item ``wp`` to what the autopilot keeps (ArduPilot: whole seconds);
+        the seconds it loses or gains go to the next leg, so later points keep their times."""
+        if wp is None or ap.hold_resolution_s <= 0:
+            return 0.0
+        w = items[wp]
+        kept = math.floor(w.param1 / ap.hold_resolution_s + 0.5) * ap.hold_resolution_s
+        items[wp] = MissionItem(**{**vars(w), "param1": float(kept)})
+        return w.param1 - kept
+
     over_pad = (np.hypot(*(enu[:, :2] - enu[0, :2]).T) < PAD_M) & (rel <= takeoff_z + HOVER_M)
     on_pad = np.cumprod(over_pad).astype(bool)
     for i in range(1, len(track)):
@@ -161,9 +172,11 @@ def mission_items(
             w = items[last_wp]
             items[last_wp] = MissionItem(**{**vars(w), "param1": w.param1 + float(dt[i - 1])})
             continue
-        speed = math.hypot(leg_h, leg_v) / dt[i - 1]
-        vs = leg_v / dt[i - 1]
-        hs = leg_h / dt[i - 1]
+        # (a leg never shrinks below half its time for a rounded-up hold before it)
+        leg_s = max(float(dt[i - 1]) + settle_hold(last_wp), 0.5 * float(dt[i - 1]))
+        speed = math.hypot(leg_h, leg_v) / leg_s
+        vs = leg_v / leg_s
+        hs = leg_h / leg_s
         if max_speed_h_m_s is not None and hs > max_speed_h_m_s * (1 + 1e-6):
             fast_h.append((i, hs))
             speed = min(speed, math.hypot(max_speed_h_m_s, vs))
@@ -175,6 +188,7 @@ def mission_items(
         last_wp = len(items) - 1
         wp_points.append(i)
         here = enu[i]
+    settle_hold(last_wp)
     if end == "land":
         add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
             y=_deg7(lon[-1]), z=0.0)

@@ -433,9 +433,12 @@ class SimAutopilot:
         """MANUAL_CONTROL, normalised: x forward, y right, r yaw in [-1, 1]; z throttle 0..1."""
         self.sticks.set(x, y, z, r)
 
-    def offboard_setpoint(self, *, velocity_enu_m_s=None, position_enu_m=None) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED in OFFBOARD (PX4) / GUIDED (ArduPilot)."""
-        self.setpoints.set(velocity_enu_m_s=velocity_enu_m_s, position_enu_m=position_enu_m)
+    def offboard_setpoint(self, *, velocity_enu_m_s=None, position_enu_m=None,
+                          accel_enu_m_s2=None) -> None:
+        """SET_POSITION_TARGET_* in OFFBOARD (PX4) / GUIDED (ArduPilot): position, velocity
+        (feed-forward with a position) and acceleration, ENU."""
+        self.setpoints.set(velocity_enu_m_s=velocity_enu_m_s, position_enu_m=position_enu_m,
+                           accel_enu_m_s2=accel_enu_m_s2)
         if (self.firmware.setpoint_mode is Mode.GUIDED and self.mode is Mode.GUIDED
                 and self.in_air and self.setpoints.position_enu_m is not None):
             self.target_enu_m = self.setpoints.position_enu_m.copy()

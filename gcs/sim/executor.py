@@ -67,6 +67,8 @@ class MissionExecutor:
         if mission_type != MAV_MISSION_TYPE.MISSION:
             self.missions[mission_type] = list(items)
             return
+        # Kept as the autopilot keeps them (ArduPilot: whole centimetres, whole-second delays).
+        items = [self.ap.firmware.quantise(it) for it in items]
         if self.ap.firmware.home_at_seq0 and items:
             # ArduPilot keeps home in item 0 and overwrites whatever was uploaded there.
             items = [self.home_item(), *items[1:]]

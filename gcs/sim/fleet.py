@@ -1,12 +1,15 @@
-"""A fleet of simulated vehicles on loopback UDP, run in the current asyncio loop.
+"""A fleet of simulated vehicles on loopback UDP (or in-process), run in the current loop.
 
 ``async with SimFleet(3) as fleet:`` opens one UDP socket per vehicle, and one task steps every
-vehicle's physics to the simulated clock (``speedup`` x wall time), sends its due streams and
-events, and writes ground truth. Vehicle i has system id i + 1 and streams to
+vehicle's physics to the simulated clock (``speedup`` x the loop clock), sends its due streams
+and events, and writes ground truth. Vehicle i has system id i + 1 and streams to
 ``target_host:(base_port + i)``, as PX4 SITL instance i does, so a client listens with
 ``udpin://0.0.0.0:(base_port + i)`` (``fleet.endpoints``).
 
-Fault durations and all timestamps are in simulated seconds.
+Everything runs on the running loop's clock (``loop.time()``, ``asyncio.sleep``), so with
+``udp=False`` (no sockets; reach the vehicles with :meth:`SimFleet.links`) a fleet runs under
+:class:`gcs.core.clock.VirtualTimeLoop` in virtual time. Fault durations and all timestamps are
+in simulated seconds.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import socket
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,11 +35,14 @@ from gcs.sim.endpoint import UdpLink, VehicleEndpoint
 from gcs.sim.events import TrueState
 from gcs.sim.model import Environment
 
+if TYPE_CHECKING:
+    from gcs.sim.inprocess import InProcessLink
+
 log = logging.getLogger(__name__)
 
 #: PX4 SITL's default home (Zurich), lat/lon degrees and AMSL metres.
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
-#: Wall seconds between fleet ticks.
+#: Loop seconds between fleet ticks (UDP; an in-process fleet ticks every physics step).
 TICK_S = 0.01
 #: Largest physics step, simulated seconds.
 MAX_STEP_S = 0.02
@@ -54,8 +61,11 @@ class Faults:
 
     def link_silence(self, duration_s: float) -> None:
         """Send nothing and ignore everything received for ``duration_s``."""
-        ep = self._v.endpoint
-        ep.silent_until_s = self._v.autopilot.t_s + float(duration_s)
+        until_s = self._v.autopilot.t_s + float(duration_s)
+        if self._v.endpoint is not None:
+            self._v.endpoint.silent_until_s = until_s
+        for link in self._v.links:
+            link.silent_until_s = until_s
 
     def gps_glitch(self, offset_m: float | Sequence[float], duration_s: float) -> None:
         """Offset the *reported* position by ``offset_m`` (north metres, or an ENU vector)."""
@@ -66,6 +76,8 @@ class Faults:
 
     def reject_next_upload(self) -> None:
         """Answer the next MISSION_COUNT with MISSION_ACK MAV_MISSION_DENIED."""
+        if self._v.endpoint is None:
+            raise SimError("reject-upload needs the MAVLink endpoint (a fleet with udp=True)")
         self._v.endpoint.missions.reject_next_upload = True
 
     def deny_next_mission_start(self) -> None:
@@ -125,8 +137,8 @@ class SimVehicle:
         Fault injection.
     """
 
-    def __init__(self, autopilot: SimAutopilot, endpoint: VehicleEndpoint, port: int,
-                 link: UdpLink, truth: _TruthWriter | None):
+    def __init__(self, autopilot: SimAutopilot, endpoint: VehicleEndpoint | None, port: int,
+                 link: UdpLink | None, truth: _TruthWriter | None):
         self.autopilot = autopilot
         self.endpoint = endpoint
         self.system_id = autopilot.system_id
@@ -135,12 +147,14 @@ class SimVehicle:
         self.link = link
         self.truth = truth
         self.faults = Faults(self)
+        #: In-process links made by :meth:`SimFleet.links` (faults reach them too).
+        self.links: list[InProcessLink] = []
         self._next_truth_s = 0.0
 
     @property
     def local_port(self) -> int:
         """The vehicle's own UDP port (a client may also ``udpout`` to it)."""
-        assert self.link.transport is not None
+        assert self.link is not None and self.link.transport is not None
         return self.link.transport.get_extra_info("sockname")[1]
 
     def true_state(self) -> TrueState:
@@ -156,7 +170,8 @@ class SimVehicle:
                 self.truth.write(ap.true_state())
                 self._next_truth_s = ap.t_s + 1.0 / TRUTH_RATE_HZ
         self.faults._expire()
-        self.endpoint.tick(wall_s)
+        if self.endpoint is not None:
+            self.endpoint.tick(wall_s)
 
 
 def _home_grid(home: tuple[float, float, float], count: int, spacing_m: float):
@@ -210,6 +225,9 @@ class SimFleet:
     gcs_port : int, optional
         Also stream every vehicle to ``target_host:gcs_port`` (PX4 SITL's shared GCS link is
         14550, where QGroundControl listens by default).
+    udp : bool
+        Open the MAVLink endpoints (default). Without, the vehicles are reached in-process only
+        (:meth:`links`), and the fleet steps them every physics step of the loop clock.
     """
 
     def __init__(
@@ -233,6 +251,7 @@ class SimFleet:
         quiet_streams: bool = False,
         bind_host: str | None = None,
         gcs_port: int | None = None,
+        udp: bool = True,
     ):
         if count < 1:
             raise SimError(f"need at least one vehicle, not {count}")
@@ -274,9 +293,10 @@ class SimFleet:
             bind_host = "127.0.0.1" if self._target_ip.startswith("127.") else "0.0.0.0"
         self.bind_host = bind_host
         self.gcs_port = gcs_port
+        self.udp = udp
         self.vehicles: list[SimVehicle] = []
         self._task: asyncio.Task | None = None
-        self._wall0 = 0.0
+        self._t0 = 0.0
         self.ticks = 0
         self.late_ticks = 0
 
@@ -287,7 +307,7 @@ class SimFleet:
 
     def sim_time_s(self) -> float:
         """Simulated seconds since the fleet started."""
-        return (time.monotonic() - self._wall0) * self.speedup
+        return (asyncio.get_running_loop().time() - self._t0) * self.speedup
 
     async def sleep_sim(self, duration_s: float) -> None:
         """Wait ``duration_s`` simulated seconds."""
@@ -302,7 +322,7 @@ class SimFleet:
                 self.truth_dir.mkdir(parents=True, exist_ok=True)
             except OSError as e:
                 raise SimError(f"{self.truth_dir}: cannot create the truth folder: {e}") from e
-        self._wall0 = time.monotonic()
+        self._t0 = loop.time()
         epoch = time.time()
         try:
             for i in range(self.count):
@@ -323,9 +343,12 @@ class SimFleet:
                         truth = _TruthWriter(path)
                     except OSError as e:
                         raise SimError(f"{path}: cannot write ground truth: {e}") from e
+                if not self.udp:
+                    self.vehicles.append(SimVehicle(ap, None, self.base_port + i, None, truth))
+                    continue
                 try:
                     _transport, link = await loop.create_datagram_endpoint(
-                        lambda: UdpLink(time.monotonic),
+                        lambda: UdpLink(loop.time),
                         local_addr=(self.bind_host, 0),
                         family=socket.AF_INET,
                     )
@@ -364,7 +387,7 @@ class SimFleet:
 
     def _close_all(self) -> None:
         for v in self.vehicles:
-            if v.link.transport is not None:
+            if v.link is not None and v.link.transport is not None:
                 v.link.transport.close()
             if v.truth is not None:
                 v.truth.close()
@@ -377,23 +400,39 @@ class SimFleet:
             raise
 
     async def _loop(self) -> None:
-        next_wall = time.monotonic()
+        loop = asyncio.get_running_loop()
+        tick_s = TICK_S if self.udp else MAX_STEP_S / self.speedup
+        next_t = loop.time()
         while True:
-            now = time.monotonic()
-            sim_t = (now - self._wall0) * self.speedup
+            now = loop.time()
+            sim_t = (now - self._t0) * self.speedup
             for v in self.vehicles:
                 v.advance(sim_t, now)
             self.ticks += 1
-            next_wall += TICK_S
-            delay = next_wall - time.monotonic()
+            next_t += tick_s
+            delay = next_t - loop.time()
             if delay < 0:
                 self.late_ticks += 1
-                next_wall = time.monotonic()
+                next_t = loop.time()
                 delay = 0
             await asyncio.sleep(delay)
 
+    def links(self, names: Sequence[str] | None = None, **kw) -> list[InProcessLink]:
+        """One :class:`~gcs.sim.inprocess.InProcessLink` per vehicle (names ``v1``.. unless
+        given); ``kw`` goes to each (``latency_s``, ``telemetry_hz``)."""
+        from gcs.sim.inprocess import InProcessLink
+
+        names = list(names) if names is not None else [f"v{v.system_id}" for v in self.vehicles]
+        out = []
+        for name, v in zip(names, self.vehicles, strict=True):
+            link = InProcessLink(name, vehicle=v.autopilot, speedup=self.speedup, **kw)
+            v.links.append(link)
+            out.append(link)
+        return out
+
     def stream_stats(self) -> tuple[int, int]:
         """(stream messages sent, of them late by more than one interval) over all vehicles."""
-        sent = sum(v.endpoint.stats.sent for v in self.vehicles)
-        late = sum(v.endpoint.stats.late for v in self.vehicles)
+        eps = [v.endpoint for v in self.vehicles if v.endpoint is not None]
+        sent = sum(ep.stats.sent for ep in eps)
+        late = sum(ep.stats.late for ep in eps)
         return sent, late

@@ -24,10 +24,13 @@ class SetpointFollower:
         self.ap = ap
         self.position_enu_m: np.ndarray | None = None
         self.velocity_enu_m_s: np.ndarray | None = None
+        self.accel_enu_m_s2: np.ndarray | None = None
         self.t_s = -math.inf
 
-    def set(self, *, velocity_enu_m_s=None, position_enu_m=None) -> None:
+    def set(self, *, velocity_enu_m_s=None, position_enu_m=None, accel_enu_m_s2=None) -> None:
         self.t_s = self.ap.t_s
+        self.accel_enu_m_s2 = None if accel_enu_m_s2 is None else np.asarray(
+            accel_enu_m_s2, dtype=float)
         self.velocity_enu_m_s = None if velocity_enu_m_s is None else np.asarray(
             velocity_enu_m_s, dtype=float)
         self.position_enu_m = None if position_enu_m is None else np.asarray(

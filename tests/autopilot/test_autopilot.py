@@ -73,11 +73,17 @@ def test_ardupilot_items_without_location_and_land():
     assert (rtl.frame, rtl.x, rtl.z, rtl.param2) == (MAV_FRAME.GLOBAL, 0, 0.0, 0.0)
 
 
-def test_quantise_is_idempotent():
+def test_stored_items_sent_again_are_kept_as_they_are():
+    # Sending a read-back item again must not lose another centimetre: to_wire says what to
+    # send for it (ArduPilot truncates float32(k / 100) * 100 to k - 1 for some k).
+    zs = np.round(np.arange(0.0, 120.0, 0.01), 2)
     for ap in (PX4, ARDUPILOT):
-        for item in (wp(3.099, p1=2.7), wp(123.456, command=MAV_CMD.NAV_TAKEOFF)):
-            once = ap.quantise(item)
-            assert ap.quantise(once) == once
+        for z in zs:
+            stored = ap.quantise(wp(float(z)))
+            assert ap.quantise(ap.to_wire(stored)) == stored, (ap.name, z)
+    lossy = [z for z in zs if ARDUPILOT.quantise(ARDUPILOT.quantise(wp(float(z)))).z
+             != ARDUPILOT.quantise(wp(float(z))).z]
+    assert lossy  # the truncation is real: without to_wire a re-upload would drift
 
 
 def test_px4_keeps_float32():

@@ -234,3 +234,19 @@ def test_emitted_folder_verdict_holds_for_the_files(tmp_path, seed):
         for a, b in zip(gw, ww, strict=True):
             assert a == (pytest.approx(b[0], abs=0.01), pytest.approx(b[1], abs=0.01))
     assert rep["conflict_free"] == det.conflict_free == res.conflict_free
+
+
+def test_ardupilot_holds_are_whole_seconds_and_the_next_leg_keeps_the_clock():
+    # hover 2.6 s at the first point, then 40 m in 8 s: ArduPilot keeps whole-second delays
+    tr = track([(0, 0, 0, 0), (2, 0, 0, 8), (12, 0, 40, 8), (14.6, 0, 40, 8), (22.6, 40, 40, 8),
+                (30, 40, 40, 0)])
+    px4 = mission_items(tr, autopilot="px4")
+    apm = mission_items(tr, autopilot="ardupilot")
+    wp = [it for it in apm.items[1:] if it.command == MAV_CMD.NAV_WAYPOINT]
+    assert all(it.param1 == int(it.param1) for it in wp)
+    hold_px4 = [it.param1 for it in px4.items if it.command == MAV_CMD.NAV_WAYPOINT]
+    hold_apm = [it.param1 for it in wp]
+    assert hold_px4[1] == pytest.approx(2.6) and hold_apm[1] == 3.0
+    speeds = [it.param2 for it in apm.items if it.command == MAV_CMD.DO_CHANGE_SPEED]
+    # the 0.4 s the hold gained comes off the next leg: 40 m in 7.6 s
+    assert speeds[1] == pytest.approx(40.0 / 7.6)

@@ -1,25 +1,41 @@
-"""Helpers for the simulator tests: free ports, waiting, a raw asyncio MAVLink client."""
+"""Helpers for the simulator tests: virtual time, waiting, a raw asyncio MAVLink client."""
 
 from __future__ import annotations
 
 import asyncio
+import functools
 import math
-import time
 from collections.abc import Awaitable, Callable
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.core.clock import run_virtual
+
+
+def in_virtual_time(test):
+    """Run an async test on :class:`gcs.core.clock.VirtualTimeLoop`: sleeps and timeouts take
+    no wall time. Sound for in-process vehicles and for the simulator's own loopback UDP with
+    a client in the same loop (a loopback datagram is readable as soon as it is sent); never
+    for MAVSDK, whose threads live on the wall clock."""
+
+    @functools.wraps(test)
+    def run(*args, **kwargs):
+        return run_virtual(lambda: test(*args, **kwargs))
+
+    return run
 
 
 async def wait_until(
     predicate: Callable[[], Awaitable[bool]], *, timeout_s: float, what: str, poll_s: float = 0.05
 ) -> None:
     """Poll an async predicate until it is true; fail the test naming ``what`` on timeout."""
-    deadline = time.monotonic() + timeout_s
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
     while True:
         if await predicate():
             return
-        if time.monotonic() > deadline:
+        if loop.time() > deadline:
             pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
         await asyncio.sleep(poll_s)
 
@@ -47,7 +63,7 @@ class RawClient(asyncio.DatagramProtocol):
     def datagram_received(self, data, addr) -> None:
         self.peer = addr
         for m in self.mav.parse_buffer(data) or []:
-            m._wall = time.monotonic()
+            m._wall = asyncio.get_running_loop().time()
             self.received.append(m)
             self.queue.put_nowait(m)
 

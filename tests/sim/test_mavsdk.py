@@ -1,4 +1,10 @@
-"""An unmodified MAVSDK 4.x client against the simulator, for both flavours."""
+"""An unmodified MAVSDK 4.x client against the simulator over real UDP, for both flavours.
+
+A small set on purpose (MAVSDK runs on the wall clock): discovery, MissionRaw upload/download
+and a flown mission per autopilot, several vehicles at once, MAVSDK's reading of refusals and
+parameters, its stream-rate calls on a quiet ArduPilot, and its offboard plugin. The protocol
+itself is tested with a raw client in virtual time (test_protocol.py), the flight logic through
+the in-process link (test_inprocess.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
-from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync, MissionRawError
+from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -139,27 +145,6 @@ async def take_off(c: Client, flavour: str, alt_m: float = 3.0) -> None:
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-async def test_discovery_telemetry_arm_takeoff_land(flavour, base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
-                        seed=1) as fleet, connected(fleet) as (c,):
-        expected = "PX4" if flavour == "px4" else "ARDUPILOT"
-        assert (await c.system.autopilot_type()).name == expected
-        await c.wait_armable()
-        pos = await c.telemetry.position()
-        assert horizontal_distance_m(pos.latitude_deg, pos.longitude_deg, *HOME[:2]) < 3.0
-        home = await c.telemetry.home()
-        assert home.absolute_altitude_m == pytest.approx(HOME[2], abs=0.5)
-        assert not await c.telemetry.in_air()
-        await take_off(c, flavour)
-        assert await c.telemetry.in_air()
-        assert fleet.vehicles[0].true_state().enu_m[2] > 2.0
-        await c.action.land()
-        await c.wait_disarmed()
-        assert fleet.vehicles[0].true_state().in_air is False
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 async def test_mission_raw_upload_download_fly_to_completion(flavour, base_port_for):
     port = base_port_for(1)
     async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
@@ -190,68 +175,7 @@ async def test_mission_raw_upload_download_fly_to_completion(flavour, base_port_
         assert len(left) == (1 if flavour == "ardupilot" else 0)  # ArduPilot keeps home
 
 
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-async def test_pause_resume_and_rtl(flavour, base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
-                        seed=3) as fleet, connected(fleet) as (c,):
-        items = mission_items(HOME, ardupilot=flavour == "ardupilot")
-        await c.mission.upload_mission(items)
-        await take_off(c, flavour, alt_m=5.0)
-        await c.mission.start_mission()
-        v = fleet.vehicles[0]
-
-        async def moving_north():
-            return v.true_state().enu_m[1] > 5.0
-
-        await wait_until(moving_north, timeout_s=5, what="flying the first leg")
-        await c.mission.pause_mission()
-        await fleet.sleep_sim(3.0)
-        a = v.true_state().enu_m
-        await fleet.sleep_sim(3.0)
-        b = v.true_state().enu_m
-        assert abs(b[1] - a[1]) < 0.5, "paused vehicle kept moving"
-        assert b[1] < 19.0
-        await c.mission.start_mission()
-
-        async def passed():
-            return v.true_state().enu_m[1] > 19.0
-
-        await wait_until(passed, timeout_s=5, what="resumed mission reaching the waypoint")
-        await c.action.return_to_launch()
-        assert (await c.telemetry.flight_mode()).name in ("RETURN_TO_LAUNCH", "MISSION", "HOLD")
-        await c.wait_disarmed(timeout_s=20)
-        end = v.true_state().enu_m
-        assert abs(end[0]) < 1.0 and abs(end[1]) < 1.0, "RTL did not land at home"
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-async def test_manual_control_moves_vehicle(flavour, base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP / 2,
-                        seed=4) as fleet, connected(fleet) as (c,):
-        await take_off(c, flavour, alt_m=4.0)
-        await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
-        await c.manual.start_position_control()
-        v = fleet.vehicles[0]
-        start = v.true_state().enu_m
-        for _ in range(10):  # forward stick (the vehicle faces north after takeoff)
-            await c.manual.set_manual_control_input(0.6, 0.0, 0.5, 0.0)
-            await asyncio.sleep(0.05)
-        moved = v.true_state().enu_m
-        assert moved[1] - start[1] > 2.0, "forward stick did not move the vehicle north"
-        for _ in range(10):  # centred sticks: it stops and holds
-            await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
-            await asyncio.sleep(0.05)
-        a = v.true_state().enu_m
-        for _ in range(6):
-            await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
-            await asyncio.sleep(0.05)
-        b = v.true_state().enu_m
-        assert abs(b[1] - a[1]) < 0.5 and abs(b[2] - start[2]) < 1.0
-
-
-@pytest.mark.parametrize("flavours", [["px4"] * 3, ["ardupilot", "px4", "ardupilot"]])
+@pytest.mark.parametrize("flavours", [["ardupilot", "px4", "ardupilot"]])
 async def test_three_vehicles_discovered_and_fly_together(flavours, base_port_for):
     port = base_port_for(3)
     async with SimFleet(3, autopilot=flavours, base_port=port, home=HOME, spacing_m=10.0,
@@ -303,98 +227,7 @@ async def test_params_read_and_set_change_speed_limit(base_port_for):
         assert await c.param.get_param_int("MAV_SYS_ID") == 1
 
 
-async def test_rejected_upload_fault(base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
-        fleet.vehicles[0].faults.reject_next_upload()
-        items = mission_items(HOME, ardupilot=False)
-        with pytest.raises(MissionRawError):
-            await c.mission.upload_mission(items)
-        await c.mission.upload_mission(items)  # only the next one is rejected
-        assert len(await c.mission.download_mission()) == len(items)
-
-
-async def test_denied_mission_start_fault_then_retry(base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
-        await c.mission.upload_mission(mission_items(HOME, ardupilot=False))
-        await take_off(c, "px4", alt_m=3.0)
-        fleet.vehicles[0].faults.deny_next_mission_start()
-        with pytest.raises(MissionRawError) as e:
-            await c.mission.start_mission()
-        assert e.value.result.name == "DENIED"
-        await c.mission.start_mission()
-        assert fleet.vehicles[0].true_state().mode == "AUTO.MISSION"
-
-
-async def test_low_battery_fault_returns_to_launch(base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
-        await take_off(c, "px4", alt_m=4.0)
-        fleet.vehicles[0].faults.low_battery()
-
-        async def rtl():
-            return (await c.telemetry.flight_mode()).name == "RETURN_TO_LAUNCH"
-
-        await wait_until(rtl, timeout_s=5, what="RTL after low battery")
-
-        async def low():
-            return (await c.telemetry.battery()).remaining_percent < 15.0
-
-        await wait_until(low, timeout_s=3, what="battery reported below 15 %")
-
-
-async def test_high_level_mission_plugin_px4(base_port_for):
-    from mavsdk.asyncio.plugins.mission import MissionAsync, MissionPlan
-    from mavsdk.asyncio.plugins.mission import MissionItem as Item
-
-    port = base_port_for(1)
-    async with SimFleet(1, base_port=port, home=HOME, speedup=SPEEDUP, seed=6) as fleet, \
-            connected(fleet) as (c,):
-        mission = MissionAsync(c.system)
-        pts = [(0, 12), (12, 12), (12, 0)]
-        plan_items = []
-        for east, north in pts:
-            lat, lon, _ = pymap3d.enu2geodetic(east, north, 0, *HOME)
-            plan_items.append(Item(latitude_deg=float(lat), longitude_deg=float(lon),
-                                   relative_altitude_m=4.0, speed_m_s=5.0, is_fly_through=True,
-                                   loiter_time_s=float("nan"), acceptance_radius_m=1.0,
-                                   camera_action=Item.CameraAction.NONE,
-                                   vehicle_action=Item.VehicleAction.NONE))
-        await mission.upload_mission(MissionPlan(plan_items))
-        back = await mission.download_mission()
-        assert len(back.mission_items) == len(pts)
-        assert back.mission_items[1].latitude_deg == pytest.approx(plan_items[1].latitude_deg,
-                                                                   abs=1e-7)
-        await take_off(c, "px4", alt_m=3.0)
-        await mission.start_mission()
-
-        async def finished():
-            return await mission.is_mission_finished()
-
-        await wait_until(finished, timeout_s=15, what="high-level mission finished")
-        end = fleet.vehicles[0].true_state().enu_m
-        assert end[0] == pytest.approx(12, abs=1.5) and end[1] == pytest.approx(0, abs=1.5)
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-async def test_goto_location(flavour, base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP,
-                        seed=7) as fleet, connected(fleet) as (c,):
-        await take_off(c, flavour, alt_m=3.0)
-        lat, lon, _ = pymap3d.enu2geodetic(-15.0, 10.0, 0, *HOME)
-        await c.action.goto_location(float(lat), float(lon), HOME[2] + 6.0, float("nan"))
-        v = fleet.vehicles[0]
-
-        async def there():
-            e, n, u = v.true_state().enu_m
-            return abs(e + 15) < 0.5 and abs(n - 10) < 0.5 and abs(u - 6) < 0.5
-
-        await wait_until(there, timeout_s=10, what="arrival at the goto point")
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("flavour", ["ardupilot"])
 async def test_set_rate_calls_are_accepted(flavour, base_port_for):
     port = base_port_for(1)
     async with SimFleet(1, autopilot=flavour, base_port=port, speedup=SPEEDUP,
@@ -431,46 +264,3 @@ async def test_offboard_velocity_px4(base_port_for):
         await off.stop()
 
 
-async def test_ground_truth_stream_is_exact_while_position_is_noisy(base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, base_port=port, home=HOME, speedup=SPEEDUP, gps_noise_m=3.0,
-                        seed=9) as fleet, connected(fleet) as (c,):
-        await c.telemetry.set_rate_ground_truth(5.0)
-
-        async def have_truth():
-            return (await c.telemetry.ground_truth()).latitude_deg == pytest.approx(HOME[0])
-
-        await wait_until(have_truth, timeout_s=5, what="ground truth")
-        errors = []
-        for _ in range(10):
-            p = await c.telemetry.position()
-            errors.append(horizontal_distance_m(p.latitude_deg, p.longitude_deg, *HOME[:2]))
-            await asyncio.sleep(0.1)
-        assert max(errors) > 0.5  # the reported position wanders, the truth does not
-        g = await c.telemetry.ground_truth()
-        t = fleet.vehicles[0].true_state()
-        assert horizontal_distance_m(g.latitude_deg, g.longitude_deg, t.lat_deg, t.lon_deg) < 0.01
-
-
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
-async def test_altitude_control_throttle_climbs_and_centred_holds(flavour, base_port_for):
-    port = base_port_for(1)
-    async with SimFleet(1, autopilot=flavour, base_port=port, home=HOME, speedup=SPEEDUP / 2,
-                        seed=10) as fleet, connected(fleet) as (c,):
-        await take_off(c, flavour, alt_m=3.0)
-        await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
-        await c.manual.start_altitude_control()
-        v = fleet.vehicles[0]
-        assert v.true_state().mode in ("ALTCTL", "ALT_HOLD")
-        start = v.true_state().enu_m[2]
-        for _ in range(10):
-            await c.manual.set_manual_control_input(0.0, 0.0, 0.9, 0.0)
-            await asyncio.sleep(0.05)
-        climbed = v.true_state().enu_m[2]
-        assert climbed - start > 1.0
-        for _ in range(16):
-            await c.manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
-            await asyncio.sleep(0.05)
-        a = v.true_state().enu_m[2]
-        await asyncio.sleep(0.3)
-        assert abs(v.true_state().enu_m[2] - a) < 0.3

@@ -180,7 +180,10 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
         for ev in ap.pop_events():
             if ev.kind is EventKind.REACHED:
                 reached_at[ev.seq] = ap.t_s
-        if arrived_at is None and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < 0.5:
+        # The hold starts inside the acceptance radius: param2 on PX4, WPNAV_RADIUS on
+        # ArduPilot (which does not keep param2).
+        radius = 0.5 if fl is PX4 else ap.settings.acceptance_radius_m
+        if arrived_at is None and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < radius:
             arrived_at = ap.t_s
     first = 1 if fl is ARDUPILOT else 0
     assert sorted(reached_at) == list(range(first, len(items)))

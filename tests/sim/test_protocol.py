@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import itertools
-import time
+import math
 
 import pymap3d
 import pytest
@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.sim import SimFleet
 from gcs.sim.fleet import TICK_S
 
-from .simtools import RawClient
+from .simtools import RawClient, horizontal_distance_m, in_virtual_time, wait_until
 
 HOME = (47.397742, 8.545594, 488.0)
 SPEEDUP = 10.0
@@ -86,6 +86,7 @@ def square_mission() -> list[tuple]:
     ]
 
 
+@in_virtual_time
 async def test_legacy_float_mission_round_trip(base_port_for):
     async with sim_and_client(base_port_for(1)) as (_fleet, c):
         items = square_mission()
@@ -100,6 +101,7 @@ async def test_legacy_float_mission_round_trip(base_port_for):
             assert f.z == pytest.approx(row[6])
 
 
+@in_virtual_time
 async def test_fence_and_rally_are_stored_apart_and_clear(base_port_for):
     async with sim_and_client(base_port_for(1)) as (_fleet, c):
         fence = [(mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 50.0, 0,
@@ -117,12 +119,14 @@ async def test_fence_and_rally_are_stored_apart_and_clear(base_port_for):
         assert len(await download(c, mission_type=2)) == 2
 
 
+@in_virtual_time
 async def test_unsupported_frame_is_refused(base_port_for):
     async with sim_and_client(base_port_for(1)) as (_fleet, c):
         bad = [(mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 5.0)]
         assert await upload(c, bad) == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
 
 
+@in_virtual_time
 async def test_set_current_and_mission_flown_with_items_reached_in_order(base_port_for):
     async with sim_and_client(base_port_for(1)) as (fleet, c):
         items = square_mission()
@@ -146,6 +150,7 @@ async def test_set_current_and_mission_flown_with_items_reached_in_order(base_po
         assert abs(fleet.vehicles[0].true_state().enu_m[:2]).max() < 1.0
 
 
+@in_virtual_time
 async def test_commands_ack_unknown_unsupported_and_autopilot_version(base_port_for):
     async with sim_and_client(base_port_for(1)) as (_fleet, c):
         ack = await c.command(mavlink.MAV_CMD_DO_SET_SERVO, 5, 1500)
@@ -162,6 +167,7 @@ async def test_commands_ack_unknown_unsupported_and_autopilot_version(base_port_
         assert ack.result == mavlink.MAV_RESULT_ACCEPTED
 
 
+@in_virtual_time
 async def test_message_interval_and_sim_timestamps(base_port_for):
     async with sim_and_client(base_port_for(1)) as (_fleet, c):
         ack = await c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -184,6 +190,7 @@ async def test_message_interval_and_sim_timestamps(base_port_for):
         assert sim / wall == pytest.approx(SPEEDUP, rel=0.25)
 
 
+@in_virtual_time
 async def test_params_list_and_set(base_port_for):
     async with sim_and_client(base_port_for(1), autopilot="ardupilot") as (fleet, c):
         c.send(c.mav.param_request_list_encode(1, 1))
@@ -199,6 +206,7 @@ async def test_params_list_and_set(base_port_for):
         assert fleet.vehicles[0].autopilot.settings.cruise_h_m_s == pytest.approx(7.0)
 
 
+@in_virtual_time
 async def test_ardupilot_home_at_seq0_and_custom_modes(base_port_for):
     async with sim_and_client(base_port_for(1), autopilot="ardupilot") as (_fleet, c):
         hb = await c.recv("HEARTBEAT")
@@ -217,6 +225,7 @@ async def test_ardupilot_home_at_seq0_and_custom_modes(base_port_for):
             await c.recv("HEARTBEAT", cond=lambda m, k=mode: m.custom_mode == k)
 
 
+@in_virtual_time
 async def test_ardupilot_quiet_until_streams_requested(base_port_for):
     async with sim_and_client(base_port_for(1), autopilot="ardupilot",
                               quiet_streams=True) as (_fleet, c):
@@ -230,17 +239,19 @@ async def test_ardupilot_quiet_until_streams_requested(base_port_for):
         await c.recv("GLOBAL_POSITION_INT", timeout_s=2)
 
 
+@in_virtual_time
 async def test_fault_link_silence(base_port_for):
     async with sim_and_client(base_port_for(1)) as (fleet, c):
         fleet.vehicles[0].faults.link_silence(10.0)  # simulated s = 1 wall s at 10x
         await asyncio.sleep(0.05)
         c.drain()
-        t0 = time.monotonic()
+        t0 = asyncio.get_running_loop().time()
         await c.recv("HEARTBEAT", timeout_s=5)
-        gap = time.monotonic() - t0
+        gap = asyncio.get_running_loop().time() - t0
         assert 0.7 < gap < 2.0, gap
 
 
+@in_virtual_time
 async def test_fault_gps_glitch_moves_reported_not_true_position(base_port_for):
     async with sim_and_client(base_port_for(1)) as (fleet, c):
         v = fleet.vehicles[0]
@@ -259,6 +270,7 @@ async def test_fault_gps_glitch_moves_reported_not_true_position(base_port_for):
         assert abs(after.lat - before.lat) < 50  # within ~0.5 m again
 
 
+@in_virtual_time
 async def test_every_offered_message_can_be_requested(base_port_for):
     async with sim_and_client(base_port_for(1)) as (fleet, c):
         ids = sorted(fleet.vehicles[0].endpoint.telemetry.builders)
@@ -271,6 +283,7 @@ async def test_every_offered_message_can_be_requested(base_port_for):
         assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
 
 
+@in_virtual_time
 async def test_upload_survives_a_lost_item_and_a_lost_ack(base_port_for):
     async with sim_and_client(base_port_for(1)) as (fleet, c):
         items = square_mission()[:3]
@@ -278,9 +291,9 @@ async def test_upload_survives_a_lost_item_and_a_lost_ack(base_port_for):
         c.send(c.mav.mission_count_encode(1, 1, len(items), 0))
         first = await c.recv("MISSION_REQUEST_INT")
         assert first.seq == 0
-        t0 = time.monotonic()
+        t0 = asyncio.get_running_loop().time()
         again = await c.recv("MISSION_REQUEST_INT")  # we "lost" it: the vehicle asks again
-        assert again.seq == 0 and time.monotonic() - t0 >= 0.2
+        assert again.seq == 0 and asyncio.get_running_loop().time() - t0 >= 0.2
 
         def item_msg(seq):
             frame, cmd, p1, p2, lat, lon, z = items[seq]
@@ -297,6 +310,7 @@ async def test_upload_survives_a_lost_item_and_a_lost_ack(base_port_for):
         assert len(fleet.vehicles[0].autopilot.mission) == len(items)
 
 
+@in_virtual_time
 async def test_target_host_by_name_and_bad_host(base_port_for):
     from gcs.errors import SimError
 
@@ -304,3 +318,92 @@ async def test_target_host_by_name_and_bad_host(base_port_for):
         assert (await c.recv("HEARTBEAT")).autopilot == mavlink.MAV_AUTOPILOT_PX4
     with pytest.raises(SimError, match="cannot resolve"):
         SimFleet(1, target_host="no-such-host.invalid")
+
+
+async def armed_in_air(fleet, c, alt_m: float = 4.0) -> None:
+    """Arm and take off (PX4: NAV_TAKEOFF in a relative frame via COMMAND_INT), wait for it."""
+    v = fleet.vehicles[0]
+    await wait_until(lambda: _now(v.autopilot.ready), timeout_s=5, what="armable")
+    assert (await c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == 0
+    c.send(c.mav.command_int_encode(1, 1, REL_INT, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0,
+                                    math.nan, 0, 0, alt_m))
+    assert (await c.recv("COMMAND_ACK")).result == mavlink.MAV_RESULT_ACCEPTED
+    await wait_until(lambda: _now(v.true_state().enu_m[2] >= alt_m - 0.3), timeout_s=5,
+                     what="takeoff altitude")
+
+
+async def _now(value: bool) -> bool:
+    return bool(value)
+
+
+@in_virtual_time
+async def test_fault_rejected_upload_then_accepted(base_port_for):
+    async with sim_and_client(base_port_for(1)) as (fleet, c):
+        fleet.vehicles[0].faults.reject_next_upload()
+        assert await upload(c, square_mission()) == mavlink.MAV_MISSION_DENIED
+        assert await upload(c, square_mission()) == mavlink.MAV_MISSION_ACCEPTED
+
+
+@in_virtual_time
+async def test_fault_denied_mission_start_once(base_port_for):
+    async with sim_and_client(base_port_for(1)) as (fleet, c):
+        assert await upload(c, square_mission()) == mavlink.MAV_MISSION_ACCEPTED
+        await armed_in_air(fleet, c)
+        fleet.vehicles[0].faults.deny_next_mission_start()
+        assert (await c.command(mavlink.MAV_CMD_MISSION_START)).result == \
+            mavlink.MAV_RESULT_DENIED
+        assert (await c.command(mavlink.MAV_CMD_MISSION_START)).result == \
+            mavlink.MAV_RESULT_ACCEPTED
+        assert fleet.vehicles[0].true_state().mode == "AUTO.MISSION"
+
+
+@in_virtual_time
+async def test_fault_low_battery_in_the_air_returns_to_launch(base_port_for):
+    async with sim_and_client(base_port_for(1)) as (fleet, c):
+        await armed_in_air(fleet, c)
+        fleet.vehicles[0].faults.low_battery()
+        hb = await c.recv("HEARTBEAT", cond=lambda m: m.custom_mode == (4 << 16) | (5 << 24))
+        assert hb.system_status == mavlink.MAV_STATE_CRITICAL
+        bat = await c.recv("BATTERY_STATUS")
+        assert bat.battery_remaining < 15
+
+
+@in_virtual_time
+async def test_ground_truth_is_exact_while_the_reported_position_wanders(base_port_for):
+    async with sim_and_client(base_port_for(1), gps_noise_m=3.0, seed=9) as (fleet, c):
+        ack = await c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                              mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 200_000)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        errors = []
+        for _ in range(10):
+            p = await c.recv("GLOBAL_POSITION_INT")
+            errors.append(horizontal_distance_m(p.lat / 1e7, p.lon / 1e7, *HOME[:2]))
+            await asyncio.sleep(0.1)
+        assert max(errors) > 0.5
+        g = await c.recv("HIL_STATE_QUATERNION")
+        t = fleet.vehicles[0].true_state()
+        assert horizontal_distance_m(g.lat / 1e7, g.lon / 1e7, t.lat_deg, t.lon_deg) < 0.01
+
+
+@pytest.mark.parametrize(("flavour", "altctl"), [("px4", (1, 2, 0)), ("ardupilot", (1, 2, 0))])
+@in_virtual_time
+async def test_altitude_control_throttle_climbs_and_centred_holds(flavour, altctl,
+                                                                 base_port_for):
+    async with sim_and_client(base_port_for(1), autopilot=flavour) as (fleet, c):
+        v = fleet.vehicles[0]
+        if flavour == "ardupilot":
+            assert (await c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)).result == 0  # GUIDED
+        await armed_in_air(fleet, c, 3.0)
+        assert (await c.command(mavlink.MAV_CMD_DO_SET_MODE, *altctl)).result == 0
+        assert v.true_state().mode in ("ALTCTL", "ALT_HOLD")
+        start = v.true_state().enu_m[2]
+        for _ in range(10):  # throttle up for 1 simulated s a tick
+            c.send(c.mav.manual_control_encode(1, 0, 0, 900, 0, 0))
+            await asyncio.sleep(0.01)
+        assert v.true_state().enu_m[2] - start > 0.3
+        for _ in range(30):
+            c.send(c.mav.manual_control_encode(1, 0, 0, 500, 0, 0))
+            await asyncio.sleep(0.01)
+        a = v.true_state().enu_m[2]
+        await asyncio.sleep(0.3)
+        assert abs(v.true_state().enu_m[2] - a) < 0.3
