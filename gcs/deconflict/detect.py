@@ -473,10 +473,3 @@ def detect(
         return Detection(names, h_m, v_m, float(near_m), (), screened, span)
     result = _evaluate(packed, cand, h_m, v_m)
     return Detection(names, h_m, v_m, float(near_m), tuple(result), screened, span)
-
-
-def detect_conflicts(tracks: Sequence[Trajectory], *, separation_h_m: float = 5.0,
-                     separation_v_m: float = 2.0) -> Detection:
-    """Only what is needed for a verdict: conflicting pairs (and near ones), fast at any N."""
-    return detect(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                  near_m=0.0)
