@@ -3,8 +3,12 @@
 Every command that reads recordings goes through :func:`read_flights`, so naming, checks and
 warnings are the same everywhere. A vehicle is named, in this order, by ``NAME=`` when given,
 else by its file stem; when stems repeat (PX4 names logs by their start time, so two vehicles'
-logs of one flight are often both ``19_32_14.ulg``), by the parent folder of each repeated file
-when those differ.
+logs of one flight are often both ``19_32_14.ulg``), by the system id each log states
+(``v<id>``, as ``gcs record`` names vehicles) when those differ, else by the parent folder of each
+repeated file when those differ, else it is an error asking for ``NAME=PATH``.
+
+A recording that starts or ends in the air (:func:`gcs.record.airborne.airborne_ends`) is read,
+with a warning naming it.
 """
 
 from __future__ import annotations
@@ -15,9 +19,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.trajectory import Trajectory
 from gcs.errors import InputError
-from gcs.record import read_track
+from gcs.record import read_recording
+from gcs.record.airborne import airborne_ends
 
 _NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -58,15 +64,25 @@ class Flight:
     warnings: tuple[str, ...] = ()
 
 
-def vehicle_names(specs: Sequence[FlightSpec]) -> list[str]:
-    """The vehicle name of every spec (see the module docstring); raises when two collide."""
+def vehicle_names(specs: Sequence[FlightSpec],
+                  system_ids: Sequence[int | None] | None = None) -> list[str]:
+    """The vehicle name of every spec (see the module docstring); raises when two collide.
+
+    ``system_ids`` (per spec, from the logs) name the files whose stems repeat: ``v<id>`` when
+    those ids differ, else the parent folders when those differ.
+    """
+    ids = list(system_ids) if system_ids is not None else [None] * len(specs)
     names = [s.name or s.path.stem for s in specs]
     for stem in {n for n in names if names.count(n) > 1}:
         unnamed = [k for k, s in enumerate(specs) if s.name is None and names[k] == stem]
+        group_ids = [ids[k] for k in unnamed]
         parents = [specs[k].path.resolve().parent.name for k in unnamed]
-        if len(set(parents)) == len(parents) and all(is_plain_name(p) for p in parents):
+        if None not in group_ids and len(set(group_ids)) == len(group_ids):
+            for k, sid in zip(unnamed, group_ids, strict=True):
+                names[k] = f"v{sid}"
+        elif len(set(parents)) == len(parents) and all(is_plain_name(p) for p in parents):
             for k, parent in zip(unnamed, parents, strict=True):
-                names[k] = f"{parent}-{stem}" if stem else parent
+                names[k] = parent
     seen: dict[str, Path] = {}
     for spec, name in zip(specs, names, strict=True):
         if name in seen:
@@ -81,6 +97,7 @@ def read_flights(
     *,
     system_id: int | None = None,
     strict: bool = False,
+    takeoff_alt_m: float = TAKEOFF_ALT_M,
 ) -> list[Flight]:
     """Read every flight, all checked before any is used.
 
@@ -91,6 +108,9 @@ def read_flights(
         MAVLink system id to take from logs that hold several vehicles.
     strict : bool
         Refuse logs cut inside their last message (default: read up to the cut, warn).
+    takeoff_alt_m : float
+        Takeoff height, m: a recording that starts or ends this high (or moving) is in the air
+        there, and its :attr:`Flight.warnings` say so.
 
     Raises
     ------
@@ -100,9 +120,12 @@ def read_flights(
     if not flights:
         raise InputError("no flights given")
     specs = [FlightSpec.parse(f) for f in flights]
-    names = vehicle_names(specs)
+    recs = [read_recording(s.path, system_id=system_id, name=s.name, strict=strict)
+            for s in specs]
+    names = vehicle_names(specs, [r.system_id for r in recs])
     out = []
-    for spec, name in zip(specs, names, strict=True):
-        track = read_track(spec.path, system_id=system_id, name=name, strict=strict)
-        out.append(Flight(spec.path, track))
+    for spec, rec, name in zip(specs, recs, names, strict=True):
+        track = rec.track if rec.track.name == name else rec.track.replace(name=name)
+        ends = airborne_ends(track, takeoff_alt_m=takeoff_alt_m)
+        out.append(Flight(spec.path, track, tuple(e.describe(name) for e in ends)))
     return out

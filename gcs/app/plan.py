@@ -118,7 +118,7 @@ def plan_files(
     InputError
         A flight cannot be read, or two flights would share a name.
     """
-    read = read_flights(flights, strict=strict)
+    read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
     tracks, inputs = [], []
     for flight in read:
         tr = flight.track

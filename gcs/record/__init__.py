@@ -6,6 +6,6 @@ makes flights with a known truth for tests and benchmarks. Recording live teleme
 :mod:`gcs.record.live`.
 """
 
-from gcs.record.files import read_track
+from gcs.record.files import Recording, read_recording, read_track
 
-__all__ = ["read_track"]
+__all__ = ["Recording", "read_recording", "read_track"]

@@ -107,7 +107,8 @@ def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> S
     sl = slice(first, last)
     labels = [f"{kind} message at byte {int(b)}" for b in table[sl, 0]]
     t_s = t_us[sl] / 1e6
-    return Samples(t_s - t_s[0], table[sl, 2], table[sl, 3], table[sl, 4], where_from(labels))
+    return Samples(t_s - t_s[0], table[sl, 2], table[sl, 3], table[sl, 4], where_from(labels),
+                   system_id=sysid_param)
 
 
 def _flight_span(t_us: np.ndarray, events: list[tuple[float, bool]]) -> tuple[int, int]:

@@ -19,6 +19,7 @@ import logging
 import os
 import tempfile
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,14 +50,26 @@ class Samples:
         Time (s), latitude and longitude (degrees), altitude AMSL (m).
     where : callable
         ``where(i)`` names sample ``i``'s place in the file, e.g. ``"line 12"``.
+    system_id : int, optional
+        The vehicle's MAVLink system id, when the file states it.
     """
 
-    def __init__(self, t_s, lat_deg, lon_deg, alt_m, where: Callable[[int], str]):
+    def __init__(self, t_s, lat_deg, lon_deg, alt_m, where: Callable[[int], str], *,
+                 system_id: int | None = None):
         self.t_s = np.asarray(t_s, dtype=float)
         self.lat_deg = np.asarray(lat_deg, dtype=float)
         self.lon_deg = np.asarray(lon_deg, dtype=float)
         self.alt_m = np.asarray(alt_m, dtype=float)
         self.where = where
+        self.system_id = system_id
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recorded flight as read: the track and the vehicle's system id, when the file says."""
+
+    track: Trajectory
+    system_id: int | None = None
 
 
 def where_from(labels: Sequence[str]) -> Callable[[int], str]:
@@ -88,6 +101,20 @@ def read_track(
 ) -> Trajectory:
     """Read one vehicle's recorded flight from a CSV, ``.tlog``, ``.bin`` or ``.ulg`` file.
 
+    The track of :func:`read_recording`; see there.
+    """
+    return read_recording(path, system_id=system_id, name=name, strict=strict).track
+
+
+def read_recording(
+    path: str | os.PathLike,
+    *,
+    system_id: int | None = None,
+    name: str | None = None,
+    strict: bool = False,
+) -> Recording:
+    """Read one vehicle's recorded flight, with its system id when the file states it.
+
     Parameters
     ----------
     path : str or PathLike
@@ -105,8 +132,9 @@ def read_track(
 
     Returns
     -------
-    Trajectory
-        Origin at the first sample; times in s (see the module docstring for time zero).
+    Recording
+        ``track``: origin at the first sample, times in s (see the module docstring for time
+        zero); ``system_id``: from the log (a tlog's sender, ``SYSID_THISMAV``, ``MAV_SYS_ID``).
 
     Raises
     ------
@@ -132,7 +160,8 @@ def read_track(
         )
     reader = importlib.import_module(FORMATS[fmt])
     samples = reader.read(p, system_id=system_id, strict=strict)
-    return checked_track(p, samples, name=name if name is not None else p.stem)
+    track = checked_track(p, samples, name=name if name is not None else p.stem)
+    return Recording(track, samples.system_id)
 
 
 def _range_hint(column: str, value: float) -> str:

@@ -121,7 +121,7 @@ def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> S
     labels = [f"record {int(r)} (GLOBAL_POSITION_INT)" for r in recs[sl]]
     return Samples(
         t_s - t_s[0], table[sl, 3] / 1e7, table[sl, 4] / 1e7, table[sl, 5] / 1e3,
-        where_from(labels),
+        where_from(labels), system_id=sid,
     )
 
 

@@ -89,7 +89,8 @@ def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> S
     labels = [f"{TOPIC} message {int(i) + 1}" for i in index]
     t_s = t_us[index] / 1e6
     return Samples(
-        t_s - t_s[0], pos["lat"][index], pos["lon"][index], pos["alt"][index], where_from(labels)
+        t_s - t_s[0], pos["lat"][index], pos["lon"][index], pos["alt"][index], where_from(labels),
+        system_id=None if sysid_param is None else int(sysid_param),
     )
 
 

@@ -7,8 +7,7 @@ import numpy as np
 
 from gcs.cli import main
 from gcs.core.trackcsv import write_track_csv
-
-from .helpers import track
+from tests.tracks import track
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 

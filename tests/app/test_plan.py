@@ -1,0 +1,61 @@
+"""The planning workflow: what plan_files returns, names, warnings, and `gcs plan` around it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from gcs.app.plan import plan_files
+from gcs.cli import main
+from tests.tracks import cruise, flight, write_csv
+
+
+def _late_start(tmp_path):
+    """A flight switched on in cruise (no takeoff in it) and one from the ground."""
+    whole = flight([(0, 40, 20), (80, 40, 20)], "w", rate_hz=5)
+    late = whole.replace(t_s=whole.t_s[40:] - whole.t_s[40], enu_m=whole.enu_m[40:])
+    return [write_csv(tmp_path / "a", cruise("x", rate_hz=5), "19_32_14"),
+            write_csv(tmp_path / "b", late, "19_32_14")]
+
+
+def test_plan_files_returns_what_it_wrote_without_reading_it_back(tmp_path, monkeypatch):
+    paths = _late_start(tmp_path)
+    read_back = []
+    real = Path.read_text
+
+    def spy(self, *a, **kw):
+        if self.name == "report.json":
+            read_back.append(self)
+        return real(self, *a, **kw)
+
+    monkeypatch.setattr(Path, "read_text", spy)
+    out = plan_files(paths, tmp_path / "plan")
+    assert read_back == []
+    monkeypatch.undo()
+    rep = json.loads((tmp_path / "plan" / "report.json").read_text())
+    assert out.written.report == tmp_path / "plan" / "report.json" == out.files[-1]
+    assert sorted(p.name for p in out.files) == sorted(p.name for p in out.out_dir.iterdir())
+    assert list(out.warnings) == rep["warnings"]
+    assert out.written.verdict == rep["verdict"]
+    assert [v["name"] for v in rep["vehicles"]] == ["a", "b"]  # stems repeat: parent folders
+    [air] = [w for w in out.warnings if "in the air" in w]
+    assert air.startswith("b: the recording starts in the air")
+
+
+def test_gcs_plan_takes_names_and_prints_the_warnings(tmp_path, capsys):
+    a, b = _late_start(tmp_path)
+    rc = main(["plan", f"east={a}", f"late={b}", "--out", str(tmp_path / "plan")])
+    text = capsys.readouterr().out
+    assert rc in (0, 1)
+    assert "warning: late: the recording starts in the air" in text
+    assert (tmp_path / "plan" / "east.plan").exists() and (tmp_path / "plan" / "late.plan").exists()
+
+
+def test_a_one_sample_recording_exits_2_naming_the_file(tmp_path, capsys):
+    one = tmp_path / "one.csv"
+    one.write_text("t_s,lat_deg,lon_deg,alt_m\n0,47.0,8.0,488\n")
+    ok = write_csv(tmp_path, cruise("ok"))
+    assert main(["plan", str(ok), str(one), "--out", str(tmp_path / "plan")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gcs: error: ") and str(one) in err and "one position sample" in err
+    assert not (tmp_path / "plan").exists()

@@ -1,0 +1,53 @@
+"""Which ends of a recording are in the air."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs.core.limits import TAKEOFF_ALT_M
+from gcs.record.airborne import airborne_ends
+from gcs.record.synthetic import noisy_recording
+from tests.tracks import flight
+
+
+def _cut(tr, first, last=None):
+    sl = slice(first, last)
+    return tr.replace(t_s=tr.t_s[sl], enu_m=tr.enu_m[sl])
+
+
+WHOLE = flight([(0, 0, 15), (60, 0, 15), (60, 40, 15)], "w", rate_hz=10)
+
+
+def test_ground_to_ground_has_no_airborne_end_despite_gps_noise_and_spikes():
+    assert airborne_ends(WHOLE) == ()
+    for seed in range(40):
+        assert airborne_ends(noisy_recording(WHOLE, rng=np.random.default_rng(seed))) == ()
+
+
+@pytest.mark.parametrize(("first", "last", "ends"), [
+    (100, None, ("start",)),       # switched on in cruise
+    (0, -100, ("end",)),           # cut before landing
+    (100, -100, ("start", "end")),  # a middle piece: never touches the ground
+])
+def test_ends_in_the_air_are_found(first, last, ends):
+    found = airborne_ends(_cut(WHOLE, first, last))
+    assert tuple(e.end for e in found) == ends
+    assert all(e.speed_m_s == pytest.approx(5.0, abs=0.2) for e in found)
+    for seed in range(10):
+        noisy = noisy_recording(_cut(WHOLE, first, last), rng=np.random.default_rng(seed))
+        assert tuple(e.end for e in airborne_ends(noisy)) == ends
+
+
+def test_a_hover_high_above_the_lowest_point_is_in_the_air_though_still():
+    # climbs, then the log ends while hovering 15 m up
+    climb = flight([(0, 0, 15)], "h", rate_hz=10)
+    k = int(np.argmax(climb.enu_m[:, 2]))
+    hover_t = climb.t_s[k] + np.arange(1, 40) * 0.1
+    tr = climb.replace(t_s=np.concatenate([climb.t_s[:k + 1], hover_t]),
+                       enu_m=np.vstack([climb.enu_m[:k + 1],
+                                        np.repeat(climb.enu_m[k:k + 1], len(hover_t), 0)]))
+    [end] = airborne_ends(tr)
+    assert end.end == "end" and end.speed_m_s < 0.1
+    assert end.height_m == pytest.approx(15.0, abs=0.5) and end.height_m >= 0.9 * TAKEOFF_ALT_M
+    assert "h: the recording ends in the air" in end.describe("h")

@@ -1,0 +1,78 @@
+"""Track builders shared by the tests: one origin, a few flight shapes, files to read them from.
+
+Use these instead of building ``Trajectory`` objects by hand in each test folder::
+
+    from tests.tracks import ORIGIN, flight, track, write_csv
+
+- :func:`track` -- from ``(t_s, east_m, north_m, up_m)`` rows;
+- :func:`flight` -- a vehicle that takes off from its pad, flies waypoints and lands;
+- :func:`write_csv` -- a track CSV (what ``gcs record`` writes) of a track, for CLI tests.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gcs.core.limits import TAKEOFF_ALT_M
+from gcs.core.trackcsv import write_track_csv
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+
+#: Where every test flight is, unless it says otherwise (PX4 SITL's default home).
+ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+
+
+def track(points, name: str = "v", origin: GeodeticOrigin = ORIGIN) -> Trajectory:
+    """Trajectory from ``(t_s, east_m, north_m, up_m)`` rows."""
+    a = np.asarray(points, dtype=float)
+    return Trajectory(a[:, 0], a[:, 1:], origin, name)
+
+
+def flight(waypoints_enu_m: Sequence[Sequence[float]], name: str = "v", *,
+           pad_enu_m: Sequence[float] | None = None, speed_m_s: float = 5.0,
+           climb_m_s: float = 2.0, rate_hz: float = 0.0, start_s: float = 0.0,
+           origin: GeodeticOrigin = ORIGIN) -> Trajectory:
+    """A flight from the ground to the ground: take off on the pad, fly the waypoints, land.
+
+    Parameters
+    ----------
+    waypoints_enu_m : sequence of (east, north, up), metres
+        Flown at ``speed_m_s``; the first is reached by climbing from the pad below it (or
+        ``pad_enu_m``) and the last is left by descending to the ground below it.
+    pad_enu_m : (east, north, up), optional
+        Where the vehicle stands before takeoff; default under the first waypoint.
+    speed_m_s, climb_m_s : float
+        Horizontal and vertical speed, m/s.
+    rate_hz : float
+        0: one point per corner; else points resampled at this rate (a "recording").
+    start_s : float
+        Time of the takeoff, s.
+    """
+    wps = np.asarray(waypoints_enu_m, dtype=float).reshape(-1, 3)
+    pad = np.asarray(pad_enu_m if pad_enu_m is not None else (*wps[0, :2], 0.0), dtype=float)
+    land = np.array([*wps[-1, :2], pad[2]])
+    pts = np.vstack([pad, wps, land])
+    legs = np.diff(pts, axis=0)
+    dur = np.maximum(np.hypot(legs[:, 0], legs[:, 1]) / speed_m_s, np.abs(legs[:, 2]) / climb_m_s)
+    t = start_s + np.concatenate([[0.0], np.cumsum(np.maximum(dur, 0.1))])
+    tr = Trajectory(t, pts, origin, name)
+    if rate_hz > 0:
+        ts = np.arange(t[0], t[-1], 1.0 / rate_hz)
+        tr = Trajectory(ts, tr.position_at(ts), origin, name)
+    return tr
+
+
+def cruise(name: str = "v", *, length_m: float = 60.0, alt_m: float = 2 * TAKEOFF_ALT_M,
+           heading: str = "east", **kw) -> Trajectory:
+    """A straight :func:`flight` of ``length_m`` at ``alt_m`` towards ``heading``."""
+    direction = {"east": (1, 0), "north": (0, 1), "west": (-1, 0), "south": (0, -1)}[heading]
+    start = np.array(kw.pop("pad_enu_m", (0.0, 0.0, 0.0)), dtype=float)
+    end = start[:2] + np.array(direction) * length_m
+    return flight([(*start[:2], alt_m), (*end, alt_m)], name, pad_enu_m=start, **kw)
+
+
+def write_csv(folder: Path, tr: Trajectory, name: str | None = None) -> Path:
+    """``folder/NAME.csv`` (t_s,lat_deg,lon_deg,alt_m) holding ``tr``."""
+    return write_track_csv(Path(folder) / f"{name or tr.name}.csv", tr)
