@@ -21,8 +21,12 @@ def test_revise_writes_one_csv_per_input_and_reports(tmp_path, capsys):
     pb = write_track_csv(tmp_path / "in" / "bravo.csv", b)
     out = tmp_path / "out"
     assert main(["revise", str(pa), str(pb), "-o", str(out)]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
+    printed = capsys.readouterr()
+    lines = printed.out.strip().splitlines()
     assert len(lines) == 2
+    # the synthetic flights are all in the air: warned about on stderr, one line each end
+    warned = printed.err.strip().splitlines()
+    assert warned and all(w.startswith("gcs: warning: ") and "in the air" in w for w in warned)
     for line, src in zip(lines, (a, b), strict=True):
         m = re.match(
             rf"{src.name}: (\d+) points in, (\d+) out, (\d+) outliers removed, "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from gcs.app.commands import COMMANDS
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     for flight in flights:
         track = flight.track
         for w in flight.warnings:
-            print(f"warning: {w}")
+            print(f"gcs: warning: {w}", file=sys.stderr)
         r = revise(
             track, tolerance_m=args.tolerance_m, tolerance_v_m=args.tolerance_v_m, mode=args.mode
         )
