@@ -28,11 +28,11 @@ from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
 from gcs.export.bundle import load_plan_dir
 from gcs.fly.fleet import Fleet
 from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.pilot import PilotStyle, fly_route, route_from_track
+from gcs.fly.recorder import Recording
 from gcs.fly.report import write_report
 from gcs.fly.view import LiveView, Progress
 from gcs.record import read_track
-from gcs.record.live import Recording
-from gcs.record.pilot import PilotStyle, fly_route, route_from_track
 from gcs.revise.revision import revise
 from gcs.sim import SimFleet
 
