@@ -7,8 +7,8 @@ logs of one flight are often both ``19_32_14.ulg``), by the system id each log s
 (``v<id>``, as ``gcs record`` names vehicles) when those differ, else by the parent folder of each
 repeated file when those differ, else it is an error asking for ``NAME=PATH``.
 
-A recording that starts or ends in the air (:func:`gcs.record.airborne.airborne_ends`) is read,
-with a warning naming it.
+A recording that starts or ends in the air (:func:`gcs.core.airborne.airborne_ends`) is read,
+with a warning naming it; :attr:`Flight.airborne` says which ends.
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.core.airborne import AirborneEnd, airborne_ends
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.trajectory import Trajectory
 from gcs.errors import InputError
 from gcs.record import read_recording
-from gcs.record.airborne import airborne_ends
 
 _NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -57,11 +57,13 @@ class FlightSpec:
 
 @dataclass(frozen=True)
 class Flight:
-    """A recording read: where from, the track (named), what the user should know about it."""
+    """A recording read: where from, the track (named), what the user should know about it,
+    and which of its ends are in the air."""
 
     path: Path
     track: Trajectory
     warnings: tuple[str, ...] = ()
+    airborne: tuple[AirborneEnd, ...] = ()
 
 
 def vehicle_names(specs: Sequence[FlightSpec],
@@ -127,5 +129,5 @@ def read_flights(
     for spec, rec, name in zip(specs, recs, names, strict=True):
         track = rec.track if rec.track.name == name else rec.track.replace(name=name)
         ends = airborne_ends(track, takeoff_alt_m=takeoff_alt_m)
-        out.append(Flight(spec.path, track, tuple(e.describe(name) for e in ends)))
+        out.append(Flight(spec.path, track, tuple(e.describe(name) for e in ends), ends))
     return out

@@ -1,8 +1,10 @@
 """``plan_files``: recorded flights in, plan folder out (the workflow behind ``gcs plan``).
 
 Read every flight (any format :func:`gcs.record.read_track` knows), revise it (as ``gcs revise``),
-put all of them in one ENU frame (the first vehicle's first point) and on one clock (each flight's
-departure is the common t = 0), plan avoidance, verify exactly, and write the plan folder.
+give a flight recorded without its takeoff or landing a vertical one from or to the ground
+(:func:`gcs.core.airborne.with_ground_ends`), put all of them in one ENU frame (the first
+vehicle's first point) and on one clock (each flight's departure is the common t = 0), plan
+avoidance, verify exactly, and write the plan folder.
 The maths lives in the stages (``gcs.revise``, ``gcs.deconflict``, ``gcs.export``); this module
 only puts them in order.
 """
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.app.inputs import FlightSpec, is_plain_name, read_flights
+from gcs.core.airborne import with_ground_ends
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
@@ -132,6 +135,10 @@ def plan_files(
             entry.update(points_revised=rev.points_out, outliers_removed=rev.outliers_removed,
                          max_deviation_m=round(float(rev.max_deviation_m), 3))
             tr = rev.track
+        if flight.airborne:
+            # no takeoff (landing) recorded: plan and fly one, vertically, from (to) the ground
+            entry["airborne_ends"] = [e.end for e in flight.airborne]
+            tr = with_ground_ends(tr, flight.airborne)
         tracks.append(_start_at_zero(tr))
         inputs.append(entry)
     tracks = common_origin(tracks)

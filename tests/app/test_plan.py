@@ -5,15 +5,19 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from gcs.app.plan import plan_files
+from gcs.autopilot import MAV_CMD
 from gcs.cli import main
+from gcs.core.limits import TAKEOFF_ALT_M
 from tests.tracks import cruise, flight, write_csv
 
 
 def _late_start(tmp_path):
     """A flight switched on in cruise (no takeoff in it) and one from the ground."""
     whole = flight([(0, 40, 20), (80, 40, 20)], "w", rate_hz=5)
-    late = whole.replace(t_s=whole.t_s[40:] - whole.t_s[40], enu_m=whole.enu_m[40:])
+    late = whole.replace(t_s=whole.t_s[60:] - whole.t_s[60], enu_m=whole.enu_m[60:])
     return [write_csv(tmp_path / "a", cruise("x", rate_hz=5), "19_32_14"),
             write_csv(tmp_path / "b", late, "19_32_14")]
 
@@ -40,6 +44,22 @@ def test_plan_files_returns_what_it_wrote_without_reading_it_back(tmp_path, monk
     assert [v["name"] for v in rep["vehicles"]] == ["a", "b"]  # stems repeat: parent folders
     [air] = [w for w in out.warnings if "in the air" in w]
     assert air.startswith("b: the recording starts in the air")
+    assert rep["vehicles"][1]["input"]["airborne_ends"] == ["start"]
+
+
+def test_a_flight_recorded_in_the_air_takes_off_to_its_first_point(tmp_path):
+    # b was switched on in cruise 20 m up: its mission takes off to 20 m over a home on the
+    # ground below, and never flies a waypoint at the "0 m" of a home in the air
+    out = plan_files(_late_start(tmp_path), tmp_path / "plan")
+    late = out.result.tracks[1]
+    assert late.enu_m[0, 2] == pytest.approx(late.enu_m[-1, 2], abs=1.0)  # home = landing ground
+    mission = json.loads((tmp_path / "plan" / "b.plan").read_text())["mission"]
+    items = mission["items"]
+    takeoff = next(it for it in items if it["command"] == MAV_CMD.NAV_TAKEOFF)
+    assert takeoff["Altitude"] == pytest.approx(20.0, abs=1.0)
+    waypoints = [it["Altitude"] for it in items if it["command"] == MAV_CMD.NAV_WAYPOINT]
+    assert min(waypoints[:-1]) >= TAKEOFF_ALT_M  # the last: the recorded landing spot
+    assert mission["plannedHomePosition"][2] == pytest.approx(488.0, abs=1.0)
 
 
 def test_gcs_plan_takes_names_and_prints_the_warnings(tmp_path, capsys):
