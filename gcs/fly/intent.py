@@ -74,6 +74,9 @@ class PlanIntent:
             return None
         return self._along_plan(k, taus)
 
+    def path(self, k: int, taus_s: np.ndarray) -> np.ndarray | None:
+        return self._along_plan(k, np.asarray(taus_s, float)) if self.conforms(k) else None
+
     def keeps_apart(self, i: int, j: int) -> bool:
         taus = np.linspace(0.0, self.th.advisory_ttlos_s, 41)
         if not (self.conforms(i) and self.conforms(j)):

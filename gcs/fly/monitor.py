@@ -15,6 +15,12 @@ minimum separations per pair, and decides actions per level:
   other (``escape``) before they resume;
 - ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
 
+Levels of a pair whose vehicles both conform to their plans come from the plans (each one's
+look-ahead follows its own plan from where it really is along it); straight-line extrapolation
+of the live velocities is kept for vehicles that do not conform or are stale. So a verified
+plan flown within its bounds raises no warning or critical alert, while a vehicle off its plan
+is judged on what it is doing.
+
 The monitor is built with what it needs: the vehicles' links, an :class:`Actions` object that
 carries out its decisions (the flight implements it: each action runs as a task there, so a slow
 command never delays the next tick) and, optionally, the plan's :class:`Intent` (where each
@@ -65,6 +71,9 @@ class Actions(Protocol):
 class Intent(Protocol):
     """The plan's view of a pair, from where the vehicles really are along their plans."""
 
+    def conforms(self, k: int) -> bool:
+        """Vehicle ``k`` is within its conformance bounds (on its plan, on time)."""
+
     def keeps_apart(self, i: int, j: int) -> bool:
         """Both vehicles conform to their plans and the plans keep them apart over the
         look-ahead."""
@@ -72,6 +81,10 @@ class Intent(Protocol):
     def ttlos_s(self, i: int, j: int) -> float:
         """Seconds until the pair loses separation flying on along their plans (inf: not
         within the look-ahead, or a vehicle too far off its plan to tell)."""
+
+    def path(self, k: int, taus_s: np.ndarray) -> np.ndarray | None:
+        """Where vehicle ``k``'s plan takes it ``taus_s`` seconds from now, from where it
+        really is along it (ENU, shape (T, 3)); None when its plan cannot tell."""
 
 
 class LogOnly:
@@ -139,6 +152,8 @@ class Monitor:
     rank: Sequence[int] | None = None
     resume_clear_s: float = 2.0
     intent_lead_s: float = 2.0
+    #: Fleets up to this size have every conforming pair judged on its plans each tick.
+    all_pairs_up_to: int = 30
 
     def __post_init__(self) -> None:
         n = len(self.links)
@@ -185,6 +200,8 @@ class Monitor:
         pos, vel, age, active = self.snapshot()
         self._pos, self._vel = pos, vel
         a = assess(pos, vel, age, self.thresholds, rank=self.rank, active=active)
+        if self.intent is not None:
+            self._follow_plans(a)
         self.last = a
         self.ticks += 1
         now = self.clock_s()
@@ -208,6 +225,48 @@ class Monitor:
         if self.enabled:
             self._act(a, now)
         return a
+
+    def _follow_plans(self, a: Assessment) -> None:
+        """Levels of pairs whose vehicles both conform, from their plans instead of straight lines.
+
+        For such a pair the look-ahead follows each vehicle's own plan from where it really is
+        along it (:meth:`Intent.ttlos_s`); the proximity margins of the straight-line levels do
+        not apply (a verified plan may pass closer than H + margin, never inside the cylinder).
+        Only pairs the straight-line assessment flags are re-assessed (a far pair whose plans
+        meet soon is still caught: :meth:`_act` escalates on the plans' meeting time).
+        """
+        th = self.thresholds
+        assert self.intent is not None
+        ok = np.array([self.intent.conforms(v) and not a.stale[v] for v in range(a.n)])
+        both = ok[a.i] & ok[a.j]
+        # Small fleets: every conforming pair (plans can meet on a turn the straight line
+        # misses); large ones: the pairs the straight-line assessment flags.
+        cand = both if a.n <= self.all_pairs_up_to else both & (a.level >= Level.ADVISORY)
+        if not cand.any():
+            return
+        taus = np.arange(0.0, th.advisory_ttlos_s + 1e-9, 0.25)
+        paths = {v: self.intent.path(v, taus) for v in np.flatnonzero(ok).tolist()}
+        for k in np.flatnonzero(cand).tolist():
+            i, j = int(a.i[k]), int(a.j[k])
+            if a.distance_h_m[k] < th.separation_h_m and a.distance_v_m[k] < th.separation_v_m:
+                continue  # inside the cylinder now: critical whatever the plans say
+            pi, pj = paths[i], paths[j]
+            if pi is None or pj is None:
+                continue
+            d = pj - pi
+            inside = (np.hypot(d[:, 0], d[:, 1]) < th.separation_h_m) & \
+                (np.abs(d[:, 2]) < th.separation_v_m)
+            t = float(taus[np.argmax(inside)]) if inside.any() else math.inf
+            if t <= th.critical_ttlos_s:
+                lv = Level.CRITICAL
+            elif t <= th.warning_ttlos_s:
+                lv = Level.WARNING
+            elif t <= th.advisory_ttlos_s:
+                lv = Level.ADVISORY
+            else:
+                lv = Level.NONE
+            a.level[k] = int(lv)
+            a.ttlos_s[k] = t
 
     def _log_level(self, now, key, old, new, a: Assessment, k: int) -> None:
         i, j = key

@@ -52,8 +52,17 @@ class Recorder:
 
 
 class Intent:
-    def __init__(self, keeps_apart=False, ttlos_s=math.inf):
-        self._apart, self._ttlos = keeps_apart, ttlos_s
+    def __init__(self, keeps_apart=False, ttlos_s=math.inf, conforms=False):
+        self._apart, self._ttlos, self._conforms = keeps_apart, ttlos_s, conforms
+
+    def conforms(self, k):
+        return self._conforms
+
+    def path(self, k, taus):
+        # Both "plans" meet at the origin at t = ttlos (vehicle k from +-x at 10 m/s).
+        side = -1.0 if k == 0 else 1.0
+        x = side * np.clip(10.0 * (self._ttlos - taus) + 2.0, 0.0, None)
+        return np.stack([x, np.zeros_like(x), np.full_like(x, 10.0)], axis=1)
 
     def keeps_apart(self, i, j):
         return self._apart
@@ -188,3 +197,26 @@ def test_plans_meeting_late_do_not_escalate():
     b.put((8, 0, 10), (0, 0, 0))
     m.tick()
     assert calls == []
+
+
+def test_conforming_pair_is_judged_by_its_plans_not_straight_lines():
+    # Head-on by straight lines (critical), but both vehicles are on their plans and the
+    # plans never meet: no warning, no critical, no action.
+    (a, b), m, _clock, calls = _monitor(intent=Intent(ttlos_s=math.inf, conforms=True))
+    a.put((0, 3, 10), (0, 0, 0))
+    b.put((30, 0, 10), (-10, 0, 0))
+    m.tick()
+    assert m.pairs[(0, 1)].level == Level.NONE and calls == []
+    assert not [e for e in m.log if e["kind"] == "alert"]
+    # ... but inside the cylinder is critical whatever the plans say
+    b.put((2, 1, 10), (-10, 0, 0))
+    m.tick()
+    assert m.pairs[(0, 1)].level == Level.CRITICAL and calls
+
+
+def test_conforming_pair_whose_plans_meet_is_critical():
+    (a, b), m, _clock, calls = _monitor(intent=Intent(ttlos_s=2.0, conforms=True))
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((18, 0, 10), (0, 0, 0))  # apart and still by straight lines: advisory at most
+    m.tick()
+    assert m.pairs[(0, 1)].level == Level.CRITICAL and calls == [("hold", 1)]
