@@ -97,7 +97,7 @@ def register(subparsers) -> None:
         "sim",
         help="run simulated multicopters that speak MAVLink 2 (PX4- or ArduPilot-like)",
         description=(
-            "Run N simulated vehicles on UDP. Vehicle i has system id i+1 and streams to "
+            "Run N simulated vehicles on UDP. Vehicle i has system id SYSID+i and streams to "
             "TARGET_HOST:(BASE_PORT+i) like PX4 SITL: connect a client with "
             "udpin://0.0.0.0:(BASE_PORT+i). Runs until Ctrl-C or SIGTERM."
         ),
@@ -105,6 +105,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--count", type=int, default=None,
                    help="number of vehicles (default 1, or one per vehicle of --homes-from)")
+    p.add_argument("--sysid", type=int, default=1,
+                   help="system id of vehicle 1; the others count up (one vehicle per "
+                        "container: --count 1 --sysid K)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
                    help="autopilot flavour the vehicles imitate")
     p.add_argument("--base-port", type=int, default=14540,
@@ -153,9 +156,10 @@ def run(args: argparse.Namespace) -> int:
     if homes is not None and len(homes) != count:
         raise InputError(f"--count {count} but the plan has {len(homes)} vehicles",
                          path=args.homes_from)
+    last = args.sysid + count - 1
     for f in args.fault:
-        if not 1 <= f.system_id <= count:
-            raise SimError(f"--fault for system id {f.system_id}, but ids are 1..{count}")
+        if not args.sysid <= f.system_id <= last:
+            raise SimError(f"--fault for system id {f.system_id}, but ids are {args.sysid}..{last}")
     fleet = SimFleet(
         count,
         autopilot=args.autopilot,
@@ -174,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         ready_after_s=args.ready_after_s,
         quiet_streams=args.quiet_streams,
         gcs_port=args.gcs_port or None,
+        first_system_id=args.sysid,
     )
     with contextlib.suppress(KeyboardInterrupt):
         asyncio.run(_serve(fleet, args.fault))
@@ -206,7 +211,7 @@ async def _fault_at(fleet, f: FaultSpec, stop: asyncio.Event) -> None:
         async with asyncio.timeout(max(delay_s, 0.0)):
             await stop.wait()
             return
-    v = fleet.vehicles[f.system_id - 1]
+    v = fleet.vehicles[f.system_id - fleet.first_system_id]
     if f.kind == "link-silence":
         v.faults.link_silence(f.duration_s)
     elif f.kind == "gps-glitch":

@@ -209,6 +209,9 @@ class SimFleet:
     gcs_port : int, optional
         Also stream every vehicle to ``target_host:gcs_port`` (PX4 SITL's shared GCS link is
         14550, where QGroundControl listens by default).
+    first_system_id : int
+        System id of vehicle 0; the others count up (one vehicle per process or container
+        each gets its own id this way).
     """
 
     def __init__(
@@ -232,9 +235,14 @@ class SimFleet:
         quiet_streams: bool = False,
         bind_host: str | None = None,
         gcs_port: int | None = None,
+        first_system_id: int = 1,
     ):
         if count < 1:
             raise SimError(f"need at least one vehicle, not {count}")
+        if not 1 <= first_system_id <= 256 - count:
+            raise SimError(f"system ids {first_system_id}..{first_system_id + count - 1} are "
+                           "not all within 1..255")
+        self.first_system_id = first_system_id
         if not speedup > 0:
             raise SimError(f"speedup must be > 0, not {speedup}")
         names = [autopilot] * count if isinstance(autopilot, str) else list(autopilot)
@@ -306,8 +314,9 @@ class SimFleet:
         try:
             for i in range(self.count):
                 fl = self.flavours[i]
+                sysid = self.first_system_id + i
                 ap = Autopilot(
-                    fl, i + 1, self.homes[i], np.random.default_rng(children[i]),
+                    fl, sysid, self.homes[i], np.random.default_rng(children[i]),
                     environment=Environment(**self.environment),
                     ready_after_s=(
                         READY_AFTER_S[fl.name] if self.ready_after_s is None
@@ -317,7 +326,7 @@ class SimFleet:
                 ap.manual_timeout_s = max(1.0, self.speedup)
                 truth = None
                 if self.truth_dir is not None:
-                    path = self.truth_dir / f"vehicle-{i + 1}.truth.csv"
+                    path = self.truth_dir / f"vehicle-{sysid}.truth.csv"
                     try:
                         truth = _TruthWriter(path)
                     except OSError as e:
@@ -331,7 +340,7 @@ class SimFleet:
                 except OSError as e:
                     if truth is not None:
                         truth.close()
-                    raise SimError(f"vehicle {i + 1}: cannot open a UDP socket: {e}") from e
+                    raise SimError(f"vehicle {sysid}: cannot open a UDP socket: {e}") from e
                 target = (self._target_ip, self.base_port + i)
                 ep = VehicleEndpoint(
                     ap, link.sendto, target,
