@@ -63,6 +63,7 @@ services:
       GCS_SPEEDUP: ${GCS_SPEEDUP:-1}
       GCS_FLOW: ${GCS_FLOW:-all}
       GCS_PLAN_ARGS: ${GCS_PLAN_ARGS:-}
+      GCS_FLY_ARGS: ${GCS_FLY_ARGS:-}
       GCS_ROUTES: ${GCS_ROUTES:-0,0,5 0,30,5 0,0,5|-20,14,5 0,30,5 0,0,5}
     volumes: ["data:/data"]
     restart: "no"

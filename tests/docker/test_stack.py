@@ -35,6 +35,10 @@ FLOW_TIMEOUT_S = 240.0
 #: vertically, in one of three runs).
 PLAN_MARGIN_ARGS = (f"--separation-h-m {DEFAULT_SEPARATION.h_m + 1.0:g} "
                     f"--separation-v-m {DEFAULT_SEPARATION.v_m + 0.5:g}")
+#: The uploaded missions are flown. (`--follow trajectory` through MAVSDK sent the plan's
+#: geodetic position as NED metres when these tests were written: the vehicles went down onto
+#: their pads at the common start while gcs reported the plan flown; the truth test saw it.)
+FLY_ARGS = "--follow mission"
 
 
 @dataclass
@@ -50,7 +54,8 @@ class Run:
 
 
 def _up(project: Compose, **env: str) -> None:
-    project.env.update({"GCS_SPEEDUP": f"{SPEEDUP:g}", "GCS_PLAN_ARGS": PLAN_MARGIN_ARGS, **env})
+    project.env.update({"GCS_SPEEDUP": f"{SPEEDUP:g}", "GCS_PLAN_ARGS": PLAN_MARGIN_ARGS,
+                        "GCS_FLY_ARGS": FLY_ARGS, **env})
     project.cmd("up", "-d", "--no-build", "--force-recreate")
 
 
