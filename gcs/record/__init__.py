@@ -6,6 +6,6 @@ makes flights with a known truth for tests and benchmarks. Recording live teleme
 the flying side, :mod:`gcs.fly.recorder`.
 """
 
-from gcs.record.files import read_track
+from gcs.record.files import Recording, read_recording, read_track
 
-__all__ = ["read_track"]
+__all__ = ["Recording", "read_recording", "read_track"]
