@@ -43,8 +43,8 @@ from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.autopilot import MAV_CMD
 from gcs.core.limits import TAKEOFF_ALT_M, is_airborne
 from gcs.core.trajectory import enu_to_geodetic, geodetic_to_enu
 from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
@@ -416,6 +416,9 @@ class Flight:
         self.fleet.zero_clock()
         self._t_start_s = 0.0
 
+        following = [x for k, x in enumerate(self.links) if self.following[k]]
+        await each(following, lambda x: x.configure_setpoint_loss())
+
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
             if self.following[k]:
@@ -575,7 +578,7 @@ class Flight:
         waypoint."""
         m, plan = self.missions[k], self.plans[k]
         wp_seqs = [it.seq for it in m.items[m.start_seq:]
-                   if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
+                   if it.command == MAV_CMD.NAV_WAYPOINT]
         for seq, point in zip(wp_seqs, m.waypoint_points, strict=False):
             if plan.t_s[point] > t_s:
                 return max(m.start_seq, seq - 1)

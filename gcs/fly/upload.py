@@ -2,11 +2,12 @@
 
 For each (link, planned track) pair: encode the mission for that vehicle's autopilot
 (``gcs.export.mission_items``), upload it with MAVSDK MissionRaw, download it again and compare
-every field that the autopilot keeps, exactly at the precision it stores them: items are
-quantised before upload (ArduPilot keeps whole centimetres of altitude, PX4 float32), so the
-read-back must match to the bit (ArduPilot overwrites seq 0 with home, so the comparison starts
-where the autopilot adapter says; a frame and its ``_INT`` twin count as equal, PX4 answers with
-the latter). Uploads run concurrently, bounded by a semaphore. Any
+every field that the autopilot keeps, exactly as it keeps it: what each item is expected to read
+back as is computed before upload (:meth:`gcs.autopilot.Autopilot.quantise`: ArduPilot keeps
+whole centimetres of altitude, truncated, PX4 float32), and the read-back must match it to the
+bit (ArduPilot overwrites seq 0 with home, so the comparison starts where the autopilot says;
+a frame and its ``_INT`` twin count as equal, PX4 answers with the latter).
+Uploads run concurrently, bounded by a semaphore. Any
 rejection, timeout, lost link or mismatch is an :class:`~gcs.errors.UploadError` naming the
 vehicle; all vehicles are tried, and the call fails if any one is not ready — no vehicle starts
 unless every vehicle is.
@@ -20,8 +21,9 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import common as mavlink
+import numpy as np
 
+from gcs.autopilot import MAV_FRAME
 from gcs.errors import GcsError, UploadError
 from gcs.export.mission import MissionItem
 from gcs.fly.link import Autopilot, VehicleLink, mission_item_from
@@ -33,9 +35,9 @@ _FIELDS = ("frame", "command", "autocontinue", "x", "y", "mission_type",
 
 #: MAV_FRAME_*_INT frames mean the same as their float twins (PX4 answers with the INT ones).
 _FRAME_TWINS = {
-    mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+    MAV_FRAME.GLOBAL_INT: MAV_FRAME.GLOBAL,
+    MAV_FRAME.GLOBAL_RELATIVE_ALT_INT: MAV_FRAME.GLOBAL_RELATIVE_ALT,
+    MAV_FRAME.GLOBAL_TERRAIN_ALT_INT: MAV_FRAME.GLOBAL_TERRAIN_ALT,
 }
 
 
@@ -47,18 +49,24 @@ def _same(field: str, a, b) -> bool:
     return a == b
 
 
+def _f32(v):
+    return float(np.float32(v)) if isinstance(v, float) else v
+
+
 def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
                      vehicle: str, from_seq: int = 0, autopilot: Autopilot | None = None) -> None:
     """Raise :class:`UploadError` naming the first difference between two missions.
 
-    Both sides are compared exactly as the autopilot stores them
-    (:meth:`~gcs.fly.link.Autopilot.quantise`: float32 on PX4, whole centimetres of altitude
-    on ArduPilot), so what is sent should already be quantised.
+    Each field read back must be *exactly* what the autopilot keeps of what was sent
+    (:meth:`~gcs.fly.link.Autopilot.quantise` of :meth:`~gcs.fly.link.Autopilot.to_wire`:
+    ArduPilot's whole centimetres of altitude, its zeroed params; PX4's float32), or exactly
+    what was sent at float32 (an autopilot or simulator that keeps everything); anything else
+    is a difference.
 
     Parameters
     ----------
     sent, got : sequences of MissionItem
-        What was uploaded and what the vehicle returned.
+        What was uploaded (before :meth:`to_wire`) and what the vehicle returned.
     vehicle : str
         Name for the message.
     from_seq : int
@@ -74,18 +82,23 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
             continue
         if a.seq != b.seq:
             raise UploadError(vehicle, f"read-back item order differs at seq {a.seq} ({b.seq})")
-        qa, qb = ap.quantise(a), ap.quantise(b)
+        wire = ap.to_wire(a)
+        kept = ap.quantise(wire)
         skip = ap.readback_ignores(a.command)
         for f in _FIELDS:
-            if f not in skip and not _same(f, getattr(qa, f), getattr(qb, f)):
+            if f in skip:
+                continue
+            v = getattr(b, f)
+            if not (_same(f, getattr(kept, f), v) or _same(f, _f32(getattr(wire, f)), _f32(v))):
                 raise UploadError(vehicle, f"read-back differs at seq {a.seq}: {f} "
-                                           f"{getattr(b, f)!r} != sent {getattr(a, f)!r}")
+                                           f"{v!r} != sent {getattr(a, f)!r} (kept as "
+                                           f"{getattr(kept, f)!r})")
 
 
 def to_link_items(mission, autopilot: Autopilot | None = None) -> list[MissionItem]:
-    """``gcs.export`` Mission items as link items, quantised to what ``autopilot`` stores."""
-    ap = autopilot or Autopilot()
-    return [ap.quantise(mission_item_from(it)) for it in mission.items]
+    """``gcs.export`` Mission items as link items (plain data; ``autopilot`` is not needed:
+    the link sends :meth:`~gcs.fly.link.Autopilot.to_wire` of them)."""
+    return [mission_item_from(it) for it in mission.items]
 
 
 @dataclass

@@ -14,6 +14,7 @@ with the loop clock and the vehicle's own boot time.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 
 import numpy as np
@@ -181,15 +182,10 @@ class SimLink(VehicleLink):
     async def download_mission(self) -> list[MissionItem]:
         await self._do("mission download", lambda: None, attempts=2)
         got = self.ap.mission_for_download(mavlink.MAV_MISSION_TYPE_MISSION)
-        # Stored as the autopilot keeps it (ArduPilot: whole centimetres, truncated).
-        out = []
-        for it in got:
-            d = {k: getattr(it, k) for k in vars(MissionItem(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))}
-            if self.autopilot.name == "ardupilot":
-                d["z"] = float(np.float32(math.floor(np.float32(d["z"]) * np.float32(100))
-                                          / 100))
-            out.append(MissionItem(**d))
-        return out
+        # As the real autopilot hands it back (ArduPilot: whole centimetres, zeroed params).
+        fields = [f.name for f in dataclasses.fields(MissionItem)]
+        return [self.autopilot.quantise(MissionItem(**{k: getattr(it, k) for k in fields}))
+                for it in got]
 
     async def set_current_item(self, seq: int) -> None:
         await self._do("set current item", lambda: self.ap.set_mission_current(seq))
@@ -214,6 +210,11 @@ class SimLink(VehicleLink):
 
     def _enu_of(self, lat_deg, lon_deg, alt_amsl_m) -> np.ndarray:
         return geodetic_to_enu(lat_deg, lon_deg, alt_amsl_m, self.origin)
+
+    async def configure_setpoint_loss(self) -> None:
+        for name, value in self.autopilot.setpoint_loss_params().items():
+            ok = self.ap.set_param(name, value)
+            self.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
 
     async def start_setpoints(self, geo, vel_ned_m_s) -> None:
         await self.send_setpoint(geo, vel_ned_m_s)

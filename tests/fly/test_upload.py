@@ -2,7 +2,6 @@
 its failures and the autopilots' stored precision on in-process vehicles in virtual time."""
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -119,28 +118,31 @@ def test_readback_mismatch_is_an_error():
 
 
 def test_ardupilot_centimetre_altitudes_read_back_exactly():
-    # ArduPilot keeps whole centimetres, truncated: 3.0989999 m would read back as 3.09 m.
-    # Quantised before upload (and sent so that truncation keeps the centimetre), the
-    # read-back matches exactly, on every centimetre value.
+    # ArduPilot keeps int(z * 100.0f) centimetres: 3.0989999 m would come back as 3.09 m, and
+    # float32(k / 100) itself truncates to k - 1 for some k. What gcs sends keeps the nearest
+    # centimetre on every value, and the read-back is compared exactly with what ArduPilot keeps.
     ap = ArduPilot()
-    zs = np.arange(0, 20000) / 100.0 + 0.0089999
-    for z in zs[::7]:
-        q = ap.quantise(dataclasses.replace(_ITEM, z=float(z)))
-        wire = ap.to_wire(q).z
-        stored_cm = math.floor(np.float32(wire) * np.float32(100))
-        assert stored_cm == round(q.z * 100)
-        assert ap.quantise(dataclasses.replace(_ITEM, z=stored_cm / 100)) == q
+    for cm in range(0, 20000, 7):
+        for z in (cm / 100.0, cm / 100.0 + 0.0089999, cm / 100.0 - 0.0021):
+            item = dataclasses.replace(_ITEM, z=z)
+            wire = ap.to_wire(item)
+            stored_cm = int(np.float32(wire.z) * np.float32(100.0))
+            assert stored_cm == round(z * 100), z
+            kept = ap.quantise(wire)  # what a read-back returns
+            compare_missions([item], [kept], vehicle="b", autopilot=ap)
+            with pytest.raises(UploadError, match="z"):
+                compare_missions([item], [dataclasses.replace(kept, z=kept.z - 0.01)],
+                                 vehicle="b", autopilot=ap)
 
     async def test(links, fleet):
         tr = _track("b", 10.0)
         tr = tr.replace(enu_m=np.asarray(tr.enu_m) + np.array([0, 0, 0.0989999]))
-        m = _missions(fleet, [tr, tr])
-        await upload_all(links, m)
+        await upload_all(links, _missions(fleet, [tr, tr]))
 
     _inprocess(test)
 
 
-_ITEM = MissionItem(5, 3, 16, 0, 1, 0.0, 1.0, 0.0, 0.0, 473977000, 85456000, 3.0)
+_ITEM = MissionItem(5, 3, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, 473977000, 85456000, 3.0)
 
 
 def test_compare_missions_tolerates_float32_and_skips_home():

@@ -33,7 +33,7 @@ class VehicleLink(abc.ABC):
     ``name`` identifies it in messages; ``autopilot`` is its :class:`Autopilot` adapter.
     Listeners added with :meth:`on_position` are called (synchronously, in the loop) after
     every position update. Setpoints (:meth:`start_setpoints`, :meth:`send_setpoint`) are
-    NED metres and m/s relative to :attr:`VehicleState.home`.
+    geodetic positions with NED velocities; each link converts them to its vehicle's frame.
     """
 
     name: str
@@ -95,12 +95,17 @@ class VehicleLink(abc.ABC):
     # (the flight then flies the mission instead).
     supports_setpoints: bool = False
 
-    async def start_setpoints(self, pos_ned_m, vel_ned_m_s) -> None:
+    async def configure_setpoint_loss(self) -> None:
+        """Set what the autopilot does when setpoints stop (its adapter's parameters)."""
+        raise NotImplementedError
+
+    async def start_setpoints(self, geo, vel_ned_m_s) -> None:
         """Enter offboard / guided setpoint following, holding the first setpoint given."""
         raise NotImplementedError
 
-    async def send_setpoint(self, pos_ned_m, vel_ned_m_s) -> None:
-        """One position + velocity (feed-forward) setpoint, NED relative to home."""
+    async def send_setpoint(self, geo, vel_ned_m_s) -> None:
+        """One setpoint: position ``geo`` = (lat_deg, lon_deg, alt_amsl_m) and velocity
+        feed-forward (north, east, down m/s)."""
         raise NotImplementedError
 
     async def stop_setpoints(self) -> None:

@@ -19,8 +19,7 @@ import json
 import logging
 import math
 
-from pymavlink.dialects.v20 import common as mavlink
-
+from gcs.autopilot import MAV_MODE_FLAG, MAV_RESULT
 from gcs.errors import CommandRejected, VehicleError
 from gcs.export.mission import MissionItem
 from gcs.fly.link.autopilots import Autopilot
@@ -170,7 +169,7 @@ class MavsdkLink(VehicleLink):
         with contextlib.suppress(Exception):
             f = json.loads(msg.fields_json)
             self.state.armed = bool(int(f.get("base_mode", 0))
-                                    & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                                    & MAV_MODE_FLAG.SAFETY_ARMED)
 
     def _on_global_position(self, msg) -> None:
         with contextlib.suppress(Exception):
@@ -233,9 +232,11 @@ class MavsdkLink(VehicleLink):
         async def once():
             ack = await self.direct.send_command(msg)
             result = int(json.loads(ack.fields_json or "{}").get("result", -1))
-            if result != mavlink.MAV_RESULT_ACCEPTED:
-                entry = mavlink.enums["MAV_RESULT"].get(result)
-                name = entry.name.removeprefix("MAV_RESULT_") if entry else str(result)
+            if result != MAV_RESULT.ACCEPTED:
+                try:
+                    name = MAV_RESULT(result).name
+                except ValueError:
+                    name = str(result)
                 raise CommandRejected(self.name, f"{what} refused", name)
 
         await self._cmd(what, once, attempts=2)
@@ -294,6 +295,21 @@ class MavsdkLink(VehicleLink):
 
     async def pause_mission(self) -> None:
         await self._cmd("pause mission", self.mission.pause_mission)
+
+    async def set_param_float(self, name: str, value: float) -> None:
+        await self._cmd(f"set {name}", lambda: self.param.set_param_float(name, float(value)),
+                        attempts=2, timeout_s=3.0)
+
+    async def configure_setpoint_loss(self) -> None:
+        for name, value in self.autopilot.setpoint_loss_params().items():
+            try:
+                if isinstance(value, int):
+                    await self.set_param_int(name, value)
+                else:
+                    await self.set_param_float(name, value)
+                self.event(f"{name} = {value}")
+            except VehicleError as e:
+                self.event(f"could not set {name} = {value}: {e.problem}")
 
     async def set_param_int(self, name: str, value: int) -> None:
         await self._cmd(f"set {name}", lambda: self.param.set_param_int(name, int(value)),
