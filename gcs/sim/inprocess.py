@@ -41,6 +41,7 @@ from gcs.core.clock import LoopClock
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.errors import CommandRejected
 from gcs.fly.link import SETTLING_RESULTS, VehicleLink, VehicleState, retry
+from gcs.fly.link import autopilot_for as fly_autopilot_for
 from gcs.sim.autopilot import SimAutopilot
 from gcs.sim.mission import MissionItem as StoredItem
 from gcs.sim.model import Environment
@@ -100,9 +101,8 @@ class InProcessLink(VehicleLink):
         super().__init__()
         self.name = name
         firmware = autopilot_for(vehicle.firmware if vehicle is not None else autopilot)
-        # gcs.autopilot's Autopilot answers everything the flight logic asks of a link's
-        # autopilot (fly's MAVSDK adapters add only what MAVSDK itself needs).
-        self.autopilot = firmware  # type: ignore[assignment]
+        self.firmware = firmware
+        self.autopilot = fly_autopilot_for(firmware)
         self.system_id = vehicle.system_id if vehicle is not None else system_id
         self.state = VehicleState()
         self.steps_vehicle = vehicle is None
@@ -276,6 +276,12 @@ class InProcessLink(VehicleLink):
             self.ap.manual_input(x, y, z, r)
 
     # ---- setpoints ---------------------------------------------------------------------
+
+    async def configure_setpoint_loss(self) -> None:
+        """Set the parameters the flight wants for when setpoints stop (its adapter's)."""
+        for name, value in self.autopilot.setpoint_loss_params().items():
+            ok = self.ap.set_param(name, value)
+            self.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
 
     async def start_setpoints(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
         """Stream a first setpoint, then switch to OFFBOARD (PX4) / GUIDED (ArduPilot)."""
