@@ -243,9 +243,12 @@ class InProcessLink(VehicleLink):
         await self._do("change speed", lambda: self.ap.change_speed(speed_m_s), attempts=2)
 
     async def upload_mission(self, items: list[MissionItem]) -> None:
+        # What goes on the wire, as the MAVSDK link sends it (the adapter's to_wire).
+        wire = [self.autopilot.to_wire(it) for it in items]
+
         def store() -> None:
             self.ap.set_mission(MAV_MISSION_TYPE.MISSION, [
-                StoredItem(**{f: getattr(it, f) for f in _ITEM_FIELDS}) for it in items])
+                StoredItem(**{f: getattr(it, f) for f in _ITEM_FIELDS}) for it in wire])
 
         await self._do("mission upload", store, attempts=2)
         self.uploaded = list(items)

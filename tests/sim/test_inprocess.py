@@ -112,11 +112,14 @@ async def test_mission_read_back_is_what_the_autopilot_keeps_and_flies_to_the_en
         items = square(flavour)
         await link.upload_mission(items)
         back = await link.download_mission()
-        assert back[fw.compare_from_seq:] == [fw.quantise(it) for it in items][
+        # Sent as the MAVSDK link sends (to_wire: ArduPilot gets a quarter centimetre more so
+        # that its truncation keeps the centimetre meant), read back as the autopilot keeps it.
+        sent = [link.autopilot.to_wire(it) for it in items]
+        assert back[fw.compare_from_seq:] == [fw.quantise(it) for it in sent][
             fw.compare_from_seq:]
         wp = back[fw.first_mission_seq + 2]
         if fw is ARDUPILOT:
-            assert f"{wp.z:.7f}" == "3.0899999" and wp.param1 == 2.0  # cm, whole seconds
+            assert wp.z == float(np.float32(3.1)) and wp.param1 == 2.0  # cm, whole seconds
             assert back[0].frame == MAV_FRAME.GLOBAL  # home in seq 0
         else:
             assert wp.z == float(np.float32(3.099)) and wp.param1 == float(np.float32(2.7))
