@@ -61,7 +61,7 @@ def check_framing(data: bytes, path: Path) -> None:
 
 def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> Samples:
     """Position samples from a DataFlash log (see ``read_track`` for ``strict``)."""
-    from pymavlink import DFReader
+    from pymavlink import DFReader  # parser: loaded only when a .bin is read
 
     log = open_log(path, check_framing,
                    lambda src: DFReader.DFReader_binary(src, zero_time_base=True),

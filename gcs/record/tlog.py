@@ -32,7 +32,7 @@ MAV_COMP_ID_AUTOPILOT1 = 1
 
 def _parser():
     """A private MAVLink 2 decoder (it reads MAVLink 1 frames too); no global dialect is set."""
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # parser: only for .tlog
 
     return mavlink2.MAVLink(None)
 

@@ -56,7 +56,7 @@ def check_framing(data: bytes, path: Path) -> None:
 
 def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> Samples:
     """Position samples from a ULog (see ``read_track`` for ``strict``)."""
-    from pyulog import ULog
+    from pyulog import ULog  # parser: loaded only when a .ulg is read
 
     log = open_log(path, check_framing,
                    lambda src: ULog(src, message_name_filter_list=[TOPIC, "vehicle_status"]),
