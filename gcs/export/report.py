@@ -159,32 +159,18 @@ def closest_coaltitude_separation(tracks: Sequence[Trajectory], t_s: np.ndarray,
     return np.where(np.isfinite(out), out, np.nan)
 
 
-def report_png(result: PlanResult) -> bytes:
-    """The report picture: plan view, altitude over time, closest co-altitude pair vs H."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
-    H = result.parameters["separation_h_m"]
-    V = result.parameters["separation_v_m"]
+def _plot_tracks(ax_xy, ax_z, result: PlanResult, colours) -> None:
+    """Original (dashed) and planned (solid) tracks, avoidance points and delays."""
     orig, plan = result.original, result.tracks
-    names = [tr.name for tr in plan]
-    fig = plt.figure(figsize=(15, 9.5), dpi=110, layout="constrained")
-    gs = fig.add_gridspec(2, 2, width_ratios=[1.05, 1], height_ratios=[1, 1])
-    ax_xy = fig.add_subplot(gs[:, 0])
-    ax_z = fig.add_subplot(gs[0, 1])
-    ax_s = fig.add_subplot(gs[1, 1])
-    colours = plt.get_cmap("tab10")
     few = len(plan) <= 10
     for n, (a, b) in enumerate(zip(orig, plan, strict=True)):
         col = colours(n % 10)
         ax_xy.plot(a.enu_m[:, 0], a.enu_m[:, 1], "--", color=col, lw=1, alpha=0.6)
         ax_xy.plot(b.enu_m[:, 0], b.enu_m[:, 1], "-", color=col, lw=1.8,
-                   label=names[n] if few else None)
+                   label=b.name if few else None)
         ax_xy.plot(*b.enu_m[0, :2], "^", color=col, ms=8)
         ax_z.plot(a.t_s, a.enu_m[:, 2], "--", color=col, lw=1, alpha=0.6)
-        ax_z.plot(b.t_s, b.enu_m[:, 2], "-", color=col, lw=1.8, label=names[n] if few else None)
+        ax_z.plot(b.t_s, b.enu_m[:, 2], "-", color=col, lw=1.8, label=b.name if few else None)
     det_m = [m for m in result.manoeuvres if m.kind == "detour"]
     if det_m:
         p = np.array([plan[m.vehicle].position_at(m.t_cpa_s) for m in det_m])
@@ -196,20 +182,67 @@ def report_png(result: PlanResult) -> bytes:
             q = plan[m.vehicle].position_at(m.window_s[0])
             ax_z.plot([m.window_s[0], m.window_s[1]], [q[2], q[2]], "-", color="k", lw=4,
                       alpha=0.5, solid_capstyle="butt")
-    for det, tracks, mark, lab in ((result.before, orig, "X", "conflict before planning"),
-                                   (result.after, plan, "P", "conflict remaining")):
+
+
+def _plot_conflicts(ax_xy, ax_z, result: PlanResult) -> None:
+    """Closest points of the conflicts before planning (red) and remaining (black)."""
+    for det, tracks, mark, lab in ((result.before, result.original, "X",
+                                    "conflict before planning"),
+                                   (result.after, result.tracks, "P", "conflict remaining")):
+        colour = "red" if mark == "X" else "black"
         first = True
         for pr in det.conflicts:
             for w in pr.windows:
                 for k in (pr.i, pr.j):
                     q = tracks[k].position_at(w.t_min_s)
-                    ax_xy.plot(q[0], q[1], mark, color="red" if mark == "X" else "black",
-                               ms=11, label=lab if first else None)
-                    ax_z.plot(w.t_min_s, q[2], mark, color="red" if mark == "X" else "black",
-                              ms=11)
+                    ax_xy.plot(q[0], q[1], mark, color=colour, ms=11,
+                               label=lab if first else None)
+                    ax_z.plot(w.t_min_s, q[2], mark, color=colour, ms=11)
                     first = False
-                ax_z.axvspan(w.start_s, w.end_s, color="red" if mark == "X" else "black",
-                             alpha=0.12)
+                ax_z.axvspan(w.start_s, w.end_s, color=colour, alpha=0.12)
+
+
+def _plot_separation(ax_s, result: PlanResult, h_m: float, v_m: float) -> None:
+    """Horizontal separation of the closest co-altitude pair over time, against H."""
+    orig, plan = result.original, result.tracks
+    t0 = min(tr.start_s for tr in orig + plan)
+    t1 = max(tr.end_s for tr in orig + plan)
+    ts = np.linspace(t0, t1, int(min(6000, max(200, (t1 - t0) * 20))))
+    if len(plan) >= 2:
+        so = closest_coaltitude_separation(orig, ts, v_m)
+        sp = closest_coaltitude_separation(plan, ts, v_m)
+        ax_s.plot(ts, so, "--", color="grey", lw=1.2, label="original")
+        ax_s.plot(ts, sp, "-", color="tab:blue", lw=1.8, label="planned")
+        ax_s.fill_between(ts, 0, h_m, where=np.nan_to_num(sp, nan=np.inf) < h_m, color="black",
+                          alpha=0.25, label="planned conflict")
+        ax_s.fill_between(ts, 0, h_m, where=np.nan_to_num(so, nan=np.inf) < h_m, color="red",
+                          alpha=0.12, label="original conflict")
+        top = np.nanmax(np.concatenate([so, sp, [h_m * 3]]))
+        ax_s.set_ylim(0, min(top * 1.05, max(8 * h_m, 50.0)))
+    ax_s.axhline(h_m, color="red", lw=1.5, label=f"H = {h_m:g} m")
+    ax_s.set_xlabel("time on the shared clock (s)")
+    ax_s.set_ylabel("horizontal separation (m)")
+    ax_s.set_title(f"Closest pair within V = {v_m:g} m vertically (gaps: none is)")
+    ax_s.grid(alpha=0.3)
+    ax_s.legend(loc="best", fontsize=9, framealpha=0.9)
+
+
+def report_png(result: PlanResult) -> bytes:
+    """The report picture: plan view, altitude over time, closest co-altitude pair vs H."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    h_m = result.parameters["separation_h_m"]
+    v_m = result.parameters["separation_v_m"]
+    fig = plt.figure(figsize=(15, 9.5), dpi=110, layout="constrained")
+    gs = fig.add_gridspec(2, 2, width_ratios=[1.05, 1], height_ratios=[1, 1])
+    ax_xy = fig.add_subplot(gs[:, 0])
+    ax_z = fig.add_subplot(gs[0, 1])
+    ax_s = fig.add_subplot(gs[1, 1])
+    _plot_tracks(ax_xy, ax_z, result, plt.get_cmap("tab10"))
+    _plot_conflicts(ax_xy, ax_z, result)
     ax_xy.set_xlabel("east (m)")
     ax_xy.set_ylabel("north (m)")
     ax_xy.set_aspect("equal", adjustable="datalim")
@@ -220,32 +253,13 @@ def report_png(result: PlanResult) -> bytes:
     ax_z.set_ylabel("altitude above origin (m)")
     ax_z.set_title("Altitude over time (shaded: conflict windows; bar: delay)")
     ax_z.grid(alpha=0.3)
-    if few:
+    if len(result.tracks) <= 10:
         ax_z.legend(loc="best", fontsize=9)
-    t0 = min(tr.start_s for tr in orig + plan)
-    t1 = max(tr.end_s for tr in orig + plan)
-    ts = np.linspace(t0, t1, int(min(6000, max(200, (t1 - t0) * 20))))
-    if len(plan) >= 2:
-        so = closest_coaltitude_separation(orig, ts, V)
-        sp = closest_coaltitude_separation(plan, ts, V)
-        ax_s.plot(ts, so, "--", color="grey", lw=1.2, label="original")
-        ax_s.plot(ts, sp, "-", color="tab:blue", lw=1.8, label="planned")
-        ax_s.fill_between(ts, 0, H, where=np.nan_to_num(sp, nan=np.inf) < H, color="black",
-                          alpha=0.25, label="planned conflict")
-        ax_s.fill_between(ts, 0, H, where=np.nan_to_num(so, nan=np.inf) < H, color="red",
-                          alpha=0.12, label="original conflict")
-        top = np.nanmax(np.concatenate([so, sp, [H * 3]]))
-        ax_s.set_ylim(0, min(top * 1.05, max(8 * H, 50.0)))
-    ax_s.axhline(H, color="red", lw=1.5, label=f"H = {H:g} m")
-    ax_s.set_xlabel("time on the shared clock (s)")
-    ax_s.set_ylabel("horizontal separation (m)")
-    ax_s.set_title(f"Closest pair within V = {V:g} m vertically (gaps: none is)")
-    ax_s.grid(alpha=0.3)
-    ax_s.legend(loc="best", fontsize=9, framealpha=0.9)
+    _plot_separation(ax_s, result, h_m, v_m)
     verdict = "conflict-free (exact check)" if result.conflict_free else (
         f"{sum(len(p.windows) for p in result.after.conflicts)} conflict window(s) remain")
-    fig.suptitle(f"gcs plan: {len(plan)} vehicles, H = {H:g} m, V = {V:g} m — {verdict}",
-                 fontsize=14)
+    fig.suptitle(f"gcs plan: {len(result.tracks)} vehicles, H = {h_m:g} m, V = {v_m:g} m — "
+                 f"{verdict}", fontsize=14)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     plt.close(fig)
