@@ -296,7 +296,7 @@ class Flight:
         self.completed = False
         self._t_start_s: float | None = None
         self._held_at: dict[int, float] = {}
-        self._escape_alt: dict[int, float] = {}
+        self._escape_offset: dict[int, np.ndarray] = {}
         self._tg: asyncio.TaskGroup | None = None
         self._landing_started = False
         self.monitor: Monitor | None = None
@@ -515,9 +515,8 @@ class Flight:
         floor = float(plan.enu_m[0][2]) + self.takeoff_alt_m[k]
         if pos[2] < floor and t <= self._first_air_s(k):
             pos[2], vel[2] = floor, 0.0
-        if k in self._escape_alt:
-            pos[2] = self._escape_alt[k] - self.origin.alt_m
-            vel[2] = 0.0
+        if k in self._escape_offset:
+            pos = pos + self._escape_offset[k]
         lat, lon, alt = enu_to_geodetic(pos, self.origin)
         return (float(lat), float(lon), float(alt)), (float(vel[1]), float(vel[0]),
                                                       float(-vel[2]))
@@ -615,15 +614,16 @@ class Flight:
     def resume(self, v: int) -> None:
         if v in self._held_at:
             self.records[v].schedule_shift_s += self.clock_s() - self._held_at.pop(v)
-        self._escape_alt.pop(v, None)
+        self._escape_offset.pop(v, None)
         if not self.following[v]:
             self._spawn(self.links[v].start_mission(), f"resume {self.names[v]}")
 
-    def escape(self, v: int, alt_amsl_m: float) -> None:
-        self._escape_alt[v] = alt_amsl_m
+    def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
+        # Following: the held setpoint moves by the offset. Mission: a goto there (it holds).
+        self._escape_offset[v] = self._escape_offset.get(v, np.zeros(3)) + offset_enu_m
         if not self.following[v]:
-            st = self.links[v].state
-            self._spawn(self.links[v].goto(st.lat_deg, st.lon_deg, alt_amsl_m),
+            lat, lon, alt = enu_to_geodetic(self.position(v) + offset_enu_m, self.origin)
+            self._spawn(self.links[v].goto(float(lat), float(lon), float(alt)),
                         f"escape {self.names[v]}")
 
     def rtl(self, v: int) -> None:

@@ -75,7 +75,11 @@ class PlanIntent:
         return self._along_plan(k, taus)
 
     def path(self, k: int, taus_s: np.ndarray) -> np.ndarray | None:
-        return self._along_plan(k, np.asarray(taus_s, float)) if self.conforms(k) else None
+        taus = np.asarray(taus_s, float)
+        if self.held(k):  # it stays where it holds
+            here = np.asarray(self.position(k), float)
+            return None if not np.isfinite(here).all() else np.broadcast_to(here, (len(taus), 3))
+        return self._along_plan(k, taus) if self.conforms(k) else None
 
     def keeps_apart(self, i: int, j: int) -> bool:
         taus = np.linspace(0.0, self.th.advisory_ttlos_s, 41)

@@ -10,9 +10,12 @@ minimum separations per pair, and decides actions per level:
   the pair is clear again (below critical and not closing) for ``resume_clear_s``. If stopping
   the give-way vehicle would leave it in the other's way (the other's live velocity still
   enters the cylinder around it) while stopping the other would not, the other holds instead;
-  if the pair keeps closing while one holds (or is already inside the cylinder), both hold;
-  if both hold inside each other's cylinder, the give-way vehicle climbs V + 1.5 m above the
-  other (``escape``) before they resume;
+  if the pair keeps closing while one holds (or is already inside the cylinder), both hold.
+  Resolutions never livelock: a pair still critical with both holding inside each other's
+  cylinder, or a hold that lasts ``hold_max_s``, or a pair that needs a second hold, gets a
+  deterministic escape of the give-way vehicle — first vertical (to V + 1.5 m above the other),
+  then, if that does not clear it within ``hold_max_s``, lateral (H + 1.5 m to the side, away
+  from the other); a hold never lasts more than ``3 * hold_max_s`` (then it resumes, logged);
 - ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
 
 Levels of a pair whose vehicles both conform to their plans come from the plans (each one's
@@ -58,8 +61,9 @@ class Actions(Protocol):
     def resume(self, v: int) -> None:
         """Go on with its plan after a hold."""
 
-    def escape(self, v: int, alt_amsl_m: float) -> None:
-        """Move vertically to ``alt_amsl_m`` where it stands."""
+    def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
+        """While held, move by ``offset_enu_m`` (metres E, N, U) from where it holds; the
+        offset ends when it resumes."""
 
     def rtl(self, v: int) -> None:
         """Return to launch (not resumed)."""
@@ -92,7 +96,7 @@ class LogOnly:
 
     def hold(self, v: int) -> None: ...
     def resume(self, v: int) -> None: ...
-    def escape(self, v: int, alt_amsl_m: float) -> None: ...
+    def escape(self, v: int, offset_enu_m: np.ndarray) -> None: ...
     def rtl(self, v: int) -> None: ...
     def land(self, v: int) -> None: ...
 
@@ -152,6 +156,8 @@ class Monitor:
     rank: Sequence[int] | None = None
     resume_clear_s: float = 2.0
     intent_lead_s: float = 2.0
+    #: A hold that lasts this long (vehicle s) without the pair clearing moves on to an escape.
+    hold_max_s: float = 10.0
     #: Fleets up to this size have every conforming pair judged on its plans each tick.
     all_pairs_up_to: int = 30
 
@@ -166,7 +172,11 @@ class Monitor:
         self._clear_since: dict[tuple[int, int], float] = {}
         self._sent_away: set[int] = set()
         self._intent_noted: set[tuple[int, int]] = set()
-        self._escaped: set[tuple[int, int]] = set()
+        #: Per pair: escapes done in the current episode (0 none, 1 vertical, 2 lateral), when
+        #: the last one started, and how many holds the pair has caused.
+        self._escape_stage: dict[tuple[int, int], int] = {}
+        self._escape_at: dict[tuple[int, int], float] = {}
+        self._holds_of_pair: dict[tuple[int, int], int] = {}
         self._plan_noted: set[tuple[int, int]] = set()
         self.ticks = 0
         self.last: Assessment | None = None
@@ -345,25 +355,54 @@ class Monitor:
                 if not al.stale and (lost_now or (
                         now - self._held_since.get(gw, now) > 1.0 and np.isfinite(al.ttlos_s)
                         and al.ttlos_s <= self.thresholds.critical_ttlos_s)):
-                    self._hold(other, pair, reason + (" (lost)" if lost_now
-                                                      else " (still closing)"), now)
-                # Both holding inside each other's cylinder: nobody will move out of it by
-                # waiting. The give-way vehicle climbs clear of the other (once per episode).
-                if (lost_now and not al.stale and gw in self.held and other in self.held
-                        and pair not in self._escaped
-                        and now - max(self._held_since[gw], self._held_since[other]) > 1.0):
-                    self._escaped.add(pair)
-                    up_m = self.thresholds.separation_v_m + 1.5
-                    target = float(self.links[other].state.alt_amsl_m) + up_m
-                    self.record_action(gw, "escape", f"loss of separation with "
-                                                     f"{self.names[other]} while both hold: "
-                                                     f"climb to {up_m:.1f} m above it")
-                    self.actions.escape(gw, target)
+                    why = " (lost)" if lost_now else " (still closing)"
+                    self._hold(other, pair, f"{al.level.name.lower()} with {self.names[gw]}: "
+                                            f"d={al.distance_m:.1f} m ttlos={al.ttlos_s:.1f} s"
+                                            f"{why}", now)
+                if not al.stale and gw in self.held:
+                    self._maybe_escape(gw, other, pair, lost_now, now)
             elif what in ("rtl", "land") and gw not in self._sent_away:
                 self._sent_away.add(gw)
                 self.record_action(gw, what, reason)
                 (self.actions.rtl if what == "rtl" else self.actions.land)(gw)
         self._release(a, now, crit_pairs)
+
+    def _maybe_escape(self, gw: int, other: int, pair, lost_now: bool, now: float) -> None:
+        """Escalate a hold that does not resolve: vertical escape, then lateral (see module)."""
+        stage = self._escape_stage.get(pair, 0)
+        held_s = now - self._held_since.get(gw, now)
+        both_inside = lost_now and other in self.held and \
+            now - max(self._held_since[gw], self._held_since.get(other, now)) > 1.0
+        if stage == 0:
+            if not (both_inside or held_s > self.hold_max_s
+                    or (self._holds_of_pair.get(pair, 0) >= 2 and held_s > 1.0)):
+                return
+            up_m = self.thresholds.separation_v_m + 1.5
+            dz = float(self.links[other].state.alt_amsl_m + up_m
+                       - self.links[gw].state.alt_amsl_m)
+            offset = np.array([0.0, 0.0, max(dz, 0.0)])
+            why = ("loss of separation while both hold" if both_inside
+                   else f"held {held_s:.1f} s" if held_s > self.hold_max_s
+                   else "second hold of the pair")
+            self._escape(gw, other, pair, 1, offset, f"{why}: vertical, climb to {up_m:.1f} m "
+                                                     f"above {self.names[other]}", now)
+        elif stage == 1 and now - self._escape_at[pair] > self.hold_max_s:
+            d = self._pos[other] - self._pos[gw]
+            dh = float(np.hypot(d[0], d[1]))
+            # Perpendicular to the line between them, to the right of it (deterministic),
+            # far enough that the cylinder is left behind.
+            side = np.array([d[1], -d[0], 0.0]) / dh if dh > 1e-3 else np.array([1.0, 0, 0])
+            offset = side * (self.thresholds.separation_h_m + 1.5)
+            self._escape(gw, other, pair, 2, offset, "vertical escape did not clear: lateral, "
+                                                     f"{self.thresholds.separation_h_m + 1.5:.1f}"
+                                                     " m to the side", now)
+
+    def _escape(self, gw: int, other: int, pair, stage: int, offset: np.ndarray, reason: str,
+                now: float) -> None:
+        self._escape_stage[pair] = stage
+        self._escape_at[pair] = now
+        self.record_action(gw, "escape", f"with {self.names[other]}: {reason}")
+        self.actions.escape(gw, offset)
 
     def _stop_clears(self, stop: int, go: int) -> bool:
         """Whether, with ``stop`` stationary and ``go`` on its live velocity, the pair stays
@@ -382,6 +421,7 @@ class Monitor:
         self._clear_since.pop(pair, None)
         if first:
             self._held_since[v] = now
+            self._holds_of_pair[pair] = self._holds_of_pair.get(pair, 0) + 1
             self.record_action(v, "hold", reason)
             self.actions.hold(v)
 
@@ -397,17 +437,19 @@ class Monitor:
                 clear = pair not in crit_pairs and not stale and (
                     not closing or a.distance_m[k] > self.thresholds.separation_h_m
                     + self.thresholds.advisory_margin_h_m)
-                if not clear:
+                held_s = now - self._held_since.get(v, now)
+                if not clear and held_s <= 3 * self.hold_max_s:
                     self._clear_since.pop(pair, None)
                     continue
                 t_clear = self._clear_since.setdefault(pair, now)
-                if now - t_clear >= self.resume_clear_s:
+                if not clear or now - t_clear >= self.resume_clear_s:
                     self.held[v].discard(pair)
-                    self._escaped.discard(pair)
+                    self._escape_stage.pop(pair, None)
             if not self.held[v]:
                 del self.held[v]
                 held_s = now - self._held_since.pop(v, now)
-                self.record_action(v, "resume", f"clear after {held_s:.1f} s")
+                note = "clear" if held_s <= 3 * self.hold_max_s else "hold limit reached"
+                self.record_action(v, "resume", f"{note} after {held_s:.1f} s")
                 self.actions.resume(v)
 
     async def run(self, *, max_rate_hz: float = 100.0, on_tick=None) -> None:

@@ -186,3 +186,23 @@ def test_cancel_during_flight_leaves_nothing_running():
     with pytest.raises(asyncio.CancelledError):
         _fly(_bundle(_crossing()), during=cancel)
     assert started
+
+
+def _head_on():
+    t = np.array([0.0, 2.0, 17.0])
+    a = Trajectory(t, [(-30, 0, 0), (-30, 0, 5), (30, 0, 5)], ORIGIN, "a")
+    b = Trajectory(t, [(30, 1, 0), (30, 1, 5), (-30, 1, 5)], ORIGIN, "b")
+    return [a, b]
+
+
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+def test_head_on_conflict_is_resolved_without_livelock(follow):
+    # Not deconflicted: the two plans meet nose to nose. Holds alone cannot clear a head-on
+    # (whoever resumes flies into the other): the monitor escalates to an escape and the
+    # flight ends with both vehicles down and the cylinder never entered.
+    result = _fly(_bundle(_head_on()), FlyOptions(follow=follow))
+    actions = [e for e in result.log if e["kind"] == "action"]
+    assert any(e["action"] == "escape" for e in actions)
+    assert len(actions) < 20  # no cascade of holds
+    assert _truth_pair(result)["min_normalised_separation"] >= 1.0
+    assert result.completed and all(v.finished for v in result.vehicles)

@@ -41,8 +41,8 @@ class Recorder:
     def resume(self, v):
         self.calls.append(("resume", v))
 
-    def escape(self, v, alt_amsl_m):
-        self.calls.append(("escape", v, round(alt_amsl_m, 1)))
+    def escape(self, v, offset_enu_m):
+        self.calls.append(("escape", v, tuple(round(float(x), 1) for x in offset_enu_m)))
 
     def rtl(self, v):
         self.calls.append(("rtl", v))
@@ -170,8 +170,8 @@ def test_both_holding_inside_the_cylinder_escape_vertically_then_resume():
     assert calls == [("hold", 1), ("hold", 0)]
     clock["t"] = 1.5
     m.tick()
-    # the give-way vehicle (b) climbs V + 1.5 m above a (a at 510 m AMSL)
-    assert calls[-1] == ("escape", 1, 513.5)
+    # the give-way vehicle (b, 0.5 m above a) climbs to V + 1.5 m above a
+    assert calls[-1] == ("escape", 1, (0.0, 0.0, 3.0))
     assert sum(c[0] == "escape" for c in calls) == 1
     b.put((3, 0, 13.5), (0, 0, 0))  # up there: outside the cylinder, not closing
     for t in (2.0, 3.5):
@@ -220,3 +220,27 @@ def test_conforming_pair_whose_plans_meet_is_critical():
     b.put((18, 0, 10), (0, 0, 0))  # apart and still by straight lines: advisory at most
     m.tick()
     assert m.pairs[(0, 1)].level == Level.CRITICAL and calls == [("hold", 1)]
+
+
+def test_head_on_that_stays_critical_escapes_vertically_then_laterally_and_ends():
+    # Both vehicles stopped nose to nose 6 m apart, both flagged critical by their plans: no
+    # amount of waiting clears it. The monitor must escalate deterministically and never hold
+    # for ever.
+    (a, b), m, clock, calls = _monitor(intent=Intent(ttlos_s=1.0, conforms=True))
+    m.hold_max_s = 5.0
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((6, 0, 10), (0, 0, 0))
+    t = 0.0
+    while t < 40.0:
+        clock["t"] = t
+        m.tick()
+        t += 0.5
+    kinds = [c[0] for c in calls]
+    assert kinds[0] == "hold" and calls[0][1] == 1  # the give-way vehicle first
+    escapes = [c for c in calls if c[0] == "escape"]
+    assert len(escapes) >= 2
+    assert escapes[0][2][:2] == (0.0, 0.0) and escapes[0][2][2] > 0  # vertical first
+    assert escapes[1][2][2] == 0.0 and math.hypot(*escapes[1][2][:2]) > 5.0  # then lateral
+    assert "resume" in kinds  # bounded: the hold ends
+    reasons = [e["reason"] for e in m.log if e["kind"] == "action" and e["action"] == "resume"]
+    assert any("hold limit" in r for r in reasons)
