@@ -31,7 +31,7 @@ from gcs.autopilot import (
     Mode,
 )
 from gcs.autopilot import Autopilot as Firmware
-from gcs.core.limits import DEFAULT_KINEMATICS
+from gcs.core.profile import PARAMETERS, VehicleProfile
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.sim.events import Event, EventKind, TrueState
 from gcs.sim.executor import MissionExecutor
@@ -117,6 +117,8 @@ class SimAutopilot:
         self.sticks = Sticks(self)
         self.setpoints = SetpointFollower(self)
         self._events: list[Event] = []
+        #: When the current mode was entered, simulated s.
+        self.mode_since_s = 0.0
         self._landed_since_s = 0.0
         self._took_off_since_arm = False
         self._was_landed = True
@@ -220,7 +222,7 @@ class SimAutopilot:
             speed_up_m_s=s.speed_up_m_s,
             speed_down_m_s=s.speed_down_m_s,
             accel_h_m_s2=s.accel_h_m_s2,
-            accel_v_m_s2=max(s.accel_h_m_s2, DEFAULT_KINEMATICS.accel_v_m_s2),
+            accel_v_m_s2=s.accel_v_m_s2,
             land_speed_m_s=s.land_speed_m_s,
         )
 
@@ -233,6 +235,16 @@ class SimAutopilot:
         self.settings = settings_from_params(self.firmware, self.params)
         self.body.limits = self._limits()
         return True
+
+    def apply_profile(self, profile: VehicleProfile) -> list[str]:
+        """Set the parameters behind a :class:`~gcs.core.profile.VehicleProfile` (speeds,
+        accelerations, jerk, acceptance radius, takeoff / landing speed); the names set."""
+        done = []
+        for f, (name, si_per_unit) in PARAMETERS[self.firmware.name].items():
+            if name in self.params:
+                self.set_param(name, float(getattr(profile, f)) / si_per_unit)
+                done.append(name)
+        return done
 
     # --- commands -----------------------------------------------------------------------------
     def arm(self, *, force: bool = False) -> int:
@@ -294,6 +306,7 @@ class SimAutopilot:
         """Switch to ``mode`` (no checks) and set up what it holds."""
         if mode is not self.mode:
             self.mode = mode
+            self.mode_since_s = self.t_s
             self.emit(Event(EventKind.MODE))
         self.target_speed_m_s = None
         if mode in (Mode.HOLD, Mode.GUIDED, Mode.READY, Mode.LAND):
@@ -345,6 +358,7 @@ class SimAutopilot:
                 return fw.refused
             self.enter(Mode.TAKEOFF)
         here = self.body.pos_enu_m
+        self.setpoints.clear()
         self.target_enu_m = np.array([here[0], here[1], max(up, 0.5)])
         self.text(f"Takeoff to {self.target_enu_m[2]:.1f} m above home")
         return ACCEPTED
@@ -376,6 +390,7 @@ class SimAutopilot:
             return DENIED
         if self.mode is not Mode.MISSION:
             self.mode = Mode.MISSION
+            self.mode_since_s = self.t_s
             self.emit(Event(EventKind.MODE))
         return ACCEPTED
 
@@ -414,6 +429,7 @@ class SimAutopilot:
             e, n = here[0], here[1]
         up = alt_amsl_m - self.origin.alt_m if math.isfinite(alt_amsl_m) else here[2]
         self.enter(self.firmware.goto_mode)
+        self.setpoints.clear()
         self.target_enu_m = np.array([float(e), float(n), max(float(up), 0.5)])
         if speed_m_s is not None and speed_m_s > 0:
             self.target_speed_m_s = speed_m_s
@@ -439,9 +455,6 @@ class SimAutopilot:
         (feed-forward with a position) and acceleration, ENU."""
         self.setpoints.set(velocity_enu_m_s=velocity_enu_m_s, position_enu_m=position_enu_m,
                            accel_enu_m_s2=accel_enu_m_s2)
-        if (self.firmware.setpoint_mode is Mode.GUIDED and self.mode is Mode.GUIDED
-                and self.in_air and self.setpoints.position_enu_m is not None):
-            self.target_enu_m = self.setpoints.position_enu_m.copy()
 
     def low_battery(self) -> None:
         """Fault: the battery reads almost empty from now on."""
@@ -519,24 +532,48 @@ class SimAutopilot:
         if mode in _STICK_MODES:
             return self.sticks.velocity(dt_s)
         if mode is Mode.OFFBOARD:
-            if not self.setpoints.streaming:
-                self.text("Offboard setpoints lost: holding", SEV_WARNING)
-                self.enter(Mode.HOLD)
-                return np.zeros(3), None
-            return self.setpoints.velocity()
+            if self.setpoints.lost:
+                return self._setpoints_lost()
+            return self.setpoints.command(moving_target=False)
         return np.zeros(3), None
 
+    def _setpoints_lost(self) -> Command:
+        """PX4's offboard-loss failsafe (COM_OF_LOSS_T passed): COM_OBL_RC_ACT."""
+        mode = self.setpoints.loss_mode()
+        if mode is None:
+            self.text("Failsafe: offboard lost: motors off", SEV_CRITICAL)
+            self._disarm("Disarmed by failsafe")
+            return np.zeros(3), None
+        self.text(f"Failsafe: offboard lost: {self.firmware.mode_name(mode)}", SEV_CRITICAL)
+        if mode in (Mode.RTL, Mode.LAND):
+            self.set_mode(mode)
+        else:
+            self.enter(mode)
+        return self._guidance(0.0)
+
     def _hold_point(self) -> Command:
+        sp = self.setpoints
+        if (self.mode is self.firmware.setpoint_mode is Mode.GUIDED and self.in_air and sp.have
+                and sp.t_s >= self.mode_since_s):
+            return sp.command(moving_target=True)  # ArduPilot GUIDED following setpoints
         pos = self.body.pos_enu_m
         target = self.target_enu_m if self.target_enu_m is not None else pos.copy()
         if self.body.landed and target[2] < 0.3:
             return np.zeros(3), None
-        if self.mode is Mode.TAKEOFF and abs(pos[2] - target[2]) < 0.3:
+        if self.mode is Mode.TAKEOFF:
+            if abs(pos[2] - target[2]) >= 0.3:
+                return self.climb_to(target), None
             self.text("Takeoff complete, holding")
             if self.firmware.holds_after_takeoff:
                 self.enter(Mode.HOLD)
                 self.target_enu_m = target
         return self.fly_to(target), self.yaw_towards(target)
+
+    def climb_to(self, target: np.ndarray, speed_m_s: float | None = None) -> np.ndarray:
+        """:meth:`fly_to` for a takeoff: up at the takeoff speed (MPC_TKO_SPEED, WPNAV_SPEED_UP)."""
+        v = self.fly_to(target, speed_m_s)
+        v[2] = min(v[2], self.settings.takeoff_speed_m_s)
+        return v
 
     def fly_to(self, target: np.ndarray, speed_m_s: float | None = None,
                pass_speed_m_s: float = 0.0) -> np.ndarray:

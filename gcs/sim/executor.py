@@ -185,7 +185,7 @@ class MissionExecutor:
         assert self._target is not None
         if pos[2] >= self._target[2] - self.ap.settings.alt_acceptance_m:
             return self._complete(pos)
-        return self.ap.fly_to(self._target, self._speed), None
+        return self.ap.climb_to(self._target, self._speed), None
 
     def _delay(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
         assert self._target is not None
@@ -238,7 +238,8 @@ class MissionExecutor:
                 self.phase = ItemPhase.HOLD
                 self._timer_s = hold_s
             else:
-                pass_speed = 0.0 if hold_s > 0 else self.pass_speed_m_s(target, self._speed)
+                pass_speed = 0.0 if hold_s > 0 else self.pass_speed_m_s(target, self._speed,
+                                                                        radius)
                 return ap.fly_to(target, self._speed, pass_speed), ap.yaw_towards(target)
         if self.phase is ItemPhase.HOLD:
             self._timer_s -= dt_s
@@ -254,10 +255,22 @@ class MissionExecutor:
         MAV_CMD.NAV_LAND: _land,
     }
 
-    def pass_speed_m_s(self, target: np.ndarray, speed_m_s: float) -> float:
-        """Speed to fly through the current waypoint at: the cosine of the turn onto the next
-        leg times the speed (0 for turns of 90 degrees or more, or when nothing follows)."""
+    def pass_speed_m_s(self, target: np.ndarray, speed_m_s: float,
+                       radius_m: float | None = None) -> float:
+        """Speed to fly through the current waypoint at (0: stop there).
+
+        A waypoint with no hold time followed by another waypoint is flown through (PX4: its
+        acceptance radius; ArduPilot: a "fast waypoint", delay 0, cornered within
+        WPNAV_RADIUS). The corner speed is PX4's ``computeMaxSpeedInWaypoint``: the tangential
+        speed on the circle inscribed in the corner of opening angle alpha between the legs,
+        touching both at ``radius_m`` from the waypoint, at the horizontal acceleration limit:
+        ``sqrt(a * r * tan(alpha / 2))`` (unlimited on a straight line, 0 for a reversal), and
+        never more than the leg's speed. ArduCopter's S-curves corner by jerk and acceleration
+        alike; the same formula stands in for them.
+        """
         prev = self._start
+        s = self.ap.settings
+        radius = s.acceptance_radius_m if radius_m is None else radius_m
         for nxt in self.items[self.current + 1:]:
             if nxt.command == MAV_CMD.DO_CHANGE_SPEED and nxt.param2 > 0:
                 speed_m_s = min(speed_m_s, nxt.param2)
@@ -269,7 +282,12 @@ class MissionExecutor:
             na, nb = float(np.hypot(*a)), float(np.hypot(*b))
             if na < 0.5 or nb < 0.5:
                 return 0.0
-            return max(0.0, float(a @ b) / (na * nb)) * speed_m_s
+            cos_turn = float(np.clip(a @ b / (na * nb), -1.0, 1.0))
+            half_opening = 0.5 * (math.pi - math.acos(cos_turn))
+            if half_opening >= math.pi / 2 - 1e-6:
+                return speed_m_s
+            corner = math.sqrt(max(0.0, s.accel_h_m_s2 * radius * math.tan(half_opening)))
+            return min(speed_m_s, corner)
         return 0.0
 
     def _complete(self, pos: np.ndarray) -> Command:

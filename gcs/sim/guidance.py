@@ -92,6 +92,11 @@ class Sticks:
         self.t_s = self.ap.t_s
 
     @property
+    def alive(self) -> bool:
+        """The pilot's input is arriving (MANUAL_CONTROL within the timeout)."""
+        return self.ap.t_s - self.t_s <= self.ap.manual_timeout_s
+
+    @property
     def wants_climb(self) -> bool:
         return self.input[2] > 0.5 + STICK_DEADZONE
 

@@ -30,7 +30,9 @@ class Settings:
     speed_up_m_s: float
     speed_down_m_s: float
     accel_h_m_s2: float
+    accel_v_m_s2: float
     jerk_m_s3: float
+    takeoff_speed_m_s: float
     land_speed_m_s: float
     manual_speed_h_m_s: float
     takeoff_alt_m: float
@@ -57,6 +59,8 @@ def _px4_defaults(system_id: int) -> Params:
         n.descent_m_s.name: (1.5, REAL32),
         n.accel_h_m_s2.name: (3.0, REAL32),
         n.jerk_m_s3.name: (4.0, REAL32),
+        "MPC_ACC_DOWN_MAX": (3.0, REAL32),
+        "MPC_TKO_SPEED": (1.5, REAL32),
         "MPC_LAND_SPEED": (0.7, REAL32),
         "MPC_VEL_MANUAL": (10.0, REAL32),
         "MIS_TAKEOFF_ALT": (2.5, REAL32),
@@ -83,6 +87,7 @@ def _ardupilot_defaults(system_id: int) -> Params:
         n.descent_m_s.name: (150.0, REAL32),
         n.accel_h_m_s2.name: (250.0, REAL32),
         n.jerk_m_s3.name: (1.0, REAL32),
+        "WPNAV_ACCEL_Z": (100.0, REAL32),
         n.acceptance_radius_m.name: (200.0, REAL32),
         n.setpoint_timeout_s.name: (3.0, REAL32),
         "LOIT_SPEED": (1250.0, REAL32),
@@ -116,6 +121,8 @@ def _px4_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
     return Settings(
         **_common(fw, v),
         speed_h_m_s=v[n.speed_h_m_s.name],
+        accel_v_m_s2=v["MPC_ACC_DOWN_MAX"],
+        takeoff_speed_m_s=v["MPC_TKO_SPEED"],
         land_speed_m_s=v["MPC_LAND_SPEED"],
         manual_speed_h_m_s=v["MPC_VEL_MANUAL"],
         takeoff_alt_m=v["MIS_TAKEOFF_ALT"],
@@ -139,6 +146,8 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
     return Settings(
         **_common(fw, v),
         speed_h_m_s=max(n.speed_h_m_s.to_si(v[n.speed_h_m_s.name]), v["LOIT_SPEED"] / 100.0),
+        accel_v_m_s2=v["WPNAV_ACCEL_Z"] / 100.0,
+        takeoff_speed_m_s=n.climb_m_s.to_si(v[n.climb_m_s.name]),
         land_speed_m_s=v["LAND_SPEED"] / 100.0,
         manual_speed_h_m_s=v["LOIT_SPEED"] / 100.0,
         takeoff_alt_m=max(v["PILOT_TKOFF_ALT"] / 100.0, 1.0),
