@@ -95,8 +95,10 @@ def conformance(
     in_window = (t1 >= t_s - window_s) & (t0 <= t_s + window_s)
     if not in_window.any():
         in_window[:] = True
-    # Ties (e.g. a hover point shared by two legs) go to the time nearest to now.
-    cost = np.where(in_window, d + 1e-3 * np.abs(tau - t_s), np.inf)
+    # Ties (e.g. a hover point shared by two legs) go to the time nearest to now, and at a
+    # corner to the leg that starts there (the one the vehicle is about to fly).
+    later = 1e-6 * np.arange(len(d)) / len(d)
+    cost = np.where(in_window, d + 1e-3 * np.abs(tau - t_s) - later, np.inf)
     k = int(np.argmin(cost))
     seg_len = np.sqrt(ll)
     speed = seg_len / (t1 - t0)

@@ -59,6 +59,10 @@ from gcs.fly.upload import to_link_items, upload_all
 log = logging.getLogger(__name__)
 
 FOLLOW_MODES = ("trajectory", "mission")
+#: Wall-clock caps: monitor ticks and setpoints per second (a SITL at a speedup would otherwise
+#: ask for its speedup times more, and starve MAVSDK's callback thread of the GIL).
+MONITOR_MAX_HZ = 25.0
+SETPOINT_MAX_WALL_HZ = 50.0
 
 
 class FlightAborted(VehicleError):
@@ -298,6 +302,8 @@ class Flight:
         self._held_at: dict[int, float] = {}
         self._escape_offset: dict[int, np.ndarray] = {}
         self._tg: asyncio.TaskGroup | None = None
+        self._pending: set[asyncio.Task] = set()
+        self._stations: dict[int, asyncio.Task] = {}
         self._landing_started = False
         self.monitor: Monitor | None = None
         self.truth_tracker: TruthTracker | None = None
@@ -440,7 +446,8 @@ class Flight:
             self.truth_tracker = TruthTracker(self.names, self.truth, self.H, self.V)
         async with asyncio.TaskGroup() as tg:
             self._tg = tg
-            loops = [tg.create_task(self.monitor.run(on_tick=self._tick)),
+            loops = [tg.create_task(self.monitor.run(on_tick=self._tick,
+                                                     max_rate_hz=MONITOR_MAX_HZ)),
                      tg.create_task(self._conformance_loop())]
             if self.truth_tracker is not None:
                 loops.append(tg.create_task(self._truth_loop()))
@@ -455,7 +462,8 @@ class Flight:
             except VehicleTimeout as e:
                 self.say(f"deadline: {e}")
             finally:
-                for t in loops:
+                # The flight is over: commands still being retried are not wanted any more.
+                for t in [*loops, *self._pending]:
                     t.cancel()
         self._tg = None
 
@@ -537,7 +545,6 @@ class Flight:
     async def _follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
         link = self.links[k]
-        period_s = 1.0 / self.opt.setpoint_hz
         air_end = self._air_end_s(k)
         while self.plan_time_s(k) < air_end:
             if not link.state.link_alive:
@@ -549,7 +556,8 @@ class Flight:
                     await link.send_setpoint(geo, vel)
             except (TimeoutError, GcsError) as e:
                 log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-            await self.fleet.sleep(period_s)
+            await self.fleet.sleep(max(1.0 / self.opt.setpoint_hz,
+                                       self.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
         self.records[k].finished = True
         self.say(f"{link.name}: plan flown, {self.opt.end}")
         await (link.land() if self.opt.end == "land" else link.return_to_launch())
@@ -604,7 +612,9 @@ class Flight:
         if self._tg is None:
             coro.close()
             return
-        self._tg.create_task(guarded())
+        task = self._tg.create_task(guarded())
+        self._pending.add(task)
+        task.add_done_callback(self._pending.discard)
 
     def hold(self, v: int) -> None:
         self._held_at[v] = self.clock_s()
@@ -615,16 +625,39 @@ class Flight:
         if v in self._held_at:
             self.records[v].schedule_shift_s += self.clock_s() - self._held_at.pop(v)
         self._escape_offset.pop(v, None)
+        station = self._stations.pop(v, None)
+        if station is not None:
+            station.cancel()
         if not self.following[v]:
             self._spawn(self.links[v].start_mission(), f"resume {self.names[v]}")
 
     def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
-        # Following: the held setpoint moves by the offset. Mission: a goto there (it holds).
+        # Following: the held setpoint moves by the offset. Mission: the vehicle is held there
+        # with setpoints (a goto is DO_REPOSITION, which not every PX4 takes from MAVSDK), and
+        # "start mission" takes it back when it resumes.
         self._escape_offset[v] = self._escape_offset.get(v, np.zeros(3)) + offset_enu_m
-        if not self.following[v]:
-            lat, lon, alt = enu_to_geodetic(self.position(v) + offset_enu_m, self.origin)
-            self._spawn(self.links[v].goto(float(lat), float(lon), float(alt)),
-                        f"escape {self.names[v]}")
+        if self.following[v] or not self.links[v].supports_setpoints:
+            return
+        old = self._stations.pop(v, None)
+        if old is not None:
+            old.cancel()
+        lat, lon, alt = enu_to_geodetic(self.position(v) + offset_enu_m, self.origin)
+        geo = (float(lat), float(lon), float(alt))
+        if self._tg is not None:
+            self._stations[v] = self._tg.create_task(self._station(v, geo))
+            self._pending.add(self._stations[v])
+            self._stations[v].add_done_callback(self._pending.discard)
+
+    async def _station(self, v: int, geo: tuple[float, float, float]) -> None:
+        """Hold vehicle ``v`` at ``geo`` with setpoints until cancelled (mission-mode escape)."""
+        link = self.links[v]
+        try:
+            await link.start_setpoints(geo, (0.0, 0.0, 0.0))
+            while True:
+                await link.send_setpoint(geo, (0.0, 0.0, 0.0))
+                await self.fleet.sleep(max(0.1, self.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
+        except GcsError as e:
+            log.warning("escape %s: %s", link.name, e)
 
     def rtl(self, v: int) -> None:
         self.following[v] = False
@@ -713,6 +746,10 @@ class Flight:
                     rec.timing_error_s.append(
                         (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
                     if self.following[k] or not opt.correct_timing or k in busy:
+                        continue
+                    if plan_t < self._first_air_s(k) + 1.0:
+                        # The plan's own climb over the pad: the mission waits it out (the
+                        # takeoff already climbed); matching it would "correct" a hover.
                         continue
                     want = speed_correction(c, opt.speed_policy, correcting=correcting[k])
                     # The mission's own DO_CHANGE_SPEED at each new item resets the speed.

@@ -421,7 +421,9 @@ class Monitor:
         self._clear_since.pop(pair, None)
         if first:
             self._held_since[v] = now
-            self._holds_of_pair[pair] = self._holds_of_pair.get(pair, 0) + 1
+            if not any(pair in pairs for u, pairs in self.held.items() if u != v):
+                # a new episode of this pair (not the second vehicle of the same one)
+                self._holds_of_pair[pair] = self._holds_of_pair.get(pair, 0) + 1
             self.record_action(v, "hold", reason)
             self.actions.hold(v)
 

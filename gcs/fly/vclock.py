@@ -3,8 +3,8 @@
 A plan is a schedule in the vehicles' seconds. A simulator running at a speedup, a loaded
 machine, or PX4 in lockstep all make vehicle seconds differ from wall seconds, so timing the
 plan by the wall clock leaves vehicles seconds behind it (7–10 s on a 43 s plan was seen on
-real SITL). :class:`VehicleClock` instead reads every vehicle's ``time_boot_ms`` (from its
-position messages) and runs the plan clock at the vehicles' rate: the median over vehicles of
+real SITL). :class:`VehicleClock` instead reads every vehicle's ``time_boot_ms`` (SYSTEM_TIME,
+about 1 Hz) and runs the plan clock at the vehicles' rate: the median over vehicles of
 the vehicle time elapsed since the clock's zero, extrapolated between messages with each
 vehicle's measured rate. Before any vehicle has reported its time, or when none reports it, it
 runs at ``fallback_scale`` of the loop clock (``--time-scale`` sets a fixed scale instead and

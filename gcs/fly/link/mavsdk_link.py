@@ -3,8 +3,9 @@
 Telemetry streams are drained each by its own task in the link's ``TaskGroup`` (MAVSDK queues
 updates without limit, so a slow reader would fall behind); the link keeps only the latest value
 in :class:`~gcs.fly.link.state.VehicleState`. Besides MAVSDK's telemetry it reads
-GLOBAL_POSITION_INT through MavlinkDirect for the vehicle's own clock (``time_boot_ms``), which
-the fleet's plan clock follows. Every command goes through :func:`~gcs.fly.link.retry.retry`.
+SYSTEM_TIME through MavlinkDirect for the vehicle's own clock (``time_boot_ms``, about 1 Hz: light
+to parse), which the fleet's plan clock follows.
+Every command goes through :func:`~gcs.fly.link.retry.retry`.
 
 Setpoint following uses MAVSDK Offboard on both autopilots: MAVSDK maps its Offboard mode to
 ArduCopter's GUIDED and sends SET_POSITION_TARGET_LOCAL_NED (position + velocity
@@ -19,7 +20,10 @@ import json
 import logging
 import math
 
+import numpy as np
+
 from gcs.autopilot import MAV_MODE_FLAG, MAV_RESULT
+from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
 from gcs.errors import CommandRejected, VehicleError
 from gcs.export.mission import MissionItem
 from gcs.fly.link.autopilots import Autopilot
@@ -84,6 +88,10 @@ class MavsdkLink(VehicleLink):
         self.param = ParamAsync(system)
         self.uploaded_count = 0
         self._link_up = asyncio.Event()
+        #: The vehicle's local NED frame: latest local position (loop stamp, ENU m) and the
+        #: geodetic origin estimates it gives with the global position (median used).
+        self._local: tuple[float, np.ndarray] | None = None
+        self._origins: list[np.ndarray] = []
 
     async def _cmd(self, what: str, call, *, attempts: int = 3, transient=TRANSIENT_RESULTS,
                    timeout_s: float | None = None, delay_s: float = 0.5):
@@ -106,10 +114,11 @@ class MavsdkLink(VehicleLink):
             tg.create_task(d(t.subscribe_home(), self._on_home))
             tg.create_task(d(t.subscribe_heading(), self._on_heading))
             tg.create_task(d(t.subscribe_health(), self._on_health))
+            tg.create_task(d(t.subscribe_position_velocity_ned(), self._on_local))
             tg.create_task(d(self.mission.subscribe_mission_progress(), self._on_progress))
             tg.create_task(d(self.direct.subscribe_message("HEARTBEAT"), self._on_heartbeat))
-            tg.create_task(d(self.direct.subscribe_message("GLOBAL_POSITION_INT"),
-                             self._on_global_position))
+            tg.create_task(d(self.direct.subscribe_message("SYSTEM_TIME"),
+                             self._on_system_time))
             tg.create_task(self._watchdog(heartbeat_timeout_s))
             tg.create_task(self._stream_requests())
 
@@ -171,7 +180,7 @@ class MavsdkLink(VehicleLink):
             self.state.armed = bool(int(f.get("base_mode", 0))
                                     & MAV_MODE_FLAG.SAFETY_ARMED)
 
-    def _on_global_position(self, msg) -> None:
+    def _on_system_time(self, msg) -> None:
         with contextlib.suppress(Exception):
             boot_ms = int(json.loads(msg.fields_json)["time_boot_ms"])
             self.state.vehicle_time = (boot_ms / 1000.0, _now())
@@ -181,7 +190,32 @@ class MavsdkLink(VehicleLink):
         s.lat_deg, s.lon_deg = p.latitude_deg, p.longitude_deg
         s.alt_amsl_m, s.rel_alt_m = p.absolute_altitude_m, p.relative_altitude_m
         s.last_position = _now()
+        self._estimate_origin()
         self._notify_position()
+
+    def _on_local(self, pv) -> None:
+        p = pv.position
+        enu = np.array([p.east_m, p.north_m, -p.down_m], float)
+        if np.isfinite(enu).all():
+            self._local = (_now(), enu)
+
+    def _estimate_origin(self) -> None:
+        """Where the local NED frame's origin is, from a global and a local position taken
+        within 0.2 s of each other (kept: the median of the last 50 estimates)."""
+        s = self.state
+        if self._local is None or not s.has_position or _now() - self._local[0] > 0.2:
+            return
+        here = GeodeticOrigin(s.lat_deg, s.lon_deg, s.alt_amsl_m)
+        lat, lon, alt = enu_to_geodetic(-self._local[1], here)
+        self._origins.append(np.array([float(lat), float(lon), float(alt)]))
+        del self._origins[:-50]
+
+    def local_origin(self) -> GeodeticOrigin | None:
+        """The local NED frame's geodetic origin, None until estimated."""
+        if len(self._origins) < 5:
+            return None
+        lat, lon, alt = np.median(np.array(self._origins), axis=0)
+        return GeodeticOrigin(float(lat), float(lon), float(alt))
 
     def _on_vel(self, v) -> None:
         self.state.vel_ned_m_s = (v.north_m_s, v.east_m_s, v.down_m_s)
@@ -328,20 +362,34 @@ class MavsdkLink(VehicleLink):
 
     # ---- setpoints ---------------------------------------------------------------------
 
-    def _setpoint(self, pos_ned_m, vel_ned_m_s):
+    def _setpoint(self, geo, vel_ned_m_s, origin: GeodeticOrigin):
         from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
 
+        lat, lon, alt = geo
+        e, n, u = (float(x) for x in geodetic_to_enu(lat, lon, alt, origin))
         yaw = self.state.heading_deg if math.isfinite(self.state.heading_deg) else 0.0
-        return (PositionNedYaw(*map(float, pos_ned_m), yaw),
-                VelocityNedYaw(*map(float, vel_ned_m_s), yaw))
+        return (PositionNedYaw(n, e, -u, yaw), VelocityNedYaw(*map(float, vel_ned_m_s), yaw))
 
-    async def start_setpoints(self, pos_ned_m, vel_ned_m_s) -> None:
+    async def start_setpoints(self, geo, vel_ned_m_s) -> None:
+        # Setpoints go in the vehicle's local NED frame: its origin must be known first.
+        try:
+            async with asyncio.timeout(5.0):
+                while self.local_origin() is None:  # noqa: ASYNC110 - filled by telemetry
+                    await asyncio.sleep(0.1)
+        except TimeoutError:
+            raise VehicleError(self.name, "no local position: cannot follow setpoints "
+                                          "(use --follow mission)") from None
         # Offboard needs a setpoint stream before it is started.
-        await self.send_setpoint(pos_ned_m, vel_ned_m_s)
+        for _ in range(3):
+            await self.send_setpoint(geo, vel_ned_m_s)
+            await asyncio.sleep(0.05)
         await self._cmd("start offboard", self.offboard.start, attempts=3, delay_s=0.3)
 
-    async def send_setpoint(self, pos_ned_m, vel_ned_m_s) -> None:
-        await self.offboard.set_position_velocity_ned(*self._setpoint(pos_ned_m, vel_ned_m_s))
+    async def send_setpoint(self, geo, vel_ned_m_s) -> None:
+        origin = self.local_origin()
+        if origin is None:
+            raise VehicleError(self.name, "setpoint: local frame origin not known")
+        await self.offboard.set_position_velocity_ned(*self._setpoint(geo, vel_ned_m_s, origin))
 
     async def stop_setpoints(self) -> None:
         await self._cmd("stop offboard", self.offboard.stop, attempts=2)
