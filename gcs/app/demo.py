@@ -19,6 +19,7 @@ import asyncio
 import json
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -48,8 +49,11 @@ BUILTIN_ROUTES = [
 BUILTIN_SPEEDS_M_S = [2.0, 3.0]
 
 
-def _example_flights():
-    """(names, homes (lat, lon, alt), routes ENU, speeds) of the example to fly."""
+Example = tuple[list[str], list[tuple[float, float, float]], list[np.ndarray], list[float], str]
+
+
+def _example_flights() -> Example:
+    """(names, homes (lat, lon, alt), routes ENU, speeds, source) of the example to fly."""
     missions = Path(__file__).resolve().parents[2] / "missions"
     files: list[Path] = []
     for folder in [missions / "paper-crossing", missions, *sorted(missions.glob("*/"))]:
@@ -62,7 +66,8 @@ def _example_flights():
             # Fly the shape of the revised flight: the raw one carries the recording's GPS noise.
             tracks = [revise(read_track(p)).track for p in files[:2]]
             names = [t.name for t in tracks]
-            homes = [tuple(float(v[0]) for v in t.geodetic()) for t in tracks]
+            homes = [(float(la[0]), float(lo[0]), float(al[0]))
+                     for la, lo, al in (t.geodetic() for t in tracks)]
             routes = [route_from_track(t) for t in tracks]
             speeds = []
             for t in tracks:
@@ -79,32 +84,16 @@ def _example_flights():
     return ["uav1", "uav2"], homes, BUILTIN_ROUTES, BUILTIN_SPEEDS_M_S, "built-in"
 
 
-def truth_sampler(sim, origin: GeodeticOrigin):
+def truth_sampler(sim: SimFleet, origin: GeodeticOrigin) -> Callable[[], np.ndarray]:
     """Callable returning the simulated vehicles' true ENU positions in ``origin``'s frame."""
 
-    def sample():
-        lat, lon, alt = [], [], []
-        for v in sim.vehicles:
-            s = v.true_state()
-            g = _geodetic_of(s)
-            lat.append(g[0])
-            lon.append(g[1])
-            alt.append(g[2])
-        return geodetic_to_enu(np.array(lat), np.array(lon), np.array(alt), origin)
+    def sample() -> np.ndarray:
+        states = [v.true_state() for v in sim.vehicles]
+        return geodetic_to_enu(np.array([s.lat_deg for s in states]),
+                               np.array([s.lon_deg for s in states]),
+                               np.array([s.alt_m for s in states]), origin)
 
     return sample
-
-
-def _geodetic_of(state):
-    for attr in ("geodetic", "lat_lon_alt", "position_geodetic"):
-        if hasattr(state, attr):
-            g = getattr(state, attr)
-            return tuple(float(x) for x in (g() if callable(g) else g))
-    if hasattr(state, "lat_deg"):
-        return float(state.lat_deg), float(state.lon_deg), float(state.alt_m)
-    if isinstance(state, dict):
-        return float(state["lat_deg"]), float(state["lon_deg"]), float(state["alt_m"])
-    raise TypeError(f"cannot read a geodetic position from {type(state).__name__}")
 
 
 async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 14640,
@@ -174,7 +163,7 @@ async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 1464
     return 0 if (result.completed and rep["separation_kept"]) else 1
 
 
-async def _report_progress(rec, say) -> None:
+async def _report_progress(rec: Recording, say: Progress) -> None:
     while not all(r.done for r in rec.recorders):
         await asyncio.sleep(2.0)
         say("recording: " + ", ".join(f"{r.link.name} {r.rows} rows" for r in rec.recorders))

@@ -15,8 +15,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pymap3d
 
 from gcs.errors import TrajectoryError
@@ -70,7 +72,8 @@ class GeodeticOrigin:
             object.__setattr__(self, field, v)
 
 
-def geodetic_to_enu(lat_deg, lon_deg, alt_m, origin: GeodeticOrigin) -> np.ndarray:
+def geodetic_to_enu(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, alt_m: npt.ArrayLike,
+                    origin: GeodeticOrigin) -> np.ndarray:
     """WGS84 latitude/longitude/altitude to local ENU metres about ``origin``.
 
     Parameters
@@ -93,7 +96,8 @@ def geodetic_to_enu(lat_deg, lon_deg, alt_m, origin: GeodeticOrigin) -> np.ndarr
     return np.stack(np.broadcast_arrays(e, n, u), axis=-1).astype(float)
 
 
-def enu_to_geodetic(enu_m, origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def enu_to_geodetic(enu_m: npt.ArrayLike,
+                    origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local ENU metres about ``origin`` to WGS84.
 
     Parameters
@@ -174,10 +178,10 @@ class Trajectory:
     @classmethod
     def from_geodetic(
         cls,
-        t_s,
-        lat_deg,
-        lon_deg,
-        alt_m,
+        t_s: npt.ArrayLike,
+        lat_deg: npt.ArrayLike,
+        lon_deg: npt.ArrayLike,
+        alt_m: npt.ArrayLike,
         *,
         name: str = "vehicle",
         origin: GeodeticOrigin | None = None,
@@ -199,9 +203,10 @@ class Trajectory:
             raise TrajectoryError(f"{name}: {e}") from None
         if origin is None:
             origin = GeodeticOrigin(lat[0], lon[0], alt[0])
-        return cls(t_s, geodetic_to_enu(lat, lon, alt, origin), origin, name)
+        enu_m = geodetic_to_enu(lat, lon, alt, origin)
+        return cls(np.asarray(t_s, dtype=float), enu_m, origin, name)
 
-    def replace(self, **changes) -> Trajectory:
+    def replace(self, **changes: Any) -> Trajectory:
         """A new trajectory with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -239,7 +244,7 @@ class Trajectory:
         lat, lon, alt = self.geodetic()
         return Trajectory(self.t_s, geodetic_to_enu(lat, lon, alt, origin), origin, self.name)
 
-    def position_at(self, t_s) -> np.ndarray:
+    def position_at(self, t_s: npt.ArrayLike) -> np.ndarray:
         """Position (m, ENU) at time(s) ``t_s`` (s), holding the end points outside the track.
 
         Returns shape ``(3,)`` for a scalar time and ``(M, 3)`` for M times.

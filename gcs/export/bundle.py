@@ -12,6 +12,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
     out.mkdir(parents=True, exist_ok=True)
     params = {**(parameters or {}), "takeoff_alt_m": float(takeoff_alt_m), "end": end}
 
-    def per_vehicle(v, n):
+    def per_vehicle(v: float | list[float] | None, n: int) -> float | None:
         return v[n] if isinstance(v, list) else v
 
     written: list[Path] = []
@@ -173,7 +174,7 @@ def _read_csv(path: Path, name: str, origin: GeodeticOrigin) -> Trajectory:
         raise InputError(e.problem, path=path) from None
 
 
-def _need(d: dict, key: str, kind, path: Path, where: str):
+def _need(d: Any, key: str, kind: type | tuple[type, ...], path: Path, where: str) -> Any:
     if not isinstance(d, dict) or key not in d or not isinstance(d[key], kind):
         raise InputError(f"{where}{key!r} is missing or not a {getattr(kind, '__name__', kind)}",
                          path=path)

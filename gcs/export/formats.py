@@ -15,7 +15,7 @@ _FIRMWARE = {"px4": 12, "ardupilot": 3}
 _MAV_TYPE_QUADROTOR = 2
 
 
-def _num(v: float):
+def _num(v: float) -> float | None:
     """JSON has no NaN: QGC writes ``null`` for an unset param."""
     return None if isinstance(v, float) and math.isnan(v) else v
 

@@ -8,23 +8,28 @@ from __future__ import annotations
 import io
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gcs.core.trajectory import Trajectory, enu_to_geodetic
-from gcs.deconflict.detect import Detection, PairSeparation
+from gcs.deconflict.detect import ConflictWindow, Detection, PairSeparation
 from gcs.deconflict.planner import PlanResult
+
+if TYPE_CHECKING:  # matplotlib loads when a picture is drawn, not on import
+    from matplotlib.axes import Axes
+    from matplotlib.colors import Colormap
 
 REPORT_FORMAT = "gcs-plan"
 REPORT_VERSION = 1
 
 
-def _f(v: float, nd: int = 3):
+def _f(v: float, nd: int = 3) -> float | None:
     v = float(v)
     return None if not math.isfinite(v) else round(v, nd)
 
 
-def _ground(w, span_s) -> str | None:
+def _ground(w: ConflictWindow, span_s: tuple[float, float]) -> str | None:
     """Where a window touches the plan's ends: vehicles still (or already) on their pads."""
     if w.start_s <= span_s[0] + 1e-9:
         return "before departure"
@@ -33,7 +38,8 @@ def _ground(w, span_s) -> str | None:
     return None
 
 
-def pair_entry(p: PairSeparation, names: Sequence[str], span_s=(math.nan, math.nan)) -> dict:
+def pair_entry(p: PairSeparation, names: Sequence[str],
+               span_s: tuple[float, float] = (math.nan, math.nan)) -> dict:
     """JSON form of one pair's exact separations and conflict windows."""
     return {
         "vehicles": [names[p.i], names[p.j]],
@@ -159,7 +165,7 @@ def closest_coaltitude_separation(tracks: Sequence[Trajectory], t_s: np.ndarray,
     return np.where(np.isfinite(out), out, np.nan)
 
 
-def _plot_tracks(ax_xy, ax_z, result: PlanResult, colours) -> None:
+def _plot_tracks(ax_xy: Axes, ax_z: Axes, result: PlanResult, colours: Colormap) -> None:
     """Original (dashed) and planned (solid) tracks, avoidance points and delays."""
     orig, plan = result.original, result.tracks
     few = len(plan) <= 10
@@ -184,7 +190,7 @@ def _plot_tracks(ax_xy, ax_z, result: PlanResult, colours) -> None:
                       alpha=0.5, solid_capstyle="butt")
 
 
-def _plot_conflicts(ax_xy, ax_z, result: PlanResult) -> None:
+def _plot_conflicts(ax_xy: Axes, ax_z: Axes, result: PlanResult) -> None:
     """Closest points of the conflicts before planning (red) and remaining (black)."""
     for det, tracks, mark, lab in ((result.before, result.original, "X",
                                     "conflict before planning"),
@@ -202,7 +208,7 @@ def _plot_conflicts(ax_xy, ax_z, result: PlanResult) -> None:
                 ax_z.axvspan(w.start_s, w.end_s, color=colour, alpha=0.12)
 
 
-def _plot_separation(ax_s, result: PlanResult, h_m: float, v_m: float) -> None:
+def _plot_separation(ax_s: Axes, result: PlanResult, h_m: float, v_m: float) -> None:
     """Horizontal separation of the closest co-altitude pair over time, against H."""
     orig, plan = result.original, result.tracks
     t0 = min(tr.start_s for tr in orig + plan)

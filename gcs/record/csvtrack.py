@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +71,7 @@ def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> S
     return Samples(table[:, 0], table[:, 1], table[:, 2], table[:, 3], where_from(labels))
 
 
-def _rows(rows, path: Path):
+def _rows(rows: Any, path: Path) -> Iterator[list[str]]:
     try:
         yield from rows
     except csv.Error as e:

@@ -18,14 +18,20 @@ import io
 import logging
 import os
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from gcs.core.trajectory import ALT_RANGE_M, Trajectory
 from gcs.errors import InputError
+
+T = TypeVar("T")
+#: ``check(data, path)``: raises :class:`TruncatedTail` where a log ends inside a message.
+FramingCheck = Callable[[bytes, Path], object]
 
 #: Reader modules by format name; each has ``read(path, *, system_id) -> Samples``.
 FORMATS = {
@@ -54,7 +60,8 @@ class Samples:
         The vehicle's MAVLink system id, when the file states it.
     """
 
-    def __init__(self, t_s, lat_deg, lon_deg, alt_m, where: Callable[[int], str], *,
+    def __init__(self, t_s: npt.ArrayLike, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike,
+                 alt_m: npt.ArrayLike, where: Callable[[int], str], *,
                  system_id: int | None = None):
         self.t_s = np.asarray(t_s, dtype=float)
         self.lat_deg = np.asarray(lat_deg, dtype=float)
@@ -246,7 +253,7 @@ class TruncatedTail(Exception):
 
 
 @contextlib.contextmanager
-def parse_copy(path: Path, data: bytes, whole: bytes):
+def parse_copy(path: Path, data: bytes, whole: bytes) -> Iterator[str]:
     """The file name a parser should open: ``path`` itself, or a temporary copy of ``whole``."""
     if whole is data:
         yield str(path)
@@ -272,7 +279,7 @@ def refuse_or_warn(cut: TruncatedTail, path: Path, *, strict: bool) -> int:
     return cut.offset
 
 
-def whole_messages(data: bytes, path: Path, check, *, strict: bool) -> bytes:
+def whole_messages(data: bytes, path: Path, check: FramingCheck, *, strict: bool) -> bytes:
     """``data`` cut to its whole messages, as ``check(data, path)`` frames them.
 
     ``check`` raises :class:`TruncatedTail` where the file ends inside a message; the cut is
@@ -286,14 +293,15 @@ def whole_messages(data: bytes, path: Path, check, *, strict: bool) -> bytes:
 
 
 @contextlib.contextmanager
-def quiet():
+def quiet() -> Iterator[None]:
     """Swallow what a third-party log parser prints to stdout/stderr (it is not our UI)."""
     noise = io.StringIO()
     with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
         yield
 
 
-def open_log(path: Path, check, parser, *, strict: bool, what: str):
+def open_log(path: Path, check: FramingCheck, parser: Callable[[str], T], *, strict: bool,
+             what: str) -> T:
     """Parse a binary log after checking its framing; ``parser(file_name)`` builds the reader.
 
     ``check(data, path)`` verifies the framing (see :func:`whole_messages`); the parser sees the

@@ -15,7 +15,9 @@ after the last disarm are left out (see :mod:`gcs.record.files`).
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,16 +30,18 @@ MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
 MAV_COMP_ID_AUTOPILOT1 = 1
+#: ``(record, offset, stamp_us, stx, sysid, compid, msgid, frame)`` of one tlog record.
+Frame = tuple[int, int, int, int, int, int, int, bytes]
 
 
-def _parser():
+def _parser() -> Any:
     """A private MAVLink 2 decoder (it reads MAVLink 1 frames too); no global dialect is set."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # parser: only for .tlog
 
     return mavlink2.MAVLink(None)
 
 
-def _frames(data: bytes, path: Path):
+def _frames(data: bytes, path: Path) -> Iterator[Frame]:
     """Yield ``(record, offset, stamp_us, stx, sysid, compid, msgid, frame)``; raise if broken."""
     n = len(data)
     off = 0
@@ -70,7 +74,7 @@ def _frames(data: bytes, path: Path):
         off = end
 
 
-def _whole_frames(data: bytes, path: Path, *, strict: bool):
+def _whole_frames(data: bytes, path: Path, *, strict: bool) -> Iterator[Frame]:
     """:func:`_frames`, stopping at a cut last record unless ``strict``."""
     try:
         yield from _frames(data, path)
@@ -110,14 +114,14 @@ def read(path: Path, *, system_id: int | None = None, strict: bool = False) -> S
     comps = {r[0] for r in rows}
     comp = MAV_COMP_ID_AUTOPILOT1 if MAV_COMP_ID_AUTOPILOT1 in comps else min(comps)
     table = np.array([r[1:] for r in rows if r[0] == comp], dtype=float)
-    recs, stamp_us, boot_ms = table[:, 0], table[:, 1], table[:, 2]
-    first, last = _flight_span(stamp_us, beats.get(sid, []))
+    recs, stamps_us, boot_ms = table[:, 0], table[:, 1], table[:, 2]
+    first, last = _flight_span(stamps_us, beats.get(sid, []))
     if first >= last:
         raise InputError(
             f"no GLOBAL_POSITION_INT from system id {sid} while it was armed", path=path
         )
     sl = slice(first, last)
-    t_s = boot_ms[sl] / 1e3 if boot_ms.any() else stamp_us[sl] / 1e6
+    t_s = boot_ms[sl] / 1e3 if boot_ms.any() else stamps_us[sl] / 1e6
     labels = [f"record {int(r)} (GLOBAL_POSITION_INT)" for r in recs[sl]]
     return Samples(
         t_s - t_s[0], table[sl, 3] / 1e7, table[sl, 4] / 1e7, table[sl, 5] / 1e3,

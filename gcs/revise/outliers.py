@@ -22,7 +22,8 @@ END_FACTOR = 1.6
 BLOCK = 1 << 15
 
 
-def _gaps_at(t, x, y, z, idx: np.ndarray, pos: np.ndarray):
+def _gaps_at(t: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray, idx: np.ndarray,
+             pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Squared gap (m^2), ``h1 h2`` (s^2) and threshold scale at open positions ``pos``.
 
     ``idx`` lists the samples still in (sorted); ``pos`` indexes it. Sample ``idx[pos]`` is
@@ -46,7 +47,8 @@ def _gaps_at(t, x, y, z, idx: np.ndarray, pos: np.ndarray):
     return gap2, h, scale
 
 
-def _gaps_all(t, x, y, z):
+def _gaps_all(t: np.ndarray, x: np.ndarray, y: np.ndarray,
+              z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_gaps_at` for every sample of a track nothing was dropped from yet.
 
     The neighbours are then plain shifted slices: no gathers, in cache-sized blocks.

@@ -26,9 +26,13 @@ array passes per level instead of a Python step per point.
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Sequence
+from typing import Any, Literal
 
 import numpy as np
+
+#: A chord end: one sample index or an array of them.
+Index = int | np.integer | np.ndarray
 
 Mode = Literal["sed", "spatial"]
 MODES = ("sed", "spatial")
@@ -130,7 +134,8 @@ class _Metric:
     fraction per point. Times are taken relative to the first so ``c`` stays well conditioned.
     """
 
-    def __init__(self, t, p, tol_h: float, tol_v: float | None, mode: str):
+    def __init__(self, t: np.ndarray, p: np.ndarray, tol_h: float, tol_v: float | None,
+                 mode: str):
         self.t = t - t[0]
         self.x, self.y, self.z = (np.ascontiguousarray(p[:, k]) for k in range(3))
         self.sed = mode == "sed"
@@ -140,7 +145,7 @@ class _Metric:
         self._buf = np.empty((6, size))  # arithmetic
         self._gather = np.empty((11, size))  # batched chords: 4 point arrays, up to 7 line arrays
 
-    def _lines(self, a, b):
+    def _lines(self, a: Index, b: Index) -> tuple[Any, ...]:
         """Per chord: (cx, cy, cz, vx, vy, vz) for SED, (ax, ay, az, ux, uy, uz, 1/|u|^2) else."""
         x, y, z, t = self.x, self.y, self.z, self.t
         ux, uy, uz = x[b] - x[a], y[b] - y[a], z[b] - z[a]
@@ -166,7 +171,7 @@ class _Metric:
         uu = ux * ux + uy * uy + uz * uz
         return (xa, ya, za, ux, uy, uz, 1.0 / uu if uu > 0 else 0.0)
 
-    def _score(self, pt, px, py, pz, line) -> np.ndarray:
+    def _score(self, pt: Any, px: Any, py: Any, pz: Any, line: Sequence[Any]) -> np.ndarray:
         """Scores of points against their lines (scalars, or arrays like the points).
 
         Works in preallocated buffers (a fresh large temporary per operation costs more than
@@ -233,7 +238,8 @@ class _Metric:
                 worst, at = float(score[k]), lo + k
         return worst, at
 
-    def batch(self, ga, gb, counts):
+    def batch(self, ga: np.ndarray, gb: np.ndarray,
+              counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Split every chord whose worst point is out of tolerance at that point.
 
         Returns the new chords' ends ``(a, b)``, two per split chord (left, right), the split

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+#: What ``register(subparsers)`` is given: ``ArgumentParser.add_subparsers()``'s result.
+Subparsers = argparse._SubParsersAction
+
 FLIGHT_HELP = ("recorded flight: PATH or NAME=PATH (track CSV t_s,lat_deg,lon_deg,alt_m, .tlog, "
                ".bin, .ulg); the vehicle is named NAME, else after the file stem (repeated stems: "
                "after the parent folder)")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.app.commands import COMMANDS
-from gcs.app.commands.common import add_strict
+from gcs.app.commands.common import Subparsers, add_strict
 from gcs.app.demo import run_demo
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.errors import GcsError, InputError
@@ -22,6 +22,7 @@ from gcs.export.bundle import PlanBundle, load_plan_dir
 from gcs.fly.conformance import SpeedPolicy
 from gcs.fly.fleet import Fleet, sitl_endpoints
 from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.link import VehicleLink
 from gcs.fly.monitor import parse_actions
 from gcs.fly.pilot import PilotStyle, fly_route, route_from_text, route_from_track
 from gcs.fly.recorder import Recording
@@ -53,11 +54,11 @@ def _add_connect(p: argparse.ArgumentParser) -> None:
                    help="wait this long (wall s) for all vehicles to appear")
 
 
-def _endpoints(args) -> list[str]:
+def _endpoints(args: argparse.Namespace) -> list[str]:
     return list(args.connect) if args.connect else sitl_endpoints(args.sitl, args.base_port)
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     p = subparsers.add_parser(
         "record", formatter_class=_FMT,
         help=COMMANDS["record"].help,
@@ -116,7 +117,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=_cmd_demo)
 
 
-def _add_fly_options(p) -> None:
+def _add_fly_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--follow", choices=("trajectory", "mission"), default="trajectory",
                    help="trajectory: stream the plan as position+velocity setpoints on the "
                         "shared clock (PX4 offboard / ArduPilot GUIDED), the mission as "
@@ -145,7 +146,7 @@ def _add_fly_options(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no live view")
 
 
-def _fly_options(args, bundle: PlanBundle) -> FlyOptions:
+def _fly_options(args: argparse.Namespace, bundle: PlanBundle) -> FlyOptions:
     try:
         actions = parse_actions(args.actions)
         th = Thresholds(separation_h_m=bundle.separation_h_m,
@@ -162,10 +163,10 @@ def _fly_options(args, bundle: PlanBundle) -> FlyOptions:
                       max_start_offset_m=args.max_start_offset_m)
 
 
-def _cmd_record(args) -> int:
+def _cmd_record(args: argparse.Namespace) -> int:
     say = Progress()
 
-    async def main():
+    async def main() -> int:
         rec = Recording(args.out, tlog=not args.no_tlog)
         names = args.names.split(",") if args.names else None
         async with Fleet(_endpoints(args), per_endpoint=args.per_endpoint, names=names,
@@ -189,11 +190,11 @@ def _load_route(text: str, *, strict: bool) -> np.ndarray:
     return route_from_text(text)
 
 
-def _cmd_pilot(args) -> int:
+def _cmd_pilot(args: argparse.Namespace) -> int:
     say = Progress()
     route = _load_route(args.route, strict=args.strict)
 
-    async def main():
+    async def main() -> int:
         rec = Recording(args.record) if args.record else None
         async with Fleet(_endpoints(args), per_endpoint=args.per_endpoint,
                          time_scale=args.time_scale, discover_timeout_s=args.connect_timeout_s,
@@ -204,7 +205,7 @@ def _cmd_pilot(args) -> int:
             say(f"flying a {len(route)}-point route on {len(fleet.links)} vehicle(s)")
             failed: list[str] = []
 
-            async def one(k, link):
+            async def one(k: int, link: VehicleLink) -> None:
                 try:
                     await fly_route(link, route, sleep=fleet.sleep, style=style,
                                     rng=np.random.default_rng(args.seed + k),
@@ -228,7 +229,7 @@ def _cmd_pilot(args) -> int:
     return asyncio.run(main())
 
 
-def _cmd_fly(args) -> int:
+def _cmd_fly(args: argparse.Namespace) -> int:
     bundle = load_plan_dir(args.plan_dir)
     opts = _fly_options(args, bundle)
     say = Progress()
@@ -239,7 +240,7 @@ def _cmd_fly(args) -> int:
                          f"{len(endpoints)} endpoint(s) x {args.per_endpoint} vehicle(s) were "
                          "given (vehicle k of the plan flies on the k-th)", path=args.plan_dir)
 
-    async def main():
+    async def main() -> int:
         names = [pv.name for pv in bundle.vehicles]
         async with Fleet(endpoints, per_endpoint=args.per_endpoint, names=names,
                          time_scale=args.time_scale, discover_timeout_s=args.connect_timeout_s,
@@ -260,6 +261,6 @@ def _cmd_fly(args) -> int:
     return asyncio.run(main())
 
 
-def _cmd_demo(args) -> int:
+def _cmd_demo(args: argparse.Namespace) -> int:
     return asyncio.run(run_demo(args.out, speedup=args.speedup, base_port=args.base_port,
                                 quiet=args.quiet))

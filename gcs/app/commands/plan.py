@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 
 from gcs.app.commands import COMMANDS
-from gcs.app.commands.common import FLIGHT_HELP, add_strict
+from gcs.app.commands.common import FLIGHT_HELP, Subparsers, add_strict
 from gcs.app.plan import plan_files
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
 from gcs.errors import InputError
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     """Add the ``plan`` subcommand."""
     p = subparsers.add_parser(
         "plan",

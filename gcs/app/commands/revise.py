@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from gcs.app.commands import COMMANDS
-from gcs.app.commands.common import FLIGHT_HELP, add_strict
+from gcs.app.commands.common import FLIGHT_HELP, Subparsers, add_strict
 from gcs.app.inputs import read_flights
 from gcs.core.trackcsv import write_track_csv
 from gcs.errors import InputError
@@ -15,7 +15,7 @@ from gcs.revise.revision import revise
 from gcs.revise.simplify import MODES, check_parameters
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     """Add the ``revise`` subcommand."""
     p = subparsers.add_parser(
         "revise",
