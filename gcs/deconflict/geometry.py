@@ -130,3 +130,40 @@ def cylinder_window(dp_m, dv_m_s, radius_h_m, half_height_v_m, t0_s=-np.inf, t1_
 def in_conflict(t_in_s, t_out_s):
     """Mask of non-empty windows from :func:`cylinder_window`."""
     return np.asarray(t_in_s) < np.asarray(t_out_s)
+
+
+def cylinder_ratio(dp_m, dv_m_s, radius_h_m, half_height_v_m, t0_s, t1_s, *, iterations=48):
+    """Smallest scale of the cylinder the relative motion violates within ``[t0_s, t1_s]``.
+
+    ``min_t max(|dp_h + dv_h t| / radius_h, |dp_z + dv_z t| / half_height)``: below 1 means a
+    conflict, 0.68 means the pair came within 68 % of the protected cylinder. Both terms are
+    convex in ``t``, so their maximum is too: a ternary search, vectorised over pairs.
+
+    Returns
+    -------
+    ratio : numpy.ndarray, shape (...)
+    t_s : numpy.ndarray, shape (...)
+        When it is reached, seconds.
+    """
+    dp = np.asarray(dp_m, dtype=float)
+    dv = np.asarray(dv_m_s, dtype=float)
+    lo = np.broadcast_to(np.asarray(t0_s, dtype=float), dp.shape[:-1]).copy()
+    hi = np.broadcast_to(np.asarray(t1_s, dtype=float), dp.shape[:-1]).copy()
+
+    def f(t):
+        r = dp + dv * t[..., None]
+        return np.maximum(np.hypot(r[..., 0], r[..., 1]) / radius_h_m,
+                          np.abs(r[..., 2]) / half_height_v_m)
+
+    for _ in range(iterations):
+        m1 = lo + (hi - lo) / 3
+        m2 = hi - (hi - lo) / 3
+        left = f(m1) <= f(m2)
+        hi = np.where(left, m2, hi)
+        lo = np.where(left, lo, m1)
+    t = 0.5 * (lo + hi)
+    cands = np.stack([np.asarray(t0_s + 0 * t), t, np.asarray(t1_s + 0 * t)], axis=-1)
+    vals = np.stack([f(cands[..., k]) for k in range(3)], axis=-1)
+    k = np.argmin(vals, axis=-1)
+    return np.take_along_axis(vals, k[..., None], -1)[..., 0], np.take_along_axis(
+        cands, k[..., None], -1)[..., 0]

@@ -1,0 +1,313 @@
+"""A kinematic model of a multicopter flying a waypoint mission with a :class:`VehicleProfile`.
+
+The vehicle follows the straight legs between waypoints. Along the path (arc length ``s``) its
+speed obeys, per leg:
+
+- a cruise speed: the commanded speed of the leg, never more than the profile allows on that
+  leg's slope (``speed_h / |u_h|`` and ``climb / |u_z|`` or ``descent / |u_z|``; the takeoff
+  climb and the final descent use the takeoff and landing speeds);
+- speed changes with a jerk-limited (S-curve) profile: acceleration ramps up at the jerk limit,
+  holds at the acceleration limit, ramps down; a change ``dv`` takes ``dv/a + a/j`` seconds
+  (``2 sqrt(dv/j)`` when it never reaches ``a``) and, by symmetry, covers that time times the
+  mean of the two speeds;
+- at a waypoint it stops (start, end, hold) or passes at the corner speed
+  ``sqrt(a_h R / tan(d/2))`` for a turn by ``d`` with acceptance radius ``R`` (the speed at which
+  an arc tangent to both legs inside the acceptance radius needs lateral acceleration ``a_h``, as
+  PX4 and ArduPilot compute it), capped by both legs' cruise speeds;
+- between those constraints it flies as fast as the limits let it (forward/backward pass).
+
+:func:`fly` gives the arrival time at every waypoint and a densely sampled trajectory whose
+piecewise-linear chords stay within ~0.1 m of the modelled motion. The planner uses it to retime
+tracks (``gcs.revise.retime``), the tests use it to fly exported missions. Pure numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.core.profile import VehicleProfile
+
+#: A leg shorter than this (m) does not move: it is a hold.
+HOVER_M = 0.1
+#: A leg steeper than this (|u_h| below it) is vertical: flown at the vertical limit.
+VERTICAL_UH = 0.2
+#: Turns sharper than this (rad) stop at the waypoint.
+STOP_TURN_RAD = math.radians(170.0)
+#: Longest chord of the dense trajectory inside a speed change (s): chord error a dt²/8.
+SAMPLE_S = 0.5
+
+
+def change_time_s(dv_m_s, a_m_s2, j_m_s3):
+    """Time (s) of a jerk-limited speed change by ``|dv|`` (m/s) with accel ``a`` and jerk ``j``."""
+    dv = np.abs(np.asarray(dv_m_s, dtype=float))
+    a = np.asarray(a_m_s2, dtype=float)
+    j = np.asarray(j_m_s3, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        full = dv / a + a / j
+        short = 2.0 * np.sqrt(dv / j)
+    return np.where(dv <= 0, 0.0, np.where(dv >= a * a / j, full, short))
+
+
+def change_distance_m(v1_m_s, v2_m_s, a_m_s2, j_m_s3):
+    """Distance (m) a jerk-limited change from ``v1`` to ``v2`` (m/s) covers."""
+    v1 = np.asarray(v1_m_s, dtype=float)
+    v2 = np.asarray(v2_m_s, dtype=float)
+    return 0.5 * (v1 + v2) * change_time_s(v2 - v1, a_m_s2, j_m_s3)
+
+
+def reach_m_s(v_m_s: float, length_m: float, a: float, j: float) -> float:
+    """Fastest speed (m/s) reachable from ``v`` (m/s) within ``length_m`` (closed form)."""
+    if length_m <= 0:
+        return v_m_s
+    if math.isinf(a) or math.isinf(j):
+        return math.inf
+    # change reaching the full acceleration: dv^2/a + dv (2v/a + a/j) + 2va/j - 2L = 0
+    b = 2 * v_m_s / a + a / j
+    c = 2 * v_m_s * a / j - 2 * length_m
+    dv = (-b + math.sqrt(max(b * b - 4 * c / a, 0.0))) / (2 / a)
+    if dv >= a * a / j:
+        return v_m_s + dv
+    # short change: with x = sqrt(dv), x^3 + 2v x - L sqrt(j) = 0 (one real root, Cardano)
+    p, q = 2 * v_m_s, -length_m * math.sqrt(j)
+    r = math.sqrt(q * q / 4 + p**3 / 27)
+    x = math.copysign(abs(-q / 2 + r) ** (1 / 3), -q / 2 + r) + math.copysign(
+        abs(-q / 2 - r) ** (1 / 3), -q / 2 - r)
+    for _ in range(2):  # Newton polish: the two cube roots cancel when v is small
+        x -= (x**3 + p * x + q) / (3 * x * x + p)
+    return v_m_s + x * x
+
+
+def _change_s(u_s, v1, dv, a, j):
+    """Distance covered ``u_s`` seconds into a jerk-limited change from ``v1`` by ``dv``."""
+    u = np.asarray(u_s, dtype=float)
+    sg = 1.0 if dv >= 0 else -1.0
+    mag = abs(dv)
+    if mag <= 0 or math.isinf(a) or math.isinf(j):
+        return v1 * u
+    ap = a if mag >= a * a / j else math.sqrt(mag * j)
+    t1 = ap / j
+    t2 = max(mag / ap - ap / j, 0.0)
+    s1 = v1 * t1 + sg * j * t1**3 / 6
+    va = v1 + sg * j * t1**2 / 2
+    s2 = s1 + va * t2 + sg * ap * t2**2 / 2
+    vb = va + sg * ap * t2
+    p1 = np.minimum(u, t1)
+    out = np.where(u <= t1, v1 * p1 + sg * j * p1**3 / 6, 0.0)
+    w = np.clip(u - t1, 0.0, t2)
+    out = np.where((u > t1) & (u <= t1 + t2), s1 + va * w + sg * ap * w**2 / 2, out)
+    z = np.clip(u - t1 - t2, 0.0, t1)
+    out = np.where(u > t1 + t2, s2 + vb * z + sg * (ap * z**2 / 2 - j * z**3 / 6), out)
+    return out
+
+
+@dataclass(frozen=True)
+class LegLimits:
+    """Per leg of a waypoint path: geometry and what the profile allows along it (SI)."""
+
+    length_m: np.ndarray
+    unit: np.ndarray
+    vmax_m_s: np.ndarray
+    accel_m_s2: np.ndarray
+    jerk_m_s3: np.ndarray
+    vertical: np.ndarray
+    corner_m_s: np.ndarray  # per node (n,): 0 at the ends, inf on a straight line
+
+
+def leg_limits(points_enu_m, profile: VehicleProfile) -> LegLimits:
+    """Geometry and limits of the legs between consecutive ``points_enu_m`` (n, 3), metres.
+
+    Every leg must be at least :data:`HOVER_M` long (holds are not legs).
+    """
+    p = np.asarray(points_enu_m, dtype=float)
+    d = np.diff(p, axis=0)
+    length = np.linalg.norm(d, axis=1)
+    unit = d / np.where(length > 0, length, 1.0)[:, None]
+    uh = np.hypot(unit[:, 0], unit[:, 1])
+    uz = np.abs(unit[:, 2])
+    up = unit[:, 2] > 0
+    vz = np.where(up, profile.climb_m_s, profile.descent_m_s).astype(float)
+    n = len(length)
+    if n and uz[0] > 0.9 and up[0]:
+        vz[0] = min(vz[0], profile.takeoff_speed_m_s)  # the climb off the pad
+    if n and uz[-1] > 0.9 and not up[-1]:
+        vz[-1] = min(vz[-1], profile.landing_speed_m_s)  # the final descent to the ground
+    with np.errstate(divide="ignore"):
+        vmax = np.minimum(np.where(uh > 0, profile.speed_h_m_s / uh, np.inf),
+                          np.where(uz > 0, vz / uz, np.inf))
+        accel = np.minimum(np.where(uh > 0, profile.accel_h_m_s2 / uh, np.inf),
+                           np.where(uz > 0, profile.accel_v_m_s2 / uz, np.inf))
+        jerk = profile.jerk_m_s3 / np.maximum(np.maximum(uh, uz), 1e-12)
+    corner = np.zeros(n + 1)
+    if n >= 2:
+        cosd = np.clip(np.einsum("ij,ij->i", unit[:-1], unit[1:]), -1.0, 1.0)
+        delta = np.arccos(cosd)
+        with np.errstate(divide="ignore"):
+            c = np.sqrt(profile.accel_h_m_s2 * profile.acceptance_radius_m
+                        / np.tan(np.maximum(delta, 1e-12) / 2))
+        c = np.where(delta < 1e-6, np.inf, c)
+        c = np.where(delta > STOP_TURN_RAD, 0.0, c)
+        corner[1:-1] = c
+    return LegLimits(length, unit, vmax, accel, jerk, uh < VERTICAL_UH, corner)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What :func:`fly` computed.
+
+    Attributes
+    ----------
+    arrive_s : numpy.ndarray (n,)
+        Arrival time at each waypoint, seconds (the first: the start time).
+    depart_s : numpy.ndarray (n,)
+        Departure time from each waypoint (arrival plus its hold), seconds.
+    node_speed_m_s : numpy.ndarray (n,)
+        Speed when passing each waypoint (0 where it stops), m/s.
+    peak_m_s : numpy.ndarray (n - 1,)
+        Highest speed on each leg, m/s.
+    cruise_m_s : numpy.ndarray (n - 1,)
+        The cruise speed each leg was flown with (commanded speed capped by the limits), m/s.
+    leg_s : numpy.ndarray (n - 1,)
+        Duration of each leg, seconds.
+    t_s, enu_m : numpy.ndarray
+        Dense samples of the flight (strictly increasing times; holds as two samples).
+    """
+
+    arrive_s: np.ndarray
+    depart_s: np.ndarray
+    node_speed_m_s: np.ndarray
+    peak_m_s: np.ndarray
+    cruise_m_s: np.ndarray
+    leg_s: np.ndarray
+    t_s: np.ndarray
+    enu_m: np.ndarray
+
+
+def _peak(w0, w1, cruise, length, a, j):
+    """Highest speed on each leg: the cruise speed, or lower when the leg is too short."""
+    top = np.maximum(cruise, np.maximum(w0, w1))
+    fits = change_distance_m(w0, top, a, j) + change_distance_m(top, w1, a, j) <= length
+    if fits.all():
+        return top
+    k = np.flatnonzero(~fits)  # bisection on the legs too short to reach their cruise speed
+    b0, b1, bl, ba, bj = w0[k], w1[k], length[k], a[k], j[k]
+    lo, hi = np.maximum(b0, b1), top[k]
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        ok = change_distance_m(b0, mid, ba, bj) + change_distance_m(mid, b1, ba, bj) <= bl
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok, hi, mid)
+    out = top.copy()
+    out[k] = lo
+    return out
+
+
+def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                    np.ndarray]:
+    """Node speeds, leg peak speeds, cruise speeds and leg durations (no sampling).
+
+    ``speed_m_s`` (n - 1,) are the commanded path speeds, ``stops`` (n,) a mask of waypoints
+    the vehicle stops at (besides the first and last).
+    """
+    n = lim.length_m.size
+    cruise = np.minimum(np.asarray(speed_m_s, dtype=float), lim.vmax_m_s)
+    cruise = np.where(lim.vertical, lim.vmax_m_s, cruise)
+    cap = lim.corner_m_s.copy()
+    cap[np.asarray(stops, dtype=bool)] = 0.0
+    if n:
+        cap[1:-1] = np.minimum(cap[1:-1], np.minimum(cruise[:-1], cruise[1:]))
+        # vertical legs start and end at rest (the autopilots stop around a vertical leg)
+        cap[:-1] = np.where(lim.vertical, 0.0, cap[:-1])
+        cap[1:] = np.where(lim.vertical, 0.0, cap[1:])
+    cap[0] = cap[-1] = 0.0
+    w = cap.copy()
+    L, A, J = lim.length_m.tolist(), lim.accel_m_s2.tolist(), lim.jerk_m_s3.tolist()
+    for k in range(n):
+        w[k + 1] = min(w[k + 1], reach_m_s(float(w[k]), L[k], A[k], J[k]))
+    for k in range(n - 1, -1, -1):
+        w[k] = min(w[k], reach_m_s(float(w[k + 1]), L[k], A[k], J[k]))
+    w0, w1 = w[:-1], w[1:]
+    a, j = lim.accel_m_s2, lim.jerk_m_s3
+    peak = _peak(w0, w1, cruise, lim.length_m, a, j)
+    d1 = change_distance_m(w0, peak, a, j)
+    d2 = change_distance_m(peak, w1, a, j)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cruise_t = np.where(peak > 0, np.maximum(lim.length_m - d1 - d2, 0.0) / peak, 0.0)
+    dur = change_time_s(peak - w0, a, j) + change_time_s(peak - w1, a, j) + cruise_t
+    return w, peak, cruise, dur
+
+
+def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: float = 0.0,
+        sample_s: float = SAMPLE_S) -> Flight:
+    """Fly waypoints ``points_enu_m`` (n, 3) with commanded path speeds and holds.
+
+    Parameters
+    ----------
+    points_enu_m : array (n, 3)
+        Waypoints, metres ENU; consecutive ones at least :data:`HOVER_M` apart.
+    speed_m_s : array (n - 1,)
+        Commanded speed along each leg, m/s (capped by the profile on that leg).
+    hold_s : array (n,)
+        Time to hold at each waypoint after arriving (s); the vehicle stops where it is > 0.
+    profile : VehicleProfile
+    start_s : float
+        Departure time from the first waypoint (after its hold), seconds.
+    sample_s : float
+        Longest chord (s) of the dense samples inside a speed change.
+    """
+    p = np.asarray(points_enu_m, dtype=float)
+    hold = np.asarray(hold_s, dtype=float)
+    lim = leg_limits(p, profile)
+    w, peak, cruise, dur = solve(lim, speed_m_s, hold > 0)
+    n = lim.length_m.size
+    arrive = np.empty(n + 1)
+    depart = np.empty(n + 1)
+    arrive[0] = start_s
+    depart[0] = start_s + hold[0]
+    for k in range(n):
+        arrive[k + 1] = depart[k] + dur[k]
+        depart[k + 1] = arrive[k + 1] + hold[k + 1]
+    # dense samples: (time, arc length) per leg, then positions on the polyline
+    s_node = np.concatenate([[0.0], np.cumsum(lim.length_m)])
+    ts: list[np.ndarray] = [np.array([arrive[0]])]
+    ss: list[np.ndarray] = [np.array([0.0])]
+    if hold[0] > 0:
+        ts.append(np.array([depart[0]]))
+        ss.append(np.array([0.0]))
+    for k in range(n):
+        a, j = float(lim.accel_m_s2[k]), float(lim.jerk_m_s3[k])
+        w0, w1, vp = float(w[k]), float(w[k + 1]), float(peak[k])
+        t_a = float(change_time_s(vp - w0, a, j))
+        t_b = float(change_time_s(vp - w1, a, j))
+        d_a = 0.5 * (w0 + vp) * t_a
+        t_c = float(dur[k]) - t_a - t_b
+        u_a = np.linspace(0.0, t_a, max(1, math.ceil(t_a / sample_s)) + 1)[1:] if t_a > 0 else []
+        u_b = np.linspace(0.0, t_b, max(1, math.ceil(t_b / sample_s)) + 1)[1:] if t_b > 0 else []
+        s0, t0 = s_node[k], depart[k]
+        seg_t = [t0 + np.asarray(u_a)]
+        seg_s = [s0 + _change_s(u_a, w0, vp - w0, a, j)]
+        if t_c > 1e-9:
+            seg_t.append(np.array([t0 + t_a + t_c]))
+            seg_s.append(np.array([s0 + d_a + vp * t_c]))
+        seg_t.append(t0 + t_a + t_c + np.asarray(u_b))
+        seg_s.append(s0 + d_a + max(vp * t_c, 0.0) + _change_s(u_b, vp, w1 - vp, a, j))
+        tt = np.concatenate(seg_t)
+        sv = np.concatenate(seg_s)
+        if tt.size:
+            tt[-1], sv[-1] = arrive[k + 1], s_node[k + 1]  # land exactly on the waypoint
+        else:
+            tt, sv = np.array([arrive[k + 1]]), np.array([s_node[k + 1]])
+        ts.append(tt)
+        ss.append(sv)
+        if hold[k + 1] > 0:
+            ts.append(np.array([depart[k + 1]]))
+            ss.append(np.array([s_node[k + 1]]))
+    t = np.concatenate(ts)
+    s = np.clip(np.concatenate(ss), 0.0, s_node[-1])
+    keep = np.concatenate([[True], np.diff(t) > 1e-9])
+    t, s = t[keep], s[keep]
+    enu = np.stack([np.interp(s, s_node, p[:, i]) for i in range(3)], axis=1)
+    # a hold repeats the arc length; interp gives the same point, which is what we want
+    return Flight(arrive, depart, w, peak, cruise, dur, t, enu)

@@ -1,0 +1,87 @@
+"""The kinematic model: closed forms, jerk-limited speed changes, corners, limits of the samples."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.core.motion import _change_s, change_distance_m, change_time_s, fly, leg_limits, reach_m_s
+from gcs.core.profile import ARDUPILOT, PX4
+
+
+def test_straight_leg_from_stop_to_stop_in_closed_form():
+    f = fly([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0], PX4)
+    # 0 -> 10 m/s at 3 m/s² with jerk 4 m/s³: 10/3 + 3/4 s, covering 5 m/s times that
+    t_change = 10 / 3 + 3 / 4
+    cruise = (100 - 2 * 5 * t_change) / 10
+    assert f.leg_s[0] == pytest.approx(2 * t_change + cruise)
+    assert f.arrive_s[-1] == pytest.approx(2 * t_change + cruise)
+    assert f.peak_m_s[0] == pytest.approx(10)
+
+
+def test_short_change_never_reaches_full_acceleration():
+    # dv = 1 m/s < a²/j = 2.25 m/s: 2 sqrt(dv / j)
+    assert change_time_s(1.0, 3.0, 4.0) == pytest.approx(2 * math.sqrt(1 / 4))
+    assert change_distance_m(2.0, 3.0, 3.0, 4.0) == pytest.approx(2.5 * 1.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0, 15), st.floats(0.01, 300), st.sampled_from([(3, 4), (2.5, 1), (1, 1)]))
+def test_reach_is_the_inverse_of_the_change_distance(v, length, aj):
+    a, j = aj
+    r = reach_m_s(v, length, a, j)
+    assert r >= v
+    assert float(change_distance_m(v, r, a, j)) == pytest.approx(length, rel=1e-7, abs=1e-9)
+
+
+@pytest.mark.parametrize(("v1", "dv"), [(0.0, 10.0), (10.0, -10.0), (2.0, 1.0), (5.0, -0.5)])
+def test_change_respects_acceleration_and_jerk(v1, dv):
+    a, j = PX4.accel_h_m_s2, PX4.jerk_m_s3
+    tau = float(change_time_s(dv, a, j))
+    u = np.linspace(0, tau, 20001)
+    s = _change_s(u, v1, dv, a, j)
+    du = u[1] - u[0]
+    vel = np.gradient(s, du)
+    acc = np.gradient(vel, du)
+    jerk = np.gradient(acc, du)
+    assert vel[0] == pytest.approx(v1, abs=1e-3) and vel[-1] == pytest.approx(v1 + dv, abs=1e-3)
+    assert np.abs(acc).max() <= a * 1.001
+    assert np.abs(jerk[5:-5]).max() <= j * 1.05  # finite differences blur the phase switches
+    assert s[-1] == pytest.approx(float(change_distance_m(v1, v1 + dv, a, j)))
+
+
+def test_corner_speed_from_turn_angle_and_acceptance_radius():
+    pts = [[0, 0, 10], [50, 0, 10], [50, 50, 10], [0, 50.0, 10]]
+    lim = leg_limits(pts, PX4)
+    expect = math.sqrt(PX4.accel_h_m_s2 * PX4.acceptance_radius_m / math.tan(math.pi / 4))
+    np.testing.assert_allclose(lim.corner_m_s, [0, expect, expect, 0])
+    straight = leg_limits([[0, 0, 10], [50, 0, 10], [100, 0, 10]], PX4)
+    assert math.isinf(straight.corner_m_s[1])
+    f = fly(pts, [10, 10, 10], [0, 0, 0, 0], PX4)
+    np.testing.assert_allclose(f.node_speed_m_s, [0, expect, expect, 0])
+
+
+def test_slopes_use_the_vertical_limits_takeoff_and_landing():
+    pts = [[0, 0, 0], [0, 0, 10], [40, 0, 20], [40, 0, 0]]
+    lim = leg_limits(pts, ARDUPILOT)
+    assert lim.vmax_m_s[0] == pytest.approx(ARDUPILOT.takeoff_speed_m_s)
+    assert lim.vmax_m_s[-1] == pytest.approx(ARDUPILOT.landing_speed_m_s)
+    slope = np.array([40.0, 0, 10]) / math.hypot(40, 10)
+    assert lim.vmax_m_s[1] == pytest.approx(min(10 / slope[0], 2.5 / slope[2]))
+    assert lim.vertical.tolist() == [True, False, True]
+
+
+def test_dense_samples_stay_within_the_profile():
+    pts = np.array([[0, 0, 0], [0, 0, 8], [60, 10, 12], [80, 60, 12], [80, 60, 0]])
+    for prof in (PX4, ARDUPILOT):
+        f = fly(pts, [12, 12, 12, 12], [0, 2.0, 0, 0, 0], prof)
+        v = np.diff(f.enu_m, axis=0) / np.diff(f.t_s)[:, None]
+        assert np.hypot(v[:, 0], v[:, 1]).max() <= prof.speed_h_m_s + 1e-6
+        assert v[:, 2].max() <= prof.climb_m_s + 1e-6
+        assert -v[:, 2].max() <= prof.descent_m_s + 1e-6
+        np.testing.assert_allclose(f.enu_m[-1], pts[-1])
+        # every sample lies on the path (the shape is kept)
+        assert f.depart_s[1] - f.arrive_s[1] == pytest.approx(2.0)
+        assert (np.diff(f.t_s) > 0).all()

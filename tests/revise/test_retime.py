@@ -1,0 +1,93 @@
+"""Retiming: feasible tracks keep their timing, infeasible legs stretch, shape and holds stay."""
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.core.profile import ARDUPILOT, PX4
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.revise.retime import retime
+
+ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
+
+
+def _track(rows, name="v"):
+    a = np.asarray(rows, dtype=float)
+    return Trajectory(a[:, 0], a[:, 1:], ORIGIN, name)
+
+
+def _on_polyline(points, nodes, tol=1e-6):
+    d = []
+    for p in points:
+        best = np.inf
+        for a, b in itertools.pairwise(nodes):
+            ab = b - a
+            u = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0, 1)
+            best = min(best, np.linalg.norm(a + u * ab - p))
+        d.append(best)
+    return max(d) <= tol
+
+
+def _within_profile(tr, prof):
+    v = tr.segment_velocity_m_s()
+    return (np.hypot(v[:, 0], v[:, 1]).max() <= prof.speed_h_m_s + 1e-6
+            and v[:, 2].max() <= prof.climb_m_s + 1e-6
+            and (-v[:, 2]).max() <= prof.descent_m_s + 1e-6)
+
+
+def test_a_flyable_track_keeps_its_timing():
+    tr = _track([(0, 0, 0, 0), (10, 0, 0, 8), (60, 200, 0, 8), (80, 200, 0, 0)])
+    r = retime(tr, PX4)
+    assert r.stretch_s == pytest.approx(0, abs=0.05) and r.legs_retimed == 0
+    f = r.flight  # the vertical legs are flown at the vertical limit, then the vehicle waits
+    assert (f.depart_s[1], f.arrive_s[2], f.arrive_s[3]) == (pytest.approx(10, abs=0.05),
+                                                             pytest.approx(60, abs=0.05),
+                                                             pytest.approx(80, abs=0.05))
+    assert f.arrive_s[1] < 10 and f.depart_s[2] > 60
+    assert 4.0 < r.speed_m_s[1] < PX4.speed_h_m_s  # a bit above 200/50 m/s: it accelerates
+
+
+def test_the_paper_plan_is_too_fast_and_stretches():
+    from gcs.record import read_track
+    from gcs.revise import revise
+
+    tr = revise(read_track(MISSIONS / "uav1.csv")).track
+    for prof in (PX4, ARDUPILOT):
+        r = retime(tr, prof)
+        assert r.stretch_s > 5.0 and r.legs_retimed > 0
+        assert _within_profile(r.flown, prof)
+        assert _on_polyline(r.flown.enu_m, r.nodes_enu_m)
+        np.testing.assert_allclose(r.flown.enu_m[[0, -1]], tr.enu_m[[0, -1]])
+
+
+def test_holds_and_pad_waits_stay():
+    tr = _track([(0, 0, 0, 0), (5, 0, 0, 0), (12, 0, 0, 10), (20, 40, 0, 10), (30, 40, 0, 10),
+                 (40, 80, 0, 10), (50, 80, 0, 0)])
+    r = retime(tr, PX4)
+    assert r.hold_s[0] == pytest.approx(5.0)  # waits on the pad until t = 5 s
+    assert r.hold_s[2] >= 10.0 - 1e-9  # the 10 s hover at (40, 0, 10)
+    assert r.flown.start_s == 0.0 and r.flown.position_at(4.9)[2] == 0.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-80, 80), st.floats(-80, 80), st.floats(2, 40),
+                          st.floats(0.3, 20)), min_size=1, max_size=6),
+       st.sampled_from([PX4, ARDUPILOT]))
+def test_any_track_retimes_within_the_profile_and_again_to_the_same(pts, prof):
+    t, rows = 0.0, [(0.0, 0.0, 0.0, 0.0)]
+    for x, y, z, dt in pts:
+        t += dt
+        rows.append((t, x, y, z))
+    rows.append((t + 5, pts[-1][0], pts[-1][1], 0.0))
+    tr = _track(rows)
+    r = retime(tr, prof)
+    assert _within_profile(r.flown, prof)
+    assert r.stretch_s >= -0.05
+    assert _on_polyline(r.flown.enu_m, r.nodes_enu_m, tol=1e-6)
+    again = retime(r.waypoints, prof)
+    np.testing.assert_allclose(again.flight.arrive_s, r.flight.arrive_s, atol=0.1)
