@@ -185,23 +185,33 @@ class Flight:
     enu_m: np.ndarray
 
 
-def _peak(w0, w1, cruise, length, a, j):
-    """Highest speed on each leg: the cruise speed, or lower when the leg is too short."""
-    top = np.maximum(cruise, np.maximum(w0, w1))
-    fits = change_distance_m(w0, top, a, j) + change_distance_m(top, w1, a, j) <= length
-    if fits.all():
+def _tchange(dv: float, a: float, j: float) -> float:
+    """Scalar :func:`change_time_s` (the solver's inner loop runs on a few legs at a time)."""
+    dv = abs(dv)
+    if dv <= 0:
+        return 0.0
+    if math.isinf(a) or math.isinf(j):
+        return 0.0
+    return dv / a + a / j if dv >= a * a / j else 2.0 * math.sqrt(dv / j)
+
+
+def _dchange(v1: float, v2: float, a: float, j: float) -> float:
+    return 0.5 * (v1 + v2) * _tchange(v2 - v1, a, j)
+
+
+def _peak(w0: float, w1: float, cruise: float, length: float, a: float, j: float) -> float:
+    """Highest speed on a leg: its cruise speed, or lower when the leg is too short."""
+    top = max(cruise, w0, w1)
+    if _dchange(w0, top, a, j) + _dchange(top, w1, a, j) <= length:
         return top
-    k = np.flatnonzero(~fits)  # bisection on the legs too short to reach their cruise speed
-    b0, b1, bl, ba, bj = w0[k], w1[k], length[k], a[k], j[k]
-    lo, hi = np.maximum(b0, b1), top[k]
-    for _ in range(40):
+    lo, hi = max(w0, w1), top
+    for _ in range(50):
         mid = 0.5 * (lo + hi)
-        ok = change_distance_m(b0, mid, ba, bj) + change_distance_m(mid, b1, ba, bj) <= bl
-        lo = np.where(ok, mid, lo)
-        hi = np.where(ok, hi, mid)
-    out = top.copy()
-    out[k] = lo
-    return out
+        if _dchange(w0, mid, a, j) + _dchange(mid, w1, a, j) <= length:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -222,21 +232,22 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
         cap[:-1] = np.where(lim.vertical, 0.0, cap[:-1])
         cap[1:] = np.where(lim.vertical, 0.0, cap[1:])
     cap[0] = cap[-1] = 0.0
-    w = cap.copy()
+    w = cap.tolist()
     L, A, J = lim.length_m.tolist(), lim.accel_m_s2.tolist(), lim.jerk_m_s3.tolist()
+    C = cruise.tolist()
     for k in range(n):
-        w[k + 1] = min(w[k + 1], reach_m_s(float(w[k]), L[k], A[k], J[k]))
+        w[k + 1] = min(w[k + 1], reach_m_s(w[k], L[k], A[k], J[k]))
     for k in range(n - 1, -1, -1):
-        w[k] = min(w[k], reach_m_s(float(w[k + 1]), L[k], A[k], J[k]))
-    w0, w1 = w[:-1], w[1:]
-    a, j = lim.accel_m_s2, lim.jerk_m_s3
-    peak = _peak(w0, w1, cruise, lim.length_m, a, j)
-    d1 = change_distance_m(w0, peak, a, j)
-    d2 = change_distance_m(peak, w1, a, j)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cruise_t = np.where(peak > 0, np.maximum(lim.length_m - d1 - d2, 0.0) / peak, 0.0)
-    dur = change_time_s(peak - w0, a, j) + change_time_s(peak - w1, a, j) + cruise_t
-    return w, peak, cruise, dur
+        w[k] = min(w[k], reach_m_s(w[k + 1], L[k], A[k], J[k]))
+    peak, dur = [0.0] * n, [0.0] * n
+    for k in range(n):
+        a, j = A[k], J[k]
+        vp = _peak(w[k], w[k + 1], C[k], L[k], a, j)
+        d1, d2 = _dchange(w[k], vp, a, j), _dchange(vp, w[k + 1], a, j)
+        cruise_t = max(L[k] - d1 - d2, 0.0) / vp if vp > 0 else 0.0
+        peak[k] = vp
+        dur[k] = _tchange(vp - w[k], a, j) + _tchange(vp - w[k + 1], a, j) + cruise_t
+    return np.array(w), np.array(peak), cruise, np.array(dur)
 
 
 def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: float = 0.0,

@@ -88,7 +88,7 @@ def nodes_of(track: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(pos), np.array(arrive), np.array(depart)
 
 
-def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 12) -> Retimed:
+def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 10) -> Retimed:
     """The track as a vehicle with ``profile`` flies it (see the module docstring).
 
     Parameters
@@ -107,7 +107,11 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 12) 
                        fly(nodes, [], hold, profile, start_s=float(arrive[0])), 0.0, 0, profile)
     want = arrive[1:] - depart[:-1]  # leg durations the track asks for
     lim = leg_limits(nodes, profile)
-    speed = np.clip(lim.length_m / want, MIN_SPEED_M_S, lim.vmax_m_s)
+    # legs the track asks to fly in no more than their fastest time are flown flat out; the
+    # others start from their mean speed and speed up until the modelled time fits
+    fastest = solve(lim, lim.vmax_m_s, hold > 0)[3]
+    speed = np.where(want <= fastest * (1 + 1e-6), lim.vmax_m_s,
+                     np.clip(lim.length_m / want, MIN_SPEED_M_S, lim.vmax_m_s))
     extra = np.zeros(m)
     last_is_landing = bool(lim.vertical[-1] and lim.unit[-1, 2] < 0)
     for _ in range(iterations):
@@ -121,7 +125,8 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 12) 
             extra_new[-1] = 0.0
         ratio = dur / want
         new = np.clip(speed * ratio, MIN_SPEED_M_S, lim.vmax_m_s)
-        done = np.allclose(new, speed, rtol=1e-6, atol=1e-9) and np.allclose(extra_new, extra)
+        done = np.allclose(new, speed, rtol=1e-5, atol=1e-9) and np.allclose(extra_new, extra,
+                                                                       atol=1e-6)
         speed, extra = new, extra_new
         if done:
             break
