@@ -351,7 +351,7 @@ def _evaluate(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
                     min_horizontal_m=float(wh[s0:s1].min()),
                 )
             )
-    for q in np.flatnonzero(lone):
+    for q in np.flatnonzero(lone):  # type: ignore[assignment]
         if min_h[q] < h_m and min_z[q] < v_m:
             windows[int(q)] = [ConflictWindow(packed.t0, packed.t1, float(min_3[q]),
                                               float(t_min_3[q]), float(min_h[q]))]
@@ -473,10 +473,3 @@ def detect(
         return Detection(names, h_m, v_m, float(near_m), (), screened, span)
     result = _evaluate(packed, cand, h_m, v_m)
     return Detection(names, h_m, v_m, float(near_m), tuple(result), screened, span)
-
-
-def detect_conflicts(tracks: Sequence[Trajectory], *, separation_h_m: float = 5.0,
-                     separation_v_m: float = 2.0) -> Detection:
-    """Only what is needed for a verdict: conflicting pairs (and near ones), fast at any N."""
-    return detect(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                  near_m=0.0)
