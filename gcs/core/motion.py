@@ -18,7 +18,7 @@ speed obeys, per leg:
 
 :func:`fly` gives the arrival time at every waypoint and a densely sampled trajectory whose
 piecewise-linear chords stay within ~0.1 m of the modelled motion. The planner uses it to retime
-tracks (``gcs.revise.retime``), the tests use it to fly exported missions. Pure numpy.
+tracks (``gcs.deconflict.retime``), the tests use it to fly exported missions. Pure numpy.
 """
 
 from __future__ import annotations
@@ -294,8 +294,10 @@ def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: fl
         t_b = float(change_time_s(vp - w1, a, j))
         d_a = 0.5 * (w0 + vp) * t_a
         t_c = float(dur[k]) - t_a - t_b
-        u_a = np.linspace(0.0, t_a, max(1, math.ceil(t_a / sample_s)) + 1)[1:] if t_a > 0 else []
-        u_b = np.linspace(0.0, t_b, max(1, math.ceil(t_b / sample_s)) + 1)[1:] if t_b > 0 else []
+        u_a = np.linspace(0.0, t_a, max(1, math.ceil(t_a / sample_s)) + 1)[1:] if t_a > 0 \
+            else np.zeros(0)
+        u_b = np.linspace(0.0, t_b, max(1, math.ceil(t_b / sample_s)) + 1)[1:] if t_b > 0 \
+            else np.zeros(0)
         s0, t0 = s_node[k], depart[k]
         seg_t = [t0 + np.asarray(u_a)]
         seg_s = [s0 + _change_s(u_a, w0, vp - w0, a, j)]

@@ -42,9 +42,9 @@ from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import _intervals, _Packed
 from gcs.deconflict.geometry import closest_approach, cylinder_window
+from gcs.deconflict.retime import Retimed, retime
 from gcs.deconflict.tolerance import offset_grid, top_speeds
 from gcs.errors import InputError
-from gcs.revise.retime import Retimed, retime
 
 #: Clearance an avoidance aims for beyond the (margin-grown) cylinder, metres.
 BUFFER_M = 0.5
@@ -112,7 +112,7 @@ def unresolvable(tracks: Sequence[Trajectory], separation_h_m: float,
 
     Returns ``(i, j, reason)`` for each, ``reason`` naming the distance.
     """
-    out = []
+    out: list[tuple[int, int, str]] = []
     n = len(tracks)
     if n < 2:
         return out
@@ -411,10 +411,10 @@ def _hover_before(wp: Trajectory, t_s: float, hold_s: float) -> Trajectory | Non
     """A hold of ``hold_s`` at the last airborne waypoint before ``t_s``."""
     t = wp.t_s
     z0 = wp.enu_m[0, 2]
-    k = np.flatnonzero((t < t_s) & (wp.enu_m[:, 2] > z0 + 1.0))
-    if k.size == 0:
+    before = np.flatnonzero((t < t_s) & (wp.enu_m[:, 2] > z0 + 1.0))
+    if before.size == 0:
         return None
-    k = int(k[-1])
+    k = int(before[-1])
     new_t = np.concatenate([t[: k + 1], [t[k] + hold_s], t[k + 1:] + hold_s])
     new_p = np.concatenate([wp.enu_m[: k + 1], wp.enu_m[k: k + 1], wp.enu_m[k + 1:]])
     return wp.replace(t_s=new_t, enu_m=new_p)
@@ -588,7 +588,9 @@ def plan_prioritised(
         out[g] = r
         choices[g] = Choice(**{**ch.__dict__, "tried": tried})
         fixed.add(g, r.flown)
-    return Prioritised(tuple(out), tuple(base), tuple(choices), tuple(order), search.checks)
+    return Prioritised(tuple(r for r in out if r is not None),
+                       tuple(base), tuple(c for c in choices if c is not None), tuple(order),
+                       search.checks)
 
 
 def _retimed(wp: Trajectory | None, prof: VehicleProfile) -> Retimed | None:

@@ -212,7 +212,7 @@ def check_tolerant(
         pr = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         want = np.stack([pr.min(axis=1), pr.max(axis=1) + n], axis=1)
     best: dict[tuple[int, int], tuple[float, float, float]] = {}  # pair -> ratio, offset, t
-    worst = (math.inf, None, 0.0, math.nan)
+    worst: tuple[float, tuple[int, int] | None, float, float] = (math.inf, None, 0.0, math.nan)
     ambiguous: list[tuple[int, int, float]] = []
     for d in offsets:
         aug = [*tracks, *(tr.shifted(float(d)) for tr in tracks)]
@@ -245,14 +245,14 @@ def check_tolerant(
         aug = [x for i, j, d in items for x in (tracks[i], tracks[j].shifted(d))]
         packed = _Packed(aug)
         m = len(items)
-        ia = np.arange(0, 2 * m, 2)
-        r, rg, t_at = pair_ratios(packed, ia, ia + 1, h, v, vh * width, vz * width)
+        even = np.arange(0, 2 * m, 2)
+        r, rg, t_at = pair_ratios(packed, even, even + 1, h, v, vh * width, vz * width)
         ambiguous = []
-        for k, (i, j, d) in enumerate(items):
-            if r[k] < 1.0:
-                if (i, j) not in best or r[k] < best[(i, j)][0]:
-                    best[(i, j)] = (float(r[k]), d, float(t_at[k]))
-            elif rg[k] < 1.0:
+        for e, (i, j, d) in enumerate(items):
+            if r[e] < 1.0:
+                if (i, j) not in best or r[e] < best[(i, j)][0]:
+                    best[(i, j)] = (float(r[e]), d, float(t_at[e]))
+            elif rg[e] < 1.0:
                 ambiguous.append((i, j, d))
     for i, j, d in ambiguous:  # still within millimetres of a conflict: count it as one
         if (i, j) not in best:

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.revise.retime import retime
+from gcs.deconflict.retime import retime
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
