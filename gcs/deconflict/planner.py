@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -49,6 +50,11 @@ from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import Detection, detect
 from gcs.deconflict.geometry import cpa, cylinder_window
 from gcs.errors import InputError, PlanError
+
+if TYPE_CHECKING:
+    from gcs.deconflict.priority import Choice
+    from gcs.deconflict.retime import Retimed
+    from gcs.deconflict.tolerance import TolerantCheck
 
 #: Inserted points are put on this time grid (s) and never closer than it to another point, so
 #: the track survives the CSV (0.1 ms) and mission encodings.
@@ -163,11 +169,41 @@ class PlanResult:
     sweeps: int
     hit_cap: bool
     parameters: dict = field(default_factory=dict)
+    #: Second generation (:func:`gcs.deconflict.priority.plan_dense`): per vehicle the planned
+    #: waypoints a mission encodes (``tracks`` are then the flights as flown), their retiming,
+    #: the manoeuvre chosen, and the checks with the timing tolerance (exact cylinder, and
+    #: cylinder grown by the margins).
+    waypoints: tuple[Trajectory, ...] = ()
+    retimed: tuple[Retimed, ...] = ()
+    choices: tuple[Choice, ...] = ()
+    tolerant: TolerantCheck | None = None
+    margin_check: TolerantCheck | None = None
+    warnings: tuple[str, ...] = ()
 
     @property
     def conflict_free(self) -> bool:
-        """The exact check's verdict on the planned tracks."""
-        return self.after.conflict_free
+        """The exact check's verdict on the planned tracks (with the timing tolerance when
+        the plan has one)."""
+        return self.after.conflict_free and (self.tolerant is None
+                                             or self.tolerant.conflict_free)
+
+    def mission_track(self, n: int) -> Trajectory:
+        """What vehicle ``n``'s mission encodes: its waypoints, or its track."""
+        return self.waypoints[n] if self.waypoints else self.tracks[n]
+
+    def details(self) -> dict:
+        """The second generation's part of ``report.json`` (empty for the paper planner)."""
+        if not self.retimed:
+            return {}
+        names = [tr.name for tr in self.tracks]
+        return {
+            "vehicle_timing": {
+                names[n]: {"profile": r.profile.to_dict(), "retiming": r.summary(),
+                           "manoeuvre": self.choices[n].to_dict(names) if self.choices else None}
+                for n, r in enumerate(self.retimed)},
+            "timing_tolerance": None if self.tolerant is None else self.tolerant.to_dict(),
+            "with_margins": None if self.margin_check is None else self.margin_check.to_dict(),
+        }
 
     def delays_s(self, vehicle: int) -> list[tuple[float, float]]:
         """``(at_s, delay_s)`` of every delay given to ``vehicle``."""

@@ -430,6 +430,9 @@ class Prioritised:
     order: tuple[int, ...]
     checks: int
 
+    def choices_by_vehicle(self) -> tuple[Choice, ...]:
+        return self.choices
+
 
 def plan_prioritised(
     waypoints: Sequence[Trajectory],
@@ -655,3 +658,154 @@ def effective_margin_h(tracks: Sequence[Trajectory], separation_h_m: float, sepa
                             f"apart leave less than the horizontal margin: margin "
                             f"reduced to {keep:.2f} m")
     return margin, warnings
+
+
+#: Default margins over the protected cylinder (m), from measured flight errors: see
+#: docs/planning.md ("Margins"). Flown without margins, resolutions lost up to 32 % of H = 5 m
+#: (1.6 m) and turns inside a 2 m acceptance radius cut corners by up to 0.8 m.
+MARGIN_H_M = 2.0
+MARGIN_V_M = 1.0
+#: Default timing tolerance (s): vehicles may run this much early or late against each other.
+TIMING_TOLERANCE_S = 1.0
+
+
+def plan_dense(
+    tracks: Sequence[Trajectory],
+    *,
+    profiles: VehicleProfile | Sequence[VehicleProfile] | None = None,
+    separation_h_m: float = 5.0,
+    separation_v_m: float = 2.0,
+    margin_h_m: float = MARGIN_H_M,
+    margin_v_m: float = MARGIN_V_M,
+    timing_tolerance_s: float = TIMING_TOLERANCE_S,
+    priority: Sequence[str | int] | None = None,
+    method: str = "full",
+    plan_anyway: bool = False,
+    max_delay_s: float = 900.0,
+    near_m: float | None = None,
+):
+    """Plan ``tracks`` so that vehicles with their profiles can really fly them, with margins.
+
+    1. Retime every track with its profile (``retime.py``): that is what it really flies.
+    2. Refuse pairs no manoeuvre can separate (pads or landing spots closer than H), unless
+       ``plan_anyway`` (they are then left as they are and stay in the verdict).
+    3. Prioritised planning (:func:`plan_prioritised`) against H + margin and V + margin for
+       every relative offset within ±``timing_tolerance_s``.
+    4. Verify: the exact check (:func:`detect`) and the tolerant one (``tolerance.py``) against
+       the exact cylinder decide ``conflict_free``; the tolerant one against the margins is
+       reported too.
+
+    Parameters
+    ----------
+    tracks : sequence of Trajectory
+        Revised tracks, one ENU frame and clock; the first point of each is its pad.
+    profiles : VehicleProfile or sequence of VehicleProfile, optional
+        One for all or one per vehicle (default: PX4 multicopter).
+    separation_h_m, separation_v_m : float
+        Protected cylinder, metres.
+    margin_h_m, margin_v_m : float
+        Margins the planner keeps on top of it, metres.
+    timing_tolerance_s : float
+        Relative timing error the plan must survive, seconds.
+    priority : sequence of str or int, optional
+        Highest first; default input order.
+    method : str
+        ``"full"`` or ``"delay"`` (departure delays only, the baseline).
+    plan_anyway : bool
+        Plan even when some pairs cannot be separated.
+    max_delay_s : float
+        Longest departure delay, seconds.
+
+    Returns
+    -------
+    gcs.deconflict.planner.PlanResult
+        With ``waypoints``, ``retimed``, ``choices``, ``tolerant`` and ``margin_check``.
+    """
+    from gcs.core.profile import PX4
+    from gcs.deconflict.detect import detect
+    from gcs.deconflict.planner import Manoeuvre, PlanResult, _ranks
+    from gcs.deconflict.tolerance import check_tolerant
+    from gcs.errors import PlanError
+
+    tracks = list(tracks)
+    names = [tr.name for tr in tracks]
+    if len(set(names)) != len(names):
+        raise InputError(f"vehicle names must be unique, got {', '.join(names)}")
+    n = len(tracks)
+    if profiles is None:
+        profs = [PX4] * n
+    elif isinstance(profiles, VehicleProfile):
+        profs = [profiles] * n
+    else:
+        profs = list(profiles)
+        if len(profs) != n:
+            raise PlanError(f"{len(profs)} profiles for {n} vehicles")
+    for what, value in (("separation_h_m", separation_h_m), ("separation_v_m", separation_v_m)):
+        if not value > 0:
+            raise PlanError(f"{what} must be positive, got {value!r}")
+    for what, value in (("margin_h_m", margin_h_m), ("margin_v_m", margin_v_m),
+                        ("timing_tolerance_s", timing_tolerance_s)):
+        if not (math.isfinite(value) and value >= 0):
+            raise PlanError(f"{what} must be a finite number >= 0, got {value!r}")
+    rank = _ranks(names, priority)
+    order = sorted(range(n), key=lambda k: rank[k])
+    h, v = float(separation_h_m), float(separation_v_m)
+    bad = unresolvable(tracks, h, v)
+    warnings: list[str] = []
+    if bad and not plan_anyway:
+        refuse_unresolvable(tracks, h, v)
+    ignore = {(min(i, j), max(i, j)) for i, j, _ in bad}
+    for i, j, why in bad:
+        warnings.append(f"{names[i]} and {names[j]}: {why}: planned anyway, they stay in "
+                        "conflict")
+    mh, more = effective_margin_h(tracks, h, v, margin_h_m)
+    warnings.extend(more)
+    base = [retime(tr, p) for tr, p in zip(tracks, profs, strict=True)]
+    for r in base:
+        if r.stretch_s > 0.5:
+            warnings.append(f"{r.flown.name}: the profile ({r.profile.source}) cannot fly "
+                            f"{r.legs_retimed} leg(s) as recorded: the flight takes "
+                            f"{r.stretch_s:.1f} s longer")
+    res = plan_prioritised(tracks, profs, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
+                           tolerance_s=float(timing_tolerance_s), order=order, method=method,
+                           max_delay_s=max_delay_s, ignore=ignore, base=base)
+    flown0 = [r.flown for r in base]
+    flown = [r.flown for r in res.retimed]
+    if near_m is None:
+        near_m = math.inf if n <= 100 else 10.0 * h
+    before = detect(flown0, separation_h_m=h, separation_v_m=v, near_m=near_m)
+    after = detect(flown, separation_h_m=h, separation_v_m=v, near_m=near_m)
+    tol = float(timing_tolerance_s)
+    tolerant = check_tolerant(flown, separation_h_m=h, separation_v_m=v, tolerance_s=tol)
+    margins = check_tolerant(flown, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
+                             tolerance_s=tol)
+    manoeuvres = []
+    for c in res.choices:
+        against = c.against[0] if c.against else -1
+        if c.delay_s > 0:
+            t0 = base[c.vehicle].flown.start_s
+            manoeuvres.append(Manoeuvre(c.vehicle, against, "delay", "priority", t0, t0, 0.0,
+                                        (t0, t0 + c.delay_s), (0.0, 0.0, 0.0), c.delay_s))
+        if c.kind in ("layer", "lateral", "layer+delay"):
+            r = res.retimed[c.vehicle]
+            manoeuvres.append(Manoeuvre(c.vehicle, against, "detour", "priority",
+                                        r.flown.start_s, r.flown.start_s, 0.0,
+                                        (r.flown.start_s, r.flown.end_s),
+                                        (0.0, 0.0, c.dz_m) if c.dz_m else (c.lateral_m, 0.0, 0.0),
+                                        0.0))
+    params = {
+        "planner": "prioritised" if method == "full" else "prioritised, delays only",
+        "separation_h_m": h, "separation_v_m": v, "margin_h_m": float(mh),
+        "margin_h_m_asked": float(margin_h_m), "margin_v_m": float(margin_v_m),
+        "timing_tolerance_s": tol, "max_delay_s": float(max_delay_s),
+        "priority": [names[k] for k in order], "plan_anyway": bool(plan_anyway),
+        "max_speed_h_m_s": [p.speed_h_m_s for p in profs],
+        "max_speed_v_m_s": [max(p.climb_m_s, p.descent_m_s) for p in profs],
+        "conflict_checks": res.checks,
+    }
+    return PlanResult(
+        original=tuple(flown0), tracks=tuple(flown), rank=tuple(rank), before=before,
+        after=after, manoeuvres=tuple(manoeuvres), inserted=(), sweeps=1, hit_cap=False,
+        parameters=params, waypoints=tuple(r.waypoints for r in res.retimed),
+        retimed=tuple(res.retimed), choices=res.choices_by_vehicle(), tolerant=tolerant,
+        margin_check=margins, warnings=tuple(warnings))
