@@ -16,8 +16,10 @@ from pathlib import Path
 
 from gcs.app.inputs import FlightSpec, is_plain_name, read_flights
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.core.profile import load_profiles
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
+from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S, plan_dense
 from gcs.errors import InputError
 from gcs.export.bundle import PlanWritten, write_plan_dir
 from gcs.export.report import conflict_lines
@@ -79,6 +81,12 @@ def plan_files(
     takeoff_alt_m: float = TAKEOFF_ALT_M,
     end: str = "land",
     strict: bool = False,
+    planner: str = "priority",
+    vehicle_profile: str | os.PathLike | None = None,
+    margin_h_m: float = MARGIN_H_M,
+    margin_v_m: float = MARGIN_V_M,
+    timing_tolerance_s: float = TIMING_TOLERANCE_S,
+    plan_anyway: bool = False,
 ) -> PlanOutcome:
     """Plan recorded flights and write the plan folder.
 
@@ -107,6 +115,19 @@ def plan_files(
         ``"land"`` or ``"rtl"``.
     strict : bool
         Refuse binary logs cut inside their last message (default: read up to the cut, warn).
+    planner : str
+        ``"priority"`` (second generation: retimed with the vehicle profiles, margins, timing
+        tolerance, prioritised planning), ``"delay"`` (the same with departure delays only) or
+        ``"paper"`` (the paper's pairwise planner on the tracks as revised, with the speed
+        limits above).
+    vehicle_profile : str or path, optional
+        ``px4``, ``ardupilot`` or a TOML file (:func:`gcs.core.profile.load_profiles`).
+    margin_h_m, margin_v_m : float
+        Margins kept over the protected cylinder, metres.
+    timing_tolerance_s : float
+        Relative timing error the plan must survive, seconds.
+    plan_anyway : bool
+        Plan even when pads or landing spots are closer than the cylinder.
 
     Returns
     -------
@@ -135,11 +156,24 @@ def plan_files(
         tracks.append(_start_at_zero(tr))
         inputs.append(entry)
     tracks = common_origin(tracks)
-    result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                  step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
-                  max_speed_v_m_s=max_speed_v_m_s)
-    params = {"tolerance_m": float(tolerance_m), "revise": bool(revise)}
+    params: dict[str, object] = {"tolerance_m": float(tolerance_m), "revise": bool(revise)}
+    if planner == "paper":
+        result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+                      step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
+                      max_speed_v_m_s=max_speed_v_m_s)
+    elif planner in ("priority", "delay"):
+        profiles = load_profiles(vehicle_profile)
+        result = plan_dense(
+            tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),
+            separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+            margin_h_m=margin_h_m, margin_v_m=margin_v_m,
+            timing_tolerance_s=timing_tolerance_s, priority=priority,
+            method="full" if planner == "priority" else "delay", plan_anyway=plan_anyway)
+        params["vehicle_profile"] = profiles.spec
+    else:
+        raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
     written = write_plan_dir(out_dir, result, inputs=inputs, parameters=params,
                              takeoff_alt_m=takeoff_alt_m, end=end,
-                             warnings=[w for f in read for w in f.warnings])
+                             warnings=[w for f in read for w in f.warnings]
+                             + list(result.warnings))
     return PlanOutcome(result, written, tuple(conflict_lines(result.after)))

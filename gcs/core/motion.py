@@ -116,10 +116,12 @@ class LegLimits:
     corner_m_s: np.ndarray  # per node (n,): 0 at the ends, inf on a straight line
 
 
-def leg_limits(points_enu_m, profile: VehicleProfile) -> LegLimits:
+def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True) -> LegLimits:
     """Geometry and limits of the legs between consecutive ``points_enu_m`` (n, 3), metres.
 
-    Every leg must be at least :data:`HOVER_M` long (holds are not legs).
+    Every leg must be at least :data:`HOVER_M` long (holds are not legs). ``takeoff``: the
+    first point is on the ground, so a vertical first climb is the takeoff (takeoff speed);
+    False when flying on from the air (a mission after its takeoff item).
     """
     p = np.asarray(points_enu_m, dtype=float)
     d = np.diff(p, axis=0)
@@ -130,7 +132,7 @@ def leg_limits(points_enu_m, profile: VehicleProfile) -> LegLimits:
     up = unit[:, 2] > 0
     vz = np.where(up, profile.climb_m_s, profile.descent_m_s).astype(float)
     n = len(length)
-    if n and uz[0] > 0.9 and up[0]:
+    if takeoff and n and uz[0] > 0.9 and up[0]:
         vz[0] = min(vz[0], profile.takeoff_speed_m_s)  # the climb off the pad
     if n and uz[-1] > 0.9 and not up[-1]:
         vz[-1] = min(vz[-1], profile.landing_speed_m_s)  # the final descent to the ground
@@ -251,7 +253,7 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: float = 0.0,
-        sample_s: float = SAMPLE_S) -> Flight:
+        sample_s: float = SAMPLE_S, takeoff: bool = True) -> Flight:
     """Fly waypoints ``points_enu_m`` (n, 3) with commanded path speeds and holds.
 
     Parameters
@@ -267,10 +269,12 @@ def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: fl
         Departure time from the first waypoint (after its hold), seconds.
     sample_s : float
         Longest chord (s) of the dense samples inside a speed change.
+    takeoff : bool
+        The first point is on the ground (see :func:`leg_limits`).
     """
     p = np.asarray(points_enu_m, dtype=float)
     hold = np.asarray(hold_s, dtype=float)
-    lim = leg_limits(p, profile)
+    lim = leg_limits(p, profile, takeoff=takeoff)
     w, peak, cruise, dur = solve(lim, speed_m_s, hold > 0)
     n = lim.length_m.size
     arrive = np.empty(n + 1)

@@ -30,6 +30,7 @@ against the fixed trajectories that a space bounding box cannot rule out.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 from collections.abc import Sequence
@@ -611,11 +612,13 @@ def _delayed(r: Retimed, delay_s: float) -> Retimed:
     fp = np.concatenate([r.flown.enu_m[:1], r.flown.enu_m])
     hold = r.hold_s.copy()
     hold[0] += delay_s
-    import dataclasses
-
+    f = r.flight
+    arrive = np.concatenate([f.arrive_s[:1], f.arrive_s[1:] + delay_s])
+    flight = dataclasses.replace(f, arrive_s=arrive, depart_s=f.depart_s + delay_s, t_s=ft,
+                                 enu_m=fp)
     return dataclasses.replace(
         r, waypoints=wp.replace(t_s=t, enu_m=p), flown=r.flown.replace(t_s=ft, enu_m=fp),
-        hold_s=hold, stretch_s=r.stretch_s + delay_s)
+        hold_s=hold, flight=flight, stretch_s=r.stretch_s + delay_s)
 
 
 def _paper(g: int, k: int, wp: Trajectory, fixed: _Fixed, prof: VehicleProfile, h_m: float,

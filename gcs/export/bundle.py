@@ -113,10 +113,13 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
     for n, tr in enumerate(result.tracks):
         vmax_h = per_vehicle(result.parameters.get("max_speed_h_m_s"), n)
         vmax_v = per_vehicle(result.parameters.get("max_speed_v_m_s"), n)
-        px4 = mission_items(tr, autopilot="px4", takeoff_alt_m=takeoff_alt_m, end=end,
-                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
-        apm = mission_items(tr, autopilot="ardupilot", takeoff_alt_m=takeoff_alt_m, end=end,
-                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
+        # a retimed plan's missions encode its waypoints (the track is the flight as flown)
+        mtr = result.mission_track(n)
+        timing = result.retimed[n] if result.retimed else None
+        px4 = mission_items(mtr, autopilot="px4", takeoff_alt_m=takeoff_alt_m, end=end,
+                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v, timing=timing)
+        apm = mission_items(mtr, autopilot="ardupilot", takeoff_alt_m=takeoff_alt_m, end=end,
+                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v, timing=timing)
         lat, lon, alt = tr.geodetic()
         home = (float(lat[0]), float(lon[0]), float(alt[0]))
         written.append(write_atomic(out / f"{tr.name}.trajectory.csv", track_csv_text(tr)))

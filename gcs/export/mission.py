@@ -28,7 +28,9 @@ import numpy as np
 
 from gcs.autopilot import MAV_CMD, MAV_FRAME, Autopilot, MissionItem, autopilot_for
 from gcs.core.limits import TAKEOFF_ALT_M
+from gcs.core.motion import fly
 from gcs.core.trajectory import Trajectory
+from gcs.deconflict.retime import Retimed
 from gcs.errors import ExportError
 
 __all__ = ["Mission", "MissionItem", "mission_items"]
@@ -85,6 +87,7 @@ def mission_items(
     acceptance_radius_m: float = 1.0,
     max_speed_h_m_s: float | None = None,
     max_speed_v_m_s: float | None = None,
+    timing: Retimed | None = None,
 ) -> Mission:
     """The mission that flies ``track`` with its timing.
 
@@ -102,6 +105,10 @@ def mission_items(
         Waypoint acceptance radius (param2), metres.
     max_speed_h_m_s, max_speed_v_m_s : float, optional
         What the vehicle can fly (m/s): faster legs are clamped (horizontal) and flagged.
+    timing : Retimed, optional
+        The track's retiming with its vehicle profile (``track`` is then its waypoints): the
+        mission encodes the modelled flight instead of leg length / leg duration, see
+        :func:`timed_items`.
 
     Returns
     -------
@@ -133,6 +140,9 @@ def mission_items(
     add(_REL, MAV_CMD.NAV_TAKEOFF, p4=yaw, x=_deg7(lat[0]),
         y=_deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
+    if timing is not None:
+        wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end)
+        return Mission(items, takeoff_seq, start_seq, wp_nodes, ())
 
     enu = np.asarray(track.enu_m)
     dt = np.diff(track.t_s)
@@ -190,3 +200,74 @@ def mission_items(
                 f"{what}they will arrive late"
             )
     return Mission(items, takeoff_seq, start_seq, tuple(wp_points), tuple(warnings))
+
+
+def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: float, yaw: float,
+                 end: str) -> tuple[int, ...]:
+    """Mission items for a retimed flight (see :func:`gcs.deconflict.retime.retime`).
+
+    The fleet starts the mission at t = 0 with the vehicle over its pad at the takeoff
+    altitude. Then:
+
+    - the leading nodes over the pad (the recorded ground time and climb-out) become one hold
+      over the pad at the takeoff altitude, lasting until the flight leaves the last of them;
+    - every later node is a ``NAV_WAYPOINT`` (hold time in param1, the profile's acceptance
+      radius in param2: with no hold the autopilot passes through it and turns inside that
+      radius), preceded by a ``DO_CHANGE_SPEED`` to the leg's cruise speed as ground speed
+      (path speed times the leg's horizontal share); a vertical leg has no speed item, the
+      autopilot climbs or descends it at its vertical limit, as the retiming assumed;
+    - a final vertical descent to the ground is the ``NAV_LAND`` itself.
+
+    Flying these items with the profile (:func:`gcs.core.motion.fly`) reproduces the retimed
+    flight's arrival times. Returns the index of each waypoint's node in ``timing.waypoints``.
+    """
+    wp = timing.waypoints
+    lat, lon, alt = wp.geodetic()
+    rel = alt - alt[0]
+    nodes = timing.nodes_enu_m
+    # node k -> index of its (first) point in the waypoints track
+    first_point = [0]
+    for i in range(1, len(wp)):
+        if float(np.linalg.norm(wp.enu_m[i] - wp.enu_m[i - 1])) > 0:
+            first_point.append(i)
+    flight = timing.flight
+    radius = timing.profile.acceptance_radius_m
+    pad = nodes[0]
+    m = len(nodes)
+    k0 = 0  # last node of the climb-out: over the pad, rising, no higher than the takeoff
+    while (k0 + 2 < m and math.hypot(*(nodes[k0 + 1, :2] - pad[:2])) < PAD_M
+           and nodes[k0 + 1, 2] - pad[2] <= takeoff_z + HOVER_M
+           and nodes[k0 + 1, 2] >= nodes[k0, 2] - HOVER_M):
+        k0 += 1
+    wp_nodes = [0]
+    # The mission's first leg starts over the pad at the takeoff altitude, where the recorded
+    # one may have climbed out on a slant: the wait is what makes the vehicle reach the next
+    # node when the plan does (the model flies the mission's own first leg to find it).
+    top = np.array([pad[0], pad[1], pad[2] + takeoff_z])
+    wait = float(flight.depart_s[k0])
+    if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
+        rest = fly(np.vstack([top, nodes[k0 + 1:]]), timing.speed_m_s[k0:],
+                   np.concatenate([[0.0], timing.hold_s[k0 + 1:]]), timing.profile,
+                   takeoff=False)
+        wait = float(flight.arrive_s[k0 + 1]) - float(rest.arrive_s[1])
+    add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
+        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+    lim_unit = np.diff(nodes, axis=0)
+    lengths = np.linalg.norm(lim_unit, axis=1)
+    uh = np.hypot(lim_unit[:, 0], lim_unit[:, 1]) / np.where(lengths > 0, lengths, 1.0)
+    last = m - 1
+    lands_vertically = (m >= 2 and uh[-1] < 0.2 and nodes[-1, 2] < nodes[-2, 2])
+    stop = last - 1 if (end == "land" and lands_vertically) else last
+    for k in range(k0 + 1, stop + 1):
+        if uh[k - 1] >= 0.2:
+            ground = max(float(timing.speed_m_s[k - 1]) * float(uh[k - 1]), MIN_SPEED_M_S)
+            add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, ground, -1.0, 0.0)
+        i = first_point[k]
+        add(_REL, MAV_CMD.NAV_WAYPOINT, float(timing.hold_s[k]), radius, 0.0, yaw,
+            _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
+        wp_nodes.append(i)
+    if end == "land":
+        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]), y=_deg7(lon[-1]), z=0.0)
+    else:
+        add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
+    return tuple(wp_nodes)

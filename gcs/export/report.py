@@ -136,6 +136,7 @@ def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
         "conflict_free": result.conflict_free,
         "warnings": list(warnings),
         "verdict": "conflict-free" if result.conflict_free else "conflicts remain",
+        **result.details(),
     }
 
 

@@ -15,7 +15,8 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 def test_paper_example_plans_conflict_free(tmp_path, capsys):
     out = tmp_path / "plan"
     rc = main(["plan", str(MISSIONS / "uav1.csv"), str(MISSIONS / "uav2.csv"), "--out",
-               str(out), "--priority", "uav2,uav1", "--max-speed-h-m-s", "12"])
+               str(out), "--priority", "uav2,uav1", "--max-speed-h-m-s", "12",
+               "--planner", "paper"])
     text = capsys.readouterr().out
     assert rc == 0, text
     assert "conflict-free" in text and "uav1 gives way to uav2" in text
@@ -39,6 +40,9 @@ def test_remaining_conflicts_exit_1_and_are_printed(tmp_path, capsys):
     paths = [write_track_csv(tmp_path / f"{t.name}.csv", t) for t in (a, b)]
     out = tmp_path / "plan"
     rc = main(["plan", *map(str, paths), "--out", str(out), "--no-revise"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "pad_a and pad_b: pads 3.0 m apart" in err and "\n" not in err.strip()
+    rc = main(["plan", *map(str, paths), "--out", str(out), "--no-revise", "--plan-anyway"])
     text = capsys.readouterr().out
     assert rc == 1
     assert "pad_a / pad_b: t = 0.00" in text and "closest 3.00 m" in text

@@ -8,6 +8,7 @@ from gcs.app.commands import COMMANDS
 from gcs.app.commands.common import FLIGHT_HELP, add_strict
 from gcs.app.plan import plan_files
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.errors import InputError
 
 
@@ -47,6 +48,26 @@ def register(subparsers) -> None:
                    help="lowest takeoff altitude above home in the missions (m)")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="how each mission ends")
+    p.add_argument("--planner", choices=("priority", "delay", "paper"), default="priority",
+                   help="priority: retime with the vehicle profile, then plan each vehicle "
+                   "against the ones before it (altitude layer, lateral offset, speed, hover, "
+                   "departure delay) with margins and timing tolerance; delay: the same with "
+                   "departure delays only; paper: the paper's pairwise planner on the revised "
+                   "tracks (uses --max-speed-*, --step-s)")
+    p.add_argument("--vehicle-profile", default="px4", metavar="px4|ardupilot|FILE",
+                   help="vehicle limits (speeds, acceleration, jerk, acceptance radius, "
+                   "takeoff/landing speed): the autopilot's defaults, or a TOML file "
+                   "([vehicles.NAME] sections per vehicle)")
+    p.add_argument("--margin-h-m", type=float, default=MARGIN_H_M,
+                   help="horizontal margin the plan keeps beyond the cylinder (m)")
+    p.add_argument("--margin-v-m", type=float, default=MARGIN_V_M,
+                   help="vertical margin the plan keeps beyond the cylinder (m)")
+    p.add_argument("--timing-tolerance-s", type=float, default=TIMING_TOLERANCE_S,
+                   help="the plan stays conflict-free with any two vehicles this much early "
+                   "or late against each other (s)")
+    p.add_argument("--plan-anyway", action="store_true",
+                   help="plan even when pads or landing spots are closer than the cylinder "
+                   "(those pairs stay in conflict)")
     add_strict(p)
     p.set_defaults(func=run)
 
@@ -59,6 +80,9 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--{flag.replace('_', '-')} must be positive")
     if args.tolerance_m < 0:
         raise InputError("--tolerance-m must not be negative")
+    for flag in ("margin_h_m", "margin_v_m", "timing_tolerance_s"):
+        if not getattr(args, flag) >= 0:
+            raise InputError(f"--{flag.replace('_', '-')} must not be negative")
     given = getattr(args, "priority", None)
     priority = [n.strip() for n in given.split(",") if n.strip()] if given else None
     out = plan_files(
@@ -67,13 +91,26 @@ def run(args: argparse.Namespace) -> int:
         tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
         revise=getattr(args, "revise", True), max_speed_h_m_s=args.max_speed_h_m_s,
         max_speed_v_m_s=args.max_speed_v_m_s, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
-        strict=args.strict,
+        strict=args.strict, planner=args.planner, vehicle_profile=args.vehicle_profile,
+        margin_h_m=args.margin_h_m, margin_v_m=args.margin_v_m,
+        timing_tolerance_s=args.timing_tolerance_s, plan_anyway=args.plan_anyway,
     )
     res = out.result
     names = [tr.name for tr in res.tracks]
     print(f"{len(names)} vehicles; conflicts before planning: "
           f"{sum(len(p.windows) for p in res.before.conflicts)} window(s)")
-    for m in res.manoeuvres:
+    for c in res.choices:
+        if c.kind == "none":
+            continue
+        what = {"layer": f"altitude layer {c.dz_m:+.1f} m", "lateral":
+                f"lateral offset {c.lateral_m:+.1f} m", "speed": f"{c.speed_factor:g}x slower",
+                "hover": f"hover {c.hover_s:g} s", "delay": f"departure delay {c.delay_s:g} s",
+                "layer+delay": f"altitude layer {c.dz_m:+.1f} m and departure delay "
+                f"{c.delay_s:g} s", "paper": "the paper's CPA avoidance",
+                "unresolved": "nothing clear within the limits"}.get(c.kind, c.kind)
+        print(f"  {names[c.vehicle]} gives way to {', '.join(names[k] for k in c.against)}: "
+              f"{what} (adds {c.added_time_s:.1f} s, {c.added_distance_m:.0f} m)")
+    for m in () if res.choices else res.manoeuvres:
         what = (f"detour {tuple(round(x, 2) for x in m.displacement_m)} m over "
                 f"t = {m.window_s[0]:.2f}..{m.window_s[1]:.2f} s" if m.kind == "detour"
                 else f"delay {m.delay_s:g} s at t = {m.window_s[0]:.2f} s")
@@ -82,10 +119,19 @@ def run(args: argparse.Namespace) -> int:
     for w in out.warnings:
         print(f"  warning: {w}")
     print(f"wrote {len(out.files)} files to {out.out_dir}")
+    tol = res.tolerant
     if out.conflict_free:
-        print("verdict: conflict-free (exact check over continuous time)")
+        extra = "" if tol is None else (
+            f", at every relative offset within ±{tol.tolerance_s:g} s; closest "
+            f"{tol.min_ratio:.2f} of the cylinder")
+        print(f"verdict: conflict-free (exact check over continuous time{extra})")
         return 0
-    print(f"verdict: {len(out.remaining)} conflict window(s) remain:")
-    for line in out.remaining:
+    lines = list(out.remaining)
+    if tol is not None:
+        lines += [f"{names[c.i]} / {names[c.j]}: in conflict when {names[c.j]} runs "
+                  f"{c.offset_s:+.1f} s off its plan (closest {c.ratio:.2f} of the cylinder)"
+                  for c in tol.conflicts]
+    print(f"verdict: {len(lines)} conflict(s) remain:")
+    for line in lines:
         print(f"  {line}")
     return 1

@@ -1,0 +1,104 @@
+"""Missions encode the retimed flight: flown with the profile, every waypoint is reached on time.
+
+Each exported mission is decoded (waypoints, speed items, hold times), flown with the kinematic
+model of the vehicle profile from where the fleet starts it (over the pad at takeoff altitude,
+t = 0), and each waypoint's modelled arrival is compared with the planned one (within 0.5 s).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.autopilot import MAV_CMD
+from gcs.core.motion import fly
+from gcs.core.profile import ARDUPILOT, PX4
+from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
+from gcs.deconflict.priority import plan_dense
+from gcs.deconflict.retime import retime
+from gcs.export.mission import mission_items
+
+ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
+
+
+def _fly_mission(mission, track: Trajectory, profile):
+    """Arrival time (s) at every NAV_WAYPOINT and at the landing, flying the items."""
+    home_alt = float(track.geodetic()[2][0])
+    pts, speeds, holds, pending = [], [], [], None
+    for it in mission.items[mission.start_seq:]:
+        if it.command == MAV_CMD.DO_CHANGE_SPEED:
+            pending = it.param2
+            continue
+        if it.command not in (MAV_CMD.NAV_WAYPOINT, MAV_CMD.NAV_LAND):
+            continue
+        if it.command == MAV_CMD.NAV_LAND:
+            p = track.enu_m[-1]
+        else:
+            p = geodetic_to_enu(it.x / 1e7, it.y / 1e7, home_alt + it.z, track.origin)
+        if pts and np.linalg.norm(p - pts[-1]) < 0.1:
+            holds[-1] += it.param1
+            continue
+        if pts:
+            d = p - pts[-1]
+            uh = np.hypot(d[0], d[1]) / np.linalg.norm(d)
+            speeds.append(pending / uh if pending is not None and uh >= 0.2 else 1e9)
+        pts.append(np.asarray(p, dtype=float))
+        holds.append(it.param1 if it.command == MAV_CMD.NAV_WAYPOINT else 0.0)
+        pending = None
+    return fly(np.array(pts), speeds, holds, profile, start_s=0.0, takeoff=False)
+
+
+def _check(timing, autopilot):
+    m = mission_items(timing.waypoints, autopilot=autopilot, timing=timing)
+    got = _fly_mission(m, timing.waypoints, timing.profile)
+    wp = timing.waypoints
+    planned = [wp.t_s[i] for i in m.waypoint_points[1:]] + [timing.flight.arrive_s[-1]]
+    assert got.arrive_s.size == len(planned) + 1
+    np.testing.assert_allclose(got.arrive_s[1:], planned, atol=0.5)
+    # the wait over the pad ends when the planned flight leaves its climb-out
+    assert got.depart_s[0] == pytest.approx(m.items[m.start_seq].param1)
+
+
+@pytest.mark.parametrize("profile", [PX4, ARDUPILOT], ids=["px4", "ardupilot"])
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_paper_flights_arrive_on_time(profile, autopilot):
+    from gcs.record import read_track
+    from gcs.revise import revise
+
+    for name in ("uav1", "uav2"):
+        _check(retime(revise(read_track(MISSIONS / f"{name}.csv")).track, profile), autopilot)
+
+
+def test_planned_dense_ring_missions_arrive_on_time():
+    tracks = []
+    for k in range(6):
+        a = 2 * np.pi * k / 6
+        p, q = np.array([np.cos(a), np.sin(a)]) * 40, -np.array([np.cos(a), np.sin(a)]) * 52
+        rows = np.array([(0, *p, 0), (4, *p, 10), (14, *q, 10), (18, *q, 0)], float)
+        tracks.append(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, f"r{k}"))
+    res = plan_dense(tracks, profiles=ARDUPILOT)
+    assert res.conflict_free
+    for timing in res.retimed:
+        _check(timing, "ardupilot")
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.floats(-80, 80), st.floats(-80, 80), st.floats(6, 40),
+                          st.floats(1.0, 20), st.floats(0, 6)), min_size=1, max_size=5),
+       st.sampled_from([PX4, ARDUPILOT]))
+def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
+    t, rows = 0.0, [(0.0, 0.0, 0.0, 0.0), (4.0, 0.0, 0.0, 8.0)]
+    t = 4.0
+    for x, y, z, dt, hover in pts:
+        t += dt
+        rows.append((t, x, y, z))
+        if hover > 0.5:
+            t += hover
+            rows.append((t, x, y, z))
+    rows.append((t + 8, pts[-1][0], pts[-1][1], 0.0))
+    a = np.array(rows, float)
+    tr = Trajectory(a[:, 0], a[:, 1:], ORIGIN, "v")
+    _check(retime(tr, prof), "px4")
