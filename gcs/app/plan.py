@@ -143,6 +143,7 @@ def plan_files(
         A flight cannot be read, or two flights would share a name.
     """
     read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
+    profiles = load_profiles(vehicle_profile)
     tracks, inputs = [], []
     for flight in read:
         tr = flight.track
@@ -159,7 +160,9 @@ def plan_files(
         if flight.airborne:
             # no takeoff (landing) recorded: plan and fly one, vertically, from (to) the ground
             entry["airborne_ends"] = [e.end for e in flight.airborne]
-            tr = with_ground_ends(tr, flight.airborne)
+            prof = profiles.for_vehicle(tr.name)
+            tr = with_ground_ends(tr, flight.airborne, climb_m_s=prof.takeoff_speed_m_s,
+                                  descent_m_s=prof.landing_speed_m_s)
         tracks.append(_start_at_zero(tr))
         inputs.append(entry)
     tracks = common_origin(tracks)
@@ -169,7 +172,6 @@ def plan_files(
                       step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
                       max_speed_v_m_s=max_speed_v_m_s)
     elif planner in ("priority", "delay"):
-        profiles = load_profiles(vehicle_profile)
         result = plan_dense(
             tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),
             separation_h_m=separation_h_m, separation_v_m=separation_v_m,
