@@ -37,7 +37,7 @@ from gcs.sim.events import Event, EventKind, TrueState
 from gcs.sim.executor import MissionExecutor
 from gcs.sim.guidance import ReturnToLaunch, Sticks
 from gcs.sim.mission import MissionItem
-from gcs.sim.model import Environment, Limits, Multicopter, velocity_towards
+from gcs.sim.model import GRAVITY_M_S2, Environment, Limits, Multicopter, velocity_towards
 from gcs.sim.params import default_params, settings_from_params
 from gcs.sim.setpoints import SetpointFollower
 
@@ -96,9 +96,9 @@ class SimAutopilot:
         self.rng = rng
         self.params = default_params(firmware, system_id)
         self.settings = settings_from_params(firmware, self.params)
+        self.mode = firmware.boot_mode
         self.body = Multicopter(rng, limits=self._limits(), environment=environment)
         self.ready_after_s = ready_after_s
-        self.mode = firmware.boot_mode
         self.armed = False
         self.home_enu_m = np.zeros(3)
         #: The point HOLD / GUIDED / TAKEOFF / LAND hold or fly to, ENU m (None: where it is).
@@ -216,12 +216,16 @@ class SimAutopilot:
     # --- parameters ---------------------------------------------------------------------------
     def _limits(self) -> Limits:
         s = self.settings
+        accel_h = s.accel_h_m_s2
+        if self.mode is Mode.OFFBOARD and s.tilt_max_deg is not None:
+            # Offboard setpoints bypass PX4's trajectory generator: only the tilt limits.
+            accel_h = GRAVITY_M_S2 * math.tan(math.radians(s.tilt_max_deg))
         return Limits(
             speed_h_m_s=max(s.speed_h_m_s, s.manual_speed_h_m_s),
             cruise_h_m_s=s.cruise_h_m_s,
             speed_up_m_s=s.speed_up_m_s,
             speed_down_m_s=s.speed_down_m_s,
-            accel_h_m_s2=s.accel_h_m_s2,
+            accel_h_m_s2=accel_h,
             accel_v_m_s2=s.accel_v_m_s2,
             land_speed_m_s=s.land_speed_m_s,
         )
@@ -307,6 +311,7 @@ class SimAutopilot:
         if mode is not self.mode:
             self.mode = mode
             self.mode_since_s = self.t_s
+            self.body.limits = self._limits()
             self.emit(Event(EventKind.MODE))
         self.target_speed_m_s = None
         if mode in (Mode.HOLD, Mode.GUIDED, Mode.READY, Mode.LAND):
@@ -391,6 +396,7 @@ class SimAutopilot:
         if self.mode is not Mode.MISSION:
             self.mode = Mode.MISSION
             self.mode_since_s = self.t_s
+            self.body.limits = self._limits()
             self.emit(Event(EventKind.MODE))
         return ACCEPTED
 
@@ -576,12 +582,12 @@ class SimAutopilot:
         return v
 
     def fly_to(self, target: np.ndarray, speed_m_s: float | None = None,
-               pass_speed_m_s: float = 0.0) -> np.ndarray:
+               pass_speed_m_s: float = 0.0, pass_at_m: float = 0.0) -> np.ndarray:
         """Velocity that flies a straight line to ``target`` (see :func:`velocity_towards`)."""
         speed = speed_m_s or self.target_speed_m_s or self.settings.cruise_h_m_s
         return velocity_towards(
             self.body.pos_enu_m, target, speed_h_m_s=speed, limits=self.body.limits,
-            pass_speed_m_s=min(pass_speed_m_s, speed),
+            pass_speed_m_s=min(pass_speed_m_s, speed), pass_at_m=pass_at_m,
         )  # fmt: skip
 
     def yaw_towards(self, target: np.ndarray) -> float | None:

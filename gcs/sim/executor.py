@@ -240,7 +240,8 @@ class MissionExecutor:
             else:
                 pass_speed = 0.0 if hold_s > 0 else self.pass_speed_m_s(target, self._speed,
                                                                         radius)
-                return ap.fly_to(target, self._speed, pass_speed), ap.yaw_towards(target)
+                return (ap.fly_to(target, self._speed, pass_speed, pass_at_m=radius),
+                        ap.yaw_towards(target))
         if self.phase is ItemPhase.HOLD:
             self._timer_s -= dt_s
             if self._timer_s <= 0:

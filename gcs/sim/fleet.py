@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gcs.autopilot import autopilot_for
+from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.errors import SimError
 from gcs.sim.autopilot import SimAutopilot
@@ -228,6 +229,10 @@ class SimFleet:
     first_system_id : int
         System id of vehicle 0; the others count up (one vehicle per process or container
         each gets its own id this way).
+    profiles : VehicleProfile or list of them, optional
+        Fly each vehicle with a :class:`~gcs.core.profile.VehicleProfile`'s speeds,
+        accelerations, jerk, acceptance radius and takeoff / landing speed (set as the
+        autopilot's parameters; the profile's autopilot must match the vehicle's).
     udp : bool
         Open the MAVLink endpoints (default). Without, the vehicles are reached in-process only
         (:meth:`links`), and the fleet steps them every physics step of the loop clock.
@@ -255,6 +260,7 @@ class SimFleet:
         bind_host: str | None = None,
         gcs_port: int | None = None,
         first_system_id: int = 1,
+        profiles: VehicleProfile | Sequence[VehicleProfile] | None = None,
         udp: bool = True,
     ):
         if count < 1:
@@ -302,6 +308,16 @@ class SimFleet:
         self.bind_host = bind_host
         self.gcs_port = gcs_port
         self.udp = udp
+        if profiles is None or isinstance(profiles, VehicleProfile):
+            self.profiles: list[VehicleProfile | None] = [profiles] * count
+        else:
+            self.profiles = list(profiles)
+        if len(self.profiles) != count:
+            raise SimError(f"{len(self.profiles)} vehicle profiles given for {count} vehicles")
+        for k, (pr, fw) in enumerate(zip(self.profiles, self.firmwares, strict=True)):
+            if pr is not None and pr.autopilot != fw.name:
+                raise SimError(f"vehicle {first_system_id + k}: profile {pr.source!r} is for "
+                               f"{pr.autopilot}, the vehicle is {fw.name}")
         self.vehicles: list[SimVehicle] = []
         self._task: asyncio.Task | None = None
         self._t0 = 0.0
@@ -345,6 +361,9 @@ class SimFleet:
                     ),
                 )  # fmt: skip
                 ap.manual_timeout_s = max(1.0, self.speedup)
+                profile = self.profiles[i]
+                if profile is not None:
+                    ap.apply_profile(profile)
                 truth = None
                 if self.truth_dir is not None:
                     path = self.truth_dir / f"vehicle-{sysid}.truth.csv"

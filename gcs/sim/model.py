@@ -26,6 +26,10 @@ import numpy as np
 from gcs.core.limits import DEFAULT_KINEMATICS
 
 GRAVITY_M_S2 = 9.80665
+#: A height error below this (m) is corrected on its own rather than by slowing the
+#: horizontal flight to stay on the straight 3D line (else centimetres of altitude error
+#: would stop a vehicle flying through a waypoint).
+LINE_TOLERANCE_M = 0.3
 
 
 @dataclass
@@ -271,6 +275,7 @@ def velocity_towards(
     limits: Limits,
     gain_1_s: float = 1.0,
     pass_speed_m_s: float = 0.0,
+    pass_at_m: float = 0.0,
 ) -> np.ndarray:
     """Ground velocity that flies a straight 3D line to ``target_enu_m`` and stops on it.
 
@@ -279,7 +284,8 @@ def velocity_towards(
     is reduced instead. Near the target the speed ramps down so the vehicle can stop within its
     acceleration limit (``sqrt(2 a d)``) and then as ``gain_1_s * distance`` to settle.
     ``pass_speed_m_s`` > 0 is for a waypoint the vehicle flies through rather than stops at (the
-    next leg goes on in about the same direction): the ramp ends at that speed instead of zero.
+    next leg goes on in about the same direction): the ramp ends at that speed instead of zero,
+    ``pass_at_m`` before the target (where the turn onto the next leg begins).
 
     Returns
     -------
@@ -289,11 +295,12 @@ def velocity_towards(
     dist_h = math.hypot(float(d[0]), float(d[1]))
     dz = float(d[2])
     v_max_z = limits.speed_up_m_s if dz > 0 else limits.speed_down_m_s
+    ramp_m = max(dist_h - pass_at_m, 0.0) if pass_speed_m_s > 0 else dist_h
     vh_cap = min(
         speed_h_m_s,
         limits.speed_h_m_s,
-        math.sqrt(pass_speed_m_s**2 + 2.0 * 0.8 * limits.accel_h_m_s2 * dist_h),
-        pass_speed_m_s + gain_1_s * dist_h,
+        math.sqrt(pass_speed_m_s**2 + 2.0 * 0.8 * limits.accel_h_m_s2 * ramp_m),
+        pass_speed_m_s + gain_1_s * ramp_m,
     )
     vz_cap = min(v_max_z, math.sqrt(2.0 * 0.8 * limits.accel_v_m_s2 * abs(dz)), gain_1_s * abs(dz))
     out = np.zeros(3)
@@ -301,7 +308,8 @@ def velocity_towards(
         vz = dz * vh_cap / dist_h  # stay on the straight line: arrive together
         vh = vh_cap
         if abs(vz) > vz_cap:
-            vh *= vz_cap / abs(vz)
+            if abs(dz) > LINE_TOLERANCE_M:
+                vh *= vz_cap / abs(vz)
             vz = math.copysign(vz_cap, dz)
         out[0], out[1] = d[0] / dist_h * vh, d[1] / dist_h * vh
         out[2] = vz

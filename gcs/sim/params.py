@@ -33,6 +33,9 @@ class Settings:
     accel_v_m_s2: float
     jerk_m_s3: float
     takeoff_speed_m_s: float
+    #: Tilt limit of the position controller, degrees: bounds the acceleration where no
+    #: trajectory generator does (PX4 OFFBOARD ignores MPC_ACC_HOR); None where unused.
+    tilt_max_deg: float | None
     land_speed_m_s: float
     manual_speed_h_m_s: float
     takeoff_alt_m: float
@@ -60,6 +63,7 @@ def _px4_defaults(system_id: int) -> Params:
         n.accel_h_m_s2.name: (3.0, REAL32),
         n.jerk_m_s3.name: (4.0, REAL32),
         "MPC_ACC_DOWN_MAX": (3.0, REAL32),
+        "MPC_TILTMAX_AIR": (45.0, REAL32),
         "MPC_TKO_SPEED": (1.5, REAL32),
         "MPC_LAND_SPEED": (0.7, REAL32),
         "MPC_VEL_MANUAL": (10.0, REAL32),
@@ -123,6 +127,7 @@ def _px4_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         speed_h_m_s=v[n.speed_h_m_s.name],
         accel_v_m_s2=v["MPC_ACC_DOWN_MAX"],
         takeoff_speed_m_s=v["MPC_TKO_SPEED"],
+        tilt_max_deg=v["MPC_TILTMAX_AIR"],
         land_speed_m_s=v["MPC_LAND_SPEED"],
         manual_speed_h_m_s=v["MPC_VEL_MANUAL"],
         takeoff_alt_m=v["MIS_TAKEOFF_ALT"],
@@ -148,6 +153,7 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         speed_h_m_s=max(n.speed_h_m_s.to_si(v[n.speed_h_m_s.name]), v["LOIT_SPEED"] / 100.0),
         accel_v_m_s2=v["WPNAV_ACCEL_Z"] / 100.0,
         takeoff_speed_m_s=n.climb_m_s.to_si(v[n.climb_m_s.name]),
+        tilt_max_deg=None,  # GUIDED flies with WPNAV_ACCEL
         land_speed_m_s=v["LAND_SPEED"] / 100.0,
         manual_speed_h_m_s=v["LOIT_SPEED"] / 100.0,
         takeoff_alt_m=max(v["PILOT_TKOFF_ALT"] / 100.0, 1.0),

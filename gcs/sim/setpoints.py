@@ -40,8 +40,9 @@ Command = tuple[np.ndarray, float | None]
 
 #: Position error to velocity, 1/s (PX4 MPC_XY_P 0.95 / MPC_Z_P 1.0, ArduPilot PSC_POSXY_P 1).
 POSITION_GAIN_1_S = 1.0
-#: Velocity loop lag the acceleration feed-forward makes up for, s.
-ACCEL_LEAD_S = 0.3
+#: Lag of the airframe's velocity response the acceleration feed-forward makes up for, s
+#: (about one physics step: the model reaches a velocity command at its acceleration limit).
+ACCEL_LEAD_S = 0.05
 #: Setpoints must have arrived this recently (vehicle s, before stretching) to switch to PX4
 #: OFFBOARD: PX4 wants more than 2 Hz.
 SWITCH_WINDOW_S = 0.5
