@@ -7,6 +7,9 @@
 2. Speedup: 3 vehicles at increasing speedup; the simulated clock is wall x speedup by
    construction, so what can fail is keeping up: fleet ticks overrunning their 10 ms and streams
    sent late. Reported: the largest speedup with < 5 % late ticks.
+3. Virtual time: N vehicles without sockets (``SimFleet(udp=False)``) hovering and flying a
+   setpoint stream through their in-process links under ``VirtualTimeLoop``: simulated seconds
+   per wall second, i.e. how much faster than real time in-process tests and benchmarks run.
 
 Numbers are printed against the 1-vehicle / 1x baseline measured in the same run.
 Run: ``.venv/bin/python benchmarks/bench_sim.py [--quick]``.
@@ -20,6 +23,7 @@ import multiprocessing as mp
 import socket
 import time
 
+from gcs.core.clock import run_virtual
 from gcs.sim import SimFleet
 from gcs.sim.fleet import TICK_S
 from gcs.sim.ports import free_udp_base
@@ -104,6 +108,34 @@ def missed_fraction(r, count: int, seconds_measured: float) -> tuple[float, floa
     return max(late, lost), delivered / count / (r["wall_s"] + 1.0)
 
 
+async def virtual_fleet(count: int, sim_s: float) -> float:
+    """Simulated seconds per wall second for ``count`` in-process vehicles (see 3.)."""
+    async with SimFleet(count, udp=False, ready_after_s=0.5, spacing_m=20.0) as fleet:
+        links = fleet.links()
+        async with asyncio.TaskGroup() as tg:
+            runs = [tg.create_task(x.run()) for x in links]
+            await asyncio.sleep(1.0)
+            wall0 = time.perf_counter()
+            for x in links:
+                await x.arm()
+                await x.takeoff(5.0)
+            await asyncio.sleep(5.0)
+            for x in links:
+                lat, lon, alt = x.state.home or (0.0, 0.0, 0.0)
+                await x.start_setpoints((lat, lon, alt + 5.0), (0.0, 0.0, 0.0))
+            t0 = fleet.sim_time_s()
+            while fleet.sim_time_s() - t0 < sim_s:
+                for x in links:  # a 10 Hz setpoint stream north at 3 m/s
+                    t = fleet.sim_time_s() - t0
+                    lat, lon, alt = x.state.home or (0.0, 0.0, 0.0)
+                    await x.send_setpoint((lat + 3e-5 * t / 3.3, lon, alt + 5.0), (3.0, 0, 0))
+                await asyncio.sleep(0.1)
+            wall = time.perf_counter() - wall0
+            for r in runs:
+                r.cancel()
+    return (fleet.sim_time_s() - 1.0) / wall
+
+
 async def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, fewer sizes")
@@ -142,6 +174,13 @@ async def main() -> None:
         else:
             break
     print(f"=> speedup kept with 3 vehicles (< 5 % late): {best_speedup:g}x")
+
+    sim_s = 30.0 if args.quick else 120.0
+    print(f"\nvirtual time, in-process links, {sim_s:.0f} simulated s each")
+    print(f"{'N':>5} {'sim s / wall s':>15}")
+    for n in ([1, 10] if args.quick else [1, 2, 10, 25]):
+        rate = await asyncio.to_thread(run_virtual, lambda n=n: virtual_fleet(n, sim_s))
+        print(f"{n:>5} {rate:>15.0f}")
 
 
 if __name__ == "__main__":
