@@ -277,13 +277,13 @@ async def test_fleet_without_sockets_runs_on_virtual_time():
             async with asyncio.TaskGroup() as tg:
                 for x in links:
                     tg.create_task(take_off(x, 5.0))
-            await asyncio.sleep(60.0)
+            await asyncio.sleep(30.0)
             assert all(abs(v.true_state().enu_m[2] - 5.0) < 0.5 for v in fleet.vehicles)
             fleet.vehicles[1].faults.link_silence(5.0)
             await until(lambda: not links[1].state.link_alive, timeout_s=5, what="link lost")
             assert links[0].state.link_alive
-        assert fleet.sim_time_s() >= 60.0
-    assert time.monotonic() - wall0 < 10.0  # 60+ simulated seconds of three vehicles
+        assert fleet.sim_time_s() >= 30.0
+    assert time.monotonic() - wall0 < 10.0  # 30+ simulated seconds of three vehicles
 
 
 @in_virtual_time

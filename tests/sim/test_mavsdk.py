@@ -25,7 +25,7 @@ from gcs.sim import SimFleet
 
 from .simtools import horizontal_distance_m, wait_until
 
-SPEEDUP = 10.0
+SPEEDUP = 20.0
 HOME = (47.397742, 8.545594, 488.0)
 
 
