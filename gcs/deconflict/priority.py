@@ -222,6 +222,36 @@ class _Fixed:
         t_hi = SLAB_S * (a + last + 2)
         return sel, whole[sel], (t_lo, t_hi)
 
+    def shifts(self, tr: Trajectory, cand: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """Mask (offsets, candidates): may ``tr`` shifted by that offset come near that fixed
+        track while it flies? Slab boxes of ``tr`` on its own clock against the fixed ones
+        shifted by whole slabs (a fractional shift touches the two whole ones around it; one
+        more either side for safety)."""
+        q0 = math.floor(tr.start_s / SLAB_S) - 1
+        q1 = math.ceil(tr.end_s / SLAB_S) + 1
+        qlo, qhi = _slab_boxes(tr, q0, q1)
+        f = offsets / SLAB_S
+        m_lo = math.floor(float(f.min())) - 2
+        m_hi = math.ceil(float(f.max())) + 2
+        near = np.zeros((cand.size, m_hi - m_lo + 1), dtype=bool)
+        s_idx = np.arange(q0, q1)
+        for col, m in enumerate(range(m_lo, m_hi + 1)):
+            idx = s_idx + m - self.s0
+            inside = (idx >= 0) & (idx < self.lo.shape[1])
+            if not inside.any():
+                continue
+            flo = self.lo[cand][:, idx[inside]]
+            fhi = self.hi[cand][:, idx[inside]]
+            ov = ((flo <= qhi[inside][None] + self.grow)
+                  & (fhi >= qlo[inside][None] - self.grow)).all(axis=2)
+            near[:, col] = ov.any(axis=1)
+            near[:, col] |= not inside.all()  # outside the kept range: assume it may
+        cs = np.concatenate([np.zeros((cand.size, 1), dtype=np.int64),
+                             np.cumsum(near, axis=1)], axis=1)
+        a = np.floor(f).astype(np.int64) - 1 - m_lo
+        b = np.ceil(f).astype(np.int64) + 1 - m_lo
+        return (cs[:, b + 1] - cs[:, a]).T > 0
+
 
 @dataclass(frozen=True)
 class _Raw:
@@ -279,7 +309,11 @@ class _Search:
             self.fixed.tracks[c] for c in cand]
         packed = _Packed(aug)
         kk, cc = np.meshgrid(np.arange(k_n), np.arange(cand.size), indexing="ij")
-        ia, ja, ca = kk.ravel(), k_n + cc.ravel(), cc.ravel()
+        # only the (offset, fixed) pairs whose slab boxes can meet at that offset
+        keep_pair = (self.fixed.shifts(tr, cand, offsets) | whole[None, :]).ravel()
+        ia, ja, ca = kk.ravel()[keep_pair], k_n + cc.ravel()[keep_pair], cc.ravel()[keep_pair]
+        if ia.size == 0:
+            return _Query(bad, sure, (), None, None)
         _, _, _, ipid, ta, tb, dp, dv = _intervals(
             packed, ia, ja, packed.off[ia], packed.n[ia], packed.off[ja], packed.n[ja],
             np.where(whole[ca], packed.t0, np.maximum(t_lo[ca], packed.t0)),
@@ -561,8 +595,9 @@ def plan_prioritised(
                                             added_distance_m=ad, cost=cost, **info))
                     break
                 push(fi, mi + 1)
-        limit = max_delay_s if best is None else min(max_delay_s, best[0])
-        d = search.first_delay(g, b.flown, limit)
+        limit = max_delay_s if best is None else min(max_delay_s, best[0] - 1e-6)
+        # (no delay on the grid is cheaper than a manoeuvre costing less than one step)
+        d = search.first_delay(g, b.flown, limit) if limit >= DELAY_STEP_S else None
         tried += 1
         if d is not None and (best is None or d < best[0]):
             r = _delayed(b, d)
@@ -575,7 +610,10 @@ def plan_prioritised(
                 c0 = cost_of(r0)[0]
                 if best is not None and c0 >= best[0]:
                     continue
-                limit = max_delay_s if best is None else min(max_delay_s, best[0] - c0)
+                limit = max_delay_s if best is None else min(max_delay_s,
+                                                             best[0] - c0 - 1e-6)
+                if limit < DELAY_STEP_S:
+                    continue
                 d = search.first_delay(g, r0.flown, limit)
                 tried += 1
                 if d is not None and (best is None or c0 + d < best[0]):

@@ -88,7 +88,7 @@ def nodes_of(track: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(pos), np.array(arrive), np.array(depart)
 
 
-def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 10) -> Retimed:
+def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) -> Retimed:
     """The track as a vehicle with ``profile`` flies it (see the module docstring).
 
     Parameters
