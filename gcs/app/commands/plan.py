@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 
 from gcs.app.commands import COMMANDS
-from gcs.app.commands.common import FLIGHT_HELP, add_strict
+from gcs.app.commands.common import FLIGHT_HELP, Subparsers, add_strict
 from gcs.app.plan import plan_files
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.errors import InputError
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     """Add the ``plan`` subcommand."""
     p = subparsers.add_parser(
         "plan",
