@@ -146,6 +146,9 @@ class VehicleRecord:
     timing_error_s: list = field(default_factory=list)  # (t_s, err_s, cross_m)
     speed_commands: list = field(default_factory=list)  # (t_s, speed_m_s or None)
     track: list = field(default_factory=list)  # (t_s, e, n, u) telemetry
+    #: Distance from the plan's position at the plan's clock (4D error), metres, per sample
+    #: while the plan is airborne (between its first airborne point and its end).
+    error_4d_m: list = field(default_factory=list)
     schedule_shift_s: float = 0.0
     finished: bool = False
     fell_back_at_s: float | None = None
@@ -344,7 +347,8 @@ class Flight:
     async def check(self) -> None:
         """Every vehicle has a position and stands where its plan starts."""
         await self.fleet.wait_for(lambda: all(x.state.has_position for x in self.links),
-                                  what="a position from every vehicle", timeout_s=30.0)
+                                  what="a position from every vehicle",
+                                  timeout_s=self.opt.ready_timeout_s)
         for k, link in enumerate(self.links):
             off_m = float(np.hypot(*(self.position(k)[:2] - self.plans[k].enu_m[0][:2])))
             if off_m > self.opt.max_start_offset_m:
@@ -742,6 +746,9 @@ class Flight:
                     plan_t = self.plan_time_s(k)
                     if plan_t > self.plans[k].end_s:
                         continue  # past the plan's end: landing, nothing left to time
+                    if self._first_air_s(k) <= plan_t:
+                        rec.error_4d_m.append(round(float(np.linalg.norm(
+                            p - self.plans[k].position_at(plan_t))), 3))
                     c = conformance(self.plans[k], p, plan_t)
                     rec.timing_error_s.append(
                         (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))

@@ -22,7 +22,8 @@ Levels of a pair whose vehicles both conform to their plans come from the plans 
 look-ahead follows its own plan from where it really is along it); straight-line extrapolation
 of the live velocities is kept for vehicles that do not conform or are stale. So a verified
 plan flown within its bounds raises no warning or critical alert, while a vehicle off its plan
-is judged on what it is doing.
+is judged on what it is doing; a straight-line loss of separation within ``imminent_s`` (2 s)
+stays critical for everyone (a planned manoeuvre that has not started by then is too late).
 
 The monitor is built with what it needs: the vehicles' links, an :class:`Actions` object that
 carries out its decisions (the flight implements it: each action runs as a task there, so a slow
@@ -158,6 +159,8 @@ class Monitor:
     intent_lead_s: float = 2.0
     #: A hold that lasts this long (vehicle s) without the pair clearing moves on to an escape.
     hold_max_s: float = 10.0
+    #: Straight-line loss of separation this soon (s) is critical even for conforming pairs.
+    imminent_s: float = 2.0
     #: Fleets up to this size have every conforming pair judged on its plans each tick.
     all_pairs_up_to: int = 30
 
@@ -260,6 +263,11 @@ class Monitor:
             i, j = int(a.i[k]), int(a.j[k])
             if a.distance_h_m[k] < th.separation_h_m and a.distance_v_m[k] < th.separation_v_m:
                 continue  # inside the cylinder now: critical whatever the plans say
+            if a.ttlos_s[k] <= self.imminent_s:
+                # So close that what the vehicles do now decides it: a planned climb or turn
+                # that has not started yet will not happen in time (seen on ArduCopter SITL,
+                # a vehicle late on its planned climb-over).
+                continue
             pi, pj = paths[i], paths[j]
             if pi is None or pj is None:
                 continue

@@ -19,6 +19,15 @@ import numpy as np
 from gcs.core.atomic import write_atomic
 
 
+def _percentiles(values) -> dict:
+    """p50 / p95 / max of a list of numbers (None when empty)."""
+    v = np.asarray(values, float)
+    if not v.size:
+        return {"p50": None, "p95": None, "max": None}
+    return {"p50": round(float(np.percentile(v, 50)), 3),
+            "p95": round(float(np.percentile(v, 95)), 3), "max": round(float(v.max()), 3)}
+
+
 def report_dict(result) -> dict:
     """The JSON-ready report of a flight."""
     vehicles = []
@@ -39,6 +48,7 @@ def report_dict(result) -> dict:
                 "mean": round(float(xt.mean()), 3) if xt.size else None,
                 "max": round(float(xt.max()), 3) if xt.size else None,
             },
+            "error_4d_m": _percentiles(getattr(r, "error_4d_m", [])),
             "schedule_shift_s": round(r.schedule_shift_s, 3),
             "speed_commands": r.speed_commands,
         })

@@ -41,4 +41,8 @@ class VehicleState:
 
     @property
     def has_position(self) -> bool:
-        return math.isfinite(self.lat_deg) and math.isfinite(self.alt_amsl_m)
+        """A real position: finite, and not the 0, 0 that ArduPilot sends before its EKF has
+        an origin."""
+        return (math.isfinite(self.lat_deg) and math.isfinite(self.lon_deg)
+                and math.isfinite(self.alt_amsl_m)
+                and not (self.lat_deg == 0.0 and self.lon_deg == 0.0))
