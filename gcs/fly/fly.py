@@ -43,8 +43,8 @@ from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.autopilot import MAV_CMD
 from gcs.core.limits import TAKEOFF_ALT_M, is_airborne
 from gcs.core.trajectory import enu_to_geodetic, geodetic_to_enu
 from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
@@ -296,7 +296,7 @@ class Flight:
         self.completed = False
         self._t_start_s: float | None = None
         self._held_at: dict[int, float] = {}
-        self._escape_alt: dict[int, float] = {}
+        self._escape_offset: dict[int, np.ndarray] = {}
         self._tg: asyncio.TaskGroup | None = None
         self._landing_started = False
         self.monitor: Monitor | None = None
@@ -416,6 +416,9 @@ class Flight:
         self.fleet.zero_clock()
         self._t_start_s = 0.0
 
+        following = [x for k, x in enumerate(self.links) if self.following[k]]
+        await each(following, lambda x: x.configure_setpoint_loss())
+
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
             if self.following[k]:
@@ -512,9 +515,8 @@ class Flight:
         floor = float(plan.enu_m[0][2]) + self.takeoff_alt_m[k]
         if pos[2] < floor and t <= self._first_air_s(k):
             pos[2], vel[2] = floor, 0.0
-        if k in self._escape_alt:
-            pos[2] = self._escape_alt[k] - self.origin.alt_m
-            vel[2] = 0.0
+        if k in self._escape_offset:
+            pos = pos + self._escape_offset[k]
         lat, lon, alt = enu_to_geodetic(pos, self.origin)
         return (float(lat), float(lon), float(alt)), (float(vel[1]), float(vel[0]),
                                                       float(-vel[2]))
@@ -575,7 +577,7 @@ class Flight:
         waypoint."""
         m, plan = self.missions[k], self.plans[k]
         wp_seqs = [it.seq for it in m.items[m.start_seq:]
-                   if it.command == mavlink.MAV_CMD_NAV_WAYPOINT]
+                   if it.command == MAV_CMD.NAV_WAYPOINT]
         for seq, point in zip(wp_seqs, m.waypoint_points, strict=False):
             if plan.t_s[point] > t_s:
                 return max(m.start_seq, seq - 1)
@@ -612,15 +614,16 @@ class Flight:
     def resume(self, v: int) -> None:
         if v in self._held_at:
             self.records[v].schedule_shift_s += self.clock_s() - self._held_at.pop(v)
-        self._escape_alt.pop(v, None)
+        self._escape_offset.pop(v, None)
         if not self.following[v]:
             self._spawn(self.links[v].start_mission(), f"resume {self.names[v]}")
 
-    def escape(self, v: int, alt_amsl_m: float) -> None:
-        self._escape_alt[v] = alt_amsl_m
+    def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
+        # Following: the held setpoint moves by the offset. Mission: a goto there (it holds).
+        self._escape_offset[v] = self._escape_offset.get(v, np.zeros(3)) + offset_enu_m
         if not self.following[v]:
-            st = self.links[v].state
-            self._spawn(self.links[v].goto(st.lat_deg, st.lon_deg, alt_amsl_m),
+            lat, lon, alt = enu_to_geodetic(self.position(v) + offset_enu_m, self.origin)
+            self._spawn(self.links[v].goto(float(lat), float(lon), float(alt)),
                         f"escape {self.names[v]}")
 
     def rtl(self, v: int) -> None:
