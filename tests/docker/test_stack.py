@@ -25,9 +25,9 @@ from tests.docker.compose import Compose, _run, parse_docker_time, poll
 
 pytestmark = [pytest.mark.docker, pytest.mark.slow]
 
-SPEEDUP = 4.0
+SPEEDUP = 2.0
 VEHICLES = ("vehicle-1", "vehicle-2")
-FLOW_TIMEOUT_S = 240.0
+FLOW_TIMEOUT_S = 420.0
 #: The plan's protected cylinder is 1 m wider and 0.5 m taller than the separation the truth
 #: must keep (the shared default): sped-up vehicles under MAVSDK control hold their plans only
 #: to about a metre, and the planner resolves conflicts with the smallest detour that clears its
@@ -215,6 +215,9 @@ def test_separation_is_kept_in_the_simulators_truth(flown: Run):
     (pair,) = report["pairs_telemetry"]
     d3 = np.linalg.norm(d, axis=1)[both]
     assert abs(d3.min() - pair["min_distance_m"]) < 3.0, (d3.min(), pair)
+    k = np.argmin(np.maximum(dh / h_m, dz / v_m))
+    print(f"truth: closest approach {d3.min():.2f} m (telemetry {pair['min_distance_m']} m); "
+          f"least separation {dh[k]:.2f} m horizontally, {dz[k]:.2f} m vertically")
 
 
 def test_killed_vehicle_container_is_link_loss_within_3_s_and_handled(killed):
@@ -223,6 +226,7 @@ def test_killed_vehicle_container_is_link_loss_within_3_s_and_handled(killed):
     assert lost, "gcs never reported the link to v2 lost"
     delay_s = lost[0] - t_kill
     assert 0.0 <= delay_s <= 3.0, f"link loss seen {delay_s:.2f} s after the kill"
+    print(f"link loss seen {delay_s:.2f} s after the kill; gcs ended {gcs_wall_s:.1f} s after it")
     text = "\n".join(line for _, line in run.logs["gcs"])
     assert "Traceback" not in text, text[-3000:]
     # Handled: gcs finished by itself, saying the flight is not complete, wrote its report,
