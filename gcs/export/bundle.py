@@ -12,6 +12,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
     out.mkdir(parents=True, exist_ok=True)
     params = {**(parameters or {}), "takeoff_alt_m": float(takeoff_alt_m), "end": end}
 
-    def per_vehicle(v, n):
+    def per_vehicle(v: float | list[float] | None, n: int) -> float | None:
         return v[n] if isinstance(v, list) else v
 
     written: list[Path] = []
@@ -113,10 +114,13 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
     for n, tr in enumerate(result.tracks):
         vmax_h = per_vehicle(result.parameters.get("max_speed_h_m_s"), n)
         vmax_v = per_vehicle(result.parameters.get("max_speed_v_m_s"), n)
-        px4 = mission_items(tr, autopilot="px4", takeoff_alt_m=takeoff_alt_m, end=end,
-                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
-        apm = mission_items(tr, autopilot="ardupilot", takeoff_alt_m=takeoff_alt_m, end=end,
-                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v)
+        # a retimed plan's missions encode its waypoints (the track is the flight as flown)
+        mtr = result.mission_track(n)
+        timing = result.retimed[n] if result.retimed else None
+        px4 = mission_items(mtr, autopilot="px4", takeoff_alt_m=takeoff_alt_m, end=end,
+                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v, timing=timing)
+        apm = mission_items(mtr, autopilot="ardupilot", takeoff_alt_m=takeoff_alt_m, end=end,
+                            max_speed_h_m_s=vmax_h, max_speed_v_m_s=vmax_v, timing=timing)
         lat, lon, alt = tr.geodetic()
         home = (float(lat[0]), float(lon[0]), float(alt[0]))
         written.append(write_atomic(out / f"{tr.name}.trajectory.csv", track_csv_text(tr)))
@@ -173,7 +177,7 @@ def _read_csv(path: Path, name: str, origin: GeodeticOrigin) -> Trajectory:
         raise InputError(e.problem, path=path) from None
 
 
-def _need(d: dict, key: str, kind, path: Path, where: str):
+def _need(d: Any, key: str, kind: type | tuple[type, ...], path: Path, where: str) -> Any:
     if not isinstance(d, dict) or key not in d or not isinstance(d[key], kind):
         raise InputError(f"{where}{key!r} is missing or not a {getattr(kind, '__name__', kind)}",
                          path=path)
