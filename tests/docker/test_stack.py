@@ -35,10 +35,10 @@ FLOW_TIMEOUT_S = 420.0
 #: vertically, in one of three runs).
 PLAN_MARGIN_ARGS = (f"--separation-h-m {DEFAULT_SEPARATION.h_m + 1.0:g} "
                     f"--separation-v-m {DEFAULT_SEPARATION.v_m + 0.5:g}")
-#: The uploaded missions are flown. (`--follow trajectory` through MAVSDK sent the plan's
-#: geodetic position as NED metres when these tests were written: the vehicles went down onto
+#: More `gcs fly` options: none, the default way of following the plan is tested. (Its first
+#: version through MAVSDK sent geodetic numbers as NED metres: the vehicles went down onto
 #: their pads at the common start while gcs reported the plan flown; the truth test saw it.)
-FLY_ARGS = "--follow mission"
+FLY_ARGS = ""
 
 
 @dataclass
@@ -90,16 +90,17 @@ def flown(project: Compose, tmp_path_factory) -> Run:
 
 @pytest.fixture(scope="module")
 def killed(project: Compose, flown: Run, tmp_path_factory):
-    """The plan flown again; vehicle-2's container is killed once it flies its mission."""
+    """The plan flown again; vehicle-2's container is killed once it flies its plan."""
     _up(project, GCS_FLOW="fly")
 
     def in_mission():
         last = project.exec_text("gcs", "tail", "-n", "1", "/data/truth/vehicle-2.truth.csv")
         f = last.strip().split(",")
-        # mode and in_air columns; in the air, so not the last line of the previous run
-        return len(f) == 13 and f[10] == "AUTO.MISSION" and f[12] == "1"
+        # Following setpoints or flying the mission (mode column), in the air (so not the
+        # last line of the previous run).
+        return len(f) == 13 and f[10] in ("OFFBOARD", "AUTO.MISSION") and f[12] == "1"
 
-    poll(in_mission, timeout_s=120, what="vehicle 2 flying its mission")
+    poll(in_mission, timeout_s=120, what="vehicle 2 flying its plan")
     time.sleep(2.0)  # mid-flight, not at the first waypoint
     t_kill = time.time()  # before the kill: the measured delay is an upper bound
     _run(["docker", "kill", project.container("vehicle-2")])
