@@ -25,9 +25,9 @@ from tests.docker.compose import Compose, _run, parse_docker_time, poll
 
 pytestmark = [pytest.mark.docker, pytest.mark.slow]
 
-SPEEDUP = 4.0
+SPEEDUP = 2.0
 VEHICLES = ("vehicle-1", "vehicle-2")
-FLOW_TIMEOUT_S = 240.0
+FLOW_TIMEOUT_S = 420.0
 #: The plan's protected cylinder is 1 m wider and 0.5 m taller than the separation the truth
 #: must keep (the shared default): sped-up vehicles under MAVSDK control hold their plans only
 #: to about a metre, and the planner resolves conflicts with the smallest detour that clears its
@@ -35,10 +35,10 @@ FLOW_TIMEOUT_S = 240.0
 #: vertically, in one of three runs).
 PLAN_MARGIN_ARGS = (f"--separation-h-m {DEFAULT_SEPARATION.h_m + 1.0:g} "
                     f"--separation-v-m {DEFAULT_SEPARATION.v_m + 0.5:g}")
-#: The uploaded missions are flown. (`--follow trajectory` through MAVSDK sent the plan's
-#: geodetic position as NED metres when these tests were written: the vehicles went down onto
+#: More `gcs fly` options: none, the default way of following the plan is tested. (Its first
+#: version through MAVSDK sent geodetic numbers as NED metres: the vehicles went down onto
 #: their pads at the common start while gcs reported the plan flown; the truth test saw it.)
-FLY_ARGS = "--follow mission"
+FLY_ARGS = ""
 
 
 @dataclass
@@ -90,16 +90,17 @@ def flown(project: Compose, tmp_path_factory) -> Run:
 
 @pytest.fixture(scope="module")
 def killed(project: Compose, flown: Run, tmp_path_factory):
-    """The plan flown again; vehicle-2's container is killed once it flies its mission."""
+    """The plan flown again; vehicle-2's container is killed once it flies its plan."""
     _up(project, GCS_FLOW="fly")
 
     def in_mission():
         last = project.exec_text("gcs", "tail", "-n", "1", "/data/truth/vehicle-2.truth.csv")
         f = last.strip().split(",")
-        # mode and in_air columns; in the air, so not the last line of the previous run
-        return len(f) == 13 and f[10] == "AUTO.MISSION" and f[12] == "1"
+        # Following setpoints or flying the mission (mode column), in the air (so not the
+        # last line of the previous run).
+        return len(f) == 13 and f[10] in ("OFFBOARD", "AUTO.MISSION") and f[12] == "1"
 
-    poll(in_mission, timeout_s=120, what="vehicle 2 flying its mission")
+    poll(in_mission, timeout_s=120, what="vehicle 2 flying its plan")
     time.sleep(2.0)  # mid-flight, not at the first waypoint
     t_kill = time.time()  # before the kill: the measured delay is an upper bound
     _run(["docker", "kill", project.container("vehicle-2")])
@@ -215,6 +216,9 @@ def test_separation_is_kept_in_the_simulators_truth(flown: Run):
     (pair,) = report["pairs_telemetry"]
     d3 = np.linalg.norm(d, axis=1)[both]
     assert abs(d3.min() - pair["min_distance_m"]) < 3.0, (d3.min(), pair)
+    k = np.argmin(np.maximum(dh / h_m, dz / v_m))
+    print(f"truth: closest approach {d3.min():.2f} m (telemetry {pair['min_distance_m']} m); "
+          f"least separation {dh[k]:.2f} m horizontally, {dz[k]:.2f} m vertically")
 
 
 def test_killed_vehicle_container_is_link_loss_within_3_s_and_handled(killed):
@@ -223,6 +227,7 @@ def test_killed_vehicle_container_is_link_loss_within_3_s_and_handled(killed):
     assert lost, "gcs never reported the link to v2 lost"
     delay_s = lost[0] - t_kill
     assert 0.0 <= delay_s <= 3.0, f"link loss seen {delay_s:.2f} s after the kill"
+    print(f"link loss seen {delay_s:.2f} s after the kill; gcs ended {gcs_wall_s:.1f} s after it")
     text = "\n".join(line for _, line in run.logs["gcs"])
     assert "Traceback" not in text, text[-3000:]
     # Handled: gcs finished by itself, saying the flight is not complete, wrote its report,
