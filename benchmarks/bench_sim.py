@@ -128,7 +128,8 @@ async def virtual_fleet(count: int, sim_s: float) -> float:
                 for x in links:  # a 10 Hz setpoint stream north at 3 m/s
                     t = fleet.sim_time_s() - t0
                     lat, lon, alt = x.state.home or (0.0, 0.0, 0.0)
-                    await x.send_setpoint((lat + 3e-5 * t / 3.3, lon, alt + 5.0), (3.0, 0, 0))
+                    north_deg = 3.0 * t / 111_195.0  # metres north as degrees of latitude
+                    await x.send_setpoint((lat + north_deg, lon, alt + 5.0), (3.0, 0, 0))
                 await asyncio.sleep(0.1)
             wall = time.perf_counter() - wall0
             for r in runs:
