@@ -134,7 +134,15 @@ def plan_dir(tmp_path):
     return tmp_path / "out", res
 
 
-def test_exported_files_load_in_mavsdk_and_pymavlink(plan_dir, mavsdk_importer):
+def test_exported_files_load_in_mavsdk_and_pymavlink(plan_dir, mavsdk_importer, monkeypatch):
+    # mavwp builds its messages for MAVLink 2 when MAVLINK20 is set *now*, from the dialect
+    # mavutil loaded when it was imported: keep the two in step whatever set the variable since.
+    from pymavlink import mavutil
+
+    if mavutil.mavlink.WIRE_PROTOCOL_VERSION == "2.0":
+        monkeypatch.setenv("MAVLINK20", "1")
+    else:
+        monkeypatch.delenv("MAVLINK20", raising=False)
     out, res = plan_dir
     for tr in res.tracks:
         px4 = mission_items(tr, autopilot="px4")
