@@ -93,6 +93,7 @@ class Choice:
     added_distance_m: float = 0.0
     cost: float = 0.0
     tried: int = 0
+    margin_dropped: bool = False
 
     def to_dict(self, names: Sequence[str]) -> dict:
         return {"kind": self.kind, "avoids": [names[k] for k in self.against],
@@ -100,7 +101,7 @@ class Choice:
                 "lateral_m": round(self.lateral_m, 3), "speed_factor": round(self.speed_factor, 3),
                 "hover_s": round(self.hover_s, 3), "added_time_s": round(self.added_time_s, 3),
                 "added_distance_m": round(self.added_distance_m, 3),
-                "candidates_tried": self.tried}
+                "candidates_tried": self.tried, "margin_dropped": self.margin_dropped}
 
 
 def path_length_m(tr: Trajectory) -> float:
@@ -481,6 +482,7 @@ def plan_prioritised(
     max_delay_s: float = 900.0,
     ignore: set | None = None,
     base: Sequence[Retimed] | None = None,
+    fallback: tuple[float, float] | None = None,
 ) -> Prioritised:
     """Plan every vehicle against the fixed trajectories of those before it in ``order``.
 
@@ -504,6 +506,9 @@ def plan_prioritised(
         Pairs (``i < j``) not to deconflict (unresolvable ones planned anyway).
     base : sequence of Retimed, optional
         The retimed inputs, if already computed.
+    fallback : (float, float), optional
+        The exact cylinder (H, V): a vehicle for which nothing clears the margins is planned
+        against it instead (``Choice.margin_dropped``).
     """
     if method not in ("full", "delay"):
         raise ValueError(f"method must be 'full' or 'delay', got {method!r}")
@@ -514,6 +519,10 @@ def plan_prioritised(
     t_hi = max(r.flown.end_s for r in base) + max_delay_s + 60.0
     fixed = _Fixed(separation_h_m + 1.0, separation_v_m + 1.0, t_lo, t_hi, n)
     search = _Search(fixed, separation_h_m, separation_v_m, tolerance_s, ignore or set())
+    searches = [search]
+    if fallback is not None:
+        searches.append(_Search(fixed, fallback[0], fallback[1], tolerance_s,
+                                ignore or set()))
     out: list[Retimed | None] = [None] * n
     choices: list[Choice | None] = [None] * n
     layer_m = separation_v_m + BUFFER_M
@@ -530,98 +539,110 @@ def plan_prioritised(
         against = q0.partners
         tried = 1
         best: tuple[float, Retimed, Choice] | None = None
+        # the margins first; when nothing keeps them, the exact cylinder (a warning says so)
+        for srch in searches:
+            if srch is not search:
+                q0 = srch.clear(g, b.flown)
+                tried += 1
+                if not q0.bad.any():
+                    best = (0.0, b, Choice(g, "none", against, margin_dropped=True))
+                    break
 
-        def cost_of(r: Retimed, delay: float = 0.0, e0=end0, l0=len0, vr=v_ref):
-            added_t = r.flown.end_s + delay - e0
-            added_d = max(path_length_m(r.flown) - l0, 0.0)
-            return added_t + added_d / vr, added_t, added_d
+            def cost_of(r: Retimed, delay: float = 0.0, e0=end0, l0=len0, vr=v_ref):
+                added_t = r.flown.end_s + delay - e0
+                added_d = max(path_length_m(r.flown) - l0, 0.0)
+                return added_t + added_d / vr, added_t, added_d
 
-        layers: dict[float, Retimed | None] = {}
+            layers: dict[float, Retimed | None] = {}
 
-        def layer(dz: float, wp=b.waypoints, prof=prof, layers=layers) -> Retimed | None:
-            if dz not in layers:
-                s = _shift_airborne(wp, dz, float(wp.enu_m[0, 2]) + TAKEOFF_ALT_M)
-                layers[dz] = None if s is None else retime(s, prof)
-            return layers[dz]
+            def layer(dz: float, wp=b.waypoints, prof=prof, layers=layers) -> Retimed | None:
+                if dz not in layers:
+                    s = _shift_airborne(wp, dz, float(wp.enu_m[0, 2]) + TAKEOFF_ALT_M)
+                    layers[dz] = None if s is None else retime(s, prof)
+                return layers[dz]
 
-        if method == "full":
-            wp = b.waypoints
-            # families of candidates, each in increasing cost: a family's next member is only
-            # built (and retimed) once the one before it failed
-            fams: list[list[tuple[dict, object]]] = []
-            if len(q0.partners) == 1 and q0.window is not None:
-                fams.append([({"kind": "paper"},
-                              lambda g=g, k=q0.partners[0], wp=wp, prof=prof: _paper(
-                                  g, k, wp, fixed, prof, separation_h_m, separation_v_m))])
-            for sgn in (1, -1):
-                fams.append([({"kind": "layer", "dz_m": sgn * k * layer_m},
-                              lambda dz=sgn * k * layer_m: layer(dz)) for k in (1, 2, 3)])
-            if q0.window is not None:
-                w = (q0.window[0] - tolerance_s, q0.window[1] + tolerance_s, q0.window[2])
+            if method == "full":
+                wp = b.waypoints
+                # families of candidates, each in increasing cost: a family's next member is only
+                # built (and retimed) once the one before it failed
+                fams: list[list[tuple[dict, object]]] = []
+                if len(q0.partners) == 1 and q0.window is not None:
+                    fams.append([({"kind": "paper"},
+                                  lambda g=g, k=q0.partners[0], wp=wp, prof=prof: _paper(
+                                      g, k, wp, fixed, prof, separation_h_m, separation_v_m))])
                 for sgn in (1, -1):
-                    off = sgn * (separation_h_m + BUFFER_M + prof.speed_h_m_s * tolerance_s)
-                    ramp = max(abs(off) / (0.5 * prof.speed_h_m_s), 2.0)
-                    fams.append([({"kind": "lateral", "lateral_m": off},
-                                  lambda off=off, ramp=ramp, w=w, wp=wp, prof=prof, f=b.flown:
-                                  _retimed(_lateral(wp, f, w, off, ramp), prof))])
-                fams.append([({"kind": "hover", "hover_s": hold},
-                              lambda hold=hold, w=w, wp=wp, prof=prof:
-                              _retimed(_hover_before(wp, w[0], hold), prof))
-                             for hold in (2.0, 4.0, 8.0)])
-            fams.append([({"kind": "speed", "speed_factor": f},
-                          lambda f=f, wp=wp, prof=prof: retime(_slower(wp, f), prof))
-                         for f in (1.25, 1.6)])
-            heap: list = []
+                    fams.append([({"kind": "layer", "dz_m": sgn * k * layer_m},
+                                  lambda dz=sgn * k * layer_m: layer(dz)) for k in (1, 2, 3)])
+                if q0.window is not None:
+                    w = (q0.window[0] - tolerance_s, q0.window[1] + tolerance_s, q0.window[2])
+                    for sgn in (1, -1):
+                        off = sgn * (separation_h_m + BUFFER_M + prof.speed_h_m_s * tolerance_s)
+                        ramp = max(abs(off) / (0.5 * prof.speed_h_m_s), 2.0)
+                        fams.append([({"kind": "lateral", "lateral_m": off},
+                                      lambda off=off, ramp=ramp, w=w, wp=wp, prof=prof, f=b.flown:
+                                      _retimed(_lateral(wp, f, w, off, ramp), prof))])
+                    fams.append([({"kind": "hover", "hover_s": hold},
+                                  lambda hold=hold, w=w, wp=wp, prof=prof:
+                                  _retimed(_hover_before(wp, w[0], hold), prof))
+                                 for hold in (2.0, 4.0, 8.0)])
+                fams.append([({"kind": "speed", "speed_factor": f},
+                              lambda f=f, wp=wp, prof=prof: retime(_slower(wp, f), prof))
+                             for f in (1.25, 1.6)])
+                heap: list = []
 
-            def push(fi: int, mi: int, heap=heap, fams=fams, cost_of=cost_of) -> None:
-                while mi < len(fams[fi]):
-                    info, build = fams[fi][mi]
-                    r = build()
-                    if r is not None:
-                        heapq.heappush(heap, (cost_of(r)[0], fi, mi, r, info))
-                        return
-                    mi += 1
+                def push(fi: int, mi: int, heap=heap, fams=fams, cost_of=cost_of) -> None:
+                    while mi < len(fams[fi]):
+                        info, build = fams[fi][mi]
+                        r = build()
+                        if r is not None:
+                            heapq.heappush(heap, (cost_of(r)[0], fi, mi, r, info))
+                            return
+                        mi += 1
 
-            for fi in range(len(fams)):
-                push(fi, 0)
-            while heap:
-                cost, fi, mi, r, info = heapq.heappop(heap)
-                if best is not None and cost >= best[0]:
-                    break
-                tried += 1
-                if not search.clear(g, r.flown).bad.any():
-                    _, at, ad = cost_of(r)
-                    best = (cost, r, Choice(g, against=against, added_time_s=at,
-                                            added_distance_m=ad, cost=cost, **info))
-                    break
-                push(fi, mi + 1)
-        limit = max_delay_s if best is None else min(max_delay_s, best[0] - 1e-6)
-        # (no delay on the grid is cheaper than a manoeuvre costing less than one step)
-        d = search.first_delay(g, b.flown, limit) if limit >= DELAY_STEP_S else None
-        tried += 1
-        if d is not None and (best is None or d < best[0]):
-            r = _delayed(b, d)
-            best = (d, r, Choice(g, "delay", against, delay_s=d, added_time_s=d, cost=d))
-        if method == "full":
-            for k in (1, -1, 2, -2):
-                r0 = layer(k * layer_m)
-                if r0 is None:
-                    continue
-                c0 = cost_of(r0)[0]
-                if best is not None and c0 >= best[0]:
-                    continue
-                limit = max_delay_s if best is None else min(max_delay_s,
-                                                             best[0] - c0 - 1e-6)
-                if limit < DELAY_STEP_S:
-                    continue
-                d = search.first_delay(g, r0.flown, limit)
-                tried += 1
-                if d is not None and (best is None or c0 + d < best[0]):
-                    r = _delayed(r0, d)
-                    cost, at, ad = cost_of(r0, d)
-                    best = (cost, r, Choice(g, "layer+delay", against, delay_s=d,
-                                            dz_m=k * layer_m, added_time_s=at,
-                                            added_distance_m=ad, cost=cost))
+                for fi in range(len(fams)):
+                    push(fi, 0)
+                while heap:
+                    cost, fi, mi, r, info = heapq.heappop(heap)
+                    if best is not None and cost >= best[0]:
+                        break
+                    tried += 1
+                    if not srch.clear(g, r.flown).bad.any():
+                        _, at, ad = cost_of(r)
+                        best = (cost, r, Choice(g, against=against, added_time_s=at,
+                                                added_distance_m=ad, cost=cost, **info))
+                        break
+                    push(fi, mi + 1)
+            limit = max_delay_s if best is None else min(max_delay_s, best[0] - 1e-6)
+            # (no delay on the grid is cheaper than a manoeuvre costing less than one step)
+            d = srch.first_delay(g, b.flown, limit) if limit >= DELAY_STEP_S else None
+            tried += 1
+            if d is not None and (best is None or d < best[0]):
+                r = _delayed(b, d)
+                best = (d, r, Choice(g, "delay", against, delay_s=d, added_time_s=d, cost=d))
+            if method == "full":
+                for k in (1, -1, 2, -2):
+                    r0 = layer(k * layer_m)
+                    if r0 is None:
+                        continue
+                    c0 = cost_of(r0)[0]
+                    if best is not None and c0 >= best[0]:
+                        continue
+                    limit = max_delay_s if best is None else min(max_delay_s,
+                                                                 best[0] - c0 - 1e-6)
+                    if limit < DELAY_STEP_S:
+                        continue
+                    d = srch.first_delay(g, r0.flown, limit)
+                    tried += 1
+                    if d is not None and (best is None or c0 + d < best[0]):
+                        r = _delayed(r0, d)
+                        cost, at, ad = cost_of(r0, d)
+                        best = (cost, r, Choice(g, "layer+delay", against, delay_s=d,
+                                                dz_m=k * layer_m, added_time_s=at,
+                                                added_distance_m=ad, cost=cost))
+            if best is not None:
+                if srch is not search:
+                    best = (best[0], best[1], dataclasses.replace(best[2], margin_dropped=True))
+                break
         if best is None:
             out[g], choices[g] = b, Choice(g, "unresolved", against, tried=tried)
             fixed.add(g, b.flown)
@@ -809,7 +830,12 @@ def plan_dense(
                             f"{r.stretch_s:.1f} s longer")
     res = plan_prioritised(tracks, profs, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
                            tolerance_s=float(timing_tolerance_s), order=order, method=method,
-                           max_delay_s=max_delay_s, ignore=ignore, base=base)
+                           max_delay_s=max_delay_s, ignore=ignore, base=base, fallback=(h, v))
+    for c in res.choices:
+        if c.margin_dropped:
+            warnings.append(f"{names[c.vehicle]}: no manoeuvre keeps the margins against "
+                            f"{', '.join(names[k] for k in c.against)}: planned against the "
+                            "protected cylinder itself")
     flown0 = [r.flown for r in base]
     flown = [r.flown for r in res.retimed]
     if near_m is None:
