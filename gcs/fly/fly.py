@@ -101,6 +101,9 @@ class FlyOptions:
     max_start_offset_m : float
         Refuse to fly when a vehicle stands further than this from its plan's first point,
         metres (the takeoff is over where it stands).
+    goto_start : bool
+        Take vehicles from where they stand to their plans' first points first (on separate
+        altitude layers), instead of refusing vehicles away from them.
     use_intent : bool
         Give the monitor the plans' intent (see :mod:`gcs.fly.intent`) with the conformance
         bounds ``intent_cross_track_m`` (m), ``intent_timing_s`` (s) and ``intent_margin``.
@@ -126,6 +129,7 @@ class FlyOptions:
     intent_cross_track_m: float = 2.0
     intent_timing_s: float = 1.5
     intent_margin: float = 1.2
+    goto_start: bool = False
 
     def __post_init__(self) -> None:
         if self.follow not in FOLLOW_MODES:
@@ -337,6 +341,8 @@ class Flight:
         await self.ready()
         try:
             await self.takeoff()
+            if self.opt.goto_start:
+                await self.goto_start()
             await self.start()
             await self.fly()
         except GcsError as e:
@@ -351,11 +357,17 @@ class Flight:
                                   timeout_s=self.opt.ready_timeout_s)
         for k, link in enumerate(self.links):
             off_m = float(np.hypot(*(self.position(k)[:2] - self.plans[k].enu_m[0][:2])))
+            if self.opt.goto_start:
+                if off_m > self.opt.max_start_offset_m and not link.supports_setpoints:
+                    raise VehicleError(link.name, f"stands {off_m:.0f} m from the start of its "
+                                                  "plan and cannot follow setpoints to go there")
+                continue
             if off_m > self.opt.max_start_offset_m:
                 raise VehicleError(
                     link.name, f"stands {off_m:.0f} m from the start of its plan (limit "
                                f"{self.opt.max_start_offset_m:g} m): wrong vehicle order or "
-                               "plan? (vehicle k flies plan vehicle k)")
+                               "plan? (vehicle k flies plan vehicle k; --goto-start takes "
+                               "vehicles there)")
 
     async def upload(self) -> None:
         """Encode, quantise, upload and verify every vehicle's mission."""
@@ -400,19 +412,100 @@ class Flight:
         """Arm and take off every vehicle; wait until all are airborne at takeoff height."""
         self.say("arming and taking off")
 
+        alts = self._layers() if self.opt.goto_start else self.takeoff_alt_m
+
         async def up(link: VehicleLink) -> None:
             k = self.links.index(link)
             await link.arm()
-            await link.takeoff(self.takeoff_alt_m[k])
+            await link.takeoff(alts[k])
 
         await each(self.links, up)
         await self.fleet.wait_for(
-            lambda: all(self._airborne(k) for k in range(len(self.links))),
+            lambda: all(is_airborne(x.state.in_air, x.state.rel_alt_m, alts[k])
+                        for k, x in enumerate(self.links)),
             what="all vehicles airborne at takeoff altitude",
             timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
         # Let the climb settle: the takeoff mode holds once at altitude.
         await self.fleet.sleep(1.0)
         self.say("all airborne: common start")
+
+    def _layers(self) -> list[float]:
+        """Transit heights above home for ``--goto-start``: one layer per vehicle, V + 1.5 m
+        apart, all above every takeoff height (so no transit crosses a climb or a descent)."""
+        step = self.V + 1.5
+        base = max(self.takeoff_alt_m) + step
+        return [base + k * step for k in range(len(self.links))]
+
+    async def goto_start(self) -> None:
+        """Take every vehicle from where it stands to its plan's first point, at takeoff height.
+
+        Routes are deconflicted by altitude layers: every vehicle has climbed to its own layer
+        (the takeoff), then all fly level in their layers to above their plans' first points,
+        then all descend there to takeoff height (the first points are where the plan starts
+        the vehicles apart). Each step waits for all, with a deadline.
+        """
+        layers = self._layers()
+        self.say("going to the start: " + ", ".join(
+            f"{x.name} at {layers[k]:.1f} m" for k, x in enumerate(self.links)))
+        home_alt = [float(p.enu_m[0][2]) for p in self.plans]
+        above = [np.array([*p.enu_m[0][:2], h + layers[k]]) for k, (p, h) in
+                 enumerate(zip(self.plans, home_alt, strict=True))]
+        pads = [np.array([*p.enu_m[0][:2], h + self.takeoff_alt_m[k]]) for k, (p, h) in
+                enumerate(zip(self.plans, home_alt, strict=True))]
+        await each(self.links, lambda x: x.configure_setpoint_loss())
+        here = [self.position(k) for k in range(len(self.links))]
+        await each(self.links, lambda x: x.start_setpoints(
+            self._geo(here[self.links.index(x)]), (0.0, 0.0, 0.0)))
+        arrived: list[set[int]] = [set(), set()]
+        failed = asyncio.Event()
+
+        async def route(x: VehicleLink) -> None:
+            k = self.links.index(x)
+            try:
+                for phase, target in enumerate((above[k], pads[k])):
+                    await self._move(k, target)
+                    arrived[phase].add(k)
+                    # Wait for the others there, still sending setpoints (offboard / GUIDED
+                    # would time out otherwise); a vehicle that failed ends the wait.
+                    while len(arrived[phase]) < len(self.links) and not failed.is_set():
+                        await x.send_setpoint(self._geo(target), (0.0, 0.0, 0.0))
+                        await self.fleet.sleep(max(0.1, self.fleet.time_scale
+                                                   / SETPOINT_MAX_WALL_HZ))
+                    if failed.is_set():
+                        return
+            except BaseException:
+                failed.set()
+                raise
+
+        await each(self.links, route)
+        self.say("all at their start points")
+
+    def _geo(self, enu: np.ndarray) -> tuple[float, float, float]:
+        lat, lon, alt = enu_to_geodetic(np.asarray(enu, float), self.origin)
+        return float(lat), float(lon), float(alt)
+
+    async def _move(self, k: int, target: np.ndarray, *, speed_m_s: float = 3.0,
+                    within_m: float = 1.0) -> None:
+        """Fly vehicle ``k`` in a straight line to ``target`` (ENU) with setpoints."""
+        link = self.links[k]
+        start = self.position(k)
+        dist = float(np.linalg.norm(target - start))
+        dur_s = max(dist / speed_m_s, 0.1)
+        vel = (target - start) / dur_s
+        t0 = self.fleet.now_s()
+        deadline_s = dur_s + 60.0
+        while True:
+            t = self.fleet.now_s() - t0
+            if t > deadline_s:
+                raise VehicleTimeout(link.name, f"did not reach its start point within "
+                                                f"{deadline_s:.0f} s")
+            f = min(t / dur_s, 1.0)
+            sp = start + f * (target - start)
+            v = vel if f < 1.0 else np.zeros(3)
+            await link.send_setpoint(self._geo(sp), (float(v[1]), float(v[0]), float(-v[2])))
+            if f >= 1.0 and float(np.linalg.norm(self.position(k) - target)) < within_m:
+                return
+            await self.fleet.sleep(max(0.1, self.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
 
     async def start(self) -> None:
         """t = 0 of the shared clock: setpoints or missions start together."""

@@ -40,9 +40,10 @@ def _bundle(tracks):
                            separation_h_m=H, separation_v_m=V)
 
 
-def _fly(bundle, options=None, *, autopilot="px4", during=None, wrap=None, **link_kw):
+def _fly(bundle, options=None, *, autopilot="px4", during=None, wrap=None, homes=None,
+         **link_kw):
     async def main():
-        links = sim_links(homes_of(bundle), autopilot, **link_kw)
+        links = sim_links(homes or homes_of(bundle), autopilot, **link_kw)
         used = [wrap(k, x) for k, x in enumerate(links)] if wrap else links
         async with LinkFleet(used) as fleet:
             coro = fly_plan(fleet, bundle, options or FlyOptions(),
@@ -206,3 +207,39 @@ def test_head_on_conflict_is_resolved_without_livelock(follow):
     assert len(actions) < 20  # no cascade of holds
     assert _truth_pair(result)["min_normalised_separation"] >= 1.0
     assert result.completed and all(v.finished for v in result.vehicles)
+
+
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+def test_goto_start_brings_vehicles_from_where_they_landed(follow):
+    from gcs.core.trajectory import enu_to_geodetic
+
+    # After a recording the vehicles stand 60 m from their plans' starts, on each other's
+    # routes there: --goto-start takes them over on separate layers, then the plan is flown.
+    stands = [np.array([40.0, 40.0, 0.0]), np.array([40.0, 30.0, 0.0])]
+    homes = [tuple(float(v) for v in enu_to_geodetic(p, ORIGIN)) for p in stands]
+    closest = []
+
+    async def watch(links, fleet, task):
+        while not task.done():
+            p = np.array([x.true_enu(ORIGIN) for x in links])
+            if all(x.ap.in_air for x in links):
+                d = p[1] - p[0]
+                closest.append(max(np.hypot(d[0], d[1]) / H, abs(d[2]) / V))
+            await fleet.sleep(0.1)
+
+    result = _fly(_bundle(_crossing(alt_b=8.0)), FlyOptions(follow=follow, goto_start=True),
+                  homes=homes, during=watch)
+    assert result.completed and result.exit_code == 0
+    assert min(closest) >= 1.0  # transit included
+    for v in result.vehicles:
+        assert np.median(np.abs(_errors(v))) < 1.5
+
+
+def test_far_from_start_without_goto_start_is_refused():
+    from gcs.core.trajectory import enu_to_geodetic
+    from gcs.errors import VehicleError
+
+    homes = [tuple(float(v) for v in enu_to_geodetic(np.array([60.0, 60.0 + 10 * k, 0]),
+                                                     ORIGIN)) for k in range(2)]
+    with pytest.raises(VehicleError, match="--goto-start"):
+        _fly(_bundle(_crossing()), homes=homes)

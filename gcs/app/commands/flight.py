@@ -140,6 +140,9 @@ def _add_fly_options(p: argparse.ArgumentParser) -> None:
                    help="correct speed when behind/ahead of the plan by more than this, s")
     p.add_argument("--no-timing-correction", action="store_true",
                    help="report timing errors but send no speed commands")
+    p.add_argument("--goto-start", action="store_true",
+                   help="first take the vehicles from where they stand to their plans' first "
+                        "points, each on its own altitude layer (after recording a flight)")
     p.add_argument("--max-start-offset-m", type=float, default=25.0,
                    help="refuse to fly when a vehicle stands further than this from its plan's "
                         "first point, m")
@@ -160,7 +163,7 @@ def _fly_options(args: argparse.Namespace, bundle: PlanBundle) -> FlyOptions:
                       actions=actions,
                       thresholds=th, correct_timing=not args.no_timing_correction,
                       speed_policy=SpeedPolicy(threshold_s=args.timing_threshold_s),
-                      max_start_offset_m=args.max_start_offset_m)
+                      max_start_offset_m=args.max_start_offset_m, goto_start=args.goto_start)
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
