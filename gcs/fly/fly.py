@@ -3,8 +3,9 @@
 :class:`Flight` does it, one method per phase:
 
 1. :meth:`Flight.check`: every vehicle has a position and stands at its plan's first point.
-2. :meth:`Flight.upload`: each vehicle's mission, quantised to what its autopilot stores, is
-   uploaded and read back exactly (it is the fallback in trajectory mode).
+2. :meth:`Flight.prepare` + :meth:`Flight.upload`: each vehicle's mission is encoded, uploaded
+   and read back exactly as its autopilot keeps it (it is the fallback in trajectory mode);
+   with ``goto_start`` the upload waits until the vehicles are at their start points.
 3. :meth:`Flight.ready`: wait, with progress and a deadline, until every vehicle is armable.
 4. :meth:`Flight.takeoff`: arm and take off all over their first points; wait until airborne.
 5. :meth:`Flight.start`: one common instant becomes t = 0 of the plan's shared clock.
@@ -337,12 +338,17 @@ class Flight:
     async def run(self) -> FlightResult:
         """All phases in order; returns the result (a failure in the air raises FlightAborted)."""
         await self.check()
-        await self.upload()
+        self.prepare()
+        if not self.opt.goto_start:
+            await self.upload()
         await self.ready()
         try:
             await self.takeoff()
             if self.opt.goto_start:
+                # Uploaded once there: PX4 refuses to arm with a mission whose takeoff is
+                # far from where it stands (seen on PX4 SIH after a recorded flight).
                 await self.goto_start()
+                await self.upload()
             await self.start()
             await self.fly()
         except GcsError as e:
@@ -369,14 +375,17 @@ class Flight:
                                "plan? (vehicle k flies plan vehicle k; --goto-start takes "
                                "vehicles there)")
 
-    async def upload(self) -> None:
-        """Encode, quantise, upload and verify every vehicle's mission."""
+    def prepare(self) -> None:
+        """Encode every vehicle's mission (and so its takeoff height)."""
         for link, pv in zip(self.links, self.planned, strict=True):
             m = mission_items(pv.track, autopilot=link.autopilot.name,
                               takeoff_alt_m=self.opt.takeoff_alt_m, end=self.opt.end)
             self.missions.append(m)
             self.items.append(to_link_items(m, link.autopilot))
         self.takeoff_alt_m = [float(m.items[m.takeoff_seq].z) for m in self.missions]
+
+    async def upload(self) -> None:
+        """Upload and verify every vehicle's mission (what each autopilot keeps, exactly)."""
         self.say(f"uploading {len(self.links)} missions")
         await upload_all(self.links, self.items, concurrency=self.opt.upload_concurrency,
                          progress=self.say)
