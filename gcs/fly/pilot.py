@@ -122,14 +122,15 @@ async def fly_route(
     rng = rng or np.random.default_rng(0)
     route = np.asarray(route_enu_m, dtype=float).reshape(-1, 3)
     st = link.state
-    if not math.isfinite(st.lat_deg):
-        raise InputError(f"vehicle {link.name}: no position yet, cannot fly a route")
-    origin = GeodeticOrigin(st.lat_deg, st.lon_deg, st.alt_amsl_m)
     dt = 1.0 / rate_hz
     alt0 = takeoff_alt_m if takeoff_alt_m is not None else max(2.0, float(route[0, 2]))
 
     try:
         async with asyncio.timeout(timeout_s):
+            # ArduCopter needs ~40 s after boot for a position and its pre-arm checks.
+            while not (st.has_position and st.health_ok):
+                await sleep(0.2)
+            origin = GeodeticOrigin(st.lat_deg, st.lon_deg, st.alt_amsl_m)
             await _fly(link, route, sleep=sleep, style=style, rng=rng, alt0=alt0, dt=dt,
                        origin=origin, rate_hz=rate_hz, land=land)
     except TimeoutError:
