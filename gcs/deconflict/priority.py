@@ -241,8 +241,8 @@ class _Fixed:
             inside = (idx >= 0) & (idx < self.lo.shape[1])
             if not inside.any():
                 continue
-            flo = self.lo[cand][:, idx[inside]]
-            fhi = self.hi[cand][:, idx[inside]]
+            sl = (cand[:, None], idx[inside][None, :])
+            flo, fhi = self.lo[sl], self.hi[sl]
             ov = ((flo <= qhi[inside][None] + self.grow)
                   & (fhi >= qlo[inside][None] - self.grow)).all(axis=2)
             near[:, col] = ov.any(axis=1)
@@ -274,6 +274,26 @@ class _Query:
     partners: tuple[int, ...]
     window: tuple[float, float, float] | None  # start, end, time of closest approach (offset 0)
     partner0: int | None
+
+
+def _pair_windows(packed: _Packed, whole: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair's time window clipped to the packed span; the whole span where it is asked
+    for or where the clipped window is empty (all tracks hold their ends outside the span)."""
+    lo = np.clip(t_lo, packed.t0, packed.t1)
+    hi = np.clip(t_hi, packed.t0, packed.t1)
+    full = whole | (hi <= lo)
+    return np.where(full, packed.t0, lo), np.where(full, packed.t1, hi)
+
+
+def _inside(packed: _Packed, k: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """First index and count of the breakpoints of tracks ``k`` within ``[t_lo, t_hi]``
+    (the windows lie inside the packed span, so each search stays in its track's band)."""
+    base = k * packed.band - packed.t0
+    first = np.searchsorted(packed.key, t_lo + base, side="left")
+    stop = np.searchsorted(packed.key, t_hi + base, side="right")
+    return first, stop - first
 
 
 class _Search:
@@ -315,10 +335,12 @@ class _Search:
         ia, ja, ca = kk.ravel()[keep_pair], k_n + cc.ravel()[keep_pair], cc.ravel()[keep_pair]
         if ia.size == 0:
             return _Query(bad, sure, (), None, None)
-        _, _, _, ipid, ta, tb, dp, dv = _intervals(
-            packed, ia, ja, packed.off[ia], packed.n[ia], packed.off[ja], packed.n[ja],
-            np.where(whole[ca], packed.t0, np.maximum(t_lo[ca], packed.t0)),
-            np.where(whole[ca], packed.t1, np.minimum(t_hi[ca], packed.t1)))
+        w_lo, w_hi = _pair_windows(packed, whole[ca], t_lo[ca], t_hi[ca])
+        # only the breakpoints inside each pair's window (its ends are added as breakpoints):
+        # outside it the boxes keep the pair apart
+        fi, ci = _inside(packed, ia, w_lo, w_hi)
+        fj, cj = _inside(packed, ja, w_lo, w_hi)
+        _, _, _, ipid, ta, tb, dp, dv = _intervals(packed, ia, ja, fi, ci, fj, cj, w_lo, w_hi)
         t_in, t_out = cylinder_window(dp, dv, self.h + gh, self.v + gv, 0.0, tb - ta)
         hit = t_in < t_out
         if not hit.any():

@@ -115,3 +115,34 @@ def test_random_dense_scenes_end_verified(seed, n, tol):
     res = plan_dense(tracks, timing_tolerance_s=tol)
     assert res.conflict_free  # pads and landing spots apart: a verified plan always exists
     _verify(res, tol=tol)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.integers(4, 9))
+def test_windowed_query_finds_what_the_whole_span_finds(seed, n):
+    """A conflict query evaluates each (offset, fixed) pair only inside the time window its
+    boxes allow: on random scenes it flags exactly the offsets the whole-span check flags."""
+    from gcs.deconflict import priority
+    from gcs.deconflict.retime import retime
+
+    rng = np.random.default_rng(seed)
+    flown = [retime(tr, PX4).flown for tr in _ring(n, radius=30.0, jitter=4.0, rng=rng)]
+    fixed = priority._Fixed(8.0, 4.0, -10.0, 200.0, n)
+    for k, tr in enumerate(flown[:-1]):
+        fixed.add(k, tr.shifted(float(rng.uniform(0, 6))))
+    srch = priority._Search(fixed, 7.0, 3.0, 1.0, set())
+    offsets = np.arange(-1.0, 12.0, 0.25)
+    windowed = srch.query(n - 1, flown[-1], offsets, 0.125)
+
+    def whole_span(packed, k, t_lo, t_hi):
+        return packed.off[k], packed.n[k]
+
+    original = priority._inside
+    priority._inside = whole_span
+    try:
+        full = srch.query(n - 1, flown[-1], offsets, 0.125)
+    finally:
+        priority._inside = original
+    np.testing.assert_array_equal(windowed.bad, full.bad)
+    np.testing.assert_array_equal(windowed.sure, full.sure)
+    assert windowed.partners == full.partners
