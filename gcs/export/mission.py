@@ -142,7 +142,7 @@ def mission_items(
         y=_deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
     if timing is not None:
-        wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end)
+        wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end, ap.hold_resolution_s)
         return Mission(items, takeoff_seq, start_seq, wp_nodes, ())
 
     enu = np.asarray(track.enu_m)
@@ -217,7 +217,7 @@ def mission_items(
 
 
 def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: float, yaw: float,
-                 end: str) -> tuple[int, ...]:
+                 end: str, hold_resolution_s: float = 0.0) -> tuple[int, ...]:
     """Mission items for a retimed flight (see :func:`gcs.deconflict.retime.retime`).
 
     The fleet starts the mission at t = 0 with the vehicle over its pad at the takeoff
@@ -230,7 +230,10 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
       radius), preceded by a ``DO_CHANGE_SPEED`` to the leg's cruise speed as ground speed
       (path speed times the leg's horizontal share); a vertical leg has no speed item, the
       autopilot climbs or descends it at its vertical limit, as the retiming assumed;
-    - a final vertical descent to the ground is the ``NAV_LAND`` itself.
+    - a final vertical descent to the ground is the ``NAV_LAND`` itself;
+    - where the autopilot keeps holds only to ``hold_resolution_s`` (ArduPilot: whole seconds),
+      each hold is rounded to what it keeps and the next leg's speed absorbs the difference
+      (see :func:`_settle_holds`), so the later waypoints keep their planned times.
 
     Flying these items with the profile (:func:`gcs.core.motion.fly`) reproduces the retimed
     flight's arrival times. Returns the index of each waypoint's node in ``timing.waypoints``.
@@ -259,25 +262,37 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     # node when the plan does (the model flies the mission's own first leg to find it).
     top = np.array([pad[0], pad[1], pad[2] + takeoff_z])
     wait = float(flight.depart_s[k0])
-    if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
-        rest = fly(np.vstack([top, nodes[k0 + 1:]]), timing.speed_m_s[k0:],
-                   np.concatenate([[0.0], timing.hold_s[k0 + 1:]]), timing.profile,
-                   takeoff=False)
-        wait = float(flight.arrive_s[k0 + 1]) - float(rest.arrive_s[1])
-    add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
-        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
     lim_unit = np.diff(nodes, axis=0)
     lengths = np.linalg.norm(lim_unit, axis=1)
     uh = np.hypot(lim_unit[:, 0], lim_unit[:, 1]) / np.where(lengths > 0, lengths, 1.0)
+    speed = np.array(timing.speed_m_s, dtype=float)
+    hold = np.array(timing.hold_s, dtype=float)
+    if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
+        pts = np.vstack([top, nodes[k0 + 1:]])
+        holds = np.concatenate([[0.0], hold[k0 + 1:]])
+        rest = fly(pts, speed[k0:], holds, timing.profile, takeoff=False)
+        wait = max(float(flight.arrive_s[k0 + 1]) - float(rest.arrive_s[1]), 0.0)
+        if hold_resolution_s > 0:
+            holds[0] = wait
+            legs_uh = np.concatenate([[uh[k0]], uh[k0 + 1:]])
+            _settle_holds(pts, speed[k0:], holds, legs_uh, flight.arrive_s[k0:],
+                          timing.profile, hold_resolution_s)
+            wait, hold[k0 + 1:] = float(holds[0]), holds[1:]
+    elif hold_resolution_s > 0:
+        # the first leg starts where the wait is: no leg between them to absorb a rounding
+        wait = _round_to(wait, hold_resolution_s)
+        hold[k0 + 1:] = [_round_to(h, hold_resolution_s) for h in hold[k0 + 1:]]
+    add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
+        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
     last = m - 1
     lands_vertically = (m >= 2 and uh[-1] < 0.2 and nodes[-1, 2] < nodes[-2, 2])
     stop = last - 1 if (end == "land" and lands_vertically) else last
     for k in range(k0 + 1, stop + 1):
         if uh[k - 1] >= 0.2:
-            ground = max(float(timing.speed_m_s[k - 1]) * float(uh[k - 1]), MIN_SPEED_M_S)
+            ground = max(float(speed[k - 1]) * float(uh[k - 1]), MIN_SPEED_M_S)
             add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, ground, -1.0, 0.0)
         i = first_point[k]
-        add(_REL, MAV_CMD.NAV_WAYPOINT, float(timing.hold_s[k]), radius, 0.0, yaw,
+        add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]), radius, 0.0, yaw,
             _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
         wp_nodes.append(i)
     if end == "land":
@@ -285,3 +300,50 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     else:
         add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
     return tuple(wp_nodes)
+
+
+def _round_to(v: float, step: float) -> float:
+    return max(math.floor(v / step + 0.5) * step, 0.0)
+
+
+def _settle_holds(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray, uh: np.ndarray,
+                  planned_s: np.ndarray, profile, step_s: float) -> None:
+    """Round ``holds`` (in place) to multiples of ``step_s`` and retune ``speed`` (in place).
+
+    Point 0 is the start (t = 0); ``planned_s[j]`` is the planned arrival at point ``j >= 1``.
+    Walking the holds in order, each is rounded down to a multiple of ``step_s`` from what
+    makes the vehicle leave on time (given how late the model says it arrives), then the
+    speed of the leg after it is bisected so the model arrives at the next point when planned:
+    the rounding is paid by one leg, not by every later waypoint. A leg with no speed item
+    (vertical: ``uh < 0.2``) gets the nearest multiple instead and leaves the rest to the next
+    hold.
+    """
+    n = len(pts)
+
+    def arrival(j: int) -> float:
+        return float(fly(pts, speed, holds, profile, takeoff=False).arrive_s[j])
+
+    for j in range(n - 1):
+        if j > 0 and holds[j] <= 0:
+            continue
+        late = arrival(j) - float(planned_s[j]) if j > 0 else 0.0
+        want = float(holds[j]) - late
+        if uh[j] < 0.2:
+            holds[j] = _round_to(want, step_s)
+            continue
+        # rounded down: the leg after it can always slow down, not always speed up
+        holds[j] = max(math.floor(want / step_s + 1e-9) * step_s, 0.0)
+        target = float(planned_s[j + 1])
+        lo = MIN_SPEED_M_S / float(uh[j])
+        hi = 2.0 * float(speed[j])
+        speed[j] = hi
+        if arrival(j + 1) >= target:  # early stays out of reach: fly it as fast as it goes
+            continue
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            speed[j] = mid
+            if arrival(j + 1) > target:
+                lo = mid
+            else:
+                hi = mid
+        speed[j] = hi

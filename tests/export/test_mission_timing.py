@@ -1,6 +1,7 @@
 """Missions encode the retimed flight: flown with the profile, every waypoint is reached on time.
 
-Each exported mission is decoded (waypoints, speed items, hold times), flown with the kinematic
+Each exported mission is decoded as the autopilot stores it (its ``quantise``: ArduPilot keeps
+whole-second holds), flown with the kinematic
 model of the vehicle profile from where the fleet starts it (over the pad at takeoff altitude,
 t = 0), and each waypoint's modelled arrival is compared with the planned one (within 0.5 s).
 """
@@ -12,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.autopilot import MAV_CMD
+from gcs.autopilot import MAV_CMD, autopilot_for
 from gcs.core.motion import fly
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
@@ -24,11 +25,17 @@ ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 
 
-def _fly_mission(mission, track: Trajectory, profile):
-    """Arrival time (s) at every NAV_WAYPOINT and at the landing, flying the items."""
+def _stored(mission, autopilot: str):
+    """The mission's items as the autopilot keeps them (ArduPilot: whole-second holds)."""
+    ap = autopilot_for(autopilot)
+    return [ap.quantise(it) for it in mission.items]
+
+
+def _fly_mission(mission, track: Trajectory, profile, autopilot: str):
+    """Arrival time (s) at every NAV_WAYPOINT and at the landing, flying the stored items."""
     home_alt = float(track.geodetic()[2][0])
     pts, speeds, holds, pending = [], [], [], None
-    for it in mission.items[mission.start_seq:]:
+    for it in _stored(mission, autopilot)[mission.start_seq:]:
         if it.command == MAV_CMD.DO_CHANGE_SPEED:
             pending = it.param2
             continue
@@ -53,13 +60,13 @@ def _fly_mission(mission, track: Trajectory, profile):
 
 def _check(timing, autopilot):
     m = mission_items(timing.waypoints, autopilot=autopilot, timing=timing)
-    got = _fly_mission(m, timing.waypoints, timing.profile)
+    got = _fly_mission(m, timing.waypoints, timing.profile, autopilot)
     wp = timing.waypoints
     planned = [wp.t_s[i] for i in m.waypoint_points[1:]] + [timing.flight.arrive_s[-1]]
     assert got.arrive_s.size == len(planned) + 1
     np.testing.assert_allclose(got.arrive_s[1:], planned, atol=0.5)
     # the wait over the pad ends when the planned flight leaves its climb-out
-    assert got.depart_s[0] == pytest.approx(m.items[m.start_seq].param1)
+    assert got.depart_s[0] == pytest.approx(_stored(m, autopilot)[m.start_seq].param1)
 
 
 @pytest.mark.parametrize("profile", [PX4, ARDUPILOT], ids=["px4", "ardupilot"])
@@ -88,8 +95,8 @@ def test_planned_dense_ring_missions_arrive_on_time():
 @settings(max_examples=30, deadline=None)
 @given(st.lists(st.tuples(st.floats(-80, 80), st.floats(-80, 80), st.floats(6, 40),
                           st.floats(1.0, 20), st.floats(0, 6)), min_size=1, max_size=5),
-       st.sampled_from([PX4, ARDUPILOT]))
-def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
+       st.sampled_from([PX4, ARDUPILOT]), st.sampled_from(["px4", "ardupilot"]))
+def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof, autopilot):
     t, rows = 0.0, [(0.0, 0.0, 0.0, 0.0), (4.0, 0.0, 0.0, 8.0)]
     t = 4.0
     for x, y, z, dt, hover in pts:
@@ -101,4 +108,4 @@ def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
     rows.append((t + 8, pts[-1][0], pts[-1][1], 0.0))
     a = np.array(rows, float)
     tr = Trajectory(a[:, 0], a[:, 1:], ORIGIN, "v")
-    _check(retime(tr, prof), "px4")
+    _check(retime(tr, prof), autopilot)
