@@ -393,6 +393,7 @@ class Flight:
     async def ready(self) -> None:
         """Wait until every vehicle reports itself armable (position fix, home, pre-arm)."""
         loop = asyncio.get_running_loop()
+        await each(self.links, lambda x: x.prepare_to_arm())
         deadline = loop.time() + self.opt.ready_timeout_s
         last_say = -math.inf
         while True:

@@ -2,7 +2,8 @@
 
 Each endpoint is one vehicle standing on the ground near its home. The flight test builds a small
 plan around where the vehicles stand (a 15 m leg each, 3 m apart in altitude) and flies it with
-the monitor; set ``GCS_SITL_TIME_SCALE`` when the SITL runs with a speedup.
+the monitor, in both execution modes (``--goto-start``, so a second run starts from where the
+first landed); the plan clock follows the vehicles' own time, ``GCS_SITL_TIME_SCALE`` fixes it.
 """
 
 import os
@@ -17,7 +18,8 @@ from gcs.fly.fly import FlyOptions, fly_plan
 from gcs.fly.upload import to_link_items, upload_all
 
 pytestmark = pytest.mark.sitl
-SCALE = float(os.environ.get("GCS_SITL_TIME_SCALE", "1"))
+SCALE = float(os.environ["GCS_SITL_TIME_SCALE"]) if os.environ.get("GCS_SITL_TIME_SCALE") \
+    else None
 
 
 def _plan_here(fleet):
@@ -39,7 +41,7 @@ async def test_sitl_connect_identify_upload(sitl_endpoints):
         for link in fleet.links:
             assert link.autopilot.name in ("px4", "ardupilot")
             assert link.state.link_alive
-        await fleet.wait_for(lambda: all(np.isfinite(x.state.lat_deg) for x in fleet.links),
+        await fleet.wait_for(lambda: all(x.state.has_position for x in fleet.links),
                              what="positions", timeout_s=60)
         tracks = _plan_here(fleet)
         missions = [to_link_items(mission_items(tr, autopilot=link.autopilot.name))
@@ -50,16 +52,18 @@ async def test_sitl_connect_identify_upload(sitl_endpoints):
 
 @pytest.mark.skipif(not os.environ.get("GCS_SITL_FLY"),
                     reason="set GCS_SITL_FLY=1 to also fly the SITL vehicles")
-async def test_sitl_fly_small_plan(sitl_endpoints):
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+async def test_sitl_fly_small_plan(sitl_endpoints, follow):
     from types import SimpleNamespace
 
     async with Fleet(sitl_endpoints, time_scale=SCALE, discover_timeout_s=120) as fleet:
-        await fleet.wait_for(lambda: all(np.isfinite(x.state.lat_deg) for x in fleet.links),
+        await fleet.wait_for(lambda: all(x.state.has_position for x in fleet.links),
                              what="positions", timeout_s=60)
         tracks = _plan_here(fleet)
         bundle = SimpleNamespace(
             vehicles=[PlannedVehicle(t.name, t, k) for k, t in enumerate(tracks)],
             separation_h_m=5.0, separation_v_m=2.0)
-        result = await fly_plan(fleet, bundle, FlyOptions(airborne_timeout_s=120))
+        result = await fly_plan(fleet, bundle, FlyOptions(follow=follow, airborne_timeout_s=120,
+                                                          goto_start=True))
     assert result.completed
-    assert all(v.finished for v in result.vehicles)
+    assert all(v.finished and v.follow == follow for v in result.vehicles)

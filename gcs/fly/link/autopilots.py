@@ -83,6 +83,9 @@ class Autopilot:
     async def before_arm(self, link: MavsdkLink) -> None:
         """Bring the vehicle into a mode it can arm in (nothing to do on PX4)."""
 
+    async def before_ready(self, link: MavsdkLink) -> None:
+        """Leave a mode the vehicle cannot become armable in (before waiting for health)."""
+
     async def before_manual(self, link: MavsdkLink) -> None:
         """Make the vehicle accept this ground station's MANUAL_CONTROL (PX4: any GCS)."""
 
@@ -99,6 +102,13 @@ class Px4(Autopilot):
 
     def __init__(self, firmware: Firmware | None = None):
         super().__init__(firmware or PX4)
+
+    async def before_ready(self, link: MavsdkLink) -> None:
+        # Seen on PX4 SIH: after landing from offboard it stays in OFFBOARD, a mode it cannot
+        # arm in without setpoints, so its health never says armable. Hold is armable.
+        if link.state.mode == "OFFBOARD" and not link.state.armed:
+            link.event("in OFFBOARD on the ground: switching to Hold so it can arm")
+            await link.hold()
 
     def setpoint_loss_params(self) -> dict[str, float | int]:
         p = self.firmware.params

@@ -54,6 +54,7 @@ class FaultyLink(VehicleLink):
     async def pause_mission(self): return await self._call("pause_mission")
     async def start_manual(self): return await self._call("start_manual")
     async def manual_input(self, *a): return await self._call("manual_input", *a)
+    async def prepare_to_arm(self): return await self._call("prepare_to_arm")
     async def configure_setpoint_loss(self): return await self._call("configure_setpoint_loss")
     async def start_setpoints(self, *a): return await self._call("start_setpoints", *a)
     async def send_setpoint(self, *a): return await self._call("send_setpoint", *a)

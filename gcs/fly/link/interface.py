@@ -95,6 +95,11 @@ class VehicleLink(abc.ABC):
     # (the flight then flies the mission instead).
     supports_setpoints: bool = False
 
+    async def prepare_to_arm(self) -> None:
+        """Leave a mode the vehicle cannot become armable in (its adapter knows which); by
+        default there is none."""
+        return None
+
     async def configure_setpoint_loss(self) -> None:
         """Set what the autopilot does when setpoints stop (its adapter's parameters)."""
         raise NotImplementedError

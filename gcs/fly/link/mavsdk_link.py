@@ -275,6 +275,9 @@ class MavsdkLink(VehicleLink):
 
         await self._cmd(what, once, attempts=2)
 
+    async def prepare_to_arm(self) -> None:
+        await self.autopilot.before_ready(self)
+
     async def arm(self) -> None:
         await self.autopilot.before_arm(self)
         # FAILED / TEMPORARILY_REJECTED: pre-arm checks still settling (EKF, GPS).
