@@ -174,11 +174,15 @@ class _Fixed:
         m = self.s1 - self.s0
         self.lo = np.full((capacity, m, 3), np.inf)
         self.hi = np.full((capacity, m, 3), -np.inf)
+        # each track's box over the whole range: a cheap first cut before the slab boxes
+        self.all_lo = np.full((capacity, 3), np.inf)
+        self.all_hi = np.full((capacity, 3), -np.inf)
         self.grow = np.array([grow_h_m, grow_h_m, grow_v_m])
 
     def add(self, k: int, tr: Trajectory) -> None:
         n = len(self.tracks)
         self.lo[n], self.hi[n] = _slab_boxes(tr, self.s0, self.s1)
+        self.all_lo[n], self.all_hi[n] = self.lo[n].min(axis=0), self.hi[n].max(axis=0)
         self.tracks.append(tr)
         self.index.append(k)
 
@@ -201,18 +205,25 @@ class _Fixed:
                 lo2[d:] = np.minimum(lo2[d:], lo[:-d] if d < len(lo) else lo2[d:])
                 hi2[d:] = np.maximum(hi2[d:], hi[:-d] if d < len(hi) else hi2[d:])
             lo, hi = lo2, hi2
-        flo = self.lo[:n, a - self.s0:b - self.s0]
-        fhi = self.hi[:n, a - self.s0:b - self.s0]
-        hit = ((flo <= hi[None] + self.grow) & (fhi >= lo[None] - self.grow)).all(axis=2)
+        alo, ahi = self.all_lo[:n], self.all_hi[:n]
+        # only tracks whose whole-range box meets the query's can meet it in some slab
+        pre = np.flatnonzero(((alo <= hi.max(axis=0) + self.grow)
+                              & (ahi >= lo.min(axis=0) - self.grow)).all(axis=1))
+        flo = self.lo[pre, a - self.s0:b - self.s0]
+        fhi = self.hi[pre, a - self.s0:b - self.s0]
+        hit = np.zeros((n, b - a), dtype=bool)
+        hit[pre] = ((flo <= hi[None] + self.grow) & (fhi >= lo[None] - self.grow)).all(axis=2)
         ok = hit.any(axis=1)
         # before and after that range the query sits on its first / last point: a fixed track
         # near those is checked over all time
         whole = np.zeros(n, dtype=bool)
         for p, sl in ((tr.enu_m[0], slice(0, a - self.s0)), (tr.enu_m[-1],
                                                              slice(b - self.s0, None))):
-            flo, fhi = self.lo[:n, sl], self.hi[:n, sl]
-            if flo.shape[1]:
-                whole |= ((flo <= p + self.grow) & (fhi >= p - self.grow)).all(axis=2).any(axis=1)
+            at = np.flatnonzero(((alo <= p + self.grow) & (ahi >= p - self.grow)).all(axis=1))
+            flo, fhi = self.lo[at, sl], self.hi[at, sl]
+            if flo.shape[1] and at.size:
+                whole[at] |= ((flo <= p + self.grow)
+                              & (fhi >= p - self.grow)).all(axis=2).any(axis=1)
         sel = np.flatnonzero(ok | whole)
         # per candidate, the slabs where the boxes meet (one slab more either side)
         h = hit[sel]

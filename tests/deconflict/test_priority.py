@@ -146,3 +146,39 @@ def test_windowed_query_finds_what_the_whole_span_finds(seed, n):
     np.testing.assert_array_equal(windowed.bad, full.bad)
     np.testing.assert_array_equal(windowed.sure, full.sure)
     assert windowed.partners == full.partners
+
+
+def _scattered(n, rng, side_m=150.0):
+    """Short straight flights between random points of a square (few of them meet)."""
+    out = []
+    for k in range(n):
+        p, q = rng.uniform(0, side_m, 2), rng.uniform(0, side_m, 2)
+        alt = rng.uniform(10, 30)
+        t1 = alt / 2
+        t2 = t1 + float(np.linalg.norm(q - p)) / 8.0 + 1.0
+        out.append(track([(0, *p, 0), (t1, *p, alt), (t2, *q, alt), (t2 + alt, *q, 0)],
+                         f"s{k}"))
+    return out
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.integers(4, 12), st.floats(0.0, 12.0))
+def test_whole_range_box_cut_keeps_every_near_track(seed, n, span_s):
+    """The fixed tracks' whole-range boxes only cut work: ``near`` returns the same tracks,
+    flags and windows as with the cut disabled (boxes that contain everything)."""
+    from gcs.deconflict import priority
+    from gcs.deconflict.retime import retime
+
+    rng = np.random.default_rng(seed)
+    flown = [retime(tr, PX4).flown for tr in _scattered(n, rng)]
+    fixed = priority._Fixed(8.0, 4.0, -10.0, 200.0, n)
+    for k, tr in enumerate(flown[:-1]):
+        fixed.add(k, tr.shifted(float(rng.uniform(0, 30))))
+    got = fixed.near(flown[-1], -1.0, -1.0 + span_s)
+    fixed.all_lo[:] = -np.inf
+    fixed.all_hi[:] = np.inf
+    want = fixed.near(flown[-1], -1.0, -1.0 + span_s)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    np.testing.assert_array_equal(got[2][0], want[2][0])
+    np.testing.assert_array_equal(got[2][1], want[2][1])
