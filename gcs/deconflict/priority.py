@@ -174,11 +174,15 @@ class _Fixed:
         m = self.s1 - self.s0
         self.lo = np.full((capacity, m, 3), np.inf)
         self.hi = np.full((capacity, m, 3), -np.inf)
+        # each track's box over the whole range: a cheap first cut before the slab boxes
+        self.all_lo = np.full((capacity, 3), np.inf)
+        self.all_hi = np.full((capacity, 3), -np.inf)
         self.grow = np.array([grow_h_m, grow_h_m, grow_v_m])
 
     def add(self, k: int, tr: Trajectory) -> None:
         n = len(self.tracks)
         self.lo[n], self.hi[n] = _slab_boxes(tr, self.s0, self.s1)
+        self.all_lo[n], self.all_hi[n] = self.lo[n].min(axis=0), self.hi[n].max(axis=0)
         self.tracks.append(tr)
         self.index.append(k)
 
@@ -201,18 +205,25 @@ class _Fixed:
                 lo2[d:] = np.minimum(lo2[d:], lo[:-d] if d < len(lo) else lo2[d:])
                 hi2[d:] = np.maximum(hi2[d:], hi[:-d] if d < len(hi) else hi2[d:])
             lo, hi = lo2, hi2
-        flo = self.lo[:n, a - self.s0:b - self.s0]
-        fhi = self.hi[:n, a - self.s0:b - self.s0]
-        hit = ((flo <= hi[None] + self.grow) & (fhi >= lo[None] - self.grow)).all(axis=2)
+        alo, ahi = self.all_lo[:n], self.all_hi[:n]
+        # only tracks whose whole-range box meets the query's can meet it in some slab
+        pre = np.flatnonzero(((alo <= hi.max(axis=0) + self.grow)
+                              & (ahi >= lo.min(axis=0) - self.grow)).all(axis=1))
+        flo = self.lo[pre, a - self.s0:b - self.s0]
+        fhi = self.hi[pre, a - self.s0:b - self.s0]
+        hit = np.zeros((n, b - a), dtype=bool)
+        hit[pre] = ((flo <= hi[None] + self.grow) & (fhi >= lo[None] - self.grow)).all(axis=2)
         ok = hit.any(axis=1)
         # before and after that range the query sits on its first / last point: a fixed track
         # near those is checked over all time
         whole = np.zeros(n, dtype=bool)
         for p, sl in ((tr.enu_m[0], slice(0, a - self.s0)), (tr.enu_m[-1],
                                                              slice(b - self.s0, None))):
-            flo, fhi = self.lo[:n, sl], self.hi[:n, sl]
-            if flo.shape[1]:
-                whole |= ((flo <= p + self.grow) & (fhi >= p - self.grow)).all(axis=2).any(axis=1)
+            at = np.flatnonzero(((alo <= p + self.grow) & (ahi >= p - self.grow)).all(axis=1))
+            flo, fhi = self.lo[at, sl], self.hi[at, sl]
+            if flo.shape[1] and at.size:
+                whole[at] |= ((flo <= p + self.grow)
+                              & (fhi >= p - self.grow)).all(axis=2).any(axis=1)
         sel = np.flatnonzero(ok | whole)
         # per candidate, the slabs where the boxes meet (one slab more either side)
         h = hit[sel]
@@ -241,8 +252,8 @@ class _Fixed:
             inside = (idx >= 0) & (idx < self.lo.shape[1])
             if not inside.any():
                 continue
-            flo = self.lo[cand][:, idx[inside]]
-            fhi = self.hi[cand][:, idx[inside]]
+            sl = (cand[:, None], idx[inside][None, :])
+            flo, fhi = self.lo[sl], self.hi[sl]
             ov = ((flo <= qhi[inside][None] + self.grow)
                   & (fhi >= qlo[inside][None] - self.grow)).all(axis=2)
             near[:, col] = ov.any(axis=1)
@@ -274,6 +285,26 @@ class _Query:
     partners: tuple[int, ...]
     window: tuple[float, float, float] | None  # start, end, time of closest approach (offset 0)
     partner0: int | None
+
+
+def _pair_windows(packed: _Packed, whole: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair's time window clipped to the packed span; the whole span where it is asked
+    for or where the clipped window is empty (all tracks hold their ends outside the span)."""
+    lo = np.clip(t_lo, packed.t0, packed.t1)
+    hi = np.clip(t_hi, packed.t0, packed.t1)
+    full = whole | (hi <= lo)
+    return np.where(full, packed.t0, lo), np.where(full, packed.t1, hi)
+
+
+def _inside(packed: _Packed, k: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """First index and count of the breakpoints of tracks ``k`` within ``[t_lo, t_hi]``
+    (the windows lie inside the packed span, so each search stays in its track's band)."""
+    base = k * packed.band - packed.t0
+    first = np.searchsorted(packed.key, t_lo + base, side="left")
+    stop = np.searchsorted(packed.key, t_hi + base, side="right")
+    return first, stop - first
 
 
 class _Search:
@@ -315,10 +346,12 @@ class _Search:
         ia, ja, ca = kk.ravel()[keep_pair], k_n + cc.ravel()[keep_pair], cc.ravel()[keep_pair]
         if ia.size == 0:
             return _Query(bad, sure, (), None, None)
-        _, _, _, ipid, ta, tb, dp, dv = _intervals(
-            packed, ia, ja, packed.off[ia], packed.n[ia], packed.off[ja], packed.n[ja],
-            np.where(whole[ca], packed.t0, np.maximum(t_lo[ca], packed.t0)),
-            np.where(whole[ca], packed.t1, np.minimum(t_hi[ca], packed.t1)))
+        w_lo, w_hi = _pair_windows(packed, whole[ca], t_lo[ca], t_hi[ca])
+        # only the breakpoints inside each pair's window (its ends are added as breakpoints):
+        # outside it the boxes keep the pair apart
+        fi, ci = _inside(packed, ia, w_lo, w_hi)
+        fj, cj = _inside(packed, ja, w_lo, w_hi)
+        _, _, _, ipid, ta, tb, dp, dv = _intervals(packed, ia, ja, fi, ci, fj, cj, w_lo, w_hi)
         t_in, t_out = cylinder_window(dp, dv, self.h + gh, self.v + gv, 0.0, tb - ta)
         hit = t_in < t_out
         if not hit.any():
