@@ -23,6 +23,11 @@ def track_csv_text(track: Trajectory) -> str:
     buf = io.StringIO()
     buf.write(",".join(HEADER) + "\n")
     table = np.column_stack([track.t_s, lat, lon, alt])
+    # Points closer in time than the written 0.1 ms would read back with a repeated time,
+    # which every reader refuses: keep the last of each such run (they are < 0.1 ms apart).
+    t_written = np.round(np.asarray(track.t_s) * 1e4)
+    keep = np.diff(t_written, append=np.inf) > 0
+    table = table[keep]
     np.savetxt(buf, table, fmt=["%.4f", "%.9f", "%.9f", "%.3f"], delimiter=",")
     return buf.getvalue()
 

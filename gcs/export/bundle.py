@@ -10,30 +10,41 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gcs.autopilot import MAV_CMD
 from gcs.core.atomic import write_atomic
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.trackcsv import HEADER, track_csv_text
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.deconflict.planner import PlanResult
 from gcs.errors import InputError, TrajectoryError
-from gcs.export.formats import plan_json, wpl_text
-from gcs.export.mission import mission_items
+from gcs.export.formats import items_from_plan_json, items_from_wpl, plan_json, wpl_text
+from gcs.export.mission import Mission, MissionItem, mission_items
 from gcs.export.report import report_dict, report_png
 
 
 @dataclass(frozen=True)
 class PlannedVehicle:
-    """One vehicle of a plan folder: name, planned track (shared origin), priority rank."""
+    """One vehicle of a plan folder: name, planned track (shared origin), priority rank, and
+    the missions its files hold.
+
+    ``missions`` maps an autopilot name (``"px4"``: ``NAME.plan``, ``"ardupilot"``:
+    ``NAME.waypoints``) to the mission those files hold, so ``gcs fly`` uploads exactly what
+    ``gcs plan`` wrote and QGroundControl shows; ``waypoint_t_s`` is the planned arrival time of
+    each of its ``NAV_WAYPOINT`` items after the takeoff, s on the plan clock. Both are empty for
+    a folder written before they were recorded.
+    """
 
     name: str
     track: Trajectory
     priority: int
+    missions: dict[str, Mission] = field(default_factory=dict)
+    waypoint_t_s: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -132,6 +143,7 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
             "takeoff_alt_m": round(px4.items[px4.takeoff_seq].z, 3),
             "start_seq_px4": px4.start_seq, "start_seq_ardupilot": apm.start_seq,
             "waypoints": len(px4.waypoint_points), "warnings": list(px4.warnings),
+            "waypoint_t_s": [round(float(mtr.t_s[i]), 3) for i in px4.waypoint_points],
             "home": {"lat_deg": home[0], "lon_deg": home[1], "alt_m": home[2]},
         })
     all_warnings = (*warnings, *mission_warnings)
@@ -184,6 +196,36 @@ def _need(d: Any, key: str, kind: type | tuple[type, ...], path: Path, where: st
     return d[key]
 
 
+_MISSION_FILES = {"px4": (".plan", items_from_plan_json),
+                  "ardupilot": (".waypoints", items_from_wpl)}
+
+
+def _read_missions(folder: Path, name: str,
+                   entry: Any) -> tuple[dict[str, Mission], tuple[float, ...]]:
+    """The missions of vehicle ``name``'s files, when its report entry records their timing."""
+    wp_t = entry.get("waypoint_t_s") if isinstance(entry, dict) else None
+    if not isinstance(wp_t, list) or not all(isinstance(t, int | float) for t in wp_t):
+        return {}, ()
+    missions = {}
+    for autopilot, (suffix, parse) in _MISSION_FILES.items():
+        path = folder / f"{name}{suffix}"
+        try:
+            items = parse(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError("mission file is missing (the report lists it)", path=path) from None
+        except (OSError, UnicodeDecodeError, ValueError) as e:
+            raise InputError(f"cannot read it as a mission: {e}", path=path) from None
+        missions[autopilot] = _mission_of(items, path)
+    return missions, tuple(float(t) for t in wp_t)
+
+
+def _mission_of(items: list[MissionItem], path: Path) -> Mission:
+    takeoff = [it.seq for it in items if it.command == MAV_CMD.NAV_TAKEOFF]
+    if not takeoff:
+        raise InputError("the mission has no takeoff item", path=path)
+    return Mission(items, takeoff[0], takeoff[0] + 1)
+
+
 def load_plan_dir(path: str | os.PathLike) -> PlanBundle:
     """Load a plan folder written by :func:`write_plan_dir` (``gcs plan``).
 
@@ -231,7 +273,8 @@ def load_plan_dir(path: str | os.PathLike) -> PlanBundle:
         if not isinstance(prio, int):
             raise InputError(f"vehicles[{k}].priority must be an integer", path=rp)
         track = _read_csv(folder / f"{name}.trajectory.csv", name, origin)
-        vehicles.append(PlannedVehicle(name, track, prio))
+        missions, wp_t = _read_missions(folder, name, ent.get("mission"))
+        vehicles.append(PlannedVehicle(name, track, prio, missions, wp_t))
     if len({pv.name for pv in vehicles}) != len(vehicles):
         raise InputError("vehicle names repeat", path=rp)
     return PlanBundle(folder, vehicles, h, v, origin, rep)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 
-from gcs.export.mission import MAV_FRAME_MISSION, Mission
+from gcs.export.mission import MAV_FRAME_MISSION, Mission, MissionItem
 
 #: QGC's MAV_AUTOPILOT code for the firmware a ``.plan`` is written for.
 _FIRMWARE = {"px4": 12, "ardupilot": 3}
@@ -91,3 +91,67 @@ def wpl_text(mission: Mission) -> str:
             str(it.autocontinue),
         ]))
     return "\n".join(lines) + "\n"
+
+
+def _deg7_exact(v: float) -> int:
+    return round(float(v) * 1e7)
+
+
+def items_from_plan_json(text: str) -> list[MissionItem]:
+    """The mission items of a QGroundControl ``.plan`` text, as :func:`plan_json` writes them.
+
+    Raises
+    ------
+    ValueError
+        Naming what is wrong (not JSON, no mission items, a malformed item).
+    """
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"not JSON: {e}") from None
+    raw = doc.get("mission", {}).get("items") if isinstance(doc, dict) else None
+    if not isinstance(raw, list) or not raw:
+        raise ValueError("no mission items")
+    items = []
+    for seq, entry in enumerate(raw):
+        try:
+            params = [math.nan if p is None else float(p) for p in entry["params"]]
+            if len(params) != 7:
+                raise ValueError
+            frame = int(entry["frame"])
+            items.append(MissionItem(
+                seq, frame, int(entry["command"]), 1 if seq == 0 else 0,
+                int(bool(entry.get("autoContinue", True))), params[0], params[1], params[2],
+                params[3], _deg7_exact(params[4]), _deg7_exact(params[5]), params[6]))
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(f"mission item {seq} is malformed") from None
+    return items
+
+
+def items_from_wpl(text: str) -> list[MissionItem]:
+    """The mission items of a ``QGC WPL 110`` text, as :func:`wpl_text` writes them.
+
+    Raises
+    ------
+    ValueError
+        Naming the line that is wrong.
+    """
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if not lines or lines[0].strip() != "QGC WPL 110":
+        raise ValueError("line 1 must be 'QGC WPL 110'")
+    items = []
+    for n, line in enumerate(lines[1:], start=2):
+        parts = line.split("\t")
+        try:
+            if len(parts) != 12:
+                raise ValueError
+            seq, current, frame, command = (int(p) for p in parts[:4])
+            p1, p2, p3, p4 = (float(p) for p in parts[4:8])
+            items.append(MissionItem(seq, frame, command, current, int(parts[11]), p1, p2, p3,
+                                     p4, _deg7_exact(float(parts[8])),
+                                     _deg7_exact(float(parts[9])), float(parts[10])))
+        except ValueError:
+            raise ValueError(f"line {n}: expected 12 tab-separated numbers") from None
+    if not items:
+        raise ValueError("no mission items")
+    return items

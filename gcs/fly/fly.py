@@ -301,7 +301,10 @@ class Flight:
         self.records = [VehicleRecord(pv.name, link.system_id, link.autopilot.name)
                         for link, pv in zip(self.links, self.planned, strict=True)]
         self.missions: list = []
+        self.waypoint_t_s: list[np.ndarray] = []
         self.items: list = []
+        self.bundle_parameters = dict(bundle.report.get("parameters", {})
+                                      if isinstance(getattr(bundle, "report", None), dict) else {})
         self.takeoff_alt_m: list[float] = []
         self.following = [False] * len(self.links)  # trajectory mode, per vehicle
         self.end_s = max(p.end_s for p in self.plans)
@@ -376,11 +379,25 @@ class Flight:
                                "vehicles there)")
 
     def prepare(self) -> None:
-        """Encode every vehicle's mission (and so its takeoff height)."""
+        """Every vehicle's mission (and so its takeoff height): the one its plan files hold.
+
+        ``gcs plan`` wrote each mission from the plan's waypoints and their timing; that is the
+        mission flown (and the one QGroundControl shows). Only a folder without them, or a
+        ``--end`` / higher ``--takeoff-alt-m`` than they were written with, is encoded again
+        from the planned track.
+        """
+        written_end = self.bundle_parameters.get("end", "land")
         for link, pv in zip(self.links, self.planned, strict=True):
-            m = mission_items(pv.track, autopilot=link.autopilot.name,
-                              takeoff_alt_m=self.opt.takeoff_alt_m, end=self.opt.end)
+            m = pv.missions.get(link.autopilot.name)
+            if (m is not None and self.opt.end == written_end
+                    and self.opt.takeoff_alt_m <= m.items[m.takeoff_seq].z + 1e-6):
+                wp_t = np.asarray(pv.waypoint_t_s, dtype=float)
+            else:
+                m = mission_items(pv.track, autopilot=link.autopilot.name,
+                                  takeoff_alt_m=self.opt.takeoff_alt_m, end=self.opt.end)
+                wp_t = np.asarray(pv.track.t_s)[list(m.waypoint_points)]
             self.missions.append(m)
+            self.waypoint_t_s.append(wp_t)
             self.items.append(to_link_items(m, link.autopilot))
         self.takeoff_alt_m = [float(m.items[m.takeoff_seq].z) for m in self.missions]
 
@@ -690,11 +707,11 @@ class Flight:
     def _seq_at(self, k: int, t_s: float) -> int:
         """Mission item to resume at for plan time ``t_s``: the speed item before the next
         waypoint."""
-        m, plan = self.missions[k], self.plans[k]
+        m = self.missions[k]
         wp_seqs = [it.seq for it in m.items[m.start_seq:]
                    if it.command == MAV_CMD.NAV_WAYPOINT]
-        for seq, point in zip(wp_seqs, m.waypoint_points, strict=False):
-            if plan.t_s[point] > t_s:
+        for seq, arrive_s in zip(wp_seqs, self.waypoint_t_s[k], strict=False):
+            if arrive_s > t_s:
                 return max(m.start_seq, seq - 1)
         return len(m.items) - 1
 
