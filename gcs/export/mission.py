@@ -265,7 +265,9 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     lim_unit = np.diff(nodes, axis=0)
     lengths = np.linalg.norm(lim_unit, axis=1)
     uh = np.hypot(lim_unit[:, 0], lim_unit[:, 1]) / np.where(lengths > 0, lengths, 1.0)
-    speed = np.array(timing.speed_m_s, dtype=float)
+    # the speeds the items command: a ground speed below MIN_SPEED_M_S is raised to it
+    slow = (uh >= 0.2) & (np.asarray(timing.speed_m_s) * uh < MIN_SPEED_M_S)
+    speed = np.where(slow, MIN_SPEED_M_S / np.where(uh > 0, uh, 1.0), timing.speed_m_s)
     hold = np.array(timing.hold_s, dtype=float)
     if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
         pts = np.vstack([top, nodes[k0 + 1:]])
@@ -311,12 +313,12 @@ def _settle_holds(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray, uh: np.
     """Round ``holds`` (in place) to multiples of ``step_s`` and retune ``speed`` (in place).
 
     Point 0 is the start (t = 0); ``planned_s[j]`` is the planned arrival at point ``j >= 1``.
-    Walking the holds in order, each is rounded down to a multiple of ``step_s`` from what
-    makes the vehicle leave on time (given how late the model says it arrives), then the
-    speed of the leg after it is bisected so the model arrives at the next point when planned:
-    the rounding is paid by one leg, not by every later waypoint. A leg with no speed item
-    (vertical: ``uh < 0.2``) gets the nearest multiple instead and leaves the rest to the next
-    hold.
+    Walking the holds in order, the hold that makes the vehicle leave on time (given how late
+    the model says it arrives) is rounded down and up to multiples of ``step_s``; for each the
+    speed of the leg after it is bisected so the model arrives at the next point when planned,
+    and the better one is kept: the rounding is paid by one leg, not by every later waypoint.
+    Before a leg with no speed item (vertical: ``uh < 0.2``) the hold is rounded to the nearest
+    multiple and the rest left to the next hold.
     """
     n = len(pts)
 
@@ -327,23 +329,44 @@ def _settle_holds(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray, uh: np.
         if j > 0 and holds[j] <= 0:
             continue
         late = arrival(j) - float(planned_s[j]) if j > 0 else 0.0
-        want = float(holds[j]) - late
+        want = max(float(holds[j]) - late, 0.0)
         if uh[j] < 0.2:
             holds[j] = _round_to(want, step_s)
             continue
-        # rounded down: the leg after it can always slow down, not always speed up
-        holds[j] = max(math.floor(want / step_s + 1e-9) * step_s, 0.0)
-        target = float(planned_s[j + 1])
-        lo = MIN_SPEED_M_S / float(uh[j])
-        hi = 2.0 * float(speed[j])
-        speed[j] = hi
-        if arrival(j + 1) >= target:  # early stays out of reach: fly it as fast as it goes
-            continue
-        for _ in range(30):
-            mid = 0.5 * (lo + hi)
-            speed[j] = mid
-            if arrival(j + 1) > target:
-                lo = mid
-            else:
-                hi = mid
-        speed[j] = hi
+        # the multiple below or above: whichever the next leg's speed can make good best
+        best: tuple[float, float, float] | None = None
+        v0 = float(speed[j])
+        # a planned stop stays a stop (at least one step): a hold of 0 passes through instead,
+        # which changes the arrival the leg before was tuned to
+        least = step_s if j > 0 else 0.0
+        for kept in sorted({max(math.floor(want / step_s) * step_s, least),
+                            max(math.ceil(want / step_s) * step_s, least)}):
+            holds[j] = kept
+            v = _bisect_speed(arrival, speed, j, float(planned_s[j + 1]),
+                              MIN_SPEED_M_S / float(uh[j]), max(10.0 * v0, 100.0))
+            err = abs(arrival(j + 1) - float(planned_s[j + 1]))
+            if best is None or err < best[0]:
+                best = (err, kept, v)
+        assert best is not None
+        holds[j], speed[j] = best[1], best[2]
+
+
+def _bisect_speed(arrival, speed: np.ndarray, j: int, target_s: float, lo: float,
+                  hi: float) -> float:
+    """Set ``speed[j]`` within [lo, hi] so that ``arrival(j + 1)`` is ``target_s`` (or as near
+    as the bounds allow); returns it."""
+    speed[j] = lo
+    if arrival(j + 1) <= target_s:  # early even at the slowest: as slow as it goes
+        return lo
+    speed[j] = hi
+    if arrival(j + 1) >= target_s:  # late even at the fastest
+        return hi
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        speed[j] = mid
+        if arrival(j + 1) > target_s:
+            lo = mid
+        else:
+            hi = mid
+    speed[j] = hi
+    return hi
