@@ -208,8 +208,6 @@ def _peak(w0: float, w1: float, cruise: float, length: float, a: float, j: float
         return top
     lo, hi = max(w0, w1), top
     for _ in range(50):
-        if hi - lo <= 1e-9 * hi:  # (a feasible lo this close is as good as exact)
-            break
         mid = 0.5 * (lo + hi)
         if _dchange(w0, mid, a, j) + _dchange(mid, w1, a, j) <= length:
             lo = mid

@@ -245,19 +245,16 @@ class _Fixed:
         f = offsets / SLAB_S
         m_lo = math.floor(float(f.min())) - 2
         m_hi = math.ceil(float(f.max())) + 2
-        near = np.zeros((cand.size, m_hi - m_lo + 1), dtype=bool)
-        s_idx = np.arange(q0, q1)
-        for col, m in enumerate(range(m_lo, m_hi + 1)):
-            idx = s_idx + m - self.s0
-            inside = (idx >= 0) & (idx < self.lo.shape[1])
-            if not inside.any():
-                continue
-            sl = (cand[:, None], idx[inside][None, :])
-            flo, fhi = self.lo[sl], self.hi[sl]
-            ov = ((flo <= qhi[inside][None] + self.grow)
-                  & (fhi >= qlo[inside][None] - self.grow)).all(axis=2)
-            near[:, col] = ov.any(axis=1)
-            near[:, col] |= not inside.all()  # outside the kept range: assume it may
+        # every whole-slab shift at once: (candidates, shifts, slabs) box overlaps
+        idx = np.arange(q0, q1)[None, :] + np.arange(m_lo, m_hi + 1)[:, None] - self.s0
+        inside = (idx >= 0) & (idx < self.lo.shape[1])
+        sl = (cand[:, None, None], np.clip(idx, 0, self.lo.shape[1] - 1)[None])
+        flo, fhi = self.lo[sl], self.hi[sl]
+        ov = ((flo <= qhi + self.grow) & (fhi >= qlo - self.grow)).all(axis=3) & inside[None]
+        near = ov.any(axis=2)
+        # a shift that leaves the kept range in part: assume it may (none inside: it cannot)
+        part = np.logical_and(inside.any(axis=1), ~inside.all(axis=1))
+        near |= part[None, :]
         cs = np.concatenate([np.zeros((cand.size, 1), dtype=np.int64),
                              np.cumsum(near, axis=1)], axis=1)
         a = np.floor(f).astype(np.int64) - 1 - m_lo
