@@ -321,9 +321,9 @@ class _Search:
         self.checks += 1
         cand, whole, (t_lo, t_hi) = self.fixed.near(tr, float(offsets.min()) - half_s,
                                                     float(offsets.max()) + half_s)
-        keep = np.array([(min(g, self.fixed.index[c]), max(g, self.fixed.index[c]))
-                         not in self.ignore for c in cand], dtype=bool)
-        if cand.size:
+        if cand.size and self.ignore:
+            keep = np.array([(min(g, self.fixed.index[c]), max(g, self.fixed.index[c]))
+                             not in self.ignore for c in cand], dtype=bool)
             cand, whole, t_lo, t_hi = cand[keep], whole[keep], t_lo[keep], t_hi[keep]
         bad = np.zeros(offsets.size, dtype=bool)
         sure = np.zeros(offsets.size, dtype=bool)
