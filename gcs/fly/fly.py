@@ -40,6 +40,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import time
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -174,6 +175,8 @@ class FlightResult:
     truth_pairs: list[dict] | None = None
     truth_tracks: dict | None = None
     events: list = field(default_factory=list)
+    #: Wall-clock time (Unix s) at which plan time 0 began, to line other logs up with it.
+    start_unix_s: float | None = None
 
     @property
     def separation_kept(self) -> bool:
@@ -310,6 +313,7 @@ class Flight:
         self.end_s = max(p.end_s for p in self.plans)
         self.completed = False
         self._t_start_s: float | None = None
+        self.start_unix_s: float | None = None
         self._held_at: dict[int, float] = {}
         self._escape_offset: dict[int, np.ndarray] = {}
         self._tg: asyncio.TaskGroup | None = None
@@ -346,18 +350,31 @@ class Flight:
             await self.upload()
         await self.ready()
         try:
-            await self.takeoff()
-            if self.opt.goto_start:
-                # Uploaded once there: PX4 refuses to arm with a mission whose takeoff is
-                # far from where it stands (seen on PX4 SIH after a recorded flight).
-                await self.goto_start()
-                await self.upload()
-            await self.start()
-            await self.fly()
-        except GcsError as e:
-            await self._abort(e)
-        await self.land_all()
+            try:
+                await self.takeoff()
+                if self.opt.goto_start:
+                    # Uploaded once there: PX4 refuses to arm with a mission whose takeoff is
+                    # far from where it stands (seen on PX4 SIH after a recorded flight).
+                    await self.goto_start()
+                    await self.upload()
+                await self.start()
+                await self.fly()
+            except GcsError as e:
+                await self._abort(e)
+            await self.land_all()
+        finally:
+            # The setpoint-loss parameters were for this flight only: once every vehicle is
+            # told to land, the vehicles get the user's values back.
+            await self.restore_params()
         return self.result()
+
+    async def restore_params(self) -> None:
+        """Every vehicle's changed parameters back, bounded in time, never raising."""
+        try:
+            async with asyncio.timeout(10.0):
+                await each(self.links, lambda x: x.restore_params())
+        except (GcsError, TimeoutError) as e:
+            log.warning("restoring parameters: %s", e)
 
     async def check(self) -> None:
         """Every vehicle has a position and stands where its plan starts."""
@@ -545,6 +562,7 @@ class Flight:
             self.missions[self.links.index(x)].start_seq))
         self.fleet.zero_clock()
         self._t_start_s = 0.0
+        self.start_unix_s = time.time()
 
         following = [x for k, x in enumerate(self.links) if self.following[k]]
         await each(following, lambda x: x.configure_setpoint_loss())
@@ -619,7 +637,8 @@ class Flight:
             monitor_ticks=mon.ticks if mon else 0,
             truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
             events=[{"t_wall_ago_s": round(now - t, 2), "vehicle": v, "event": e}
-                    for t, v, e in events])
+                    for t, v, e in events],
+            start_unix_s=self.start_unix_s)
 
     async def _abort(self, e: GcsError) -> None:
         """Something failed with vehicles in the air: land those, then one line naming it."""

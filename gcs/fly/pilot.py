@@ -20,6 +20,7 @@ error per stick message. ArduCopter accepts MANUAL_CONTROL only from the GCS id 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
@@ -140,6 +141,11 @@ async def fly_route(
     except BaseException as e:
         await _land_if_flying(link, type(e).__name__)
         raise
+    finally:
+        # The manual-input GCS id was set for this flight only.
+        with contextlib.suppress(Exception):
+            async with asyncio.timeout(10.0):
+                await link.restore_params()
 
 
 async def _land_if_flying(link, why: str) -> None:

@@ -60,6 +60,7 @@ def report_dict(result) -> dict:
                        "separation_v_m": result.separation_v_m},
         "completed": result.completed,
         "duration_s": round(result.duration_s, 2),
+        "start_unix_s": None if result.start_unix_s is None else round(result.start_unix_s, 3),
         "monitor_ticks": result.monitor_ticks,
         "separation_kept": bool(all(n >= 1.0 for n in norms)),
         "notes_per_vehicle": [e for e in result.log if e["kind"] == "note"],

@@ -39,6 +39,7 @@ def test_gcs_fly_against_gcs_sim(tmp_path, autopilot, follow):
     # follows the simulator's own clock at its speedup.
     plan_dir = _plan(tmp_path)
     base = free_udp_base(2)
+    wall0 = time.time()
     sim = subprocess.Popen(_gcs("sim", "--homes-from", plan_dir, "--base-port", base,
                                 "--autopilot", autopilot, "--speedup", SPEEDUP),
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -57,6 +58,8 @@ def test_gcs_fly_against_gcs_sim(tmp_path, autopilot, follow):
     assert (tmp_path / "out" / "flight.png").stat().st_size > 10_000
     assert "uploading: east verified" in r.stderr
     assert {v["follow"] for v in rep["vehicles"]} == {follow}
+    # plan time 0 in wall-clock time, so an outside position log can be lined up with it
+    assert wall0 < rep["start_unix_s"] < time.time() - rep["duration_s"] / SPEEDUP + 1.0
 
 
 def test_gcs_fly_bad_endpoint_is_one_line_error(tmp_path):

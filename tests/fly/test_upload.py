@@ -156,3 +156,18 @@ def test_compare_missions_tolerates_float32_and_skips_home():
         compare_missions(sent, got, vehicle="a", from_seq=0)
     with pytest.raises(UploadError, match="2 mission items"):
         compare_missions(sent, got[:2], vehicle="a")
+
+
+async def test_parameters_gcs_changes_are_put_back(fleet2):
+    """Setpoint-loss parameters set for a flight are the user's values again afterwards."""
+    sim, fleet = fleet2
+    for vehicle, link in zip(sim.vehicles, fleet.links, strict=True):
+        changes = link.autopilot.setpoint_loss_params()
+        before = {n: vehicle.autopilot.params[n][0] for n in changes}
+        await link.configure_setpoint_loss()
+        during = {n: vehicle.autopilot.params[n][0] for n in changes}
+        assert during == pytest.approx(changes)
+        assert during != pytest.approx(before)
+        await link.restore_params()
+        after = {n: vehicle.autopilot.params[n][0] for n in changes}
+        assert after == pytest.approx(before)

@@ -104,6 +104,10 @@ class VehicleLink(abc.ABC):
         """Set what the autopilot does when setpoints stop (its adapter's parameters)."""
         raise NotImplementedError
 
+    async def restore_params(self) -> None:
+        """Put back the parameters gcs changed on the vehicle; by default it changed none."""
+        return None
+
     async def start_setpoints(self, geo, vel_ned_m_s) -> None:
         """Enter offboard / guided setpoint following, holding the first setpoint given."""
         raise NotImplementedError

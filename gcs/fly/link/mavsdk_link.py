@@ -87,6 +87,8 @@ class MavsdkLink(VehicleLink):
         self.offboard = OffboardAsync(system)
         self.param = ParamAsync(system)
         self.uploaded_count = 0
+        #: What each parameter gcs changed was before its first change (restore_params).
+        self._param_originals: dict[str, float | int] = {}
         self._link_up = asyncio.Event()
         #: The vehicle's local NED frame: latest local position (loop stamp, ENU m) and the
         #: geodetic origin estimates it gives with the global position (median used).
@@ -333,7 +335,19 @@ class MavsdkLink(VehicleLink):
     async def pause_mission(self) -> None:
         await self._cmd("pause mission", self.mission.pause_mission)
 
+    async def _remember(self, name: str, get) -> None:
+        """Read a parameter's value before gcs first changes it, so it can be put back."""
+        if name in self._param_originals:
+            return
+        try:
+            self._param_originals[name] = await self._cmd(
+                f"read {name}", lambda: get(name), attempts=2, timeout_s=3.0)
+        except VehicleError as e:
+            self.event(f"could not read {name} before changing it ({e.problem}): "
+                       "it stays changed after the flight")
+
     async def set_param_float(self, name: str, value: float) -> None:
+        await self._remember(name, self.param.get_param_float)
         await self._cmd(f"set {name}", lambda: self.param.set_param_float(name, float(value)),
                         attempts=2, timeout_s=3.0)
 
@@ -349,8 +363,23 @@ class MavsdkLink(VehicleLink):
                 self.event(f"could not set {name} = {value}: {e.problem}")
 
     async def set_param_int(self, name: str, value: int) -> None:
+        await self._remember(name, self.param.get_param_int)
         await self._cmd(f"set {name}", lambda: self.param.set_param_int(name, int(value)),
                         attempts=2, timeout_s=3.0)
+
+    async def restore_params(self) -> None:
+        """Put back every parameter gcs changed (setpoint-loss behaviour, manual-input GCS id),
+        so the vehicle is left as the user had it; best effort, each failure an event."""
+        originals, self._param_originals = self._param_originals, {}
+        for name, value in originals.items():
+            setter = (self.param.set_param_int if isinstance(value, int)
+                      else self.param.set_param_float)
+            try:
+                await self._cmd(f"restore {name}", lambda s=setter, n=name, v=value: s(n, v),
+                                attempts=2, timeout_s=3.0)
+                self.event(f"{name} restored to {value}")
+            except VehicleError as e:
+                self.event(f"could not restore {name} to {value}: {e.problem}")
 
     async def start_manual(self) -> None:
         await self.autopilot.before_manual(self)
