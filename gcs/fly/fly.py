@@ -41,7 +41,7 @@ import asyncio
 import logging
 import math
 import time
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,6 +54,7 @@ from gcs.export.mission import mission_items
 from gcs.fly.conformance import SpeedPolicy, conformance, speed_correction
 from gcs.fly.intent import PlanIntent
 from gcs.fly.link import VehicleLink
+from gcs.fly.link.retry import each
 from gcs.fly.monitor import Monitor
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
@@ -226,37 +227,6 @@ class TruthTracker:
                  "min_distance_h_m": fin(self.min_h[k]),
                  "min_normalised_separation": fin(self.min_norm[k])}
                 for k, (a, b) in enumerate(zip(*self.iu, strict=True))]
-
-
-async def each(links: Sequence[VehicleLink], fn: Callable[[VehicleLink], Awaitable], *,
-               limit: int = 16) -> list:
-    """Run ``fn(link)`` for every link concurrently; on failure raise one error naming the vehicle.
-
-    Every vehicle is tried; exceptions are not grouped: one failure is raised as it is, several
-    as one :class:`VehicleError` naming each vehicle (the first one's reason in the message).
-    """
-    sem = asyncio.Semaphore(limit)
-    errors: dict[int, BaseException] = {}
-    results: dict[int, object] = {}
-
-    async def one(k: int, link: VehicleLink) -> None:
-        async with sem:
-            try:
-                results[k] = await fn(link)
-            except Exception as e:  # collected, raised below as one error
-                errors[k] = e
-
-    async with asyncio.TaskGroup() as tg:
-        for k, link in enumerate(links):
-            tg.create_task(one(k, link))
-    if errors:
-        ks = sorted(errors)
-        first = errors[ks[0]]
-        if len(ks) == 1:
-            raise first
-        names = ", ".join(links[k].name for k in ks)
-        raise VehicleError(names, f"{len(ks)} vehicles failed; first: {first}") from first
-    return [results[k] for k in range(len(links))]
 
 
 class Flight:

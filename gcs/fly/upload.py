@@ -27,6 +27,7 @@ from gcs.autopilot import MAV_FRAME
 from gcs.errors import GcsError, UploadError
 from gcs.export.mission import MissionItem
 from gcs.fly.link import Autopilot, VehicleLink, mission_item_from
+from gcs.fly.link.retry import each
 
 log = logging.getLogger(__name__)
 
@@ -158,29 +159,20 @@ async def upload_all(
         Naming every vehicle that failed (the first failure's reason in the message).
     """
     progress = progress or (lambda text: None)
-    sem = asyncio.Semaphore(max(1, concurrency))
-    results: dict[str, UploadResult] = {}
-    errors: dict[str, UploadError] = {}
+    items_of = {id(link): items for link, items in zip(links, missions, strict=True)}
+    done = 0
 
-    async def one(link, items):
-        async with sem:
-            progress(f"uploading: {link.name} ({len(items)} items)")
-            try:
-                results[link.name] = await upload_one(link, items, timeout_s=timeout_s)
-            except UploadError as e:
-                errors[link.name] = e
-                progress(f"uploading: {link.name} FAILED: {e.problem}")
-                return
-            progress(f"uploading: {link.name} verified ({len(results)}/{len(links)} ready)")
+    async def one(link):
+        nonlocal done
+        items = items_of[id(link)]
+        progress(f"uploading: {link.name} ({len(items)} items)")
+        try:
+            result = await upload_one(link, items, timeout_s=timeout_s)
+        except UploadError as e:
+            progress(f"uploading: {link.name} FAILED: {e.problem}")
+            raise
+        done += 1
+        progress(f"uploading: {link.name} verified ({done}/{len(links)} ready)")
+        return result
 
-    async with asyncio.TaskGroup() as tg:
-        for link, items in zip(links, missions, strict=True):
-            tg.create_task(one(link, items))
-    if errors:
-        names = sorted(errors)
-        first = errors[names[0]]
-        if len(names) == 1:
-            raise first
-        raise UploadError(", ".join(names), f"{len(names)} uploads failed; first: "
-                                            f"{first.vehicle}: {first.problem}")
-    return [results[link.name] for link in links]
+    return await each(links, one, limit=concurrency, error=UploadError, what="uploads")

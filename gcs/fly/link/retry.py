@@ -1,4 +1,5 @@
-"""The one retry loop of gcs: every vehicle command goes through :func:`retry`.
+"""The one retry loop of gcs (every vehicle command goes through :func:`retry`), and the one
+fan-out over a fleet (:func:`each`).
 
 Each attempt runs under ``asyncio.timeout``; answers that mean "not now, ask again" (busy,
 denied while a mode switch settles, no answer, and for some commands FAILED /
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Awaitable, Callable, Iterable
+from collections.abc import Awaitable, Callable, Iterable, Sequence
 from typing import Any
 
 from gcs.errors import CommandRejected, VehicleError, VehicleTimeout
@@ -103,3 +104,35 @@ async def retry(
     code: object = last.result if isinstance(last, CommandRejected) else result_name(last)  # type: ignore[arg-type]
     raise CommandRejected(
         vehicle, f"{what} still refused after {attempts} attempts", code) from last
+
+
+async def each(links: Sequence[Any], fn: Callable[[Any], Awaitable], *, limit: int = 16,
+               error: type[VehicleError] = VehicleError, what: str = "vehicles") -> list:
+    """Run ``fn(link)`` for every link concurrently (at most ``limit`` at once); results in
+    link order. On failure raise one error naming the vehicle.
+
+    Every vehicle is tried; exceptions are not grouped: one failure is raised as it is, several
+    as one ``error`` naming each vehicle (the first one's reason in the message).
+    """
+    sem = asyncio.Semaphore(max(1, limit))
+    errors: dict[int, BaseException] = {}
+    results: dict[int, object] = {}
+
+    async def one(k: int, link: Any) -> None:
+        async with sem:
+            try:
+                results[k] = await fn(link)
+            except Exception as e:  # collected, raised below as one error
+                errors[k] = e
+
+    async with asyncio.TaskGroup() as tg:
+        for k, link in enumerate(links):
+            tg.create_task(one(k, link))
+    if errors:
+        ks = sorted(errors)
+        first = errors[ks[0]]
+        if len(ks) == 1:
+            raise first
+        names = ", ".join(links[k].name for k in ks)
+        raise error(names, f"{len(ks)} {what} failed; first: {first}") from first
+    return [results[k] for k in range(len(links))]
