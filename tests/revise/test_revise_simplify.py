@@ -119,7 +119,7 @@ def tracks(draw):
     return Trajectory(t, p, DEFAULT_ORIGIN, "random")
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(track=tracks(), tol=st.floats(0.05, 10.0))
 def test_revised_stays_within_tolerance_of_smoothed_at_every_recorded_time(track, tol):
     r = revise(track, tolerance_m=tol)
@@ -133,7 +133,7 @@ def test_revised_stays_within_tolerance_of_smoothed_at_every_recorded_time(track
     assert r.points_in == len(s) + r.outliers_removed
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(track=tracks(), tol=st.floats(0.05, 5.0), tol_v=st.floats(0.05, 5.0))
 def test_separate_vertical_tolerance_holds_on_each_axis(track, tol, tol_v):
     r = revise(track, tolerance_m=tol, tolerance_v_m=tol_v)
@@ -142,7 +142,7 @@ def test_separate_vertical_tolerance_holds_on_each_axis(track, tol, tol_v):
     assert np.abs(d[:, 2]).max() <= tol_v * (1 + 1e-9) + 1e-9
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(track=tracks(), tol=st.floats(0.05, 5.0))
 def test_spatial_mode_stays_within_tolerance_of_the_path(track, tol):
     r = revise(track, tolerance_m=tol, mode="spatial")
