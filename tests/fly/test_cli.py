@@ -2,6 +2,7 @@
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -80,7 +81,13 @@ def test_gcs_fly_ctrl_c_exits_130(tmp_path):
     p = subprocess.Popen(_gcs("fly", plan_dir, "--sitl", 2, "--base-port", base),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    time.sleep(3.0)
+    # Ctrl-C once it says it is waiting (not after a fixed sleep): the interrupt lands in the wait
+    ready, _, _ = select.select([p.stderr], [], [], 30.0)
+    first = p.stderr.readline() if ready else ""
+    if "waiting for 2 vehicle" not in first:
+        p.kill()
+        pytest.fail(f"gcs fly did not start waiting for vehicles: {first!r}")
+    time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     try:
         _, err = p.communicate(timeout=20)
