@@ -40,7 +40,8 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-from collections.abc import Awaitable, Callable, Sequence
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +54,7 @@ from gcs.export.mission import mission_items
 from gcs.fly.conformance import SpeedPolicy, conformance, speed_correction
 from gcs.fly.intent import PlanIntent
 from gcs.fly.link import VehicleLink
+from gcs.fly.link.retry import each
 from gcs.fly.monitor import Monitor
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
@@ -174,6 +176,8 @@ class FlightResult:
     truth_pairs: list[dict] | None = None
     truth_tracks: dict | None = None
     events: list = field(default_factory=list)
+    #: Wall-clock time (Unix s) at which plan time 0 began, to line other logs up with it.
+    start_unix_s: float | None = None
 
     @property
     def separation_kept(self) -> bool:
@@ -223,37 +227,6 @@ class TruthTracker:
                  "min_distance_h_m": fin(self.min_h[k]),
                  "min_normalised_separation": fin(self.min_norm[k])}
                 for k, (a, b) in enumerate(zip(*self.iu, strict=True))]
-
-
-async def each(links: Sequence[VehicleLink], fn: Callable[[VehicleLink], Awaitable], *,
-               limit: int = 16) -> list:
-    """Run ``fn(link)`` for every link concurrently; on failure raise one error naming the vehicle.
-
-    Every vehicle is tried; exceptions are not grouped: one failure is raised as it is, several
-    as one :class:`VehicleError` naming each vehicle (the first one's reason in the message).
-    """
-    sem = asyncio.Semaphore(limit)
-    errors: dict[int, BaseException] = {}
-    results: dict[int, object] = {}
-
-    async def one(k: int, link: VehicleLink) -> None:
-        async with sem:
-            try:
-                results[k] = await fn(link)
-            except Exception as e:  # collected, raised below as one error
-                errors[k] = e
-
-    async with asyncio.TaskGroup() as tg:
-        for k, link in enumerate(links):
-            tg.create_task(one(k, link))
-    if errors:
-        ks = sorted(errors)
-        first = errors[ks[0]]
-        if len(ks) == 1:
-            raise first
-        names = ", ".join(links[k].name for k in ks)
-        raise VehicleError(names, f"{len(ks)} vehicles failed; first: {first}") from first
-    return [results[k] for k in range(len(links))]
 
 
 class Flight:
@@ -310,6 +283,7 @@ class Flight:
         self.end_s = max(p.end_s for p in self.plans)
         self.completed = False
         self._t_start_s: float | None = None
+        self.start_unix_s: float | None = None
         self._held_at: dict[int, float] = {}
         self._escape_offset: dict[int, np.ndarray] = {}
         self._tg: asyncio.TaskGroup | None = None
@@ -346,18 +320,31 @@ class Flight:
             await self.upload()
         await self.ready()
         try:
-            await self.takeoff()
-            if self.opt.goto_start:
-                # Uploaded once there: PX4 refuses to arm with a mission whose takeoff is
-                # far from where it stands (seen on PX4 SIH after a recorded flight).
-                await self.goto_start()
-                await self.upload()
-            await self.start()
-            await self.fly()
-        except GcsError as e:
-            await self._abort(e)
-        await self.land_all()
+            try:
+                await self.takeoff()
+                if self.opt.goto_start:
+                    # Uploaded once there: PX4 refuses to arm with a mission whose takeoff is
+                    # far from where it stands (seen on PX4 SIH after a recorded flight).
+                    await self.goto_start()
+                    await self.upload()
+                await self.start()
+                await self.fly()
+            except GcsError as e:
+                await self._abort(e)
+            await self.land_all()
+        finally:
+            # The setpoint-loss parameters were for this flight only: once every vehicle is
+            # told to land, the vehicles get the user's values back.
+            await self.restore_params()
         return self.result()
+
+    async def restore_params(self) -> None:
+        """Every vehicle's changed parameters back, bounded in time, never raising."""
+        try:
+            async with asyncio.timeout(10.0):
+                await each(self.links, lambda x: x.restore_params())
+        except (GcsError, TimeoutError) as e:
+            log.warning("restoring parameters: %s", e)
 
     async def check(self) -> None:
         """Every vehicle has a position and stands where its plan starts."""
@@ -545,6 +532,7 @@ class Flight:
             self.missions[self.links.index(x)].start_seq))
         self.fleet.zero_clock()
         self._t_start_s = 0.0
+        self.start_unix_s = time.time()
 
         following = [x for k, x in enumerate(self.links) if self.following[k]]
         await each(following, lambda x: x.configure_setpoint_loss())
@@ -619,7 +607,8 @@ class Flight:
             monitor_ticks=mon.ticks if mon else 0,
             truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
             events=[{"t_wall_ago_s": round(now - t, 2), "vehicle": v, "event": e}
-                    for t, v, e in events])
+                    for t, v, e in events],
+            start_unix_s=self.start_unix_s)
 
     async def _abort(self, e: GcsError) -> None:
         """Something failed with vehicles in the air: land those, then one line naming it."""

@@ -2,6 +2,7 @@
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -39,6 +40,7 @@ def test_gcs_fly_against_gcs_sim(tmp_path, autopilot, follow):
     # follows the simulator's own clock at its speedup.
     plan_dir = _plan(tmp_path)
     base = free_udp_base(2)
+    wall0 = time.time()
     sim = subprocess.Popen(_gcs("sim", "--homes-from", plan_dir, "--base-port", base,
                                 "--autopilot", autopilot, "--speedup", SPEEDUP),
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -57,6 +59,8 @@ def test_gcs_fly_against_gcs_sim(tmp_path, autopilot, follow):
     assert (tmp_path / "out" / "flight.png").stat().st_size > 10_000
     assert "uploading: east verified" in r.stderr
     assert {v["follow"] for v in rep["vehicles"]} == {follow}
+    # plan time 0 in wall-clock time, so an outside position log can be lined up with it
+    assert wall0 < rep["start_unix_s"] < time.time() - rep["duration_s"] / SPEEDUP + 1.0
 
 
 def test_gcs_fly_bad_endpoint_is_one_line_error(tmp_path):
@@ -77,7 +81,13 @@ def test_gcs_fly_ctrl_c_exits_130(tmp_path):
     p = subprocess.Popen(_gcs("fly", plan_dir, "--sitl", 2, "--base-port", base),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    time.sleep(3.0)
+    # Ctrl-C once it says it is waiting (not after a fixed sleep): the interrupt lands in the wait
+    ready, _, _ = select.select([p.stderr], [], [], 30.0)
+    first = p.stderr.readline() if ready else ""
+    if "waiting for 2 vehicle" not in first:
+        p.kill()
+        pytest.fail(f"gcs fly did not start waiting for vehicles: {first!r}")
+    time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     try:
         _, err = p.communicate(timeout=20)
