@@ -1,9 +1,12 @@
 """Flight fidelity: how closely the vehicles fly a deconflicted plan, per scenario and mode.
 
-Each case is planned conflict-free (``gcs.deconflict.plan``), then flown by :class:`gcs.fly.fly.
-Flight` on in-process simulated vehicles (the simulator's autopilot, ``tests/fly/inprocess.py``)
-in virtual time, with 3 m/s wind and 1 m/s gusts, the monitor only logging. Per case and
-autopilot flavour and execution mode (``trajectory`` / ``mission``):
+Each case is written as recorded flights (track CSVs) and planned exactly as ``gcs plan`` does
+by default (:func:`gcs.app.plan.plan_files`: the priority planner with the flavour's vehicle
+profile, its margins and timing tolerance), the plan folder is read back as ``gcs fly`` reads it
+(:func:`gcs.export.bundle.load_plan_dir`: the timed missions ``gcs plan`` wrote), then flown by
+:class:`gcs.fly.fly.Flight` on in-process simulated vehicles (the simulator's autopilot,
+``tests/fly/inprocess.py``) in virtual time, with 3 m/s wind and 1 m/s gusts, the monitor only
+logging. Per case and autopilot flavour and execution mode (``trajectory`` / ``mission``):
 
 - ``min_norm``: closest truth approach of any pair as a fraction of the cylinder
   (max(d_h / H, d_v / V), >= 1.0 = never inside);
@@ -22,16 +25,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
+from gcs.app.plan import plan_files
 from gcs.core.clock import run_virtual
+from gcs.core.limits import AIRBORNE_FRACTION, TAKEOFF_ALT_M
+from gcs.core.trackcsv import write_track_csv
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.deconflict import plan
-from gcs.export import PlannedVehicle
+from gcs.export.bundle import load_plan_dir
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight, FlyOptions
 from gcs.fly.separation import Level
@@ -48,7 +53,8 @@ WIND = (3.0, 0.0, 0.0)
 GUST_M_S = 1.0
 
 
-def _line(name, p0, p1, *, t_up=3.0, t_leg=None, speed=4.0, alt=6.0, hover_s=0.0):
+def _line(name, p0, p1, *, t_up=3.0, t_leg=None, speed=4.0, alt=6.0, hover_s=0.0, t_down=3.0):
+    """A recorded-like flight: take off at ``p0``, (hover,) fly to ``p1``, land there."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     d = float(np.linalg.norm(p1 - p0))
     t_leg = t_leg or d / speed
@@ -59,6 +65,9 @@ def _line(name, p0, p1, *, t_up=3.0, t_leg=None, speed=4.0, alt=6.0, hover_s=0.0
         ts.append(t_up + hover_s)
     pts.append((*p1, alt))
     ts.append(ts[-1] + t_leg)
+    # it lands where it ends: a recording that stops in the air would leave the vehicle hovering
+    pts.append((*p1, 0.0))
+    ts.append(ts[-1] + t_down)
     return Trajectory(np.array(ts), np.array(pts), ORIGIN, name)
 
 
@@ -77,16 +86,18 @@ def cases() -> dict[str, list[Trajectory]]:
     }
 
 
-def _bundle(tracks):
-    res = plan(tracks, separation_h_m=H, separation_v_m=V)
-    vehicles = [PlannedVehicle(t.name, t, int(r)) for t, r in zip(res.tracks, res.rank,
-                                                                   strict=True)]
-    return SimpleNamespace(vehicles=vehicles, separation_h_m=H, separation_v_m=V), \
-        res.conflict_free
+def _bundle(tracks, autopilot: str):
+    """Plan ``tracks`` as ``gcs plan`` does by default and read the folder back as ``gcs fly``."""
+    with tempfile.TemporaryDirectory(prefix="bench-flight-") as tmp:
+        flights = [f"{t.name}={write_track_csv(Path(tmp) / f'{t.name}.csv', t)}" for t in tracks]
+        out = Path(tmp) / "plan"
+        outcome = plan_files(flights, out, separation_h_m=H, separation_v_m=V,
+                             vehicle_profile=autopilot)
+        return load_plan_dir(out), outcome.conflict_free
 
 
 def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
-    bundle, conflict_free = _bundle(tracks)
+    bundle, conflict_free = _bundle(tracks, autopilot)
     samples: list[tuple[float, np.ndarray]] = []
 
     async def main():
@@ -94,7 +105,7 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
                           gust_std_m_s=GUST_M_S, gps_noise_m=0.0)
         async with LinkFleet(links) as fleet:
             def truth():
-                p = np.array([x.true_enu(ORIGIN) for x in links])
+                p = np.array([x.true_enu(bundle.origin) for x in links])
                 flight_ref = flight_holder[0]
                 if flight_ref._t_start_s is not None:
                     plan_t = np.array([flight_ref.plan_time_s(k) for k in range(len(links))])
@@ -112,8 +123,8 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
     errs = []
     for plan_t, p, air in samples:
         for k, tr in enumerate(plans):
-            start_air = tr.t_s[1]
-            if air[k] and start_air <= plan_t[k] <= tr.end_s:
+            up = np.flatnonzero(tr.enu_m[:, 2] >= AIRBORNE_FRACTION * TAKEOFF_ALT_M)
+            if up.size and air[k] and tr.t_s[up[0]] <= plan_t[k] <= tr.t_s[up[-1]]:
                 errs.append(float(np.linalg.norm(p[k] - tr.position_at(plan_t[k]))))
     e = np.array(errs) if errs else np.array([np.nan])
     timing = np.concatenate([np.abs([x[1] for x in v.timing_error_s]) for v in r.vehicles])
