@@ -7,7 +7,8 @@
    and read back exactly as its autopilot keeps it (it is the fallback in trajectory mode);
    with ``goto_start`` the upload waits until the vehicles are at their start points.
 3. :meth:`Flight.ready`: wait, with progress and a deadline, until every vehicle is armable.
-4. :meth:`Flight.takeoff`: arm and take off all over their first points; wait until airborne.
+4. :meth:`Flight.takeoff`: arm and take off all over their first points; wait until airborne
+   (in trajectory mode a vehicle whose plan waits on the ground takes off when it departs).
 5. :meth:`Flight.start`: one common instant becomes t = 0 of the plan's shared clock.
 6. :meth:`Flight.fly`: each vehicle follows its plan (below), the separation monitor runs on
    every telemetry tick, conformance at ``conformance_hz``; ends when every vehicle has
@@ -64,6 +65,15 @@ FOLLOW_MODES = ("trajectory", "mission")
 #: ask for its speedup times more, and starve MAVSDK's callback thread of the GIL).
 MONITOR_MAX_HZ = 25.0
 SETPOINT_MAX_WALL_HZ = 50.0
+#: A plan still this low above its pad is on the ground (not yet departed), m.
+GROUND_M = 0.2
+#: A planned wait on the ground longer than this makes the vehicle take off when its plan
+#: departs rather than with the others (trajectory mode), s: a shorter one the climb absorbs.
+LATE_DEPART_S = 1.0
+#: A late-departing vehicle arms this long before its plan departs, s.
+ARM_LEAD_S = 2.0
+#: Height above its pad at which a late-departing vehicle's setpoints take over, m.
+LIFTOFF_M = 1.0
 
 
 class FlightAborted(VehicleError):
@@ -316,6 +326,7 @@ class Flight:
         self._pending: set[asyncio.Task] = set()
         self._stations: dict[int, asyncio.Task] = {}
         self._landing_started = False
+        self._late: set[int] = set()
         self.monitor: Monitor | None = None
         self.truth_tracker: TruthTracker | None = None
 
@@ -400,6 +411,7 @@ class Flight:
             self.waypoint_t_s.append(wp_t)
             self.items.append(to_link_items(m, link.autopilot))
         self.takeoff_alt_m = [float(m.items[m.takeoff_seq].z) for m in self.missions]
+        self._late = self._late_departures()
 
     async def upload(self) -> None:
         """Upload and verify every vehicle's mission (what each autopilot keeps, exactly)."""
@@ -440,16 +452,20 @@ class Flight:
         self.say("arming and taking off")
 
         alts = self._layers() if self.opt.goto_start else self.takeoff_alt_m
+        now = [x for k, x in enumerate(self.links) if k not in self._late]
+        if self._late:
+            self.say("on the ground until their plans depart: "
+                     + ", ".join(self.links[k].name for k in sorted(self._late)))
 
         async def up(link: VehicleLink) -> None:
             k = self.links.index(link)
             await link.arm()
             await link.takeoff(alts[k])
 
-        await each(self.links, up)
+        await each(now, up)
         await self.fleet.wait_for(
             lambda: all(is_airborne(x.state.in_air, x.state.rel_alt_m, alts[k])
-                        for k, x in enumerate(self.links)),
+                        for k, x in enumerate(self.links) if k not in self._late),
             what="all vehicles airborne at takeoff altitude",
             timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
         # Let the climb settle: the takeoff mode holds once at altitude.
@@ -551,6 +567,8 @@ class Flight:
 
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
+            if k in self._late:
+                return  # it takes off when its plan departs (_depart_late)
             if self.following[k]:
                 geo, vel = self._setpoint(k, 0.0)
                 await link.start_setpoints(geo, vel)
@@ -576,7 +594,9 @@ class Flight:
             if self.truth_tracker is not None:
                 loops.append(tg.create_task(self._truth_loop()))
             for k in range(len(self.links)):
-                if self.following[k]:
+                if k in self._late:
+                    loops.append(tg.create_task(self._depart_late(k)))
+                elif self.following[k]:
                     loops.append(tg.create_task(self._follow(k)))
             try:
                 await self.fleet.wait_for(
@@ -665,6 +685,51 @@ class Flight:
         rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
         up = np.flatnonzero(rel >= 0.5 * self.takeoff_alt_m[k])
         return float(plan.t_s[up[-1]]) if up.size else plan.end_s
+
+    def _depart_s(self, k: int) -> float:
+        """Plan time at which vehicle ``k``'s plan leaves the ground (0: at once)."""
+        plan = self.plans[k]
+        rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
+        up = np.flatnonzero(rel > GROUND_M)
+        return float(plan.t_s[max(up[0] - 1, 0)]) if up.size else 0.0
+
+    def _late_departures(self) -> set[int]:
+        """Vehicles whose plan waits on the ground after t = 0 (a planned departure delay).
+
+        The planner separates such a vehicle from the others passing over or next to its pad by
+        keeping it on the ground; hovering there at takeoff height instead could put it inside
+        their cylinders. In trajectory mode it therefore takes off when its plan departs. A
+        mission has its wait as a hold over the pad (``gcs.export.mission``), so mission mode
+        (and a vehicle without setpoints, or ``goto_start``) takes off with the others."""
+        if self.opt.follow != "trajectory" or self.opt.goto_start:
+            return set()
+        return {k for k, link in enumerate(self.links)
+                if link.supports_setpoints and self._depart_s(k) > LATE_DEPART_S}
+
+    async def _depart_late(self, k: int) -> None:
+        """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows."""
+        link = self.links[k]
+        depart = self._depart_s(k)
+        # armed a little ahead: arming and spooling up take time the plan's climb does not have
+        await self.fleet.wait_for(lambda: self.plan_time_s(k) >= depart - ARM_LEAD_S,
+                                  what=f"{link.name} arming time",
+                                  timeout_s=(self.end_s + self.opt.finish_margin_s)
+                                  / self.fleet.time_scale, vehicle=link.name)
+        await link.arm()
+        await self.fleet.wait_for(lambda: self.plan_time_s(k) >= depart,
+                                  what=f"{link.name} departure time",
+                                  timeout_s=ARM_LEAD_S + 1.0, vehicle=link.name)
+        self.say(f"{link.name}: departs (plan t = {depart:.1f} s)")
+        await link.takeoff(self.takeoff_alt_m[k])
+        # The setpoints take over as soon as it is off the ground: the takeoff mode's own
+        # climb (and the wait for it to settle) would leave it seconds behind its plan.
+        await self.fleet.wait_for(
+            lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
+            what=f"{link.name} off the ground",
+            timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale, vehicle=link.name)
+        geo, vel = self._setpoint(k, self.plan_time_s(k))
+        await link.start_setpoints(geo, vel)
+        await self._follow(k)
 
     async def _follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""

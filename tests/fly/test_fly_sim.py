@@ -243,3 +243,32 @@ def test_far_from_start_without_goto_start_is_refused():
                                                      ORIGIN)) for k in range(2)]
     with pytest.raises(VehicleError, match="--goto-start"):
         _fly(_bundle(_crossing()), homes=homes)
+
+
+def _pass_over_waiting_pad():
+    """a flies over b's pad at t = 12 s while b's plan still waits on the ground (it departs at
+    t = 16 s): the plan is separated vertically only because b is on the ground then."""
+    a = Trajectory(np.array([0.0, 2.0, 12.0, 22.0]),
+                   [(-20, 0, 0), (-20, 0, 5), (0, 0, 5), (20, 0, 5)], ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 16.0, 18.0, 28.0]),
+                   [(0, 2, 0), (0, 2, 0), (0, 2, 5), (0, 22, 5)], ORIGIN, "b")
+    return [a, b]
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_planned_ground_wait_is_flown_on_the_ground(autopilot):
+    seen = {}
+
+    async def during(links, fleet, task):
+        while not task.done():
+            if 11.5 <= fleet.now_s() <= 12.5 and "b" not in seen:
+                seen["b"] = links[1].true_enu(ORIGIN)[2]
+            await asyncio.sleep(0.1)
+
+    result = _fly(_bundle(_pass_over_waiting_pad()), FlyOptions(follow="trajectory",
+                                                              actions=LOG_ONLY),
+                  autopilot=autopilot, during=during)
+    assert result.completed
+    assert seen["b"] < 0.5  # still on its pad while a passes over it
+    assert _truth_pair(result)["min_normalised_separation"] >= 1.0
+    assert all(v.finished for v in result.vehicles)
