@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import asyncio
 import selectors
-from collections.abc import Awaitable, Callable
-from typing import Protocol, TypeVar
+from collections.abc import Callable, Coroutine
+from typing import Any, Protocol, TypeVar
 
 T = TypeVar("T")
 
@@ -99,8 +99,9 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         return self._now_s
 
 
-def run_virtual(main: Callable[[], Awaitable[T]] | Awaitable[T], *, start_s: float = 0.0) -> T:
+def run_virtual(main: Callable[[], Coroutine[Any, Any, T]] | Coroutine[Any, Any, T], *,
+                start_s: float = 0.0) -> T:
     """Run a coroutine (or a coroutine function) to completion on a :class:`VirtualTimeLoop`."""
     with asyncio.Runner(loop_factory=lambda: VirtualTimeLoop(start_s)) as runner:
         coro = main() if callable(main) else main
-        return runner.run(coro)  # type: ignore[arg-type]
+        return runner.run(coro)

@@ -23,7 +23,7 @@ import socket
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -291,7 +291,8 @@ class SimFleet:
         self.truth_dir = None if truth_dir is None else Path(truth_dir)
         self.seed = seed
         self.telemetry_rate_hz = telemetry_rate_hz
-        self.environment = dict(
+        # Environment's fields, each vehicle gets its own Environment (and random state)
+        self.environment: dict[str, Any] = dict(
             wind_enu_m_s=np.asarray(wind_enu_m_s, dtype=float),
             gust_std_m_s=gust_std_m_s,
             gps_noise_h_m=gps_noise_m,
@@ -354,7 +355,7 @@ class SimFleet:
                 sysid = self.first_system_id + i
                 ap = SimAutopilot(
                     fw, sysid, self.homes[i], np.random.default_rng(children[i]),
-                    environment=Environment(**self.environment),  # type: ignore[arg-type]
+                    environment=Environment(**self.environment),
                     ready_after_s=(
                         READY_AFTER_S[fw.name] if self.ready_after_s is None
                         else self.ready_after_s
