@@ -240,7 +240,10 @@ def check_tolerant(
         if not ambiguous or width <= 0:
             break
         width /= 3.0
-        items = [(i, j, d + s * 2 * width) for i, j, d in ambiguous for s in (-1, 0, 1)]
+        # thirds of each ambiguous interval, none beyond ±T (the grid's end intervals reach
+        # half a step past it, where a conflict is no conflict)
+        items = [(i, j, d + s * 2 * width) for i, j, d in ambiguous for s in (-1, 0, 1)
+                 if abs(d + s * 2 * width) <= tol + 1e-9]
         refined += len(items)
         aug = [x for i, j, d in items for x in (tracks[i], tracks[j].shifted(d))]
         packed = _Packed(aug)

@@ -67,3 +67,14 @@ def test_verdict_equals_a_fine_offset_sweep(seed, n, tol):
     assert ref <= got  # never optimistic
     for c in res.conflicts:  # every conflict it reports is a real one (or within millimetres)
         assert (c.i, c.j) in ref or c.ratio > 0.99
+
+
+def test_no_conflict_is_reported_beyond_the_tolerance():
+    # seen by the property test above: a pair whose only conflict lies 2.03 s apart was
+    # reported for ±2 s because refinement looked past the grid's end
+    rng = np.random.default_rng(943)
+    tracks = random_crossing_tracks(rng, 6, span_m=80.0)
+    tracks = [tr.shifted(float(rng.uniform(0, 4))) for tr in tracks]
+    res = check_tolerant(tracks, tolerance_s=2.0)
+    assert all(abs(c.offset_s) <= 2.0 + 1e-9 for c in res.conflicts)
+    assert {(c.i, c.j) for c in res.conflicts} == _reference(tracks, 2.0)
