@@ -202,7 +202,10 @@ class Multicopter:
 
         if self.landed:
             self.vel_enu_m_s[:] = 0.0
-            self.air_vel_enu_m_s = -self.env.wind_enu_m_s.copy()
+            # Standing still on the ground in the whole wind, gusts too: at liftoff the ground
+            # velocity starts from zero (with the steady wind only, a downward or sideways gust
+            # pushed it back onto the ground, sliding, for as long as the gust lasted).
+            self.air_vel_enu_m_s = -self.wind_m_s.copy()
             self.accel_enu_m_s2[:] = 0.0
             if armed:
                 self._drain(dt_s, airborne=False)

@@ -228,3 +228,15 @@ def test_low_battery_in_flight_returns_home():
     assert ap.mode is Mode.RTL
     assert any(e.kind is EventKind.TEXT and "battery" in e.text.lower() for e in events)
     assert ap.arm() == ACCEPTED  # still armed: arming again is a no-op
+
+
+def test_lifts_off_at_once_in_a_gust_without_sliding_on_the_ground():
+    """A downward, sideways gust at the moment of liftoff neither holds the vehicle on the
+    ground nor slides it along: on the ground it stands still in the whole wind."""
+    body = Multicopter(np.random.default_rng(0),
+                       environment=Environment(wind_enu_m_s=(3.0, 0.0, 0.0)))
+    body._gust_m_s = np.array([1.0, 0.5, -0.4])  # a gust as it may be at liftoff
+    run(body, 0.2, (0.0, 0.0, 1.5))
+    assert not body.landed and body.pos_enu_m[2] > 0.0
+    # only the controller lag of the first 0.2 s in the air, not 0.2 s of the gust (0.22 m)
+    assert float(np.hypot(*body.pos_enu_m[:2])) < 0.1
