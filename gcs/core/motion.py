@@ -136,7 +136,7 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True) -
         vz[0] = min(vz[0], profile.takeoff_speed_m_s)  # the climb off the pad
     if n and uz[-1] > 0.9 and not up[-1]:
         vz[-1] = min(vz[-1], profile.landing_speed_m_s)  # the final descent to the ground
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # the where() picks finite ones
         vmax = np.minimum(np.where(uh > 0, profile.speed_h_m_s / uh, np.inf),
                           np.where(uz > 0, vz / uz, np.inf))
         accel = np.minimum(np.where(uh > 0, profile.accel_h_m_s2 / uh, np.inf),

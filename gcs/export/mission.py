@@ -267,7 +267,7 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     uh = np.hypot(lim_unit[:, 0], lim_unit[:, 1]) / np.where(lengths > 0, lengths, 1.0)
     # the speeds the items command: a ground speed below MIN_SPEED_M_S is raised to it
     slow = (uh >= 0.2) & (np.asarray(timing.speed_m_s) * uh < MIN_SPEED_M_S)
-    speed = np.where(slow, MIN_SPEED_M_S / np.where(uh > 0, uh, 1.0), timing.speed_m_s)
+    speed = np.where(slow, MIN_SPEED_M_S / np.where(slow, uh, 1.0), timing.speed_m_s)
     hold = np.array(timing.hold_s, dtype=float)
     if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
         pts = np.vstack([top, nodes[k0 + 1:]])
