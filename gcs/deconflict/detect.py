@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.geometry import closest_approach, cylinder_window
 from gcs.errors import PlanError
@@ -422,8 +423,8 @@ def _check(tracks: Sequence[Trajectory]) -> list[Trajectory]:
 def detect(
     tracks: Sequence[Trajectory],
     *,
-    separation_h_m: float = 5.0,
-    separation_v_m: float = 2.0,
+    separation_h_m: float = DEFAULT_SEPARATION.h_m,
+    separation_v_m: float = DEFAULT_SEPARATION.v_m,
     near_m: float = math.inf,
     pairs: np.ndarray | None = None,
 ) -> Detection:

@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import Detection, detect
 from gcs.deconflict.geometry import cpa, cylinder_window
@@ -598,8 +599,8 @@ def _one_or_list(v: np.ndarray):
 def plan(
     tracks: Sequence[Trajectory],
     *,
-    separation_h_m: float = 5.0,
-    separation_v_m: float = 2.0,
+    separation_h_m: float = DEFAULT_SEPARATION.h_m,
+    separation_v_m: float = DEFAULT_SEPARATION.v_m,
     step_s: float = 1.0,
     priority: Sequence[str | int] | None = None,
     max_speed_h_m_s: float | Sequence[float] = 10.0,

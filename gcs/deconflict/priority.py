@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.core.limits import TAKEOFF_ALT_M
+from gcs.core.limits import DEFAULT_SEPARATION, TAKEOFF_ALT_M
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import _intervals, _Packed
@@ -765,8 +765,8 @@ def plan_dense(
     tracks: Sequence[Trajectory],
     *,
     profiles: VehicleProfile | Sequence[VehicleProfile] | None = None,
-    separation_h_m: float = 5.0,
-    separation_v_m: float = 2.0,
+    separation_h_m: float = DEFAULT_SEPARATION.h_m,
+    separation_v_m: float = DEFAULT_SEPARATION.v_m,
     margin_h_m: float = MARGIN_H_M,
     margin_v_m: float = MARGIN_V_M,
     timing_tolerance_s: float = TIMING_TOLERANCE_S,

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import ConflictWindow, _check, _intervals, _Packed, _screen, detect
 from gcs.deconflict.geometry import cylinder_ratio, cylinder_window
@@ -175,8 +176,8 @@ def _upper_pairs(count: int) -> np.ndarray:
 def check_tolerant(
     tracks: Sequence[Trajectory],
     *,
-    separation_h_m: float = 5.0,
-    separation_v_m: float = 2.0,
+    separation_h_m: float = DEFAULT_SEPARATION.h_m,
+    separation_v_m: float = DEFAULT_SEPARATION.v_m,
     tolerance_s: float = 1.0,
     offset_step_s: float = 0.1,
     pairs: np.ndarray | None = None,

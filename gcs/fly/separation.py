@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.deconflict.geometry import cpa, cylinder_window
 
 
@@ -54,8 +55,8 @@ class Thresholds:
         Telemetry older than this is unknown, seconds.
     """
 
-    separation_h_m: float = 5.0
-    separation_v_m: float = 2.0
+    separation_h_m: float = DEFAULT_SEPARATION.h_m
+    separation_v_m: float = DEFAULT_SEPARATION.v_m
     advisory_ttlos_s: float = 20.0
     warning_ttlos_s: float = 10.0
     critical_ttlos_s: float = 4.0
