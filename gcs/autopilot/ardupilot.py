@@ -84,6 +84,11 @@ def _centimetres(z_m: float) -> float:
     return float(np.float32(cm) * np.float32(0.01))
 
 
+def _cm(name: str, renamed_si: str) -> Param:
+    """A centimetre-based parameter and its SI successor of ArduCopter 4.7."""
+    return Param(name, 0.01, renamed=Param(renamed_si))
+
+
 class ArduPilot(Autopilot):
     """ArduPilot Copter: seq 0 is home, nothing streamed until asked, progress via
     MISSION_CURRENT."""
@@ -94,14 +99,20 @@ class ArduPilot(Autopilot):
     nav_yaw_deg = 0.0
     z_resolution_m = 0.01
     hold_resolution_s = 1.0  # AP_Mission keeps the delay in a uint16 of seconds
+    #: AC_WPNav / Copter defaults. Before 4.7 in cm, cm/s, cm/s² (WPNAV_JERK already m/s³);
+    #: ArduCopter 4.7 renamed them WPNAV_* -> WP_* (and LAND_SPEED -> LAND_SPD_MS) in SI units.
     params: ClassVar[ParamNames] = ParamNames(
-        speed_h_m_s=Param("WPNAV_SPEED", 0.01),
-        cruise_h_m_s=Param("WPNAV_SPEED", 0.01),
-        accel_h_m_s2=Param("WPNAV_ACCEL", 0.01),
-        jerk_m_s3=Param("WPNAV_JERK"),
-        climb_m_s=Param("WPNAV_SPEED_UP", 0.01),
-        descent_m_s=Param("WPNAV_SPEED_DN", 0.01),
-        acceptance_radius_m=Param("WPNAV_RADIUS", 0.01),
+        speed_h_m_s=_cm("WPNAV_SPEED", "WP_SPD"),               # 1000 cm/s = 10 m/s
+        cruise_h_m_s=_cm("WPNAV_SPEED", "WP_SPD"),
+        accel_h_m_s2=_cm("WPNAV_ACCEL", "WP_ACC"),              # 250 cm/s² = 2.5 m/s²
+        accel_v_m_s2=_cm("WPNAV_ACCEL_Z", "WP_ACC_Z"),          # 100 cm/s² = 1 m/s²
+        jerk_m_s3=Param("WPNAV_JERK", renamed=Param("WP_JERK")),  # 1 m/s³
+        climb_m_s=_cm("WPNAV_SPEED_UP", "WP_SPD_UP"),           # 250 cm/s = 2.5 m/s
+        descent_m_s=_cm("WPNAV_SPEED_DN", "WP_SPD_DN"),         # 150 cm/s = 1.5 m/s
+        acceptance_radius_m=_cm("WPNAV_RADIUS", "WP_RADIUS_M"),  # 200 cm = 2 m
+        # Auto takeoff climbs at the waypoint climb speed.
+        takeoff_speed_m_s=_cm("WPNAV_SPEED_UP", "WP_SPD_UP"),
+        landing_speed_m_s=_cm("LAND_SPEED", "LAND_SPD_MS"),      # 50 cm/s = 0.5 m/s
         setpoint_timeout_s=Param("GUID_TIMEOUT"),
     )
     setpoint_mode = Mode.GUIDED

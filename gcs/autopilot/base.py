@@ -6,12 +6,17 @@ at seq 0 or not, the yaw of navigation items), what the vehicle keeps of each up
 (:meth:`Autopilot.quantise`: exactly what a read-back returns), how flight modes go on the wire,
 the names and units of the parameters gcs reads or sets, and the MAVSDK-facing names the fly
 side shows. No I/O, no asyncio, no MAVSDK.
+
+The parameter table (:class:`ParamNames`, filled in by each autopilot) is the one place that
+knows which real parameter, in which unit, stands behind each number of a
+:class:`~gcs.core.profile.VehicleProfile`: the profile holds SI values only, and
+:meth:`Autopilot.profile_parameters` / :meth:`Autopilot.profile_differences` translate.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from typing import ClassVar, TypeVar
 
@@ -20,6 +25,7 @@ import numpy as np
 from gcs.autopilot.items import MissionItem
 from gcs.autopilot.mavlink import MAV_AUTOPILOT, MAV_MODE_FLAG, MAV_RESULT
 from gcs.autopilot.modes import AUTO_MODES, MANUAL_MODES, Mode
+from gcs.core.profile import NUMERIC_FIELDS, VehicleProfile
 
 
 @dataclass(frozen=True)
@@ -27,11 +33,14 @@ class Param:
     """One autopilot parameter: its real name and the SI value of one unit of it.
 
     ``si_per_unit`` is 0.01 for ArduPilot's centimetre parameters (``WPNAV_SPEED`` in cm/s), 1
-    for parameters already in SI units.
+    for parameters already in SI units. ``renamed`` is the same setting under the name a later
+    firmware release gives it (ArduCopter 4.7 renamed ``WPNAV_SPEED`` in cm/s to ``WP_SPD`` in
+    m/s); a vehicle has one of the two.
     """
 
     name: str
     si_per_unit: float = 1.0
+    renamed: Param | None = None
 
     def to_si(self, raw: float) -> float:
         """The parameter's raw value in SI units."""
@@ -41,18 +50,38 @@ class Param:
         """The raw value for an SI value."""
         return float(si) / self.si_per_unit
 
+    def generations(self) -> tuple[Param, ...]:
+        """This parameter and every later name of it, oldest first."""
+        out: list[Param] = []
+        p: Param | None = self
+        while p is not None:
+            out.append(p)
+            p = p.renamed
+        return tuple(out)
+
+    def find(self, params: Mapping[str, float]) -> Param | None:
+        """The generation of this parameter that ``params`` (read from a vehicle) holds."""
+        return next((p for p in self.generations() if p.name in params), None)
+
 
 @dataclass(frozen=True)
 class ParamNames:
-    """The parameters behind the limits gcs plans and flies with (SI meaning in each name)."""
+    """The parameters behind the limits gcs plans and flies with (SI meaning in each name).
+
+    Every numeric field of :class:`~gcs.core.profile.VehicleProfile` has its parameter here,
+    under the same name (:meth:`for_profile`); the rest are what ``gcs fly`` sets.
+    """
 
     speed_h_m_s: Param
     cruise_h_m_s: Param
     accel_h_m_s2: Param
+    accel_v_m_s2: Param
     jerk_m_s3: Param
     climb_m_s: Param
     descent_m_s: Param
     acceptance_radius_m: Param
+    takeoff_speed_m_s: Param
+    landing_speed_m_s: Param
     #: Seconds without setpoints after which the autopilot stops following them.
     setpoint_timeout_s: Param
     #: What the autopilot does then (PX4 only: COM_OBL_RC_ACT); None where it is fixed.
@@ -62,8 +91,15 @@ class ParamNames:
         """Every parameter named here."""
         return tuple(p for p in vars(self).values() if isinstance(p, Param))
 
+    def for_profile(self) -> dict[str, Param]:
+        """Profile field -> the parameter behind it, for every numeric profile field."""
+        return {f: getattr(self, f) for f in NUMERIC_FIELDS}
+
 
 ItemT = TypeVar("ItemT", bound=MissionItem)
+
+#: SI unit of a profile field, by the end of its name.
+_UNITS = {"": "m", "_s": "m/s", "_s2": "m/s²", "_s3": "m/s³"}
 
 
 def _f32(v: float) -> float:
@@ -169,6 +205,61 @@ class Autopilot:
     def speed_note(self) -> str:
         """How a DO_CHANGE_SPEED acts, for messages."""
         return "DO_CHANGE_SPEED holds until the next speed item of the mission"
+
+    # --- parameters --------------------------------------------------------------------------
+    def profile_parameters(self, profile: VehicleProfile) -> dict[str, float]:
+        """The parameter values (this autopilot's names and units) behind ``profile``'s
+        numbers, for ``report.json``: what to set on a vehicle to fly it."""
+        return {p.name: round(p.from_si(getattr(profile, f)), 6)
+                for f, p in self.params.for_profile().items()}
+
+    def profile_report(self, profile: VehicleProfile) -> dict:
+        """``profile.to_dict()`` plus its ``parameters`` (:meth:`profile_parameters`)."""
+        return {**profile.to_dict(), "parameters": self.profile_parameters(profile)}
+
+    def profile_name_sets(self) -> list[list[str]]:
+        """The parameter names to read from a vehicle to compare it with a profile, one list
+        per firmware generation (the names gcs first knew, then each renaming): a vehicle has
+        the names of one of them."""
+        gens = [p.generations() for p in self.params.for_profile().values()]
+        depth = max(len(g) for g in gens)
+        return [list(dict.fromkeys(g[min(k, len(g) - 1)].name for g in gens))
+                for k in range(depth)]
+
+    def profile_differences(self, profile: VehicleProfile,
+                            params: Mapping[str, float]) -> list[str]:
+        """What a vehicle's real parameters change against the profile the plan assumed.
+
+        Parameters
+        ----------
+        profile : VehicleProfile
+            The profile the plan was made with.
+        params : mapping of str to float
+            Parameter values read from the vehicle, in the autopilot's own units (ArduPilot
+            before 4.7: cm/s, cm/s², cm; PX4 and ArduPilot 4.7's renamed ones: SI). Whichever
+            generation of each name is present is used; absent ones are not compared.
+
+        Returns
+        -------
+        list of str
+            One line per parameter that differs by more than 1 %, e.g.
+            ``"WPNAV_SPEED = 500 (5 m/s) but the plan assumed 10 m/s (speed_h_m_s)"``; empty
+            when all agree. A lower speed, acceleration or jerk than planned makes the vehicle
+            late.
+        """
+        out = []
+        for f, param in self.params.for_profile().items():
+            p = param.find(params)
+            if p is None:
+                continue
+            raw = float(params[p.name])
+            got = p.to_si(raw)
+            want = float(getattr(profile, f))
+            if not math.isfinite(got) or abs(got - want) > 0.01 * abs(want):
+                unit = _UNITS[f.rsplit("_m", 1)[-1]]
+                out.append(f"{p.name} = {raw:g} ({got:g} {unit}) but the plan assumed "
+                           f"{want:g} {unit} ({f})")
+        return out
 
     # --- modes -------------------------------------------------------------------------------
     def custom_mode(self, mode: Mode) -> int:

@@ -79,14 +79,20 @@ class Px4(Autopilot):
     name = "px4"
     heartbeat_autopilot = MAV_AUTOPILOT.PX4
     home_at_seq0 = False
+    #: Multicopter defaults (parameter definitions; NAV_ACC_RAD is 10 m there and 2 m in the
+    #: multicopter defaults script). PX4 flies missions vertically at MPC_Z_V_AUTO_UP/DN, whose
+    #: defaults equal MPC_Z_VEL_MAX_UP/DN.
     params: ClassVar[ParamNames] = ParamNames(
-        speed_h_m_s=Param("MPC_XY_VEL_MAX"),
-        cruise_h_m_s=Param("MPC_XY_CRUISE"),
-        accel_h_m_s2=Param("MPC_ACC_HOR"),
-        jerk_m_s3=Param("MPC_JERK_AUTO"),
-        climb_m_s=Param("MPC_Z_VEL_MAX_UP"),
-        descent_m_s=Param("MPC_Z_VEL_MAX_DN"),
-        acceptance_radius_m=Param("NAV_ACC_RAD"),
+        speed_h_m_s=Param("MPC_XY_VEL_MAX"),            # 12 m/s
+        cruise_h_m_s=Param("MPC_XY_CRUISE"),            # 5 m/s
+        accel_h_m_s2=Param("MPC_ACC_HOR"),              # 3 m/s²
+        accel_v_m_s2=Param("MPC_ACC_DOWN_MAX"),         # 3 m/s²
+        jerk_m_s3=Param("MPC_JERK_AUTO"),               # 4 m/s³
+        climb_m_s=Param("MPC_Z_VEL_MAX_UP"),            # 3 m/s
+        descent_m_s=Param("MPC_Z_VEL_MAX_DN"),          # 1.5 m/s
+        acceptance_radius_m=Param("NAV_ACC_RAD"),       # 2 m
+        takeoff_speed_m_s=Param("MPC_TKO_SPEED"),       # 1.5 m/s
+        landing_speed_m_s=Param("MPC_LAND_SPEED"),      # 0.7 m/s
         setpoint_timeout_s=Param("COM_OF_LOSS_T"),
         setpoint_loss_action=Param("COM_OBL_RC_ACT"),
     )

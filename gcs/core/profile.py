@@ -2,36 +2,45 @@
 
 A :class:`VehicleProfile` extends :class:`gcs.core.limits.Kinematics` (speeds and accelerations)
 with the jerk limit, waypoint acceptance radius and takeoff/landing speeds an autopilot uses in a
-mission. Two built-in profiles hold the autopilots' parameter defaults, in SI units:
+mission, and the planning headroom. Values only, in SI units: which real parameter (and unit)
+stands behind each field is autopilot knowledge, kept in one table,
+:attr:`gcs.autopilot.Autopilot.params` (``Px4.params``, ``ArduPilot.params``), which also turns a
+profile into parameter values for reports and compares it with a vehicle's real parameters
+(``gcs fly``). The two built-in profiles hold the autopilots' parameter defaults:
 
-=====================  ==========================  =========================================
-field                  PX4 multicopter             ArduCopter (parameter units: cm, cm/s)
-=====================  ==========================  =========================================
-``speed_h_m_s``        MPC_XY_VEL_MAX   12 m/s     WPNAV_SPEED     1000 cm/s = 10 m/s
-``climb_m_s``          MPC_Z_VEL_MAX_UP  3 m/s     WPNAV_SPEED_UP   250 cm/s = 2.5 m/s
-``descent_m_s``        MPC_Z_VEL_MAX_DN  1.5 m/s   WPNAV_SPEED_DN   150 cm/s = 1.5 m/s
-``accel_h_m_s2``       MPC_ACC_HOR       3 m/s²    WPNAV_ACCEL      250 cm/s² = 2.5 m/s²
-``accel_v_m_s2``       MPC_ACC_DOWN_MAX  3 m/s²    WPNAV_ACCEL_Z    100 cm/s² = 1 m/s²
-``jerk_m_s3``          MPC_JERK_AUTO     4 m/s³    WPNAV_JERK         1 m/s³ (metres!)
-``acceptance_radius_m`` NAV_ACC_RAD      2 m       WPNAV_RADIUS     200 cm = 2 m
-``takeoff_speed_m_s``  MPC_TKO_SPEED     1.5 m/s   WPNAV_SPEED_UP   250 cm/s = 2.5 m/s
-``landing_speed_m_s``  MPC_LAND_SPEED    0.7 m/s   LAND_SPEED        50 cm/s = 0.5 m/s
-=====================  ==========================  =========================================
+=======================  ==============  ==================
+field                    ``px4``         ``ardupilot``
+=======================  ==============  ==================
+``speed_h_m_s``          12 m/s          10 m/s
+``climb_m_s``            3 m/s           2.5 m/s
+``descent_m_s``          1.5 m/s         1.5 m/s
+``accel_h_m_s2``         3 m/s²          2.5 m/s²
+``accel_v_m_s2``         3 m/s²          1 m/s²
+``jerk_m_s3``            4 m/s³          1 m/s³
+``acceptance_radius_m``  2 m             2 m
+``takeoff_speed_m_s``    1.5 m/s         2.5 m/s
+``landing_speed_m_s``    0.7 m/s         0.5 m/s
+``headroom``             0.8             0.85
+=======================  ==============  ==================
 
-(PX4's NAV_ACC_RAD defaults to 10 m in the parameter file; the multicopter defaults script sets 2 m.
-PX4 flies missions at MPC_Z_V_AUTO_UP/DN vertically, whose defaults equal MPC_Z_VEL_MAX_UP/DN.)
+**Headroom**: the planner (retiming) plans legs at ``headroom`` times each limit — horizontal
+speed, climb and descent rate, horizontal and vertical acceleration — never at the limit
+itself, so the autopilot's controller has authority left to catch up with the plan's clock
+(PX4 SIH in offboard reaches ~10 of the 12 m/s MPC_XY_VEL_MAX; a plan at 12 m/s ran ~1 s
+behind). :meth:`VehicleProfile.planning` gives the profile planning uses; the limits themselves
+stay what the autopilot flies with (export, simulator, ``gcs fly``'s comparison).
 
 A profile is chosen by name (``px4``, ``ardupilot``) or read from a TOML file::
 
     base = "px4"                 # optional: start from a built-in profile (default px4)
     speed_h_m_s = 8.0            # any field, SI units
+    headroom = 0.9               # plan at 90 % of the limits (0 < headroom <= 1)
 
     [vehicles.uav2]              # optional: per-vehicle overrides
     base = "ardupilot"
     acceptance_radius_m = 1.0
 
-:func:`profile_differences` compares a profile with the parameters read from a real vehicle
-(``gcs fly``) and names each one that differs. Pure: reading the TOML file is the only I/O.
+Pure: reading the TOML file is the only I/O.
 """
 
 from __future__ import annotations
@@ -62,8 +71,12 @@ class VehicleProfile(Kinematics):
         Waypoint acceptance radius, metres: a pass-through waypoint is turned inside it.
     takeoff_speed_m_s, landing_speed_m_s : float
         Vertical speed of the takeoff climb and of the final descent to the ground, m/s.
+    headroom : float
+        Fraction (0 < headroom <= 1) of the speed, climb, descent and acceleration limits that
+        planning uses (:meth:`planning`): the rest is the controller's authority to catch up.
     autopilot : str
-        ``"px4"`` or ``"ardupilot"``: which parameter names :func:`profile_differences` uses.
+        ``"px4"`` or ``"ardupilot"``: whose parameters the values stand for
+        (:attr:`gcs.autopilot.Autopilot.params` names them).
     source : str
         Where the values came from (``"px4 defaults"``, a file name), for reports.
     """
@@ -72,6 +85,7 @@ class VehicleProfile(Kinematics):
     acceptance_radius_m: float = 2.0
     takeoff_speed_m_s: float = 1.5
     landing_speed_m_s: float = 0.7
+    headroom: float = 0.8
     autopilot: str = "px4"
     source: str = "px4 defaults"
 
@@ -83,6 +97,8 @@ class VehicleProfile(Kinematics):
                 math.isfinite(value) and value > 0
             ):
                 raise ValueError(f"VehicleProfile.{f} must be a finite number > 0, got {value!r}")
+        if isinstance(self.headroom, bool) or not 0.0 < self.headroom <= 1.0:
+            raise ValueError(f"VehicleProfile.headroom must be in (0, 1], got {self.headroom!r}")
         if self.autopilot not in AUTOPILOTS:
             raise ValueError(f"VehicleProfile.autopilot must be one of {', '.join(AUTOPILOTS)}, "
                              f"got {self.autopilot!r}")
@@ -91,14 +107,29 @@ class VehicleProfile(Kinematics):
         """Fastest vertical speed in flight (m/s): climb when ``up``, else descent."""
         return self.climb_m_s if up else self.descent_m_s
 
+    def planning(self) -> VehicleProfile:
+        """The limits planning uses: speeds and accelerations at :attr:`headroom` of this
+        profile's (jerk, acceptance radius and takeoff/landing speeds unchanged: the
+        autopilot flies those itself). Its own headroom is 1, so planning it again is itself."""
+        if self.headroom == 1.0:
+            return self
+        h = self.headroom
+        return dataclasses.replace(
+            self, **{f: getattr(self, f) * h for f in HEADROOM_FIELDS}, headroom=1.0,
+            source=f"{self.source}, planned at {h:g} of its limits")
+
     def to_dict(self) -> dict:
-        """Every field, for ``report.json``; parameter names and values in the autopilot's units."""
+        """Every field and the limits planning uses (``planned_at``), for ``report.json``."""
         out: dict = {f.name: getattr(self, f.name) for f in fields(self)}
-        out["parameters"] = {
-            name: round(getattr(self, f) / scale, 6)
-            for f, (name, scale) in PARAMETERS[self.autopilot].items()
-        }
+        plan = self.planning()
+        out["planned_at"] = {f: round(getattr(plan, f), 6) for f in HEADROOM_FIELDS}
         return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> VehicleProfile:
+        """The profile :meth:`to_dict` wrote (``report.json``); other keys are ignored."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
 
     def replace(self, **changes) -> VehicleProfile:
         """A new profile with some fields changed (validated again)."""
@@ -107,79 +138,22 @@ class VehicleProfile(Kinematics):
 
 AUTOPILOTS = ("px4", "ardupilot")
 
-#: The numeric fields, in declaration order (every one of them is in SI units).
+#: The numeric fields that are limits, in declaration order (every one of them in SI units);
+#: each has its parameter in :attr:`gcs.autopilot.Autopilot.params`.
 NUMERIC_FIELDS = ("speed_h_m_s", "climb_m_s", "descent_m_s", "accel_h_m_s2", "accel_v_m_s2",
                   "jerk_m_s3", "acceptance_radius_m", "takeoff_speed_m_s", "landing_speed_m_s")
-
-#: Per autopilot: profile field -> (parameter name, SI units per parameter unit).
-#: ArduPilot keeps speeds in cm/s, accelerations in cm/s² and the radius in cm, but WPNAV_JERK
-#: in m/s³.
-PARAMETERS: Mapping[str, Mapping[str, tuple[str, float]]] = {
-    "px4": {
-        "speed_h_m_s": ("MPC_XY_VEL_MAX", 1.0),
-        "climb_m_s": ("MPC_Z_VEL_MAX_UP", 1.0),
-        "descent_m_s": ("MPC_Z_VEL_MAX_DN", 1.0),
-        "accel_h_m_s2": ("MPC_ACC_HOR", 1.0),
-        "accel_v_m_s2": ("MPC_ACC_DOWN_MAX", 1.0),
-        "jerk_m_s3": ("MPC_JERK_AUTO", 1.0),
-        "acceptance_radius_m": ("NAV_ACC_RAD", 1.0),
-        "takeoff_speed_m_s": ("MPC_TKO_SPEED", 1.0),
-        "landing_speed_m_s": ("MPC_LAND_SPEED", 1.0),
-    },
-    "ardupilot": {
-        "speed_h_m_s": ("WPNAV_SPEED", 0.01),
-        "climb_m_s": ("WPNAV_SPEED_UP", 0.01),
-        "descent_m_s": ("WPNAV_SPEED_DN", 0.01),
-        "accel_h_m_s2": ("WPNAV_ACCEL", 0.01),
-        "accel_v_m_s2": ("WPNAV_ACCEL_Z", 0.01),
-        "jerk_m_s3": ("WPNAV_JERK", 1.0),
-        "acceptance_radius_m": ("WPNAV_RADIUS", 0.01),
-        "takeoff_speed_m_s": ("WPNAV_SPEED_UP", 0.01),
-        "landing_speed_m_s": ("LAND_SPEED", 0.01),
-    },
-}
+#: The limits planning uses only a :attr:`VehicleProfile.headroom` of.
+HEADROOM_FIELDS = ("speed_h_m_s", "climb_m_s", "descent_m_s", "accel_h_m_s2", "accel_v_m_s2")
+#: Keys a profile file may set.
+FILE_KEYS = (*NUMERIC_FIELDS, "headroom")
 
 PX4 = VehicleProfile()
 ARDUPILOT = VehicleProfile(
     speed_h_m_s=10.0, climb_m_s=2.5, descent_m_s=1.5, accel_h_m_s2=2.5, accel_v_m_s2=1.0,
     jerk_m_s3=1.0, acceptance_radius_m=2.0, takeoff_speed_m_s=2.5, landing_speed_m_s=0.5,
-    autopilot="ardupilot", source="ardupilot defaults",
+    headroom=0.8, autopilot="ardupilot", source="ardupilot defaults",
 )
 BUILTIN: Mapping[str, VehicleProfile] = {"px4": PX4, "ardupilot": ARDUPILOT}
-
-
-_UNITS = {"": "m", "_s": "m/s", "_s2": "m/s²", "_s3": "m/s³"}
-
-
-def profile_differences(profile: VehicleProfile, params: Mapping[str, float]) -> list[str]:
-    """What a vehicle's real parameters change against the profile the plan assumed.
-
-    Parameters
-    ----------
-    profile : VehicleProfile
-        The profile the plan was made with (its ``autopilot`` picks the parameter names).
-    params : mapping of str to float
-        Parameter values read from the vehicle, in the autopilot's own units (ArduPilot: cm/s,
-        cm/s², cm; PX4: SI). Parameters that are not in it are not compared.
-
-    Returns
-    -------
-    list of str
-        One line per parameter that differs by more than 1 %, e.g.
-        ``"WPNAV_SPEED = 500 (5 m/s) but the plan assumed 10 m/s (speed_h_m_s)"``; empty when
-        all agree. A lower speed, acceleration or jerk than planned makes the vehicle late.
-    """
-    out = []
-    for f, (name, scale) in PARAMETERS[profile.autopilot].items():
-        if name not in params:
-            continue
-        got = float(params[name]) * scale
-        want = float(getattr(profile, f))
-        if not math.isfinite(got) or abs(got - want) > 0.01 * abs(want):
-            unit_txt = _UNITS[f.rsplit("_m", 1)[-1]]
-            out.append(f"{name} = {float(params[name]):g} ({got:g} {unit_txt}) but the plan "
-                       f"assumed {want:g} {unit_txt} ({f})")
-    return out
 
 
 @dataclass(frozen=True)
@@ -229,13 +203,14 @@ def _profile_from_table(table: Mapping, path: str, where: str,
     for key, value in table.items():
         if key in ("base", "vehicles"):
             continue
-        if key not in NUMERIC_FIELDS:
-            raise InputError(f"unknown key {key!r} (profile fields: {', '.join(NUMERIC_FIELDS)})",
+        if key not in FILE_KEYS:
+            raise InputError(f"unknown key {key!r} (profile fields: {', '.join(FILE_KEYS)})",
                              path=path, where=f"key {where}{key}")
         if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and value > 0
+            math.isfinite(value) and value > 0 and (key != "headroom" or value <= 1)
         ):
-            raise InputError(f"{key} must be a number > 0 (SI units), got {value!r}",
+            what = "a fraction in (0, 1]" if key == "headroom" else "a number > 0 (SI units)"
+            raise InputError(f"{key} must be {what}, got {value!r}",
                              path=path, where=f"key {where}{key}")
         changes[key] = float(value)
     return base.replace(**changes)

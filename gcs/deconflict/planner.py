@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gcs.autopilot import autopilot_for
 from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import Detection, detect
@@ -199,7 +200,8 @@ class PlanResult:
         names = [tr.name for tr in self.tracks]
         return {
             "vehicle_timing": {
-                names[n]: {"profile": r.profile.to_dict(), "retiming": r.summary(),
+                names[n]: {"profile": autopilot_for(r.limits.autopilot).profile_report(r.limits),
+                           "retiming": r.summary(),
                            "manoeuvre": self.choices[n].to_dict(names) if self.choices else None}
                 for n, r in enumerate(self.retimed)},
             "timing_tolerance": None if self.tolerant is None else self.tolerant.to_dict(),

@@ -8,6 +8,10 @@ no speed can (too fast for the profile, or no room to accelerate out of a stop o
 the leg is flown as fast as the profile allows and the track's time stretches there. The path
 keeps its shape; the later legs keep their durations, shifted by the stretch so far.
 
+Retiming plans at the profile's headroom (:meth:`~gcs.core.profile.VehicleProfile.planning`):
+every leg's speed, climb/descent rate and acceleration stays at that fraction of the
+autopilot's limit, so the vehicle has authority left to keep the plan's clock.
+
 The result carries both the sparse waypoints with their modelled arrival times (what a mission
 encodes) and the densely sampled flight (what conflict detection and planning must check).
 Retiming the waypoints again gives the same timing. Pure numpy, no I/O.
@@ -52,6 +56,11 @@ class Retimed:
         How much later the flight ends than the input did, seconds (>= 0 up to rounding).
     legs_retimed : int
         Legs that take more than :data:`RETIMED_S` longer than the input asked.
+    profile : VehicleProfile
+        The limits the timing was modelled with: the asked profile's
+        :meth:`~gcs.core.profile.VehicleProfile.planning` (fly the mission with these).
+    limits : VehicleProfile
+        The profile asked for (the autopilot's limits, with its headroom), for reports.
     """
 
     waypoints: Trajectory
@@ -63,6 +72,7 @@ class Retimed:
     stretch_s: float
     legs_retimed: int
     profile: VehicleProfile
+    limits: VehicleProfile
 
     def summary(self) -> dict:
         """For ``report.json``: stretch and retimed legs."""
@@ -96,15 +106,18 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) 
     track : Trajectory
         Revised or planned track; its first point is where the vehicle starts (at rest).
     profile : VehicleProfile
+        The vehicle's limits; legs are planned at its headroom of them.
     iterations : int
         Rounds of the speed fit (each one is a model solve; 4-6 usually converge).
     """
+    limits, profile = profile, profile.planning()
     nodes, arrive, depart = nodes_of(track)
     hold = depart - arrive
     m = len(nodes)
     if m == 1:
         return Retimed(track, track, nodes, np.zeros(0), hold,
-                       fly(nodes, [], hold, profile, start_s=float(arrive[0])), 0.0, 0, profile)
+                       fly(nodes, [], hold, profile, start_s=float(arrive[0])), 0.0, 0, profile,
+                       limits)
     want = arrive[1:] - depart[:-1]  # leg durations the track asks for
     lim = leg_limits(nodes, profile)
     # legs the track asks to fly in no more than their fastest time are flown flat out; the
@@ -149,4 +162,4 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) 
     slack = np.where(lim.vertical, np.maximum(want - flight.leg_s, 0.0), 0.0)
     legs_retimed = int(np.sum(flight.leg_s + slack > want + RETIMED_S))
     return Retimed(waypoints, flown, nodes, flight.cruise_m_s, hold_all, flight, stretch,
-                   legs_retimed, profile)
+                   legs_retimed, profile, limits)

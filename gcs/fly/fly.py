@@ -57,6 +57,7 @@ from gcs.fly.intent import PlanIntent
 from gcs.fly.link import VehicleLink
 from gcs.fly.link.retry import each
 from gcs.fly.monitor import Monitor
+from gcs.fly.params import check_parameters, plan_profiles
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
 
@@ -262,6 +263,7 @@ class Flight:
                  on_tick: Callable | None = None,
                  truth: Callable[[], np.ndarray] | None = None):
         self.fleet = fleet
+        self.bundle = bundle
         self.opt = options or FlyOptions()
         self.say = progress or (lambda text: None)
         self.on_tick = on_tick
@@ -358,10 +360,15 @@ class Flight:
             log.warning("restoring parameters: %s", e)
 
     async def check(self) -> None:
-        """Every vehicle has a position and stands where its plan starts."""
+        """Every vehicle has a position and stands where its plan starts; parameters that
+        differ from the plan's vehicle profiles are warned about, naming them."""
         await self.fleet.wait_for(lambda: all(x.state.has_position for x in self.links),
                                   what="a position from every vehicle",
                                   timeout_s=self.opt.ready_timeout_s)
+        for line in await check_parameters(self.links, plan_profiles(
+                getattr(self.bundle, "report", None), self.names)):
+            log.warning("%s", line)
+            self.say(f"warning: {line}")
         for k, link in enumerate(self.links):
             off_m = float(np.hypot(*(self.position(k)[:2] - self.plans[k].enu_m[0][:2])))
             if self.opt.goto_start:

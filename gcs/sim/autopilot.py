@@ -31,7 +31,7 @@ from gcs.autopilot import (
     Mode,
 )
 from gcs.autopilot import Autopilot as Firmware
-from gcs.core.profile import PARAMETERS, VehicleProfile
+from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.sim.events import Event, EventKind, TrueState
 from gcs.sim.executor import MissionExecutor
@@ -244,10 +244,10 @@ class SimAutopilot:
         """Set the parameters behind a :class:`~gcs.core.profile.VehicleProfile` (speeds,
         accelerations, jerk, acceptance radius, takeoff / landing speed); the names set."""
         done = []
-        for f, (name, si_per_unit) in PARAMETERS[self.firmware.name].items():
-            if name in self.params:
-                self.set_param(name, float(getattr(profile, f)) / si_per_unit)
-                done.append(name)
+        for f, p in self.firmware.params.for_profile().items():
+            if p.name in self.params:
+                self.set_param(p.name, p.from_si(getattr(profile, f)))
+                done.append(p.name)
         return done
 
     # --- commands -----------------------------------------------------------------------------

@@ -286,6 +286,10 @@ class InProcessLink(VehicleLink):
             ok = self.ap.set_param(name, value)
             self.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
 
+    async def read_param(self, name: str) -> float | None:
+        got = self.ap.params.get(name)
+        return None if got is None else float(got[0])
+
     async def start_setpoints(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
         """Stream a first setpoint, then switch to OFFBOARD (PX4) / GUIDED (ArduPilot)."""
         await self.send_setpoint(geo, vel_ned_m_s, accel_ned_m_s2)

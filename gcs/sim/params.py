@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from gcs.autopilot import MAV_PARAM_TYPE, ArduPilot, Autopilot, Px4
+from gcs.core.profile import BUILTIN
 
 REAL32 = MAV_PARAM_TYPE.REAL32
 INT32 = MAV_PARAM_TYPE.INT32
@@ -53,23 +54,23 @@ class Settings:
     setpoint_loss_action: int
 
 
+def _profile_defaults(firmware: Autopilot | type[Autopilot]) -> Params:
+    """The parameters behind the built-in profile's limits, at the profile's values (the
+    profile holds the autopilot's stock defaults; :attr:`Autopilot.params` names them)."""
+    profile = BUILTIN[firmware.name]
+    return {p.name: (p.from_si(getattr(profile, f)), REAL32)
+            for f, p in firmware.params.for_profile().items()}
+
+
 def _px4_defaults(system_id: int) -> Params:
     n = Px4.params
     return {
-        n.speed_h_m_s.name: (12.0, REAL32),
+        **_profile_defaults(Px4),
         n.cruise_h_m_s.name: (5.0, REAL32),
-        n.climb_m_s.name: (3.0, REAL32),
-        n.descent_m_s.name: (1.5, REAL32),
-        n.accel_h_m_s2.name: (3.0, REAL32),
-        n.jerk_m_s3.name: (4.0, REAL32),
-        "MPC_ACC_DOWN_MAX": (3.0, REAL32),
         "MPC_TILTMAX_AIR": (45.0, REAL32),
-        "MPC_TKO_SPEED": (1.5, REAL32),
-        "MPC_LAND_SPEED": (0.7, REAL32),
         "MPC_VEL_MANUAL": (10.0, REAL32),
         "MIS_TAKEOFF_ALT": (2.5, REAL32),
         "RTL_RETURN_ALT": (30.0, REAL32),
-        n.acceptance_radius_m.name: (2.0, REAL32),
         "NAV_MC_ALT_RAD": (0.8, REAL32),
         n.setpoint_timeout_s.name: (1.0, REAL32),
         "COM_OBL_RC_ACT": (0, INT32),
@@ -86,16 +87,9 @@ def _px4_defaults(system_id: int) -> Params:
 def _ardupilot_defaults(system_id: int) -> Params:
     n = ArduPilot.params
     return {
-        n.speed_h_m_s.name: (1000.0, REAL32),
-        n.climb_m_s.name: (250.0, REAL32),
-        n.descent_m_s.name: (150.0, REAL32),
-        n.accel_h_m_s2.name: (250.0, REAL32),
-        n.jerk_m_s3.name: (1.0, REAL32),
-        "WPNAV_ACCEL_Z": (100.0, REAL32),
-        n.acceptance_radius_m.name: (200.0, REAL32),
+        **_profile_defaults(ArduPilot),
         n.setpoint_timeout_s.name: (3.0, REAL32),
         "LOIT_SPEED": (1250.0, REAL32),
-        "LAND_SPEED": (50.0, REAL32),
         "PILOT_SPEED_UP": (250.0, REAL32),
         "PILOT_TKOFF_ALT": (0.0, REAL32),
         "RTL_ALT": (1500.0, REAL32),
@@ -125,10 +119,10 @@ def _px4_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
     return Settings(
         **_common(fw, v),
         speed_h_m_s=v[n.speed_h_m_s.name],
-        accel_v_m_s2=v["MPC_ACC_DOWN_MAX"],
-        takeoff_speed_m_s=v["MPC_TKO_SPEED"],
+        accel_v_m_s2=v[n.accel_v_m_s2.name],
+        takeoff_speed_m_s=v[n.takeoff_speed_m_s.name],
         tilt_max_deg=v["MPC_TILTMAX_AIR"],
-        land_speed_m_s=v["MPC_LAND_SPEED"],
+        land_speed_m_s=v[n.landing_speed_m_s.name],
         manual_speed_h_m_s=v["MPC_VEL_MANUAL"],
         takeoff_alt_m=v["MIS_TAKEOFF_ALT"],
         rtl_alt_m=v["RTL_RETURN_ALT"],
@@ -151,10 +145,10 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
     return Settings(
         **_common(fw, v),
         speed_h_m_s=max(n.speed_h_m_s.to_si(v[n.speed_h_m_s.name]), v["LOIT_SPEED"] / 100.0),
-        accel_v_m_s2=v["WPNAV_ACCEL_Z"] / 100.0,
-        takeoff_speed_m_s=n.climb_m_s.to_si(v[n.climb_m_s.name]),
+        accel_v_m_s2=n.accel_v_m_s2.to_si(v[n.accel_v_m_s2.name]),
+        takeoff_speed_m_s=n.takeoff_speed_m_s.to_si(v[n.takeoff_speed_m_s.name]),
         tilt_max_deg=None,  # GUIDED flies with WPNAV_ACCEL
-        land_speed_m_s=v["LAND_SPEED"] / 100.0,
+        land_speed_m_s=n.landing_speed_m_s.to_si(v[n.landing_speed_m_s.name]),
         manual_speed_h_m_s=v["LOIT_SPEED"] / 100.0,
         takeoff_alt_m=max(v["PILOT_TKOFF_ALT"] / 100.0, 1.0),
         rtl_alt_m=v["RTL_ALT"] / 100.0,

@@ -4,13 +4,16 @@ import json
 
 import pytest
 
+from gcs.autopilot import ARDUPILOT as ARDUPILOT_FW
+from gcs.autopilot import PX4 as PX4_FW
 from gcs.core.limits import Kinematics
 from gcs.core.profile import (
     ARDUPILOT,
+    HEADROOM_FIELDS,
+    NUMERIC_FIELDS,
     PX4,
     VehicleProfile,
     load_profiles,
-    profile_differences,
 )
 from gcs.errors import InputError
 
@@ -21,9 +24,36 @@ def test_builtins_are_kinematics_with_the_autopilot_defaults_in_si():
     assert (PX4.climb_m_s, PX4.descent_m_s, PX4.acceptance_radius_m) == (3.0, 1.5, 2.0)
     # ArduPilot's parameters are cm/s and cm: WPNAV_SPEED 1000 -> 10 m/s, WPNAV_RADIUS 200 -> 2 m
     assert (ARDUPILOT.speed_h_m_s, ARDUPILOT.acceptance_radius_m) == (10.0, 2.0)
-    assert ARDUPILOT.to_dict()["parameters"]["WPNAV_SPEED"] == pytest.approx(1000)
-    assert ARDUPILOT.to_dict()["parameters"]["WPNAV_JERK"] == pytest.approx(1.0)  # m/s³
+    report = ARDUPILOT_FW.profile_report(ARDUPILOT)
+    assert report["parameters"]["WPNAV_SPEED"] == pytest.approx(1000)
+    assert report["parameters"]["WPNAV_JERK"] == pytest.approx(1.0)  # m/s³
     json.dumps(load_profiles("ardupilot").to_dict())
+    assert VehicleProfile.from_dict(json.loads(json.dumps(report))) == ARDUPILOT
+
+
+def test_headroom_scales_the_limits_planning_uses_and_nothing_else():
+    plan = PX4.planning()
+    assert PX4.headroom == 0.8 and plan.headroom == 1.0 and plan.planning() is plan
+    for f in NUMERIC_FIELDS:
+        k = PX4.headroom if f in HEADROOM_FIELDS else 1.0
+        assert getattr(plan, f) == pytest.approx(k * getattr(PX4, f)), f
+    assert plan.speed_h_m_s == pytest.approx(9.6)  # under the ~10 m/s PX4 SIH reached
+    assert PX4.to_dict()["planned_at"]["climb_m_s"] == pytest.approx(2.4)
+    assert PX4.replace(headroom=1.0).planning() == PX4.replace(headroom=1.0)
+    for bad in (0.0, 1.2, float("nan"), True):
+        with pytest.raises(ValueError, match="headroom"):
+            PX4.replace(headroom=bad)
+
+
+def test_headroom_is_set_in_the_profile_file(tmp_path):
+    f = tmp_path / "fleet.toml"
+    f.write_text('headroom = 0.9\n[vehicles.b]\nbase = "ardupilot"\nheadroom = 1.0\n')
+    a, b = load_profiles(f).for_vehicles(["a", "b"])
+    assert a.headroom == 0.9 and a.planning().speed_h_m_s == pytest.approx(10.8)
+    assert b.headroom == 1.0 and b.planning().speed_h_m_s == 10.0
+    f.write_text("headroom = 1.5\n")
+    with pytest.raises(InputError, match=r"key headroom: headroom must be a fraction in \(0, 1\]"):
+        load_profiles(f)
 
 
 def test_profile_validates_its_fields():
@@ -73,12 +103,26 @@ def test_unknown_name_or_missing_file():
 
 
 def test_profile_differences_names_each_parameter_in_its_units():
-    got = profile_differences(ARDUPILOT, {"WPNAV_SPEED": 500, "WPNAV_ACCEL": 250,
-                                          "WPNAV_RADIUS": 100, "OTHER": 1})
+    got = ARDUPILOT_FW.profile_differences(ARDUPILOT, {"WPNAV_SPEED": 500, "WPNAV_ACCEL": 250,
+                                                       "WPNAV_RADIUS": 100, "OTHER": 1})
     assert got == [
         "WPNAV_SPEED = 500 (5 m/s) but the plan assumed 10 m/s (speed_h_m_s)",
         "WPNAV_RADIUS = 100 (1 m) but the plan assumed 2 m (acceptance_radius_m)",
     ]
-    assert profile_differences(PX4, {"MPC_XY_VEL_MAX": 12.0, "MPC_JERK_AUTO": 4.0}) == []
-    (line,) = profile_differences(PX4, {"MPC_JERK_AUTO": 8.0})
+    assert PX4_FW.profile_differences(PX4, {"MPC_XY_VEL_MAX": 12.0, "MPC_JERK_AUTO": 4.0}) == []
+    (line,) = PX4_FW.profile_differences(PX4, {"MPC_JERK_AUTO": 8.0})
     assert line.startswith("MPC_JERK_AUTO = 8 (8 m/s³)")
+
+
+def test_profile_differences_read_arducopter_4_7_names_in_si_units():
+    # ArduCopter 4.7 renamed WPNAV_SPEED (cm/s) -> WP_SPD (m/s), WPNAV_RADIUS (cm) ->
+    # WP_RADIUS_M (m), LAND_SPEED (cm/s) -> LAND_SPD_MS (m/s)
+    got = ARDUPILOT_FW.profile_differences(ARDUPILOT, {"WP_SPD": 10.0, "WP_RADIUS_M": 1.0,
+                                                       "LAND_SPD_MS": 0.5, "WP_JERK": 1.0})
+    assert got == ["WP_RADIUS_M = 1 (1 m) but the plan assumed 2 m (acceptance_radius_m)"]
+    old, new = ARDUPILOT_FW.profile_name_sets()
+    assert "WPNAV_SPEED" in old and "WP_SPD" not in old
+    assert {"WP_SPD", "WP_ACC", "WP_ACC_Z", "WP_SPD_UP", "WP_SPD_DN", "WP_RADIUS_M",
+            "WP_JERK", "LAND_SPD_MS"} == set(new)
+    assert PX4_FW.profile_name_sets() == [[p.name for p in
+                                           PX4_FW.params.for_profile().values()]]

@@ -91,3 +91,37 @@ def test_any_track_retimes_within_the_profile_and_again_to_the_same(pts, prof):
     assert _on_polyline(r.flown.enu_m, r.nodes_enu_m, tol=1e-6)
     again = retime(r.waypoints, prof)
     np.testing.assert_allclose(again.flight.arrive_s, r.flight.arrive_s, atol=0.1)
+
+
+@pytest.mark.parametrize("prof", [PX4, ARDUPILOT, PX4.replace(headroom=0.5)])
+def test_planned_legs_stay_within_the_headroom_of_every_limit(prof):
+    from gcs.record import read_track
+    from gcs.revise import revise
+
+    plan = prof.planning()
+    tracks = [revise(read_track(MISSIONS / f"{n}.csv")).track for n in ("uav1", "uav2")]
+    tracks.append(_track([(0, 0, 0, 0), (4, 0, 0, 30), (8, 300, 0, 30), (30, 300, 200, 5),
+                          (31, 300, 200, 0)]))  # asks for far more than any limit
+    seen_level = 0
+    for tr in tracks:
+        r = retime(tr, prof)
+        assert r.limits == prof and r.profile == plan
+        f = r.flown
+        v = f.segment_velocity_m_s()
+        vh, vz = np.hypot(v[:, 0], v[:, 1]), v[:, 2]
+        assert vh.max() <= prof.headroom * prof.speed_h_m_s + 1e-6
+        assert vz.max() <= prof.headroom * prof.climb_m_s + 1e-6
+        assert (-vz).max() <= prof.headroom * prof.descent_m_s + 1e-6
+        # the speed along the path changes no faster than the headroom of the acceleration
+        # limit (horizontal legs; chords sample the jerk-limited motion, hence the slack)
+        dt = np.diff(f.t_s)
+        moving = dt > 1e-6
+        speed, mid_t = np.linalg.norm(v, axis=1)[moving], (f.t_s[:-1] + dt / 2)[moving]
+        level = (np.abs(vz) <= 0.02 * vh)[moving]
+        both = level[:-1] & level[1:]
+        accel = np.abs(np.diff(speed)) / np.diff(mid_t)
+        assert accel[both].max(initial=0.0) <= prof.headroom * prof.accel_h_m_s2 * 1.05 + 0.05
+        seen_level += int(both.sum())
+        # and the limits are really used: the far track is flown at the planned top speed
+        assert r.flight.peak_m_s.max() >= 0.99 * min(plan.speed_h_m_s, plan.climb_m_s)
+    assert seen_level > 20

@@ -108,6 +108,11 @@ class VehicleLink(abc.ABC):
         """Put back the parameters gcs changed on the vehicle; by default it changed none."""
         return None
 
+    async def read_param(self, name: str) -> float | None:
+        """A parameter's value in the autopilot's units; None if the vehicle has no such
+        parameter or it cannot be read (by default no parameter can)."""
+        return None
+
     async def start_setpoints(self, geo, vel_ned_m_s) -> None:
         """Enter offboard / guided setpoint following, holding the first setpoint given."""
         raise NotImplementedError

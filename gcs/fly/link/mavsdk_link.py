@@ -346,6 +346,13 @@ class MavsdkLink(VehicleLink):
             self.event(f"could not read {name} before changing it ({e.problem}): "
                        "it stays changed after the flight")
 
+    async def read_param(self, name: str) -> float | None:
+        try:
+            return float(await self._cmd(f"read {name}", lambda: self.param.get_param_float(name),
+                                         attempts=1, timeout_s=2.0))
+        except VehicleError:
+            return None
+
     async def set_param_float(self, name: str, value: float) -> None:
         await self._remember(name, self.param.get_param_float)
         await self._cmd(f"set {name}", lambda: self.param.set_param_float(name, float(value)),
