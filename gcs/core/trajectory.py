@@ -3,8 +3,8 @@
 A :class:`Trajectory` is a vehicle's path as piecewise-linear motion: strictly increasing times
 ``t_s`` (seconds since that vehicle's departure, or on a plan's shared clock) and positions
 ``enu_m`` (east, north, up metres) in a local tangent frame whose :class:`GeodeticOrigin` travels
-with it. Conversions to and from WGS84 go through pymap3d, once at the edge; nothing in gcs uses
-flat-earth degree factors.
+with it. Conversions to and from WGS84 are exact, closed form (:mod:`gcs.core.geodesy`, checked
+against pymap3d), once at the edge; nothing in gcs uses flat-earth degree factors.
 
 Before its first time a vehicle holds its first point, after its last time its last point: that
 is how :meth:`Trajectory.position_at` answers and how conflict detection treats the ground.
@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pymap3d
 
+from gcs.core.geodesy import LocalFrame, frame_at
 from gcs.errors import TrajectoryError
 
 #: Altitudes AMSL outside this range are taken as wrong units (mm, cm, feet*1000) or garbage.
@@ -71,6 +71,11 @@ class GeodeticOrigin:
         for field, v in zip(("lat_deg", "lon_deg", "alt_m"), vals, strict=True):
             object.__setattr__(self, field, v)
 
+    @property
+    def frame(self) -> LocalFrame:
+        """The ENU tangent frame at this origin (built once per origin)."""
+        return frame_at(self.lat_deg, self.lon_deg, self.alt_m)
+
 
 def geodetic_to_enu(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, alt_m: npt.ArrayLike,
                     origin: GeodeticOrigin) -> np.ndarray:
@@ -89,10 +94,8 @@ def geodetic_to_enu(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, alt_m: npt.A
     numpy.ndarray
         Shape ``(..., 3)``: east, north, up in metres.
     """
-    lat = np.array(lat_deg, dtype=float)  # copies: pymap3d must not see caller arrays
-    lon = np.array(lon_deg, dtype=float)
-    alt = np.array(alt_m, dtype=float)
-    e, n, u = pymap3d.geodetic2enu(lat, lon, alt, origin.lat_deg, origin.lon_deg, origin.alt_m)
+    e, n, u = origin.frame.to_enu(np.asarray(lat_deg, float), np.asarray(lon_deg, float),
+                                  np.asarray(alt_m, float))
     return np.stack(np.broadcast_arrays(e, n, u), axis=-1).astype(float)
 
 
@@ -111,11 +114,8 @@ def enu_to_geodetic(enu_m: npt.ArrayLike,
     lat_deg, lon_deg, alt_m : numpy.ndarray
         Degrees, degrees, metres (datum of ``origin.alt_m``), each of shape ``enu_m.shape[:-1]``.
     """
-    enu = np.array(enu_m, dtype=float)
-    lat, lon, alt = pymap3d.enu2geodetic(
-        enu[..., 0].copy(), enu[..., 1].copy(), enu[..., 2].copy(),
-        origin.lat_deg, origin.lon_deg, origin.alt_m,
-    )
+    enu = np.asarray(enu_m, dtype=float)
+    lat, lon, alt = origin.frame.to_geodetic(enu[..., 0], enu[..., 1], enu[..., 2])
     return np.asarray(lat, float), np.asarray(lon, float), np.asarray(alt, float)
 
 

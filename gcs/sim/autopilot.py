@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pymap3d
 
 from gcs.autopilot import (
     MAV_LANDED_STATE,
@@ -172,17 +171,13 @@ class SimAutopilot:
 
     def geodetic(self, enu_m: np.ndarray) -> tuple[float, float, float]:
         """(lat_deg, lon_deg, alt_m AMSL) of a point in this vehicle's ENU frame."""
-        o = self.origin
-        lat, lon, alt = pymap3d.enu2geodetic(
-            float(enu_m[0]), float(enu_m[1]), float(enu_m[2]), o.lat_deg, o.lon_deg, o.alt_m
-        )
+        lat, lon, alt = self.origin.frame.to_geodetic(float(enu_m[0]), float(enu_m[1]),
+                                                      float(enu_m[2]))
         return float(lat), float(lon), float(alt)
 
     def enu(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
         """A geodetic point in this vehicle's ENU frame, m."""
-        o = self.origin
-        e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_amsl_m, o.lat_deg, o.lon_deg,
-                                       o.alt_m)
+        e, n, u = self.origin.frame.to_enu(float(lat_deg), float(lon_deg), float(alt_amsl_m))
         return np.array([float(e), float(n), float(u)])
 
     def true_state(self) -> TrueState:

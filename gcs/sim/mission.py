@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.autopilot.items import MissionItem as PlanItem
@@ -119,7 +118,5 @@ def item_target_enu_m(
         up = item.z
     if item.x == 0 and item.y == 0:
         return np.array([here[0], here[1], up])
-    e, n, _u = pymap3d.geodetic2enu(
-        item.x / 1e7, item.y / 1e7, origin.alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m
-    )
+    e, n, _u = origin.frame.to_enu(item.x / 1e7, item.y / 1e7, origin.alt_m)
     return np.array([float(e), float(n), up])
