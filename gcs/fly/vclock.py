@@ -17,9 +17,8 @@ from __future__ import annotations
 
 import asyncio
 import math
+import statistics
 from collections.abc import Sequence
-
-import numpy as np
 
 from gcs.fly.link import VehicleState
 
@@ -88,7 +87,9 @@ class VehicleClock:
         self._update()
         rates = [tr.rate(math.nan) for tr in self._tracks]
         rates = [r for r in rates if math.isfinite(r)]
-        return float(np.median(rates)) if rates else self.fallback_scale
+        # a handful of values, asked for many times a step: statistics.median sorts a small
+        # list in ~1 us where numpy.median costs ~20-60 us (most of a flight's clock time)
+        return float(statistics.median(rates)) if rates else self.fallback_scale
 
     def zero(self) -> None:
         """Make now the clock's zero."""
@@ -114,7 +115,7 @@ class VehicleClock:
             elapsed.append(v - zero)
         if not elapsed:
             return (loop_now - self._zero_loop) * fallback
-        return float(np.median(elapsed))
+        return float(statistics.median(elapsed))
 
     def to_loop_s(self, duration_s: float) -> float:
         return duration_s / self.rate()
