@@ -18,18 +18,16 @@
 
 Two ways to follow the plan (``follow``):
 
-- ``trajectory``: gcs plays each planned trajectory as position + velocity setpoints at
-  ``setpoint_hz`` on the shared clock (PX4 offboard, ArduPilot GUIDED, through MAVSDK Offboard).
-  A hold freezes that vehicle's plan time. A vehicle whose link drops is left to its autopilot's
-  setpoint-loss failsafe and, once its link is back, flies the rest of its uploaded mission
-  (the fallback) while the others go on.
+- ``trajectory``: gcs plays each planned trajectory as setpoints on the shared clock (PX4
+  offboard, ArduPilot GUIDED, through MAVSDK Offboard): :mod:`gcs.fly.follow` (setpoints, late
+  departures, the follow loop, the fall back to the mission when a link drops).
 - ``mission``: the uploaded missions in AUTO; every vehicle gets "current item = start_seq" and
   "start mission" at t = 0, each leg's DO_CHANGE_SPEED gives the planned timing, and the
-  conformance loop sends a speed command (checked by its COMMAND_ACK) when a vehicle is behind or
-  ahead beyond the threshold.
+  conformance loop (:mod:`gcs.fly.conformance_loop`, which also samples the timing and 4D error
+  of every vehicle in both modes) sends a speed command when a vehicle is behind or ahead.
 
-A vehicle the monitor held has its schedule shifted by the time it held, so it does not race to
-catch up into the conflict it just avoided.
+The monitor's holds, resumes and escapes are :mod:`gcs.fly.actions`; ``goto_start`` is
+:mod:`gcs.fly.gotostart`.
 
 Failures: anything that goes wrong after a vehicle has left the ground lands the vehicles in the
 air and raises :class:`FlightAborted` naming the vehicle (one line, exit 2) — never a raw
@@ -47,12 +45,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.autopilot import MAV_CMD
 from gcs.core.limits import TAKEOFF_ALT_M, is_airborne
-from gcs.core.trajectory import enu_to_geodetic, geodetic_to_enu
+from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
 from gcs.export.mission import mission_items
-from gcs.fly.conformance import SpeedPolicy, conformance, speed_correction
+from gcs.fly.actions import FlightActions
+from gcs.fly.conformance import SpeedPolicy
+from gcs.fly.conformance_loop import conformance_loop
+from gcs.fly.follow import TrajectoryFollower
+from gcs.fly.gotostart import goto_start, layers
 from gcs.fly.intent import PlanIntent
 from gcs.fly.link import VehicleLink
 from gcs.fly.link.retry import each
@@ -63,19 +64,9 @@ from gcs.fly.upload import to_link_items, upload_all
 log = logging.getLogger(__name__)
 
 FOLLOW_MODES = ("trajectory", "mission")
-#: Wall-clock caps: monitor ticks and setpoints per second (a SITL at a speedup would otherwise
-#: ask for its speedup times more, and starve MAVSDK's callback thread of the GIL).
+#: Wall-clock cap on monitor ticks per second (a SITL at a speedup would otherwise ask for its
+#: speedup times more, and starve MAVSDK's callback thread of the GIL).
 MONITOR_MAX_HZ = 25.0
-SETPOINT_MAX_WALL_HZ = 50.0
-#: A plan still this low above its pad is on the ground (not yet departed), m.
-GROUND_M = 0.2
-#: A planned wait on the ground longer than this makes the vehicle take off when its plan
-#: departs rather than with the others (trajectory mode), s: a shorter one the climb absorbs.
-LATE_DEPART_S = 1.0
-#: A late-departing vehicle arms this long before its plan departs, s.
-ARM_LEAD_S = 2.0
-#: Height above its pad at which a late-departing vehicle's setpoints take over, m.
-LIFTOFF_M = 1.0
 
 
 class FlightAborted(VehicleError):
@@ -294,11 +285,8 @@ class Flight:
         self.completed = False
         self._t_start_s: float | None = None
         self.start_unix_s: float | None = None
-        self._held_at: dict[int, float] = {}
-        self._escape_offset: dict[int, np.ndarray] = {}
-        self._tg: asyncio.TaskGroup | None = None
-        self._pending: set[asyncio.Task] = set()
-        self._stations: dict[int, asyncio.Task] = {}
+        self.actions = FlightActions(self)
+        self.follower = TrajectoryFollower(self)
         self._landing_started = False
         self._late: set[int] = set()
         self.monitor: Monitor | None = None
@@ -313,8 +301,8 @@ class Flight:
     def plan_time_s(self, k: int) -> float:
         """Where on its plan vehicle ``k`` should be now (its holds shift its schedule)."""
         t = self.clock_s() - self.records[k].schedule_shift_s
-        if k in self._held_at:
-            t -= self.clock_s() - self._held_at[k]
+        if k in self.actions.held_at:
+            t -= self.clock_s() - self.actions.held_at[k]
         return t
 
     def position(self, k: int) -> np.ndarray:
@@ -398,7 +386,7 @@ class Flight:
             self.waypoint_t_s.append(wp_t)
             self.items.append(to_link_items(m, link.autopilot))
         self.takeoff_alt_m = [float(m.items[m.takeoff_seq].z) for m in self.missions]
-        self._late = self._late_departures()
+        self._late = self.follower.late_departures()
 
     async def upload(self) -> None:
         """Upload and verify every vehicle's mission (what each autopilot keeps, exactly)."""
@@ -438,7 +426,7 @@ class Flight:
         """Arm and take off every vehicle; wait until all are airborne at takeoff height."""
         self.say("arming and taking off")
 
-        alts = self._layers() if self.opt.goto_start else self.takeoff_alt_m
+        alts = layers(self.takeoff_alt_m, self.V) if self.opt.goto_start else self.takeoff_alt_m
         now = [x for k, x in enumerate(self.links) if k not in self._late]
         if self._late:
             self.say("on the ground until their plans depart: "
@@ -459,83 +447,10 @@ class Flight:
         await self.fleet.sleep(1.0)
         self.say("all airborne: common start")
 
-    def _layers(self) -> list[float]:
-        """Transit heights above home for ``--goto-start``: one layer per vehicle, V + 1.5 m
-        apart, all above every takeoff height (so no transit crosses a climb or a descent)."""
-        step = self.V + 1.5
-        base = max(self.takeoff_alt_m) + step
-        return [base + k * step for k in range(len(self.links))]
-
     async def goto_start(self) -> None:
-        """Take every vehicle from where it stands to its plan's first point, at takeoff height.
-
-        Routes are deconflicted by altitude layers: every vehicle has climbed to its own layer
-        (the takeoff), then all fly level in their layers to above their plans' first points,
-        then all descend there to takeoff height (the first points are where the plan starts
-        the vehicles apart). Each step waits for all, with a deadline.
-        """
-        layers = self._layers()
-        self.say("going to the start: " + ", ".join(
-            f"{x.name} at {layers[k]:.1f} m" for k, x in enumerate(self.links)))
-        home_alt = [float(p.enu_m[0][2]) for p in self.plans]
-        above = [np.array([*p.enu_m[0][:2], h + layers[k]]) for k, (p, h) in
-                 enumerate(zip(self.plans, home_alt, strict=True))]
-        pads = [np.array([*p.enu_m[0][:2], h + self.takeoff_alt_m[k]]) for k, (p, h) in
-                enumerate(zip(self.plans, home_alt, strict=True))]
-        await each(self.links, lambda x: x.configure_setpoint_loss())
-        here = [self.position(k) for k in range(len(self.links))]
-        await each(self.links, lambda x: x.start_setpoints(
-            self._geo(here[self.links.index(x)]), (0.0, 0.0, 0.0)))
-        arrived: list[set[int]] = [set(), set()]
-        failed = asyncio.Event()
-
-        async def route(x: VehicleLink) -> None:
-            k = self.links.index(x)
-            try:
-                for phase, target in enumerate((above[k], pads[k])):
-                    await self._move(k, target)
-                    arrived[phase].add(k)
-                    # Wait for the others there, still sending setpoints (offboard / GUIDED
-                    # would time out otherwise); a vehicle that failed ends the wait.
-                    while len(arrived[phase]) < len(self.links) and not failed.is_set():
-                        await x.send_setpoint(self._geo(target), (0.0, 0.0, 0.0))
-                        await self.fleet.sleep(max(0.1, self.fleet.time_scale
-                                                   / SETPOINT_MAX_WALL_HZ))
-                    if failed.is_set():
-                        return
-            except BaseException:
-                failed.set()
-                raise
-
-        await each(self.links, route)
-        self.say("all at their start points")
-
-    def _geo(self, enu: np.ndarray) -> tuple[float, float, float]:
-        lat, lon, alt = enu_to_geodetic(np.asarray(enu, float), self.origin)
-        return float(lat), float(lon), float(alt)
-
-    async def _move(self, k: int, target: np.ndarray, *, speed_m_s: float = 3.0,
-                    within_m: float = 1.0) -> None:
-        """Fly vehicle ``k`` in a straight line to ``target`` (ENU) with setpoints."""
-        link = self.links[k]
-        start = self.position(k)
-        dist = float(np.linalg.norm(target - start))
-        dur_s = max(dist / speed_m_s, 0.1)
-        vel = (target - start) / dur_s
-        t0 = self.fleet.now_s()
-        deadline_s = dur_s + 60.0
-        while True:
-            t = self.fleet.now_s() - t0
-            if t > deadline_s:
-                raise VehicleTimeout(link.name, f"did not reach its start point within "
-                                                f"{deadline_s:.0f} s")
-            f = min(t / dur_s, 1.0)
-            sp = start + f * (target - start)
-            v = vel if f < 1.0 else np.zeros(3)
-            await link.send_setpoint(self._geo(sp), (float(v[1]), float(v[0]), float(-v[2])))
-            if f >= 1.0 and float(np.linalg.norm(self.position(k) - target)) < within_m:
-                return
-            await self.fleet.sleep(max(0.1, self.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
+        """Take every vehicle from where it stands to its plan's first point, at takeoff height,
+        on separate altitude layers (:mod:`gcs.fly.gotostart`)."""
+        await goto_start(self)
 
     async def start(self) -> None:
         """t = 0 of the shared clock: setpoints or missions start together."""
@@ -556,9 +471,9 @@ class Flight:
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
             if k in self._late:
-                return  # it takes off when its plan departs (_depart_late)
+                return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
             if self.following[k]:
-                geo, vel = self._setpoint(k, 0.0)
+                geo, vel = self.follower.setpoint(k, 0.0)
                 await link.start_setpoints(geo, vel)
             else:
                 await link.start_mission()
@@ -568,24 +483,24 @@ class Flight:
     async def fly(self) -> None:
         """Follow the plans under the monitor until all have finished or the deadline."""
         self.monitor = Monitor(
-            self.links, self.origin, self.th, self.fleet.age_s, self.clock_s, actions=self,
+            self.links, self.origin, self.th, self.fleet.age_s, self.clock_s, actions=self.actions,
             intent=self._intent() if self.opt.use_intent else None,
             policy=dict(self.opt.actions), rank=[int(r) for r in self.rank],
             resume_clear_s=self.opt.resume_clear_s)
         if self.truth is not None:
             self.truth_tracker = TruthTracker(self.names, self.truth, self.H, self.V)
         async with asyncio.TaskGroup() as tg:
-            self._tg = tg
+            self.actions.tg = tg
             loops = [tg.create_task(self.monitor.run(on_tick=self._tick,
                                                      max_rate_hz=MONITOR_MAX_HZ)),
-                     tg.create_task(self._conformance_loop())]
+                     tg.create_task(conformance_loop(self))]
             if self.truth_tracker is not None:
                 loops.append(tg.create_task(self._truth_loop()))
             for k in range(len(self.links)):
                 if k in self._late:
-                    loops.append(tg.create_task(self._depart_late(k)))
+                    loops.append(tg.create_task(self.follower.depart_late(k)))
                 elif self.following[k]:
-                    loops.append(tg.create_task(self._follow(k)))
+                    loops.append(tg.create_task(self.follower.follow(k)))
             try:
                 await self.fleet.wait_for(
                     self._all_done, what="all vehicles finished",
@@ -595,9 +510,9 @@ class Flight:
                 self.say(f"deadline: {e}")
             finally:
                 # The flight is over: commands still being retried are not wanted any more.
-                for t in [*loops, *self._pending]:
+                for t in [*loops, *self.actions.pending]:
                     t.cancel()
-        self._tg = None
+        self.actions.tg = None
 
     async def land_all(self) -> None:
         """Land (or return) whatever is still in the air."""
@@ -641,209 +556,11 @@ class Flight:
         raise FlightAborted(vehicle, f"{problem} (flight aborted, vehicles in the air landed)") \
             from e
 
-    # ---- following the plan ------------------------------------------------------------------
-
-    def _setpoint(self, k: int, t_s: float):
-        """Geodetic position and NED velocity of vehicle ``k``'s plan at plan time ``t_s``."""
-        plan = self.plans[k]
-        t = float(np.clip(t_s, plan.start_s, plan.end_s))
-        pos = np.asarray(plan.position_at(t), float).copy()
-        held = k in self._held_at
-        seg = np.searchsorted(plan.t_s, t, side="right") - 1
-        vel = np.zeros(3) if held or t_s >= plan.end_s else \
-            np.asarray(plan.segment_velocity_m_s()[min(seg, len(plan) - 2)], float)
-        # The takeoff already climbed: never below takeoff height over the pad.
-        floor = float(plan.enu_m[0][2]) + self.takeoff_alt_m[k]
-        if pos[2] < floor and t <= self._first_air_s(k):
-            pos[2], vel[2] = floor, 0.0
-        if k in self._escape_offset:
-            pos = pos + self._escape_offset[k]
-        lat, lon, alt = enu_to_geodetic(pos, self.origin)
-        return (float(lat), float(lon), float(alt)), (float(vel[1]), float(vel[0]),
-                                                      float(-vel[2]))
-
-    def _first_air_s(self, k: int) -> float:
-        plan = self.plans[k]
-        rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
-        up = np.flatnonzero(rel >= self.takeoff_alt_m[k] - 0.5)
-        return float(plan.t_s[up[0]]) if up.size else plan.end_s
-
-    def _air_end_s(self, k: int) -> float:
-        """Plan time of the last point before the plan's final descent."""
-        plan = self.plans[k]
-        rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
-        up = np.flatnonzero(rel >= 0.5 * self.takeoff_alt_m[k])
-        return float(plan.t_s[up[-1]]) if up.size else plan.end_s
-
-    def _depart_s(self, k: int) -> float:
-        """Plan time at which vehicle ``k``'s plan leaves the ground (0: at once)."""
-        plan = self.plans[k]
-        rel = np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
-        up = np.flatnonzero(rel > GROUND_M)
-        return float(plan.t_s[max(up[0] - 1, 0)]) if up.size else 0.0
-
-    def _late_departures(self) -> set[int]:
-        """Vehicles whose plan waits on the ground after t = 0 (a planned departure delay).
-
-        The planner separates such a vehicle from the others passing over or next to its pad by
-        keeping it on the ground; hovering there at takeoff height instead could put it inside
-        their cylinders. In trajectory mode it therefore takes off when its plan departs. A
-        mission has its wait as a hold over the pad (``gcs.export.mission``), so mission mode
-        (and a vehicle without setpoints, or ``goto_start``) takes off with the others."""
-        if self.opt.follow != "trajectory" or self.opt.goto_start:
-            return set()
-        return {k for k, link in enumerate(self.links)
-                if link.supports_setpoints and self._depart_s(k) > LATE_DEPART_S}
-
-    async def _depart_late(self, k: int) -> None:
-        """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows."""
-        link = self.links[k]
-        depart = self._depart_s(k)
-        # armed a little ahead: arming and spooling up take time the plan's climb does not have
-        await self.fleet.wait_for(lambda: self.plan_time_s(k) >= depart - ARM_LEAD_S,
-                                  what=f"{link.name} arming time",
-                                  timeout_s=(self.end_s + self.opt.finish_margin_s)
-                                  / self.fleet.time_scale, vehicle=link.name)
-        await link.arm()
-        await self.fleet.wait_for(lambda: self.plan_time_s(k) >= depart,
-                                  what=f"{link.name} departure time",
-                                  timeout_s=ARM_LEAD_S + 1.0, vehicle=link.name)
-        self.say(f"{link.name}: departs (plan t = {depart:.1f} s)")
-        await link.takeoff(self.takeoff_alt_m[k])
-        # The setpoints take over as soon as it is off the ground: the takeoff mode's own
-        # climb (and the wait for it to settle) would leave it seconds behind its plan.
-        await self.fleet.wait_for(
-            lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
-            what=f"{link.name} off the ground",
-            timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale, vehicle=link.name)
-        geo, vel = self._setpoint(k, self.plan_time_s(k))
-        await link.start_setpoints(geo, vel)
-        await self._follow(k)
-
-    async def _follow(self, k: int) -> None:
-        """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
-        link = self.links[k]
-        air_end = self._air_end_s(k)
-        while self.plan_time_s(k) < air_end:
-            if not link.state.link_alive:
-                await self._fall_back(k)
-                return
-            geo, vel = self._setpoint(k, self.plan_time_s(k))
-            try:
-                async with asyncio.timeout(1.0):
-                    await link.send_setpoint(geo, vel)
-            except (TimeoutError, GcsError) as e:
-                log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-            await self.fleet.sleep(max(1.0 / self.opt.setpoint_hz,
-                                       self.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
-        self.records[k].finished = True
-        self.say(f"{link.name}: plan flown, {self.opt.end}")
-        await (link.land() if self.opt.end == "land" else link.return_to_launch())
-
-    async def _fall_back(self, k: int) -> None:
-        """Link lost while following: once it is back, fly the rest of the uploaded mission."""
-        link = self.links[k]
-        self.record_note(k, "link lost while following setpoints: the autopilot's "
-                            f"setpoint-loss failsafe acts ({link.autopilot.setpoint_loss}); "
-                            "the mission takes over when the link is back")
-        await self.fleet.wait_for(lambda: link.state.link_alive, what=f"{link.name} link back",
-                                  timeout_s=(self.end_s + self.opt.finish_margin_s)
-                                  / self.fleet.time_scale, vehicle=link.name)
-        t = self.plan_time_s(k)
-        seq = self._seq_at(k, t)
-        self.following[k] = False
-        self.records[k].follow = "mission"
-        self.records[k].fell_back_at_s = round(self.clock_s(), 2)
-        await link.set_current_item(seq)
-        await link.start_mission()
-        self.record_note(k, f"flying its mission from item {seq} (plan time {t:.1f} s)")
-
-    def _seq_at(self, k: int, t_s: float) -> int:
-        """Mission item to resume at for plan time ``t_s``: the speed item before the next
-        waypoint."""
-        m = self.missions[k]
-        wp_seqs = [it.seq for it in m.items[m.start_seq:]
-                   if it.command == MAV_CMD.NAV_WAYPOINT]
-        for seq, arrive_s in zip(wp_seqs, self.waypoint_t_s[k], strict=False):
-            if arrive_s > t_s:
-                return max(m.start_seq, seq - 1)
-        return len(m.items) - 1
-
     def record_note(self, k: int, text: str) -> None:
         if self.monitor is not None:
             self.monitor.log.append({"t_s": round(self.clock_s(), 2), "kind": "note",
                                      "vehicle": self.names[k], "note": text})
         self.links[k].event(text)
-
-    # ---- the monitor's actions (gcs.fly.monitor.Actions) -------------------------------------
-
-    def _spawn(self, coro, what: str) -> None:
-        async def guarded():
-            try:
-                await coro
-            except GcsError as e:
-                if self.monitor is not None:
-                    self.monitor.log.append({"t_s": round(self.clock_s(), 2), "kind": "error",
-                                             "what": what, "error": str(e)})
-                log.warning("%s: %s", what, e)
-
-        if self._tg is None:
-            coro.close()
-            return
-        task = self._tg.create_task(guarded())
-        self._pending.add(task)
-        task.add_done_callback(self._pending.discard)
-
-    def hold(self, v: int) -> None:
-        self._held_at[v] = self.clock_s()
-        if not self.following[v]:
-            self._spawn(self.links[v].pause_mission(), f"hold {self.names[v]}")
-
-    def resume(self, v: int) -> None:
-        if v in self._held_at:
-            self.records[v].schedule_shift_s += self.clock_s() - self._held_at.pop(v)
-        self._escape_offset.pop(v, None)
-        station = self._stations.pop(v, None)
-        if station is not None:
-            station.cancel()
-        if not self.following[v]:
-            self._spawn(self.links[v].start_mission(), f"resume {self.names[v]}")
-
-    def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
-        # Following: the held setpoint moves by the offset. Mission: the vehicle is held there
-        # with setpoints (a goto is DO_REPOSITION, which not every PX4 takes from MAVSDK), and
-        # "start mission" takes it back when it resumes.
-        self._escape_offset[v] = self._escape_offset.get(v, np.zeros(3)) + offset_enu_m
-        if self.following[v] or not self.links[v].supports_setpoints:
-            return
-        old = self._stations.pop(v, None)
-        if old is not None:
-            old.cancel()
-        lat, lon, alt = enu_to_geodetic(self.position(v) + offset_enu_m, self.origin)
-        geo = (float(lat), float(lon), float(alt))
-        if self._tg is not None:
-            self._stations[v] = self._tg.create_task(self._station(v, geo))
-            self._pending.add(self._stations[v])
-            self._stations[v].add_done_callback(self._pending.discard)
-
-    async def _station(self, v: int, geo: tuple[float, float, float]) -> None:
-        """Hold vehicle ``v`` at ``geo`` with setpoints until cancelled (mission-mode escape)."""
-        link = self.links[v]
-        try:
-            await link.start_setpoints(geo, (0.0, 0.0, 0.0))
-            while True:
-                await link.send_setpoint(geo, (0.0, 0.0, 0.0))
-                await self.fleet.sleep(max(0.1, self.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
-        except GcsError as e:
-            log.warning("escape %s: %s", link.name, e)
-
-    def rtl(self, v: int) -> None:
-        self.following[v] = False
-        self._spawn(self.links[v].return_to_launch(), f"rtl {self.names[v]}")
-
-    def land(self, v: int) -> None:
-        self.following[v] = False
-        self._spawn(self.links[v].land(), f"land {self.names[v]}")
 
     # ---- loops -------------------------------------------------------------------------
 
@@ -884,70 +601,6 @@ class Flight:
             airborne = np.array([x.state.in_air for x in self.links])
             self.truth_tracker.sample(self.clock_s(), airborne)
             await self.fleet.sleep(0.05)
-
-    async def _conformance_loop(self) -> None:
-        """Timing error per vehicle; in mission mode, speed commands beyond the threshold."""
-        n = len(self.links)
-        correcting = [False] * n
-        last_cmd: list[float | None] = [None] * n
-        last_leg = [-1] * n
-        busy: set[int] = set()
-        opt = self.opt
-
-        async def command(k: int, speed: float, t: float) -> None:
-            busy.add(k)
-            try:
-                await self.links[k].set_speed(speed)  # raises unless ACCEPTED
-                self.records[k].speed_commands.append((round(t, 2), round(speed, 2)))
-            except GcsError as e:
-                log.info("%s", e)
-            finally:
-                busy.discard(k)
-
-        async with asyncio.TaskGroup() as tg:
-            while True:
-                await self.fleet.sleep(1.0 / opt.conformance_hz)
-                t = self.clock_s()
-                for k, link in enumerate(self.links):
-                    st = link.state
-                    rec = self.records[k]
-                    if not (st.has_position and st.in_air) or rec.finished:
-                        continue
-                    p = self.position(k)
-                    rec.track.append((round(t, 3), *map(float, p)))
-                    if self.monitor is not None and k in self.monitor.held:
-                        continue
-                    plan_t = self.plan_time_s(k)
-                    if plan_t > self.plans[k].end_s:
-                        continue  # past the plan's end: landing, nothing left to time
-                    if self._first_air_s(k) <= plan_t:
-                        rec.error_4d_m.append(round(float(np.linalg.norm(
-                            p - self.plans[k].position_at(plan_t))), 3))
-                    c = conformance(self.plans[k], p, plan_t)
-                    rec.timing_error_s.append(
-                        (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
-                    if self.following[k] or not opt.correct_timing or k in busy:
-                        continue
-                    if plan_t < self._first_air_s(k) + 1.0:
-                        # The plan's own climb over the pad: the mission waits it out (the
-                        # takeoff already climbed); matching it would "correct" a hover.
-                        continue
-                    want = speed_correction(c, opt.speed_policy, correcting=correcting[k])
-                    # The mission's own DO_CHANGE_SPEED at each new item resets the speed.
-                    leg_changed = st.mission_current != last_leg[k]
-                    last_leg[k] = st.mission_current
-                    if want is None:
-                        if correcting[k]:
-                            correcting[k] = False
-                            last_cmd[k] = None
-                            if c.planned_speed_m_s > 0.1:
-                                tg.create_task(command(k, c.planned_speed_m_s, t))
-                        continue
-                    prev = last_cmd[k]
-                    if prev is None or abs(want - prev) > 0.3 or leg_changed:
-                        correcting[k] = True
-                        last_cmd[k] = want
-                        tg.create_task(command(k, want, t))
 
 
 async def fly_plan(fleet, bundle, options: FlyOptions | None = None, *,

@@ -1,0 +1,126 @@
+"""What the separation monitor does to a flying vehicle: holds, resumes, escapes, land, RTL.
+
+:class:`FlightActions` implements :class:`gcs.fly.monitor.Actions` for a
+:class:`~gcs.fly.fly.Flight`:
+
+- a hold freezes the vehicle's plan time (:attr:`FlightActions.held_at`); a vehicle following
+  setpoints holds at its frozen setpoint, a mission is paused;
+- a resume shifts that vehicle's schedule by the time it held, so it does not race to catch up
+  into the conflict it just avoided;
+- an escape moves a held vehicle by an offset: the follower's held setpoint moves
+  (:attr:`FlightActions.escape_offset`), a vehicle flying its mission is held at the offset
+  point with setpoints (a goto is DO_REPOSITION, which not every PX4 takes from MAVSDK) until it
+  resumes;
+- land and RTL end its plan.
+
+Commands run as tasks in the flight's task group (:attr:`FlightActions.tg`), so the monitor's
+tick never waits on a vehicle; a failed command is logged, never raised into the monitor.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gcs.core.trajectory import enu_to_geodetic
+from gcs.errors import GcsError
+from gcs.fly.follow import SETPOINT_MAX_WALL_HZ
+
+if TYPE_CHECKING:
+    from gcs.fly.fly import Flight
+
+log = logging.getLogger(__name__)
+
+
+class FlightActions:
+    """The monitor's actions on the vehicles of a :class:`~gcs.fly.fly.Flight`."""
+
+    def __init__(self, flight: Flight):
+        self.flight = flight
+        #: Vehicle -> plan-clock time its hold began.
+        self.held_at: dict[int, float] = {}
+        #: Vehicle -> ENU offset (m) of its escape while held.
+        self.escape_offset: dict[int, np.ndarray] = {}
+        #: The flight's task group while it flies (commands run in it); None otherwise.
+        self.tg: asyncio.TaskGroup | None = None
+        #: Commands still running (cancelled when the flight ends).
+        self.pending: set[asyncio.Task] = set()
+        self._stations: dict[int, asyncio.Task] = {}
+
+    def _spawn(self, coro, what: str) -> None:
+        f = self.flight
+
+        async def guarded():
+            try:
+                await coro
+            except GcsError as e:
+                if f.monitor is not None:
+                    f.monitor.log.append({"t_s": round(f.clock_s(), 2), "kind": "error",
+                                          "what": what, "error": str(e)})
+                log.warning("%s: %s", what, e)
+
+        if self.tg is None:
+            coro.close()
+            return
+        task = self.tg.create_task(guarded())
+        self.pending.add(task)
+        task.add_done_callback(self.pending.discard)
+
+    def hold(self, v: int) -> None:
+        f = self.flight
+        self.held_at[v] = f.clock_s()
+        if not f.following[v]:
+            self._spawn(f.links[v].pause_mission(), f"hold {f.names[v]}")
+
+    def resume(self, v: int) -> None:
+        f = self.flight
+        if v in self.held_at:
+            f.records[v].schedule_shift_s += f.clock_s() - self.held_at.pop(v)
+        self.escape_offset.pop(v, None)
+        station = self._stations.pop(v, None)
+        if station is not None:
+            station.cancel()
+        if not f.following[v]:
+            self._spawn(f.links[v].start_mission(), f"resume {f.names[v]}")
+
+    def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
+        # Following: the held setpoint moves by the offset. Mission: the vehicle is held there
+        # with setpoints, and "start mission" takes it back when it resumes.
+        f = self.flight
+        self.escape_offset[v] = self.escape_offset.get(v, np.zeros(3)) + offset_enu_m
+        if f.following[v] or not f.links[v].supports_setpoints:
+            return
+        old = self._stations.pop(v, None)
+        if old is not None:
+            old.cancel()
+        lat, lon, alt = enu_to_geodetic(f.position(v) + offset_enu_m, f.origin)
+        geo = (float(lat), float(lon), float(alt))
+        if self.tg is not None:
+            self._stations[v] = self.tg.create_task(self._station(v, geo))
+            self.pending.add(self._stations[v])
+            self._stations[v].add_done_callback(self.pending.discard)
+
+    async def _station(self, v: int, geo: tuple[float, float, float]) -> None:
+        """Hold vehicle ``v`` at ``geo`` with setpoints until cancelled (mission-mode escape)."""
+        f = self.flight
+        link = f.links[v]
+        try:
+            await link.start_setpoints(geo, (0.0, 0.0, 0.0))
+            while True:
+                await link.send_setpoint(geo, (0.0, 0.0, 0.0))
+                await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
+        except GcsError as e:
+            log.warning("escape %s: %s", link.name, e)
+
+    def rtl(self, v: int) -> None:
+        f = self.flight
+        f.following[v] = False
+        self._spawn(f.links[v].return_to_launch(), f"rtl {f.names[v]}")
+
+    def land(self, v: int) -> None:
+        f = self.flight
+        f.following[v] = False
+        self._spawn(f.links[v].land(), f"land {f.names[v]}")
