@@ -38,6 +38,7 @@ def test_scalars_in_scalars_out_and_broadcast():
     ref = pymap3d.enu2geodetic(100.0, 200.0, 30.0, 47.397742, 8.545594, 488.0)
     assert (lat, lon, alt) == pytest.approx(ref, abs=1e-8)
     e, n, u = f.to_enu([47.3978, 47.3979], 8.5456, 488.0)  # lists and broadcasting
+    assert np.shape(n) == (2,)
     assert np.shape(e) == (2,) and np.shape(u) == (2,)
     assert f.to_enu(47.397742, 8.545594, 488.0) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
 
