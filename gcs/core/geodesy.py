@@ -80,8 +80,9 @@ def ecef_to_geodetic(x_m: npt.ArrayLike, y_m: npt.ArrayLike,
 class LocalFrame:
     """The ENU tangent frame at a geodetic origin (degrees, degrees, metres).
 
-    Build it once per origin (:func:`frame_at` caches them); its two methods take scalars or
-    arrays.
+    Build it once per origin (:func:`frame_at` caches them); its methods take scalars or
+    arrays. Between two frames go through ECEF (``b.from_ecef(*a.to_ecef(e, n, u))``): exact,
+    no geodetic step.
     """
 
     __slots__ = ("_rot", "_x0", "_y0", "_z0", "alt_m", "lat_deg", "lon_deg")
@@ -100,20 +101,29 @@ class LocalFrame:
     def to_enu(self, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike,
                alt_m: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Geodetic (degrees, degrees, metres) to east, north, up metres in this frame."""
-        x, y, z = geodetic_to_ecef(lat_deg, lon_deg, alt_m)
-        dx, dy, dz = x - self._x0, y - self._y0, z - self._z0
-        (ex, ey, _), (nx, ny, nz), (ux, uy, uz) = self._rot
-        return ex * dx + ey * dy, nx * dx + ny * dy + nz * dz, ux * dx + uy * dy + uz * dz
+        return self.from_ecef(*geodetic_to_ecef(lat_deg, lon_deg, alt_m))
 
     def to_geodetic(self, east_m: npt.ArrayLike, north_m: npt.ArrayLike,
                     up_m: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """East, north, up metres in this frame to geodetic (degrees, degrees, metres)."""
+        return ecef_to_geodetic(*self.to_ecef(east_m, north_m, up_m))
+
+    def from_ecef(self, x_m: npt.ArrayLike, y_m: npt.ArrayLike,
+                  z_m: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ECEF metres to east, north, up metres in this frame."""
+        dx, dy, dz = _num(x_m) - self._x0, _num(y_m) - self._y0, _num(z_m) - self._z0
+        (ex, ey, _), (nx, ny, nz), (ux, uy, uz) = self._rot
+        return ex * dx + ey * dy, nx * dx + ny * dy + nz * dz, ux * dx + uy * dy + uz * dz
+
+    def to_ecef(self, east_m: npt.ArrayLike, north_m: npt.ArrayLike,
+                up_m: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """East, north, up metres in this frame to ECEF metres (exact: a rotation)."""
         (ex, ey, _), (nx, ny, nz), (ux, uy, uz) = self._rot
         e, n, u = _num(east_m), _num(north_m), _num(up_m)
         x = self._x0 + ex * e + nx * n + ux * u  # the rotation's transpose
         y = self._y0 + ey * e + ny * n + uy * u
         z = self._z0 + nz * n + uz * u
-        return ecef_to_geodetic(x, y, z)
+        return x, y, z
 
 
 @functools.lru_cache(maxsize=256)

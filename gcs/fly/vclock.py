@@ -74,22 +74,33 @@ class VehicleClock:
         self._zero_loop = loop_now
         self._zero_v: list[float | None] = [None] * len(self.states)
         self._zero_plan = 0.0
+        # The flight asks for the time many times per loop step while readings arrive at
+        # ~1 Hz: answers are kept until the readings (rate) or also the loop time (now) change.
+        self._readings: tuple | None = None
+        self._rate: float | None = None
+        self._now: tuple[float, float] | None = None
         self.zero()
 
     def _update(self) -> float:
         loop_now = asyncio.get_running_loop().time()
-        for tr, st in zip(self._tracks, self.states, strict=True):
-            tr.update(st.vehicle_time)
+        readings = tuple(st.vehicle_time for st in self.states)
+        if readings != self._readings:
+            self._readings = readings
+            for tr, reading in zip(self._tracks, readings, strict=True):
+                tr.update(reading)
+            self._rate = self._now = None
         return loop_now
 
     def rate(self) -> float:
         """Vehicle seconds per loop second (median over vehicles that report their time)."""
         self._update()
-        rates = [tr.rate(math.nan) for tr in self._tracks]
-        rates = [r for r in rates if math.isfinite(r)]
-        # a handful of values, asked for many times a step: statistics.median sorts a small
-        # list in ~1 us where numpy.median costs ~20-60 us (most of a flight's clock time)
-        return float(statistics.median(rates)) if rates else self.fallback_scale
+        if self._rate is None:
+            rates = [tr.rate(math.nan) for tr in self._tracks]
+            rates = [r for r in rates if math.isfinite(r)]
+            # a handful of values: statistics.median sorts a small list in ~1 us where
+            # numpy.median costs ~20-60 us
+            self._rate = float(statistics.median(rates)) if rates else self.fallback_scale
+        return self._rate
 
     def zero(self) -> None:
         """Make now the clock's zero."""
@@ -97,9 +108,17 @@ class VehicleClock:
         self._zero_loop = loop_now
         self._zero_plan = 0.0
         self._zero_v = [tr.at(loop_now, self.fallback_scale) for tr in self._tracks]
+        self._now = None
 
     def now_s(self) -> float:
         loop_now = self._update()
+        if self._now is not None and self._now[0] == loop_now:
+            return self._now[1]
+        value = self._now_s(loop_now)
+        self._now = (loop_now, value)
+        return value
+
+    def _now_s(self, loop_now: float) -> float:
         fallback = self.fallback_scale
         elapsed = []
         for k, tr in enumerate(self._tracks):

@@ -134,10 +134,9 @@ class InProcessLink(VehicleLink):
 
     def true_enu(self, origin: GeodeticOrigin) -> np.ndarray:
         """The vehicle's true position in the ENU frame of ``origin``, m."""
-        from gcs.core.trajectory import geodetic_to_enu
-
-        ts = self.ap.true_state()
-        return geodetic_to_enu(ts.lat_deg, ts.lon_deg, ts.alt_m, origin)
+        # frame to frame through ECEF: two rotations, no geodetic round trip per sample
+        e, n, u = origin.frame.from_ecef(*self.ap.origin.frame.to_ecef(*self.ap.body.pos_enu_m))
+        return np.array([float(e), float(n), float(u)])
 
     async def run(self, heartbeat_timeout_s: float = 2.5) -> None:
         loop = asyncio.get_running_loop()

@@ -58,3 +58,15 @@ def test_ecef_round_trip_at_heights_and_latitudes():
 
 def test_frames_are_built_once_per_origin():
     assert frame_at(1.0, 2.0, 3.0) is frame_at(1.0, 2.0, 3.0)
+
+
+def test_frame_to_frame_through_ecef_equals_the_geodetic_round_trip():
+    a, b = frame_at(47.3977, 8.5456, 488.0), frame_at(47.4012, 8.5401, 520.0)
+    rng = np.random.default_rng(3)
+    e, n, u = rng.uniform(-3000, 3000, (3, 500))
+    direct = b.from_ecef(*a.to_ecef(e, n, u))
+    via = b.to_enu(*a.to_geodetic(e, n, u))
+    ref = pymap3d.geodetic2enu(*pymap3d.enu2geodetic(e, n, u, 47.3977, 8.5456, 488.0),
+                               47.4012, 8.5401, 520.0)
+    for d, v, r in zip(direct, via, ref, strict=True):
+        assert np.abs(d - v).max() < 1e-6 and np.abs(d - r).max() < 1e-6
