@@ -1,18 +1,13 @@
-"""Track builders and an independent sampled checker shared by the deconfliction tests."""
+"""Random crossing scenes and an independent sampled checker for the deconfliction tests
+(``ORIGIN`` and ``track`` are the shared ones of :mod:`tests.tracks`, re-exported here)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from tests.tracks import ORIGIN, track
 
-ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
-
-
-def track(points, name="v"):
-    """Trajectory from ``(t_s, east_m, north_m, up_m)`` rows."""
-    a = np.asarray(points, dtype=float)
-    return Trajectory(a[:, 0], a[:, 1:], ORIGIN, name)
+__all__ = ["ORIGIN", "random_crossing_tracks", "sampled", "track"]
 
 
 def sampled(tracks, t_s, h_m=5.0, v_m=2.0):

@@ -9,16 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.core.profile import ARDUPILOT, PX4
-from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.deconflict.retime import retime
+from tests.tracks import track as _track
 
-ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
-
-
-def _track(rows, name="v"):
-    a = np.asarray(rows, dtype=float)
-    return Trajectory(a[:, 0], a[:, 1:], ORIGIN, name)
 
 
 def _on_polyline(points, nodes, tol=1e-6):

@@ -16,12 +16,12 @@ from hypothesis import strategies as st
 from gcs.autopilot import MAV_CMD, autopilot_for
 from gcs.core.motion import fly
 from gcs.core.profile import ARDUPILOT, PX4
-from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
+from gcs.core.trajectory import Trajectory, geodetic_to_enu
 from gcs.deconflict.priority import plan_dense
 from gcs.deconflict.retime import retime
 from gcs.export.mission import MIN_SPEED_M_S, mission_items
+from tests.tracks import track
 
-ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 
 
@@ -85,7 +85,7 @@ def test_planned_dense_ring_missions_arrive_on_time():
         a = 2 * np.pi * k / 6
         p, q = np.array([np.cos(a), np.sin(a)]) * 40, -np.array([np.cos(a), np.sin(a)]) * 52
         rows = np.array([(0, *p, 0), (4, *p, 10), (14, *q, 10), (18, *q, 0)], float)
-        tracks.append(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, f"r{k}"))
+        tracks.append(track(rows, f"r{k}"))
     res = plan_dense(tracks, profiles=ARDUPILOT)
     assert res.conflict_free
     for timing in res.retimed:
@@ -112,8 +112,7 @@ def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
     d, dt = np.diff(a[:, 1:], axis=0), np.diff(a[:, 0])
     hs, length = np.hypot(d[:, 0], d[:, 1]), np.linalg.norm(d, axis=1)
     assume(not np.any((length > 0) & (hs >= 0.2 * length) & (hs < 1.5 * MIN_SPEED_M_S * dt)))
-    tr = Trajectory(a[:, 0], a[:, 1:], ORIGIN, "v")
-    _check(retime(tr, prof), "px4")
+    _check(retime(track(a), prof), "px4")
 
 
 @pytest.mark.xfail(strict=True, reason="known: a leg slower than MIN_SPEED_M_S ground speed "
@@ -122,4 +121,4 @@ def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
 def test_leg_slower_than_the_speed_floor_arrives_on_time():
     rows = np.array([(0, 0, 0, 0), (4, 0, 0, 8), (5, 0, 0, 6), (6, 0, 1, 7), (17, 0, 0, 6),
                      (25, 0, 0, 0)], float)
-    _check(retime(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, "v"), PX4), "px4")
+    _check(retime(track(rows), PX4), "px4")
