@@ -52,7 +52,7 @@ from gcs.core.limits import TAKEOFF_ALT_M, is_airborne
 from gcs.core.trajectory import enu_to_geodetic, geodetic_to_enu
 from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
 from gcs.export.mission import mission_items
-from gcs.fly.conformance import SpeedPolicy, conformance, speed_correction
+from gcs.fly.conformance import ConformanceBound, SpeedPolicy, conformance, speed_correction
 from gcs.fly.intent import PlanIntent
 from gcs.fly.link import VehicleLink
 from gcs.fly.link.retry import each
@@ -119,7 +119,7 @@ class FlyOptions:
         altitude layers), instead of refusing vehicles away from them.
     use_intent : bool
         Give the monitor the plans' intent (see :mod:`gcs.fly.intent`) with the conformance
-        bounds ``intent_cross_track_m`` (m), ``intent_timing_s`` (s) and ``intent_margin``.
+        bounds ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s).
     """
 
     follow: str = "trajectory"
@@ -141,7 +141,6 @@ class FlyOptions:
     max_start_offset_m: float = 25.0
     intent_cross_track_m: float = 2.0
     intent_timing_s: float = 1.5
-    intent_margin: float = 1.2
     goto_start: bool = False
 
     def __post_init__(self) -> None:
@@ -848,15 +847,11 @@ class Flight:
     # ---- loops -------------------------------------------------------------------------
 
     def _intent(self) -> PlanIntent:
-        def latest(k):
-            errs = self.records[k].timing_error_s
-            return (errs[-1][1], errs[-1][2]) if errs else None
-
         return PlanIntent(
-            self.plans, plan_time_s=self.plan_time_s, latest=latest, position=self.position,
+            self.plans, plan_time_s=self.plan_time_s,
             held=lambda k: self.monitor is not None and k in self.monitor.held,
-            thresholds=self.th, cross_track_m=self.opt.intent_cross_track_m,
-            timing_s=self.opt.intent_timing_s, margin=self.opt.intent_margin)
+            thresholds=self.th, bound=ConformanceBound(
+                cross_track_h_m=self.opt.intent_cross_track_m, timing_s=self.opt.intent_timing_s))
 
     def _tick(self, a) -> None:
         if self.on_tick is not None:

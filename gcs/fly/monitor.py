@@ -18,12 +18,17 @@ minimum separations per pair, and decides actions per level:
   from the other); a hold never lasts more than ``3 * hold_max_s`` (then it resumes, logged);
 - ``rtl`` / ``land``: send the give-way vehicle home / down (not resumed).
 
-Levels of a pair whose vehicles both conform to their plans come from the plans (each one's
-look-ahead follows its own plan from where it really is along it); straight-line extrapolation
-of the live velocities is kept for vehicles that do not conform or are stale. So a verified
-plan flown within its bounds raises no warning or critical alert, while a vehicle off its plan
-is judged on what it is doing; a straight-line loss of separation within ``imminent_s`` (2 s)
-stays critical for everyone (a planned manoeuvre that has not started by then is too late).
+The look-ahead of a vehicle that conforms to its plan (within its conformance bound,
+:class:`gcs.fly.conformance.ConformanceBound`) follows its own plan from where it really is along
+it, carrying its present offset from the plan; a vehicle that does not conform (off its plan,
+leaving it, late or early beyond the bound) is extrapolated on its live velocity. A pair with at
+least one conforming vehicle is judged on the plain cylinder the plan was verified for — time to
+loss of separation only, no proximity buffer (a verified plan may pass closer than H + the
+monitor's margins, never inside the cylinder). Pairs where neither vehicle's intent is known
+(both off their plans, or one stale) keep the straight-line levels with their proximity margins;
+a stale vehicle's pair is at least a warning. So a verified plan flown within its bounds raises no
+warning or critical alert, while a vehicle off its plan is judged on what it is doing; being
+inside the cylinder is critical for everyone.
 
 The monitor is built with what it needs: the vehicles' links, an :class:`Actions` object that
 carries out its decisions (the flight implements it: each action runs as a task there, so a slow
@@ -74,18 +79,24 @@ class Actions(Protocol):
 
 
 class Intent(Protocol):
-    """The plan's view of a pair, from where the vehicles really are along their plans."""
+    """The plan's view of the fleet, from where the vehicles really are along their plans."""
+
+    def update(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray) -> None:
+        """The vehicles' latest positions (m) and velocities (m/s), ENU, shape (N, 3)."""
 
     def conforms(self, k: int) -> bool:
         """Vehicle ``k`` is within its conformance bounds (on its plan, on time)."""
 
-    def keeps_apart(self, i: int, j: int) -> bool:
-        """Both vehicles conform to their plans and the plans keep them apart over the
-        look-ahead."""
+    def reason(self, k: int) -> str:
+        """Why vehicle ``k`` does not conform ("" when it does)."""
 
     def ttlos_s(self, i: int, j: int) -> float:
         """Seconds until the pair loses separation flying on along their plans (inf: not
         within the look-ahead, or a vehicle too far off its plan to tell)."""
+
+    def resume_ttlos_s(self, v: int, other: int) -> float:
+        """Seconds until held vehicle ``v``, resuming its plan now, would lose separation
+        with ``other`` (inf: not within the look-ahead)."""
 
     def path(self, k: int, taus_s: np.ndarray) -> np.ndarray | None:
         """Where vehicle ``k``'s plan takes it ``taus_s`` seconds from now, from where it
@@ -134,10 +145,10 @@ class Monitor:
     actions : Actions
         Carries out holds, resumes, escapes, RTL and landing.
     intent : Intent, optional
-        The plan's view of each pair. A critical alert from the straight-line look-ahead alone
-        (not a loss of separation now, not stale) takes no action when it says the plans keep
-        the pair apart; a pair at advisory/warning whose plans meet within
-        ``critical_ttlos_s + intent_lead_s`` is acted on as critical.
+        The plan's view of the fleet. Pairs whose vehicles both conform are judged on their
+        plans (see the module docstring); any other pair at advisory/warning whose plans meet
+        within ``critical_ttlos_s + intent_lead_s`` (:meth:`Intent.ttlos_s`) is acted on as
+        critical.
     policy : dict Level -> str
         What to do at each level, one of :data:`ACTIONS`.
     resume_clear_s : float
@@ -159,8 +170,6 @@ class Monitor:
     intent_lead_s: float = 2.0
     #: A hold that lasts this long (vehicle s) without the pair clearing moves on to an escape.
     hold_max_s: float = 10.0
-    #: Straight-line loss of separation this soon (s) is critical even for conforming pairs.
-    imminent_s: float = 2.0
     #: Fleets up to this size have every conforming pair judged on its plans each tick.
     all_pairs_up_to: int = 30
 
@@ -172,9 +181,9 @@ class Monitor:
         self.log: list[dict] = []
         self.held: dict[int, set[tuple[int, int]]] = {}  # vehicle -> pairs holding it
         self._held_since: dict[int, float] = {}
-        self._clear_since: dict[tuple[int, int], float] = {}
+        #: (vehicle, pair) -> since when the pair has been clear for that held vehicle
+        self._clear_since: dict[tuple[int, tuple[int, int]], float] = {}
         self._sent_away: set[int] = set()
-        self._intent_noted: set[tuple[int, int]] = set()
         #: Per pair: escapes done in the current episode (0 none, 1 vertical, 2 lateral), when
         #: the last one started, and how many holds the pair has caused.
         self._escape_stage: dict[tuple[int, int], int] = {}
@@ -183,6 +192,8 @@ class Monitor:
         self._plan_noted: set[tuple[int, int]] = set()
         self.ticks = 0
         self.last: Assessment | None = None
+        #: per pair of the last tick: 2 judged on both plans, 1 on one plan, 0 straight lines
+        self._judged: np.ndarray | None = None
         self._wake = asyncio.Event()
         self.enabled = True
         for link in self.links:
@@ -214,6 +225,7 @@ class Monitor:
         self._pos, self._vel = pos, vel
         a = assess(pos, vel, age, self.thresholds, rank=self.rank, active=active)
         if self.intent is not None:
+            self.intent.update(pos, vel)
             self._follow_plans(a)
         self.last = a
         self.ticks += 1
@@ -240,51 +252,48 @@ class Monitor:
         return a
 
     def _follow_plans(self, a: Assessment) -> None:
-        """Levels of pairs whose vehicles both conform, from their plans instead of straight lines.
+        """Levels of pairs with a conforming vehicle, from its plan instead of a straight line.
 
-        For such a pair the look-ahead follows each vehicle's own plan from where it really is
-        along it (:meth:`Intent.ttlos_s`); the proximity margins of the straight-line levels do
-        not apply (a verified plan may pass closer than H + margin, never inside the cylinder).
-        Only pairs the straight-line assessment flags are re-assessed (a far pair whose plans
-        meet soon is still caught: :meth:`_act` escalates on the plans' meeting time).
+        Each conforming vehicle's look-ahead follows its own plan from where it really is along
+        it (:meth:`Intent.path`), a non-conforming one's its live velocity; the level comes from
+        the time to loss of separation against the plain cylinder alone: the proximity margins
+        of the straight-line levels stay only for pairs where neither vehicle's intent is known.
+        Inside the cylinder now is loss of separation (the paths start where the vehicles are,
+        so that is their time 0). Fleets up to ``all_pairs_up_to`` have every such pair judged
+        (plans can meet on a turn the straight line misses); larger ones the pairs the
+        straight-line assessment flags (:meth:`_act` still escalates a far pair whose plans
+        meet soon).
         """
         th = self.thresholds
         assert self.intent is not None
-        ok = np.array([self.intent.conforms(v) and not a.stale[v] for v in range(a.n)])
-        both = ok[a.i] & ok[a.j]
-        # Small fleets: every conforming pair (plans can meet on a turn the straight line
-        # misses); large ones: the pairs the straight-line assessment flags.
-        cand = both if a.n <= self.all_pairs_up_to else both & (a.level >= Level.ADVISORY)
+        ok = np.array([self.intent.conforms(v) and not a.stale[v] for v in range(a.n)], bool)
+        judged = (ok[a.i].astype(np.int8) + ok[a.j]) * np.isfinite(a.distance_m)
+        self._judged = np.zeros_like(judged)
+        cand = (judged > 0) & ~(a.stale[a.i] | a.stale[a.j])
+        if a.n > self.all_pairs_up_to:
+            cand &= a.level >= Level.ADVISORY
         if not cand.any():
             return
         taus = np.arange(0.0, th.advisory_ttlos_s + 1e-9, 0.25)
-        paths = {v: self.intent.path(v, taus) for v in np.flatnonzero(ok).tolist()}
-        for k in np.flatnonzero(cand).tolist():
-            i, j = int(a.i[k]), int(a.j[k])
-            if a.distance_h_m[k] < th.separation_h_m and a.distance_v_m[k] < th.separation_v_m:
-                continue  # inside the cylinder now: critical whatever the plans say
-            if a.ttlos_s[k] <= self.imminent_s:
-                # So close that what the vehicles do now decides it: a planned climb or turn
-                # that has not started yet will not happen in time (seen on ArduCopter SITL,
-                # a vehicle late on its planned climb-over).
-                continue
-            pi, pj = paths[i], paths[j]
-            if pi is None or pj is None:
-                continue
-            d = pj - pi
-            inside = (np.hypot(d[:, 0], d[:, 1]) < th.separation_h_m) & \
-                (np.abs(d[:, 2]) < th.separation_v_m)
-            t = float(taus[np.argmax(inside)]) if inside.any() else math.inf
-            if t <= th.critical_ttlos_s:
-                lv = Level.CRITICAL
-            elif t <= th.warning_ttlos_s:
-                lv = Level.WARNING
-            elif t <= th.advisory_ttlos_s:
-                lv = Level.ADVISORY
-            else:
-                lv = Level.NONE
-            a.level[k] = int(lv)
-            a.ttlos_s[k] = t
+        # Straight lines for everyone, then the plans of those who conform.
+        paths = self._pos[:, None, :] + self._vel[:, None, :] * taus[None, :, None]
+        for v in np.flatnonzero(ok).tolist():
+            p = self.intent.path(v, taus)
+            paths[v] = np.nan if p is None else p
+        ks = np.flatnonzero(cand)
+        d = paths[a.j[ks]] - paths[a.i[ks]]  # (K, T, 3)
+        known = np.isfinite(d).all(axis=(1, 2))
+        inside = (np.hypot(d[..., 0], d[..., 1]) < th.separation_h_m) & \
+            (np.abs(d[..., 2]) < th.separation_v_m)
+        t = np.where(inside.any(axis=1), taus[np.argmax(inside, axis=1)], np.inf)
+        lv = (t <= th.advisory_ttlos_s).astype(np.int8) + (t <= th.warning_ttlos_s) + \
+            (t <= th.critical_ttlos_s)
+        ks, t, lv = ks[known], t[known], lv[known]
+        # Inside the cylinder now stays critical whatever the plans say.
+        lost = (a.distance_h_m[ks] < th.separation_h_m) & (a.distance_v_m[ks] < th.separation_v_m)
+        a.level[ks] = np.where(lost, int(Level.CRITICAL), lv)
+        a.ttlos_s[ks] = np.where(lost, 0.0, t)
+        self._judged[ks] = judged[ks]
 
     def _log_level(self, now, key, old, new, a: Assessment, k: int) -> None:
         i, j = key
@@ -299,6 +308,14 @@ class Monitor:
             "distance_v_m": fin(a.distance_v_m[k]), "ttlos_s": fin(a.ttlos_s[k]),
             "d_cpa_m": fin(a.d_cpa_m[k]), "stale": bool(a.stale[i] or a.stale[j]),
         }
+        if self.intent is not None:
+            # What the level was judged on, and why a vehicle's plan was not trusted.
+            judged = int(self._judged[k]) if self._judged is not None else 0
+            entry["judged_on"] = ("plans", "plan and straight line", "straight lines")[2 - judged]
+            off = {self.names[v]: self.intent.reason(v) for v in key
+                   if not a.stale[v] and self.intent.reason(v)}
+            if off:
+                entry["off_plan"] = off
         self.log.append(entry)
         lg = log.warning if new >= Level.WARNING else log.info
         lg("t=%.1f s %s-%s %s -> %s d=%.1f m ttlos=%s", now, self.names[i], self.names[j],
@@ -333,16 +350,6 @@ class Monitor:
                 continue
             lost_now = (al.distance_h_m < self.thresholds.separation_h_m
                         and al.distance_v_m < self.thresholds.separation_v_m)
-            if (al.level == Level.CRITICAL and not lost_now and not al.stale
-                    and self.intent is not None and self.intent.keeps_apart(al.i, al.j)):
-                # Straight-line extrapolation of a turn the plan makes: no action.
-                if (al.i, al.j) not in self._intent_noted:
-                    self._intent_noted.add((al.i, al.j))
-                    self.log.append({"t_s": round(now, 2), "kind": "intent",
-                                     "pair": [self.names[al.i], self.names[al.j]],
-                                     "note": "critical by look-ahead, but both vehicles are on "
-                                             "their plans and the plans stay separated"})
-                continue
             if al.level == Level.CRITICAL:
                 crit_pairs.add((al.i, al.j))
             gw = al.give_way
@@ -375,11 +382,14 @@ class Monitor:
                 (self.actions.rtl if what == "rtl" else self.actions.land)(gw)
         self._release(a, now, crit_pairs)
 
-    def _maybe_escape(self, gw: int, other: int, pair, lost_now: bool, now: float) -> None:
-        """Escalate a hold that does not resolve: vertical escape, then lateral (see module)."""
+    def _maybe_escape(self, gw: int, other: int, pair, lost_now: bool, now: float, *,
+                      stuck: bool = False) -> None:
+        """Escalate a hold that does not resolve: vertical escape, then lateral (see module).
+
+        ``stuck``: both hold and neither may resume its plan without meeting the other."""
         stage = self._escape_stage.get(pair, 0)
         held_s = now - self._held_since.get(gw, now)
-        both_inside = lost_now and other in self.held and \
+        both_inside = (lost_now or stuck) and other in self.held and \
             now - max(self._held_since[gw], self._held_since.get(other, now)) > 1.0
         if stage == 0:
             if not (both_inside or held_s > self.hold_max_s
@@ -389,7 +399,8 @@ class Monitor:
             dz = float(self.links[other].state.alt_amsl_m + up_m
                        - self.links[gw].state.alt_amsl_m)
             offset = np.array([0.0, 0.0, max(dz, 0.0)])
-            why = ("loss of separation while both hold" if both_inside
+            why = ("neither can resume its plan without meeting the other" if both_inside
+                   and stuck else "loss of separation while both hold" if both_inside
                    else f"held {held_s:.1f} s" if held_s > self.hold_max_s
                    else "second hold of the pair")
             self._escape(gw, other, pair, 1, offset, f"{why}: vertical, climb to {up_m:.1f} m "
@@ -426,7 +437,8 @@ class Monitor:
             return
         first = v not in self.held
         self.held.setdefault(v, set()).add(pair)
-        self._clear_since.pop(pair, None)
+        for u in pair:
+            self._clear_since.pop((u, pair), None)
         if first:
             self._held_since[v] = now
             if not any(pair in pairs for u, pairs in self.held.items() if u != v):
@@ -447,11 +459,20 @@ class Monitor:
                 clear = pair not in crit_pairs and not stale and (
                     not closing or a.distance_m[k] > self.thresholds.separation_h_m
                     + self.thresholds.advisory_margin_h_m)
+                blocked = clear and self._resume_meets(v, pair)
                 held_s = now - self._held_since.get(v, now)
-                if not clear and held_s <= 3 * self.hold_max_s:
-                    self._clear_since.pop(pair, None)
+                if (blocked or not clear) and held_s <= 3 * self.hold_max_s:
+                    self._clear_since.pop((v, pair), None)
+                    if blocked and all(u in self.held for u in pair):
+                        gw = pair[1] if a.rank[pair[1]] >= a.rank[pair[0]] else pair[0]
+                        other = pair[0] if gw == pair[1] else pair[1]
+                        # Neither may go on from where it holds: the give-way one escapes
+                        # (else the other one goes first).
+                        if self._resume_meets(other, pair) and self._resume_meets(gw, pair):
+                            self._maybe_escape(gw, other, pair, False, now, stuck=True)
                     continue
-                t_clear = self._clear_since.setdefault(pair, now)
+                clear = clear and not blocked
+                t_clear = self._clear_since.setdefault((v, pair), now)
                 if not clear or now - t_clear >= self.resume_clear_s:
                     self.held[v].discard(pair)
                     self._escape_stage.pop(pair, None)
@@ -461,6 +482,16 @@ class Monitor:
                 note = "clear" if held_s <= 3 * self.hold_max_s else "hold limit reached"
                 self.record_action(v, "resume", f"{note} after {held_s:.1f} s")
                 self.actions.resume(v)
+
+    def _resume_meets(self, v: int, pair) -> bool:
+        """Whether ``v`` resuming its plan now would meet the other vehicle of ``pair`` within
+        ``critical_ttlos_s + intent_lead_s`` (then it holds on: an escape that resumes straight
+        back into the other's path resolves nothing)."""
+        if self.intent is None:
+            return False
+        other = pair[1] if pair[0] == v else pair[0]
+        return self.intent.resume_ttlos_s(v, other) <= \
+            self.thresholds.critical_ttlos_s + self.intent_lead_s
 
     async def run(self, *, max_rate_hz: float = 100.0, on_tick=None) -> None:
         """Tick on every position update (coalesced, at most ``max_rate_hz``) until cancelled.

@@ -52,20 +52,27 @@ class Recorder:
 
 
 class Intent:
-    def __init__(self, keeps_apart=False, ttlos_s=math.inf, conforms=False):
-        self._apart, self._ttlos, self._conforms = keeps_apart, ttlos_s, conforms
+    def __init__(self, ttlos_s=math.inf, conforms=False):
+        self._ttlos, self._conforms = ttlos_s, conforms
+        self.updates = 0
+
+    def update(self, pos, vel):
+        self.updates += 1
 
     def conforms(self, k):
         return self._conforms
 
+    def resume_ttlos_s(self, v, other):
+        return math.inf
+
+    def reason(self, k):
+        return "" if self._conforms else "off its plan"
+
     def path(self, k, taus):
         # Both "plans" meet at the origin at t = ttlos (vehicle k from +-x at 10 m/s).
         side = -1.0 if k == 0 else 1.0
-        x = side * np.clip(10.0 * (self._ttlos - taus) + 2.0, 0.0, None)
+        x = side * np.clip(10.0 * (min(self._ttlos, 1e3) - taus) + 2.0, 0.0, None)
         return np.stack([x, np.zeros_like(x), np.full_like(x, 10.0)], axis=1)
-
-    def keeps_apart(self, i, j):
-        return self._apart
 
     def ttlos_s(self, i, j):
         return self._ttlos
@@ -127,12 +134,12 @@ def test_stale_vehicle_raises_alert_and_is_logged_as_stale():
     assert calls == []  # warning: log only by default
 
 
-def test_intent_gate_skips_action_for_lookahead_only_critical():
-    (a, b), m, _clock, calls = _monitor(intent=Intent(keeps_apart=True))
+def test_conforming_pair_critical_by_straight_lines_takes_no_action_until_lost():
+    (a, b), m, _clock, calls = _monitor(intent=Intent(conforms=True))
     a.put((0, 3, 10), (0, 0, 0))
     b.put((40, 0, 10), (-10, 0, 0))
     m.tick()
-    assert calls == [] and m.log[-1]["kind"] == "intent"
+    assert calls == [] and m.pairs[(0, 1)].level == Level.NONE
     # a real loss of separation is never waved through: both hold at once
     b.put((2, 0, 10), (-8, 0, 0))
     m.tick()

@@ -1,0 +1,195 @@
+"""The monitor with the plans' intent on scripted flights: quiet when conforming, early on threats.
+
+Each test flies hand-made plans by writing telemetry (position, velocity) for every vehicle at
+10 Hz on a fake clock into a :class:`~gcs.fly.monitor.Monitor` that has the real
+:class:`~gcs.fly.intent.PlanIntent`, logging only. A conforming flight of plans that keep the
+cylinder (adjacent pads, side by side, taking off to takeoff height before the plan's clock
+starts) must raise no warning or critical alert; a vehicle leaving its plan towards another, a
+stale vehicle, a late vehicle and a pair flying plans that really meet must be flagged before
+separation is lost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.core.trajectory import GeodeticOrigin, Trajectory, enu_to_geodetic
+from gcs.fly.conformance import ConformanceBound, fit_plan, pad_window_s
+from gcs.fly.intent import PlanIntent
+from gcs.fly.link import VehicleState
+from gcs.fly.monitor import Monitor
+from gcs.fly.separation import Level, Thresholds
+
+ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
+LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
+TH = Thresholds()  # H 5 m, V 2 m, critical 4 s, warning 10 s
+
+
+class Link:
+    def __init__(self, name, clock):
+        self.name, self.clock = name, clock
+        self.state = VehicleState(link_alive=True, armed=True, in_air=True)
+
+    def on_position(self, fn):
+        return lambda: None
+
+    def put(self, enu, vel_enu):
+        lat, lon, alt = enu_to_geodetic(np.asarray(enu, float), ORIGIN)
+        s = self.state
+        s.lat_deg, s.lon_deg, s.alt_amsl_m = float(lat), float(lon), float(alt)
+        s.vel_ned_m_s = (float(vel_enu[1]), float(vel_enu[0]), -float(vel_enu[2]))
+        s.last_position = self.clock["t"]
+
+
+def _plan(name, pad, dest, *, depart_s=0.0, alt_m=6.0, speed_m_s=5.0):
+    """On the pad until ``depart_s``, climb 2 m/s, level flight to ``dest``, descend, land."""
+    pad, dest = np.asarray(pad, float), np.asarray(dest, float)
+    t_up = depart_s + alt_m / 2.0
+    t_there = t_up + float(np.linalg.norm(dest - pad)) / speed_m_s
+    pts = [(*pad, 0.0), (*pad, 0.0), (*pad, alt_m), (*dest, alt_m), (*dest, 0.0)]
+    return Trajectory([0.0, depart_s + 1e-3, t_up, t_there, t_there + alt_m / 1.5],
+                      np.array(pts), ORIGIN, name)
+
+
+def _velocity(plan, t):
+    return (plan.position_at(t + 0.05) - plan.position_at(t - 0.05)) / 0.1
+
+
+def fly(plans, where, *, t_end_s=None, silent=None):
+    """Fly ``where(k, t) -> (pos, vel)`` for every vehicle at 10 Hz; returns (monitor, clock).
+
+    ``silent(k, t)`` -> True: no telemetry from vehicle ``k`` at ``t``.
+    """
+    clock = {"t": 0.0}
+    links = [Link(p.name, clock) for p in plans]
+    m = Monitor(links, ORIGIN, TH, lambda stamp: clock["t"] - stamp, lambda: clock["t"],
+                policy=dict(LOG_ONLY))
+    m.intent = PlanIntent(plans, plan_time_s=lambda k: clock["t"], held=lambda k: False,
+                          thresholds=TH)
+    t_end = t_end_s if t_end_s is not None else max(p.end_s for p in plans)
+    for t in np.arange(0.0, t_end, 0.1):
+        clock["t"] = float(t)
+        for k, link in enumerate(links):
+            if silent is None or not silent(k, t):
+                link.put(*where(k, t))
+        m.tick()
+    return m, clock
+
+
+def on_plan(plans, *, takeoff_alt_m=5.0, wobble_m=0.6, seed=0):
+    """Each vehicle on its plan with a slow horizontal wobble (gusts) of up to ``wobble_m``;
+    over its pad it is already at takeoff height while its plan climbs (as the flight does)."""
+    rng = np.random.default_rng(seed)
+    phase = rng.uniform(0, 2 * np.pi, (len(plans), 2))
+
+    def where(k, t):
+        p = plans[k].position_at(t).copy()
+        v = _velocity(plans[k], t)
+        w = 2 * np.pi / 7.0
+        p[:2] += wobble_m * np.sin(w * t + phase[k])
+        v[:2] += wobble_m * w * np.cos(w * t + phase[k])
+        if t < pad_window_s(plans[k])[0]:
+            p[2] = max(p[2], takeoff_alt_m)
+            v[2] = 0.0 if p[2] == takeoff_alt_m else v[2]
+        return p, v
+
+    return where
+
+
+def alerts(m, min_level="warning"):
+    order = ["none", "advisory", "warning", "critical"]
+    return [e for e in m.log if e["kind"] == "alert"
+            and order.index(e["level"]) >= order.index(min_level)]
+
+
+def first_alert_s(m, level):
+    got = [e["t_s"] for e in alerts(m, level)]
+    return got[0] if got else None
+
+
+def loss_s(plans, where):
+    """First time (10 Hz) the vehicles as flown are inside the cylinder."""
+    for t in np.arange(0.0, max(p.end_s for p in plans), 0.1):
+        a, b = where(0, t)[0], where(1, t)[0]
+        if np.hypot(*(a - b)[:2]) < TH.separation_h_m and abs(a[2] - b[2]) < TH.separation_v_m:
+            return float(t)
+    return None
+
+
+def side_by_side():
+    # Adjacent pads 8 m apart (1.6 H), take off together, fly side by side, land side by side.
+    return [_plan("a", (0, 0), (60, 0)), _plan("b", (0, 8), (60, 8))]
+
+
+def test_conforming_side_by_side_flight_from_adjacent_pads_raises_no_warning():
+    plans = side_by_side()
+    m, _ = fly(plans, on_plan(plans))
+    assert alerts(m) == []
+    # ... whereas the straight-line proximity rules alone would have warned (pads 8 m apart
+    # are inside H + the warning margin)
+    m0, _ = fly(plans, on_plan(plans), t_end_s=3.0)
+    m0.intent = None
+    m0.tick()
+    assert m0.pairs[(0, 1)].level >= Level.WARNING
+
+
+def test_vehicle_leaving_its_plan_towards_another_is_critical_in_time():
+    # Side by side 20 m apart; at t = 8 s vehicle b turns towards a at 3 m/s.
+    plans = [_plan("a", (0, 0), (80, 0)), _plan("b", (0, 20), (80, 20))]
+    steady = on_plan(plans, wobble_m=0.3)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1 and t > 8.0:
+            p = p.copy()
+            p[1] -= 3.0 * (t - 8.0)
+            v = v.copy()
+            v[1] -= 3.0
+        return p, v
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 12.5 < lost < 13.5
+    m, _ = fly(plans, where, t_end_s=lost)
+    crit = first_alert_s(m, "critical")
+    # warned within a few ticks of leaving (it is then 5 s from the cylinder), critical 4 s
+    # from it by straight lines (gusts wobble that by a few tenths)
+    assert first_alert_s(m, "warning") <= 8.5
+    assert crit is not None and crit <= 9.5 and lost - crit >= TH.critical_ttlos_s - 0.5
+    assert alerts(m, "warning")[0]["pair"] == ["a", "b"]
+
+
+def test_stale_vehicle_is_flagged_even_on_a_verified_plan():
+    plans = side_by_side()
+    m, _ = fly(plans, on_plan(plans), t_end_s=14.0, silent=lambda k, t: k == 1 and t > 10.0)
+    got = alerts(m)
+    assert got and got[0]["stale"] and 12.0 <= got[0]["t_s"] <= 12.3  # stale after 2 s
+
+
+def test_late_vehicle_beyond_the_tolerance_is_judged_on_what_it_does():
+    # Crossing plans 3 s apart at the crossing (a at 11 s, b at 14 s); a flies 3 s late (it
+    # left its pad late and never caught up), so it meets b there.
+    a = _plan("a", (-40, 0), (40, 0))
+    b = _plan("b", (0, -40), (0, 40), depart_s=3.0)
+    plans = [a, b]
+    late = Trajectory(a.t_s + 3.0, a.enu_m, ORIGIN, "a")
+    steady = on_plan([late, b], wobble_m=0.3)
+    lost = loss_s(plans, steady)
+    assert lost is not None and 12.0 < lost < 14.0
+    m, _ = fly(plans, steady, t_end_s=lost)
+    fit = fit_plan(a, *steady(0, 8.0), 8.0, ConformanceBound())
+    assert not fit.conforms and "s late" in fit.reason and abs(fit.timing_error_s - 3.0) < 0.2
+    crit = first_alert_s(m, "critical")
+    assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.2
+
+
+def test_conforming_pair_whose_plans_really_meet_is_warned_and_critical_early():
+    # A deliberately unverified plan: both cross the same point at the same time.
+    plans = [_plan("a", (-40, 0), (40, 0)), _plan("b", (0, -40), (0, 40))]
+    where = on_plan(plans, wobble_m=0.3)
+    lost = loss_s(plans, where)
+    assert lost is not None
+    m, _ = fly(plans, where, t_end_s=lost)
+    assert m.intent.conforms(0) and m.intent.conforms(1)  # on their plans all along
+    warn, crit = first_alert_s(m, "warning"), first_alert_s(m, "critical")
+    assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.2
+    assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.2
