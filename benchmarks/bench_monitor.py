@@ -3,7 +3,12 @@
 1. Tick cost of :func:`gcs.fly.separation.assess` (all pairs, look-ahead, levels) for 10, 100
    and 500 vehicles, against a plain per-pair Python loop doing the same maths
    (`tests/fly/pairloop.py`) measured in the same run. Goal: < 1 ms at 100.
-2. Telemetry-to-alert latency on the built-in simulator: two simulated vehicles are flown
+2. Tick cost of the whole :class:`gcs.fly.monitor.Monitor` with the plans' intent
+   (:class:`gcs.fly.intent.PlanIntent`: every vehicle fitted to its plan, conforming pairs
+   judged along their plans) for 10, 30 and 100 vehicles flying a pad fleet, against the same
+   monitor without intent (straight lines only) measured in the same run. Goal: < 10 ms at 30
+   (the monitor ticks at most 25 times a wall second).
+3. Telemetry-to-alert latency on the built-in simulator: two simulated vehicles are flown
    towards each other; for every monitor tick we take the time from the position update that
    woke it (MAVSDK callback in the GCS) to the finished assessment, and the time from the first
    position update showing a loss of separation within the critical look-ahead to the critical
@@ -65,6 +70,68 @@ def bench_ticks() -> None:
         base = statistics.median(loops)
         print(f"{n:>5} {n * (n - 1) // 2:>7} {vec * 1e3:>14.3f} {base * 1e3:>15.3f} "
               f"{base / vec:>6.1f}x")
+
+
+class _Link:
+    """Just what the monitor reads of a link."""
+
+    def __init__(self, name):
+        from gcs.fly.link import VehicleState
+
+        self.name = name
+        self.state = VehicleState(link_alive=True, armed=True, in_air=True)
+
+    def on_position(self, fn):
+        return lambda: None
+
+
+def bench_intent() -> None:
+    from gcs.core.trajectory import GeodeticOrigin, Trajectory, enu_to_geodetic
+    from gcs.fly.intent import PlanIntent
+    from gcs.fly.monitor import Monitor
+    from gcs.fly.separation import Level
+
+    origin = GeodeticOrigin(47.0, 8.0, 500.0)
+    th = Thresholds()
+    log_only = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
+    print("monitor tick with plan intent (pad fleet on its plans, 20 s look-ahead)")
+    print(f"{'N':>5} {'with intent ms':>15} {'straight lines ms':>18} {'ratio':>7}")
+    for n in (10, 30, 100):
+        # pads 8 m apart in a row, each flying 60 m north-east then landing
+        plans = []
+        for k in range(n):
+            x = 8.0 * k
+            pts = [(x, 0, 0), (x, 0, 6), (x + 40, 40, 6), (x + 40, 40, 0)]
+            plans.append(Trajectory([0.0, 3.0, 14.0, 18.0], np.array(pts), origin, f"v{k}"))
+        t_now = 8.0  # all in level flight, side by side
+
+        def clock(*_args, t=t_now):
+            return t
+
+        pos = np.array([p.position_at(t_now) for p in plans]) + 0.3
+        vel = np.array([(p.position_at(t_now + 0.1) - p.position_at(t_now)) / 0.1 for p in plans])
+        links = [_Link(p.name) for p in plans]
+        lat, lon, alt = enu_to_geodetic(pos, origin)
+        for k, link in enumerate(links):
+            s = link.state
+            s.lat_deg, s.lon_deg, s.alt_amsl_m = float(lat[k]), float(lon[k]), float(alt[k])
+            s.vel_ned_m_s = (float(vel[k, 1]), float(vel[k, 0]), -float(vel[k, 2]))
+            s.last_position = 0.0
+        costs = []
+        for intent in (True, False):
+            m = Monitor(links, origin, th, lambda stamp: 0.1, clock, policy=log_only)
+            if intent:
+                m.intent = PlanIntent(plans, plan_time_s=clock, held=lambda k: False,
+                                      thresholds=th)
+            m.tick()
+            times = []
+            for _ in range(50 if n <= 30 else 10):
+                t0 = time.perf_counter()
+                m.tick()
+                times.append(time.perf_counter() - t0)
+            costs.append(statistics.median(times))
+        print(f"{n:>5} {costs[0] * 1e3:>15.2f} {costs[1] * 1e3:>18.2f} "
+              f"{costs[0] / costs[1]:>6.1f}x")
 
 
 async def bench_latency(speedup: float = 1.0) -> None:
@@ -131,6 +198,7 @@ def main() -> None:
     ap.add_argument("--no-sim", action="store_true", help="skip the simulator latency part")
     args = ap.parse_args()
     bench_ticks()
+    bench_intent()
     if not args.no_sim:
         asyncio.run(bench_latency())
 

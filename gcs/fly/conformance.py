@@ -259,6 +259,151 @@ def pad_window_s(plan: Trajectory, *, pad_radius_m: float = 0.5) -> tuple[float,
     return float(plan.t_s[away[0] - 1]), float(plan.t_s[off_end[-1] + 1])
 
 
+class PlanBank:
+    """Several plans stacked so that the whole fleet is queried in one numpy pass.
+
+    Parameters
+    ----------
+    plans : sequence of Trajectory
+        In one ENU frame, plan-clock times.
+    """
+
+    def __init__(self, plans):
+        self.plans = list(plans)
+        ts, ps = [], []
+        for p in self.plans:
+            t, x = np.asarray(p.t_s, float), np.asarray(p.enu_m, float)
+            if len(t) == 1:  # a point plan holds its point
+                t, x = np.array([t[0], t[0] + 1.0]), np.vstack([x, x])
+            ts.append(t)
+            ps.append(x)
+        self.n = len(ts)
+        counts = np.array([len(t) for t in ts])
+        self._start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+        self._end = self._start + counts - 1  # last point of each plan
+        self._t = np.concatenate(ts)
+        self._p = np.concatenate(ps)
+        self.t_first = self._t[self._start]
+        self.t_last = self._t[self._end]
+        # Rows of one flat, strictly increasing time axis: plan k's times shifted by k * span.
+        self._span = float(np.max(np.abs(self._t))) * 2.0 + 10.0
+        self._owner_pt = np.repeat(np.arange(self.n), counts)
+        self._flat_t = self._t + self._owner_pt * self._span
+        # Segments (point i to i + 1 within one plan).
+        seg = np.ones(len(self._t), bool)
+        seg[self._end] = False
+        self._a = np.flatnonzero(seg)
+        self._owner = self._owner_pt[self._a]
+        self._seg_start = np.concatenate([[0], np.cumsum(counts - 1)[:-1]]).astype(int)
+        self._local = self._a - self._start[self._owner]
+        self._nseg = (counts - 1)[self._owner]
+
+    def positions_at(self, t_s) -> np.ndarray:
+        """Each plan's position at its own times: ``t_s`` shape (N,) or (N, K) -> (..., 3),
+        holding the end points outside a plan."""
+        t = np.asarray(t_s, float)
+        shape = t.shape
+        t2 = t.reshape(self.n, -1)
+        q = np.clip(t2, self.t_first[:, None], self.t_last[:, None])
+        off = (np.arange(self.n) * self._span)[:, None]
+        idx = np.searchsorted(self._flat_t, q + off, side="right") - 1
+        idx = np.clip(idx, self._start[:, None], (self._end - 1)[:, None])
+        t0, t1 = self._t[idx], self._t[idx + 1]
+        frac = (q - t0) / (t1 - t0)
+        out = self._p[idx] + frac[..., None] * (self._p[idx + 1] - self._p[idx])
+        return out.reshape(*shape, 3)
+
+    def closest(self, pos_enu_m, t_s, *, window_s: float = 30.0):
+        """Per plan, the closest point of its path to ``pos_enu_m[k]`` near plan time ``t_s[k]``
+        (as :func:`conformance` finds it): ``(planned_t_s (N,), point (N, 3))``."""
+        x = np.asarray(pos_enu_m, float).reshape(self.n, 3)[self._owner]
+        t = np.asarray(t_s, float).reshape(self.n)[self._owner]
+        a, b = self._p[self._a], self._p[self._a + 1]
+        t0, t1 = self._t[self._a], self._t[self._a + 1]
+        ab = b - a
+        ll = np.einsum("ij,ij->i", ab, ab)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(ll > 0, np.einsum("ij,ij->i", x - a, ab) / ll, 0.0)
+        u = np.clip(np.nan_to_num(u), 0.0, 1.0)
+        tau = np.where(ll > 0, t0 + u * (t1 - t0), np.clip(t, t0, t1))
+        pt = a + ab * u[:, None]
+        d = np.linalg.norm(pt - x, axis=1)
+        in_window = (t1 >= t - window_s) & (t0 <= t + window_s)
+        any_in = np.logical_or.reduceat(in_window, self._seg_start)
+        in_window |= ~any_in[self._owner]
+        later = 1e-6 * self._local / self._nseg
+        cost = np.where(in_window, d + 1e-3 * np.abs(tau - t) - later, np.inf)
+        cost = np.where(np.isfinite(cost), cost, np.inf)
+        best = np.lexsort((cost, self._owner))[self._seg_start]
+        return tau[best], pt[best]
+
+
+@dataclass(frozen=True)
+class FleetFit:
+    """:func:`fit_fleet`'s result, one row per vehicle (see :class:`PlanFit` for the fields)."""
+
+    phase: np.ndarray
+    along_t_s: np.ndarray
+    offset_enu_m: np.ndarray
+    timing_error_s: np.ndarray
+    conforms: np.ndarray
+    reason: list[str]
+
+    def row(self, k: int) -> PlanFit:
+        return PlanFit(str(self.phase[k]), float(self.along_t_s[k]), self.offset_enu_m[k],
+                       float(self.timing_error_s[k]), bool(self.conforms[k]), self.reason[k])
+
+
+def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
+              bound: ConformanceBound = ConformanceBound(), *,
+              pad_s: np.ndarray | None = None) -> FleetFit:
+    """:func:`fit_plan` for every vehicle of ``bank`` at once (positions and velocities (N, 3),
+    plan times (N,); ``pad_s`` (N, 2): each plan's :func:`pad_window_s`)."""
+    x = np.asarray(pos_enu_m, float).reshape(bank.n, 3)
+    v = np.asarray(vel_enu_m_s, float).reshape(bank.n, 3)
+    t = np.asarray(t_s, float).reshape(bank.n)
+    pads = np.asarray(pad_s if pad_s is not None else
+                      [pad_window_s(p) for p in bank.plans], float).reshape(bank.n, 2)
+    known = np.isfinite(x).all(axis=1)
+    over_pad = (t < pads[:, 0]) | (t > pads[:, 1])
+    # Over the pad: the flight is at takeoff height while the plan still climbs (or descends
+    # at the autopilot's own rate); only where it is horizontally counts.
+    tau, _ = bank.closest(np.where(known[:, None], x, 0.0), t)
+    along = np.where(over_pad, t, tau)
+    timing = t - along
+    dt = 0.2
+    here, before, after = np.moveaxis(
+        bank.positions_at(along[:, None] + np.array([0.0, -dt, dt])), 1, 0)
+    off = x - here
+    plan_vel = (after - before) / (2 * dt)
+    v_ok = np.isfinite(v).all(axis=1)
+    dev = off + np.where(v_ok[:, None], v - plan_vel, 0.0) * bound.look_ahead_s
+    h_now, h_next = np.hypot(off[:, 0], off[:, 1]), np.hypot(dev[:, 0], dev[:, 1])
+    v_now, v_next = np.abs(off[:, 2]), np.abs(dev[:, 2])
+    cruise = ~over_pad
+    bad_h = np.maximum(h_now, h_next) > bound.cross_track_h_m
+    bad_t = cruise & (np.abs(timing) > bound.timing_s)
+    bad_v = cruise & (np.maximum(v_now, v_next) > bound.cross_track_v_m)
+    conforms = known & ~bad_h & ~bad_t & ~bad_v
+    look = f"{bound.look_ahead_s:g} s"
+    reason = [""] * bank.n
+    for k in np.flatnonzero(~conforms).tolist():
+        if not known[k]:
+            reason[k] = "no position"
+        elif bad_h[k]:
+            reason[k] = (f"{h_now[k]:.1f} m off its plan horizontally"
+                         if h_now[k] > bound.cross_track_h_m else
+                         f"leaving its plan horizontally ({h_next[k]:.1f} m in {look})")
+        elif bad_t[k]:
+            reason[k] = f"{abs(timing[k]):.1f} s {'late' if timing[k] > 0 else 'early'}"
+        else:
+            reason[k] = (f"{v_now[k]:.1f} m off its plan vertically"
+                         if v_now[k] > bound.cross_track_v_m else
+                         f"leaving its plan vertically ({v_next[k]:.1f} m in {look})")
+    phase = np.where(t < pads[:, 0], "takeoff", np.where(t > pads[:, 1], "landing", "cruise"))
+    return FleetFit(phase, along, off, timing, conforms, reason)
+
+
 def fit_plan(plan: Trajectory, pos_enu_m, vel_enu_m_s, t_s: float,
              bound: ConformanceBound = ConformanceBound(), *,
              pad_s: tuple[float, float] | None = None) -> PlanFit:
@@ -276,36 +421,6 @@ def fit_plan(plan: Trajectory, pos_enu_m, vel_enu_m_s, t_s: float,
     pad_s : (float, float), optional
         :func:`pad_window_s` of the plan (computed when not given).
     """
-    x = np.asarray(pos_enu_m, dtype=float).reshape(3)
-    v = np.asarray(vel_enu_m_s, dtype=float).reshape(3)
-    t_leave, t_arrive = pad_s if pad_s is not None else pad_window_s(plan)
-    if not np.isfinite(x).all():
-        return PlanFit("cruise", t_s, np.full(3, np.nan), 0.0, False, "no position")
-    if t_s < t_leave or t_s > t_arrive:
-        # Over the pad: the flight is at takeoff height while the plan still climbs (or
-        # descends at the autopilot's own rate); only where it is horizontally counts.
-        phase = "takeoff" if t_s < t_leave else "landing"
-        along = t_s
-        c_timing = 0.0
-    else:
-        c = conformance(plan, x, t_s)
-        phase, along, c_timing = "cruise", c.planned_t_s, c.timing_error_s
-    here = plan.position_at(along)
-    off = x - here
-    dt = 0.2
-    plan_vel = (plan.position_at(along + dt) - plan.position_at(along - dt)) / (2 * dt)
-    dev = off + (v - plan_vel) * bound.look_ahead_s if np.isfinite(v).all() else off
-    h_now, h_next = float(np.hypot(off[0], off[1])), float(np.hypot(dev[0], dev[1]))
-    b = bound
-    reason = ""
-    if max(h_now, h_next) > b.cross_track_h_m:
-        reason = (f"{h_now:.1f} m off its plan horizontally" if h_now > b.cross_track_h_m else
-                  f"leaving its plan horizontally ({h_next:.1f} m in {b.look_ahead_s:g} s)")
-    elif phase == "cruise":
-        v_now, v_next = abs(float(off[2])), abs(float(dev[2]))
-        if abs(c_timing) > b.timing_s:
-            reason = f"{abs(c_timing):.1f} s {'late' if c_timing > 0 else 'early'}"
-        elif max(v_now, v_next) > b.cross_track_v_m:
-            reason = (f"{v_now:.1f} m off its plan vertically" if v_now > b.cross_track_v_m else
-                      f"leaving its plan vertically ({v_next:.1f} m in {b.look_ahead_s:g} s)")
-    return PlanFit(phase, float(along), off, float(c_timing), not reason, reason)
+    return fit_fleet(PlanBank([plan]), np.reshape(pos_enu_m, (1, 3)),
+                     np.reshape(vel_enu_m_s, (1, 3)), [t_s], bound,
+                     pad_s=None if pad_s is None else np.array([pad_s])).row(0)

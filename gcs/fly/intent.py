@@ -21,7 +21,14 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from gcs.core.trajectory import Trajectory
-from gcs.fly.conformance import ConformanceBound, PlanFit, fit_plan, pad_window_s
+from gcs.fly.conformance import (
+    ConformanceBound,
+    FleetFit,
+    PlanBank,
+    PlanFit,
+    fit_fleet,
+    pad_window_s,
+)
 from gcs.fly.separation import Thresholds
 
 
@@ -48,53 +55,69 @@ class PlanIntent:
         self.plan_time_s, self.held = plan_time_s, held
         self.th = thresholds
         self.bound = bound if bound is not None else ConformanceBound()
-        self._pad = [pad_window_s(p) for p in self.plans]
+        self._bank = PlanBank(self.plans)
+        self._pad = np.array([pad_window_s(p) for p in self.plans]).reshape(-1, 2)
         n = len(self.plans)
         self._pos = np.full((n, 3), np.nan)
-        self._fits: list[PlanFit | None] = [None] * n
+        self._held = np.zeros(n, bool)
+        self._fits: FleetFit | None = None
 
     def update(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray) -> None:
         """Fit every vehicle's live position (m) and velocity (m/s, ENU, (N, 3)) to its plan."""
-        self._pos = np.asarray(pos_enu_m, float).reshape(-1, 3)
-        vel = np.asarray(vel_enu_m_s, float).reshape(-1, 3)
-        fits: list[PlanFit | None] = []
-        for k, p in enumerate(self.plans):
-            t = self.plan_time_s(k)
-            if self.held(k):
-                # Its intent is known: it stays where it holds (or escapes from there).
-                fits.append(PlanFit("held", t, self._pos[k] - p.position_at(t), 0.0,
-                                    bool(np.isfinite(self._pos[k]).all()), ""))
-            else:
-                fits.append(fit_plan(p, self._pos[k], vel[k], t, self.bound,
-                                     pad_s=self._pad[k]))
-        self._fits = fits
+        n = len(self.plans)
+        self._pos = np.asarray(pos_enu_m, float).reshape(n, 3)
+        t = np.array([self.plan_time_s(k) for k in range(n)])
+        self._held = np.array([self.held(k) for k in range(n)], bool)
+        f = fit_fleet(self._bank, self._pos, vel_enu_m_s, t, self.bound, pad_s=self._pad)
+        if self._held.any():
+            # A held vehicle's intent is known: it stays where it holds (or escapes from there).
+            h = self._held
+            f.phase[h] = "held"
+            f.along_t_s[h] = t[h]
+            f.offset_enu_m[h] = self._pos[h] - self._bank.positions_at(t)[h]
+            f.timing_error_s[h] = 0.0
+            f.conforms[h] = np.isfinite(self._pos[h]).all(axis=1)
+            for k in np.flatnonzero(h).tolist():
+                f.reason[k] = "" if f.conforms[k] else "no position"
+        self._fits = f
 
     def fit(self, k: int) -> PlanFit | None:
         """Vehicle ``k``'s latest fit (None before the first :meth:`update`)."""
-        return self._fits[k]
+        return None if self._fits is None else self._fits.row(k)
 
     def conforms(self, k: int) -> bool:
-        f = self._fits[k]
-        return f is not None and f.conforms
+        return self._fits is not None and bool(self._fits.conforms[k])
 
     def reason(self, k: int) -> str:
-        f = self._fits[k]
-        return "no fit yet" if f is None else f.reason
+        return "no fit yet" if self._fits is None else self._fits.reason[k]
+
+    def paths(self, taus_s: np.ndarray) -> np.ndarray:
+        """Every vehicle's :meth:`path` at once, shape (N, T, 3); NaN rows where its plan
+        cannot tell."""
+        taus = np.asarray(taus_s, float)
+        n = len(self.plans)
+        out = np.full((n, len(taus), 3), np.nan)
+        f = self._fits
+        if f is None:
+            return out
+        go = f.conforms & ~self._held
+        if go.any():
+            along = self._along_all(taus, f)
+            out[go] = along[go]
+        out[self._held] = self._pos[self._held][:, None, :]
+        return out
+
+    def _along_all(self, taus: np.ndarray, f: FleetFit) -> np.ndarray:
+        """Along each plan from where the vehicle is, carrying its offset, (N, T, 3)."""
+        plan = self._bank.positions_at(f.along_t_s[:, None] + taus[None, :])
+        z_end = self._bank.positions_at(self._bank.t_last)[:, 2]
+        return _shape(plan, f.offset_enu_m, f.phase, self._pos[:, 2], z_end)
 
     def _along(self, k: int, taus: np.ndarray, f: PlanFit) -> np.ndarray:
-        plan = self.plans[k]
-        out = plan.position_at(f.along_t_s + taus) + f.offset_enu_m
-        if f.phase == "takeoff":
-            # Over its pad, already up while the plan still climbs: it stays at least as high
-            # as it is until the plan passes it; below the plan (slow to climb) it climbs at
-            # the plan's rate from where it is.
-            z_plan = out[:, 2] - f.offset_enu_m[2]
-            z_now = self._pos[k, 2]
-            out[:, 2] = np.maximum(z_plan, z_now) if z_now >= z_plan[0] else \
-                z_now + (z_plan - z_plan[0])
-        elif f.phase == "landing":
-            out[:, 2] = np.maximum(out[:, 2], plan.enu_m[-1, 2])
-        return out
+        p = self.plans[k]
+        plan = p.position_at(f.along_t_s + taus)[None]
+        return _shape(plan, f.offset_enu_m[None], np.array([f.phase]), self._pos[k:k + 1, 2],
+                      np.array([p.enu_m[-1, 2]]))[0]
 
     def _here(self, k: int, n_taus: int) -> np.ndarray | None:
         here = self._pos[k]
@@ -104,11 +127,11 @@ class PlanIntent:
         taus = np.asarray(taus_s, float)
         if self.held(k):  # it stays where it holds
             return self._here(k, len(taus))
-        f = self._fits[k]
+        f = self.fit(k)
         return self._along(k, taus, f) if f is not None and f.conforms else None
 
     def _loose_path(self, k: int, taus: np.ndarray) -> np.ndarray | None:
-        f = self._fits[k]
+        f = self.fit(k)
         if self.held(k) or f is None:
             return self._here(k, len(taus))
         if not np.isfinite(f.offset_enu_m).all() or \
@@ -143,3 +166,21 @@ class PlanIntent:
         if pi is None or pj is None:
             return math.inf
         return self._first_inside(pj - pi, taus)
+
+
+def _shape(plan: np.ndarray, offset: np.ndarray, phase: np.ndarray, z_now: np.ndarray,
+           z_end: np.ndarray) -> np.ndarray:
+    """Predicted positions (N, T, 3) from the plans' positions ``plan`` (N, T, 3) along them,
+    each vehicle's offset (N, 3), phase (N,), altitude now (N,) and its plan's last altitude (N,).
+
+    Over its pad, already up while the plan still climbs, a vehicle stays at least as high as
+    it is until the plan passes it; below the plan (slow to climb) it climbs at the plan's rate
+    from where it is. Over its landing spot it is never predicted below the spot.
+    """
+    out = plan + offset[:, None, :]
+    z_plan, z0 = plan[..., 2], z_now[:, None]
+    up = np.where(z0 >= z_plan[:, :1], np.maximum(z_plan, z0), z0 + (z_plan - z_plan[:, :1]))
+    out[..., 2] = np.where((phase == "takeoff")[:, None], up, out[..., 2])
+    out[..., 2] = np.where((phase == "landing")[:, None],
+                           np.maximum(out[..., 2], z_end[:, None]), out[..., 2])
+    return out

@@ -98,6 +98,9 @@ class Intent(Protocol):
         """Seconds until held vehicle ``v``, resuming its plan now, would lose separation
         with ``other`` (inf: not within the look-ahead)."""
 
+    def paths(self, taus_s: np.ndarray) -> np.ndarray:
+        """Every vehicle's :meth:`path` at once, shape (N, T, 3), NaN where None."""
+
     def path(self, k: int, taus_s: np.ndarray) -> np.ndarray | None:
         """Where vehicle ``k``'s plan takes it ``taus_s`` seconds from now, from where it
         really is along it (ENU, shape (T, 3)); None when its plan cannot tell."""
@@ -176,8 +179,13 @@ class Monitor:
     def __post_init__(self) -> None:
         n = len(self.links)
         self.names = [link.name for link in self.links]
-        self.pairs: dict[tuple[int, int], PairStats] = {
-            (i, j): PairStats() for i in range(n) for j in range(i + 1, n)}
+        self._pair_ij = np.triu_indices(n, k=1)  # the order of Assessment's pairs
+        m = len(self._pair_ij[0])
+        self._stats = {name: np.full(m, math.inf) for name in (
+            "min_distance_m", "min_distance_h_m", "min_distance_v_m", "min_normalised")}
+        self._stats["t_min_s"] = np.full(m, math.nan)
+        self._stats["level"] = np.zeros(m, np.int8)
+        self._stats["worst_level"] = np.zeros(m, np.int8)
         self.log: list[dict] = []
         self.held: dict[int, set[tuple[int, int]]] = {}  # vehicle -> pairs holding it
         self._held_since: dict[int, float] = {}
@@ -198,6 +206,20 @@ class Monitor:
         self.enabled = True
         for link in self.links:
             link.on_position(lambda _link: self._wake.set())
+
+    @property
+    def pairs(self) -> dict[tuple[int, int], PairStats]:
+        """Flown statistics per pair ``(i, j)``, ``i < j`` (a snapshot)."""
+        st = self._stats
+        out = {}
+        for k, (i, j) in enumerate(zip(*self._pair_ij, strict=True)):
+            out[(int(i), int(j))] = PairStats(
+                min_distance_m=float(st["min_distance_m"][k]),
+                min_distance_h_m=float(st["min_distance_h_m"][k]),
+                min_distance_v_m=float(st["min_distance_v_m"][k]),
+                min_normalised=float(st["min_normalised"][k]), t_min_s=float(st["t_min_s"][k]),
+                worst_level=int(st["worst_level"][k]), level=int(st["level"][k]))
+        return out
 
     # ---- inputs ------------------------------------------------------------------------
 
@@ -231,22 +253,20 @@ class Monitor:
         self.ticks += 1
         now = self.clock_s()
         H, V = self.thresholds.separation_h_m, self.thresholds.separation_v_m
-        fresh_pair = ~(a.stale[a.i] | a.stale[a.j])
-        for k in range(len(a.i)):
-            key = (int(a.i[k]), int(a.j[k]))
-            ps = self.pairs[key]
-            lv = int(a.level[k])
-            if fresh_pair[k] and np.isfinite(a.distance_m[k]):
-                nd = max(a.distance_h_m[k] / H, a.distance_v_m[k] / V)
-                if a.distance_m[k] < ps.min_distance_m:
-                    ps.min_distance_m, ps.t_min_s = float(a.distance_m[k]), now
-                ps.min_distance_h_m = min(ps.min_distance_h_m, float(a.distance_h_m[k]))
-                ps.min_distance_v_m = min(ps.min_distance_v_m, float(a.distance_v_m[k]))
-                ps.min_normalised = min(ps.min_normalised, float(nd))
-            if lv != ps.level:
-                self._log_level(now, key, ps.level, lv, a, k)
-                ps.level = lv
-            ps.worst_level = max(ps.worst_level, lv)
+        st = self._stats
+        fresh = ~(a.stale[a.i] | a.stale[a.j]) & np.isfinite(a.distance_m)
+        closer = fresh & (a.distance_m < st["min_distance_m"])
+        st["min_distance_m"][closer] = a.distance_m[closer]
+        st["t_min_s"][closer] = now
+        for name, now_m in (("min_distance_h_m", a.distance_h_m),
+                            ("min_distance_v_m", a.distance_v_m),
+                            ("min_normalised", np.maximum(a.distance_h_m / H, a.distance_v_m / V))):
+            st[name][fresh] = np.minimum(st[name][fresh], now_m[fresh])
+        for k in np.flatnonzero(a.level != st["level"]).tolist():
+            self._log_level(now, (int(a.i[k]), int(a.j[k])), int(st["level"][k]),
+                            int(a.level[k]), a, k)
+        st["level"][:] = a.level
+        st["worst_level"][:] = np.maximum(st["worst_level"], a.level)
         if self.enabled:
             self._act(a, now)
         return a
@@ -277,9 +297,8 @@ class Monitor:
         taus = np.arange(0.0, th.advisory_ttlos_s + 1e-9, 0.25)
         # Straight lines for everyone, then the plans of those who conform.
         paths = self._pos[:, None, :] + self._vel[:, None, :] * taus[None, :, None]
-        for v in np.flatnonzero(ok).tolist():
-            p = self.intent.path(v, taus)
-            paths[v] = np.nan if p is None else p
+        planned = self.intent.paths(taus)
+        paths[ok] = planned[ok]
         ks = np.flatnonzero(cand)
         d = paths[a.j[ks]] - paths[a.i[ks]]  # (K, T, 3)
         known = np.isfinite(d).all(axis=(1, 2))

@@ -68,6 +68,9 @@ class Intent:
     def reason(self, k):
         return "" if self._conforms else "off its plan"
 
+    def paths(self, taus):
+        return np.stack([self.path(k, taus) for k in range(2)])
+
     def path(self, k, taus):
         # Both "plans" meet at the origin at t = ttlos (vehicle k from +-x at 10 m/s).
         side = -1.0 if k == 0 else 1.0
@@ -251,3 +254,57 @@ def test_head_on_that_stays_critical_escapes_vertically_then_laterally_and_ends(
     assert "resume" in kinds  # bounded: the hold ends
     reasons = [e["reason"] for e in m.log if e["kind"] == "action" and e["action"] == "resume"]
     assert any("hold limit" in r for r in reasons)
+
+
+class ResumeIntent(Intent):
+    """Conforming plans that never meet; ``meets[v]``: seconds until v, resuming now, meets
+    the other."""
+
+    def __init__(self, meets):
+        super().__init__(conforms=True)
+        self.meets = meets
+
+    def resume_ttlos_s(self, v, other):
+        return self.meets[v]
+
+
+def test_held_vehicle_stays_until_resuming_would_not_meet_the_other():
+    intent = ResumeIntent({0: math.inf, 1: 3.0})
+    (a, b), m, clock, calls = _monitor(intent=intent)
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((2, 0, 10), (0, 0, 0))  # inside the cylinder: both hold
+    m.tick()
+    assert calls == [("hold", 1), ("hold", 0)]
+    b.put((8, 0, 10), (0, 0, 0))  # apart again, not closing
+    for t in np.arange(0.5, 4.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    # a may go on; b would run into a if it resumed its plan now, so it stays
+    assert ("resume", 0) in calls and ("resume", 1) not in calls
+    intent.meets[1] = math.inf
+    for t in np.arange(4.0, 6.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    assert calls[-1] == ("resume", 1)
+    assert not [c for c in calls if c[0] == "escape"]
+
+
+def test_held_pair_where_neither_may_resume_gets_an_escape_of_the_give_way_vehicle():
+    intent = ResumeIntent({0: 2.0, 1: 2.0})
+    (a, b), m, clock, calls = _monitor(intent=intent)
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((2, 0, 10), (0, 0, 0))
+    m.tick()
+    b.put((8, 0, 10), (0, 0, 0))
+    for t in np.arange(0.5, 3.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    escapes = [c for c in calls if c[0] == "escape"]
+    assert escapes and escapes[0][1] == 1 and escapes[0][2][2] > 0  # give-way, vertical
+    assert any("neither can resume" in e["reason"] for e in m.log if e["kind"] == "action")
+    # once the way is free both go on, and the hold is bounded anyway
+    intent.meets.update({0: math.inf, 1: math.inf})
+    for t in np.arange(3.0, 6.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    assert ("resume", 0) in calls and ("resume", 1) in calls
