@@ -18,7 +18,8 @@ logging. Per case and autopilot flavour and execution mode (``trajectory`` / ``m
 Goals: min_norm >= 1.0 everywhere; 4D p95 <= 1 m (trajectory), <= 3 m (mission); no warning or
 critical alert on a conforming flight.
 
-Run: ``.venv/bin/python benchmarks/bench_flight.py [--cases NAME,...] [--quick]``
+Run: ``.venv/bin/python benchmarks/bench_flight.py [--cases NAME,...] [--quick]
+[--flavours px4,ardupilot] [--modes trajectory,mission]``
 """
 
 from __future__ import annotations
@@ -146,16 +147,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cases", help="comma-separated case names (default: all)")
     ap.add_argument("--quick", action="store_true", help="PX4 only")
+    ap.add_argument("--flavours", default="px4,ardupilot", help="autopilot flavours")
+    ap.add_argument("--modes", default="trajectory,mission", help="execution modes")
     args = ap.parse_args(argv)
     all_cases = cases()
     names = args.cases.split(",") if args.cases else list(all_cases)
-    flavours = ["px4"] if args.quick else ["px4", "ardupilot"]
+    flavours = ["px4"] if args.quick else args.flavours.split(",")
     print(f"{'case':<18} {'ap':<9} {'mode':<10} {'free':>4} {'done':>4} {'min_norm':>8} "
           f"{'4D p50':>7} {'p95':>6} {'max':>6} {'|dt| med':>8} {'max':>5} {'alerts':>6} "
           f"{'acts':>4} {'wall s':>6}")
     for name in names:
         for flav in flavours:
-            for follow in ("trajectory", "mission"):
+            for follow in args.modes.split(","):
                 t0 = time.perf_counter()
                 m = fly_case(all_cases[name], flav, follow)
                 print(f"{name:<18} {flav:<9} {follow:<10} {m['planned_free']!s:>4.4} "

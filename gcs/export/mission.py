@@ -272,6 +272,9 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
         pts = np.vstack([top, nodes[k0 + 1:]])
         holds = np.concatenate([[0.0], hold[k0 + 1:]])
+        _hold_before_slow_legs(pts, speed[k0:], holds, slow[k0:], flight.leg_s[k0:],
+                               timing.profile)
+        hold[k0 + 1:] = holds[1:]
         rest = fly(pts, speed[k0:], holds, timing.profile, takeoff=False)
         wait = max(float(flight.arrive_s[k0 + 1]) - float(rest.arrive_s[1]), 0.0)
         if hold_resolution_s > 0:
@@ -302,6 +305,26 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     else:
         add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
     return tuple(wp_nodes)
+
+
+def _hold_before_slow_legs(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray,
+                           slow: np.ndarray, planned_leg_s: np.ndarray, profile) -> None:
+    """Give each leg flown faster than planned (its ground speed raised to the floor the
+    speed items can ask for) the time it saves as a hold at the waypoint before it (in place).
+
+    Legs and holds index like ``pts`` (point 0 is the start; leg ``i`` leaves point ``i``);
+    the first leg is left alone (the wait over the pad before it absorbs its time). A hold
+    makes the vehicle stop at that waypoint, where it would have passed at no more than the
+    slow leg's own speed, so the arrival there hardly moves; a second pass flies the legs
+    again with those stops.
+    """
+    legs = np.flatnonzero(slow[1:]) + 1
+    if legs.size == 0:
+        return
+    planned_hold = holds[legs].copy()
+    for _ in range(2):
+        flown = fly(pts, speed, holds, profile, takeoff=False)
+        holds[legs] = np.maximum(planned_hold + planned_leg_s[legs] - flown.leg_s[legs], 0.0)
 
 
 def _round_to(v: float, step: float) -> float:

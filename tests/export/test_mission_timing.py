@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.autopilot import MAV_CMD, autopilot_for
@@ -107,19 +107,20 @@ def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
             rows.append((t, x, y, z))
     rows.append((t + 8, pts[-1][0], pts[-1][1], 0.0))
     a = np.array(rows, float)
-    # Legs the mission can only command at the MIN_SPEED_M_S floor are the known bug that
-    # test_leg_slower_than_the_speed_floor_arrives_on_time (below) keeps in view.
-    d, dt = np.diff(a[:, 1:], axis=0), np.diff(a[:, 0])
-    hs, length = np.hypot(d[:, 0], d[:, 1]), np.linalg.norm(d, axis=1)
-    assume(not np.any((length > 0) & (hs >= 0.2 * length) & (hs < 1.5 * MIN_SPEED_M_S * dt)))
     tr = Trajectory(a[:, 0], a[:, 1:], ORIGIN, "v")
     _check(retime(tr, prof), "px4")
 
 
-@pytest.mark.xfail(strict=True, reason="known: a leg slower than MIN_SPEED_M_S ground speed "
-                   "(after the first) is flown at that floor and arrives early; the time "
-                   "should become a hold at the waypoint before it")
-def test_leg_slower_than_the_speed_floor_arrives_on_time():
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_leg_slower_than_the_speed_floor_arrives_on_time(autopilot):
+    # 1.4 m in 11 s: 0.09 m/s over the ground, below what a speed item can ask for
     rows = np.array([(0, 0, 0, 0), (4, 0, 0, 8), (5, 0, 0, 6), (6, 0, 1, 7), (17, 0, 0, 6),
                      (25, 0, 0, 0)], float)
-    _check(retime(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, "v"), PX4), "px4")
+    timing = retime(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, "v"), PX4)
+    _check(timing, autopilot)
+    m = mission_items(timing.waypoints, autopilot=autopilot, timing=timing)
+    speeds = [it.param2 for it in m.items if it.command == MAV_CMD.DO_CHANGE_SPEED]
+    # flown at the floor (ArduPilot: a little over it, after its hold is rounded up to 1 s) ...
+    assert MIN_SPEED_M_S <= min(speeds) < 1.2 * MIN_SPEED_M_S
+    slow_leg = [it for it in m.items if it.command == MAV_CMD.NAV_WAYPOINT][-2]
+    assert slow_leg.param1 > 0.5  # ... after waiting out the ~0.7 s it saves at the point before
