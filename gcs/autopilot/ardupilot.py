@@ -111,6 +111,7 @@ class ArduPilot(Autopilot):
     takeoff_alt_is_amsl = False
     takeoff_needs_guided = True
     holds_after_takeoff = False
+    reaches_waypoint_at_rest = True
     unarmable_modes = frozenset({Mode.RTL, Mode.LAND})
     params_bytewise = False
     streams_home_position = False

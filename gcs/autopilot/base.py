@@ -102,6 +102,10 @@ class Autopilot:
     takeoff_needs_guided: ClassVar[bool] = False
     #: After a commanded takeoff the vehicle switches to :attr:`Mode.HOLD`.
     holds_after_takeoff: ClassVar[bool] = True
+    #: A mission waypoint the vehicle stops at counts as reached once it has come to rest
+    #: inside the acceptance radius (ArduCopter: its S-curve has ended there), not as soon as
+    #: it enters the radius (PX4: its hold time starts counting then).
+    reaches_waypoint_at_rest: ClassVar[bool] = False
     #: Modes the vehicle refuses to arm in.
     unarmable_modes: ClassVar[frozenset[Mode]] = frozenset()
     #: Integer parameters travel bytewise in PARAM_VALUE's float (else as a C cast).

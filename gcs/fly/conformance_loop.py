@@ -1,14 +1,27 @@
-"""The conformance loop of a flight: timing error per vehicle and, in mission mode, speed
+"""The conformance loop of a flight: timing error per vehicle and, in mission mode, the timing
 correction.
 
 At ``FlyOptions.conformance_hz`` :func:`conformance_loop` samples every airborne vehicle of a
 :class:`~gcs.fly.fly.Flight`: its telemetry track, its 4D error (distance from the plan's
-position at the plan's clock, while the plan is airborne) and its conformance
+position at the plan's clock, once the plan is airborne) and its conformance
 (:func:`gcs.fly.conformance.conformance`: timing error and cross-track distance, which the
-monitor's intent reads). A vehicle flying its mission gets a speed command (checked by its
-COMMAND_ACK; recorded only when ACCEPTED) when it is behind or ahead beyond the threshold of
-``FlyOptions.speed_policy``, and the leg's planned speed back once it is on time again. Held
-vehicles and vehicles past their plan's end are sampled but not timed.
+monitor's intent reads) — also after the plan's end, so a late vehicle's lateness is measured
+until it has finished.
+
+A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`MissionTimer`):
+
+- on a leg with a speed item, beyond the threshold of ``FlyOptions.speed_policy``, a speed
+  command that makes the leg end when planned (:func:`gcs.fly.conformance.speed_correction`),
+  and the leg's own speed back once it is on time; each is checked by its COMMAND_ACK and
+  recorded only when ACCEPTED; none in the last ``horizon_s`` before a stop, where the
+  autopilot's braking decides. The mission's own DO_CHANGE_SPEED resets the speed at every
+  leg, so a new leg starts from its planned speed; a command answered after the vehicle moved
+  on to another leg is sent again for that one;
+- a hold that began late (the autopilots count a hold from arriving inside the acceptance
+  radius) ends at its planned departure: the loop sets the next item current then (the
+  vehicle must be at the waypoint), instead of letting the whole hold run.
+
+Held vehicles (the monitor's) are sampled but not corrected.
 """
 
 from __future__ import annotations
@@ -19,35 +32,120 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError
-from gcs.fly.conformance import conformance, speed_correction
+from gcs.fly.conformance import MissionLeg, conformance, mission_legs, speed_correction
 
 if TYPE_CHECKING:
     from gcs.fly.fly import Flight
 
 log = logging.getLogger(__name__)
 
+#: A hold is ended this long (s) after its planned departure, not before.
+RELEASE_LATE_S = 0.3
+#: ... and only with the vehicle this close to its waypoint (m, beyond the acceptance radius).
+RELEASE_NEAR_M = 1.5
+
+
+class MissionTimer:
+    """The timing correction of one vehicle flying its mission (see the module docstring)."""
+
+    def __init__(self, flight: Flight, k: int):
+        self.f = flight
+        self.k = k
+        m = flight.missions[k]
+        self.legs = mission_legs(m.items, m.start_seq, flight.waypoint_t_s[k])
+        self.last_seq = m.items[-1].seq if m.items else 0
+        self.correcting = False
+        #: The speed the vehicle flies now as far as the loop knows (None: not known).
+        self.speed_m_s: float | None = None
+        self.seq = -1
+        self.busy = False
+        self.released: set[int] = set()
+
+    def step(self, tg: asyncio.TaskGroup, t_s: float, plan_t_s: float,
+             timing_error_s: float) -> None:
+        """One conformance tick: send what is needed (at most one command at a time)."""
+        f, k = self.f, self.k
+        cur = f.links[k].state.mission_current
+        leg = self.legs.get(cur)
+        if cur != self.seq:
+            # a new item: the mission's own speed item has set the leg's planned speed
+            self.seq = cur
+            self.correcting = False
+            self.speed_m_s = leg.speed_m_s if leg is not None and leg.speed_m_s > 0 else None
+        if leg is None or self.busy:
+            return
+        if leg.hold_s > 0 and self._release_due(leg, plan_t_s):
+            self.released.add(leg.seq)
+            tg.create_task(self._release(leg, t_s, plan_t_s))
+            return
+        policy = f.opt.speed_policy
+        if leg.speed_m_s <= 0 or (self._stops_at(leg)
+                                  and leg.arrive_s - plan_t_s < policy.horizon_s):
+            # no speed item; or slowing into a stop, which the autopilot's braking decides
+            return
+        want = speed_correction(timing_error_s, leg, plan_t_s, policy,
+                                correcting=self.correcting)
+        self.correcting = want is not None
+        target = leg.speed_m_s if want is None else want
+        known = self.speed_m_s
+        if known is None or abs(target - known) > max(0.2, 0.08 * leg.speed_m_s):
+            tg.create_task(self._command(leg, target, t_s))
+
+    def _stops_at(self, leg: MissionLeg) -> bool:
+        """The leg ends at rest: a hold, or no waypoint after it (a landing)."""
+        if leg.hold_s > 0:
+            return True
+        return not any(seq > leg.seq for seq in self.legs)
+
+    def _release_due(self, leg: MissionLeg, plan_t_s: float) -> bool:
+        if leg.seq in self.released or leg.seq >= self.last_seq:
+            return False
+        if plan_t_s < leg.arrive_s + leg.hold_s + RELEASE_LATE_S:
+            return False
+        f, k = self.f, self.k
+        item = f.missions[k].items[leg.seq]
+        # the waypoint: its latitude/longitude, its altitude above the plan's home
+        at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.origin.alt_m, f.origin)
+        at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
+        d = f.position(k) - at
+        radius = float(item.param2) or 2.0
+        return bool(np.hypot(d[0], d[1]) <= radius + RELEASE_NEAR_M
+                    and abs(d[2]) <= RELEASE_NEAR_M)
+
+    async def _release(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> None:
+        f, k = self.f, self.k
+        self.busy = True
+        try:
+            await f.links[k].set_current_item(leg.seq + 1)
+            late = plan_t_s - leg.arrive_s - leg.hold_s
+            f.records[k].hold_releases.append((round(t_s, 2), leg.seq, round(late, 2)))
+        except GcsError as e:
+            log.info("%s", e)
+        finally:
+            self.busy = False
+
+    async def _command(self, leg: MissionLeg, speed_m_s: float, t_s: float) -> None:
+        f, k = self.f, self.k
+        self.busy = True
+        try:
+            await f.links[k].set_speed(speed_m_s)  # raises unless ACCEPTED
+            f.records[k].speed_commands.append((round(t_s, 2), round(speed_m_s, 2)))
+            # answered after the vehicle moved on: that leg's own speed item was overridden
+            same = f.links[k].state.mission_current == leg.seq == self.seq
+            self.speed_m_s = speed_m_s if same else None
+        except GcsError as e:
+            log.info("%s", e)
+        finally:
+            self.busy = False
+
 
 async def conformance_loop(flight: Flight) -> None:
     """Run until cancelled (see the module docstring)."""
     f = flight
-    n = len(f.links)
-    correcting = [False] * n
-    last_cmd: list[float | None] = [None] * n
-    last_leg = [-1] * n
-    busy: set[int] = set()
     opt = f.opt
-
-    async def command(k: int, speed: float, t: float) -> None:
-        busy.add(k)
-        try:
-            await f.links[k].set_speed(speed)  # raises unless ACCEPTED
-            f.records[k].speed_commands.append((round(t, 2), round(speed, 2)))
-        except GcsError as e:
-            log.info("%s", e)
-        finally:
-            busy.discard(k)
-
+    timers: dict[int, MissionTimer] = {}  # vehicles flying their missions
     async with asyncio.TaskGroup() as tg:
         while True:
             await f.fleet.sleep(1.0 / opt.conformance_hz)
@@ -62,8 +160,6 @@ async def conformance_loop(flight: Flight) -> None:
                 if f.monitor is not None and k in f.monitor.held:
                     continue
                 plan_t = f.plan_time_s(k)
-                if plan_t > f.plans[k].end_s:
-                    continue  # past the plan's end: landing, nothing left to time
                 first_air = f.follower.first_air_s(k)
                 if first_air <= plan_t:
                     rec.error_4d_m.append(round(float(np.linalg.norm(
@@ -71,25 +167,8 @@ async def conformance_loop(flight: Flight) -> None:
                 c = conformance(f.plans[k], p, plan_t)
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
-                if f.following[k] or not opt.correct_timing or k in busy:
+                if f.following[k] or not opt.correct_timing or plan_t < first_air:
                     continue
-                if plan_t < first_air + 1.0:
-                    # The plan's own climb over the pad: the mission waits it out (the
-                    # takeoff already climbed); matching it would "correct" a hover.
-                    continue
-                want = speed_correction(c, opt.speed_policy, correcting=correcting[k])
-                # The mission's own DO_CHANGE_SPEED at each new item resets the speed.
-                leg_changed = st.mission_current != last_leg[k]
-                last_leg[k] = st.mission_current
-                if want is None:
-                    if correcting[k]:
-                        correcting[k] = False
-                        last_cmd[k] = None
-                        if c.planned_speed_m_s > 0.1:
-                            tg.create_task(command(k, c.planned_speed_m_s, t))
-                    continue
-                prev = last_cmd[k]
-                if prev is None or abs(want - prev) > 0.3 or leg_changed:
-                    correcting[k] = True
-                    last_cmd[k] = want
-                    tg.create_task(command(k, want, t))
+                if k not in timers:  # (also a vehicle fallen back from following to it)
+                    timers[k] = MissionTimer(f, k)
+                timers[k].step(tg, t, plan_t, c.timing_error_s)

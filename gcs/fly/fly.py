@@ -153,9 +153,10 @@ class VehicleRecord:
     follow: str = "mission"
     timing_error_s: list = field(default_factory=list)  # (t_s, err_s, cross_m)
     speed_commands: list = field(default_factory=list)  # (t_s, speed_m_s or None)
+    hold_releases: list = field(default_factory=list)  # (t_s, seq, s late) in mission mode
     track: list = field(default_factory=list)  # (t_s, e, n, u) telemetry
     #: Distance from the plan's position at the plan's clock (4D error), metres, per sample
-    #: while the plan is airborne (between its first airborne point and its end).
+    #: once the plan is airborne (from its first airborne point on, also past its end).
     error_4d_m: list = field(default_factory=list)
     schedule_shift_s: float = 0.0
     finished: bool = False

@@ -51,6 +51,7 @@ def report_dict(result) -> dict:
             "error_4d_m": _percentiles(getattr(r, "error_4d_m", [])),
             "schedule_shift_s": round(r.schedule_shift_s, 3),
             "speed_commands": r.speed_commands,
+            "hold_releases": getattr(r, "hold_releases", []),
         })
     basis = result.truth_pairs if result.truth_pairs else result.pairs
     norms = [p["min_normalised_separation"] for p in basis

@@ -5,7 +5,9 @@ and the mission speed, and in mission mode turns the current item into a velocit
 the airframe: a navigation item is flown in :class:`ItemPhase` steps (go there, descend for a
 land item, hold for the item's time), DO_ items take effect at once. Waypoints with no hold time
 are flown through at the speed the turn onto the next leg allows (see
-:meth:`MissionExecutor.pass_speed_m_s`). Pure: the autopilot calls :meth:`MissionExecutor.step`
+:meth:`MissionExecutor.pass_speed_m_s`); speed changes along a leg are jerk-limited as the
+autopilots plan them (:meth:`MissionExecutor._leg_speed_m_s`), and ArduCopter reaches a stop
+only at rest. Pure: the autopilot calls :meth:`MissionExecutor.step`
 with an explicit ``dt_s``.
 """
 
@@ -19,6 +21,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_MISSION_TYPE
+from gcs.core.motion import reach_m_s
 from gcs.sim.events import Event, EventKind
 from gcs.sim.mission import NAV_COMMANDS, MissionItem, item_target_enu_m
 
@@ -56,6 +59,9 @@ class MissionExecutor:
         self._timer_s = 0.0
         self._target: np.ndarray | None = None
         self._start = np.zeros(3)
+        #: The leg's jerk-limited horizontal speed command (m/s) and its rate (m/s²).
+        self._v_cmd_m_s = 0.0
+        self._a_cmd_m_s2 = 0.0
 
     @property
     def items(self) -> list[MissionItem]:
@@ -168,6 +174,8 @@ class MissionExecutor:
         self._timer_s = 0.0
         self._target = item_target_enu_m(item, self.ap.origin, pos)
         self._start = pos.copy()
+        self._v_cmd_m_s = float(np.hypot(*self.ap.body.vel_enu_m_s[:2]))
+        self._a_cmd_m_s2 = 0.0
         if cmd == MAV_CMD.NAV_TAKEOFF:
             self._target[:2] = pos[:2]
         if cmd == MAV_CMD.NAV_LAND and item.x == 0 and item.y == 0:
@@ -232,15 +240,19 @@ class MissionExecutor:
             if cmd == MAV_CMD.NAV_LOITER_UNLIM:
                 hold_s = math.inf
             d_h = float(np.hypot(*(target[:2] - pos[:2])))
-            if d_h <= radius and abs(target[2] - pos[2]) <= max(s.alt_acceptance_m, 0.3):
+            pass_speed = 0.0 if hold_s > 0 else self.pass_speed_m_s(target, self._speed, radius)
+            inside = d_h <= radius and abs(target[2] - pos[2]) <= max(s.alt_acceptance_m, 0.3)
+            if inside and pass_speed <= 0 and ap.firmware.reaches_waypoint_at_rest:
+                # ArduCopter: a stop is reached when its S-curve has ended there
+                inside = float(np.hypot(*ap.body.vel_enu_m_s[:2])) <= 1.0
+            if inside:
                 if hold_s <= 0:
                     return self._complete(pos)
                 self.phase = ItemPhase.HOLD
                 self._timer_s = hold_s
             else:
-                pass_speed = 0.0 if hold_s > 0 else self.pass_speed_m_s(target, self._speed,
-                                                                        radius)
-                return (ap.fly_to(target, self._speed, pass_speed, pass_at_m=radius),
+                speed = self._leg_speed_m_s(target, pos, pass_speed, dt_s)
+                return (ap.fly_to(target, speed, pass_speed, pass_at_m=radius),
                         ap.yaw_towards(target))
         if self.phase is ItemPhase.HOLD:
             self._timer_s -= dt_s
@@ -255,6 +267,36 @@ class MissionExecutor:
         MAV_CMD.NAV_RETURN_TO_LAUNCH: _return,
         MAV_CMD.NAV_LAND: _land,
     }
+
+    def _leg_speed_m_s(self, target: np.ndarray, pos: np.ndarray, end_m_s: float,
+                       dt_s: float) -> float:
+        """The leg's horizontal speed command now, with jerk-limited speed changes.
+
+        Both autopilots plan a leg's speed with a jerk limit (PX4: MPC_JERK_AUTO with
+        MPC_ACC_HOR; ArduCopter: S-curves from WPNAV_JERK and WPNAV_ACCEL): a change by
+        ``dv`` takes ``dv / a + a / j`` seconds, not ``dv / a``. Speeding up (to the mission
+        speed, or after a DO_CHANGE_SPEED) ramps the command's rate at the jerk limit; slowing
+        down into the leg's end follows the speed from which a jerk-limited change still
+        reaches the end speed in the distance left, measured where the vehicle really is.
+        """
+        s = self.ap.settings
+        a, j = s.accel_h_m_s2, s.jerk_m_s3
+        cruise = self._speed
+        if a <= 0 or j <= 0:
+            return cruise
+        left = float(np.hypot(*(target - pos)[:2]))
+        goal = min(cruise, reach_m_s(end_m_s, left, a, j))
+        v, acc = self._v_cmd_m_s, self._a_cmd_m_s2
+        dv = goal - v
+        if dv <= 0:
+            # slowing down: the envelope is already jerk-limited
+            v, acc = goal, 0.0
+        else:
+            want = min(a, math.sqrt(2.0 * j * dv))  # ends the change with no rate left
+            acc = min(acc + j * dt_s, want) if acc < want else want
+            v = min(v + acc * dt_s, goal)
+        self._v_cmd_m_s, self._a_cmd_m_s2 = v, acc
+        return max(v, 0.05)
 
     def pass_speed_m_s(self, target: np.ndarray, speed_m_s: float,
                        radius_m: float | None = None) -> float:

@@ -305,7 +305,12 @@ def velocity_towards(
         math.sqrt(pass_speed_m_s**2 + 2.0 * 0.8 * limits.accel_h_m_s2 * ramp_m),
         pass_speed_m_s + gain_1_s * ramp_m,
     )
-    vz_cap = min(v_max_z, math.sqrt(2.0 * 0.8 * limits.accel_v_m_s2 * abs(dz)), gain_1_s * abs(dz))
+    if pass_speed_m_s > 0:
+        # flown through: on the straight line up to the waypoint, no vertical stop there
+        vz_cap = v_max_z
+    else:
+        vz_cap = min(v_max_z, math.sqrt(2.0 * 0.8 * limits.accel_v_m_s2 * abs(dz)),
+                     gain_1_s * abs(dz))
     out = np.zeros(3)
     if dist_h > 0.05 and vh_cap > 1e-6:
         vz = dz * vh_cap / dist_h  # stay on the straight line: arrive together

@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.fly.conformance import SpeedPolicy, conformance, speed_correction
+from gcs.autopilot import MAV_CMD
+from gcs.autopilot.items import MissionItem
+from gcs.fly.conformance import (
+    MissionLeg,
+    SpeedPolicy,
+    conformance,
+    mission_legs,
+    speed_correction,
+)
 
 ORIGIN = GeodeticOrigin(47.0, 8.0, 400.0)
 
@@ -39,7 +47,6 @@ def test_hover_matches_current_time():
     c = conformance(_line(), (20.0, 0.0, 10.0), 12.0)
     assert c.timing_error_s == pytest.approx(0.0)
     assert c.planned_speed_m_s == pytest.approx(0.0)
-    assert speed_correction(c) is None
 
 
 def test_window_picks_the_right_pass():
@@ -50,19 +57,38 @@ def test_window_picks_the_right_pass():
     assert c.timing_error_s == pytest.approx(-1.0)
 
 
-def test_speed_correction_direction_limits_and_hysteresis():
-    tr = _line()
-    behind = conformance(tr, (4.0, 0.0, 10.0), 5.0)  # 3 s late
-    pol = SpeedPolicy(threshold_s=1.5, release_s=0.5, horizon_s=10.0, max_factor=1.6)
-    s = speed_correction(behind, pol)
-    assert s == pytest.approx(2.0 * 1.3)
-    ahead = conformance(tr, (16.0, 0.0, 10.0), 5.0)
-    assert speed_correction(ahead, pol) == pytest.approx(2.0 * 0.7)
-    very_late = conformance(tr, (0.5, 0.0, 10.0), 9.0)
-    assert speed_correction(very_late, pol) == pytest.approx(2.0 * 1.6)
-    small = conformance(tr, (8.0, 0.0, 10.0), 5.0)  # 1 s late
-    assert speed_correction(small, pol) is None
-    assert speed_correction(small, pol, correcting=True) == pytest.approx(2.0 * 1.1)
+def test_speed_correction_ends_the_leg_on_time():
+    pol = SpeedPolicy(threshold_s=1.0, release_s=0.3, horizon_s=3.0, max_factor=2.0)
+    leg = MissionLeg(seq=4, speed_m_s=2.0, arrive_s=20.0, hold_s=0.0)
+    # 2 s behind with 10 s of the leg left: the rest takes the plan 12 s, so 1.2x its speed
+    assert speed_correction(2.0, leg, 10.0, pol) == pytest.approx(2.0 * 12.0 / 10.0)
+    # 2 s ahead: 8 / 10 of it
+    assert speed_correction(-2.0, leg, 10.0, pol) == pytest.approx(2.0 * 0.8)
+    # near (or past) the leg's end the error is spread over horizon_s, within max_factor
+    assert speed_correction(2.0, leg, 19.5, pol) == pytest.approx(2.0 * 5.0 / 3.0)
+    assert speed_correction(9.0, leg, 25.0, pol) == pytest.approx(2.0 * 2.0)
+    assert speed_correction(-9.0, leg, 25.0, pol) == pytest.approx(2.0 * 0.5)
+    # hysteresis: 0.6 s is left alone, unless a correction is already running
+    assert speed_correction(0.6, leg, 10.0, pol) is None
+    assert speed_correction(0.6, leg, 10.0, pol, correcting=True) == pytest.approx(2.12)
+    # measured against the leg's speed item, never below a slow leg's own speed
+    slow = MissionLeg(seq=4, speed_m_s=0.2, arrive_s=20.0, hold_s=0.0)
+    assert speed_correction(-5.0, slow, 10.0, pol) == pytest.approx(0.2)
+    # a leg without a speed item (a hold over the pad, a vertical leg) is not corrected
+    assert speed_correction(5.0, MissionLeg(2, 0.0, 0.0, 7.0), 3.0, pol) is None
+
+
+def _item(seq, command, p1=0.0, p2=0.0):
+    return MissionItem(seq, 3, int(command), 0, 1, p1, p2, 0.0, 0.0, 1, 1, 5.0)
+
+
+def test_mission_legs_pair_waypoints_with_their_speed_items_and_times():
+    items = [_item(0, MAV_CMD.NAV_TAKEOFF), _item(1, MAV_CMD.NAV_WAYPOINT, 6.0),
+             _item(2, MAV_CMD.DO_CHANGE_SPEED, 1.0, 4.5), _item(3, MAV_CMD.NAV_WAYPOINT),
+             _item(4, MAV_CMD.NAV_WAYPOINT, 2.0), _item(5, MAV_CMD.NAV_LAND)]
+    legs = mission_legs(items, 1, [0.0, 14.0, 20.0])
+    assert legs == {1: MissionLeg(1, 0.0, 0.0, 6.0), 3: MissionLeg(3, 4.5, 14.0, 0.0),
+                    4: MissionLeg(4, 0.0, 20.0, 2.0)}
 
 
 def test_single_point_plan():

@@ -257,13 +257,16 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
             assert t < 60, "mission not flown within 60 s"
     # Planned on the shared clock (t = 0 at the mission start): hover over the first point
     # until t = 2 s, north point at t = 8 s, hover 3 s, east point at t = 16 s. Starting and
-    # stopping take time at the autopilot's acceleration, so arrivals lag by ~1-2 s; hovers
+    # stopping take time at the autopilot's acceleration and jerk (this mission is not
+    # retimed), so arrivals lag; hovers
     # keep their length (ArduPilot keeps whole seconds: export writes whole-second holds).
-    assert 8.0 <= arrivals["north"] <= 10.0
-    # (ArduPilot starts the hold inside WPNAV_RADIUS, 2 m: it ignores param2)
-    hold_min_s = 2.5 if autopilot_for(flavour).home_at_seq0 else 3.0
-    assert north_leaving is not None and hold_min_s <= north_leaving - arrivals["north"] <= 3.8
-    assert 16.0 <= arrivals["east"] <= 19.0
+    # ArduCopter's WPNAV_JERK (1 m/s³) makes each start and stop ~2 s longer than PX4's.
+    lag_s = 4.0 if autopilot_for(flavour).home_at_seq0 else 2.0
+    assert 8.0 <= arrivals["north"] <= 8.0 + lag_s
+    # (ArduCopter starts the hold once its S-curve has ended there, nearly at rest)
+    hold_max_s = 4.5 if autopilot_for(flavour).home_at_seq0 else 3.8
+    assert north_leaving is not None and 3.0 <= north_leaving - arrivals["north"] <= hold_max_s
+    assert 16.0 <= arrivals["east"] <= 16.0 + 1.75 * lag_s
 
 
 @in_virtual_time

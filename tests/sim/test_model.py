@@ -8,6 +8,9 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.autopilot import ARDUPILOT, PX4, Mode
+from gcs.core.motion import fly
+from gcs.core.profile import ARDUPILOT as ARDUPILOT_PROFILE
+from gcs.core.profile import PX4 as PX4_PROFILE
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.sim.autopilot import ACCEPTED, TEMPORARILY_REJECTED
 from gcs.sim.autopilot import SimAutopilot as Autopilot
@@ -180,16 +183,21 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
         for ev in ap.pop_events():
             if ev.kind is EventKind.REACHED:
                 reached_at[ev.seq] = ap.t_s
-        # The hold starts inside the acceptance radius: param2 on PX4, WPNAV_RADIUS on
-        # ArduPilot (which does not keep param2).
+        # The hold starts inside the acceptance radius: param2 on PX4; on ArduPilot (which
+        # does not keep param2) inside WPNAV_RADIUS once its S-curve has ended: at rest.
         radius = 0.5 if fl is PX4 else ap.settings.acceptance_radius_m
-        if arrived_at is None and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < radius:
+        at_rest = fl is PX4 or float(np.hypot(*ap.body.vel_enu_m_s[:2])) <= 1.0
+        if (arrived_at is None and at_rest
+                and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < radius):
             arrived_at = ap.t_s
     first = 1 if fl is ARDUPILOT else 0
     assert sorted(reached_at) == list(range(first, len(items)))
     t_wp, t_delay = reached_at[first + 2], reached_at[first + 3]
     leg_s = arrived_at - reached_at[first + 1]
-    assert 10.0 <= leg_s <= 12.5  # 40 m at 4 m/s + acceleration ramps
+    # 40 m at 4 m/s + jerk-limited speed-up and stop: as the profile's model flies it
+    prof = {PX4: PX4_PROFILE, ARDUPILOT: ARDUPILOT_PROFILE}[fl]
+    model_s = float(fly([[0, 0, 5], [0, 40, 5]], [4.0], [0.0, 0.0], prof, takeoff=False).leg_s[0])
+    assert leg_s == pytest.approx(model_s, abs=1.5)  # (arrival counted inside the radius)
     assert t_wp - arrived_at == pytest.approx(3.0, abs=0.1)  # hold time
     assert t_delay - t_wp == pytest.approx(2.0, abs=0.1)  # NAV_DELAY
     assert not ap.armed and not ap.in_air

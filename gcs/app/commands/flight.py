@@ -136,8 +136,9 @@ def _add_fly_options(p: argparse.ArgumentParser) -> None:
                    help="warning when predicted within this, s")
     p.add_argument("--advisory-ttlos-s", type=float, default=20.0,
                    help="advisory when predicted within this (the look-ahead), s")
-    p.add_argument("--timing-threshold-s", type=float, default=1.0,
-                   help="correct speed when behind/ahead of the plan by more than this, s")
+    p.add_argument("--timing-threshold-s", type=float, default=SpeedPolicy.threshold_s,
+                   help="mission mode: correct a leg's speed when behind/ahead of the plan by "
+                        "more than this (or 2 m at the leg's speed, if less), s")
     p.add_argument("--no-timing-correction", action="store_true",
                    help="report timing errors but send no speed commands")
     p.add_argument("--goto-start", action="store_true",

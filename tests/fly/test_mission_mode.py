@@ -1,0 +1,89 @@
+"""Mission mode keeps the plan's clock: speed commands per leg and late holds ended on time.
+
+Flights in virtual time on in-process simulated vehicles (:mod:`tests.fly.inprocess`). The plan
+here is a bare track (no retimed mission), so the mission gcs encodes from it asks each leg for
+length / duration: a vehicle that speeds up and slows down at its limits falls behind on every
+leg, which is what the timing correction has to make good.
+"""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from gcs.core.clock import run_virtual
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.export import PlannedVehicle
+from gcs.fly.fleet import LinkFleet
+from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.separation import Level
+from tests.fly.inprocess import homes_of, sim_links
+
+ORIGIN = GeodeticOrigin(47.3977, 8.5456, 488.0)
+LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
+
+
+def _plan():
+    """Up, 30 m east in 10 s, a 6 s hover, 30 m north in 10 s, down."""
+    t = np.array([0.0, 3.0, 13.0, 19.0, 29.0, 36.0])
+    p = [(0, 0, 0), (0, 0, 6), (30, 0, 6), (30, 0, 6), (30, 30, 6), (30, 30, 0)]
+    return Trajectory(t, p, ORIGIN, "a")
+
+
+def _fly(autopilot, correct):
+    plan = _plan()
+    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", plan, 0)], separation_h_m=5.0,
+                             separation_v_m=2.0)
+
+    async def main():
+        links = sim_links(homes_of(bundle), autopilot, gps_noise_m=0.0)
+        async with LinkFleet(links) as fleet:
+            return await fly_plan(fleet, bundle, FlyOptions(
+                follow="mission", actions=LOG_ONLY, correct_timing=correct))
+
+    return plan, run_virtual(main)
+
+
+def _late_s(rec, t0_s, t1_s):
+    """Largest timing error (s) while the plan is between t0_s and t1_s."""
+    err = np.array([(t, e) for t, e, _x in rec.timing_error_s])
+    on = (err[:, 0] >= t0_s) & (err[:, 0] <= t1_s)
+    return float(np.abs(err[on, 1]).max())
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_speed_commands_and_hold_release_keep_the_mission_on_time(autopilot):
+    _, free = _fly(autopilot, correct=False)
+    _, kept = _fly(autopilot, correct=True)
+    assert free.completed and kept.completed
+    (f,), (k,) = free.vehicles, kept.vehicles
+    assert not f.speed_commands and not f.hold_releases
+    # uncorrected, the vehicle falls behind on each leg (the bare track has no time to speed
+    # up or slow down) and stays so; corrected, it makes up each leg before its end
+    for t0, t1 in ((9.0, 11.0), (26.0, 28.0)):
+        assert _late_s(f, t0, t1) > 0.8
+        assert _late_s(k, t0, t1) < 0.7 * _late_s(f, t0, t1)
+    assert _late_s(f, 26.0, 28.0) > 1.5
+    assert _late_s(k, 26.0, 28.0) < 1.2
+    assert k.speed_commands  # each one answered ACCEPTED (else it is not recorded)
+    assert all(0.5 <= s <= 6.0 for _t, s in k.speed_commands)
+
+
+def test_a_hold_begun_late_ends_at_its_planned_departure():
+    # ArduCopter reaches a stop only at rest, so it starts the 6 s hover's hold late: gcs
+    # ends the hold at the planned departure (plan t 19 s) by setting the next item current
+    _, kept = _fly("ardupilot", correct=True)
+    (k,) = kept.vehicles
+    ((t_s, seq, late_s),) = k.hold_releases
+    assert seq == 4  # the hover's waypoint (home, takeoff, wait over the pad, speed, 30 m E)
+    assert 0.0 < late_s < 1.0
+    # it left on time: on the next leg it is no more than a second late
+    assert _late_s(k, 20.0, 22.0) < 2.5
+
+
+def test_timing_is_sampled_until_the_vehicle_has_finished():
+    # without correction the vehicle lands after the plan's end: its lateness is still measured
+    plan, free = _fly("px4", correct=False)
+    (f,) = free.vehicles
+    last_t = max(t for t, _e, _x in f.timing_error_s)
+    assert last_t > plan.end_s
