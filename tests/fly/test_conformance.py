@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.autopilot import MAV_CMD
 from gcs.autopilot.items import MissionItem
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.fly.conformance import (
     MissionLeg,
     SpeedPolicy,

@@ -74,7 +74,7 @@ def test_a_hold_begun_late_ends_at_its_planned_departure():
     # ends the hold at the planned departure (plan t 19 s) by setting the next item current
     _, kept = _fly("ardupilot", correct=True)
     (k,) = kept.vehicles
-    ((t_s, seq, late_s),) = k.hold_releases
+    ((_t_s, seq, late_s),) = k.hold_releases
     assert seq == 4  # the hover's waypoint (home, takeoff, wait over the pad, speed, 30 m E)
     assert 0.0 < late_s < 1.0
     # it left on time: on the next leg it is no more than a second late
