@@ -11,8 +11,10 @@ Each scene is retimed once, then planned twice in the same run: ``gcs.deconflict
 with every manoeuvre (the planner ``gcs plan`` uses) and with departure delays only (the
 baseline). Both are verified with ``check_tolerant`` against H + margin and V + margin at every
 relative offset within ±1 s (and against the exact cylinder). Printed per scene and method:
-planning time, verified or not, total added delay (sum over vehicles of how much later each
-lands), path stretch (added distance), manoeuvre counts, and the ratios new/baseline.
+planning time (wall and CPU: the machine may be shared, CPU time is the steadier figure;
+the load average is printed), verified or not, total added delay (sum over vehicles of how
+much later each lands), path stretch (added distance), manoeuvre counts, and the ratios
+new / baseline.
 
 Goals: 100 % verified; ring 16 and fleet 100 in <= 2 s, fleet 1000 in <= 60 s; total added
 delay at least 30 % below the baseline's.
@@ -24,6 +26,7 @@ Usage: ``.venv/bin/python benchmarks/bench_plan_dense.py [--scenes ring8 ring16 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections import Counter
 
@@ -83,11 +86,11 @@ def scene(name: str, rng: np.random.Generator) -> list[Trajectory]:
 
 def run(tracks: list[Trajectory], method: str, base) -> dict:
     n = len(tracks)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = plan_prioritised(tracks, [PX4] * n, separation_h_m=H_M + MARGIN_H_M,
                            separation_v_m=V_M + MARGIN_V_M, tolerance_s=TIMING_TOLERANCE_S,
                            order=list(range(n)), method=method, base=base)
-    t_plan = time.perf_counter() - t0
+    t_plan, c_plan = time.perf_counter() - t0, time.process_time() - c0
     flown = [r.flown for r in res.retimed]
     margins = check_tolerant(flown, separation_h_m=H_M + MARGIN_H_M,
                              separation_v_m=V_M + MARGIN_V_M, tolerance_s=TIMING_TOLERANCE_S)
@@ -98,8 +101,9 @@ def run(tracks: list[Trajectory], method: str, base) -> dict:
     stretch = sum(max(path_length_m(r.flown) - path_length_m(b.flown), 0.0)
                   for r, b in zip(res.retimed, base, strict=True))
     kinds = Counter(c.kind for c in res.choices if c.kind != "none")
-    return {"plan_s": t_plan, "check_s": t_check, "verified": margins.conflict_free,
-            "exact": exact.conflict_free, "worst": margins.min_ratio, "delay_s": delay,
+    return {"plan_s": t_plan, "cpu_s": c_plan, "check_s": t_check,
+            "verified": margins.conflict_free, "exact": exact.conflict_free,
+            "worst": margins.min_ratio, "delay_s": delay,
             "stretch_m": stretch, "kinds": dict(kinds), "moved": sum(kinds.values())}
 
 
@@ -110,7 +114,8 @@ def main() -> None:
     args = ap.parse_args()
     print(f"H = {H_M} m, V = {V_M} m, margins {MARGIN_H_M} / {MARGIN_V_M} m, "
           f"timing tolerance ±{TIMING_TOLERANCE_S} s, PX4 profile; baseline: delay-only")
-    print(f"{'scene':<10} {'method':<9} {'plan s':>7} {'check s':>8} {'verified':>9} "
+    print(f"load (1-min average) at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'scene':<10} {'method':<9} {'plan s':>7} {'cpu s':>7} {'check s':>8} {'verified':>9} "
           f"{'worst':>6} {'delay s':>8} {'stretch m':>10} {'moved':>6}  manoeuvres")
     for name in args.scenes:
         rng = np.random.default_rng(args.seed)
@@ -120,14 +125,15 @@ def main() -> None:
         t_retime = time.perf_counter() - t0
         rows = {m: run(tracks, m, base) for m in ("full", "delay")}
         for m, r in rows.items():
-            print(f"{name:<10} {m:<9} {r['plan_s']:>7.2f} {r['check_s']:>8.2f} "
+            print(f"{name:<10} {m:<9} {r['plan_s']:>7.2f} {r['cpu_s']:>7.2f} {r['check_s']:>8.2f} "
                   f"{'yes' if r['verified'] and r['exact'] else 'NO':>9} {r['worst']:>6.3f} "
                   f"{r['delay_s']:>8.1f} {r['stretch_m']:>10.0f} {r['moved']:>6}  "
                   f"{', '.join(f'{k} {v}' for k, v in sorted(r['kinds'].items()))}")
         f, d = rows["full"], rows["delay"]
         ratio = f["delay_s"] / d["delay_s"] if d["delay_s"] > 0 else float("nan")
         print(f"{name:<10} {'ratio':<9} {f['plan_s'] / max(d['plan_s'], 1e-9):>7.2f} "
-              f"{'':>8} {'':>9} {'':>6} {ratio:>8.2f}   (delay {100 * (1 - ratio):.0f} % below "
+              f"{f['cpu_s'] / max(d['cpu_s'], 1e-9):>7.2f} {'':>8} {'':>9} {'':>6} "
+              f"{ratio:>8.2f}   (delay {100 * (1 - ratio):.0f} % below "
               f"the baseline; retime {t_retime:.2f} s)")
 
 

@@ -81,26 +81,33 @@ def reach_m_s(v_m_s: float, length_m: float, a: float, j: float) -> float:
 
 
 def _change_s(u_s, v1, dv, a, j):
-    """Distance covered ``u_s`` seconds into a jerk-limited change from ``v1`` by ``dv``."""
+    """Distance covered ``u_s`` seconds into a jerk-limited change from ``v1`` by ``dv``.
+
+    Every argument may be an array (they broadcast): one call serves the samples of all legs.
+    """
     u = np.asarray(u_s, dtype=float)
-    sg = 1.0 if dv >= 0 else -1.0
-    mag = abs(dv)
-    if mag <= 0 or math.isinf(a) or math.isinf(j):
-        return v1 * u
-    ap = a if mag >= a * a / j else math.sqrt(mag * j)
-    t1 = ap / j
-    t2 = max(mag / ap - ap / j, 0.0)
-    s1 = v1 * t1 + sg * j * t1**3 / 6
-    va = v1 + sg * j * t1**2 / 2
-    s2 = s1 + va * t2 + sg * ap * t2**2 / 2
-    vb = va + sg * ap * t2
-    p1 = np.minimum(u, t1)
-    out = np.where(u <= t1, v1 * p1 + sg * j * p1**3 / 6, 0.0)
-    w = np.clip(u - t1, 0.0, t2)
-    out = np.where((u > t1) & (u <= t1 + t2), s1 + va * w + sg * ap * w**2 / 2, out)
-    z = np.clip(u - t1 - t2, 0.0, t1)
-    out = np.where(u > t1 + t2, s2 + vb * z + sg * (ap * z**2 / 2 - j * z**3 / 6), out)
-    return out
+    v1 = np.asarray(v1, dtype=float)
+    dv = np.asarray(dv, dtype=float)
+    a = np.asarray(a, dtype=float)
+    j = np.asarray(j, dtype=float)
+    sg = np.where(dv >= 0, 1.0, -1.0)
+    mag = np.abs(dv)
+    plain = (mag <= 0) | np.isinf(a) | np.isinf(j)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ap = np.where(mag >= a * a / j, a, np.sqrt(mag * j))
+        t1 = ap / j
+        t2 = np.maximum(mag / ap - ap / j, 0.0)
+        s1 = v1 * t1 + sg * j * t1**3 / 6
+        va = v1 + sg * j * t1**2 / 2
+        s2 = s1 + va * t2 + sg * ap * t2**2 / 2
+        vb = va + sg * ap * t2
+        p1 = np.minimum(u, t1)
+        out = np.where(u <= t1, v1 * p1 + sg * j * p1**3 / 6, 0.0)
+        w = np.clip(u - t1, 0.0, t2)
+        out = np.where((u > t1) & (u <= t1 + t2), s1 + va * w + sg * ap * w**2 / 2, out)
+        z = np.clip(u - t1 - t2, 0.0, t1)
+        out = np.where(u > t1 + t2, s2 + vb * z + sg * (ap * z**2 / 2 - j * z**3 / 6), out)
+    return np.where(plain, v1 * u, out)
 
 
 @dataclass(frozen=True)
@@ -201,18 +208,48 @@ def _dchange(v1: float, v2: float, a: float, j: float) -> float:
     return 0.5 * (v1 + v2) * _tchange(v2 - v1, a, j)
 
 
+def _dchange_dv(w: float, v: float, a: float, j: float) -> float:
+    """Derivative of :func:`_dchange` ``(w, v)`` in ``v`` for ``v > w`` (m/s per m/s)."""
+    x = v - w
+    if x >= a * a / j:
+        return 0.5 * (x / a + a / j) + 0.5 * (w + v) / a
+    return math.sqrt(x / j) + 0.5 * (w + v) / math.sqrt(x * j)
+
+
 def _peak(w0: float, w1: float, cruise: float, length: float, a: float, j: float) -> float:
-    """Highest speed on a leg: its cruise speed, or lower when the leg is too short."""
+    """Highest speed on a leg: its cruise speed, or lower when the leg is too short.
+
+    The distance to speed up from ``w0`` to ``v`` and slow down to ``w1`` grows with ``v``:
+    its root at ``length`` is bracketed and found by Newton steps that aim a hair past the root
+    (so the bracket closes from both sides), bisecting where a step would leave the bracket;
+    the answer is the bracket's side that fits, within ~1e-12 m/s of the root.
+    """
     top = max(cruise, w0, w1)
     if _dchange(w0, top, a, j) + _dchange(top, w1, a, j) <= length:
         return top
+    if w0 == w1:
+        # symmetric: the peak is what half the leg reaches from the end speed (closed form),
+        # nudged down to the side that fits
+        v = min(reach_m_s(w0, 0.5 * length, a, j), top)
+        for _ in range(4):
+            if _dchange(w0, v, a, j) + _dchange(v, w1, a, j) <= length or v <= w0:
+                return max(v, w0)
+            v -= 1e-12 * (1.0 + v)
     lo, hi = max(w0, w1), top
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        if _dchange(w0, mid, a, j) + _dchange(mid, w1, a, j) <= length:
-            lo = mid
+    v = hi
+    for _ in range(100):
+        f = _dchange(w0, v, a, j) + _dchange(v, w1, a, j) - length
+        if f <= 0:
+            lo = v
         else:
-            hi = mid
+            hi = v
+        eps = 2e-14 * (1.0 + hi)
+        if hi - lo <= 10 * eps:
+            break
+        slope = _dchange_dv(w0, v, a, j) + _dchange_dv(w1, v, a, j) if v > lo else math.inf
+        nxt = v - f / slope - math.copysign(eps, f) if math.isfinite(slope) and slope > 0 \
+            else 0.5 * (lo + hi)
+        v = nxt if lo < nxt < hi else 0.5 * (lo + hi)
     return lo
 
 
@@ -277,54 +314,76 @@ def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: fl
     lim = leg_limits(p, profile, takeoff=takeoff)
     w, peak, cruise, dur = solve(lim, speed_m_s, hold > 0)
     n = lim.length_m.size
-    arrive = np.empty(n + 1)
-    depart = np.empty(n + 1)
-    arrive[0] = start_s
-    depart[0] = start_s + hold[0]
-    for k in range(n):
-        arrive[k + 1] = depart[k] + dur[k]
-        depart[k + 1] = arrive[k + 1] + hold[k + 1]
-    # dense samples: (time, arc length) per leg, then positions on the polyline
-    s_node = np.concatenate([[0.0], np.cumsum(lim.length_m)])
-    ts: list[np.ndarray] = [np.array([arrive[0]])]
-    ss: list[np.ndarray] = [np.array([0.0])]
-    if hold[0] > 0:
-        ts.append(np.array([depart[0]]))
-        ss.append(np.array([0.0]))
-    for k in range(n):
-        a, j = float(lim.accel_m_s2[k]), float(lim.jerk_m_s3[k])
-        w0, w1, vp = float(w[k]), float(w[k + 1]), float(peak[k])
-        t_a = float(change_time_s(vp - w0, a, j))
-        t_b = float(change_time_s(vp - w1, a, j))
-        d_a = 0.5 * (w0 + vp) * t_a
-        t_c = float(dur[k]) - t_a - t_b
-        u_a = np.linspace(0.0, t_a, max(1, math.ceil(t_a / sample_s)) + 1)[1:] if t_a > 0 \
-            else np.zeros(0)
-        u_b = np.linspace(0.0, t_b, max(1, math.ceil(t_b / sample_s)) + 1)[1:] if t_b > 0 \
-            else np.zeros(0)
-        s0, t0 = s_node[k], depart[k]
-        seg_t = [t0 + np.asarray(u_a)]
-        seg_s = [s0 + _change_s(u_a, w0, vp - w0, a, j)]
-        if t_c > 1e-9:
-            seg_t.append(np.array([t0 + t_a + t_c]))
-            seg_s.append(np.array([s0 + d_a + vp * t_c]))
-        seg_t.append(t0 + t_a + t_c + np.asarray(u_b))
-        seg_s.append(s0 + d_a + max(vp * t_c, 0.0) + _change_s(u_b, vp, w1 - vp, a, j))
-        tt = np.concatenate(seg_t)
-        sv = np.concatenate(seg_s)
-        if tt.size:
-            tt[-1], sv[-1] = arrive[k + 1], s_node[k + 1]  # land exactly on the waypoint
-        else:
-            tt, sv = np.array([arrive[k + 1]]), np.array([s_node[k + 1]])
-        ts.append(tt)
-        ss.append(sv)
-        if hold[k + 1] > 0:
-            ts.append(np.array([depart[k + 1]]))
-            ss.append(np.array([s_node[k + 1]]))
-    t = np.concatenate(ts)
-    s = np.clip(np.concatenate(ss), 0.0, s_node[-1])
+    # start, hold 0, leg 0, hold 1, leg 1, ...: summed in that order
+    steps = np.empty(2 * n + 2)
+    steps[0], steps[1::2], steps[2::2] = start_s, hold, dur
+    acc = np.cumsum(steps)
+    depart, arrive = acc[1::2], np.concatenate([[start_s], acc[2::2]])
+    t, s = _samples(lim, w, peak, dur, hold, arrive, depart, sample_s)
     keep = np.concatenate([[True], np.diff(t) > 1e-9])
     t, s = t[keep], s[keep]
+    s_node = np.concatenate([[0.0], np.cumsum(lim.length_m)])
     enu = np.stack([np.interp(s, s_node, p[:, i]) for i in range(3)], axis=1)
     # a hold repeats the arc length; interp gives the same point, which is what we want
     return Flight(arrive, depart, w, peak, cruise, dur, t, enu)
+
+
+def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, sample_s: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Dense (time, arc length) samples of every leg at once: chords at most ``sample_s``
+    apart inside each speed change, one chord over the cruise, the holds as repeated points."""
+    n = lim.length_m.size
+    s_node = np.concatenate([[0.0], np.cumsum(lim.length_m)])
+    a, j = lim.accel_m_s2, lim.jerk_m_s3
+    w0, w1 = w[:-1], w[1:]
+    t_a = change_time_s(peak - w0, a, j)
+    t_b = change_time_s(peak - w1, a, j)
+    d_a = 0.5 * (w0 + peak) * t_a
+    t_c = dur - t_a - t_b
+    legs = np.arange(n)
+    n_a = np.where(t_a > 0, np.maximum(1, np.ceil(t_a / sample_s)), 0).astype(np.int64)
+    n_b = np.where(t_b > 0, np.maximum(1, np.ceil(t_b / sample_s)), 0).astype(np.int64)
+    has_c = t_c > 1e-9
+    # speed-up samples
+    ka, ia = _ranks(n_a)
+    ua = t_a[ka] * ia / n_a[ka]
+    ta = depart[ka] + ua
+    sa = s_node[ka] + _change_s(ua, w0[ka], peak[ka] - w0[ka], a[ka], j[ka])
+    # end of the cruise
+    kc = legs[has_c]
+    tc = depart[kc] + t_a[kc] + t_c[kc]
+    sc = s_node[kc] + d_a[kc] + peak[kc] * t_c[kc]
+    # slow-down samples
+    kb, ib = _ranks(n_b)
+    ub = t_b[kb] * ib / n_b[kb]
+    tb = depart[kb] + t_a[kb] + t_c[kb] + ub
+    sb = (s_node[kb] + d_a[kb] + np.maximum(peak[kb] * t_c[kb], 0.0)
+          + _change_s(ub, peak[kb], w1[kb] - peak[kb], a[kb], j[kb]))
+    # a leg with no sample gets one: its end
+    ke = legs[(n_a == 0) & ~has_c & (n_b == 0)]
+    leg = np.concatenate([ka, kc, kb, ke])
+    phase = np.concatenate([np.zeros(ka.size), np.ones(kc.size), np.full(kb.size, 2),
+                            np.full(ke.size, 3)])
+    rank = np.concatenate([ia, np.zeros(kc.size), ib, np.zeros(ke.size)])
+    tt = np.concatenate([ta, tc, tb, arrive[ke + 1]])
+    ss = np.concatenate([sa, sc, sb, s_node[ke + 1]])
+    order = np.lexsort((rank, phase, leg))
+    leg, tt, ss = leg[order], tt[order], ss[order]
+    last = np.flatnonzero(np.append(leg[1:] != leg[:-1], True))
+    tt[last], ss[last] = arrive[leg[last] + 1], s_node[leg[last] + 1]  # exactly on the waypoint
+    # holds: after the start and after each leg's arrival
+    held = np.flatnonzero(hold[1:] > 0)
+    ins = np.searchsorted(leg, held, side="right")
+    tt = np.insert(tt, ins, depart[held + 1])
+    ss = np.insert(ss, ins, s_node[held + 1])
+    head_t = [arrive[0]] + ([depart[0]] if hold[0] > 0 else [])
+    t = np.concatenate([head_t, tt])
+    s = np.clip(np.concatenate([np.zeros(len(head_t)), ss]), 0.0, s_node[-1])
+    return t, s
+
+
+def _ranks(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For counts per leg: the leg of each of their sum, and its rank 1..count within it."""
+    k = np.repeat(np.arange(counts.size), counts)
+    r = np.arange(1, counts.sum() + 1) - np.repeat(np.cumsum(counts) - counts, counts)
+    return k, r.astype(float)

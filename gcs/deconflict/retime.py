@@ -125,8 +125,9 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) 
             extra_new[-1] = 0.0
         ratio = dur / want
         new = np.clip(speed * ratio, MIN_SPEED_M_S, lim.vmax_m_s)
-        done = np.allclose(new, speed, rtol=1e-5, atol=1e-9) and np.allclose(extra_new, extra,
-                                                                       atol=1e-6)
+        # numpy.allclose's test, without its overhead (this loop runs for every candidate)
+        done = bool((np.abs(new - speed) <= 1e-9 + 1e-5 * np.abs(speed)).all()
+                    and (np.abs(extra_new - extra) <= 1e-6 + 1e-5 * np.abs(extra)).all())
         speed, extra = new, extra_new
         if done:
             break

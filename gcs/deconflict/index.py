@@ -1,0 +1,202 @@
+"""Pruning index of the fixed (already planned) trajectories: which pieces can come near a query.
+
+The prioritised planner checks each vehicle against every vehicle planned before it. Most of
+those never come near: this index keeps the pieces (:mod:`gcs.deconflict.shift`) of all fixed
+trajectories in a uniform grid of horizontal cells and time buckets, so a query only looks at
+pieces that share a cell (and, for short shift ranges, a time bucket) with one of its own.
+
+Registration is conservative: a fixed piece goes into every cell its box, grown by the
+cylinder's radius, touches, and into every time bucket its time span touches; pieces longer than
+:data:`LONG_S` (the end holds, long hovers) go into a cell-only table. A query piece looks up the
+cells its own box touches, and the buckets its span shifted by ``[d_lo, d_hi]`` touches (or every
+bucket, through the cell-only table, when that range is wide). Two pieces whose grown boxes
+overlap share a cell; two pieces whose time spans can overlap under some shift of the range share
+a bucket. So what the index leaves out provably cannot conflict: it prunes, never decides. The
+returned pairs are then cut by exact box and time-window tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs.deconflict.shift import Pieces
+
+#: Horizontal cell size (m) and time bucket length (s) of the grid.
+CELL_M = 24.0
+BUCKET_S = 8.0
+#: Pieces longer than this (s) are indexed by cell only.
+LONG_S = 4 * BUCKET_S
+#: A query whose shifted span covers more buckets than this uses the cell-only tables.
+MAX_BUCKETS = 12
+
+
+def _cells(lo: np.ndarray, hi: np.ndarray, grow_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per box, the (row-major) cell keys it touches grown by ``grow_m``: (owner, key)."""
+    x0 = np.floor((lo[:, 0] - grow_m) / CELL_M).astype(np.int64)
+    x1 = np.floor((hi[:, 0] + grow_m) / CELL_M).astype(np.int64)
+    y0 = np.floor((lo[:, 1] - grow_m) / CELL_M).astype(np.int64)
+    y1 = np.floor((hi[:, 1] + grow_m) / CELL_M).astype(np.int64)
+    nx, ny = x1 - x0 + 1, y1 - y0 + 1
+    cnt = nx * ny
+    owner = np.repeat(np.arange(lo.shape[0]), cnt)
+    local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    cx = x0[owner] + local // ny[owner]
+    cy = y0[owner] + local % ny[owner]
+    return owner, (cx << 24) + cy
+
+
+def _buckets(t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per span, the time buckets it touches: (owner, bucket)."""
+    b0 = np.floor(t0 / BUCKET_S).astype(np.int64)
+    b1 = np.floor(t1 / BUCKET_S).astype(np.int64)
+    cnt = b1 - b0 + 1
+    owner = np.repeat(np.arange(t0.size), cnt)
+    local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    return owner, b0[owner] + local
+
+
+def _cell_time_keys(lo, hi, t0, t1, grow_m):
+    """(owner, key) over cells x buckets of every box and span."""
+    co, ck = _cells(lo, hi, grow_m)
+    bo, bk = _buckets(t0, t1)
+    nb = np.bincount(bo, minlength=t0.size)
+    start = np.concatenate([[0], np.cumsum(nb)[:-1]])
+    rep = nb[co]
+    owner = np.repeat(co, rep)
+    local = np.arange(rep.sum()) - np.repeat(np.cumsum(rep) - rep, rep)
+    bucket = bk[start[owner] + local]
+    return owner, np.repeat(ck, rep) * 1_000_003 + bucket
+
+
+class FixedIndex:
+    """The pieces of every fixed trajectory, indexed by cell and time bucket.
+
+    ``grow_m`` is the largest cylinder radius it will be queried with.
+    """
+
+    def __init__(self, grow_m: float):
+        self.grow_m = float(grow_m)
+        self._parts: list[Pieces] = []
+        self._owner_parts: list[np.ndarray] = []
+        self._size = 0
+        self._timed: dict[int, list[int]] = {}
+        self._by_cell: dict[int, list[int]] = {}
+        self._long: dict[int, list[int]] = {}
+        self._cache: tuple[Pieces, np.ndarray] | None = None
+
+    def __len__(self) -> int:
+        return self._size
+
+    def add(self, owner: int, pieces: Pieces) -> None:
+        """Register the pieces of vehicle ``owner``."""
+        first = self._size
+        ids = first + np.arange(len(pieces))
+        long = (pieces.t1_s - pieces.t0_s) > LONG_S
+        for table, sel, timed in ((self._long, long, False), (self._by_cell, ~long, False),
+                                  (self._timed, ~long, True)):
+            k = np.flatnonzero(sel)
+            if k.size == 0:
+                continue
+            if timed:
+                own, key = _cell_time_keys(pieces.lo_m[k], pieces.hi_m[k], pieces.t0_s[k],
+                                           pieces.t1_s[k], self.grow_m)
+            else:
+                own, key = _cells(pieces.lo_m[k], pieces.hi_m[k], self.grow_m)
+            _register(table, key, ids[k][own])
+        self._parts.append(pieces)
+        self._owner_parts.append(np.full(len(pieces), owner, dtype=np.int64))
+        self._size += len(pieces)
+        self._cache = None
+
+    def pieces(self) -> tuple[Pieces, np.ndarray]:
+        """All fixed pieces as one :class:`Pieces`, and the owner of each."""
+        if self._cache is None:
+            if not self._parts:
+                z = np.zeros(0)
+                z3 = np.zeros((0, 3))
+                self._cache = (Pieces(z, z, z3, z3, z3, z3, np.zeros(0, dtype=bool)),
+                               np.zeros(0, dtype=np.int64))
+            else:
+                ps = self._parts
+                self._cache = (Pieces(*(np.concatenate([getattr(p, f) for p in ps])
+                                        for f in ("t0_s", "t1_s", "p0_m", "v_m_s", "lo_m",
+                                                  "hi_m", "hold"))),
+                               np.concatenate(self._owner_parts))
+        return self._cache
+
+    def pairs(self, q: Pieces, d_lo_s: float, d_hi_s: float, h_m: float, v_m: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs (query piece, fixed piece) whose grown boxes overlap and whose time spans
+        overlap for some shift in ``[d_lo_s, d_hi_s]`` (``h_m <= grow_m``)."""
+        if self._size == 0 or len(q) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if h_m > self.grow_m + 1e-9:
+            raise ValueError(f"index grown by {self.grow_m} m, queried with {h_m} m")
+        qa, qb = [], []
+        span = q.t1_s - q.t0_s + (d_hi_s - d_lo_s)
+        narrow = (span <= MAX_BUCKETS * BUCKET_S) & ~q.hold
+        sel = np.flatnonzero(narrow)
+        if sel.size:
+            own, key = _cell_time_keys(q.lo_m[sel], q.hi_m[sel], q.t0_s[sel] + d_lo_s,
+                                       q.t1_s[sel] + d_hi_s, 0.0)
+            a, b = _lookup(self._timed, key, sel[own])
+            qa.append(a)
+            qb.append(b)
+        wide = np.flatnonzero(~narrow)
+        if wide.size:
+            own, key = _cells(q.lo_m[wide], q.hi_m[wide], 0.0)
+            a, b = _lookup(self._by_cell, key, wide[own])
+            qa.append(a)
+            qb.append(b)
+        own, key = _cells(q.lo_m, q.hi_m, 0.0)
+        a, b = _lookup(self._long, key, own)
+        qa.append(a)
+        qb.append(b)
+        ia, ib = np.concatenate(qa), np.concatenate(qb)
+        if ia.size == 0:
+            return ia, ib
+        code = np.unique(ia * self._size + ib)
+        ia, ib = code // self._size, code % self._size
+        fp, _ = self.pieces()
+        grow = np.array([h_m, h_m, v_m])
+        ok = ((q.lo_m[ia] <= fp.hi_m[ib] + grow) & (fp.lo_m[ib] <= q.hi_m[ia] + grow)).all(axis=1)
+        # shifted by d the query piece spans [t0 + d, t1 + d]: it must meet the fixed one
+        ok &= (fp.t0_s[ib] - q.t1_s[ia] <= d_hi_s) & (fp.t1_s[ib] - q.t0_s[ia] >= d_lo_s)
+        return ia[ok], ib[ok]
+
+
+def _register(table: dict[int, list[int]], key: np.ndarray, ids: np.ndarray) -> None:
+    order = np.argsort(key, kind="stable")
+    key, ids = key[order], ids[order]
+    starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    ends = np.append(starts[1:], key.size)
+    idl = ids.tolist()
+    for s, e, k in zip(starts.tolist(), ends.tolist(), key[starts].tolist(), strict=True):
+        table.setdefault(k, []).extend(idl[s:e])
+
+
+def _lookup(table: dict[int, list[int]], key: np.ndarray, owner: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """All (owner, id) with id registered under the owner's key."""
+    if key.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    uk, inv = np.unique(key, return_inverse=True)
+    lists = [table.get(k) for k in uk.tolist()]
+    cnt = np.array([0 if lst is None else len(lst) for lst in lists], dtype=np.int64)
+    if cnt.sum() == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    flat = np.fromiter((i for lst in lists if lst for i in lst), dtype=np.int64,
+                       count=int(cnt.sum()))
+    start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    rep = cnt[inv]
+    a = np.repeat(owner, rep)
+    local = np.arange(rep.sum()) - np.repeat(np.cumsum(rep) - rep, rep)
+    b = flat[np.repeat(start[inv], rep) + local]
+    return a, b
+
+
+def span_buckets(t0_s: float, t1_s: float) -> int:
+    """How many time buckets a span touches (for tests and tuning)."""
+    return math.floor(t1_s / BUCKET_S) - math.floor(t0_s / BUCKET_S) + 1

@@ -1,0 +1,128 @@
+"""Conflict queries of the prioritised planner: is a candidate clear, and the first clear delay.
+
+A candidate flight of vehicle ``g`` is *clear* when, flown ``d`` seconds early or late for every
+``d`` within ±T (the timing tolerance), it stays outside the cylinder of every fixed (already
+planned) flight. With :mod:`gcs.deconflict.shift` the set of shifts ``d`` at which it conflicts
+with the fixed flights is computed exactly, as a union of intervals, over the pairs of pieces the
+index (:mod:`gcs.deconflict.index`) cannot rule out. Then:
+
+- :meth:`ShiftSearch.clear`: clear iff no interval meets ``[-T, T]``;
+- :meth:`ShiftSearch.first_delay`: the smallest departure delay ``D`` on the
+  :data:`DELAY_STEP_S` grid such that ``[D - T, D + T]`` meets no interval — flying ``D`` later
+  is exactly the track shifted by ``D`` (it waits on its pad, which the pieces' end holds model).
+
+The cylinder is grown by :data:`SAFETY_M` so that a clear answer is clear by a margin the final
+check (:func:`gcs.deconflict.tolerance.check_tolerant`, which counts anything within millimetres
+as a conflict) cannot dispute. Pure numpy, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.core.trajectory import Trajectory
+from gcs.deconflict.detect import detect
+from gcs.deconflict.index import FixedIndex
+from gcs.deconflict.shift import first_free, nearest_inside, pair_intervals, pieces_of, touches
+
+#: Departure delays are chosen on this grid (s).
+DELAY_STEP_S = 0.5
+#: The cylinder queries keep clear of is this much bigger (m) than asked, for the final check.
+SAFETY_M = 0.01
+#: Delay searches look this far (s) at first, doubling up to SWEEP_CHUNK_S per step.
+SWEEP_FIRST_S = 8.0
+SWEEP_CHUNK_S = 32.0
+
+
+@dataclass(frozen=True)
+class Query:
+    """What :meth:`ShiftSearch.clear` found.
+
+    ``conflict``: some shift within ±T conflicts; ``partners``: the fixed vehicles it conflicts
+    with; ``window``: the first conflict window with ``partner0`` at the shift nearest 0, on the
+    candidate's own clock (start, end, time of closest approach), or None.
+    """
+
+    conflict: bool
+    partners: tuple[int, ...] = ()
+    window: tuple[float, float, float] | None = None
+    partner0: int | None = None
+
+
+class ShiftSearch:
+    """Queries against the fixed flights in ``index`` for cylinder ``h_m`` x ``v_m``."""
+
+    def __init__(self, index: FixedIndex, tracks: dict[int, Trajectory], h_m: float, v_m: float,
+                 tol_s: float, ignore: Collection[tuple[int, int]] = ()):
+        self.index = index
+        self.tracks = tracks
+        self.h, self.v = h_m + SAFETY_M, v_m + SAFETY_M
+        self.h_exact, self.v_exact = h_m, v_m
+        self.tol = float(tol_s)
+        self.ignore = set(ignore)
+        self.checks = 0
+
+    def intervals(self, g: int, tr: Trajectory, d_lo_s: float, d_hi_s: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Closed intervals ``(lo, hi)`` of shifts of ``tr`` that conflict, with the fixed
+        vehicle of each; complete for shifts in ``[d_lo_s, d_hi_s]``."""
+        self.checks += 1
+        q = pieces_of(tr)
+        ia, ib = self.index.pairs(q, d_lo_s, d_hi_s, self.h, self.v)
+        fp, owner = self.index.pieces()
+        own = owner[ib]
+        if self.ignore and own.size:
+            keep = np.array([(min(g, int(o)), max(g, int(o))) not in self.ignore
+                             for o in own.tolist()], dtype=bool)
+            ia, ib, own = ia[keep], ib[keep], own[keep]
+        lo, hi, hit = pair_intervals(q, ia, fp, ib, self.h, self.v)
+        return lo[hit], hi[hit], own[hit]
+
+    def clear(self, g: int, tr: Trajectory, *, window: bool = False) -> Query:
+        """Is ``tr`` clear at every shift within ±T? With the partners, and with ``window``
+        the first conflict window (an exact check of one pair)."""
+        tol = self.tol
+        lo, hi, own = self.intervals(g, tr, -tol, tol)
+        bad = touches(lo, hi, -tol, tol)
+        if not bad.any():
+            return Query(False)
+        lo, hi, own = lo[bad], hi[bad], own[bad]
+        partners = tuple(sorted({int(o) for o in own.tolist()}))
+        if not window:
+            return Query(True, partners)
+        # the partner whose conflict needs the smallest shift, and its first window there
+        best: tuple[float, int] | None = None
+        for p in partners:
+            k = own == p
+            d = nearest_inside(lo[k], hi[k], -tol, tol)
+            if best is None or abs(d) < abs(best[0]):
+                best = (d, p)
+        assert best is not None
+        d, p = best
+        det = detect([self.tracks[p], tr.shifted(d)], separation_h_m=self.h,
+                     separation_v_m=self.v, near_m=0.0)
+        first = None
+        if det.pairs and det.pairs[0].windows:
+            w = det.pairs[0].windows[0]
+            first = (w.start_s - d, w.end_s - d, w.t_min_s - d)
+        return Query(True, partners, first, p)
+
+    def first_delay(self, g: int, tr: Trajectory, max_delay_s: float) -> float | None:
+        """Smallest delay ``D`` on the :data:`DELAY_STEP_S` grid in ``[0, max_delay_s]`` with
+        ``tr`` shifted by ``D`` clear at every shift within ±T; None when there is none."""
+        tol = self.tol
+        start, chunk = 0.0, SWEEP_FIRST_S
+        while start <= max_delay_s + 1e-9:
+            stop = min(start + chunk, max_delay_s)
+            chunk = min(2 * chunk, SWEEP_CHUNK_S)
+            lo, hi, _ = self.intervals(g, tr, start - tol, stop + tol)
+            keep = touches(lo, hi, start - tol, stop + tol)
+            found = first_free(lo[keep], hi[keep], tol, DELAY_STEP_S, stop, start_s=start)
+            if found is not None:
+                return found
+            start = DELAY_STEP_S * math.floor(stop / DELAY_STEP_S + 1.0)
+        return None
