@@ -209,8 +209,10 @@ def _dchange(v1: float, v2: float, a: float, j: float) -> float:
 
 
 def _dchange_dv(w: float, v: float, a: float, j: float) -> float:
-    """Derivative of :func:`_dchange` ``(w, v)`` in ``v`` for ``v > w`` (m/s per m/s)."""
+    """Derivative of :func:`_dchange` ``(w, v)`` in ``v`` for ``v >= w`` (m/s per m/s)."""
     x = v - w
+    if x <= 0:
+        return math.inf  # a short change starts with an infinite slope
     if x >= a * a / j:
         return 0.5 * (x / a + a / j) + 0.5 * (w + v) / a
     return math.sqrt(x / j) + 0.5 * (w + v) / math.sqrt(x * j)
@@ -219,10 +221,11 @@ def _dchange_dv(w: float, v: float, a: float, j: float) -> float:
 def _peak(w0: float, w1: float, cruise: float, length: float, a: float, j: float) -> float:
     """Highest speed on a leg: its cruise speed, or lower when the leg is too short.
 
-    The distance to speed up from ``w0`` to ``v`` and slow down to ``w1`` grows with ``v``:
-    its root at ``length`` is bracketed and found by Newton steps that aim a hair past the root
-    (so the bracket closes from both sides), bisecting where a step would leave the bracket;
-    the answer is the bracket's side that fits, within ~1e-12 m/s of the root.
+    The distance to speed up from ``w0`` to ``v`` and slow down to ``w1`` grows with ``v``.
+    Equal end speeds have a closed form (half the leg from the end speed); otherwise its root
+    at ``length`` is bracketed and found by Newton steps in ``sqrt(v - max(w0, w1))`` that aim
+    a hair past the root (so the bracket closes from both sides), bisecting where a step would
+    leave the bracket; the answer is the side that fits, within ~1e-12 m/s of the root.
     """
     top = max(cruise, w0, w1)
     if _dchange(w0, top, a, j) + _dchange(top, w1, a, j) <= length:
@@ -235,22 +238,27 @@ def _peak(w0: float, w1: float, cruise: float, length: float, a: float, j: float
             if _dchange(w0, v, a, j) + _dchange(v, w1, a, j) <= length or v <= w0:
                 return max(v, w0)
             v -= 1e-12 * (1.0 + v)
-    lo, hi = max(w0, w1), top
-    v = hi
+    # Newton in x = sqrt(v - max(w0, w1)), where the distance is smooth (in v its slope is
+    # infinite at the start of a short change)
+    wm = max(w0, w1)
+    lo, hi = 0.0, math.sqrt(top - wm)
+    x = hi
     for _ in range(100):
+        v = wm + x * x
         f = _dchange(w0, v, a, j) + _dchange(v, w1, a, j) - length
         if f <= 0:
-            lo = v
+            lo = x
         else:
-            hi = v
+            hi = x
         eps = 2e-14 * (1.0 + hi)
         if hi - lo <= 10 * eps:
             break
-        slope = _dchange_dv(w0, v, a, j) + _dchange_dv(w1, v, a, j) if v > lo else math.inf
-        nxt = v - f / slope - math.copysign(eps, f) if math.isfinite(slope) and slope > 0 \
+        slope = 2 * x * (_dchange_dv(w0, v, a, j) + _dchange_dv(w1, v, a, j)) if x > 0 \
+            else math.inf
+        nxt = x - f / slope - math.copysign(eps, f) if math.isfinite(slope) and slope > 0 \
             else 0.5 * (lo + hi)
-        v = nxt if lo < nxt < hi else 0.5 * (lo + hi)
-    return lo
+        x = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+    return wm + lo * lo
 
 
 def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.ndarray,

@@ -81,9 +81,9 @@ class FixedIndex:
         self._parts: list[Pieces] = []
         self._owner_parts: list[np.ndarray] = []
         self._size = 0
-        self._timed: dict[int, list[int]] = {}
-        self._by_cell: dict[int, list[int]] = {}
-        self._long: dict[int, list[int]] = {}
+        self._timed: dict[int, list[np.ndarray]] = {}
+        self._by_cell: dict[int, list[np.ndarray]] = {}
+        self._long: dict[int, list[np.ndarray]] = {}
         self._cache: tuple[Pieces, np.ndarray] | None = None
 
     def __len__(self) -> int:
@@ -157,38 +157,37 @@ class FixedIndex:
         ia, ib = np.concatenate(qa), np.concatenate(qb)
         if ia.size == 0:
             return ia, ib
-        code = np.unique(ia * self._size + ib)
-        ia, ib = code // self._size, code % self._size
         fp, _ = self.pieces()
-        grow = np.array([h_m, h_m, v_m])
-        ok = ((q.lo_m[ia] <= fp.hi_m[ib] + grow) & (fp.lo_m[ib] <= q.hi_m[ia] + grow)).all(axis=1)
         # shifted by d the query piece spans [t0 + d, t1 + d]: it must meet the fixed one
-        ok &= (fp.t0_s[ib] - q.t1_s[ia] <= d_hi_s) & (fp.t1_s[ib] - q.t0_s[ia] >= d_lo_s)
-        return ia[ok], ib[ok]
+        ok = (fp.t0_s[ib] - q.t1_s[ia] <= d_hi_s) & (fp.t1_s[ib] - q.t0_s[ia] >= d_lo_s)
+        for axis, g in ((0, h_m), (1, h_m), (2, v_m)):
+            ok &= ((q.lo_m[ia, axis] <= fp.hi_m[ib, axis] + g)
+                   & (fp.lo_m[ib, axis] <= q.hi_m[ia, axis] + g))
+        # a pair sharing several cells or buckets was found several times
+        code = np.unique(ia[ok] * self._size + ib[ok])
+        return code // self._size, code % self._size
 
 
-def _register(table: dict[int, list[int]], key: np.ndarray, ids: np.ndarray) -> None:
+def _register(table: dict[int, list[np.ndarray]], key: np.ndarray, ids: np.ndarray) -> None:
     order = np.argsort(key, kind="stable")
     key, ids = key[order], ids[order]
     starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
-    ends = np.append(starts[1:], key.size)
-    idl = ids.tolist()
-    for s, e, k in zip(starts.tolist(), ends.tolist(), key[starts].tolist(), strict=True):
-        table.setdefault(k, []).extend(idl[s:e])
+    for k, chunk in zip(key[starts].tolist(), np.split(ids, starts[1:]), strict=True):
+        table.setdefault(k, []).append(chunk)
 
 
-def _lookup(table: dict[int, list[int]], key: np.ndarray, owner: np.ndarray
+def _lookup(table: dict[int, list[np.ndarray]], key: np.ndarray, owner: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray]:
     """All (owner, id) with id registered under the owner's key."""
+    none = np.zeros(0, dtype=np.int64)
     if key.size == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return none, none
     uk, inv = np.unique(key, return_inverse=True)
-    lists = [table.get(k) for k in uk.tolist()]
-    cnt = np.array([0 if lst is None else len(lst) for lst in lists], dtype=np.int64)
+    chunks = [table.get(k, ()) for k in uk.tolist()]
+    cnt = np.array([sum(c.size for c in ch) for ch in chunks], dtype=np.int64)
     if cnt.sum() == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    flat = np.fromiter((i for lst in lists if lst for i in lst), dtype=np.int64,
-                       count=int(cnt.sum()))
+        return none, none
+    flat = np.concatenate([c for ch in chunks for c in ch])
     start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
     rep = cnt[inv]
     a = np.repeat(owner, rep)

@@ -88,6 +88,22 @@ def nodes_of(track: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(pos), np.array(arrive), np.array(depart)
 
 
+def _next_speed(speed: np.ndarray, dur: np.ndarray, want: np.ndarray,
+                prev: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """The next commanded speeds of the fit: per leg a secant step on ``duration(speed) =
+    want`` from the last two rounds, where it is defined and moderate; else the speed scaled
+    by ``duration / want`` (which converges only as fast as acceleration time is small)."""
+    scaled = speed * dur / want
+    if prev is None:
+        return scaled
+    ds, dd = speed - prev[0], dur - prev[1]
+    ok = (np.abs(ds) > 1e-12) & (np.abs(dd) > 1e-12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sec = speed - (dur - want) * ds / np.where(ok, dd, 1.0)
+    ok &= (sec > 0.5 * speed) & (sec < 2.0 * speed)
+    return np.where(ok, sec, scaled)
+
+
 def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) -> Retimed:
     """The track as a vehicle with ``profile`` flies it (see the module docstring).
 
@@ -114,6 +130,7 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) 
                      np.clip(lim.length_m / want, MIN_SPEED_M_S, lim.vmax_m_s))
     extra = np.zeros(m)
     last_is_landing = bool(lim.vertical[-1] and lim.unit[-1, 2] < 0)
+    prev: tuple[np.ndarray, np.ndarray] | None = None
     for _ in range(iterations):
         dur = solve(lim, speed, (hold + extra) > 0)[3]
         # a vertical leg is flown at the vertical limit: what it saves is a hold at its end,
@@ -123,8 +140,8 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) 
         if last_is_landing:
             extra_new[-2] += extra_new[-1]
             extra_new[-1] = 0.0
-        ratio = dur / want
-        new = np.clip(speed * ratio, MIN_SPEED_M_S, lim.vmax_m_s)
+        new = np.clip(_next_speed(speed, dur, want, prev), MIN_SPEED_M_S, lim.vmax_m_s)
+        prev = (speed, dur)
         # numpy.allclose's test, without its overhead (this loop runs for every candidate)
         done = bool((np.abs(new - speed) <= 1e-9 + 1e-5 * np.abs(speed)).all()
                     and (np.abs(extra_new - extra) <= 1e-6 + 1e-5 * np.abs(extra)).all())

@@ -103,8 +103,9 @@ class ShiftSearch:
                 best = (d, p)
         assert best is not None
         d, p = best
+        # one pair: evaluated directly (no broad phase)
         det = detect([self.tracks[p], tr.shifted(d)], separation_h_m=self.h,
-                     separation_v_m=self.v, near_m=0.0)
+                     separation_v_m=self.v)
         first = None
         if det.pairs and det.pairs[0].windows:
             w = det.pairs[0].windows[0]

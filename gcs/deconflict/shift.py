@@ -123,6 +123,13 @@ def _lines(dur_b, dur_a, wz, cz, v_m):
 _I, _J = np.triu_indices(6, k=1)
 
 
+def _apply(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``M[k] @ x[k, p]`` for 2 x 2 matrices ``M`` (K, 2, 2) and points ``x`` (K, P, 2)."""
+    x0, x1 = x[..., 0], x[..., 1]
+    return np.stack([M[:, None, 0, 0] * x0 + M[:, None, 0, 1] * x1,
+                     M[:, None, 1, 0] * x0 + M[:, None, 1, 1] * x1], axis=-1)
+
+
 def _candidates(n, c, M, ch, h_m):
     """Points (K, 29, 2) where the extremes of ``tau - sigma`` may lie; NaN where none."""
     K = n.shape[0]
@@ -136,15 +143,15 @@ def _candidates(n, c, M, ch, h_m):
     bad = np.abs(det) < 1e-12
     vert = np.stack([np.where(bad, np.nan, vx), np.where(bad, np.nan, vy)], axis=-1)
     # each line against the ellipse |ch + M x| = H
-    nn = np.einsum("kli,kli->kl", n, n)
+    nn = n[..., 0] ** 2 + n[..., 1] ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         x0 = n * (c / nn)[..., None]
     e = np.stack([-n[..., 1], n[..., 0]], axis=-1)
-    me = np.einsum("kij,klj->kli", M, e)
-    y0 = ch[:, None, :] + np.einsum("kij,klj->kli", M, x0)
-    qa = np.einsum("kli,kli->kl", me, me)
-    qb = np.einsum("kli,kli->kl", y0, me)
-    qc = np.einsum("kli,kli->kl", y0, y0) - h_m * h_m
+    me = _apply(M, e)
+    y0 = ch[:, None, :] + _apply(M, x0)
+    qa = me[..., 0] ** 2 + me[..., 1] ** 2
+    qb = y0[..., 0] * me[..., 0] + y0[..., 1] * me[..., 1]
+    qc = y0[..., 0] ** 2 + y0[..., 1] ** 2 - h_m * h_m
     disc = qb * qb - qa * qc
     ok = (nn > 1e-18) & (qa > 1e-18) & (disc >= 0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -154,15 +161,15 @@ def _candidates(n, c, M, ch, h_m):
     cross = (x0[:, :, None, :] + s[..., None] * e[:, :, None, :]).reshape(K, 12, 2)
     # tangent points of the ellipse with the level lines of tau - sigma
     detm = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-    scale = np.einsum("kij,kij->k", M, M)
+    scale = (M ** 2).sum(axis=(1, 2))
     reg = np.abs(detm) > 1e-9 * np.maximum(scale, 1e-300)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = np.stack([np.stack([M[:, 1, 1], -M[:, 0, 1]], -1),
                         np.stack([-M[:, 1, 0], M[:, 0, 0]], -1)], 1) / detm[:, None, None]
-        hvec = np.einsum("kji,j->ki", inv, np.array([1.0, -1.0]))  # M^-T g
-        lam = h_m / np.linalg.norm(hvec, axis=1)
-        tang = np.stack([np.einsum("kij,kj->ki", inv, sg * lam[:, None] * hvec - ch)
-                         for sg in (1.0, -1.0)], axis=1)
+        hvec = inv[:, 0, :] - inv[:, 1, :]  # M^-T g for g = (1, -1)
+        lam = h_m / np.hypot(hvec[:, 0], hvec[:, 1])
+        rhs = np.stack([lam[:, None] * hvec - ch, -lam[:, None] * hvec - ch], axis=1)
+        tang = _apply(inv, rhs)
     tang = np.where(reg[:, None, None], tang, np.nan)
     return np.concatenate([vert, cross, tang], axis=1)
 
@@ -200,13 +207,15 @@ def pair_intervals(a: Pieces, ia: np.ndarray, b: Pieces, ib: np.ndarray, h_m: fl
     n, c = _lines(dur_b, dur_a, wz, cz, v_m)
     pts = _candidates(n, c, M, ch, h_m)  # (K, P, 2)
     # feasibility, with a tolerance scaled to the sizes involved (wide, never narrow)
-    lin = np.einsum("kli,kpi->kpl", n, pts) - c[:, None, :]
-    mag = np.abs(c)[:, None, :] + np.einsum("kli,kpi->kpl", np.abs(n), np.abs(pts)) + 1.0
+    px, py = pts[..., 0][:, :, None], pts[..., 1][:, :, None]
+    nx, ny = n[..., 0][:, None, :], n[..., 1][:, None, :]
+    lin = nx * px + ny * py - c[:, None, :]
+    mag = np.abs(c)[:, None, :] + np.abs(nx * px) + np.abs(ny * py) + 1.0
     feas = (lin <= _TOL * mag).all(axis=2)
-    y = ch[:, None, :] + np.einsum("kij,kpj->kpi", M, pts)
-    yy = np.einsum("kpi,kpi->kp", y, y)
-    ymag = (np.abs(ch)[:, None, :] + np.einsum("kij,kpj->kpi", np.abs(M), np.abs(pts))) ** 2
-    feas &= yy - h_m * h_m <= _TOL * (ymag.sum(axis=2) + h_m * h_m + 1.0)
+    y = ch[:, None, :] + _apply(M, pts)
+    yy = y[..., 0] ** 2 + y[..., 1] ** 2
+    ymag = ((np.abs(ch)[:, None, :] + _apply(np.abs(M), np.abs(pts))) ** 2).sum(axis=2)
+    feas &= yy - h_m * h_m <= _TOL * (ymag + h_m * h_m + 1.0)
     feas &= np.isfinite(pts).all(axis=2)
     delta = pts[..., 0] - pts[..., 1]
     base = b.t0_s[ib] - a.t0_s[ia]
