@@ -52,20 +52,30 @@ class Recorder:
 
 
 class Intent:
-    def __init__(self, keeps_apart=False, ttlos_s=math.inf, conforms=False):
-        self._apart, self._ttlos, self._conforms = keeps_apart, ttlos_s, conforms
+    def __init__(self, ttlos_s=math.inf, conforms=False):
+        self._ttlos, self._conforms = ttlos_s, conforms
+        self.updates = 0
+
+    def update(self, pos, vel):
+        self.updates += 1
 
     def conforms(self, k):
         return self._conforms
 
+    def resume_ttlos_s(self, v, other):
+        return math.inf
+
+    def reason(self, k):
+        return "" if self._conforms else "off its plan"
+
+    def paths(self, taus):
+        return np.stack([self.path(k, taus) for k in range(2)])
+
     def path(self, k, taus):
         # Both "plans" meet at the origin at t = ttlos (vehicle k from +-x at 10 m/s).
         side = -1.0 if k == 0 else 1.0
-        x = side * np.clip(10.0 * (self._ttlos - taus) + 2.0, 0.0, None)
+        x = side * np.clip(10.0 * (min(self._ttlos, 1e3) - taus) + 2.0, 0.0, None)
         return np.stack([x, np.zeros_like(x), np.full_like(x, 10.0)], axis=1)
-
-    def keeps_apart(self, i, j):
-        return self._apart
 
     def ttlos_s(self, i, j):
         return self._ttlos
@@ -127,12 +137,12 @@ def test_stale_vehicle_raises_alert_and_is_logged_as_stale():
     assert calls == []  # warning: log only by default
 
 
-def test_intent_gate_skips_action_for_lookahead_only_critical():
-    (a, b), m, _clock, calls = _monitor(intent=Intent(keeps_apart=True))
+def test_conforming_pair_critical_by_straight_lines_takes_no_action_until_lost():
+    (a, b), m, _clock, calls = _monitor(intent=Intent(conforms=True))
     a.put((0, 3, 10), (0, 0, 0))
     b.put((40, 0, 10), (-10, 0, 0))
     m.tick()
-    assert calls == [] and m.log[-1]["kind"] == "intent"
+    assert calls == [] and m.pairs[(0, 1)].level == Level.NONE
     # a real loss of separation is never waved through: both hold at once
     b.put((2, 0, 10), (-8, 0, 0))
     m.tick()
@@ -244,3 +254,57 @@ def test_head_on_that_stays_critical_escapes_vertically_then_laterally_and_ends(
     assert "resume" in kinds  # bounded: the hold ends
     reasons = [e["reason"] for e in m.log if e["kind"] == "action" and e["action"] == "resume"]
     assert any("hold limit" in r for r in reasons)
+
+
+class ResumeIntent(Intent):
+    """Conforming plans that never meet; ``meets[v]``: seconds until v, resuming now, meets
+    the other."""
+
+    def __init__(self, meets):
+        super().__init__(conforms=True)
+        self.meets = meets
+
+    def resume_ttlos_s(self, v, other):
+        return self.meets[v]
+
+
+def test_held_vehicle_stays_until_resuming_would_not_meet_the_other():
+    intent = ResumeIntent({0: math.inf, 1: 3.0})
+    (a, b), m, clock, calls = _monitor(intent=intent)
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((2, 0, 10), (0, 0, 0))  # inside the cylinder: both hold
+    m.tick()
+    assert calls == [("hold", 1), ("hold", 0)]
+    b.put((8, 0, 10), (0, 0, 0))  # apart again, not closing
+    for t in np.arange(0.5, 4.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    # a may go on; b would run into a if it resumed its plan now, so it stays
+    assert ("resume", 0) in calls and ("resume", 1) not in calls
+    intent.meets[1] = math.inf
+    for t in np.arange(4.0, 6.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    assert calls[-1] == ("resume", 1)
+    assert not [c for c in calls if c[0] == "escape"]
+
+
+def test_held_pair_where_neither_may_resume_gets_an_escape_of_the_give_way_vehicle():
+    intent = ResumeIntent({0: 2.0, 1: 2.0})
+    (a, b), m, clock, calls = _monitor(intent=intent)
+    a.put((0, 0, 10), (0, 0, 0))
+    b.put((2, 0, 10), (0, 0, 0))
+    m.tick()
+    b.put((8, 0, 10), (0, 0, 0))
+    for t in np.arange(0.5, 3.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    escapes = [c for c in calls if c[0] == "escape"]
+    assert escapes and escapes[0][1] == 1 and escapes[0][2][2] > 0  # give-way, vertical
+    assert any("neither can resume" in e["reason"] for e in m.log if e["kind"] == "action")
+    # once the way is free both go on, and the hold is bounded anyway
+    intent.meets.update({0: math.inf, 1: math.inf})
+    for t in np.arange(3.0, 6.0, 0.5):
+        clock["t"] = t
+        m.tick()
+    assert ("resume", 0) in calls and ("resume", 1) in calls
