@@ -130,6 +130,9 @@ class ArduPilot(Autopilot):
     firmware_version = (4, 5, 0)
     setpoint_loss = ("GUIDED keeps the last position target; velocity / acceleration targets "
                      "stop the vehicle after GUID_TIMEOUT s without an update")
+    #: Not measured on ArduCopter SITL: an estimate from its defaults (MOT_SPOOL_TIME 0.5 s,
+    #: then the climb to 1 m at the takeoff's WPNAV_SPEED_UP-limited rate, with margin).
+    takeoff_latency_s = 2.0
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "BRAKE/LOITER", "MISSION": "AUTO", "RETURN_TO_LAUNCH": "RTL", "LAND": "LAND",
         "TAKEOFF": "GUIDED", "OFFBOARD": "GUIDED", "POSCTL": "POSHOLD", "ALTCTL": "ALT_HOLD",

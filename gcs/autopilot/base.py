@@ -154,6 +154,9 @@ class Autopilot:
     firmware_version: ClassVar[tuple[int, int, int]] = (0, 0, 0)
     #: What the autopilot does when streamed setpoints stop, for reports.
     setpoint_loss: ClassVar[str] = "unknown"
+    #: Vehicle seconds from the TAKEOFF command (armed) to in the air 1 m over the pad, when
+    #: no vehicle of the flight measured it (a late departure takes off this much early).
+    takeoff_latency_s: ClassVar[float] = 3.0
     #: MAVSDK ``FlightMode`` name -> this autopilot's own name for it.
     mavsdk_mode_names: ClassVar[dict[str, str]] = {}
     #: Telemetry a client must ask for (MAVSDK telemetry topic -> Hz).

@@ -109,6 +109,9 @@ class Px4(Autopilot):
     firmware_version = (1, 15, 0)
     setpoint_loss = ("offboard lost after COM_OF_LOSS_T s without setpoints, then "
                      "COM_OBL_RC_ACT (default: position mode, hold without RC)")
+    #: PX4 SIH x2 (v1.15, 1x) stayed 4–7 s in AUTO.TAKEOFF (spool-up, the takeoff ramp)
+    #: before it was in the air 1 m up: the middle of that.
+    takeoff_latency_s = 5.0
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "AUTO.LOITER", "MISSION": "AUTO.MISSION", "RETURN_TO_LAUNCH": "AUTO.RTL",
         "LAND": "AUTO.LAND", "TAKEOFF": "AUTO.TAKEOFF", "POSCTL": "POSCTL", "ALTCTL": "ALTCTL",

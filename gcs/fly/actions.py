@@ -71,14 +71,14 @@ class FlightActions:
 
     def hold(self, v: int) -> None:
         f = self.flight
-        self.held_at[v] = f.clock_s()
+        self.held_at[v] = f.paced_s()
         if not f.following[v]:
             self._spawn(f.links[v].pause_mission(), f"hold {f.names[v]}")
 
     def resume(self, v: int) -> None:
         f = self.flight
         if v in self.held_at:
-            f.records[v].schedule_shift_s += f.clock_s() - self.held_at.pop(v)
+            f.records[v].schedule_shift_s += f.paced_s() - self.held_at.pop(v)
         self.escape_offset.pop(v, None)
         station = self._stations.pop(v, None)
         if station is not None:

@@ -206,7 +206,7 @@ def mission_legs(items, start_seq: int, waypoint_t_s) -> dict[int, MissionLeg]:
 
 def speed_correction(
     timing_error_s: float, leg: MissionLeg, plan_t_s: float,
-    policy: SpeedPolicy = SpeedPolicy(), *, correcting: bool = False,
+    policy: SpeedPolicy = SpeedPolicy(), *, correcting: bool = False, rate: float = 1.0,
 ) -> float | None:
     """Ground speed for the rest of a mission leg so that it ends on time, or None for "the
     leg's own speed".
@@ -223,6 +223,9 @@ def speed_correction(
     correcting : bool
         Whether a correction is already in force (then it holds until the error is within
         ``policy.release_s``; hysteresis).
+    rate : float
+        Plan seconds per flight second (the fleet pace, :mod:`gcs.fly.pace`): the plan's
+        remaining seconds take ``1 / rate`` as long, so the command is that much slower.
 
     Returns
     -------
@@ -244,7 +247,7 @@ def speed_correction(
     if abs(err) <= (policy.release_s if correcting else threshold):
         return None
     remaining = max(leg.arrive_s - plan_t_s, policy.horizon_s)
-    factor = float(np.clip((remaining + err) / remaining, 1.0 / policy.max_factor,
+    factor = float(np.clip(rate * (remaining + err) / remaining, 1.0 / policy.max_factor,
                            policy.max_factor))
     low = min(policy.min_speed_m_s, leg.speed_m_s)
     return float(np.clip(leg.speed_m_s * factor, low, policy.max_speed_m_s))

@@ -21,7 +21,11 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
   radius) ends at its planned departure: the loop sets the next item current then (the
   vehicle must be at the waypoint), instead of letting the whole hold run.
 
-Held vehicles (the monitor's) are sampled but not corrected.
+Held vehicles (the monitor's) are sampled but not corrected. The largest timing error among the
+vehicles flying their plans (airborne past their plan's first airborne point and not yet at its
+end, not held, not fallen back, not finished) steers the fleet pace (:mod:`gcs.fly.pace`) at
+every tick; the speed correction aims at the paced plan time (the leg's speed times the pace's
+rate).
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import numpy as np
 from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError
 from gcs.fly.conformance import MissionLeg, conformance, mission_legs, speed_correction
+from gcs.fly.follow import air_end_s
 
 if TYPE_CHECKING:
     from gcs.fly.fly import Flight
@@ -85,10 +90,14 @@ class MissionTimer:
                                   and leg.arrive_s - plan_t_s < policy.horizon_s):
             # no speed item; or slowing into a stop, which the autopilot's braking decides
             return
+        rate = f.pace.rate
         want = speed_correction(timing_error_s, leg, plan_t_s, policy,
-                                correcting=self.correcting)
+                                correcting=self.correcting, rate=rate)
         self.correcting = want is not None
-        target = leg.speed_m_s if want is None else want
+        # a paced plan clock (rate < 1) asks for the leg's speed times the rate
+        target = (leg.speed_m_s if rate >= 1.0 else max(policy.min_speed_m_s,
+                                                        leg.speed_m_s * rate)) \
+            if want is None else want
         known = self.speed_m_s
         if known is None or abs(target - known) > max(0.2, 0.08 * leg.speed_m_s):
             tg.create_task(self._command(leg, target, t_s))
@@ -150,6 +159,7 @@ async def conformance_loop(flight: Flight) -> None:
         while True:
             await f.fleet.sleep(1.0 / opt.conformance_hz)
             t = f.clock_s()
+            lags: list[float] = []  # timing errors of the vehicles flying their plans (pace)
             for k, link in enumerate(f.links):
                 st = link.state
                 rec = f.records[k]
@@ -167,8 +177,12 @@ async def conformance_loop(flight: Flight) -> None:
                 c = conformance(f.plans[k], p, plan_t)
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
+                if (first_air <= plan_t and rec.fell_back_at_s is None
+                        and c.planned_t_s < air_end_s(f.plans[k], f.takeoff_alt_m[k])):
+                    lags.append(c.timing_error_s)  # departed, not yet at its plan's end
                 if f.following[k] or not opt.correct_timing or plan_t < first_air:
                     continue
                 if k not in timers:  # (also a vehicle fallen back from following to it)
                     timers[k] = MissionTimer(f, k)
                 timers[k].step(tg, t, plan_t, c.timing_error_s)
+            f.pace.steer(t, max(lags) if lags else None)

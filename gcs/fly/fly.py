@@ -45,19 +45,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.core.limits import TAKEOFF_ALT_M, is_airborne
+from gcs.core.limits import TAKEOFF_ALT_M, Kinematics, is_airborne
 from gcs.core.trajectory import geodetic_to_enu
+from gcs.deconflict.priority import TIMING_TOLERANCE_S
 from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
 from gcs.export.mission import mission_items
 from gcs.fly.actions import FlightActions
 from gcs.fly.conformance import ConformanceBound, SpeedPolicy
 from gcs.fly.conformance_loop import conformance_loop
-from gcs.fly.follow import TrajectoryFollower
+from gcs.fly.follow import LIFTOFF_M, TrajectoryFollower
 from gcs.fly.gotostart import goto_start, layers
 from gcs.fly.intent import PlanIntent
 from gcs.fly.link import VehicleLink
 from gcs.fly.link.retry import each
 from gcs.fly.monitor import Monitor
+from gcs.fly.pace import Pace, PaceLaw, pace_law
 from gcs.fly.params import check_parameters, plan_profiles
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
@@ -134,11 +136,15 @@ class FlyOptions:
     intent_cross_track_m: float = 2.0
     intent_timing_s: float = 1.5
     goto_start: bool = False
+    pace: str = "auto"
+    pace_min_rate: float = 0.5
 
     def __post_init__(self) -> None:
         if self.follow not in FOLLOW_MODES:
             raise InputError(f"--follow must be one of {', '.join(FOLLOW_MODES)}, "
                              f"got {self.follow!r}")
+        if self.pace not in ("auto", "off"):
+            raise InputError(f"--pace must be auto or off, got {self.pace!r}")
         if self.end not in ("land", "rtl"):
             raise InputError(f"--end must be land or rtl, got {self.end!r}")
 
@@ -180,6 +186,8 @@ class FlightResult:
     events: list = field(default_factory=list)
     #: Wall-clock time (Unix s) at which plan time 0 began, to line other logs up with it.
     start_unix_s: float | None = None
+    #: The fleet pace (:meth:`gcs.fly.pace.Pace.report`).
+    pace: dict | None = None
 
     @property
     def separation_kept(self) -> bool:
@@ -293,6 +301,10 @@ class Flight:
         self._late: set[int] = set()
         self.monitor: Monitor | None = None
         self.truth_tracker: TruthTracker | None = None
+        self.pace = Pace(self._pace_law() if self.opt.pace == "auto" else None)
+        #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took
+        #: off at the common start (late departures take off this much early).
+        self.takeoff_latency_s: dict[int, float] = {}
 
     # ---- time ----------------------------------------------------------------------------
 
@@ -300,12 +312,33 @@ class Flight:
         """Shared plan clock: vehicle seconds since the common start (0 before it)."""
         return 0.0 if self._t_start_s is None else self.fleet.now_s()
 
+    def paced_s(self) -> float:
+        """The fleet's plan time: the shared clock slowed by the pace (:mod:`gcs.fly.pace`)."""
+        return self.pace.at(self.clock_s())
+
     def plan_time_s(self, k: int) -> float:
         """Where on its plan vehicle ``k`` should be now (its holds shift its schedule)."""
-        t = self.clock_s() - self.records[k].schedule_shift_s
+        paced = self.paced_s()
+        t = paced - self.records[k].schedule_shift_s
         if k in self.actions.held_at:
-            t -= self.clock_s() - self.actions.held_at[k]
+            t -= paced - self.actions.held_at[k]
         return t
+
+    def _pace_law(self) -> PaceLaw:
+        """The pace law of this plan: its timing tolerance (``report.json``), the fastest
+        planned speed and the lowest horizontal acceleration of its vehicle profiles."""
+        report = getattr(self.bundle, "report", None)
+        report = report if isinstance(report, dict) else {}
+        tol = (report.get("timing_tolerance") or {}).get("timing_tolerance_s") \
+            or report.get("parameters", {}).get("timing_tolerance_s") or TIMING_TOLERANCE_S
+        accels = [float(v["profile"]["accel_h_m_s2"])
+                  for v in (report.get("vehicle_timing") or {}).values()
+                  if isinstance(v, dict) and "accel_h_m_s2" in (v.get("profile") or {})]
+        speed = max((float(np.hypot(*np.asarray(p.segment_velocity_m_s())[:, :2].T).max())
+                     for p in self.plans if len(p) > 1), default=1.0)
+        return pace_law(float(tol), max_speed_m_s=speed,
+                        accel_h_m_s2=min(accels, default=Kinematics().accel_h_m_s2),
+                        min_rate=self.opt.pace_min_rate)
 
     def position(self, k: int) -> np.ndarray:
         st = self.links[k].state
@@ -442,7 +475,14 @@ class Flight:
         async def up(link: VehicleLink) -> None:
             k = self.links.index(link)
             await link.arm()
+            t0 = self.fleet.now_s()
             await link.takeoff(alts[k])
+            # what a late departure's takeoff must lead its plan by (TrajectoryFollower)
+            await self.fleet.wait_for(
+                lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
+                what=f"{link.name} off the ground", vehicle=link.name,
+                timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
+            self.takeoff_latency_s[k] = self.fleet.now_s() - t0
 
         await each(now, up)
         await self.fleet.wait_for(
@@ -469,6 +509,7 @@ class Flight:
         await each(mission_links, lambda x: x.set_current_item(
             self.missions[self.links.index(x)].start_seq))
         self.fleet.zero_clock()
+        self.pace.zero()
         self._t_start_s = 0.0
         self.start_unix_s = time.time()
 
@@ -550,7 +591,7 @@ class Flight:
             truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
             events=[{"t_wall_ago_s": round(now - t, 2), "vehicle": v, "event": e}
                     for t, v, e in events],
-            start_unix_s=self.start_unix_s)
+            start_unix_s=self.start_unix_s, pace=self.pace.report())
 
     async def _abort(self, e: GcsError) -> None:
         """Something failed with vehicles in the air: land those, then one line naming it."""

@@ -63,6 +63,7 @@ def report_dict(result) -> dict:
         "duration_s": round(result.duration_s, 2),
         "start_unix_s": None if result.start_unix_s is None else round(result.start_unix_s, 3),
         "monitor_ticks": result.monitor_ticks,
+        "pace": getattr(result, "pace", None),
         "separation_kept": bool(all(n >= 1.0 for n in norms)),
         "notes_per_vehicle": [e for e in result.log if e["kind"] == "note"],
         "separation_basis": "truth" if result.truth_pairs else "telemetry",

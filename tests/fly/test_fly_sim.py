@@ -272,3 +272,42 @@ def test_planned_ground_wait_is_flown_on_the_ground(autopilot):
     assert seen["b"] < 0.5  # still on its pad while a passes over it
     assert _truth_pair(result)["min_normalised_separation"] >= 1.0
     assert all(v.finished for v in result.vehicles)
+
+
+def _slow(k_slow, speed_m_s):
+    """wrap= for _fly: vehicle ``k_slow`` flies no faster than ``speed_m_s`` (PX4 limits)."""
+    def wrap(k, link):
+        if k == k_slow:
+            for name in ("MPC_XY_VEL_MAX", "MPC_VEL_MANUAL"):
+                assert link.ap.set_param(name, speed_m_s)
+        return link
+    return wrap
+
+
+def _relative_timing_s(result):
+    """|timing error of b - of a| at the ticks where both were measured, s."""
+    a, b = ({round(t, 2): e for t, e, _ in r.timing_error_s} for r in result.vehicles)
+    both = sorted(set(a) & set(b))
+    return np.array([abs(b[t] - a[t]) for t in both if t > 3.0])
+
+
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
+def test_pace_keeps_relative_timing_of_a_slow_vehicle(follow):
+    # b's plan asks for 2 m/s, b flies at most 1.4 m/s: it falls behind by 0.3 s per second
+    bundle = _bundle(_crossing(alt_b=8.0))
+    on = _fly(bundle, FlyOptions(follow=follow, actions=LOG_ONLY), wrap=_slow(1, 1.4))
+    off = _fly(bundle, FlyOptions(follow=follow, actions=LOG_ONLY, pace="off"),
+               wrap=_slow(1, 1.4))
+    rel_on, rel_off = _relative_timing_s(on), _relative_timing_s(off)
+    assert on.completed and off.completed
+    # the plan's timing tolerance is 1 s (no report.json: the planner's default)
+    assert rel_off.max() > 2.0
+    assert rel_on.max() <= 1.0
+    assert on.pace["slow_down_s"] > 2.0 and 0.5 <= on.pace["min_rate"] < 0.9
+    assert on.pace["paced_s"]
+    assert off.pace["slow_down_s"] == 0.0
+
+
+def test_pace_does_not_engage_on_a_plan_flown_on_time():
+    result = _fly(_bundle(_crossing(alt_b=8.0)), FlyOptions(actions=LOG_ONLY))
+    assert result.pace["paced_s"] == [] and result.pace["slow_down_s"] == 0.0

@@ -123,6 +123,10 @@ def _add_fly_options(p: argparse.ArgumentParser) -> None:
                         "shared clock (PX4 offboard / ArduPilot GUIDED), the mission as "
                         "fallback; mission: fly the uploaded missions in AUTO with speed "
                         "correction")
+    p.add_argument("--pace", choices=("auto", "off"), default="auto",
+                   help="auto: the plan clock slows down (to half speed at most, the same for "
+                        "every vehicle) while the latest vehicle lags its plan by more than half "
+                        "the plan's timing tolerance; off: the plan clock never waits")
     p.add_argument("--takeoff-alt-m", type=float, default=TAKEOFF_ALT_M,
                    help="minimum takeoff altitude above home, m")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
@@ -164,7 +168,8 @@ def _fly_options(args: argparse.Namespace, bundle: PlanBundle) -> FlyOptions:
                       actions=actions,
                       thresholds=th, correct_timing=not args.no_timing_correction,
                       speed_policy=SpeedPolicy(threshold_s=args.timing_threshold_s),
-                      max_start_offset_m=args.max_start_offset_m, goto_start=args.goto_start)
+                      max_start_offset_m=args.max_start_offset_m, goto_start=args.goto_start,
+                      pace=args.pace)
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
