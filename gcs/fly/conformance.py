@@ -220,9 +220,9 @@ class PlanFit:
     Attributes
     ----------
     phase : str
-        ``"takeoff"`` (plan time before the plan leaves its pad: on it or climbing or hovering
-        over it), ``"cruise"`` or ``"landing"`` (over its landing spot), see
-        :func:`pad_window_s`.
+        ``"takeoff"`` (plan time before the plan leaves its pad — on it or climbing or hovering
+        over it — and the vehicle within the horizontal bound of it), ``"landing"`` (likewise
+        over its landing spot, see :func:`pad_window_s`) or ``"cruise"``.
     along_t_s : float
         Plan time of where the vehicle really is along its plan, seconds (its plan time minus
         its timing error; the plan time itself over the pad).
@@ -365,9 +365,14 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
     pads = np.asarray(pad_s if pad_s is not None else
                       [pad_window_s(p) for p in bank.plans], float).reshape(bank.n, 2)
     known = np.isfinite(x).all(axis=1)
-    over_pad = (t < pads[:, 0]) | (t > pads[:, 1])
     # Over the pad: the flight is at takeoff height while the plan still climbs (or descends
-    # at the autopilot's own rate); only where it is horizontally counts.
+    # at the autopilot's own rate); only where it is horizontally counts. A vehicle that has
+    # left the pad's column or is leaving it (early) is fitted along its path like in cruise.
+    d_pad = x - bank.positions_at(t)
+    d_next = d_pad + np.where(np.isfinite(v), v, 0.0) * bound.look_ahead_s
+    over_pad = ((t < pads[:, 0]) | (t > pads[:, 1])) & \
+        (np.maximum(np.hypot(d_pad[:, 0], d_pad[:, 1]), np.hypot(d_next[:, 0], d_next[:, 1]))
+         <= bound.cross_track_h_m)
     tau, _ = bank.closest(np.where(known[:, None], x, 0.0), t)
     along = np.where(over_pad, t, tau)
     timing = t - along
@@ -400,7 +405,8 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
             reason[k] = (f"{v_now[k]:.1f} m off its plan vertically"
                          if v_now[k] > bound.cross_track_v_m else
                          f"leaving its plan vertically ({v_next[k]:.1f} m in {look})")
-    phase = np.where(t < pads[:, 0], "takeoff", np.where(t > pads[:, 1], "landing", "cruise"))
+    phase = np.where(over_pad & (t < pads[:, 0]), "takeoff",
+                     np.where(over_pad, "landing", "cruise"))
     return FleetFit(phase, along, off, timing, conforms, reason)
 
 
