@@ -301,7 +301,9 @@ class Flight:
         self._late: set[int] = set()
         self.monitor: Monitor | None = None
         self.truth_tracker: TruthTracker | None = None
-        self.pace = Pace(self._pace_law() if self.opt.pace == "auto" else None)
+        # one vehicle has no relative timing to keep: its plan clock never waits
+        self.pace = Pace(self._pace_law() if self.opt.pace == "auto" and len(self.links) > 1
+                         else None)
         #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took
         #: off at the common start (late departures take off this much early).
         self.takeoff_latency_s: dict[int, float] = {}
@@ -479,7 +481,8 @@ class Flight:
             await link.takeoff(alts[k])
             # what a late departure's takeoff must lead its plan by (TrajectoryFollower)
             await self.fleet.wait_for(
-                lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
+                lambda: link.state.in_air
+                and link.state.rel_alt_m >= min(LIFTOFF_M, 0.5 * alts[k]),
                 what=f"{link.name} off the ground", vehicle=link.name,
                 timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
             self.takeoff_latency_s[k] = self.fleet.now_s() - t0
@@ -549,10 +552,13 @@ class Flight:
                     loops.append(tg.create_task(self.follower.depart_late(k)))
                 elif self.following[k]:
                     loops.append(tg.create_task(self.follower.follow(k)))
+            # the pace may stretch the plan up to 1 / min_rate
+            stretch = 1.0 if self.pace.law is None else 1.0 / self.pace.law.min_rate
             try:
                 await self.fleet.wait_for(
                     self._all_done, what="all vehicles finished",
-                    timeout_s=(self.end_s + self.opt.finish_margin_s) / self.fleet.time_scale)
+                    timeout_s=(self.end_s * stretch + self.opt.finish_margin_s)
+                    / self.fleet.time_scale)
                 self.completed = True
             except VehicleTimeout as e:
                 self.say(f"deadline: {e}")

@@ -311,3 +311,52 @@ def test_pace_keeps_relative_timing_of_a_slow_vehicle(follow):
 def test_pace_does_not_engage_on_a_plan_flown_on_time():
     result = _fly(_bundle(_crossing(alt_b=8.0)), FlyOptions(actions=LOG_ONLY))
     assert result.pace["paced_s"] == [] and result.pace["slow_down_s"] == 0.0
+
+
+def test_late_vehicle_lands_where_its_plan_ends():
+    # b ends its plan ~6 s late (pace off): its setpoint waits at the plan's last point, so it
+    # lands there, not where it was when its plan's clock ended (~8 m short)
+    bundle = _bundle(_crossing(alt_b=8.0))
+    result = _fly(bundle, FlyOptions(actions=LOG_ONLY, pace="off"), wrap=_slow(1, 1.4))
+    assert result.completed
+    for pv in bundle.vehicles:
+        t, e, n, u = result.truth_tracks[pv.name][-1]
+        end = pv.track.enu_m[-1]
+        assert u < 0.5 and np.hypot(e - end[0], n - end[1]) <= 2.0, pv.name
+    notes = [x["note"] for x in result.log if x["kind"] == "note" and x["vehicle"] == "b"]
+    assert any("reached its plan's end" in x for x in notes)
+
+
+def _slow_takeoff(delay_s):
+    """wrap= for _fly: every vehicle stays on the ground ``delay_s`` after TAKEOFF (as PX4's
+    spool-up and takeoff ramp do)."""
+    def wrap(k, link):
+        takeoff = link.takeoff
+
+        async def slow(alt_m):
+            await asyncio.sleep(delay_s)
+            await takeoff(alt_m)
+
+        link.takeoff = slow
+        return link
+    return wrap
+
+
+def test_late_departure_takes_off_early_by_the_measured_takeoff_latency():
+    up_at = {}
+
+    async def during(links, fleet, task):
+        while not task.done():
+            if links[1].true_enu(ORIGIN)[2] >= 1.0 and "b" not in up_at:
+                up_at["b"] = fleet.now_s()
+            await asyncio.sleep(0.05)
+
+    result = _fly(_bundle(_pass_over_waiting_pad()),
+                  FlyOptions(follow="trajectory", actions=LOG_ONLY), wrap=_slow_takeoff(4.0),
+                  during=during)
+    assert result.completed and _truth_pair(result)["min_normalised_separation"] >= 1.0
+    # b's plan departs at t = 16 s: it is 1 m up by then (about, with 4 s of takeoff latency),
+    # and once airborne it flies its plan on time
+    assert 14.0 <= up_at["b"] <= 17.0
+    err_b = _errors(result.vehicles[1])
+    assert np.median(np.abs(err_b)) < 0.5
