@@ -418,15 +418,12 @@ class Flight:
             await asyncio.sleep(0.2)
         self.say(f"all {len(self.links)} vehicles armable")
 
-    def _airborne(self, k: int) -> bool:
-        st = self.links[k].state
-        return is_airborne(st.in_air, st.rel_alt_m, self.takeoff_alt_m[k])
-
     async def takeoff(self) -> None:
         """Arm and take off every vehicle; wait until all are airborne at takeoff height."""
         self.say("arming and taking off")
 
-        alts = layers(self.takeoff_alt_m, self.V) if self.opt.goto_start else self.takeoff_alt_m
+        alts = (layers(self.takeoff_alt_m, self.V) if self.opt.goto_start
+                else [self.follower.start_alt_m(k) for k in range(len(self.links))])
         now = [x for k, x in enumerate(self.links) if k not in self._late]
         if self._late:
             self.say("on the ground until their plans depart: "
@@ -473,8 +470,7 @@ class Flight:
             if k in self._late:
                 return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
             if self.following[k]:
-                geo, vel = self.follower.setpoint(k, 0.0)
-                await link.start_setpoints(geo, vel)
+                await link.start_setpoints(*self.follower.setpoint_now(k))
             else:
                 await link.start_mission()
 

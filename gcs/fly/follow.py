@@ -48,6 +48,18 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
+#: Half-width of the centred differences giving the setpoints' velocity and acceleration, s.
+DIFF_S = 0.2
+#: Bounds of the acceleration feed-forward, horizontal / vertical, m/s² (the planned flights stay
+#: within the vehicle profile's 2.5-3 m/s²; a plan with sharp corners would otherwise ask for
+#: spikes no autopilot's input shaping lets through).
+ACCEL_FF_MAX_H_M_S2 = 3.0
+ACCEL_FF_MAX_V_M_S2 = 2.0
+#: Least vertical width of the smooth join from takeoff height into the plan's climb, m.
+JOIN_M = 1.0
+#: The join asks for at most this fraction of the plan's own vertical acceleration (the
+#: vehicle profile's, which the plan was timed with), so the autopilot has some left to correct.
+JOIN_ACCEL_FRACTION = 0.7
 
 
 def _height_above_pad_m(plan: Trajectory) -> np.ndarray:
@@ -66,6 +78,35 @@ def air_end_s(plan: Trajectory, takeoff_alt_m: float) -> float:
     return float(plan.t_s[up[-1]]) if up.size else plan.end_s
 
 
+def join_width_m(plan: Trajectory, floor_m: float) -> float:
+    """Vertical half-width of the start join for a vehicle hovering at ``floor_m`` (ENU up, m).
+
+    The join's setpoint accelerates the vehicle from rest to the plan's climb rate where the
+    plan passes ``floor_m`` (v) over 2 w of the plan's climb: that takes v² / (2 w). ``w`` is
+    chosen so this stays within :data:`JOIN_ACCEL_FRACTION` of the plan's own largest vertical
+    acceleration (timed by the vehicle profile: ArduCopter climbs at WPNAV_ACCEL_Z = 1 m/s²),
+    and at least :data:`JOIN_M`.
+    """
+    t, z = np.asarray(plan.t_s), np.asarray(plan.enu_m)[:, 2]
+    if t.size < 3 or not (z >= floor_m).any():
+        return JOIN_M
+    v = np.diff(z) / np.diff(t)
+    k = int(np.argmax(z >= floor_m))
+    v_c = float(v[max(k - 1, 0)])
+    a = np.abs(np.diff(v)) / (0.5 * (t[2:] - t[:-2]))
+    a_max = float(a[: max(k + 1, 1)].max()) if a.size else 0.0
+    if v_c <= 0.0 or a_max <= 0.0:
+        return JOIN_M
+    return max(JOIN_M, v_c * v_c / (2.0 * JOIN_ACCEL_FRACTION * a_max))
+
+
+def _join_end_s(plan: Trajectory, floor_m: float, width_m: float) -> float:
+    """Plan time until which the start join applies: when the plan first reaches
+    ``floor_m`` + ``width_m`` (its end if it never does: then it is held at the floor)."""
+    up = np.flatnonzero(np.asarray(plan.enu_m)[:, 2] >= floor_m + width_m)
+    return float(plan.t_s[up[0]]) if up.size else plan.end_s
+
+
 def depart_s(plan: Trajectory) -> float:
     """Plan time at which the plan leaves the ground (0: at once), s."""
     up = np.flatnonzero(_height_above_pad_m(plan) > GROUND_M)
@@ -77,29 +118,116 @@ class TrajectoryFollower:
 
     def __init__(self, flight: Flight):
         self.flight = flight
+        self._joins: dict[int, tuple[float, float, float]] = {}
+
+    def follows(self, k: int) -> bool:
+        """Vehicle ``k`` will follow its plan with setpoints from the common start."""
+        f = self.flight
+        return (f.opt.follow == "trajectory" and f.links[k].supports_setpoints
+                and not f.opt.goto_start)
+
+    def start_alt_m(self, k: int) -> float:
+        """Height above its pad vehicle ``k`` takes off to before the common start, m.
+
+        Its mission takes off to the plan's first height (so the mission's first leg starts
+        there), which can be a high altitude layer; a vehicle following setpoints only goes to
+        ``--takeoff-alt-m`` and climbs with its plan from there, so it is not metres above its
+        plan while the plan climbs from the ground.
+        """
+        f = self.flight
+        own = f.takeoff_alt_m[k]
+        return min(own, f.opt.takeoff_alt_m) if self.follows(k) else own
 
     def first_air_s(self, k: int) -> float:
-        return first_air_s(self.flight.plans[k], self.flight.takeoff_alt_m[k])
+        return first_air_s(self.flight.plans[k], self.start_alt_m(k))
 
-    def setpoint(self, k: int, t_s: float):
-        """Geodetic position and NED velocity of vehicle ``k``'s plan at plan time ``t_s``."""
+    def lead_s(self, k: int) -> float:
+        """How far ahead of the plan clock vehicle ``k``'s setpoints are sent, s.
+
+        The plan clock runs on the vehicle's time as last heard (one link latency old) and a
+        setpoint arrives one latency later; an autopilot that holds the sent position until the
+        next setpoint (PX4) flies, on average, a setpoint half a send period old.
+        """
+        f = self.flight
+        link = f.links[k]
+        lead = 2.0 * max(link.state.latency_s, 0.0)
+        if link.autopilot.holds_setpoint:
+            lead += 0.5 * self.period_s()
+        return lead
+
+    def period_s(self) -> float:
+        """Vehicle seconds between two setpoints of one vehicle."""
+        f = self.flight
+        return max(1.0 / f.opt.setpoint_hz, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ)
+
+    def reference_enu_m(self, k: int, t_s) -> np.ndarray:
+        """Where vehicle ``k`` is sent at plan time(s) ``t_s``: its plan, held at its ends,
+        joined smoothly from its takeoff height at the start (ENU m, shape of
+        :meth:`Trajectory.position_at`).
+
+        The vehicle hovers at its takeoff height at t = 0 while the plan climbs from the
+        ground; the setpoint stays there until the plan comes within the join's width
+        (:func:`join_width_m`) below it, then blends into the plan (continuous position and
+        velocity, bounded acceleration), which it meets that much above takeoff height.
+        """
         f = self.flight
         plan = f.plans[k]
-        t = float(np.clip(t_s, plan.start_s, plan.end_s))
-        pos = np.asarray(plan.position_at(t), float).copy()
-        held = k in f.actions.held_at
-        seg = np.searchsorted(plan.t_s, t, side="right") - 1
-        vel = np.zeros(3) if held or t_s >= plan.end_s else \
-            np.asarray(plan.segment_velocity_m_s()[min(seg, len(plan) - 2)], float)
-        # The takeoff already climbed: never below takeoff height over the pad.
-        floor = float(plan.enu_m[0][2]) + f.takeoff_alt_m[k]
-        if pos[2] < floor and t <= self.first_air_s(k):
-            pos[2], vel[2] = floor, 0.0
+        t = np.clip(np.asarray(t_s, float), plan.start_s, plan.end_s)
+        pos = np.array(plan.position_at(t), float)
+        floor, w, joined = self._join(k)
+        z = pos[..., 2]
+        d = z - floor
+        blend = floor + (d + w) ** 2 / (4.0 * w)
+        smooth = np.where(d >= w, z, np.where(d <= -w, floor, blend))
+        pos[..., 2] = np.where(t <= joined, smooth, z)
+        return pos
+
+    def _join(self, k: int) -> tuple[float, float, float]:
+        """(floor ENU up m, half-width m, end plan time s) of vehicle ``k``'s start join."""
+        if k not in self._joins:
+            plan = self.flight.plans[k]
+            floor = float(plan.enu_m[0][2]) + self.start_alt_m(k)
+            w = join_width_m(plan, floor)
+            self._joins[k] = (floor, w, _join_end_s(plan, floor, w))
+        return self._joins[k]
+
+    def setpoint(self, k: int, t_s: float):
+        """Geodetic position, NED velocity and NED acceleration of vehicle ``k``'s setpoint at
+        plan time ``t_s`` (the follower adds :meth:`lead_s` itself).
+
+        Velocity and acceleration are centred differences of :meth:`reference_enu_m` over
+        ±:data:`DIFF_S` (the plans are densely sampled flights, so this is their own velocity
+        and acceleration, with no lag), the acceleration bounded by :data:`ACCEL_FF_MAX_H_M_S2`
+        / :data:`ACCEL_FF_MAX_V_M_S2`. A held vehicle gets its frozen point with zero velocity
+        and acceleration; an escape moves the point by its offset.
+        """
+        f = self.flight
+        h = DIFF_S
+        before, here, after = self.reference_enu_m(k, np.array([t_s - h, t_s, t_s + h]))
+        if k in f.actions.held_at:
+            vel, acc = np.zeros(3), np.zeros(3)
+        else:
+            vel = (after - before) / (2.0 * h)
+            acc = (after - 2.0 * here + before) / (h * h)
+            a_h = float(np.hypot(acc[0], acc[1]))
+            if a_h > ACCEL_FF_MAX_H_M_S2:
+                acc[:2] *= ACCEL_FF_MAX_H_M_S2 / a_h
+            acc[2] = float(np.clip(acc[2], -ACCEL_FF_MAX_V_M_S2, ACCEL_FF_MAX_V_M_S2))
+        pos = here
         if k in f.actions.escape_offset:
             pos = pos + f.actions.escape_offset[k]
         lat, lon, alt = enu_to_geodetic(pos, f.origin)
-        return (float(lat), float(lon), float(alt)), (float(vel[1]), float(vel[0]),
-                                                      float(-vel[2]))
+        return ((float(lat), float(lon), float(alt)),
+                (float(vel[1]), float(vel[0]), float(-vel[2])),
+                (float(acc[1]), float(acc[0]), float(-acc[2])))
+
+    def setpoint_now(self, k: int):
+        """:meth:`setpoint` for now on vehicle ``k``'s plan clock, sent :meth:`lead_s` ahead
+        (not while it is held: its plan time stands still)."""
+        t = self.flight.plan_time_s(k)
+        if k not in self.flight.actions.held_at:
+            t += self.lead_s(k)
+        return self.setpoint(k, t)
 
     def late_departures(self) -> set[int]:
         """Vehicles whose plan waits on the ground after t = 0 (a planned departure delay).
@@ -130,34 +258,31 @@ class TrajectoryFollower:
                                what=f"{link.name} departure time",
                                timeout_s=ARM_LEAD_S + 1.0, vehicle=link.name)
         f.say(f"{link.name}: departs (plan t = {depart:.1f} s)")
-        await link.takeoff(f.takeoff_alt_m[k])
+        await link.takeoff(self.start_alt_m(k))
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
         # climb (and the wait for it to settle) would leave it seconds behind its plan.
         await f.fleet.wait_for(
             lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
-        geo, vel = self.setpoint(k, f.plan_time_s(k))
-        await link.start_setpoints(geo, vel)
+        await link.start_setpoints(*self.setpoint_now(k))
         await self.follow(k)
 
     async def follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
         f = self.flight
         link = f.links[k]
-        end = air_end_s(f.plans[k], f.takeoff_alt_m[k])
+        end = air_end_s(f.plans[k], self.start_alt_m(k))
         while f.plan_time_s(k) < end:
             if not link.state.link_alive:
                 await self.fall_back(k)
                 return
-            geo, vel = self.setpoint(k, f.plan_time_s(k))
             try:
                 async with asyncio.timeout(1.0):
-                    await link.send_setpoint(geo, vel)
+                    await link.send_setpoint(*self.setpoint_now(k))
             except (TimeoutError, GcsError) as e:
                 log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-            await f.fleet.sleep(max(1.0 / f.opt.setpoint_hz,
-                                    f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
+            await f.fleet.sleep(self.period_s())
         f.records[k].finished = True
         f.say(f"{link.name}: plan flown, {f.opt.end}")
         await (link.land() if f.opt.end == "land" else link.return_to_launch())

@@ -37,6 +37,12 @@ class Autopilot:
     start_transient = TRANSIENT_RESULTS
     #: What the autopilot does when offboard/guided setpoints stop, for messages and docs.
     setpoint_loss: ClassVar[str] = "unknown"
+    #: The autopilot holds a streamed position setpoint as sent until the next one (PX4
+    #: offboard: its trajectory setpoint is used as is); False: it moves the target on along
+    #: the setpoint's velocity and acceleration in between (ArduCopter GUIDED's pos-vel-accel
+    #: target). A held setpoint is half a send period old on average, so gcs sends it that
+    #: much ahead.
+    holds_setpoint: ClassVar[bool] = True
 
     def __init__(self, firmware: Firmware | None = None):
         self.firmware = firmware or PX4
@@ -130,6 +136,7 @@ class ArduPilot(Autopilot):
     #: The parameter naming the one GCS system id whose MANUAL_CONTROL / RC override ArduCopter
     #: accepts (4.7 name first, then the older one); default 255, MAVSDK's own id is 245.
     GCS_SYSID_PARAMS = ("MAV_GCS_SYSID", "SYSID_MYGCS")
+    holds_setpoint: ClassVar[bool] = False
 
     def __init__(self, firmware: Firmware | None = None):
         super().__init__(firmware or ARDUPILOT)

@@ -108,13 +108,14 @@ class VehicleLink(abc.ABC):
         """Put back the parameters gcs changed on the vehicle; by default it changed none."""
         return None
 
-    async def start_setpoints(self, geo, vel_ned_m_s) -> None:
+    async def start_setpoints(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
         """Enter offboard / guided setpoint following, holding the first setpoint given."""
         raise NotImplementedError
 
-    async def send_setpoint(self, geo, vel_ned_m_s) -> None:
-        """One setpoint: position ``geo`` = (lat_deg, lon_deg, alt_amsl_m) and velocity
-        feed-forward (north, east, down m/s)."""
+    async def send_setpoint(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
+        """One setpoint: position ``geo`` = (lat_deg, lon_deg, alt_amsl_m), velocity
+        feed-forward (north, east, down m/s) and, unless None, acceleration feed-forward
+        (north, east, down m/s²)."""
         raise NotImplementedError
 
     async def stop_setpoints(self) -> None:

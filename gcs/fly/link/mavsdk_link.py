@@ -98,9 +98,16 @@ class MavsdkLink(VehicleLink):
     async def _cmd(self, what: str, call, *, attempts: int = 3, transient=TRANSIENT_RESULTS,
                    timeout_s: float | None = None, delay_s: float = 0.5):
         self.require_alive(what)
-        return await retry(call, vehicle=self.name, what=what, attempts=attempts,
-                           timeout_s=timeout_s or self.command_timeout_s, transient=transient,
-                           delay_s=delay_s)
+        t0 = _now()
+        out = await retry(call, vehicle=self.name, what=what, attempts=attempts,
+                          timeout_s=timeout_s or self.command_timeout_s, transient=transient,
+                          delay_s=delay_s)
+        # Half the quickest answered command is the link's one-way latency, at most (retries and
+        # the autopilot's own handling only make a round trip longer).
+        half_rtt_s = (_now() - t0) / 2.0
+        if self.state.latency_s <= 0.0 or half_rtt_s < self.state.latency_s:
+            self.state.latency_s = half_rtt_s
+        return out
 
     # ---- telemetry ---------------------------------------------------------------------
 
@@ -402,7 +409,7 @@ class MavsdkLink(VehicleLink):
         yaw = self.state.heading_deg if math.isfinite(self.state.heading_deg) else 0.0
         return (PositionNedYaw(n, e, -u, yaw), VelocityNedYaw(*map(float, vel_ned_m_s), yaw))
 
-    async def start_setpoints(self, geo, vel_ned_m_s) -> None:
+    async def start_setpoints(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
         # Setpoints go in the vehicle's local NED frame: its origin must be known first.
         try:
             async with asyncio.timeout(5.0):
@@ -413,15 +420,24 @@ class MavsdkLink(VehicleLink):
                                           "(use --follow mission)") from None
         # Offboard needs a setpoint stream before it is started.
         for _ in range(3):
-            await self.send_setpoint(geo, vel_ned_m_s)
+            await self.send_setpoint(geo, vel_ned_m_s, accel_ned_m_s2)
             await asyncio.sleep(0.05)
         await self._cmd("start offboard", self.offboard.start, attempts=3, delay_s=0.3)
 
-    async def send_setpoint(self, geo, vel_ned_m_s) -> None:
+    async def send_setpoint(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
         origin = self.local_origin()
         if origin is None:
             raise VehicleError(self.name, "setpoint: local frame origin not known")
-        await self.offboard.set_position_velocity_ned(*self._setpoint(geo, vel_ned_m_s, origin))
+        pos, vel = self._setpoint(geo, vel_ned_m_s, origin)
+        if accel_ned_m_s2 is None:
+            await self.offboard.set_position_velocity_ned(pos, vel)
+            return
+        from mavsdk.plugins.offboard import AccelerationNed
+
+        # SET_POSITION_TARGET_LOCAL_NED with position, velocity and acceleration: PX4 offboard
+        # and ArduCopter GUIDED (pos-vel-accel target) both take the acceleration feed-forward.
+        await self.offboard.set_position_velocity_acceleration_ned(
+            pos, vel, AccelerationNed(*map(float, accel_ned_m_s2)))
 
     async def stop_setpoints(self) -> None:
         await self._cmd("stop offboard", self.offboard.stop, attempts=2)

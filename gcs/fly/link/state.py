@@ -34,6 +34,9 @@ class VehicleState:
     health_note: str = "no health report yet"
     #: The vehicle's own clock: (its boot time in seconds, loop-clock stamp of that reading).
     vehicle_time: tuple[float, float] | None = None
+    #: One-way link latency, vehicle clock to us and us to it, estimated by the link (half
+    #: the quickest command round trip seen), s; 0 for an in-process vehicle.
+    latency_s: float = 0.0
     mission_current: int = -1
     mission_total: int = 0
     link_losses: int = 0
