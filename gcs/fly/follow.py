@@ -48,8 +48,10 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
-#: Half-width of the centred differences giving the setpoints' velocity and acceleration, s.
-DIFF_S = 0.2
+#: Half-width of the centred differences giving the setpoints' velocity and acceleration, s: at
+#: least the half-second between the points of a planned flight (chords within 0.1 m of the
+#: motion), so a polyline's corners do not come out as acceleration spikes.
+DIFF_S = 0.5
 #: Bounds of the acceleration feed-forward, horizontal / vertical, m/s² (the planned flights stay
 #: within the vehicle profile's 2.5-3 m/s²; a plan with sharp corners would otherwise ask for
 #: spikes no autopilot's input shaping lets through).
@@ -85,11 +87,18 @@ def join_width_m(plan: Trajectory, floor_m: float) -> float:
     plan passes ``floor_m`` (v) over 2 w of the plan's climb: that takes v² / (2 w). ``w`` is
     chosen so this stays within :data:`JOIN_ACCEL_FRACTION` of the plan's own largest vertical
     acceleration (timed by the vehicle profile: ArduCopter climbs at WPNAV_ACCEL_Z = 1 m/s²),
-    and at least :data:`JOIN_M`.
+    and at least :data:`JOIN_M` — but never more than the plan rises above ``floor_m`` (a
+    plan that levels off at takeoff height gets 0: the setpoint is then the plan, never below
+    ``floor_m``, as the join would otherwise hold it above the plan all along).
     """
     t, z = np.asarray(plan.t_s), np.asarray(plan.enu_m)[:, 2]
-    if t.size < 3 or not (z >= floor_m).any():
-        return JOIN_M
+    room = float(z.max()) - floor_m
+    if t.size < 3 or room <= 0.0:
+        return 0.0
+    return min(room, _join_width_m(t, z, floor_m))
+
+
+def _join_width_m(t: np.ndarray, z: np.ndarray, floor_m: float) -> float:
     v = np.diff(z) / np.diff(t)
     k = int(np.argmax(z >= floor_m))
     v_c = float(v[max(k - 1, 0)])
@@ -177,8 +186,11 @@ class TrajectoryFollower:
         floor, w, joined = self._join(k)
         z = pos[..., 2]
         d = z - floor
-        blend = floor + (d + w) ** 2 / (4.0 * w)
-        smooth = np.where(d >= w, z, np.where(d <= -w, floor, blend))
+        if w > 0.0:
+            blend = floor + (d + w) ** 2 / (4.0 * w)
+            smooth = np.where(d >= w, z, np.where(d <= -w, floor, blend))
+        else:
+            smooth = np.maximum(z, floor)
         pos[..., 2] = np.where(t <= joined, smooth, z)
         return pos
 

@@ -97,6 +97,7 @@ class SimAutopilot:
         self.params = default_params(firmware, system_id)
         self.settings = settings_from_params(firmware, self.params)
         self.mode = firmware.boot_mode
+        self.setpoints = SetpointFollower(self)
         self.body = Multicopter(rng, limits=self._limits(), environment=environment)
         self.ready_after_s = ready_after_s
         self.armed = False
@@ -115,7 +116,6 @@ class SimAutopilot:
         self.executor = MissionExecutor(self)
         self.rtl = ReturnToLaunch(self)
         self.sticks = Sticks(self)
-        self.setpoints = SetpointFollower(self)
         self._events: list[Event] = []
         #: When the current mode was entered, simulated s.
         self.mode_since_s = 0.0
@@ -123,6 +123,7 @@ class SimAutopilot:
         self._took_off_since_arm = False
         self._was_landed = True
         self._low_battery_warned = False
+        self._limits_following = False
 
     # --- state --------------------------------------------------------------------------------
     @property
@@ -138,6 +139,16 @@ class SimAutopilot:
     @property
     def in_air(self) -> bool:
         return not self.body.landed
+
+    @property
+    def following_setpoints(self) -> bool:
+        """Streamed setpoints fly the vehicle: PX4 OFFBOARD, or ArduPilot GUIDED with a
+        setpoint received since GUIDED was entered (a goto or takeoff replaces them)."""
+        if self.mode is Mode.OFFBOARD:
+            return True
+        sp = self.setpoints
+        return bool(self.mode is self.firmware.setpoint_mode is Mode.GUIDED and sp.have
+                    and sp.t_s >= self.mode_since_s)
 
     @property
     def missions(self) -> dict[int, list[MissionItem]]:
@@ -217,8 +228,10 @@ class SimAutopilot:
     def _limits(self) -> Limits:
         s = self.settings
         accel_h = s.accel_h_m_s2
-        if self.mode is Mode.OFFBOARD and s.tilt_max_deg is not None:
-            # Offboard setpoints bypass PX4's trajectory generator: only the tilt limits.
+        if self.following_setpoints and s.tilt_max_deg is not None:
+            # Streamed setpoints bypass PX4's trajectory generator, and ArduCopter's position
+            # controller adds its correction to the target's acceleration up to the lean angle:
+            # only the tilt limits the airframe then.
             accel_h = GRAVITY_M_S2 * math.tan(math.radians(s.tilt_max_deg))
         return Limits(
             speed_h_m_s=max(s.speed_h_m_s, s.manual_speed_h_m_s),
@@ -471,6 +484,11 @@ class SimAutopilot:
     # --- stepping ------------------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
         """Advance ``dt_s`` simulated seconds (call with dt <= 0.05 s)."""
+        following = self.following_setpoints
+        if following != self._limits_following:
+            # GUIDED starts or stops following setpoints without a mode change.
+            self._limits_following = following
+            self.body.limits = self._limits()
         vel_cmd, yaw_cmd = self._guidance(dt_s)
         self.body.step(dt_s, vel_cmd, yaw_cmd_rad=yaw_cmd, armed=self.armed)
         self._after_step()
@@ -559,8 +577,7 @@ class SimAutopilot:
 
     def _hold_point(self) -> Command:
         sp = self.setpoints
-        if (self.mode is self.firmware.setpoint_mode is Mode.GUIDED and self.in_air and sp.have
-                and sp.t_s >= self.mode_since_s):
+        if self.mode is Mode.GUIDED and self.in_air and self.following_setpoints:
             return sp.command(moving_target=True)  # ArduPilot GUIDED following setpoints
         pos = self.body.pos_enu_m
         target = self.target_enu_m if self.target_enu_m is not None else pos.copy()

@@ -33,8 +33,11 @@ class Settings:
     accel_v_m_s2: float
     jerk_m_s3: float
     takeoff_speed_m_s: float
-    #: Tilt limit of the position controller, degrees: bounds the acceleration where no
-    #: trajectory generator does (PX4 OFFBOARD ignores MPC_ACC_HOR); None where unused.
+    #: Tilt limit of the position controller, degrees (PX4 MPC_TILTMAX_AIR, ArduCopter
+    #: ANGLE_MAX): bounds the acceleration while streamed setpoints are followed, where no
+    #: trajectory generator limits it (PX4 OFFBOARD ignores MPC_ACC_HOR; ArduCopter GUIDED
+    #: shapes only the correction towards a pos-vel-accel target with WPNAV_ACCEL, and its
+    #: position controller limits the total acceleration by the lean angle); None: unused.
     tilt_max_deg: float | None
     land_speed_m_s: float
     manual_speed_h_m_s: float
@@ -104,6 +107,7 @@ def _ardupilot_defaults(system_id: int) -> Params:
         "BATT_FS_LOW_ACT": (2, INT32),
         "SYSID_THISMAV": (system_id, INT32),
         "FRAME_CLASS": (1, INT32),
+        "ANGLE_MAX": (3000.0, REAL32),
     }
 
 
@@ -153,7 +157,7 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         speed_h_m_s=max(n.speed_h_m_s.to_si(v[n.speed_h_m_s.name]), v["LOIT_SPEED"] / 100.0),
         accel_v_m_s2=v["WPNAV_ACCEL_Z"] / 100.0,
         takeoff_speed_m_s=n.climb_m_s.to_si(v[n.climb_m_s.name]),
-        tilt_max_deg=None,  # GUIDED flies with WPNAV_ACCEL
+        tilt_max_deg=v["ANGLE_MAX"] / 100.0,
         land_speed_m_s=v["LAND_SPEED"] / 100.0,
         manual_speed_h_m_s=v["LOIT_SPEED"] / 100.0,
         takeoff_alt_m=max(v["PILOT_TKOFF_ALT"] / 100.0, 1.0),

@@ -157,20 +157,24 @@ class SetpointFollower:
         if vel is None and acc is None:
             return ap.fly_to(pos), None
         age = self.age_s if moving_target else 0.0
+        # ArduCopter shapes its way back to the target with WPNAV_ACCEL; PX4's position loop
+        # has only the airframe's (tilt) limit.
+        shaping = ap.settings.accel_h_m_s2 if moving_target else ap.body.limits.accel_h_m_s2
         v = (np.zeros(3) if vel is None else vel.copy()) + self._correction(
-            self._target_at(age) - ap.body.pos_enu_m)
+            self._target_at(age) - ap.body.pos_enu_m, shaping)
         if acc is not None:
             v += acc * (ACCEL_LEAD_S + age)
         return v, None
 
-    def _correction(self, error_m: np.ndarray) -> np.ndarray:
-        """Position-error velocity: the gain times the error, never more than the airframe
-        can brake from before the error is gone (sqrt(2 a d), as PX4/ArduPilot limit it)."""
+    def _correction(self, error_m: np.ndarray, accel_h_m_s2: float) -> np.ndarray:
+        """Position-error velocity: the gain times the error, never more than can be braked
+        from at ``accel_h_m_s2`` before the error is gone (sqrt(2 a d), as PX4/ArduPilot
+        limit it)."""
         lim = self.ap.body.limits
         out = np.zeros(3)
         d_h = float(np.hypot(error_m[0], error_m[1]))
         if d_h > 0:
-            v_h = min(POSITION_GAIN_1_S * d_h, math.sqrt(2.0 * 0.8 * lim.accel_h_m_s2 * d_h))
+            v_h = min(POSITION_GAIN_1_S * d_h, math.sqrt(2.0 * 0.8 * accel_h_m_s2 * d_h))
             out[:2] = error_m[:2] / d_h * v_h
         d_v = abs(float(error_m[2]))
         v_v = min(POSITION_GAIN_1_S * d_v, math.sqrt(2.0 * 0.8 * lim.accel_v_m_s2 * d_v))

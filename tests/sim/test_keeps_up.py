@@ -181,6 +181,32 @@ def test_guided_position_target_is_kept_without_updates():
     assert np.allclose(ap.body.pos_enu_m, [-10, 10, 7], atol=0.2)
 
 
+def test_guided_setpoints_correct_with_the_lean_angle_not_wpnav_accel():
+    # ArduCopter's position controller adds its correction to the target's acceleration up to
+    # the lean angle (ANGLE_MAX 30°): a vehicle 1.5 m behind a target that accelerates at
+    # WPNAV_ACCEL (2.5 m/s², what plans use) still catches up. A goto (WP navigation) is
+    # bounded by WPNAV_ACCEL.
+    ap = hovering(ARDUPILOT)
+    assert ap.body.limits.accel_h_m_s2 == pytest.approx(2.5)
+    t0 = ap.t_s
+
+    def send(a):
+        t = a.t_s - t0
+        a.offboard_setpoint(position_enu_m=[0, 1.5 + 0.5 * 2.5 * t * t, 5],
+                            velocity_enu_m_s=[0, 2.5 * t, 0], accel_enu_m_s2=[0, 2.5, 0])
+
+    send(ap)
+    run(ap, 0.1, send)
+    assert ap.body.limits.accel_h_m_s2 == pytest.approx(9.80665 * math.tan(math.radians(30)))
+    run(ap, 2.9, send)
+    t = ap.t_s - t0
+    assert ap.body.pos_enu_m[1] == pytest.approx(1.5 + 0.5 * 2.5 * t * t, abs=0.3)
+    lat, lon, _ = pymap3d.enu2geodetic(0, 0, 0, HOME.lat_deg, HOME.lon_deg, HOME.alt_m)
+    assert ap.reposition(lat, lon, HOME.alt_m + 5) == ACCEPTED
+    run(ap, 0.1)
+    assert ap.body.limits.accel_h_m_s2 == pytest.approx(2.5)
+
+
 def test_a_goto_replaces_guided_setpoints():
     ap = hovering(ARDUPILOT)
     ap.offboard_setpoint(velocity_enu_m_s=[3, 0, 0])
