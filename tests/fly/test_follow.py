@@ -11,8 +11,8 @@ import pytest
 from gcs.core.profile import BUILTIN
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
 from gcs.deconflict.retime import retime
-from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.fly import FlyOptions
+from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.link import autopilot_for
 from gcs.fly.separation import Level
 from tests.fly.test_fly_sim import _bundle, _fly
@@ -164,7 +164,7 @@ def test_planned_climb_to_a_layer_and_cruise_are_flown_within_a_metre(autopilot)
     # and gusts the follower keeps the vehicle within about a metre of its plan at the plan's
     # time, the climb included (it used to wait at 9.5 m while the plan climbed: 4 m off).
     plan = _climb_and_cruise(autopilot)
-    other = Trajectory(plan.t_s, plan.enu_m + [0.0, 40.0, 0.0], ORIGIN, "b")
+    other = Trajectory(plan.t_s, plan.enu_m + np.array([0.0, 40.0, 0.0]), ORIGIN, "b")
     result = _fly(_bundle([plan.replace(name="a"), other]),
                   FlyOptions(actions=LOG_ONLY), autopilot=autopilot,
                   wind_enu_m_s=(3.0, 0.0, 0.0), gust_std_m_s=0.5)
