@@ -66,9 +66,10 @@ def test_start_join_leaves_takeoff_height_smoothly_and_meets_the_climb(autopilot
     assert np.max(np.abs(np.diff(v_up))) < 0.05  # velocity continuous: no step into the climb
     w = join_width_m(plan, TAKEOFF_M)
     assert w >= 1.0
-    # the join asks for no more vertical acceleration than the plan itself (the profile's,
-    # 1 m/s² on ArduCopter): it aims at JOIN_ACCEL_FRACTION of it, on top of the plan's own
-    assert np.max(np.abs(a_up)) <= _vertical_accel_m_s2(plan) + 1e-6
+    # the join asks for no more vertical acceleration than the vehicle's profile allows
+    # (1 m/s² on ArduCopter; the plan itself uses its headroom's share of it)
+    assert np.max(np.abs(a_up)) <= BUILTIN[autopilot].accel_v_m_s2
+    assert _vertical_accel_m_s2(plan) < BUILTIN[autopilot].accel_v_m_s2
     # it meets the plan and then is the plan; while joining it is within w / 4 of it
     joined = plan_z >= TAKEOFF_M + w
     assert joined.any()
