@@ -236,6 +236,7 @@ class SimAutopilot:
             accel_h_m_s2=accel_h,
             accel_v_m_s2=s.accel_v_m_s2,
             land_speed_m_s=s.land_speed_m_s,
+            velocity_tau_s=1.0 / max(s.velocity_gain_1_s, 0.1),
         )
 
     def set_param(self, name: str, value: float) -> bool:

@@ -5,8 +5,11 @@ ground, which is flat). Its position controller is taken as given: the caller co
 velocity, and the model reaches it with limited acceleration, like PX4's or ArduPilot's velocity
 loop. Wind is felt through the controller's lag: the controller estimates the wind with a
 first-order filter and flies the air velocity ``v_cmd - wind_estimate``, so a steady wind is
-rejected after a transient while gusts (an Ornstein-Uhlenbeck process)
-push the vehicle off its path.
+rejected after a transient while gusts (an Ornstein-Uhlenbeck process) push the vehicle off its
+path. The filter's time constant is the velocity loop's (1 / its P gain, ``Limits.velocity_tau_s``:
+~0.55 s for PX4's MPC_XY_VEL_P_ACC 1.8, 0.5 s for ArduCopter's PSC_VELXY_P 2), the rate at which
+the real controllers remove a velocity error. That is still harsher than flight: a gust here moves
+the vehicle with the air at once, where a real airframe feels it only through its drag.
 
 Sensing is separated from truth: :meth:`Multicopter.reported_enu_m` adds a slowly wandering GPS
 bias (another OU process) and any injected glitch to the true position, which stays exact for the
@@ -48,6 +51,9 @@ class Limits:
     accel_v_m_s2: float = DEFAULT_KINEMATICS.accel_v_m_s2
     land_speed_m_s: float = 0.7
     yaw_rate_rad_s: float = math.radians(90.0)
+    #: Time constant of the velocity loop, s: 1 / its P gain (PX4 MPC_XY_VEL_P_ACC 1.8,
+    #: ArduCopter PSC_VELXY_P 2). A gust's velocity error decays at this rate.
+    velocity_tau_s: float = 1.0 / 1.8
 
 
 @dataclass
@@ -221,8 +227,9 @@ class Multicopter:
             self._touch_ground()
             return
 
-        # The controller tracks cmd in air-relative terms against its wind estimate.
-        alpha = min(1.0, dt_s / 1.5)
+        # The controller tracks cmd in air-relative terms against its wind estimate, which
+        # follows the wind as fast as the velocity loop removes a velocity error.
+        alpha = min(1.0, dt_s / lim.velocity_tau_s)
         self._wind_estimate_m_s += alpha * (self.wind_m_s - self._wind_estimate_m_s)
         air_cmd = cmd - self._wind_estimate_m_s
         dv = air_cmd - self.air_vel_enu_m_s

@@ -55,6 +55,9 @@ class Settings:
     setpoint_timeout_s: float
     #: PX4 COM_OBL_RC_ACT (what to do then); ArduPilot always stops and holds (-1).
     setpoint_loss_action: int
+    #: Horizontal velocity-loop P gain, (m/s²)/(m/s) = 1/s (PX4 MPC_XY_VEL_P_ACC, ArduCopter
+    #: PSC_VELXY_P): how fast the controller removes a velocity error, e.g. from a gust.
+    velocity_gain_1_s: float = 1.8
 
 
 def _profile_defaults(firmware: Autopilot | type[Autopilot]) -> Params:
@@ -84,6 +87,7 @@ def _px4_defaults(system_id: int) -> Params:
         "MAV_SYS_ID": (system_id, INT32),
         "MAV_TYPE": (2, INT32),
         "SYS_AUTOSTART": (10040, INT32),
+        "MPC_XY_VEL_P_ACC": (1.8, REAL32),
     }
 
 
@@ -102,6 +106,7 @@ def _ardupilot_defaults(system_id: int) -> Params:
         "SYSID_THISMAV": (system_id, INT32),
         "FRAME_CLASS": (1, INT32),
         "ANGLE_MAX": (3000.0, REAL32),
+        "PSC_VELXY_P": (2.0, REAL32),
     }
 
 
@@ -137,6 +142,7 @@ def _px4_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         low_battery_fraction=v["BAT_LOW_THR"],
         low_battery_rtl=int(v["COM_LOW_BAT_ACT"]) in (2, 3),
         setpoint_loss_action=int(v["COM_OBL_RC_ACT"]),
+        velocity_gain_1_s=v["MPC_XY_VEL_P_ACC"],
     )
 
 
@@ -164,6 +170,7 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         low_battery_fraction=min(max(low_fraction, 0.0), 1.0),
         low_battery_rtl=int(v["BATT_FS_LOW_ACT"]) in (1, 2),
         setpoint_loss_action=-1,
+        velocity_gain_1_s=v["PSC_VELXY_P"],
     )
 
 
