@@ -91,6 +91,31 @@ def test_steady_wind_is_rejected_gusts_push_off():
     assert dev.max() > 0.1
 
 
+@pytest.mark.parametrize(("fw", "param", "gain"), [(PX4, "MPC_XY_VEL_P_ACC", 1.8),
+                                                   (ARDUPILOT, "PSC_VELXY_P", 2.0)])
+def test_a_wind_step_is_rejected_at_the_velocity_loops_rate(fw, param, gain):
+    # The velocity error a wind change causes decays as fast as the autopilot's velocity loop
+    # removes it: time constant 1 / its P gain (PX4 MPC_XY_VEL_P_ACC, ArduCopter PSC_VELXY_P).
+    ap = Autopilot(fw, 1, HOME, np.random.default_rng(0), ready_after_s=0.0,
+                   environment=Environment(gps_noise_h_m=0.0, gps_noise_v_m=0.0))
+    assert ap.params[param][0] == pytest.approx(gain)
+    for g in (gain, 1.0):
+        assert ap.set_param(param, g)
+        assert ap.body.limits.velocity_tau_s == pytest.approx(1.0 / g)
+        body = ap.body
+        body.landed = False
+        body.pos_enu_m[:] = (0.0, 0.0, 10.0)
+        body.env.wind_enu_m_s = np.zeros(3)
+        run(body, 5.0, [0.0, 0.0, 0.0])
+        # a 0.5 m/s step (a bigger one is slowed by the acceleration limit as well)
+        body.env.wind_enu_m_s = np.array([0.5, 0.0, 0.0])
+        run(body, 1.0 / g, [0.0, 0.0, 0.0])
+        # blown along at once, then e^-1 of it left after one time constant
+        assert body.vel_enu_m_s[0] == pytest.approx(0.5 * np.exp(-1.0), rel=0.15)
+        run(body, 5.0 / g, [0.0, 0.0, 0.0])
+        assert abs(body.vel_enu_m_s[0]) < 0.01
+
+
 def test_gps_noise_is_on_reported_position_only_and_seeded():
     a = airborne(rng_seed=7, gps_noise_h_m=1.0, gps_noise_v_m=0.3, gps_noise_tau_s=2.0)
     b = airborne(rng_seed=7, gps_noise_h_m=1.0, gps_noise_v_m=0.3, gps_noise_tau_s=2.0)
