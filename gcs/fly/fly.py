@@ -50,7 +50,7 @@ from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
 from gcs.export.mission import mission_items
 from gcs.fly.actions import FlightActions
-from gcs.fly.conformance import SpeedPolicy
+from gcs.fly.conformance import ConformanceBound, SpeedPolicy
 from gcs.fly.conformance_loop import conformance_loop
 from gcs.fly.follow import TrajectoryFollower
 from gcs.fly.gotostart import goto_start, layers
@@ -111,7 +111,7 @@ class FlyOptions:
         altitude layers), instead of refusing vehicles away from them.
     use_intent : bool
         Give the monitor the plans' intent (see :mod:`gcs.fly.intent`) with the conformance
-        bounds ``intent_cross_track_m`` (m), ``intent_timing_s`` (s) and ``intent_margin``.
+        bounds ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s).
     """
 
     follow: str = "trajectory"
@@ -133,7 +133,6 @@ class FlyOptions:
     max_start_offset_m: float = 25.0
     intent_cross_track_m: float = 2.0
     intent_timing_s: float = 1.5
-    intent_margin: float = 1.2
     goto_start: bool = False
 
     def __post_init__(self) -> None:
@@ -154,9 +153,10 @@ class VehicleRecord:
     follow: str = "mission"
     timing_error_s: list = field(default_factory=list)  # (t_s, err_s, cross_m)
     speed_commands: list = field(default_factory=list)  # (t_s, speed_m_s or None)
+    hold_releases: list = field(default_factory=list)  # (t_s, seq, s late) in mission mode
     track: list = field(default_factory=list)  # (t_s, e, n, u) telemetry
     #: Distance from the plan's position at the plan's clock (4D error), metres, per sample
-    #: while the plan is airborne (between its first airborne point and its end).
+    #: once the plan is airborne (from its first airborne point on, also past its end).
     error_4d_m: list = field(default_factory=list)
     schedule_shift_s: float = 0.0
     finished: bool = False
@@ -568,15 +568,11 @@ class Flight:
     # ---- loops -------------------------------------------------------------------------
 
     def _intent(self) -> PlanIntent:
-        def latest(k):
-            errs = self.records[k].timing_error_s
-            return (errs[-1][1], errs[-1][2]) if errs else None
-
         return PlanIntent(
-            self.plans, plan_time_s=self.plan_time_s, latest=latest, position=self.position,
+            self.plans, plan_time_s=self.plan_time_s,
             held=lambda k: self.monitor is not None and k in self.monitor.held,
-            thresholds=self.th, cross_track_m=self.opt.intent_cross_track_m,
-            timing_s=self.opt.intent_timing_s, margin=self.opt.intent_margin)
+            thresholds=self.th, bound=ConformanceBound(
+                cross_track_h_m=self.opt.intent_cross_track_m, timing_s=self.opt.intent_timing_s))
 
     def _tick(self, a) -> None:
         if self.on_tick is not None:
