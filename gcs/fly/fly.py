@@ -267,6 +267,8 @@ class Flight:
         for link, pv in zip(self.links, self.planned, strict=True):
             link.name = pv.name
         self.names = [pv.name for pv in self.planned]
+        #: The vehicle profile each plan was timed with (None: not recorded).
+        self.profiles = plan_profiles(getattr(bundle, "report", None), self.names)
         self.origin = self.planned[0].track.origin
         self.plans = [pv.track.in_frame(self.origin) for pv in self.planned]
         self.H, self.V = bundle.separation_h_m, bundle.separation_v_m

@@ -10,8 +10,8 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
 - late departures: a vehicle whose plan waits on the ground after t = 0 stays there, arms
   :data:`ARM_LEAD_S` before its plan departs and takes off then
   (:meth:`~TrajectoryFollower.depart_late`);
-- :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent, then
-  land (or return);
+- :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
+  for a vehicle that fell behind, until it is over that point), then land (or return);
 - :meth:`~TrajectoryFollower.fall_back`: a vehicle whose link drops is left to its autopilot's
   setpoint-loss failsafe and, once the link is back, flies the rest of its uploaded mission
   from the leg it should be on.
@@ -57,6 +57,12 @@ DIFF_S = 0.5
 #: spikes no autopilot's input shaping lets through).
 ACCEL_FF_MAX_H_M_S2 = 3.0
 ACCEL_FF_MAX_V_M_S2 = 2.0
+#: A vehicle still further than this (m, horizontally) from where its plan's airborne part ends
+#: when its plan time gets there keeps that point as its setpoint until it is there, then lands
+#: (a late vehicle would otherwise land short of its pad).
+ARRIVE_M = 1.5
+#: ... for at most this long (vehicle s); then it lands where it is.
+ARRIVE_TIMEOUT_S = 30.0
 #: Least vertical width of the smooth join from takeoff height into the plan's climb, m.
 JOIN_M = 1.0
 #: The join asks for at most this fraction of the plan's own vertical acceleration (the
@@ -139,13 +145,18 @@ class TrajectoryFollower:
         """Height above its pad vehicle ``k`` takes off to before the common start, m.
 
         Its mission takes off to the plan's first height (so the mission's first leg starts
-        there), which can be a high altitude layer; a vehicle following setpoints only goes to
+        there), which can be a high altitude layer. A vehicle following a plan that was timed for
+        its profile (``gcs plan`` records the profile in report.json) only goes to
         ``--takeoff-alt-m`` and climbs with its plan from there, so it is not metres above its
-        plan while the plan climbs from the ground.
+        plan while the plan climbs from the ground. A plan without a profile may climb faster
+        than the vehicle can: that vehicle goes to its mission's height, as in mission mode
+        (below its plan, it would be at other vehicles' heights for longer than planned).
         """
         f = self.flight
         own = f.takeoff_alt_m[k]
-        return min(own, f.opt.takeoff_alt_m) if self.follows(k) else own
+        if not self.follows(k) or f.profiles[k] is None:
+            return own
+        return min(own, f.opt.takeoff_alt_m)
 
     def first_air_s(self, k: int) -> float:
         return first_air_s(self.flight.plans[k], self.start_alt_m(k))
@@ -295,9 +306,40 @@ class TrajectoryFollower:
             except (TimeoutError, GcsError) as e:
                 log.info("vehicle %s: setpoint not sent: %s", link.name, e)
             await f.fleet.sleep(self.period_s())
+        await self._arrive(k, end)
         f.records[k].finished = True
         f.say(f"{link.name}: plan flown, {f.opt.end}")
         await (link.land() if f.opt.end == "land" else link.return_to_launch())
+
+    async def _arrive(self, k: int, end_s: float) -> None:
+        """Hold the plan's last airborne point until vehicle ``k`` is over it (bounded).
+
+        The plan's clock ended its flight; a vehicle that fell behind (a slow takeoff, a leg
+        faster than it flies) is still on its way, and landing there would put it down short of
+        its pad. Its setpoint stays the end point (no velocity) until it is within
+        :data:`ARRIVE_M` horizontally, or :data:`ARRIVE_TIMEOUT_S` have passed.
+        """
+        f = self.flight
+        link = f.links[k]
+        target = f.plans[k].position_at(end_s)
+
+        def off_m() -> float:
+            return float(np.hypot(*(f.position(k)[:2] - target[:2])))
+
+        if off_m() <= ARRIVE_M:
+            return
+        f.record_note(k, f"{off_m():.1f} m short of its plan's end at the plan's time: "
+                         "flying there before it lands")
+        geo, _, _ = self.setpoint(k, end_s)
+        t0 = f.fleet.now_s()
+        while (link.state.link_alive and off_m() > ARRIVE_M
+               and f.fleet.now_s() - t0 < ARRIVE_TIMEOUT_S):
+            try:
+                async with asyncio.timeout(1.0):
+                    await link.send_setpoint(geo, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            except (TimeoutError, GcsError) as e:
+                log.info("vehicle %s: setpoint not sent: %s", link.name, e)
+            await f.fleet.sleep(self.period_s())
 
     async def fall_back(self, k: int) -> None:
         """Link lost while following: once it is back, fly the rest of the uploaded mission."""

@@ -36,6 +36,7 @@ def _follower(plan: Trajectory, *, autopilot: str = "ardupilot", latency_s: floa
                            state=SimpleNamespace(latency_s=latency_s))
     flight = SimpleNamespace(
         plans=[plan], takeoff_alt_m=[float(plan.enu_m[:, 2].max())], links=[link],
+        profiles=[BUILTIN[autopilot]],
         opt=FlyOptions(takeoff_alt_m=TAKEOFF_M, setpoint_hz=setpoint_hz),
         actions=SimpleNamespace(held_at={0: 1.0} if held else {}, escape_offset={}),
         origin=ORIGIN, fleet=SimpleNamespace(time_scale=1.0), plan_time_s=lambda k: 3.0)
@@ -147,6 +148,15 @@ def test_setpoints_lead_the_plan_clock_by_the_link_latency(autopilot, holds):
     assert np.allclose(geodetic_to_enu(*geo, ORIGIN), held.reference_enu_m(0, 3.0), atol=1e-6)
 
 
+def _timed_bundle(tracks, autopilot: str):
+    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile, which
+    report.json records."""
+    bundle = _bundle(tracks)
+    profile = BUILTIN[autopilot].to_dict()
+    bundle.report = {"vehicle_timing": {t.name: {"profile": profile} for t in tracks}}
+    return bundle
+
+
 def _airborne_error_m(result, plan: Trajectory, *, from_m: float = 4.0) -> np.ndarray:
     """Truth 4D error against the plan at the plan's clock while the plan is above
     ``from_m`` (the benchmark's airborne window)."""
@@ -166,7 +176,7 @@ def test_planned_climb_to_a_layer_and_cruise_are_flown_within_a_metre(autopilot)
     # time, the climb included (it used to wait at 9.5 m while the plan climbed: 4 m off).
     plan = _climb_and_cruise(autopilot)
     other = Trajectory(plan.t_s, plan.enu_m + np.array([0.0, 40.0, 0.0]), ORIGIN, "b")
-    result = _fly(_bundle([plan.replace(name="a"), other]),
+    result = _fly(_timed_bundle([plan.replace(name="a"), other], autopilot),
                   FlyOptions(actions=LOG_ONLY), autopilot=autopilot,
                   wind_enu_m_s=(3.0, 0.0, 0.0), gust_std_m_s=0.5)
     assert result.completed
@@ -178,3 +188,24 @@ def test_planned_climb_to_a_layer_and_cruise_are_flown_within_a_metre(autopilot)
         # the most is where the plan climbs past 4 m: the join from takeoff height (within
         # the profile's vertical acceleration) is still above it there
         assert err.max() < 2.0, (name, err.max())
+
+
+def test_a_vehicle_behind_its_plan_lands_at_the_plans_end_not_short_of_it():
+    # The plan asks for 6 m/s; the vehicle flies 3 m/s (its speed limits lowered), so when the
+    # plan's time is up it is still ~30 m short: it flies on to the end point, then lands there.
+    t = np.array([0.0, 3.0, 13.0, 16.0])
+    a = Trajectory(t, [(0, 0, 0), (0, 0, 6), (60, 0, 6), (60, 0, 0)], ORIGIN, "a")
+    b = Trajectory(t, [(0, 40, 0), (0, 40, 6), (0, 40, 6), (0, 40, 0)], ORIGIN, "b")
+
+    def slow(k, link):
+        for name in ("MPC_XY_VEL_MAX", "MPC_VEL_MANUAL"):
+            assert link.ap.set_param(name, 3.0)
+        return link
+
+    result = _fly(_bundle([a, b]), FlyOptions(actions=LOG_ONLY), wrap=slow)
+    assert result.completed
+    end = np.array(result.truth_tracks["a"][-1][1:])
+    assert np.hypot(end[0] - 60.0, end[1]) < 2.0, end
+    assert end[2] < 0.5  # landed
+    notes = [e for e in result.log if e["kind"] == "note" and e["vehicle"] == "a"]
+    assert any("short of its plan's end" in e["note"] for e in notes)
