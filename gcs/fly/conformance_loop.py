@@ -178,7 +178,7 @@ async def conformance_loop(flight: Flight) -> None:
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
                 if (first_air <= plan_t and rec.fell_back_at_s is None
-                        and c.planned_t_s < air_end_s(f.plans[k], f.takeoff_alt_m[k])):
+                        and c.planned_t_s < air_end_s(f.plans[k], f.follower.start_alt_m(k))):
                     lags.append(c.timing_error_s)  # departed, not yet at its plan's end
                 if f.following[k] or not opt.correct_timing or plan_t < first_air:
                     continue

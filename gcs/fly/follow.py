@@ -11,9 +11,10 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
   told to take off its takeoff latency before its plan departs (measured on the vehicles that
   took off at the common start, else its autopilot's ``takeoff_latency_s``), armed
   :data:`ARM_LEAD_S` before that (:meth:`~TrajectoryFollower.depart_late`);
-- :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent, then,
-  once the vehicle is at the plan's last airborne point (or a deadline), land (or return);
-- setpoint velocities are the plan's times the fleet pace's rate (:mod:`gcs.fly.pace`);
+- setpoints run at the fleet pace (:mod:`gcs.fly.pace`): velocity times its rate r,
+  acceleration times r²;
+- :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
+  for a vehicle that fell behind, until it is over that point), then land (or return);
 - :meth:`~TrajectoryFollower.fall_back`: a vehicle whose link drops is left to its autopilot's
   setpoint-loss failsafe and, once the link is back, flies the rest of its uploaded mission
   from the leg it should be on.
@@ -50,11 +51,26 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
-#: At its plan's end a vehicle is landed once this close to the plan's last airborne point
-#: (horizontally and vertically), m ...
-END_NEAR_M = 1.5
-#: ... or this long (vehicle s) after its plan's clock reached that point.
-END_DEADLINE_S = 15.0
+#: Half-width of the centred differences giving the setpoints' velocity and acceleration, s: at
+#: least the half-second between the points of a planned flight (chords within 0.1 m of the
+#: motion), so a polyline's corners do not come out as acceleration spikes.
+DIFF_S = 0.5
+#: Bounds of the acceleration feed-forward, horizontal / vertical, m/s² (the planned flights stay
+#: within the vehicle profile's 2.5-3 m/s²; a plan with sharp corners would otherwise ask for
+#: spikes no autopilot's input shaping lets through).
+ACCEL_FF_MAX_H_M_S2 = 3.0
+ACCEL_FF_MAX_V_M_S2 = 2.0
+#: A vehicle still further than this (m, horizontally) from where its plan's airborne part ends
+#: when its plan time gets there keeps that point as its setpoint until it is there, then lands
+#: (a late vehicle would otherwise land short of its pad).
+ARRIVE_M = 1.5
+#: ... for at most this long (vehicle s); then it lands where it is.
+ARRIVE_TIMEOUT_S = 30.0
+#: Least vertical width of the smooth join from takeoff height into the plan's climb, m.
+JOIN_M = 1.0
+#: The join asks for at most this fraction of the plan's own vertical acceleration (the
+#: vehicle profile's, which the plan was timed with), so the autopilot has some left to correct.
+JOIN_ACCEL_FRACTION = 0.7
 
 
 def _height_above_pad_m(plan: Trajectory) -> np.ndarray:
@@ -73,6 +89,42 @@ def air_end_s(plan: Trajectory, takeoff_alt_m: float) -> float:
     return float(plan.t_s[up[-1]]) if up.size else plan.end_s
 
 
+def join_width_m(plan: Trajectory, floor_m: float) -> float:
+    """Vertical half-width of the start join for a vehicle hovering at ``floor_m`` (ENU up, m).
+
+    The join's setpoint accelerates the vehicle from rest to the plan's climb rate where the
+    plan passes ``floor_m`` (v) over 2 w of the plan's climb: that takes v² / (2 w). ``w`` is
+    chosen so this stays within :data:`JOIN_ACCEL_FRACTION` of the plan's own largest vertical
+    acceleration (timed by the vehicle profile: ArduCopter climbs at WPNAV_ACCEL_Z = 1 m/s²),
+    and at least :data:`JOIN_M` — but never more than the plan rises above ``floor_m`` (a
+    plan that levels off at takeoff height gets 0: the setpoint is then the plan, never below
+    ``floor_m``, as the join would otherwise hold it above the plan all along).
+    """
+    t, z = np.asarray(plan.t_s), np.asarray(plan.enu_m)[:, 2]
+    room = float(z.max()) - floor_m
+    if t.size < 3 or room <= 0.0:
+        return 0.0
+    return min(room, _join_width_m(t, z, floor_m))
+
+
+def _join_width_m(t: np.ndarray, z: np.ndarray, floor_m: float) -> float:
+    v = np.diff(z) / np.diff(t)
+    k = int(np.argmax(z >= floor_m))
+    v_c = float(v[max(k - 1, 0)])
+    a = np.abs(np.diff(v)) / (0.5 * (t[2:] - t[:-2]))
+    a_max = float(a[: max(k + 1, 1)].max()) if a.size else 0.0
+    if v_c <= 0.0 or a_max <= 0.0:
+        return JOIN_M
+    return max(JOIN_M, v_c * v_c / (2.0 * JOIN_ACCEL_FRACTION * a_max))
+
+
+def _join_end_s(plan: Trajectory, floor_m: float, width_m: float) -> float:
+    """Plan time until which the start join applies: when the plan first reaches
+    ``floor_m`` + ``width_m`` (its end if it never does: then it is held at the floor)."""
+    up = np.flatnonzero(np.asarray(plan.enu_m)[:, 2] >= floor_m + width_m)
+    return float(plan.t_s[up[0]]) if up.size else plan.end_s
+
+
 def depart_s(plan: Trajectory) -> float:
     """Plan time at which the plan leaves the ground (0: at once), s."""
     up = np.flatnonzero(_height_above_pad_m(plan) > GROUND_M)
@@ -84,31 +136,126 @@ class TrajectoryFollower:
 
     def __init__(self, flight: Flight):
         self.flight = flight
+        self._joins: dict[int, tuple[float, float, float]] = {}
+
+    def follows(self, k: int) -> bool:
+        """Vehicle ``k`` will follow its plan with setpoints from the common start."""
+        f = self.flight
+        return (f.opt.follow == "trajectory" and f.links[k].supports_setpoints
+                and not f.opt.goto_start)
+
+    def start_alt_m(self, k: int) -> float:
+        """Height above its pad vehicle ``k`` takes off to before the common start, m.
+
+        Its mission takes off to the plan's first height (so the mission's first leg starts
+        there), which can be a high altitude layer. A vehicle following a plan that was timed for
+        its profile (``gcs plan`` records the profile in report.json) only goes to
+        ``--takeoff-alt-m`` and climbs with its plan from there, so it is not metres above its
+        plan while the plan climbs from the ground. A plan without a profile may climb faster
+        than the vehicle can: that vehicle goes to its mission's height, as in mission mode
+        (below its plan, it would be at other vehicles' heights for longer than planned).
+        """
+        f = self.flight
+        own = f.takeoff_alt_m[k]
+        if not self.follows(k) or f.profiles[k] is None:
+            return own
+        return min(own, f.opt.takeoff_alt_m)
 
     def first_air_s(self, k: int) -> float:
-        return first_air_s(self.flight.plans[k], self.flight.takeoff_alt_m[k])
+        return first_air_s(self.flight.plans[k], self.start_alt_m(k))
 
-    def setpoint(self, k: int, t_s: float):
-        """Geodetic position and NED velocity of vehicle ``k``'s plan at plan time ``t_s``."""
+    def lead_s(self, k: int) -> float:
+        """How far ahead of the plan clock vehicle ``k``'s setpoints are sent, s.
+
+        The plan clock runs on the vehicle's time as last heard (one link latency old) and a
+        setpoint arrives one latency later; an autopilot that holds the sent position until the
+        next setpoint (PX4) flies, on average, a setpoint half a send period old.
+        """
+        f = self.flight
+        link = f.links[k]
+        lead = 2.0 * max(link.state.latency_s, 0.0)
+        if link.autopilot.holds_setpoint:
+            lead += 0.5 * self.period_s()
+        return lead
+
+    def period_s(self) -> float:
+        """Vehicle seconds between two setpoints of one vehicle."""
+        f = self.flight
+        return max(1.0 / f.opt.setpoint_hz, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ)
+
+    def reference_enu_m(self, k: int, t_s) -> np.ndarray:
+        """Where vehicle ``k`` is sent at plan time(s) ``t_s``: its plan, held at its ends,
+        joined smoothly from its takeoff height at the start (ENU m, shape of
+        :meth:`Trajectory.position_at`).
+
+        The vehicle hovers at its takeoff height at t = 0 while the plan climbs from the
+        ground; the setpoint stays there until the plan comes within the join's width
+        (:func:`join_width_m`) below it, then blends into the plan (continuous position and
+        velocity, bounded acceleration), which it meets that much above takeoff height.
+        """
         f = self.flight
         plan = f.plans[k]
-        t = float(np.clip(t_s, plan.start_s, plan.end_s))
-        pos = np.asarray(plan.position_at(t), float).copy()
-        held = k in f.actions.held_at
-        seg = np.searchsorted(plan.t_s, t, side="right") - 1
-        # the plan's velocity at the fleet pace's rate (plan seconds per flight second)
-        vel = np.zeros(3) if held or t_s >= plan.end_s else \
-            np.asarray(plan.segment_velocity_m_s()[min(seg, len(plan) - 2)], float) \
-            * f.pace.rate
-        # The takeoff already climbed: never below takeoff height over the pad.
-        floor = float(plan.enu_m[0][2]) + f.takeoff_alt_m[k]
-        if pos[2] < floor and t <= self.first_air_s(k):
-            pos[2], vel[2] = floor, 0.0
+        t = np.clip(np.asarray(t_s, float), plan.start_s, plan.end_s)
+        pos = np.array(plan.position_at(t), float)
+        floor, w, joined = self._join(k)
+        z = pos[..., 2]
+        d = z - floor
+        if w > 0.0:
+            blend = floor + (d + w) ** 2 / (4.0 * w)
+            smooth = np.where(d >= w, z, np.where(d <= -w, floor, blend))
+        else:
+            smooth = np.maximum(z, floor)
+        pos[..., 2] = np.where(t <= joined, smooth, z)
+        return pos
+
+    def _join(self, k: int) -> tuple[float, float, float]:
+        """(floor ENU up m, half-width m, end plan time s) of vehicle ``k``'s start join."""
+        if k not in self._joins:
+            plan = self.flight.plans[k]
+            floor = float(plan.enu_m[0][2]) + self.start_alt_m(k)
+            w = join_width_m(plan, floor)
+            self._joins[k] = (floor, w, _join_end_s(plan, floor, w))
+        return self._joins[k]
+
+    def setpoint(self, k: int, t_s: float):
+        """Geodetic position, NED velocity and NED acceleration of vehicle ``k``'s setpoint at
+        plan time ``t_s`` (the follower adds :meth:`lead_s` itself).
+
+        Velocity and acceleration are centred differences of :meth:`reference_enu_m` over
+        ±:data:`DIFF_S` (the plans are densely sampled flights, so this is their own velocity
+        and acceleration, with no lag), the acceleration bounded by :data:`ACCEL_FF_MAX_H_M_S2`
+        / :data:`ACCEL_FF_MAX_V_M_S2`. A held vehicle gets its frozen point with zero velocity
+        and acceleration; an escape moves the point by its offset.
+        """
+        f = self.flight
+        h = DIFF_S
+        before, here, after = self.reference_enu_m(k, np.array([t_s - h, t_s, t_s + h]))
+        if k in f.actions.held_at:
+            vel, acc = np.zeros(3), np.zeros(3)
+        else:
+            # plan seconds run at the fleet pace's rate r (gcs.fly.pace): d/dt = r d/d(plan t)
+            r = f.pace.rate
+            vel = r * (after - before) / (2.0 * h)
+            acc = r * r * (after - 2.0 * here + before) / (h * h)
+            a_h = float(np.hypot(acc[0], acc[1]))
+            if a_h > ACCEL_FF_MAX_H_M_S2:
+                acc[:2] *= ACCEL_FF_MAX_H_M_S2 / a_h
+            acc[2] = float(np.clip(acc[2], -ACCEL_FF_MAX_V_M_S2, ACCEL_FF_MAX_V_M_S2))
+        pos = here
         if k in f.actions.escape_offset:
             pos = pos + f.actions.escape_offset[k]
         lat, lon, alt = enu_to_geodetic(pos, f.origin)
-        return (float(lat), float(lon), float(alt)), (float(vel[1]), float(vel[0]),
-                                                      float(-vel[2]))
+        return ((float(lat), float(lon), float(alt)),
+                (float(vel[1]), float(vel[0]), float(-vel[2])),
+                (float(acc[1]), float(acc[0]), float(-acc[2])))
+
+    def setpoint_now(self, k: int):
+        """:meth:`setpoint` for now on vehicle ``k``'s plan clock, sent :meth:`lead_s` ahead
+        (not while it is held: its plan time stands still)."""
+        t = self.flight.plan_time_s(k)
+        if k not in self.flight.actions.held_at:
+            t += self.lead_s(k) * self.flight.pace.rate
+        return self.setpoint(k, t)
 
     def late_departures(self) -> set[int]:
         """Vehicles whose plan waits on the ground after t = 0 (a planned departure delay).
@@ -144,15 +291,14 @@ class TrajectoryFollower:
                                timeout_s=(ARM_LEAD_S + 1.0) / max(f.pace.rate, 0.1),
                                vehicle=link.name)
         f.say(f"{link.name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
-        await link.takeoff(f.takeoff_alt_m[k])
+        await link.takeoff(self.start_alt_m(k))
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
         # climb (and the wait for it to settle) would leave it seconds behind its plan.
         await f.fleet.wait_for(
             lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
-        geo, vel = self.setpoint(k, f.plan_time_s(k))
-        await link.start_setpoints(geo, vel)
+        await link.start_setpoints(*self.setpoint_now(k))
         await self.follow(k)
 
     def takeoff_lead_s(self, k: int) -> float:
@@ -166,41 +312,54 @@ class TrajectoryFollower:
         return float(f.links[k].autopilot.firmware.takeoff_latency_s)
 
     async def follow(self, k: int) -> None:
-        """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops.
-
-        At the plan's last airborne point the setpoint stays there until the vehicle is within
-        :data:`END_NEAR_M` of it (or :data:`END_DEADLINE_S` has passed), so a late vehicle
-        lands where its plan ends, not where it happens to be when its plan's clock ends."""
+        """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
         f = self.flight
         link = f.links[k]
-        end = air_end_s(f.plans[k], f.takeoff_alt_m[k])
-        ended_at: float | None = None
-        while True:
-            t_plan = f.plan_time_s(k)
-            if t_plan >= end:
-                ended_at = f.clock_s() if ended_at is None else ended_at
-                if self.at_end(k, end) or f.clock_s() - ended_at >= END_DEADLINE_S:
-                    break
+        end = air_end_s(f.plans[k], self.start_alt_m(k))
+        while f.plan_time_s(k) < end:
             if not link.state.link_alive:
                 await self.fall_back(k)
                 return
-            geo, vel = self.setpoint(k, min(t_plan, end))
-            if ended_at is not None:
-                vel = (0.0, 0.0, 0.0)
             try:
                 async with asyncio.timeout(1.0):
-                    await link.send_setpoint(geo, vel)
+                    await link.send_setpoint(*self.setpoint_now(k))
             except (TimeoutError, GcsError) as e:
                 log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-            await f.fleet.sleep(max(1.0 / f.opt.setpoint_hz,
-                                    f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
-        if ended_at is not None and f.clock_s() - ended_at > 0.5:
-            f.record_note(k, f"reached its plan's end {f.clock_s() - ended_at:.1f} s after its "
-                             "plan did" + ("" if self.at_end(k, end) else
-                                           f" (not within {END_NEAR_M:g} m: deadline)"))
+            await f.fleet.sleep(self.period_s())
+        await self._arrive(k, end)
         f.records[k].finished = True
         f.say(f"{link.name}: plan flown, {f.opt.end}")
         await (link.land() if f.opt.end == "land" else link.return_to_launch())
+
+    async def _arrive(self, k: int, end_s: float) -> None:
+        """Hold the plan's last airborne point until vehicle ``k`` is over it (bounded).
+
+        The plan's clock ended its flight; a vehicle that fell behind (a slow takeoff, a leg
+        faster than it flies) is still on its way, and landing there would put it down short of
+        its pad. Its setpoint stays the end point (no velocity) until it is within
+        :data:`ARRIVE_M` horizontally, or :data:`ARRIVE_TIMEOUT_S` have passed.
+        """
+        f = self.flight
+        link = f.links[k]
+        target = f.plans[k].position_at(end_s)
+
+        def off_m() -> float:
+            return float(np.hypot(*(f.position(k)[:2] - target[:2])))
+
+        if off_m() <= ARRIVE_M:
+            return
+        f.record_note(k, f"{off_m():.1f} m short of its plan's end at the plan's time: "
+                         "flying there before it lands")
+        geo, _, _ = self.setpoint(k, end_s)
+        t0 = f.fleet.now_s()
+        while (link.state.link_alive and off_m() > ARRIVE_M
+               and f.fleet.now_s() - t0 < ARRIVE_TIMEOUT_S):
+            try:
+                async with asyncio.timeout(1.0):
+                    await link.send_setpoint(geo, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            except (TimeoutError, GcsError) as e:
+                log.info("vehicle %s: setpoint not sent: %s", link.name, e)
+            await f.fleet.sleep(self.period_s())
 
     async def fall_back(self, k: int) -> None:
         """Link lost while following: once it is back, fly the rest of the uploaded mission."""
@@ -220,12 +379,6 @@ class TrajectoryFollower:
         await link.set_current_item(seq)
         await link.start_mission()
         f.record_note(k, f"flying its mission from item {seq} (plan time {t:.1f} s)")
-
-    def at_end(self, k: int, end_s: float) -> bool:
-        """Vehicle ``k`` is within :data:`END_NEAR_M` of its plan's point at ``end_s``."""
-        f = self.flight
-        d = f.position(k) - np.asarray(f.plans[k].position_at(end_s), float)
-        return bool(np.hypot(d[0], d[1]) <= END_NEAR_M and abs(d[2]) <= END_NEAR_M)
 
     def seq_at(self, k: int, t_s: float) -> int:
         """Mission item to resume at for plan time ``t_s``: the speed item before the next

@@ -324,7 +324,7 @@ def test_late_vehicle_lands_where_its_plan_ends():
         end = pv.track.enu_m[-1]
         assert u < 0.5 and np.hypot(e - end[0], n - end[1]) <= 2.0, pv.name
     notes = [x["note"] for x in result.log if x["kind"] == "note" and x["vehicle"] == "b"]
-    assert any("reached its plan's end" in x for x in notes)
+    assert any("short of its plan's end" in x for x in notes)
 
 
 def _slow_takeoff(delay_s):
