@@ -320,7 +320,7 @@ def test_late_vehicle_lands_where_its_plan_ends():
     result = _fly(bundle, FlyOptions(actions=LOG_ONLY, pace="off"), wrap=_slow(1, 1.4))
     assert result.completed
     for pv in bundle.vehicles:
-        t, e, n, u = result.truth_tracks[pv.name][-1]
+        _, e, n, u = result.truth_tracks[pv.name][-1]
         end = pv.track.enu_m[-1]
         assert u < 0.5 and np.hypot(e - end[0], n - end[1]) <= 2.0, pv.name
     notes = [x["note"] for x in result.log if x["kind"] == "note" and x["vehicle"] == "b"]
