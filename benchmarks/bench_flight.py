@@ -13,13 +13,16 @@ logging. Per case and autopilot flavour and execution mode (``trajectory`` / ``m
 - 4D error: distance between the true position and the plan's position at the plan's clock
   (p50 / p95 / max, metres, while airborne between the common start and the plan's end);
 - timing error: the conformance timing error (median |err| / max |err|, seconds);
-- alerts (warning or critical) and actions.
+- alerts (warning or critical) and actions;
+- ``pace s``: how much the fleet pace slowed the plan clock (``flight.json``'s
+  ``pace.slow_down_s``, :mod:`gcs.fly.pace`); ``rel95``: p95 of the spread of the vehicles'
+  timing errors at the same instant (s), the relative timing the plan's tolerance bounds.
 
 Goals: min_norm >= 1.0 everywhere; 4D p95 <= 1 m (trajectory), <= 3 m (mission); no warning or
 critical alert on a conforming flight.
 
 Run: ``.venv/bin/python benchmarks/bench_flight.py [--cases NAME,...] [--quick]
-[--flavours px4,ardupilot] [--modes trajectory,mission]``
+[--flavours px4,ardupilot] [--modes trajectory,mission] [--pace auto|off]``
 """
 
 from __future__ import annotations
@@ -97,7 +100,18 @@ def _bundle(tracks, autopilot: str):
         return load_plan_dir(out), outcome.conflict_free
 
 
-def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
+def _relative_timing_p95(records) -> float:
+    """p95 over conformance ticks of the spread (max - min) of the vehicles' timing errors at
+    that tick, s: what the plan's timing tolerance bounds (0 for fewer than two vehicles)."""
+    by_t: dict[float, list[float]] = {}
+    for rec in records:
+        for t, err, _ in rec.timing_error_s:
+            by_t.setdefault(round(t, 2), []).append(err)
+    spread = [max(v) - min(v) for v in by_t.values() if len(v) > 1]
+    return float(np.percentile(spread, 95)) if spread else 0.0
+
+
+def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "auto") -> dict:
     bundle, conflict_free = _bundle(tracks, autopilot)
     samples: list[tuple[float, np.ndarray]] = []
 
@@ -114,7 +128,7 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
                 return p
 
             flight_holder: list[Flight] = []
-            flight = Flight(fleet, bundle, FlyOptions(follow=follow, actions=LOG_ONLY),
+            flight = Flight(fleet, bundle, FlyOptions(follow=follow, actions=LOG_ONLY, pace=pace),
                             truth=truth)
             flight_holder.append(flight)
             return await flight.run()
@@ -140,6 +154,8 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0) -> dict:
         "alerts": sum(1 for x in r.log if x["kind"] == "alert"
                       and x["level"] in ("warning", "critical")),
         "actions": sum(1 for x in r.log if x["kind"] == "action"),
+        "pace_s": (r.pace or {}).get("slow_down_s") or 0.0,
+        "rel_p95": _relative_timing_p95(r.vehicles),
     }
 
 
@@ -149,22 +165,25 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="PX4 only")
     ap.add_argument("--flavours", default="px4,ardupilot", help="autopilot flavours")
     ap.add_argument("--modes", default="trajectory,mission", help="execution modes")
+    ap.add_argument("--pace", choices=("auto", "off"), default="auto",
+                    help="the fleet pace of gcs fly (off: the plan clock never waits)")
     args = ap.parse_args(argv)
     all_cases = cases()
     names = args.cases.split(",") if args.cases else list(all_cases)
     flavours = ["px4"] if args.quick else args.flavours.split(",")
     print(f"{'case':<18} {'ap':<9} {'mode':<10} {'free':>4} {'done':>4} {'min_norm':>8} "
           f"{'4D p50':>7} {'p95':>6} {'max':>6} {'|dt| med':>8} {'max':>5} {'alerts':>6} "
-          f"{'acts':>4} {'wall s':>6}")
+          f"{'acts':>4} {'pace s':>6} {'rel95':>5} {'wall s':>6}")
     for name in names:
         for flav in flavours:
             for follow in args.modes.split(","):
                 t0 = time.perf_counter()
-                m = fly_case(all_cases[name], flav, follow)
+                m = fly_case(all_cases[name], flav, follow, pace=args.pace)
                 print(f"{name:<18} {flav:<9} {follow:<10} {m['planned_free']!s:>4.4} "
                       f"{m['completed']!s:>4.4} {m['min_norm']:>8.2f} {m['p50']:>7.2f} "
                       f"{m['p95']:>6.2f} {m['max']:>6.2f} {m['timing_med']:>8.2f} "
                       f"{m['timing_max']:>5.1f} {m['alerts']:>6} {m['actions']:>4} "
+                      f"{m['pace_s']:>6.1f} {m['rel_p95']:>5.2f} "
                       f"{time.perf_counter() - t0:>6.1f}", flush=True)
     return 0
 

@@ -59,6 +59,8 @@ def test_gcs_fly_against_gcs_sim(tmp_path, autopilot, follow):
     assert (tmp_path / "out" / "flight.png").stat().st_size > 10_000
     assert "uploading: east verified" in r.stderr
     assert {v["follow"] for v in rep["vehicles"]} == {follow}
+    # --pace auto is the default; flight.json says how much it slowed the plan clock
+    assert rep["pace"]["mode"] == "auto" and rep["pace"]["slow_down_s"] >= 0.0
     # plan time 0 in wall-clock time, so an outside position log can be lined up with it
     assert wall0 < rep["start_unix_s"] < time.time() - rep["duration_s"] / SPEEDUP + 1.0
 

@@ -18,6 +18,7 @@ from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import FlightAborted, FlyOptions, fly_plan
 from gcs.fly.link import FaultyLink
+from gcs.fly.report import report_dict
 from gcs.fly.separation import Level
 from tests.fly.inprocess import homes_of, sim_links
 
@@ -306,6 +307,7 @@ def test_pace_keeps_relative_timing_of_a_slow_vehicle(follow):
     assert on.pace["slow_down_s"] > 2.0 and 0.5 <= on.pace["min_rate"] < 0.9
     assert on.pace["paced_s"]
     assert off.pace["slow_down_s"] == 0.0
+    assert report_dict(on)["pace"]["min_rate"] == on.pace["min_rate"]
 
 
 def test_pace_does_not_engage_on_a_plan_flown_on_time():

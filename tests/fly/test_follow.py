@@ -14,6 +14,7 @@ from gcs.deconflict.retime import retime
 from gcs.fly.fly import FlyOptions
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.link import autopilot_for
+from gcs.fly.pace import Pace
 from gcs.fly.separation import Level
 from tests.fly.test_fly_sim import _bundle, _fly
 
@@ -39,7 +40,8 @@ def _follower(plan: Trajectory, *, autopilot: str = "ardupilot", latency_s: floa
         profiles=[BUILTIN[autopilot]],
         opt=FlyOptions(takeoff_alt_m=TAKEOFF_M, setpoint_hz=setpoint_hz),
         actions=SimpleNamespace(held_at={0: 1.0} if held else {}, escape_offset={}),
-        origin=ORIGIN, fleet=SimpleNamespace(time_scale=1.0), plan_time_s=lambda k: 3.0)
+        origin=ORIGIN, fleet=SimpleNamespace(time_scale=1.0), plan_time_s=lambda k: 3.0,
+        pace=Pace())
     return TrajectoryFollower(flight)  # type: ignore[arg-type]
 
 
