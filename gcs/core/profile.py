@@ -20,21 +20,26 @@ field                    ``px4``         ``ardupilot``
 ``acceptance_radius_m``  2 m             2 m
 ``takeoff_speed_m_s``    1.5 m/s         2.5 m/s
 ``landing_speed_m_s``    0.7 m/s         0.5 m/s
-``headroom``             0.8             0.85
+``headroom``             0.8             0.8
+``headroom_accel``       1.0             1.0
 =======================  ==============  ==================
 
-**Headroom**: the planner (retiming) plans legs at ``headroom`` times each limit — horizontal
-speed, climb and descent rate, horizontal and vertical acceleration — never at the limit
-itself, so the autopilot's controller has authority left to catch up with the plan's clock
-(PX4 SIH in offboard reaches ~10 of the 12 m/s MPC_XY_VEL_MAX; a plan at 12 m/s ran ~1 s
-behind). :meth:`VehicleProfile.planning` gives the profile planning uses; the limits themselves
-stay what the autopilot flies with (export, simulator, ``gcs fly``'s comparison).
+**Headroom**: the planner (retiming) plans legs at ``headroom`` times the speed limits
+(horizontal, climb, descent) and ``headroom_accel`` times the acceleration limits, never at
+the limit itself, so the autopilot's controller has authority left to catch up with the plan's
+clock (PX4 SIH in offboard reaches ~10 of the 12 m/s MPC_XY_VEL_MAX; a plan at 12 m/s ran ~1 s
+behind). Accelerations are planned at the full limit by default: a mission-mode vehicle
+accelerates at its own limit whatever the plan assumed, and arrived early when planned at 0.8
+(docs/planning.md has the numbers). :meth:`VehicleProfile.planning` gives the profile planning
+uses; the limits themselves stay what the autopilot flies with (simulator, ``gcs fly``'s
+comparison).
 
 A profile is chosen by name (``px4``, ``ardupilot``) or read from a TOML file::
 
     base = "px4"                 # optional: start from a built-in profile (default px4)
     speed_h_m_s = 8.0            # any field, SI units
-    headroom = 0.9               # plan at 90 % of the limits (0 < headroom <= 1)
+    headroom = 0.9               # plan at 90 % of the speed limits (0 < headroom <= 1)
+    headroom_accel = 0.9         # and of the accelerations (default 1)
 
     [vehicles.uav2]              # optional: per-vehicle overrides
     base = "ardupilot"
@@ -72,8 +77,10 @@ class VehicleProfile(Kinematics):
     takeoff_speed_m_s, landing_speed_m_s : float
         Vertical speed of the takeoff climb and of the final descent to the ground, m/s.
     headroom : float
-        Fraction (0 < headroom <= 1) of the speed, climb, descent and acceleration limits that
-        planning uses (:meth:`planning`): the rest is the controller's authority to catch up.
+        Fraction (0 < headroom <= 1) of the speed, climb and descent limits that planning uses
+        (:meth:`planning`): the rest is the controller's authority to catch up.
+    headroom_accel : float
+        The same for the horizontal and vertical acceleration limits.
     autopilot : str
         ``"px4"`` or ``"ardupilot"``: whose parameters the values stand for
         (:attr:`gcs.autopilot.Autopilot.params` names them).
@@ -86,6 +93,7 @@ class VehicleProfile(Kinematics):
     takeoff_speed_m_s: float = 1.5
     landing_speed_m_s: float = 0.7
     headroom: float = 0.8
+    headroom_accel: float = 1.0
     autopilot: str = "px4"
     source: str = "px4 defaults"
 
@@ -97,8 +105,10 @@ class VehicleProfile(Kinematics):
                 math.isfinite(value) and value > 0
             ):
                 raise ValueError(f"VehicleProfile.{f} must be a finite number > 0, got {value!r}")
-        if isinstance(self.headroom, bool) or not 0.0 < self.headroom <= 1.0:
-            raise ValueError(f"VehicleProfile.headroom must be in (0, 1], got {self.headroom!r}")
+        for f in ("headroom", "headroom_accel"):
+            value = getattr(self, f)
+            if isinstance(value, bool) or not 0.0 < value <= 1.0:
+                raise ValueError(f"VehicleProfile.{f} must be in (0, 1], got {value!r}")
         if self.autopilot not in AUTOPILOTS:
             raise ValueError(f"VehicleProfile.autopilot must be one of {', '.join(AUTOPILOTS)}, "
                              f"got {self.autopilot!r}")
@@ -108,15 +118,18 @@ class VehicleProfile(Kinematics):
         return self.climb_m_s if up else self.descent_m_s
 
     def planning(self) -> VehicleProfile:
-        """The limits planning uses: speeds and accelerations at :attr:`headroom` of this
-        profile's (jerk, acceptance radius and takeoff/landing speeds unchanged: the
-        autopilot flies those itself). Its own headroom is 1, so planning it again is itself."""
-        if self.headroom == 1.0:
+        """The limits planning uses: speeds at :attr:`headroom`, accelerations at
+        :attr:`headroom_accel` of this profile's (jerk, acceptance radius and takeoff/landing
+        speeds unchanged: the autopilot flies those itself). Its own headroom is 1, so
+        planning it again gives itself."""
+        h, ha = self.headroom, self.headroom_accel
+        if h == 1.0 and ha == 1.0:
             return self
-        h = self.headroom
-        return dataclasses.replace(
-            self, **{f: getattr(self, f) * h for f in HEADROOM_FIELDS}, headroom=1.0,
-            source=f"{self.source}, planned at {h:g} of its limits")
+        scaled = {f: getattr(self, f) * h for f in SPEED_FIELDS}
+        scaled.update({f: getattr(self, f) * ha for f in ACCEL_FIELDS})
+        what = f"{h:g}" if h == ha else f"{h:g} of its speeds, {ha:g} of its accelerations"
+        return dataclasses.replace(self, **scaled, headroom=1.0, headroom_accel=1.0,
+                                   source=f"{self.source}, planned at {what}")
 
     def to_dict(self) -> dict:
         """Every field and the limits planning uses (``planned_at``), for ``report.json``."""
@@ -142,16 +155,19 @@ AUTOPILOTS = ("px4", "ardupilot")
 #: each has its parameter in :attr:`gcs.autopilot.Autopilot.params`.
 NUMERIC_FIELDS = ("speed_h_m_s", "climb_m_s", "descent_m_s", "accel_h_m_s2", "accel_v_m_s2",
                   "jerk_m_s3", "acceptance_radius_m", "takeoff_speed_m_s", "landing_speed_m_s")
-#: The limits planning uses only a :attr:`VehicleProfile.headroom` of.
-HEADROOM_FIELDS = ("speed_h_m_s", "climb_m_s", "descent_m_s", "accel_h_m_s2", "accel_v_m_s2")
+#: The limits planning uses only :attr:`VehicleProfile.headroom` of ...
+SPEED_FIELDS = ("speed_h_m_s", "climb_m_s", "descent_m_s")
+#: ... and :attr:`VehicleProfile.headroom_accel` of.
+ACCEL_FIELDS = ("accel_h_m_s2", "accel_v_m_s2")
+HEADROOM_FIELDS = (*SPEED_FIELDS, *ACCEL_FIELDS)
 #: Keys a profile file may set.
-FILE_KEYS = (*NUMERIC_FIELDS, "headroom")
+FILE_KEYS = (*NUMERIC_FIELDS, "headroom", "headroom_accel")
 
 PX4 = VehicleProfile()
 ARDUPILOT = VehicleProfile(
     speed_h_m_s=10.0, climb_m_s=2.5, descent_m_s=1.5, accel_h_m_s2=2.5, accel_v_m_s2=1.0,
     jerk_m_s3=1.0, acceptance_radius_m=2.0, takeoff_speed_m_s=2.5, landing_speed_m_s=0.5,
-    headroom=0.8, autopilot="ardupilot", source="ardupilot defaults",
+    headroom=0.8, headroom_accel=1.0, autopilot="ardupilot", source="ardupilot defaults",
 )
 BUILTIN: Mapping[str, VehicleProfile] = {"px4": PX4, "ardupilot": ARDUPILOT}
 
@@ -207,9 +223,10 @@ def _profile_from_table(table: Mapping, path: str, where: str,
             raise InputError(f"unknown key {key!r} (profile fields: {', '.join(FILE_KEYS)})",
                              path=path, where=f"key {where}{key}")
         if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and value > 0 and (key != "headroom" or value <= 1)
+            math.isfinite(value) and value > 0 and (not key.startswith("headroom") or value <= 1)
         ):
-            what = "a fraction in (0, 1]" if key == "headroom" else "a number > 0 (SI units)"
+            what = ("a fraction in (0, 1]" if key.startswith("headroom")
+                    else "a number > 0 (SI units)")
             raise InputError(f"{key} must be {what}, got {value!r}",
                              path=path, where=f"key {where}{key}")
         changes[key] = float(value)

@@ -9,8 +9,9 @@ from gcs.autopilot import PX4 as PX4_FW
 from gcs.core.limits import Kinematics
 from gcs.core.profile import (
     ARDUPILOT,
-    HEADROOM_FIELDS,
+    ACCEL_FIELDS,
     NUMERIC_FIELDS,
+    SPEED_FIELDS,
     PX4,
     VehicleProfile,
     load_profiles,
@@ -32,24 +33,31 @@ def test_builtins_are_kinematics_with_the_autopilot_defaults_in_si():
 
 
 def test_headroom_scales_the_limits_planning_uses_and_nothing_else():
-    plan = PX4.planning()
-    assert PX4.headroom == 0.8 and plan.headroom == 1.0 and plan.planning() is plan
+    assert (PX4.headroom, PX4.headroom_accel) == (0.8, 1.0)
+    prof = PX4.replace(headroom_accel=0.7)
+    plan = prof.planning()
+    assert (plan.headroom, plan.headroom_accel) == (1.0, 1.0) and plan.planning() is plan
     for f in NUMERIC_FIELDS:
-        k = PX4.headroom if f in HEADROOM_FIELDS else 1.0
+        k = 0.8 if f in SPEED_FIELDS else 0.7 if f in ACCEL_FIELDS else 1.0
         assert getattr(plan, f) == pytest.approx(k * getattr(PX4, f)), f
-    assert plan.speed_h_m_s == pytest.approx(9.6)  # under the ~10 m/s PX4 SIH reached
+    assert PX4.planning().speed_h_m_s == pytest.approx(9.6)  # under the ~10 m/s PX4 SIH reached
+    assert PX4.planning().accel_h_m_s2 == PX4.accel_h_m_s2
     assert PX4.to_dict()["planned_at"]["climb_m_s"] == pytest.approx(2.4)
     assert PX4.replace(headroom=1.0).planning() == PX4.replace(headroom=1.0)
     for bad in (0.0, 1.2, float("nan"), True):
         with pytest.raises(ValueError, match="headroom"):
             PX4.replace(headroom=bad)
+        with pytest.raises(ValueError, match="headroom_accel"):
+            PX4.replace(headroom_accel=bad)
 
 
 def test_headroom_is_set_in_the_profile_file(tmp_path):
     f = tmp_path / "fleet.toml"
-    f.write_text('headroom = 0.9\n[vehicles.b]\nbase = "ardupilot"\nheadroom = 1.0\n')
+    f.write_text('headroom = 0.9\nheadroom_accel = 0.5\n'
+                 '[vehicles.b]\nbase = "ardupilot"\nheadroom = 1.0\n')
     a, b = load_profiles(f).for_vehicles(["a", "b"])
     assert a.headroom == 0.9 and a.planning().speed_h_m_s == pytest.approx(10.8)
+    assert a.planning().accel_h_m_s2 == pytest.approx(1.5)
     assert b.headroom == 1.0 and b.planning().speed_h_m_s == 10.0
     f.write_text("headroom = 1.5\n")
     with pytest.raises(InputError, match=r"key headroom: headroom must be a fraction in \(0, 1\]"):

@@ -87,7 +87,8 @@ def test_any_track_retimes_within_the_profile_and_again_to_the_same(pts, prof):
     np.testing.assert_allclose(again.flight.arrive_s, r.flight.arrive_s, atol=0.1)
 
 
-@pytest.mark.parametrize("prof", [PX4, ARDUPILOT, PX4.replace(headroom=0.5)])
+@pytest.mark.parametrize("prof", [PX4, ARDUPILOT, PX4.replace(headroom=0.5),
+                                  ARDUPILOT.replace(headroom=0.7, headroom_accel=0.6)])
 def test_planned_legs_stay_within_the_headroom_of_every_limit(prof):
     from gcs.record import read_track
     from gcs.revise import revise
@@ -114,7 +115,8 @@ def test_planned_legs_stay_within_the_headroom_of_every_limit(prof):
         level = (np.abs(vz) <= 0.02 * vh)[moving]
         both = level[:-1] & level[1:]
         accel = np.abs(np.diff(speed)) / np.diff(mid_t)
-        assert accel[both].max(initial=0.0) <= prof.headroom * prof.accel_h_m_s2 * 1.05 + 0.05
+        limit = prof.headroom_accel * prof.accel_h_m_s2
+        assert accel[both].max(initial=0.0) <= limit * 1.05 + 0.05
         seen_level += int(both.sum())
         # and the limits are really used: the far track is flown at the planned top speed
         assert r.flight.peak_m_s.max() >= 0.99 * min(plan.speed_h_m_s, plan.climb_m_s)
