@@ -8,11 +8,11 @@ from gcs.autopilot import ARDUPILOT as ARDUPILOT_FW
 from gcs.autopilot import PX4 as PX4_FW
 from gcs.core.limits import Kinematics
 from gcs.core.profile import (
-    ARDUPILOT,
     ACCEL_FIELDS,
+    ARDUPILOT,
     NUMERIC_FIELDS,
-    SPEED_FIELDS,
     PX4,
+    SPEED_FIELDS,
     VehicleProfile,
     load_profiles,
 )
