@@ -34,8 +34,11 @@ class Settings:
     accel_v_m_s2: float
     jerk_m_s3: float
     takeoff_speed_m_s: float
-    #: Tilt limit of the position controller, degrees: bounds the acceleration where no
-    #: trajectory generator does (PX4 OFFBOARD ignores MPC_ACC_HOR); None where unused.
+    #: Tilt limit of the position controller, degrees (PX4 MPC_TILTMAX_AIR, ArduCopter
+    #: ANGLE_MAX): bounds the acceleration while streamed setpoints are followed, where no
+    #: trajectory generator limits it (PX4 OFFBOARD ignores MPC_ACC_HOR; ArduCopter GUIDED
+    #: shapes only the correction towards a pos-vel-accel target with WPNAV_ACCEL, and its
+    #: position controller limits the total acceleration by the lean angle); None: unused.
     tilt_max_deg: float | None
     land_speed_m_s: float
     manual_speed_h_m_s: float
@@ -52,6 +55,9 @@ class Settings:
     setpoint_timeout_s: float
     #: PX4 COM_OBL_RC_ACT (what to do then); ArduPilot always stops and holds (-1).
     setpoint_loss_action: int
+    #: Horizontal velocity-loop P gain, (m/s²)/(m/s) = 1/s (PX4 MPC_XY_VEL_P_ACC, ArduCopter
+    #: PSC_VELXY_P): how fast the controller removes a velocity error, e.g. from a gust.
+    velocity_gain_1_s: float = 1.8
 
 
 def _profile_defaults(firmware: Autopilot | type[Autopilot]) -> Params:
@@ -81,6 +87,7 @@ def _px4_defaults(system_id: int) -> Params:
         "MAV_SYS_ID": (system_id, INT32),
         "MAV_TYPE": (2, INT32),
         "SYS_AUTOSTART": (10040, INT32),
+        "MPC_XY_VEL_P_ACC": (1.8, REAL32),
     }
 
 
@@ -98,6 +105,8 @@ def _ardupilot_defaults(system_id: int) -> Params:
         "BATT_FS_LOW_ACT": (2, INT32),
         "SYSID_THISMAV": (system_id, INT32),
         "FRAME_CLASS": (1, INT32),
+        "ANGLE_MAX": (3000.0, REAL32),
+        "PSC_VELXY_P": (2.0, REAL32),
     }
 
 
@@ -133,6 +142,7 @@ def _px4_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         low_battery_fraction=v["BAT_LOW_THR"],
         low_battery_rtl=int(v["COM_LOW_BAT_ACT"]) in (2, 3),
         setpoint_loss_action=int(v["COM_OBL_RC_ACT"]),
+        velocity_gain_1_s=v["MPC_XY_VEL_P_ACC"],
     )
 
 
@@ -147,7 +157,7 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         speed_h_m_s=max(n.speed_h_m_s.to_si(v[n.speed_h_m_s.name]), v["LOIT_SPEED"] / 100.0),
         accel_v_m_s2=n.accel_v_m_s2.to_si(v[n.accel_v_m_s2.name]),
         takeoff_speed_m_s=n.takeoff_speed_m_s.to_si(v[n.takeoff_speed_m_s.name]),
-        tilt_max_deg=None,  # GUIDED flies with WPNAV_ACCEL
+        tilt_max_deg=v["ANGLE_MAX"] / 100.0,
         land_speed_m_s=n.landing_speed_m_s.to_si(v[n.landing_speed_m_s.name]),
         manual_speed_h_m_s=v["LOIT_SPEED"] / 100.0,
         takeoff_alt_m=max(v["PILOT_TKOFF_ALT"] / 100.0, 1.0),
@@ -160,6 +170,7 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         low_battery_fraction=min(max(low_fraction, 0.0), 1.0),
         low_battery_rtl=int(v["BATT_FS_LOW_ACT"]) in (1, 2),
         setpoint_loss_action=-1,
+        velocity_gain_1_s=v["PSC_VELXY_P"],
     )
 
 
