@@ -39,6 +39,8 @@ BUFFER_M = 0.5
 LAYERS = (1, 2, 3)
 HOLDS_S = (2.0, 4.0, 8.0)
 SLOWER = (1.25, 1.6)
+#: Allowance (s) for retiming ending a hair before the time its waypoints ask.
+BOUND_SLACK_S = 0.05
 
 
 def path_length_m(tr: Trajectory) -> float:
@@ -112,8 +114,12 @@ def families(base: Retimed, prof: VehicleProfile, layers: Layers, layer_m: float
         fams.append([Candidate({"kind": "hover", "hover_s": hold},
                                partial(_built, hover_before, prof, wp, w[0], hold), bound=hold)
                      for hold in HOLDS_S])
+    # flown slower, the flight ends at least as late as its slowed waypoints ask (retiming
+    # only ever stretches time), less a rounding allowance
     fams.append([Candidate({"kind": "speed", "speed_factor": f},
-                           partial(_built, slower, prof, wp, f)) for f in SLOWER])
+                           partial(_built, slower, prof, wp, f),
+                           bound=slower(wp, f).end_s - base.flown.end_s - BOUND_SLACK_S)
+                 for f in SLOWER])
     return fams
 
 
