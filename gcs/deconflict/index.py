@@ -17,8 +17,6 @@ returned pairs are then cut by exact box and time-window tests.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from gcs.deconflict.shift import Pieces
@@ -195,7 +193,3 @@ def _lookup(table: dict[int, list[np.ndarray]], key: np.ndarray, owner: np.ndarr
     b = flat[np.repeat(start[inv], rep) + local]
     return a, b
 
-
-def span_buckets(t0_s: float, t1_s: float) -> int:
-    """How many time buckets a span touches (for tests and tuning)."""
-    return math.floor(t1_s / BUCKET_S) - math.floor(t0_s / BUCKET_S) + 1

@@ -416,32 +416,19 @@ def plan_dense(
     gcs.deconflict.planner.PlanResult
         With ``waypoints``, ``retimed``, ``choices``, ``tolerant`` and ``margin_check``.
     """
-    from gcs.core.profile import PX4
     from gcs.deconflict.detect import detect
-    from gcs.deconflict.planner import Manoeuvre, PlanResult, _ranks
+    from gcs.deconflict.planner import PlanResult, _ranks
     from gcs.deconflict.tolerance import check_tolerant
-    from gcs.errors import PlanError
 
     tracks = list(tracks)
     names = [tr.name for tr in tracks]
     if len(set(names)) != len(names):
         raise InputError(f"vehicle names must be unique, got {', '.join(names)}")
     n = len(tracks)
-    if profiles is None:
-        profs = [PX4] * n
-    elif isinstance(profiles, VehicleProfile):
-        profs = [profiles] * n
-    else:
-        profs = list(profiles)
-        if len(profs) != n:
-            raise PlanError(f"{len(profs)} profiles for {n} vehicles")
-    for what, value in (("separation_h_m", separation_h_m), ("separation_v_m", separation_v_m)):
-        if not value > 0:
-            raise PlanError(f"{what} must be positive, got {value!r}")
-    for what, value in (("margin_h_m", margin_h_m), ("margin_v_m", margin_v_m),
-                        ("timing_tolerance_s", timing_tolerance_s)):
-        if not (math.isfinite(value) and value >= 0):
-            raise PlanError(f"{what} must be a finite number >= 0, got {value!r}")
+    profs = _profiles_for(profiles, n)
+    _check_numbers(separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+                   margin_h_m=margin_h_m, margin_v_m=margin_v_m,
+                   timing_tolerance_s=timing_tolerance_s)
     rank = _ranks(names, priority)
     order = sorted(range(n), key=lambda k: rank[k])
     h, v = float(separation_h_m), float(separation_v_m)
@@ -479,20 +466,7 @@ def plan_dense(
     tolerant = check_tolerant(flown, separation_h_m=h, separation_v_m=v, tolerance_s=tol)
     margins = check_tolerant(flown, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
                              tolerance_s=tol)
-    manoeuvres = []
-    for c in res.choices:
-        against = c.against[0] if c.against else -1
-        if c.delay_s > 0:
-            t0 = base[c.vehicle].flown.start_s
-            manoeuvres.append(Manoeuvre(c.vehicle, against, "delay", "priority", t0, t0, 0.0,
-                                        (t0, t0 + c.delay_s), (0.0, 0.0, 0.0), c.delay_s))
-        if c.kind in ("layer", "lateral", "layer+delay"):
-            r = res.retimed[c.vehicle]
-            manoeuvres.append(Manoeuvre(c.vehicle, against, "detour", "priority",
-                                        r.flown.start_s, r.flown.start_s, 0.0,
-                                        (r.flown.start_s, r.flown.end_s),
-                                        (0.0, 0.0, c.dz_m) if c.dz_m else (c.lateral_m, 0.0, 0.0),
-                                        0.0))
+    manoeuvres = _manoeuvres(res, base)
     params = {
         "planner": "prioritised" if method == "full" else "prioritised, delays only",
         "separation_h_m": h, "separation_v_m": v, "margin_h_m": float(mh),
@@ -509,3 +483,52 @@ def plan_dense(
         parameters=params, waypoints=tuple(r.waypoints for r in res.retimed),
         retimed=tuple(res.retimed), choices=res.choices_by_vehicle(), tolerant=tolerant,
         margin_check=margins, warnings=tuple(warnings))
+
+
+def _profiles_for(profiles: VehicleProfile | Sequence[VehicleProfile] | None, n: int
+                  ) -> list[VehicleProfile]:
+    """One profile per vehicle (default: PX4 multicopter)."""
+    from gcs.core.profile import PX4
+    from gcs.errors import PlanError
+
+    if profiles is None:
+        return [PX4] * n
+    if isinstance(profiles, VehicleProfile):
+        return [profiles] * n
+    profs = list(profiles)
+    if len(profs) != n:
+        raise PlanError(f"{len(profs)} profiles for {n} vehicles")
+    return profs
+
+
+def _check_numbers(**values: float) -> None:
+    """Separations must be positive; margins and the tolerance finite and >= 0."""
+    from gcs.errors import PlanError
+
+    for what, value in values.items():
+        if what.startswith("separation"):
+            if not value > 0:
+                raise PlanError(f"{what} must be positive, got {value!r}")
+        elif not (math.isfinite(value) and value >= 0):
+            raise PlanError(f"{what} must be a finite number >= 0, got {value!r}")
+
+
+def _manoeuvres(res: Prioritised, base: Sequence[Retimed]) -> list:
+    """The choices as the paper planner's :class:`Manoeuvre` records (for the report)."""
+    from gcs.deconflict.planner import Manoeuvre
+
+    out = []
+    for c in res.choices:
+        against = c.against[0] if c.against else -1
+        if c.delay_s > 0:
+            t0 = base[c.vehicle].flown.start_s
+            out.append(Manoeuvre(c.vehicle, against, "delay", "priority", t0, t0, 0.0,
+                                 (t0, t0 + c.delay_s), (0.0, 0.0, 0.0), c.delay_s))
+        if c.kind in ("layer", "lateral", "layer+delay"):
+            r = res.retimed[c.vehicle]
+            out.append(Manoeuvre(c.vehicle, against, "detour", "priority", r.flown.start_s,
+                                 r.flown.start_s, 0.0, (r.flown.start_s, r.flown.end_s),
+                                 (0.0, 0.0, c.dz_m) if c.dz_m else (c.lateral_m, 0.0, 0.0),
+                                 0.0))
+    return out
+
