@@ -16,12 +16,12 @@ from hypothesis import strategies as st
 from gcs.autopilot import MAV_CMD, autopilot_for
 from gcs.core.motion import fly
 from gcs.core.profile import ARDUPILOT, PX4
-from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
+from gcs.core.trajectory import Trajectory, geodetic_to_enu
 from gcs.deconflict.priority import plan_dense
 from gcs.deconflict.retime import retime
 from gcs.export.mission import MIN_SPEED_M_S, mission_items
+from tests.tracks import track
 
-ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 
 
@@ -85,7 +85,7 @@ def test_planned_dense_ring_missions_arrive_on_time():
         a = 2 * np.pi * k / 6
         p, q = np.array([np.cos(a), np.sin(a)]) * 40, -np.array([np.cos(a), np.sin(a)]) * 52
         rows = np.array([(0, *p, 0), (4, *p, 10), (14, *q, 10), (18, *q, 0)], float)
-        tracks.append(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, f"r{k}"))
+        tracks.append(track(rows, f"r{k}"))
     res = plan_dense(tracks, profiles=ARDUPILOT)
     assert res.conflict_free
     for timing in res.retimed:
@@ -107,8 +107,7 @@ def test_any_retimed_flight_is_reproduced_by_its_mission(pts, prof):
             rows.append((t, x, y, z))
     rows.append((t + 8, pts[-1][0], pts[-1][1], 0.0))
     a = np.array(rows, float)
-    tr = Trajectory(a[:, 0], a[:, 1:], ORIGIN, "v")
-    _check(retime(tr, prof), "px4")
+    _check(retime(track(a), prof), "px4")
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
@@ -116,7 +115,7 @@ def test_leg_slower_than_the_speed_floor_arrives_on_time(autopilot):
     # 1.4 m in 11 s: 0.09 m/s over the ground, below what a speed item can ask for
     rows = np.array([(0, 0, 0, 0), (4, 0, 0, 8), (5, 0, 0, 6), (6, 0, 1, 7), (17, 0, 0, 6),
                      (25, 0, 0, 0)], float)
-    timing = retime(Trajectory(rows[:, 0], rows[:, 1:], ORIGIN, "v"), PX4)
+    timing = retime(track(rows), PX4)
     _check(timing, autopilot)
     m = mission_items(timing.waypoints, autopilot=autopilot, timing=timing)
     speeds = [it.param2 for it in m.items if it.command == MAV_CMD.DO_CHANGE_SPEED]
