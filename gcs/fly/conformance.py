@@ -144,10 +144,10 @@ class SpeedPolicy:
     release_s : float
         Go back to the leg's own speed once the error is within this, seconds (< threshold,
         so the command does not chatter).
-    horizon_s : float
-        Shortest time over which an error is made up, seconds: a leg is corrected so that it
-        ends on time, but within the last ``horizon_s`` of it (or once its planned end has
-        passed) the error is spread over this much.
+    horizon_s, horizon_max_s : float
+        The time over which an error is made up, seconds: what is left of the leg (so that it
+        ends on time), but at least ``horizon_s`` (near the leg's end or past it) and at most
+        ``horizon_max_s`` (on a long leg the error would otherwise linger for most of it).
     min_speed_m_s, max_speed_m_s : float
         Limits of the commanded ground speed, m/s (never below a slower leg's own speed).
     max_factor : float
@@ -158,6 +158,7 @@ class SpeedPolicy:
     threshold_m: float = 2.0
     release_s: float = 0.2
     horizon_s: float = 3.0
+    horizon_max_s: float = 6.0
     min_speed_m_s: float = 0.5
     max_speed_m_s: float = 12.0
     max_factor: float = 2.0
@@ -228,9 +229,10 @@ def speed_correction(
     -------
     float or None
         Commanded ground speed, m/s. The vehicle is where the plan was ``err`` seconds ago,
-        so what remains of the leg takes the plan ``remaining + err`` seconds where
-        ``remaining`` (``leg.arrive_s - plan_t_s``, at least ``policy.horizon_s``) are left:
-        the leg's speed times ``(remaining + err) / remaining``, bounded. Measured against the
+        so ``remaining`` seconds of the plan's flight take it ``remaining + err``: the leg's
+        speed times ``(remaining + err) / remaining``, bounded, with ``remaining`` the planned
+        time left on the leg (``leg.arrive_s - plan_t_s``) within ``policy.horizon_s`` ..
+        ``policy.horizon_max_s``. Measured against the
         leg's commanded speed, not the plan's speed at this instant (which is lower while the
         plan accelerates or slows into a waypoint), and aimed at the leg's end, not a fixed
         horizon, so a leg is neither overdone early nor left to creep. A leg without a speed
@@ -243,7 +245,8 @@ def speed_correction(
                     policy.release_s)
     if abs(err) <= (policy.release_s if correcting else threshold):
         return None
-    remaining = max(leg.arrive_s - plan_t_s, policy.horizon_s)
+    remaining = float(np.clip(leg.arrive_s - plan_t_s, policy.horizon_s,
+                              policy.horizon_max_s))
     factor = float(np.clip((remaining + err) / remaining, 1.0 / policy.max_factor,
                            policy.max_factor))
     low = min(policy.min_speed_m_s, leg.speed_m_s)

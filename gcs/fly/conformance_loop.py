@@ -11,7 +11,8 @@ until it has finished.
 A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`MissionTimer`):
 
 - on a leg with a speed item, beyond the threshold of ``FlyOptions.speed_policy``, a speed
-  command that makes the leg end when planned (:func:`gcs.fly.conformance.speed_correction`),
+  command that makes up the error by the leg's end (within 3..6 s;
+  :func:`gcs.fly.conformance.speed_correction`),
   and the leg's own speed back once it is on time; each is checked by its COMMAND_ACK and
   recorded only when ACCEPTED; none in the last ``horizon_s`` before a stop, where the
   autopilot's braking decides. The mission's own DO_CHANGE_SPEED resets the speed at every
@@ -41,8 +42,9 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: A hold is ended this long (s) after its planned departure, not before.
-RELEASE_LATE_S = 0.3
+#: A hold is ended this long (s) after its planned departure, not before (one that began on
+#: time ends by itself then).
+RELEASE_LATE_S = 0.1
 #: ... and only with the vehicle this close to its waypoint (m, beyond the acceptance radius).
 RELEASE_NEAR_M = 1.5
 
@@ -90,7 +92,7 @@ class MissionTimer:
         self.correcting = want is not None
         target = leg.speed_m_s if want is None else want
         known = self.speed_m_s
-        if known is None or abs(target - known) > max(0.2, 0.08 * leg.speed_m_s):
+        if known is None or abs(target - known) > max(0.15, 0.05 * leg.speed_m_s):
             tg.create_task(self._command(leg, target, t_s))
 
     def _stops_at(self, leg: MissionLeg) -> bool:

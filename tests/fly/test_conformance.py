@@ -58,7 +58,8 @@ def test_window_picks_the_right_pass():
 
 
 def test_speed_correction_ends_the_leg_on_time():
-    pol = SpeedPolicy(threshold_s=1.0, release_s=0.3, horizon_s=3.0, max_factor=2.0)
+    pol = SpeedPolicy(threshold_s=1.0, release_s=0.3, horizon_s=3.0, horizon_max_s=12.0,
+                      max_factor=2.0)
     leg = MissionLeg(seq=4, speed_m_s=2.0, arrive_s=20.0, hold_s=0.0)
     # 2 s behind with 10 s of the leg left: the rest takes the plan 12 s, so 1.2x its speed
     assert speed_correction(2.0, leg, 10.0, pol) == pytest.approx(2.0 * 12.0 / 10.0)
@@ -68,6 +69,9 @@ def test_speed_correction_ends_the_leg_on_time():
     assert speed_correction(2.0, leg, 19.5, pol) == pytest.approx(2.0 * 5.0 / 3.0)
     assert speed_correction(9.0, leg, 25.0, pol) == pytest.approx(2.0 * 2.0)
     assert speed_correction(-9.0, leg, 25.0, pol) == pytest.approx(2.0 * 0.5)
+    # on a long leg the error is made up within horizon_max_s, not over all of it
+    short = SpeedPolicy(threshold_s=1.0, horizon_s=3.0, horizon_max_s=5.0)
+    assert speed_correction(2.0, leg, 5.0, short) == pytest.approx(2.0 * 7.0 / 5.0)
     # hysteresis: 0.6 s is left alone, unless a correction is already running
     assert speed_correction(0.6, leg, 10.0, pol) is None
     assert speed_correction(0.6, leg, 10.0, pol, correcting=True) == pytest.approx(2.12)
