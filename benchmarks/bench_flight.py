@@ -15,8 +15,9 @@ logging. Per case and autopilot flavour and execution mode (``trajectory`` / ``m
 - timing error: the conformance timing error (median |err| / max |err|, seconds);
 - alerts (warning or critical) and actions;
 - ``pace s``: how much the fleet pace slowed the plan clock (``flight.json``'s
-  ``pace.slow_down_s``, :mod:`gcs.fly.pace`); ``rel95``: p95 of the spread of the vehicles'
-  timing errors at the same instant (s), the relative timing the plan's tolerance bounds.
+  ``pace.slow_down_s``, :mod:`gcs.fly.pace`); ``rel95``: p95 of the spread of the timing
+  errors (truth against each plan) of the vehicles whose plans are airborne at the same
+  instant (s), the relative timing the plan's tolerance bounds.
 
 Goals: min_norm >= 1.0 everywhere; 4D p95 <= 1 m (trajectory), <= 3 m (mission); no warning or
 critical alert on a conforming flight.
@@ -41,6 +42,7 @@ from gcs.core.limits import AIRBORNE_FRACTION, TAKEOFF_ALT_M
 from gcs.core.trackcsv import write_track_csv
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.export.bundle import load_plan_dir
+from gcs.fly.conformance import conformance
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight, FlyOptions
 from gcs.fly.separation import Level
@@ -100,14 +102,21 @@ def _bundle(tracks, autopilot: str):
         return load_plan_dir(out), outcome.conflict_free
 
 
-def _relative_timing_p95(records) -> float:
-    """p95 over conformance ticks of the spread (max - min) of the vehicles' timing errors at
-    that tick, s: what the plan's timing tolerance bounds (0 for fewer than two vehicles)."""
-    by_t: dict[float, list[float]] = {}
-    for rec in records:
-        for t, err, _ in rec.timing_error_s:
-            by_t.setdefault(round(t, 2), []).append(err)
-    spread = [max(v) - min(v) for v in by_t.values() if len(v) > 1]
+def _relative_timing_p95(samples, plans) -> float:
+    """p95 over truth samples of the spread (max - min) of the timing errors (truth against
+    each plan, :func:`gcs.fly.conformance.conformance`) of the vehicles whose plan is airborne
+    then, s: the relative timing the plan's tolerance bounds (0 with fewer than two)."""
+    windows = []
+    for tr in plans:
+        up = np.flatnonzero(tr.enu_m[:, 2] >= AIRBORNE_FRACTION * TAKEOFF_ALT_M)
+        windows.append((tr.t_s[up[0]], tr.t_s[up[-1]]) if up.size else (np.inf, -np.inf))
+    spread = []
+    for plan_t, p, air in samples[::5]:  # 4 Hz of the 20 Hz truth
+        errs = [conformance(tr, p[k], plan_t[k]).timing_error_s
+                for k, tr in enumerate(plans)
+                if air[k] and windows[k][0] <= plan_t[k] <= windows[k][1]]
+        if len(errs) > 1:
+            spread.append(max(errs) - min(errs))
     return float(np.percentile(spread, 95)) if spread else 0.0
 
 
@@ -155,7 +164,7 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
                       and x["level"] in ("warning", "critical")),
         "actions": sum(1 for x in r.log if x["kind"] == "action"),
         "pace_s": (r.pace or {}).get("slow_down_s") or 0.0,
-        "rel_p95": _relative_timing_p95(r.vehicles),
+        "rel_p95": _relative_timing_p95(samples, plans),
     }
 
 
