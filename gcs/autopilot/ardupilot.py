@@ -140,6 +140,9 @@ class ArduPilot(Autopilot):
     stream_rates_hz: ClassVar[dict[str, float]] = {
         "position": 10.0, "velocity_ned": 10.0, "home": 1.0, "in_air": 2.0, "battery": 1.0,
         "gps_info": 1.0, "health": 1.0,
+        # LOCAL_POSITION_NED: the frame setpoints are sent in (ArduCopter SITL started without
+        # stream-rate parameters sends none until asked, so trajectory mode had no frame).
+        "position_velocity_ned": 10.0,
     }
     #: Seen on ArduCopter SITL: it stays in LAND after a mission's NAV_LAND, and MAVSDK's hold
     #: puts it in BRAKE; neither is armable.

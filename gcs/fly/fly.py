@@ -37,6 +37,7 @@ exception group.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import time
@@ -523,9 +524,17 @@ class Flight:
             if k in self._late:
                 return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
             if self.following[k]:
-                await link.start_setpoints(*self.follower.setpoint_now(k))
-            else:
-                await link.start_mission()
+                try:
+                    await link.start_setpoints(*self.follower.setpoint_now(k))
+                    return
+                except VehicleError as e:
+                    # that vehicle alone flies its uploaded mission; the others follow
+                    self.say(f"{link.name}: {e.problem}: flying its mission instead")
+                    self.record_note(k, f"cannot follow setpoints ({e.problem})")
+                    self.following[k] = False
+                    self.records[k].follow = "mission"
+                    await link.set_current_item(self.missions[k].start_seq)
+            await link.start_mission()
 
         await each(self.links, go)
 
@@ -538,6 +547,14 @@ class Flight:
             resume_clear_s=self.opt.resume_clear_s)
         if self.truth is not None:
             self.truth_tracker = TruthTracker(self.names, self.truth, self.H, self.V)
+        try:
+            await self._fly()
+        except* GcsError as eg:
+            # one line for the caller (run() lands the others), not an ExceptionGroup
+            raise _first(eg) from None
+
+    async def _fly(self) -> None:
+        assert self.monitor is not None  # built by fly()
         async with asyncio.TaskGroup() as tg:
             self.actions.tg = tg
             loops = [tg.create_task(self.monitor.run(on_tick=self._tick,
@@ -547,9 +564,9 @@ class Flight:
                 loops.append(tg.create_task(self._truth_loop()))
             for k in range(len(self.links)):
                 if k in self._late:
-                    loops.append(tg.create_task(self.follower.depart_late(k)))
+                    loops.append(tg.create_task(self._own(k, self.follower.depart_late(k))))
                 elif self.following[k]:
-                    loops.append(tg.create_task(self.follower.follow(k)))
+                    loops.append(tg.create_task(self._own(k, self.follower.follow(k))))
             # the pace may stretch the plan up to 1 / min_rate
             stretch = 1.0 if self.pace.law is None else 1.0 / self.pace.law.min_rate
             try:
@@ -565,6 +582,26 @@ class Flight:
                 for t in [*loops, *self.actions.pending]:
                     t.cancel()
         self.actions.tg = None
+
+    async def _own(self, k: int, follow) -> None:
+        """Vehicle ``k``'s setpoint follower; a failure of its own (setpoints refused, no local
+        frame) hands it to its uploaded mission, or lands it if that fails too, while the
+        other vehicles go on."""
+        link = self.links[k]
+        try:
+            await follow
+        except GcsError as e:
+            problem = getattr(e, "problem", str(e))
+            self.say(f"{link.name}: {problem}: flying its mission instead")
+            self.record_note(k, f"cannot follow setpoints ({problem})")
+            try:
+                await self.follower.to_mission(k)
+            except GcsError as e2:
+                self.say(f"{link.name}: {getattr(e2, 'problem', e2)}: landing it")
+                self.record_note(k, f"mission could not take over ({e2}): landing")
+                self.following[k] = False
+                with contextlib.suppress(GcsError):
+                    await link.land()
 
     async def land_all(self) -> None:
         """Land (or return) whatever is still in the air."""
@@ -657,3 +694,11 @@ async def fly_plan(fleet, bundle, options: FlyOptions | None = None, *,
     """Fly a loaded plan (``gcs.export.load_plan_dir``) on a connected fleet: :meth:`Flight.run`."""
     return await Flight(fleet, bundle, options, progress=progress, on_tick=on_tick,
                         truth=truth).run()
+
+
+def _first(eg: BaseExceptionGroup) -> BaseException:
+    """The first leaf of a (nested) exception group."""
+    e: BaseException = eg
+    while isinstance(e, BaseExceptionGroup):
+        e = e.exceptions[0]
+    return e

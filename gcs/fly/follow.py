@@ -371,6 +371,13 @@ class TrajectoryFollower:
         await f.fleet.wait_for(lambda: link.state.link_alive, what=f"{link.name} link back",
                                timeout_s=(f.end_s + f.opt.finish_margin_s)
                                / f.fleet.time_scale, vehicle=link.name)
+        await self.to_mission(k)
+
+    async def to_mission(self, k: int) -> None:
+        """Vehicle ``k`` stops following setpoints and flies the rest of its uploaded mission,
+        from the leg its plan is on now."""
+        f = self.flight
+        link = f.links[k]
         t = f.plan_time_s(k)
         seq = self.seq_at(k, t)
         f.following[k] = False

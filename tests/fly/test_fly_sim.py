@@ -362,3 +362,22 @@ def test_late_departure_takes_off_early_by_the_measured_takeoff_latency():
     assert 14.0 <= up_at["b"] <= 17.0
     err_b = _errors(result.vehicles[1])
     assert np.median(np.abs(err_b)) < 0.5
+
+
+@pytest.mark.parametrize("late", [False, True])
+def test_vehicle_whose_setpoints_fail_flies_its_mission_while_the_other_follows(late):
+    # Seen on ArduCopter SITL with no stream-rate parameters: no local frame, so no setpoints.
+    # That vehicle alone goes to its mission (one line, no traceback); the flight completes.
+    from gcs.errors import VehicleError
+
+    class NoFrame(FaultyLink):
+        async def start_setpoints(self, *a, **kw):
+            raise VehicleError(self.name, "no local position: cannot follow setpoints")
+
+    tracks = _pass_over_waiting_pad() if late else _parallel()
+    result = _fly(_bundle(tracks), FlyOptions(follow="trajectory", actions=LOG_ONLY),
+                  wrap=lambda k, link: NoFrame(link) if k == 1 else link)
+    assert result.completed
+    assert [v.follow for v in result.vehicles] == ["trajectory", "mission"]
+    assert all(v.finished for v in result.vehicles)
+    assert _truth_pair(result)["min_normalised_separation"] >= 1.0
