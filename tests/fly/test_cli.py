@@ -80,9 +80,12 @@ def test_gcs_fly_ctrl_c_exits_130(tmp_path):
     plan_dir = _plan(tmp_path)
     base = free_udp_base(1)
     # nobody answers: the fly command waits for vehicles; Ctrl-C ends it cleanly
+    # As from a terminal: SIGINT not ignored in the child (a pytest worker may ignore it, and an
+    # ignored SIGINT is inherited across exec, so Python would never raise KeyboardInterrupt).
     p = subprocess.Popen(_gcs("fly", plan_dir, "--sitl", 2, "--base-port", base),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # Ctrl-C once it says it is waiting (not after a fixed sleep): the interrupt lands in the wait
     ready, _, _ = select.select([p.stderr], [], [], 30.0)
     first = p.stderr.readline() if ready else ""
@@ -95,6 +98,6 @@ def test_gcs_fly_ctrl_c_exits_130(tmp_path):
         _, err = p.communicate(timeout=20)
     except subprocess.TimeoutExpired:
         p.kill()
-        pytest.fail("gcs fly did not stop on Ctrl-C")
+        pytest.fail("gcs fly did not stop on Ctrl-C: " + p.communicate()[1][-2000:])
     assert p.returncode == 130, err[-2000:]
     assert "Traceback" not in err
