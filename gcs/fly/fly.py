@@ -529,8 +529,7 @@ class Flight:
                     return
                 except VehicleError as e:
                     # that vehicle alone flies its uploaded mission; the others follow
-                    self.say(f"{link.name}: {e.problem}: flying its mission instead")
-                    self.record_note(k, f"cannot follow setpoints ({e.problem})")
+                    self._no_setpoints(k, e)
                     self.following[k] = False
                     self.records[k].follow = "mission"
                     await link.set_current_item(self.missions[k].start_seq)
@@ -591,9 +590,7 @@ class Flight:
         try:
             await follow
         except GcsError as e:
-            problem = getattr(e, "problem", str(e))
-            self.say(f"{link.name}: {problem}: flying its mission instead")
-            self.record_note(k, f"cannot follow setpoints ({problem})")
+            self._no_setpoints(k, e)
             try:
                 await self.follower.to_mission(k)
             except GcsError as e2:
@@ -602,6 +599,12 @@ class Flight:
                 self.following[k] = False
                 with contextlib.suppress(GcsError):
                     await link.land()
+
+    def _no_setpoints(self, k: int, e: GcsError) -> None:
+        """Say once, and note in the report, why vehicle ``k`` flies its mission instead."""
+        problem = getattr(e, "problem", str(e))
+        self.say(f"{self.names[k]}: {problem}: flying its mission instead")
+        self.record_note(k, f"cannot follow setpoints ({problem})")
 
     async def land_all(self) -> None:
         """Land (or return) whatever is still in the air."""
