@@ -142,6 +142,9 @@ class Autopilot:
     #: inside the acceptance radius (ArduCopter: its S-curve has ended there), not as soon as
     #: it enters the radius (PX4: its hold time starts counting then).
     reaches_waypoint_at_rest: ClassVar[bool] = False
+    #: Share of the horizontal acceleration limit the autopilot turns a pass-through waypoint
+    #: with: its corner speed is sqrt(share * a * r * tan(opening / 2)) for acceptance radius r.
+    corner_accel_fraction: ClassVar[float] = 1.0
     #: Modes the vehicle refuses to arm in.
     unarmable_modes: ClassVar[frozenset[Mode]] = frozenset()
     #: Integer parameters travel bytewise in PARAM_VALUE's float (else as a C cast).

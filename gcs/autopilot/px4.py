@@ -112,6 +112,9 @@ class Px4(Autopilot):
     #: PX4 SIH x2 (v1.15, 1x) stayed 4–7 s in AUTO.TAKEOFF (spool-up, the takeoff ramp)
     #: before it was in the air 1 m up: the middle of that.
     takeoff_latency_s = 5.0
+    #: PX4 corners at MPC_XY_TRAJ_P (default 0.5) times MPC_ACC_HOR (PositionSmoothing /
+    #: computeMaxSpeedInWaypoint): real PX4 SIH flew 5.0 m/s through a 14° turn planned at 7.1.
+    corner_accel_fraction = 0.5
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "AUTO.LOITER", "MISSION": "AUTO.MISSION", "RETURN_TO_LAUNCH": "AUTO.RTL",
         "LAND": "AUTO.LAND", "TAKEOFF": "AUTO.TAKEOFF", "POSCTL": "POSCTL", "ALTCTL": "ALTCTL",

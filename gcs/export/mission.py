@@ -142,7 +142,8 @@ def mission_items(
         y=_deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
     if timing is not None:
-        wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end, ap.hold_resolution_s)
+        wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end, ap.hold_resolution_s,
+                                ap.corner_accel_fraction)
         return Mission(items, takeoff_seq, start_seq, wp_nodes, ())
 
     enu = np.asarray(track.enu_m)
@@ -217,7 +218,8 @@ def mission_items(
 
 
 def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: float, yaw: float,
-                 end: str, hold_resolution_s: float = 0.0) -> tuple[int, ...]:
+                 end: str, hold_resolution_s: float = 0.0,
+                 corner_accel_fraction: float = 1.0) -> tuple[int, ...]:
     """Mission items for a retimed flight (see :func:`gcs.deconflict.retime.retime`).
 
     The fleet starts the mission at t = 0 with the vehicle over its pad at the takeoff
@@ -230,6 +232,10 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
       radius), preceded by a ``DO_CHANGE_SPEED`` to the leg's cruise speed as ground speed
       (path speed times the leg's horizontal share); a vertical leg has no speed item, the
       autopilot climbs or descends it at its vertical limit, as the retiming assumed;
+    - a pass-through waypoint's radius is the profile's divided by the autopilot's
+      ``corner_accel_fraction``: PX4 turns with MPC_XY_TRAJ_P = 0.5 of its acceleration limit,
+      so at twice the radius it passes the corner at the speed the retiming assumed
+      (``sqrt(a r tan(opening / 2))``, :mod:`gcs.core.motion`) instead of 0.71 of it;
     - a final vertical descent to the ground is the ``NAV_LAND`` itself;
     - where the autopilot keeps holds only to ``hold_resolution_s`` (ArduPilot: whole seconds),
       each hold is rounded to what it keeps and the next leg's speed absorbs the difference
@@ -297,7 +303,9 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
             ground = max(float(speed[k - 1]) * float(uh[k - 1]), MIN_SPEED_M_S)
             add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, ground, -1.0, 0.0)
         i = first_point[k]
-        add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]), radius, 0.0, yaw,
+        passes = hold[k] <= 0 and k < stop
+        add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]),
+            radius / corner_accel_fraction if passes else radius, 0.0, yaw,
             _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
         wp_nodes.append(i)
     if end == "land":

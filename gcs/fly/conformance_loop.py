@@ -20,7 +20,14 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
   on to another leg is sent again for that one;
 - a hold that began late (the autopilots count a hold from arriving inside the acceptance
   radius) ends at its planned departure: the loop sets the next item current then (the
-  vehicle must be at the waypoint), instead of letting the whole hold run.
+  vehicle must be at the waypoint), instead of letting the whole hold run;
+- a pass-through waypoint the vehicle has flown past without the autopilot counting it reached
+  is skipped: the loop sets the next item current once the vehicle is :data:`MISSED_PAST_M`
+  beyond the acceptance radius along the leg, or has been within that distance of the waypoint
+  for :data:`MISSED_DWELL_S` (``hold_releases`` records it with ``late`` None).
+  Real PX4 SIH dipped 0.9 m below a waypoint while accelerating through it at 7 m/s, outside
+  NAV_MC_ALT_RAD (0.8 m): the waypoint was never reached and the vehicle crept on at ~1 m/s
+  for 100 s with its mission stuck on that item.
 
 Held vehicles (the monitor's) are sampled but not corrected. The largest timing error among the
 vehicles flying their plans (airborne past their plan's first airborne point and not yet at its
@@ -52,6 +59,11 @@ log = logging.getLogger(__name__)
 RELEASE_LATE_S = 0.1
 #: ... and only with the vehicle this close to its waypoint (m, beyond the acceptance radius).
 RELEASE_NEAR_M = 1.5
+#: A pass-through waypoint is missed once the vehicle is this far (m) beyond its acceptance
+#: radius along the leg with the waypoint still current.
+MISSED_PAST_M = 1.5
+#: ... or has been that close to it for this long (s): flying through takes well under that.
+MISSED_DWELL_S = 4.0
 
 
 class MissionTimer:
@@ -69,6 +81,8 @@ class MissionTimer:
         self.seq = -1
         self.busy = False
         self.released: set[int] = set()
+        #: When the vehicle came near the current pass-through waypoint (None: not yet).
+        self.near_since_s: float | None = None
 
     def step(self, tg: asyncio.TaskGroup, t_s: float, plan_t_s: float,
              timing_error_s: float) -> None:
@@ -80,12 +94,17 @@ class MissionTimer:
             # a new item: the mission's own speed item has set the leg's planned speed
             self.seq = cur
             self.correcting = False
+            self.near_since_s = None
             self.speed_m_s = leg.speed_m_s if leg is not None and leg.speed_m_s > 0 else None
         if leg is None or self.busy:
             return
         if leg.hold_s > 0 and self._release_due(leg, plan_t_s):
             self.released.add(leg.seq)
             tg.create_task(self._release(leg, t_s, plan_t_s))
+            return
+        if leg.hold_s <= 0 and self._missed(leg, t_s):
+            self.released.add(leg.seq)
+            tg.create_task(self._release(leg, t_s, None))
             return
         policy = f.opt.speed_policy
         if leg.speed_m_s <= 0 or (self._stops_at(leg)
@@ -110,28 +129,61 @@ class MissionTimer:
             return True
         return not any(seq > leg.seq for seq in self.legs)
 
+    def _waypoint_enu_m(self, seq: int) -> np.ndarray:
+        """Item ``seq``'s position: its latitude/longitude, its altitude above the plan's home
+        (ENU m in the flight's frame)."""
+        f, k = self.f, self.k
+        item = f.missions[k].items[seq]
+        at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.origin.alt_m, f.origin)
+        at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
+        return at
+
     def _release_due(self, leg: MissionLeg, plan_t_s: float) -> bool:
         if leg.seq in self.released or leg.seq >= self.last_seq:
             return False
         if plan_t_s < leg.arrive_s + leg.hold_s + RELEASE_LATE_S:
             return False
         f, k = self.f, self.k
-        item = f.missions[k].items[leg.seq]
-        # the waypoint: its latitude/longitude, its altitude above the plan's home
-        at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.origin.alt_m, f.origin)
-        at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
-        d = f.position(k) - at
-        radius = float(item.param2) or 2.0
+        d = f.position(k) - self._waypoint_enu_m(leg.seq)
+        radius = float(f.missions[k].items[leg.seq].param2) or 2.0
         return bool(np.hypot(d[0], d[1]) <= radius + RELEASE_NEAR_M
                     and abs(d[2]) <= RELEASE_NEAR_M)
 
-    async def _release(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> None:
+    def _missed(self, leg: MissionLeg, t_s: float) -> bool:
+        """The vehicle is past pass-through waypoint ``leg`` along its leg (see the module
+        docstring) and another waypoint follows."""
+        if leg.seq in self.released or not any(seq > leg.seq for seq in self.legs):
+            return False
+        before = [seq for seq in self.legs if seq < leg.seq]
+        if not before:
+            return False
+        f, k = self.f, self.k
+        at = self._waypoint_enu_m(leg.seq)
+        u = (at - self._waypoint_enu_m(max(before)))[:2]
+        n = float(np.hypot(u[0], u[1]))
+        if n < 1.0:
+            return False
+        radius = float(f.missions[k].items[leg.seq].param2) or 2.0
+        d = (f.position(k) - at)[:2]
+        if float(np.hypot(d[0], d[1])) <= radius + MISSED_PAST_M:
+            if self.near_since_s is None:
+                self.near_since_s = t_s
+            if t_s - self.near_since_s >= MISSED_DWELL_S:
+                return True
+        return float(d @ u) / n > radius + MISSED_PAST_M
+
+    async def _release(self, leg: MissionLeg, t_s: float, plan_t_s: float | None) -> None:
+        """The next item current: a hold ended (``plan_t_s``: when) or a missed waypoint
+        skipped (None)."""
         f, k = self.f, self.k
         self.busy = True
         try:
             await f.links[k].set_current_item(leg.seq + 1)
-            late = plan_t_s - leg.arrive_s - leg.hold_s
-            f.records[k].hold_releases.append((round(t_s, 2), leg.seq, round(late, 2)))
+            late = None if plan_t_s is None else round(plan_t_s - leg.arrive_s - leg.hold_s, 2)
+            f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
+            if plan_t_s is None:
+                f.record_note(k, f"waypoint {leg.seq} flown past without being reached: "
+                                 "skipped to the next item")
         except GcsError as e:
             log.info("%s", e)
         finally:

@@ -306,9 +306,11 @@ class MissionExecutor:
         acceptance radius; ArduPilot: a "fast waypoint", delay 0, cornered within
         WPNAV_RADIUS). The corner speed is PX4's ``computeMaxSpeedInWaypoint``: the tangential
         speed on the circle inscribed in the corner of opening angle alpha between the legs,
-        touching both at ``radius_m`` from the waypoint, at the horizontal acceleration limit:
-        ``sqrt(a * r * tan(alpha / 2))`` (unlimited on a straight line, 0 for a reversal), and
-        never more than the leg's speed. ArduCopter's S-curves corner by jerk and acceleration
+        touching both at ``radius_m`` from the waypoint, at the autopilot's share of the
+        horizontal acceleration limit (PX4: MPC_XY_TRAJ_P = 0.5 of MPC_ACC_HOR,
+        :attr:`~gcs.autopilot.Autopilot.corner_accel_fraction`):
+        ``sqrt(share * a * r * tan(alpha / 2))`` (unlimited on a straight line, 0 for a
+        reversal), and never more than the leg's speed. ArduCopter's S-curves corner by jerk and acceleration
         alike; the same formula stands in for them.
         """
         prev = self._start
@@ -329,7 +331,9 @@ class MissionExecutor:
             half_opening = 0.5 * (math.pi - math.acos(cos_turn))
             if half_opening >= math.pi / 2 - 1e-6:
                 return speed_m_s
-            corner = math.sqrt(max(0.0, s.accel_h_m_s2 * radius * math.tan(half_opening)))
+            share = self.ap.firmware.corner_accel_fraction
+            corner = math.sqrt(max(0.0, share * s.accel_h_m_s2 * radius
+                                   * math.tan(half_opening)))
             return min(speed_m_s, corner)
         return 0.0
 

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from gcs.autopilot import MAV_CMD, autopilot_for
 from gcs.core.motion import fly
 from gcs.core.profile import ARDUPILOT, PX4
-from gcs.core.trajectory import Trajectory, geodetic_to_enu
+from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
 from gcs.deconflict.priority import plan_dense
 from gcs.deconflict.retime import retime
 from gcs.export.mission import MIN_SPEED_M_S, mission_items
@@ -123,3 +123,24 @@ def test_leg_slower_than_the_speed_floor_arrives_on_time(autopilot):
     assert MIN_SPEED_M_S <= min(speeds) < 1.2 * MIN_SPEED_M_S
     slow_leg = [it for it in m.items if it.command == MAV_CMD.NAV_WAYPOINT][-2]
     assert slow_leg.param1 > 0.5  # ... after waiting out the ~0.7 s it saves at the point before
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_pass_through_radius_gives_the_planned_corner_speed(autopilot):
+    # PX4 turns a pass-through waypoint with MPC_XY_TRAJ_P (0.5) of MPC_ACC_HOR: its radius is
+    # doubled so that sqrt(0.5 a 2r tan) is the corner speed the retiming assumed, sqrt(a r tan);
+    # stops (holds) and the last waypoint keep the profile's radius (it counts them reached there)
+    t = np.array([0.0, 3.0, 13.0, 17.0, 22.0, 27.0, 34.0])
+    p = [(0, 0, 0), (0, 0, 6), (30, 0, 6), (30, 0, 6), (40, 8, 6), (50, 20, 6), (50, 20, 0)]
+    profile = PX4 if autopilot == "px4" else ARDUPILOT
+    tr = Trajectory(t, p, GeodeticOrigin(47.3977, 8.5456, 488.0), "c")
+    r = retime(tr, profile)
+    m = mission_items(r.waypoints, autopilot=autopilot, timing=r)
+    wps = [it for it in m.items[m.start_seq:] if it.command == MAV_CMD.NAV_WAYPOINT]
+    share = autopilot_for(autopilot).corner_accel_fraction
+    assert share == (0.5 if autopilot == "px4" else 1.0)
+    radius = profile.acceptance_radius_m
+    for k, it in enumerate(wps):
+        passes = it.param1 <= 0 and k < len(wps) - 1 and k > 0
+        assert it.param2 == pytest.approx(radius / share if passes else radius)
+    assert any(it.param1 <= 0 and it.param2 > radius for it in wps) == (autopilot == "px4")

@@ -87,3 +87,63 @@ def test_timing_is_sampled_until_the_vehicle_has_finished():
     (f,) = free.vehicles
     last_t = max(t for t, _e, _x in f.timing_error_s)
     assert last_t > plan.end_s
+
+
+def _fly_missing_a_waypoint(skip: bool):
+    """East 30 m then north 30 m through a pass-through corner the vehicle never counts as
+    reached (its stored acceptance radius shrunk to 1 mm after the verified upload, as real PX4
+    missed a waypoint by altitude): the flight ends only if gcs skips it."""
+    from dataclasses import replace
+
+    from gcs.autopilot import MAV_CMD, MAV_MISSION_TYPE
+    from gcs.fly import conformance_loop
+    from gcs.fly.fly import Flight
+
+    t = np.array([0.0, 3.0, 13.0, 23.0, 30.0])
+    p = [(0, 0, 0), (0, 0, 6), (30, 0, 6), (30, 30, 6), (30, 30, 0)]
+    plan = Trajectory(t, p, ORIGIN, "a")
+    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", plan, 0)], separation_h_m=5.0,
+                             separation_v_m=2.0)
+    corner: list[int] = []
+
+    class Missing(Flight):
+        async def ready(self):
+            await super().ready()
+            ex = self.links[0].ap.executor
+            items = ex.missions[MAV_MISSION_TYPE.MISSION]
+            home = next(it for it in items if it.command == MAV_CMD.NAV_TAKEOFF)
+            wps = [it for it in items if it.command == MAV_CMD.NAV_WAYPOINT  # 30 m E of home
+                   and abs(it.x - home.x) < 10 and abs(it.y - home.y) > 10]
+            seq = wps[-1].seq
+            corner.append(seq)
+            items[seq] = replace(items[seq], param2=0.001)
+
+    async def main():
+        # a side wind: the corner is passed near, never within 1 mm
+        links = sim_links(homes_of(bundle), "px4", gps_noise_m=0.0, wind_enu_m_s=(0.0, 2.0, 0.0),
+                          gust_std_m_s=0.5, seed=1)
+        async with LinkFleet(links) as fleet:
+            f = Missing(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY,
+                                                  finish_margin_s=20.0))
+            return await f.run()
+
+    if skip:
+        return corner, run_virtual(main)
+    saved = conformance_loop.MissionTimer._missed
+    conformance_loop.MissionTimer._missed = lambda self, leg, t_s: False
+    try:
+        return corner, run_virtual(main)
+    finally:
+        conformance_loop.MissionTimer._missed = saved
+
+
+def test_a_waypoint_flown_past_unreached_is_skipped():
+    (seq,), r = _fly_missing_a_waypoint(skip=True)
+    (v,) = r.vehicles
+    assert r.completed
+    ((_t, skipped, late),) = v.hold_releases
+    assert (skipped, late) == (seq, None)
+    assert any("flown past" in x.get("note", "") for x in r.log)
+    # and without the skip the same flight never finishes
+    _, stuck = _fly_missing_a_waypoint(skip=False)
+    assert not stuck.completed and not stuck.vehicles[0].hold_releases
