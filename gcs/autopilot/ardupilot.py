@@ -123,6 +123,7 @@ class ArduPilot(Autopilot):
     takeoff_needs_guided = True
     holds_after_takeoff = False
     reaches_waypoint_at_rest = True
+    restarts_current_item = True  # AP_Mission::set_current_cmd restarts the command
     unarmable_modes = frozenset({Mode.RTL, Mode.LAND})
     params_bytewise = False
     streams_home_position = False
@@ -130,9 +131,9 @@ class ArduPilot(Autopilot):
     firmware_version = (4, 5, 0)
     setpoint_loss = ("GUIDED keeps the last position target; velocity / acceleration targets "
                      "stop the vehicle after GUID_TIMEOUT s without an update")
-    #: Not measured on ArduCopter SITL: an estimate from its defaults (MOT_SPOOL_TIME 0.5 s,
-    #: then the climb to 1 m at the takeoff's WPNAV_SPEED_UP-limited rate, with margin).
-    takeoff_latency_s = 2.0
+    #: ArduCopter SITL (4.5, 1x), armed 2 s ahead: 2.6 s from the takeoff command to 1 m up
+    #: (the 2 s estimate from MOT_SPOOL_TIME and WPNAV_SPEED_UP left a late departure behind).
+    takeoff_latency_s = 2.6
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "BRAKE/LOITER", "MISSION": "AUTO", "RETURN_TO_LAUNCH": "RTL", "LAND": "LAND",
         "TAKEOFF": "GUIDED", "OFFBOARD": "GUIDED", "POSCTL": "POSHOLD", "ALTCTL": "ALT_HOLD",

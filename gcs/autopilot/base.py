@@ -145,6 +145,9 @@ class Autopilot:
     #: Share of the horizontal acceleration limit the autopilot turns a pass-through waypoint
     #: with: its corner speed is sqrt(share * a * r * tan(opening / 2)) for acceptance radius r.
     corner_accel_fraction: ClassVar[float] = 1.0
+    #: Setting the current mission item current again starts it afresh (a hold's time counts
+    #: from then); PX4 ignores it.
+    restarts_current_item: ClassVar[bool] = False
     #: Modes the vehicle refuses to arm in.
     unarmable_modes: ClassVar[frozenset[Mode]] = frozenset()
     #: Integer parameters travel bytewise in PARAM_VALUE's float (else as a C cast).

@@ -375,7 +375,9 @@ def _settle_holds(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray, uh: np.
             holds[j] = kept
             v = _bisect_speed(arrival, speed, j, float(planned_s[j + 1]),
                               MIN_SPEED_M_S / float(uh[j]), max(10.0 * v0, 100.0))
-            err = abs(arrival(j + 1) - float(planned_s[j + 1]))
+            # both usually arrive on time: then the one leaving nearer its planned departure
+            # (the leg in between is flown at a speed nearer the plan's: less error along it)
+            err = round(abs(arrival(j + 1) - float(planned_s[j + 1])), 1) + 1e-3 * abs(kept - want)
             if best is None or err < best[0]:
                 best = (err, kept, v)
         assert best is not None

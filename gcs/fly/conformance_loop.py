@@ -18,9 +18,15 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
   autopilot's braking decides. The mission's own DO_CHANGE_SPEED resets the speed at every
   leg, so a new leg starts from its planned speed; a command answered after the vehicle moved
   on to another leg is sent again for that one;
-- a hold that began late (the autopilots count a hold from arriving inside the acceptance
-  radius) ends at its planned departure: the loop sets the next item current then (the
-  vehicle must be at the waypoint), instead of letting the whole hold run;
+- a hold ends at its planned departure on the (paced) plan clock — its waypoint's planned
+  arrival plus the hold the autopilot keeps — not at the autopilot's count of the hold time:
+  one that began late (the autopilots count a hold from arriving inside the acceptance
+  radius; ArduCopter only once at rest) is ended then by setting the next item current (the
+  vehicle must be at the waypoint); one that would end early because the fleet pace slowed
+  the plan clock is started again just before it ends, where the autopilot restarts an item
+  set current again (:attr:`~gcs.autopilot.Autopilot.restarts_current_item`: ArduPilot; PX4
+  ignores it), then ended at its paced departure. The wait over the pad is timed so from the
+  common start on, while the plan is still climbing;
 - a pass-through waypoint the vehicle has flown past without the autopilot counting it reached
   is skipped: the loop sets the next item current once the vehicle is :data:`MISSED_PAST_M`
   beyond the acceptance radius along the leg, or has been within that distance of the waypoint
@@ -64,7 +70,10 @@ RELEASE_NEAR_M = 1.5
 MISSED_PAST_M = 1.5
 #: ... or has been that close to it for this long (s): flying through takes well under that.
 MISSED_DWELL_S = 4.0
-
+#: A hold about to end (s before the autopilot's own end) that early is started again.
+RESTART_AHEAD_S = 0.6
+#: ... when its planned departure is still this much later (flight s) than that end.
+RESTART_EARLY_S = 0.3
 
 class MissionTimer:
     """The timing correction of one vehicle flying its mission (see the module docstring)."""
@@ -83,10 +92,19 @@ class MissionTimer:
         self.released: set[int] = set()
         #: When the vehicle came near the current pass-through waypoint (None: not yet).
         self.near_since_s: float | None = None
+        #: When the vehicle was first at the current hold's waypoint (None: not yet).
+        self.hold_t0_s: float | None = None
+        #: Planned departure (plan s) from each hold's waypoint: the mission's own timing (its
+        #: arrival and the hold the autopilot keeps; ArduPilot's whole seconds are paid by the
+        #: next leg's speed item, so the plan's own departure would not match that speed).
+        self.depart_s = {seq: leg.arrive_s + leg.hold_s for seq, leg in self.legs.items()
+                         if leg.hold_s > 0}
 
     def step(self, tg: asyncio.TaskGroup, t_s: float, plan_t_s: float,
-             timing_error_s: float) -> None:
-        """One conformance tick: send what is needed (at most one command at a time)."""
+             timing_error_s: float, *, departed: bool = True) -> None:
+        """One conformance tick: send what is needed (at most one command at a time); no
+        speed command before the plan is ``departed`` (airborne: its timing error means
+        nothing while it is still on the ground)."""
         f, k = self.f, self.k
         cur = f.links[k].state.mission_current
         leg = self.legs.get(cur)
@@ -95,6 +113,7 @@ class MissionTimer:
             self.seq = cur
             self.correcting = False
             self.near_since_s = None
+            self.hold_t0_s = None
             self.speed_m_s = leg.speed_m_s if leg is not None and leg.speed_m_s > 0 else None
         if leg is None or self.busy:
             return
@@ -102,9 +121,14 @@ class MissionTimer:
             self.released.add(leg.seq)
             tg.create_task(self._release(leg, t_s, plan_t_s))
             return
+        if leg.hold_s > 0 and self._restart_due(leg, t_s, plan_t_s):
+            tg.create_task(self._restart(leg, t_s, plan_t_s))
+            return
         if leg.hold_s <= 0 and self._missed(leg, t_s):
             self.released.add(leg.seq)
             tg.create_task(self._release(leg, t_s, None))
+            return
+        if not departed:
             return
         policy = f.opt.speed_policy
         if leg.speed_m_s <= 0 or (self._stops_at(leg)
@@ -138,16 +162,47 @@ class MissionTimer:
         at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
         return at
 
+    def _at(self, seq: int) -> bool:
+        """The vehicle is at waypoint ``seq`` (within its radius + :data:`RELEASE_NEAR_M`)."""
+        f, k = self.f, self.k
+        d = f.position(k) - self._waypoint_enu_m(seq)
+        radius = float(f.missions[k].items[seq].param2) or 2.0
+        return bool(np.hypot(d[0], d[1]) <= radius + RELEASE_NEAR_M
+                    and abs(d[2]) <= RELEASE_NEAR_M)
+
     def _release_due(self, leg: MissionLeg, plan_t_s: float) -> bool:
         if leg.seq in self.released or leg.seq >= self.last_seq:
             return False
-        if plan_t_s < leg.arrive_s + leg.hold_s + RELEASE_LATE_S:
+        if plan_t_s < self.depart_s[leg.seq] + RELEASE_LATE_S:
             return False
+        return self._at(leg.seq)
+
+    def _restart_due(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> bool:
+        """The autopilot is about to end this hold well before its planned departure."""
+        if (leg.seq in self.released or leg.seq >= self.last_seq
+                or not self.f.links[self.k].autopilot.firmware.restarts_current_item):
+            return False
+        if self.hold_t0_s is None:
+            if self._at(leg.seq):
+                self.hold_t0_s = t_s  # the autopilot's count starts then, or (at rest) later
+            return False
+        ends_in = self.hold_t0_s + leg.hold_s - t_s
+        departs_in = (self.depart_s[leg.seq] - plan_t_s) / max(self.f.pace.rate, 0.1)
+        return ends_in <= RESTART_AHEAD_S and departs_in > ends_in + RESTART_EARLY_S
+
+    async def _restart(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> None:
         f, k = self.f, self.k
-        d = f.position(k) - self._waypoint_enu_m(leg.seq)
-        radius = float(f.missions[k].items[leg.seq].param2) or 2.0
-        return bool(np.hypot(d[0], d[1]) <= radius + RELEASE_NEAR_M
-                    and abs(d[2]) <= RELEASE_NEAR_M)
+        self.busy = True
+        try:
+            await f.links[k].set_current_item(leg.seq)
+            self.hold_t0_s = t_s
+            f.record_note(k, f"hold at item {leg.seq} started again: it would end "
+                             f"{self.depart_s[leg.seq] - plan_t_s:.1f} plan s before its "
+                             "planned departure")
+        except GcsError as e:
+            log.info("%s", e)
+        finally:
+            self.busy = False
 
     def _missed(self, leg: MissionLeg, t_s: float) -> bool:
         """The vehicle is past pass-through waypoint ``leg`` along its leg (see the module
@@ -179,7 +234,7 @@ class MissionTimer:
         self.busy = True
         try:
             await f.links[k].set_current_item(leg.seq + 1)
-            late = None if plan_t_s is None else round(plan_t_s - leg.arrive_s - leg.hold_s, 2)
+            late = None if plan_t_s is None else round(plan_t_s - self.depart_s[leg.seq], 2)
             f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
             if plan_t_s is None:
                 f.record_note(k, f"waypoint {leg.seq} flown past without being reached: "
@@ -234,9 +289,10 @@ async def conformance_loop(flight: Flight) -> None:
                 if (first_air <= plan_t and rec.fell_back_at_s is None
                         and c.planned_t_s < air_end_s(f.plans[k], f.follower.start_alt_m(k))):
                     lags.append(c.timing_error_s)  # departed, not yet at its plan's end
-                if f.following[k] or not opt.correct_timing or plan_t < first_air:
+                if f.following[k] or not opt.correct_timing:
                     continue
                 if k not in timers:  # (also a vehicle fallen back from following to it)
                     timers[k] = MissionTimer(f, k)
-                timers[k].step(tg, t, plan_t, c.timing_error_s)
+                # (the wait over the pad is timed while the plan is still climbing)
+                timers[k].step(tg, t, plan_t, c.timing_error_s, departed=first_air <= plan_t)
             f.pace.steer(t, max(lags) if lags else None)

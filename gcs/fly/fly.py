@@ -308,7 +308,7 @@ class Flight:
         self.pace = Pace(self._pace_law() if self.opt.pace == "auto" and len(self.links) > 1
                          else None)
         #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took
-        #: off at the common start (late departures take off this much early).
+        #: off at the common start or departed late (later departures take off this much early).
         self.takeoff_latency_s: dict[int, float] = {}
 
     # ---- time ----------------------------------------------------------------------------
@@ -511,6 +511,8 @@ class Flight:
         mission_links = [x for k, x in enumerate(self.links) if not self.following[k]]
         await each(mission_links, lambda x: x.set_current_item(
             self.missions[self.links.index(x)].start_seq))
+        # late departures that must arm or take off before t = 0 (the others hover meanwhile)
+        await self.follower.pre_start(self._late)
         self.fleet.zero_clock()
         self.pace.zero()
         self._t_start_s = 0.0

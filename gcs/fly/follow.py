@@ -9,8 +9,10 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
   over the pad before the plan is airborne);
 - late departures: a vehicle whose plan waits on the ground after t = 0 stays there and is
   told to take off its takeoff latency before its plan departs (measured on the vehicles that
-  took off at the common start, else its autopilot's ``takeoff_latency_s``), armed
-  :data:`ARM_LEAD_S` before that (:meth:`~TrajectoryFollower.depart_late`);
+  took off at the common start or departed before it, else its autopilot's
+  ``takeoff_latency_s``), armed :data:`ARM_LEAD_S` before that
+  (:meth:`~TrajectoryFollower.depart_late`); where that falls before t = 0 the common start
+  waits for it (:meth:`~TrajectoryFollower.pre_start`);
 - setpoints run at the fleet pace (:mod:`gcs.fly.pace`): velocity times its rate r,
   acceleration times r²;
 - :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
@@ -137,6 +139,10 @@ class TrajectoryFollower:
     def __init__(self, flight: Flight):
         self.flight = flight
         self._joins: dict[int, tuple[float, float, float]] = {}
+        #: Late departures armed / told to take off (vehicle s) before the common start, or
+        #: told to take off since.
+        self._armed: set[int] = set()
+        self._took_off: dict[int, float] = {}
 
     def follows(self, k: int) -> bool:
         """Vehicle ``k`` will follow its plan with setpoints from the common start."""
@@ -271,33 +277,89 @@ class TrajectoryFollower:
         return {k for k, link in enumerate(f.links)
                 if link.supports_setpoints and depart_s(f.plans[k]) > LATE_DEPART_S}
 
+    def _go_s(self, k: int) -> tuple[float, float, float]:
+        """(departure, takeoff lead, plan time of the takeoff command) of late vehicle ``k``, s
+        (the command may fall before t = 0: :meth:`pre_start`)."""
+        depart = depart_s(self.flight.plans[k])
+        lead = self.takeoff_lead_s(k)
+        return depart, lead, depart - lead
+
+    async def pre_start(self, late) -> None:
+        """Hold the common start until the late departures that must arm (:data:`ARM_LEAD_S`
+        ahead) or take off (their takeoff lead ahead) before t = 0 have done so.
+
+        A plan departing 1.4 s after the common start on ArduCopter SITL (2.6 s from takeoff
+        command to 1 m up, ~2 s to arm) otherwise arms and takes off at t = 0 and starts 3.6 s
+        behind its plan. The vehicles already in the air hover at their start points meanwhile.
+        """
+        f = self.flight
+        go = {k: self._go_s(k)[2] for k in late}
+        early = min((g - ARM_LEAD_S for g in go.values()), default=0.0)
+        if early >= 0.0:
+            return
+        t0 = f.fleet.now_s() - early  # the common start to come, vehicle s
+
+        async def until(t_s: float) -> None:
+            await f.fleet.sleep(max(t_s - f.fleet.now_s(), 0.0))
+
+        async def one(k: int) -> None:
+            if go[k] - ARM_LEAD_S >= 0.0:
+                return
+            link = f.links[k]
+            await until(t0 + go[k] - ARM_LEAD_S)
+            await link.arm()
+            self._armed.add(k)
+            if go[k] < 0.0:
+                await until(t0 + go[k])
+                await self._take_off(k)
+
+        f.say("holding the common start "
+              f"{-early:.1f} s for {', '.join(f.links[k].name for k in sorted(go))} to depart")
+        async with asyncio.TaskGroup() as tg:
+            for k in go:
+                tg.create_task(one(k))
+        await until(t0)
+        # on the clock the caller zeroes now
+        self._took_off = {k: t - t0 for k, t in self._took_off.items()}
+
+    async def _take_off(self, k: int) -> None:
+        f = self.flight
+        depart, lead, _ = self._go_s(k)
+        f.say(f"{f.links[k].name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
+        self._took_off[k] = f.fleet.now_s()
+        await f.links[k].takeoff(self.start_alt_m(k))
+
     async def depart_late(self, k: int) -> None:
         """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows."""
         f = self.flight
         link = f.links[k]
-        depart = depart_s(f.plans[k])
         # The takeoff is commanded early by the time it takes to leave the ground (spool-up,
         # the takeoff mode's ramp), so that the vehicle is off its pad when its plan departs.
-        lead = self.takeoff_lead_s(k)
-        go = max(depart - lead, 0.0)
-        # armed a little ahead: arming and spooling up take time the plan's climb does not have
-        await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go - ARM_LEAD_S,
-                               what=f"{link.name} arming time",
-                               timeout_s=(f.end_s + f.opt.finish_margin_s)
-                               / f.fleet.time_scale, vehicle=link.name)
-        await link.arm()
-        await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go,
-                               what=f"{link.name} departure time",
-                               timeout_s=(ARM_LEAD_S + 1.0) / max(f.pace.rate, 0.1),
-                               vehicle=link.name)
-        f.say(f"{link.name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
-        await link.takeoff(self.start_alt_m(k))
+        go = max(self._go_s(k)[2], 0.0)
+        if k not in self._armed:
+            # armed a little ahead: arming and spooling up take time the plan's climb has not
+            await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go - ARM_LEAD_S,
+                                   what=f"{link.name} arming time",
+                                   timeout_s=(f.end_s + f.opt.finish_margin_s)
+                                   / f.fleet.time_scale, vehicle=link.name)
+            await link.arm()
+        if k not in self._took_off:
+            await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go,
+                                   what=f"{link.name} departure time",
+                                   timeout_s=(ARM_LEAD_S + 1.0) / max(f.pace.rate, 0.1),
+                                   vehicle=link.name)
+            await self._take_off(k)
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
         # climb (and the wait for it to settle) would leave it seconds behind its plan.
         await f.fleet.wait_for(
             lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
+        # measured, it leads the later departures' takeoffs (and is in the report)
+        latency = f.fleet.now_s() - self._took_off[k]
+        f.takeoff_latency_s.setdefault(k, latency)
+        f.record_note(k, f"off the ground {latency:.1f} s after its takeoff command "
+                         f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
         await link.start_setpoints(*self.setpoint_now(k))
         await self.follow(k)
 

@@ -310,8 +310,8 @@ class MissionExecutor:
         horizontal acceleration limit (PX4: MPC_XY_TRAJ_P = 0.5 of MPC_ACC_HOR,
         :attr:`~gcs.autopilot.Autopilot.corner_accel_fraction`):
         ``sqrt(share * a * r * tan(alpha / 2))`` (unlimited on a straight line, 0 for a
-        reversal), and never more than the leg's speed. ArduCopter's S-curves corner by jerk and acceleration
-        alike; the same formula stands in for them.
+        reversal), and never more than the leg's speed. ArduCopter's S-curves corner by jerk
+        and acceleration alike; the same formula stands in for them.
         """
         prev = self._start
         s = self.ap.settings

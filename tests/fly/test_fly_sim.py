@@ -381,3 +381,50 @@ def test_vehicle_whose_setpoints_fail_flies_its_mission_while_the_other_follows(
     assert [v.follow for v in result.vehicles] == ["trajectory", "mission"]
     assert all(v.finished for v in result.vehicles)
     assert _truth_pair(result)["min_normalised_separation"] >= 1.0
+
+
+def _departs_soon_after_the_start():
+    """Both plans wait on the ground: a departs at t = 1.5 s, b at t = 9 s, 40 m apart."""
+    a = Trajectory(np.array([0.0, 1.5, 3.5, 13.5]),
+                   [(-20, 0, 0), (-20, 0, 0), (-20, 0, 5), (0, 0, 5)], ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 9.0, 11.0, 21.0]),
+                   [(20, 0, 0), (20, 0, 0), (20, 0, 5), (40, 0, 5)], ORIGIN, "b")
+    return [a, b]
+
+
+@pytest.mark.parametrize("hold_start", [True, False])
+def test_common_start_waits_for_a_departure_due_before_its_takeoff_lead(hold_start, monkeypatch):
+    # a's takeoff must be commanded its lead (PX4's 5 s default: nobody took off at the common
+    # start) before t = 1.5 s: the common start waits for it, so it departs on time; and b's
+    # takeoff then leads by a's measured latency
+    from gcs.fly.follow import TrajectoryFollower
+
+    if not hold_start:
+        async def no_hold(self, late):
+            return None
+        monkeypatch.setattr(TrajectoryFollower, "pre_start", no_hold)
+    said = []
+    bundle = _bundle(_departs_soon_after_the_start())
+
+    async def main():
+        links = sim_links(homes_of(bundle), "px4")
+        used = [_slow_takeoff(3.0)(k, x) for k, x in enumerate(links)]
+        async with LinkFleet(used) as fleet:
+            return await fly_plan(fleet, bundle, FlyOptions(follow="trajectory",
+                                                            actions=LOG_ONLY, pace="off"),
+                                  progress=said.append)
+
+    result = run_virtual(main)
+    assert result.completed
+    a, _b = result.vehicles
+    on_air = [e for t, e, _x in a.timing_error_s if 3.5 <= t <= 6.0]  # its climb, first leg
+    notes = [x["note"] for x in result.log if x["kind"] == "note"]
+    if hold_start:
+        assert any(x.startswith("holding the common start") for x in said)
+        assert max(np.abs(on_air)) < 1.0
+        (lat_a,) = [float(x.split()[3]) for x in notes if x.startswith("off the ground")][:1]
+        assert 3.0 <= lat_a <= 6.0
+        (b_dep,) = [x for x in said if x.startswith("b: departs")]
+        assert f"takeoff {lat_a:.1f} s early" in b_dep
+    else:
+        assert max(np.abs(on_air)) > 1.5, on_air
