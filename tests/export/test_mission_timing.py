@@ -144,3 +144,20 @@ def test_pass_through_radius_gives_the_planned_corner_speed(autopilot):
         passes = it.param1 <= 0 and k < len(wps) - 1 and k > 0
         assert it.param2 == pytest.approx(radius / share if passes else radius)
     assert any(it.param1 <= 0 and it.param2 > radius for it in wps) == (autopilot == "px4")
+
+
+@pytest.mark.parametrize("wait_s", [7.1, 7.3, 7.5, 7.7, 7.9])
+def test_whole_second_hold_is_the_nearer_one_when_both_arrive_on_time(wait_s):
+    # ArduPilot keeps holds in whole seconds; the next leg's speed item pays the rounding, so
+    # both the second below and above arrive on time: the nearer one leaves nearer the plan's
+    # departure, and the leg is flown at a speed nearer the plan's (bench_flight's ArduPilot
+    # overtake: the wait 14.85 s kept as 14 s left 0.85 s early, 3.8 m ahead along the leg)
+    t = np.array([0.0, wait_s, wait_s + 3.0, wait_s + 19.0, wait_s + 22.0])
+    p = [(0, 0, 0), (0, 0, 0), (0, 0, 9.5), (80, 0, 9.5), (80, 0, 0)]
+    r = retime(Trajectory(t, p, GeodeticOrigin(47.3977, 8.5456, 488.0), "b"), ARDUPILOT)
+    exact = mission_items(r.waypoints, autopilot="px4", timing=r)
+    kept = mission_items(r.waypoints, autopilot="ardupilot", timing=r)
+    (wait_exact, wait_kept) = (m.items[m.start_seq].param1 for m in (exact, kept))
+    assert wait_kept == float(round(wait_kept))
+    assert abs(wait_kept - wait_exact) <= 0.5 + 1e-9
+    _check(r, "ardupilot")

@@ -147,3 +147,46 @@ def test_a_waypoint_flown_past_unreached_is_skipped():
     # and without the skip the same flight never finishes
     _, stuck = _fly_missing_a_waypoint(skip=False)
     assert not stuck.completed and not stuck.vehicles[0].hold_releases
+
+
+def _fly_hold_under_pace(restart: bool):
+    """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed: the pace
+    slows the plan clock during a's hold (ArduPilot)."""
+    from gcs.autopilot import ArduPilot
+
+    a = Trajectory(np.array([0.0, 3.0, 11.0, 19.0, 27.0, 31.0]),
+                   [(0, 0, 0), (0, 0, 6), (20, 0, 6), (20, 0, 6), (40, 0, 6), (40, 0, 0)],
+                   ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 3.0, 23.0, 27.0]),
+                   [(0, 30, 0), (0, 30, 6), (60, 30, 6), (60, 30, 0)], ORIGIN, "b")
+    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", a, 0), PlannedVehicle("b", b, 1)],
+                             separation_h_m=5.0, separation_v_m=2.0)
+
+    async def main():
+        links = sim_links(homes_of(bundle), "ardupilot", gps_noise_m=0.0)
+        assert links[1].ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
+        async with LinkFleet(links) as fleet:
+            return await fly_plan(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY))
+
+    saved = ArduPilot.restarts_current_item
+    ArduPilot.restarts_current_item = restart
+    try:
+        return run_virtual(main)
+    finally:
+        ArduPilot.restarts_current_item = saved
+
+
+def test_a_hold_the_paced_clock_outlasts_is_started_again_and_ends_on_it():
+    kept = _fly_hold_under_pace(restart=True)
+    free = _fly_hold_under_pace(restart=False)
+    assert kept.pace["slow_down_s"] > 2.0 and free.pace["slow_down_s"] > 2.0
+    ka, fa = kept.vehicles[0], free.vehicles[0]
+    notes = [x["note"] for x in kept.log if x["kind"] == "note" and x["vehicle"] == "a"]
+    assert any("started again" in x for x in notes)
+    # started again, the hold is ended by gcs at its paced departure (a little after: ticks)
+    ((_t, _seq, late),) = ka.hold_releases
+    assert 0.0 <= late < 0.6
+    # left to the autopilot's count, a leaves while its paced plan still holds: it runs early
+    early_kept = min(e for t, e, _x in ka.timing_error_s if 18.0 <= t <= 30.0)
+    early_free = min(e for t, e, _x in fa.timing_error_s if 18.0 <= t <= 30.0)
+    assert early_free < -1.0 and early_kept > early_free + 0.7
