@@ -114,13 +114,14 @@ class FixedIndex:
             if not self._parts:
                 z = np.zeros(0)
                 z3 = np.zeros((0, 3))
-                self._cache = (Pieces(z, z, z3, z3, z3, z3, np.zeros(0, dtype=bool)),
+                self._cache = (Pieces(z, z, z3, z3, z3, z3, np.zeros(0, dtype=bool),
+                                      np.zeros(0, dtype=np.int8)),
                                np.zeros(0, dtype=np.int64))
             else:
                 ps = self._parts
                 self._cache = (Pieces(*(np.concatenate([getattr(p, f) for p in ps])
                                         for f in ("t0_s", "t1_s", "p0_m", "v_m_s", "lo_m",
-                                                  "hi_m", "hold"))),
+                                                  "hi_m", "hold", "stand"))),
                                np.concatenate(self._owner_parts))
         return self._cache
 

@@ -44,13 +44,14 @@ from gcs.deconflict.candidates import (
     path_length_m,
 )
 from gcs.deconflict.index import FixedIndex
+from gcs.deconflict.margins import GroundMargins, ground_margins
 from gcs.deconflict.retime import Retimed, retime
 from gcs.deconflict.search import DELAY_STEP_S, SAFETY_M, ShiftSearch
 from gcs.deconflict.shift import pieces_of
 from gcs.errors import InputError
 
 __all__ = ["BUFFER_M", "MARGIN_H_M", "MARGIN_V_M", "TIMING_TOLERANCE_S", "Choice",
-           "Prioritised", "effective_margin_h", "path_length_m", "plan_dense",
+           "Prioritised", "path_length_m", "plan_dense",
            "plan_prioritised", "refuse_unresolvable", "unresolvable"]
 
 
@@ -177,6 +178,7 @@ def plan_prioritised(
     ignore: set | None = None,
     base: Sequence[Retimed] | None = None,
     fallback: tuple[float, float] | None = None,
+    ground: GroundMargins | None = None,
 ) -> Prioritised:
     """Plan every vehicle against the fixed trajectories of those before it in ``order``.
 
@@ -203,6 +205,9 @@ def plan_prioritised(
     fallback : (float, float), optional
         The exact cylinder (H, V): a vehicle for which nothing clears the margins is planned
         against it instead (``Choice.margin_dropped``).
+    ground : GroundMargins, optional
+        Smaller horizontal margins where one vehicle of a pair stands by the other's pad or
+        landing spot (:mod:`gcs.deconflict.margins`); ``separation_h_m`` holds elsewhere.
     """
     if method not in ("full", "delay"):
         raise ValueError(f"method must be 'full' or 'delay', got {method!r}")
@@ -212,7 +217,9 @@ def plan_prioritised(
     index = FixedIndex(max(separation_h_m, *(fallback or (0.0,))) + SAFETY_M)
     flown: dict[int, Trajectory] = {}
     cylinders = [(separation_h_m, separation_v_m)] + ([fallback] if fallback else [])
-    searches = [ShiftSearch(index, flown, h, v, tolerance_s, ignore or ()) for h, v in cylinders]
+    searches = [ShiftSearch(index, flown, h, v, tolerance_s, ignore or (),
+                            ground=ground if k == 0 else None)
+                for k, (h, v) in enumerate(cylinders)]
     fleet = _Fleet(index, flown, searches, method, max_delay_s, separation_h_m, separation_v_m,
                    tolerance_s)
     out: list[Retimed | None] = [None] * n
@@ -330,31 +337,6 @@ def _cheapest_delay(fleet: _Fleet, srch: ShiftSearch, g: int,
     return best, tried
 
 
-def effective_margin_h(tracks: Sequence[Trajectory], separation_h_m: float, separation_v_m: float,
-                       margin_h_m: float) -> tuple[float, list[str]]:
-    """The horizontal margin the ground allows: pads (or landing spots) closer than
-    ``H + margin`` cannot keep it, so it shrinks to what they leave (with a warning)."""
-    warnings = []
-    margin = margin_h_m
-    n = len(tracks)
-    for which, label in ((0, "pads"), (-1, "landing spots")):
-        if n < 2:
-            break
-        p = np.array([tr.enu_m[which] for tr in tracks])
-        dh = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
-        dz = np.abs(p[:, None, 2] - p[None, :, 2])
-        near = np.triu((dh < separation_h_m + margin_h_m) & (dh >= separation_h_m)
-                       & (dz < separation_v_m), 1)
-        for i, j in zip(*np.nonzero(near), strict=True):
-            keep = max(float(dh[i, j]) - separation_h_m - 0.01, 0.0)
-            if keep < margin:
-                margin = keep
-            warnings.append(f"{tracks[i].name} and {tracks[j].name}: {label} {dh[i, j]:.2f} m "
-                            f"apart leave less than the horizontal margin: margin "
-                            f"reduced to {keep:.2f} m")
-    return margin, warnings
-
-
 #: Default margins over the protected cylinder (m), from measured flight errors: see
 #: docs/planning.md ("Margins"). Flown without margins, resolutions lost up to 32 % of H = 5 m
 #: (1.6 m) and turns inside a 2 m acceptance radius cut corners by up to 0.8 m.
@@ -440,7 +422,8 @@ def plan_dense(
     for i, j, why in bad:
         warnings.append(f"{names[i]} and {names[j]}: {why}: planned anyway, they stay in "
                         "conflict")
-    mh, more = effective_margin_h(tracks, h, v, margin_h_m)
+    mh = float(margin_h_m)
+    ground, more = ground_margins(tracks, h, v, mh, float(margin_v_m))
     warnings.extend(more)
     base = [retime(tr, p) for tr, p in zip(tracks, profs, strict=True)]
     for r in base:
@@ -450,7 +433,8 @@ def plan_dense(
                             f"{r.stretch_s:.1f} s longer")
     res = plan_prioritised(tracks, profs, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
                            tolerance_s=float(timing_tolerance_s), order=order, method=method,
-                           max_delay_s=max_delay_s, ignore=ignore, base=base, fallback=(h, v))
+                           max_delay_s=max_delay_s, ignore=ignore, base=base, fallback=(h, v),
+                           ground=ground)
     for c in res.choices:
         if c.margin_dropped:
             warnings.append(f"{names[c.vehicle]}: no manoeuvre keeps the margins against "
@@ -465,12 +449,12 @@ def plan_dense(
     tol = float(timing_tolerance_s)
     tolerant = check_tolerant(flown, separation_h_m=h, separation_v_m=v, tolerance_s=tol)
     margins = check_tolerant(flown, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
-                             tolerance_s=tol)
+                             tolerance_s=tol, ground=ground)
     manoeuvres = _manoeuvres(res, base)
     params = {
         "planner": "prioritised" if method == "full" else "prioritised, delays only",
         "separation_h_m": h, "separation_v_m": v, "margin_h_m": float(mh),
-        "margin_h_m_asked": float(margin_h_m), "margin_v_m": float(margin_v_m),
+        "margin_v_m": float(margin_v_m), "ground_margins": ground.to_list(names),
         "timing_tolerance_s": tol, "max_delay_s": float(max_delay_s),
         "priority": [names[k] for k in order], "plan_anyway": bool(plan_anyway),
         "max_speed_h_m_s": [p.speed_h_m_s for p in profs],

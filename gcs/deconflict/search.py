@@ -11,7 +11,9 @@ index (:mod:`gcs.deconflict.index`) cannot rule out. Then:
   :data:`DELAY_STEP_S` grid such that ``[D - T, D + T]`` meets no interval — flying ``D`` later
   is exactly the track shifted by ``D`` (it waits on its pad, which the pieces' end holds model).
 
-The cylinder is grown by :data:`SAFETY_M` so that a clear answer is clear by a margin the final
+With :class:`~gcs.deconflict.margins.GroundMargins` the radius is per pair of pieces: smaller
+where one of the two vehicles stands by a pad or landing spot the ground leaves no full margin
+at. The cylinder is grown by :data:`SAFETY_M` so that a clear answer is clear by a margin the final
 check (:func:`gcs.deconflict.tolerance.check_tolerant`, which counts anything within millimetres
 as a conflict) cannot dispute. Pure numpy, no I/O.
 """
@@ -27,6 +29,7 @@ import numpy as np
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import detect
 from gcs.deconflict.index import FixedIndex
+from gcs.deconflict.margins import GroundMargins
 from gcs.deconflict.shift import first_free, nearest_inside, pair_intervals, pieces_of, touches
 
 #: Departure delays are chosen on this grid (s).
@@ -57,8 +60,10 @@ class ShiftSearch:
     """Queries against the fixed flights in ``index`` for cylinder ``h_m`` x ``v_m``."""
 
     def __init__(self, index: FixedIndex, tracks: dict[int, Trajectory], h_m: float, v_m: float,
-                 tol_s: float, ignore: Collection[tuple[int, int]] = ()):
+                 tol_s: float, ignore: Collection[tuple[int, int]] = (),
+                 ground: GroundMargins | None = None):
         self.index = index
+        self.ground = ground  # smaller radii where one stands by the other's pad or spot
         self.tracks = tracks
         self.h, self.v = h_m + SAFETY_M, v_m + SAFETY_M
         self.h_exact, self.v_exact = h_m, v_m
@@ -79,7 +84,10 @@ class ShiftSearch:
             keep = np.array([(min(g, int(o)), max(g, int(o))) not in self.ignore
                              for o in own.tolist()], dtype=bool)
             ia, ib, own = ia[keep], ib[keep], own[keep]
-        lo, hi, hit = pair_intervals(q, ia, fp, ib, self.h, self.v)
+        h: float | np.ndarray = self.h
+        if self.ground is not None and self.ground.near(g) and ia.size:
+            h = self.ground.radius_m(g, q.stand[ia], own, fp.stand[ib]) + SAFETY_M
+        lo, hi, hit = pair_intervals(q, ia, fp, ib, h, self.v)
         return lo[hit], hi[hit], own[hit]
 
     def clear(self, g: int, tr: Trajectory, *, window: bool = False) -> Query:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.core.trajectory import Trajectory
+from gcs.deconflict.margins import stand_end, standing_s
 
 #: Longest piece (m): long legs are cut into pieces this long for the spatial index.
 PIECE_M = 12.0
@@ -64,6 +65,9 @@ class Pieces:
         Each piece's bounding box, metres.
     hold : numpy.ndarray (N,) of bool
         The piece is one of the end holds (it does not move).
+    stand : numpy.ndarray (N,) of int8
+        The vehicle stands on its first point (0) or its last (1) all through the piece, or
+        not (-1): see :mod:`gcs.deconflict.margins`.
     """
 
     t0_s: np.ndarray
@@ -73,6 +77,7 @@ class Pieces:
     lo_m: np.ndarray
     hi_m: np.ndarray
     hold: np.ndarray
+    stand: np.ndarray
 
     def __len__(self) -> int:
         return int(self.t0_s.size)
@@ -103,7 +108,9 @@ def pieces_of(tr: Trajectory, *, piece_m: float = PIECE_M, hold_s: float = HOLD_
     v = np.concatenate([np.zeros((1, 3)), vel, np.zeros((1, 3))])
     hold = np.zeros(t0.size, dtype=bool)
     hold[[0, -1]] = True
-    return Pieces(t0, t1, p0, v, np.minimum(p0, p1), np.maximum(p0, p1), hold)
+    t_dep, t_arr = standing_s(t, p)
+    return Pieces(t0, t1, p0, v, np.minimum(p0, p1), np.maximum(p0, p1), hold,
+                  stand_end(t_dep, t_arr, t0, t1))
 
 
 def _lines(dur_b, dur_a, wz, cz, v_m):
@@ -151,7 +158,7 @@ def _candidates(n, c, M, ch, h_m):
     y0 = ch[:, None, :] + _apply(M, x0)
     qa = me[..., 0] ** 2 + me[..., 1] ** 2
     qb = y0[..., 0] * me[..., 0] + y0[..., 1] * me[..., 1]
-    qc = y0[..., 0] ** 2 + y0[..., 1] ** 2 - h_m * h_m
+    qc = y0[..., 0] ** 2 + y0[..., 1] ** 2 - (h_m * h_m)[:, None]
     disc = qb * qb - qa * qc
     ok = (nn > 1e-18) & (qa > 1e-18) & (disc >= 0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -174,7 +181,7 @@ def _candidates(n, c, M, ch, h_m):
     return np.concatenate([vert, cross, tang], axis=1)
 
 
-def pair_intervals(a: Pieces, ia: np.ndarray, b: Pieces, ib: np.ndarray, h_m: float,
+def pair_intervals(a: Pieces, ia: np.ndarray, b: Pieces, ib: np.ndarray, h_m,
                    v_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Shifts of piece ``a[ia]`` (the moving track) that bring it inside the cylinder of
     ``b[ib]``, per pair: ``(lo_s, hi_s, hit)``.
@@ -189,14 +196,17 @@ def pair_intervals(a: Pieces, ia: np.ndarray, b: Pieces, ib: np.ndarray, h_m: fl
         Moving and fixed pieces.
     ia, ib : numpy.ndarray (K,) of int
         The pairs.
-    h_m, v_m : float
-        Cylinder radius and half-height, metres.
+    h_m : float or numpy.ndarray (K,)
+        Cylinder radius, metres: one for all pairs or one per pair (per-pair margins).
+    v_m : float
+        Cylinder half-height, metres.
     """
     ia = np.asarray(ia, dtype=np.int64)
     ib = np.asarray(ib, dtype=np.int64)
     K = ia.size
     if K == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
+    h_m = np.broadcast_to(np.asarray(h_m, dtype=float), (K,))
     dur_a = a.t1_s[ia] - a.t0_s[ia]
     dur_b = b.t1_s[ib] - b.t0_s[ib]
     va, vb = a.v_m_s[ia], b.v_m_s[ib]
@@ -215,7 +225,8 @@ def pair_intervals(a: Pieces, ia: np.ndarray, b: Pieces, ib: np.ndarray, h_m: fl
     y = ch[:, None, :] + _apply(M, pts)
     yy = y[..., 0] ** 2 + y[..., 1] ** 2
     ymag = ((np.abs(ch)[:, None, :] + _apply(np.abs(M), np.abs(pts))) ** 2).sum(axis=2)
-    feas &= yy - h_m * h_m <= _TOL * (ymag + h_m * h_m + 1.0)
+    hh = (h_m * h_m)[:, None]
+    feas &= yy - hh <= _TOL * (ymag + hh + 1.0)
     feas &= np.isfinite(pts).all(axis=2)
     delta = pts[..., 0] - pts[..., 1]
     base = b.t0_s[ib] - a.t0_s[ia]

@@ -35,6 +35,7 @@ from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import ConflictWindow, _check, _intervals, _Packed, _screen, detect
 from gcs.deconflict.geometry import cylinder_ratio, cylinder_window
+from gcs.deconflict.margins import GroundMargins, stand_end, standing_s
 
 #: Ternary refinements of an ambiguous offset interval before it counts as a conflict.
 REFINE_LEVELS = 5
@@ -134,11 +135,13 @@ def offset_grid(tolerance_s: float, step_s: float) -> np.ndarray:
 
 
 def pair_ratios(packed: _Packed, ia: np.ndarray, ja: np.ndarray, h_m: float, v_m: float,
-                grow_h_m: float = 0.0, grow_v_m: float = 0.0, near: float = NEAR_RATIO):
+                grow_h_m: float = 0.0, grow_v_m: float = 0.0, near: float = NEAR_RATIO,
+                ground: _Ground | None = None):
     """Per pair: clearance ratio (exact cylinder), ratio against the grown one, and when.
 
     Only where the pair is inside ``near`` times the (grown) cylinder are ratios searched;
-    elsewhere they are at least ``near`` (returned as ``inf``).
+    elsewhere they are at least ``near`` (returned as ``inf``). With ``ground`` the radius is
+    per interval (:mod:`gcs.deconflict.margins`; ``h_m`` is then the largest one).
     """
     P = ia.size
     ratio = np.full(P, np.inf)
@@ -156,8 +159,11 @@ def pair_ratios(packed: _Packed, ia: np.ndarray, ja: np.ndarray, h_m: float, v_m
     k = np.flatnonzero(t_in <= t_out)
     if k.size == 0:
         return ratio, ratio_g, t_at
-    r, tr = cylinder_ratio(dp[k], dv[k], h_m, v_m, t_in[k], t_out[k])
-    rg, _ = cylinder_ratio(dp[k], dv[k], h_m + grow_h_m, v_m + grow_v_m, t_in[k], t_out[k])
+    h: float | np.ndarray = h_m
+    if ground is not None:
+        h = ground.radius_m(ia[ipid[k]], ja[ipid[k]], ta[k], tb[k])
+    r, tr = cylinder_ratio(dp[k], dv[k], h, v_m, t_in[k], t_out[k])
+    rg, _ = cylinder_ratio(dp[k], dv[k], h + grow_h_m, v_m + grow_v_m, t_in[k], t_out[k])
     g = ipid[k]
     np.minimum.at(ratio, g, r)
     np.minimum.at(ratio_g, g, rg)
@@ -166,6 +172,23 @@ def pair_ratios(packed: _Packed, ia: np.ndarray, ja: np.ndarray, h_m: float, v_m
     first = order[np.concatenate([[True], g[order][1:] != g[order][:-1]])]
     t_at[g[first]] = ta[k][first] + tr[first]
     return ratio, ratio_g, t_at
+
+
+@dataclass(frozen=True)
+class _Ground:
+    """Per-pair margins for packed tracks: each one's vehicle and standing times."""
+
+    margins: GroundMargins
+    vehicle: np.ndarray
+    t_dep_s: np.ndarray
+    t_arr_s: np.ndarray
+
+    def radius_m(self, a: np.ndarray, b: np.ndarray, t0_s: np.ndarray, t1_s: np.ndarray
+                 ) -> np.ndarray:
+        """Radius for packed tracks ``a``, ``b`` over the spans ``[t0, t1]``."""
+        ea = stand_end(self.t_dep_s[a], self.t_arr_s[a], t0_s, t1_s)
+        eb = stand_end(self.t_dep_s[b], self.t_arr_s[b], t0_s, t1_s)
+        return self.margins.radius_m(self.vehicle[a], ea, self.vehicle[b], eb)
 
 
 def _upper_pairs(count: int) -> np.ndarray:
@@ -181,6 +204,7 @@ def check_tolerant(
     tolerance_s: float = 1.0,
     offset_step_s: float = 0.1,
     pairs: np.ndarray | None = None,
+    ground: GroundMargins | None = None,
 ) -> TolerantCheck:
     """Is every pair separated at every relative offset within ±``tolerance_s``? (see above)
 
@@ -196,6 +220,10 @@ def check_tolerant(
         Grid spacing of the offsets, seconds.
     pairs : array (P, 2) of int, optional
         Only these pairs (``i < j``).
+    ground : GroundMargins, optional
+        Per-pair margins (:mod:`gcs.deconflict.margins`): the radius is ``ground``'s where a
+        vehicle stands by the other's pad or landing spot, ``separation_h_m`` elsewhere. The
+        windows reported for a conflict are those of ``separation_h_m``.
     """
     tracks = _check(tracks)
     names = tuple(tr.name for tr in tracks)
@@ -215,16 +243,25 @@ def check_tolerant(
     best: dict[tuple[int, int], tuple[float, float, float]] = {}  # pair -> ratio, offset, t
     worst: tuple[float, tuple[int, int] | None, float, float] = (math.inf, None, 0.0, math.nan)
     ambiguous: list[tuple[int, int, float]] = []
+    stand = np.array([standing_s(tr.t_s, tr.enu_m) for tr in tracks]).reshape(-1, 2)
+
+    def view(vehicles: np.ndarray, shift_s: np.ndarray) -> _Ground | None:
+        if ground is None:
+            return None
+        return _Ground(ground, vehicles, stand[vehicles, 0] + shift_s,
+                       stand[vehicles, 1] + shift_s)
+
     for d in offsets:
         aug = [*tracks, *(tr.shifted(float(d)) for tr in tracks)]
         packed = _Packed(aug)
+        gview = view(np.arange(2 * n) % n, np.repeat([0.0, float(d)], n))
         gh, gv = vh * half, vz * half
         cand, _ = _screen(packed, 2 * n, NEAR_RATIO * (h + gh), NEAR_RATIO * (v + gv), 0.0,
                           want)
         if len(cand) == 0:
             continue
         ia, ja = cand[:, 0], cand[:, 1]
-        r, rg, t_at = pair_ratios(packed, ia, ja, h, v, gh, gv)
+        r, rg, t_at = pair_ratios(packed, ia, ja, h, v, gh, gv, ground=gview)
         q = int(np.argmin(r))
         if r[q] < worst[0]:
             worst = (float(r[q]), (int(ia[q]), int(ja[q]) - n), float(d), float(t_at[q]))
@@ -250,7 +287,10 @@ def check_tolerant(
         packed = _Packed(aug)
         m = len(items)
         even = np.arange(0, 2 * m, 2)
-        r, rg, t_at = pair_ratios(packed, even, even + 1, h, v, vh * width, vz * width)
+        veh = np.array([x for i, j, _ in items for x in (i, j)], dtype=np.int64)
+        sh = np.array([x for _, _, d in items for x in (0.0, d)])
+        r, rg, t_at = pair_ratios(packed, even, even + 1, h, v, vh * width, vz * width,
+                                  ground=view(veh, sh))
         ambiguous = []
         for e, (i, j, d) in enumerate(items):
             if r[e] < 1.0:

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.deconflict import detect
+from gcs.deconflict.margins import standing_s
 from gcs.deconflict.priority import plan_dense, unresolvable
 from gcs.deconflict.tolerance import check_tolerant
 from gcs.errors import InputError
@@ -98,13 +99,69 @@ def test_priority_and_per_vehicle_profiles():
     assert [r.profile.autopilot for r in res.retimed] == ["px4", "ardupilot", "px4", "ardupilot"]
 
 
-def test_pads_inside_the_margin_shrink_it_with_a_warning():
-    a = track([(0, 0, 0, 0), (3, 0, 0, 10), (13, 100, 0, 10), (16, 100, 0, 0)], "a")
-    b = track([(0, 6, 0, 0), (3, 6, 50, 10), (13, 6, 150, 10), (16, 6, 150, 0)], "b")
+def _worst_ratio(a, b, h, v, *, tol=1.0, when=None):
+    """Sampled reference: min over offsets within ±tol and times of max(dh / h, dz / v) of
+    ``a`` against ``b`` flown late by the offset, where ``when(t, offset)`` (default always)."""
+    t = np.arange(min(a.start_s, b.start_s) - 3, max(a.end_s, b.end_s) + 3 + tol, 0.02)
+    worst = np.inf
+    for d in np.linspace(-tol, tol, 21):
+        pa, pb = a.position_at(t), b.shifted(d).position_at(t)
+        ok = np.ones(t.size, bool) if when is None else when(t, d)
+        r = np.maximum(np.hypot(*(pa - pb)[:, :2].T) / h, np.abs(pa - pb)[:, 2] / v)
+        if ok.any():
+            worst = min(worst, float(r[ok].min()))
+    return worst
+
+
+def _airborne(tr):
+    """(t, offset) -> the track flown late by offset has left its pad and not yet landed."""
+    t_dep, t_arr = standing_s(tr.t_s, tr.enu_m)
+    return lambda t, d: (t > t_dep + d) & (t < t_arr + d)
+
+
+def test_pads_h_plus_1_m_apart_keep_the_full_margin_once_both_are_airborne():
+    # a and b stand 6 m apart (H + 1 m) and cross twice in the air; c, far away, crosses a
+    a = track([(0, 0, 0, 0), (5, 0, 0, 10), (15, 60, 0, 10), (25, 60, 40, 10), (30, 60, 40, 0)],
+              "a")
+    b = track([(0, 0, 6, 0), (5, 0, 6, 10), (15, 60, 6, 10), (25, 60, 46, 10),
+               (30, 60, 46, 0)], "b")
+    c = track([(0, 30, -40, 0), (5, 30, -40, 10), (20, 30, 40, 10), (25, 30, 40, 0)], "c")
+    res = plan_dense([a, b, c])
+    assert res.conflict_free and res.margin_check.conflict_free
+    assert not any(ch.margin_dropped for ch in res.choices)
+    warn = [w for w in res.warnings if "margin" in w]
+    assert warn == ["a and b: pads 6.00 m apart leave less than the horizontal margin: 0.98 m "
+                    "while either stands there, 2.00 m in the air"]
+    assert {(g["standing"], g["against"]) for g in res.parameters["ground_margins"]} == {
+        ("a", "b"), ("b", "a")}
+    fa, fb, fc = res.tracks
+    both_up = lambda t, d: _airborne(fa)(t, 0.0) & _airborne(fb)(t, d)  # noqa: E731
+    # in the air the pair keeps H + 2 m / V + 1 m at every offset within the tolerance ...
+    assert _worst_ratio(fa, fb, 7.0, 3.0, when=both_up) >= 1.0 - 1e-3
+    # ... which the old fleet-wide 0.99 m margin did not ask for: side by side at 6 m
+    assert _worst_ratio(a, b, 7.0, 3.0, tol=0.0) < 0.9
+    # on the ground they keep what the pads leave, and never the cylinder itself
+    assert _worst_ratio(fa, fb, 5.98, 3.0) >= 1.0 - 1e-3
+    # the pairs with c keep the full margins all the time, standing or flying
+    assert _worst_ratio(fa, fc, 7.0, 3.0) >= 1.0 - 1e-3
+    assert _worst_ratio(fb, fc, 7.0, 3.0) >= 1.0 - 1e-3
+
+
+def test_adjacent_pads_do_not_climb_out_side_by_side():
+    # both take off at once 6 m apart and fly apart: only the climbs are side by side
+    a = track([(0, 0, 0, 0), (5, 0, 0, 10), (15, -60, 0, 10), (20, -60, 0, 0)], "a")
+    b = track([(0, 6, 0, 0), (5, 6, 0, 10), (15, 66, 0, 10), (20, 66, 0, 0)], "b")
+    assert check_tolerant([a, b], separation_h_m=5.98, separation_v_m=3.0,
+                          tolerance_s=1.0).conflict_free  # what the fleet-wide scalar allowed
     res = plan_dense([a, b])
-    assert res.parameters["margin_h_m"] == pytest.approx(0.99)
-    assert any("margin reduced to 0.99 m" in w for w in res.warnings)
-    assert res.conflict_free
+    assert res.conflict_free and res.margin_check.conflict_free
+    assert res.choices[1].kind != "none" and not res.choices[1].margin_dropped
+    fa, fb = res.tracks
+    both_up = lambda t, d: _airborne(fa)(t, 0.0) & _airborne(fb)(t, d)  # noqa: E731
+    assert _worst_ratio(fa, fb, 7.0, 3.0, when=both_up) >= 1.0 - 1e-3
+    # the planner's own verdict on the margins is the same rule
+    assert res.margin_check.min_ratio >= 1.0
+    _verify(res, mh=0.98)
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -4,6 +4,8 @@ Each is checked against something independent: the intervals against the exact c
 shifted copies, the index against all pairs of pieces, the queries against the tolerant check.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -12,6 +14,7 @@ from hypothesis import strategies as st
 from gcs.core.profile import PX4
 from gcs.deconflict import detect
 from gcs.deconflict.index import FixedIndex
+from gcs.deconflict.margins import ground_margins
 from gcs.deconflict.retime import retime
 from gcs.deconflict.search import ShiftSearch
 from gcs.deconflict.shift import first_free, merge, pair_intervals, pieces_of
@@ -170,3 +173,73 @@ def test_clear_verdict_agrees_with_the_tolerant_check(seed, n, tol):
     if delay >= 0.5:  # and the step below does not
         assert srch.clear(n - 1, me.shifted(delay - 0.5)).conflict or \
             srch.first_delay(n - 1, me, delay - 0.5) is None
+
+
+def test_per_pair_radii_equal_one_radius_at_a_time():
+    rng = np.random.default_rng(3)
+    a, b = _random_track(rng, "a"), _random_track(rng, "b")
+    qa, qb = pieces_of(a), pieces_of(b)
+    ia, ib = (x.ravel() for x in np.meshgrid(np.arange(len(qa)), np.arange(len(qb)),
+                                              indexing="ij"))
+    h = rng.uniform(2, 8, ia.size)
+    lo, hi, hit = pair_intervals(qa, ia, qb, ib, h, 2.0)
+    for k in range(ia.size):
+        lo1, hi1, hit1 = pair_intervals(qa, ia[k:k + 1], qb, ib[k:k + 1], float(h[k]), 2.0)
+        assert hit[k] == hit1[0]
+        if hit[k]:
+            assert (lo[k], hi[k]) == pytest.approx((lo1[0], hi1[0]))
+
+
+def _close_pads(n, rng):
+    """Like _flown, but the pads on a 6 m line (H + 1 m apart) and the landing spots too."""
+    out = []
+    for k in range(n):
+        p, q = np.array([6.0 * k, 0.0]), np.array([6.0 * (n - 1 - k), 50.0])
+        alt = rng.uniform(6, 12)
+        t0 = rng.uniform(0, 6)
+        t1 = t0 + alt / 2
+        t2 = t1 + float(np.linalg.norm(q - p)) / 8.0 + 1.0
+        tr = track([(0, *p, 0), (t0, *p, 0), (t1, *p, alt), (t2, *q, alt), (t2 + alt, *q, 0)],
+                   f"s{k}")
+        out.append(retime(tr, PX4).flown)
+    return out
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 100_000), st.integers(2, 6), st.sampled_from([0.0, 1.0]))
+def test_clear_verdict_with_ground_margins_agrees_with_the_tolerant_check(seed, n, tol):
+    """With per-pair margins (pads H + 1 m apart) the query and the tolerant check apply the
+    same rule: clear only when the check agrees, never more cautious than 2 cm more."""
+    rng = np.random.default_rng(seed)
+    flown = _close_pads(n, rng)
+    h, v, mh, mv = 5.0, 2.0, 2.0, 1.0
+    gm, _ = ground_margins(flown, h, v, mh, mv)
+    assert gm.near(n - 1)
+    index = FixedIndex(h + mh + 0.01)
+    fixed = {}
+    for k, tr in enumerate(flown[:-1]):
+        index.add(k, pieces_of(tr))
+        fixed[k] = tr
+    srch = ShiftSearch(index, fixed, h + mh, v + mv, tol, ground=gm)
+    wide = dataclasses.replace(gm, h_m=h + 0.02)
+    me = flown[-1]
+    pairs = [(k, n - 1) for k in range(n - 1)]
+    for d in (0.0, 1.5, 4.0, 9.0):
+        q = srch.clear(n - 1, me.shifted(d))
+        tracks = [*flown[:-1], me.shifted(d)]
+        exact = check_tolerant(tracks, separation_h_m=h + mh, separation_v_m=v + mv,
+                               tolerance_s=tol, pairs=pairs, ground=gm)
+        wider = check_tolerant(tracks, separation_h_m=h + mh + 0.02,
+                               separation_v_m=v + mv + 0.02, tolerance_s=tol, pairs=pairs,
+                               ground=wide)
+        if not q.conflict:
+            assert exact.conflict_free
+        if wider.conflict_free:
+            assert not q.conflict
+    # a delay exists (the others stand on adjacent pads only with the reduced margin) and
+    # clears the tolerance
+    delay = srch.first_delay(n - 1, me, 300.0)
+    assert delay is not None
+    assert check_tolerant([*flown[:-1], me.shifted(delay)], separation_h_m=h + mh,
+                          separation_v_m=v + mv, tolerance_s=tol, pairs=pairs,
+                          ground=gm).conflict_free

@@ -78,3 +78,44 @@ def test_no_conflict_is_reported_beyond_the_tolerance():
     res = check_tolerant(tracks, tolerance_s=2.0)
     assert all(abs(c.offset_s) <= 2.0 + 1e-9 for c in res.conflicts)
     assert {(c.i, c.j) for c in res.conflicts} == _reference(tracks, 2.0)
+
+
+def _sampled_ground_ratio(tracks, gm, tol, v_m, dt=0.01):
+    """Sampled reference of the per-pair rule: over offsets d within ±tol (j flown d late) and
+    times, min of max(dh / radius, dz / v) with radius H + the margin of the standing one."""
+    from gcs.deconflict.margins import standing_s
+
+    a, b = tracks
+    sa, sb = standing_s(a.t_s, a.enu_m), standing_s(b.t_s, b.enu_m)
+    t = np.arange(min(a.start_s, b.start_s) - 2, max(a.end_s, b.end_s) + 2 + tol, dt)
+    worst = np.inf
+    for d in np.linspace(-tol, tol, 41):
+        pa, pb = a.position_at(t), b.shifted(d).position_at(t)
+        ea = np.where(t <= sa[0], 0, np.where(t >= sa[1], 1, -1))
+        eb = np.where(t <= sb[0] + d, 0, np.where(t >= sb[1] + d, 1, -1))
+        rad = gm.radius_m(0, ea, 1, eb)
+        dp = pb - pa
+        worst = min(worst, float(np.maximum(np.hypot(dp[:, 0], dp[:, 1]) / rad,
+                                            np.abs(dp[:, 2]) / v_m).min()))
+    return worst
+
+
+@pytest.mark.parametrize("b_departs_s", [0.0, 1.0, 2.5, 4.0, 8.0])
+def test_ground_margins_match_a_sampled_reference(b_departs_s):
+    """Pads 6 m apart: the pair keeps 5.98 m while one stands on its pad, H + 2 m once both
+    are up. Climbing side by side conflicts; a late enough climb does not."""
+    from gcs.deconflict.margins import ground_margins
+
+    a = track([(0, 0, 0, 0), (4, 0, 0, 8), (14, -80, 0, 8), (18, -80, 0, 0)], "a")
+    t0 = b_departs_s
+    b = track([(0, 0, 6, 0), (t0 + 1e-3, 0, 6, 0), (t0 + 4, 0, 6, 8), (t0 + 14, 80, 6, 8),
+               (t0 + 18, 80, 6, 0)], "b")
+    gm, _ = ground_margins([a, b], 5.0, 2.0, 2.0, 1.0)
+    res = check_tolerant([a, b], separation_h_m=7.0, separation_v_m=3.0, tolerance_s=1.0,
+                         ground=gm)
+    ref = _sampled_ground_ratio([a, b], gm, 1.0, 3.0)
+    assert res.min_ratio == pytest.approx(ref, abs=2e-3)
+    assert res.conflict_free == (ref >= 1.0)
+    # the fleet-wide view: every pair at full margins conflicts standing 6 m apart
+    assert not check_tolerant([a, b], separation_h_m=7.0, separation_v_m=3.0,
+                              tolerance_s=1.0).conflict_free
