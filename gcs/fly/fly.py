@@ -8,7 +8,7 @@
    with ``goto_start`` the upload waits until the vehicles are at their start points.
 3. :meth:`Flight.ready`: wait, with progress and a deadline, until every vehicle is armable.
 4. :meth:`Flight.takeoff`: arm and take off all over their first points; wait until airborne
-   (in trajectory mode a vehicle whose plan waits on the ground takes off when it departs).
+   (a vehicle whose plan waits on the ground takes off when it departs, in both modes).
 5. :meth:`Flight.start`: one common instant becomes t = 0 of the plan's shared clock.
 6. :meth:`Flight.fly`: each vehicle follows its plan (below), the separation monitor runs on
    every telemetry tick, conformance at ``conformance_hz``; ends when every vehicle has
@@ -204,7 +204,8 @@ class FlightResult:
 
 
 class TruthTracker:
-    """Min separation per pair from a ground-truth sampler (the simulator), ENU metres."""
+    """Min separation per pair from a ground-truth sampler (the simulator), ENU metres, while
+    at least one of the two is in the air (a vehicle on the ground is traffic too)."""
 
     def __init__(self, names, sampler: Callable[[], np.ndarray], H: float, V: float):
         self.names, self.sampler, self.H, self.V = list(names), sampler, H, V
@@ -221,12 +222,14 @@ class TruthTracker:
         dp = p[j] - p[i]
         dh = np.hypot(dp[:, 0], dp[:, 1])
         dz = np.abs(dp[:, 2])
-        both = airborne[i] & airborne[j]
-        self.min_norm = np.where(both, np.minimum(self.min_norm,
-                                                  np.maximum(dh / self.H, dz / self.V)),
+        # a vehicle standing on the ground is traffic for one in the air (the plan keeps its
+        # cylinder clear of it too, gcs.deconflict.margins); two standing ones do not move
+        counted = airborne[i] | airborne[j]
+        self.min_norm = np.where(counted, np.minimum(self.min_norm,
+                                                     np.maximum(dh / self.H, dz / self.V)),
                                  self.min_norm)
-        self.min_d = np.where(both, np.minimum(self.min_d, np.hypot(dh, dz)), self.min_d)
-        self.min_h = np.where(both, np.minimum(self.min_h, dh), self.min_h)
+        self.min_d = np.where(counted, np.minimum(self.min_d, np.hypot(dh, dz)), self.min_d)
+        self.min_h = np.where(counted, np.minimum(self.min_h, dh), self.min_h)
         for k, nm in enumerate(self.names):
             self.tracks[nm].append((t_s, *map(float, p[k])))
 
@@ -302,6 +305,9 @@ class Flight:
         self.follower = TrajectoryFollower(self)
         self._landing_started = False
         self._late: set[int] = set()
+        #: Late departures that have left the ground (a mission vehicle on the ground before
+        #: that has not finished: it has not begun).
+        self.departed: set[int] = set()
         self.monitor: Monitor | None = None
         self.truth_tracker: TruthTracker | None = None
         # one vehicle has no relative timing to keep: its plan clock never waits
@@ -677,7 +683,8 @@ class Flight:
             if not rec.finished and not self.following[k]:
                 fin = link.autopilot.mission_finished(st.mission_current, st.mission_total,
                                                       len(self.items[k]))
-                if fin or (not st.in_air and self.clock_s() > 2.0):
+                begun = k not in self._late or k in self.departed
+                if fin or (not st.in_air and self.clock_s() > 2.0 and begun):
                     rec.finished = True
             landed = not st.in_air or not st.armed
             out = out and rec.finished and (landed or self.opt.end != "land")

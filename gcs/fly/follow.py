@@ -7,10 +7,11 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
 - :meth:`~TrajectoryFollower.setpoint`: the plan's position and velocity at a plan time (held
   vehicles get zero velocity, an escape's offset moves the point, never below takeoff height
   over the pad before the plan is airborne);
-- late departures: a vehicle whose plan waits on the ground after t = 0 stays there and is
-  told to take off its takeoff latency before its plan departs (measured on the vehicles that
-  took off at the common start, else its autopilot's ``takeoff_latency_s``), armed
-  :data:`ARM_LEAD_S` before that (:meth:`~TrajectoryFollower.depart_late`);
+- late departures (both modes): a vehicle whose plan waits on the ground after t = 0 stays
+  there and is told to take off its takeoff latency before its plan departs (measured on the
+  vehicles that took off at the common start, else its autopilot's ``takeoff_latency_s``),
+  armed :data:`ARM_LEAD_S` before that (:meth:`~TrajectoryFollower.depart_late`); in mission
+  mode its mission starts once it is off the ground;
 - setpoints run at the fleet pace (:mod:`gcs.fly.pace`): velocity times its rate r,
   acceleration times r²;
 - :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
@@ -261,18 +262,20 @@ class TrajectoryFollower:
         """Vehicles whose plan waits on the ground after t = 0 (a planned departure delay).
 
         The planner separates such a vehicle from the others passing over or next to its pad by
-        keeping it on the ground; hovering there at takeoff height instead could put it inside
-        their cylinders. In trajectory mode it therefore takes off when its plan departs. A
-        mission has its wait as a hold over the pad (``gcs.export.mission``), so mission mode
-        (and a vehicle without setpoints, or ``goto_start``) takes off with the others."""
+        keeping it on the ground (next to an adjacent pad only the margin the ground leaves is
+        kept, :mod:`gcs.deconflict.margins`); hovering there at takeoff height instead could put
+        it inside their cylinders. So it takes off when its plan departs, in both modes (in
+        mission mode its mission then starts at once; the hold over the pad the mission has for
+        the wait is released at the planned departure by the conformance loop). Not with
+        ``goto_start``: those vehicles are already in the air."""
         f = self.flight
-        if f.opt.follow != "trajectory" or f.opt.goto_start:
+        if f.opt.goto_start:
             return set()
-        return {k for k, link in enumerate(f.links)
-                if link.supports_setpoints and depart_s(f.plans[k]) > LATE_DEPART_S}
+        return {k for k in range(len(f.links)) if depart_s(f.plans[k]) > LATE_DEPART_S}
 
     async def depart_late(self, k: int) -> None:
-        """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows."""
+        """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows
+        (setpoints, or its mission)."""
         f = self.flight
         link = f.links[k]
         depart = depart_s(f.plans[k])
@@ -298,6 +301,10 @@ class TrajectoryFollower:
             lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
+        f.departed.add(k)
+        if not f.following[k]:
+            await link.start_mission()  # current item = start_seq was set at the common start
+            return
         await link.start_setpoints(*self.setpoint_now(k))
         await self.follow(k)
 

@@ -239,13 +239,19 @@ class Monitor:
         active = np.array([s.in_air or s.armed for s in st])
         return pos, vel, age, active
 
+    def present(self, pos: np.ndarray, age: np.ndarray) -> np.ndarray:
+        """Vehicles standing on the ground with a fresh position: traffic for those in the air
+        (:mod:`gcs.deconflict.margins`: the plan keeps its cylinder clear of them too)."""
+        return np.isfinite(pos).all(axis=1) & (age <= self.thresholds.stale_after_s)
+
     # ---- one tick ----------------------------------------------------------------------
 
     def tick(self) -> Assessment:
         """Assess now, log level changes, update statistics, trigger actions."""
         pos, vel, age, active = self.snapshot()
         self._pos, self._vel = pos, vel
-        a = assess(pos, vel, age, self.thresholds, rank=self.rank, active=active)
+        a = assess(pos, vel, age, self.thresholds, rank=self.rank, active=active,
+                   present=self.present(pos, age))
         if self.intent is not None:
             self.intent.update(pos, vel)
             self._follow_plans(a)

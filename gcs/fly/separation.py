@@ -218,6 +218,7 @@ def assess(
     *,
     rank=None,
     active=None,
+    present=None,
 ) -> Assessment:
     """Assess every pair of vehicles at one instant.
 
@@ -238,6 +239,10 @@ def assess(
     active : array_like of bool, shape (N,), optional
         Vehicles that take part (e.g. airborne ones); pairs with an inactive vehicle get
         level NONE and infinite distances. Default: all.
+    present : array_like of bool, shape (N,), optional
+        Vehicles that count as traffic although not active (e.g. standing on the ground with a
+        fresh position): with it a pair is judged when one of the two is active and both are
+        active or present.
 
     Returns
     -------
@@ -295,7 +300,11 @@ def assess(
     # Unknown is never safe: at least a warning; critical if the last known geometry says so.
     unknown = stale[pi] | stale[pj]
     level[unknown] = np.maximum(level[unknown], int(Level.WARNING))
-    off = ~(act[pi] & act[pj])
+    if present is None:
+        off = ~(act[pi] & act[pj])
+    else:
+        pres = np.asarray(present, bool) | act
+        off = ~((act[pi] | act[pj]) & pres[pi] & pres[pj])
     if off.any():
         level[off] = 0
         for a in (d3, dh, dz, ttlos, d_cpa):

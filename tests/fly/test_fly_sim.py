@@ -256,8 +256,9 @@ def _pass_over_waiting_pad():
     return [a, b]
 
 
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_planned_ground_wait_is_flown_on_the_ground(autopilot):
+def test_planned_ground_wait_is_flown_on_the_ground(autopilot, follow):
     seen = {}
 
     async def during(links, fleet, task):
@@ -266,13 +267,16 @@ def test_planned_ground_wait_is_flown_on_the_ground(autopilot):
                 seen["b"] = links[1].true_enu(ORIGIN)[2]
             await asyncio.sleep(0.1)
 
-    result = _fly(_bundle(_pass_over_waiting_pad()), FlyOptions(follow="trajectory",
+    result = _fly(_bundle(_pass_over_waiting_pad()), FlyOptions(follow=follow,
                                                               actions=LOG_ONLY),
                   autopilot=autopilot, during=during)
     assert result.completed
-    assert seen["b"] < 0.5  # still on its pad while a passes over it
+    assert seen["b"] < 0.5  # still on its pad while a passes over it (a mission too)
     assert _truth_pair(result)["min_normalised_separation"] >= 1.0
     assert all(v.finished for v in result.vehicles)
+    # once up it flies its plan on time (a mission's hold over the pad released on time)
+    err_b = _errors(result.vehicles[1])
+    assert np.median(np.abs(err_b)) < 1.0, np.median(np.abs(err_b))
 
 
 def _slow(k_slow, speed_m_s):

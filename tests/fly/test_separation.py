@@ -71,6 +71,18 @@ def test_inactive_vehicles_are_ignored():
     assert a.distance_m[0] == np.inf
 
 
+def test_a_vehicle_standing_on_the_ground_is_traffic_for_one_in_the_air():
+    # 0 flies, 1 stands disarmed (present, not active) 3 m away, 2 stands 3 m from 1
+    p, v = [(0, 0, 1), (3, 0, 0), (6, 0, 0)], [(0, 0, 0)] * 3
+    a = assess(p, v, [0, 0, 0], TH, active=[True, False, False],
+               present=[True, True, True])
+    assert a.level[0] == Level.CRITICAL  # pair (0, 1): inside the cylinder
+    assert a.level[2] == Level.NONE and a.distance_m[2] == np.inf  # (1, 2): both standing
+    gone = assess(p, v, [0, 0, 0], TH, active=[True, False, False],
+                  present=[True, False, True])
+    assert gone.level[0] == Level.NONE  # no fresh position: not judged
+
+
 def test_alerts_give_way_follows_rank():
     p = [(0, 0, 10), (3, 0, 10), (300, 0, 10)]
     v = [(0, 0, 0)] * 3
@@ -108,3 +120,16 @@ def test_thresholds_validate():
         Thresholds(critical_ttlos_s=30.0)
     with pytest.raises(ValueError):
         Thresholds(separation_h_m=0.0)
+
+
+def test_truth_counts_a_pair_while_one_of_them_is_in_the_air():
+    from gcs.fly.fly import TruthTracker
+
+    pos = [np.array([(0, 0, 0), (4, 0, 0), (20, 0, 0)], float)]
+    tt = TruthTracker(["a", "b", "c"], lambda: pos[0], 5.0, 2.0)
+    tt.sample(0.0, np.array([False, False, False]))  # all standing: 4 m apart is no flight
+    assert all(p["min_normalised_separation"] is None for p in tt.report())
+    pos[0] = np.array([(0, 0, 1.0), (4, 0, 0), (20, 0, 0)], float)
+    tt.sample(0.1, np.array([True, False, False]))  # a lifts off next to b standing
+    got = {tuple(p["pair"]): p["min_normalised_separation"] for p in tt.report()}
+    assert got[("a", "b")] == pytest.approx(0.8) and got[("b", "c")] is None
