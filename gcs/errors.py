@@ -1,7 +1,9 @@
 """The exception tree of gcs.
 
 Every error that gcs raises on purpose derives from :class:`GcsError` and carries the data needed
-to act on it; its message is one line naming the file or vehicle and the problem::
+to act on it; its message is one line naming the file or vehicle and the problem. Every one has
+``problem`` (what is wrong, without the file or vehicle), ``vehicle`` and ``path`` (None where
+they do not apply), so a caller that re-words an error reads them instead of parsing ``str(e)``::
 
     GcsError
     ├── InputError            bad input data: file, record/line, problem
@@ -12,7 +14,9 @@ to act on it; its message is one line naming the file or vehicle and the problem
     │   ├── VehicleTimeout    no answer within the deadline (after retries)
     │   ├── CommandRejected   the vehicle answered "no" (``result`` holds the code)
     │   ├── UploadError       mission upload failed, or the read-back differs
-    │   └── LinkLost          heartbeats stopped
+    │   ├── LinkLost          heartbeats stopped
+    │   └── GroundClash       before arming: two vehicles closer than H on the ground, or one on
+    │                         another's pad (``vehicles`` names both)
     └── SimError              the built-in simulator could not start or run
 
 The CLI prints ``gcs: error: <message>`` and exits 2 for any of them.
@@ -24,7 +28,24 @@ from os import PathLike
 
 
 class GcsError(Exception):
-    """Base of all errors gcs raises on purpose."""
+    """Base of all errors gcs raises on purpose.
+
+    Parameters
+    ----------
+    problem : str
+        What is wrong, one line.
+    message : str, optional
+        The whole line (``problem`` prefixed by the file or vehicle); default ``problem``.
+    """
+
+    #: The vehicle it is about (VehicleError and below), else None.
+    vehicle: str | None = None
+    #: The file it is about (InputError and below), else None.
+    path: str | None = None
+
+    def __init__(self, problem: str = "", message: str | None = None):
+        self.problem = problem
+        super().__init__(problem if message is None else message)
 
 
 class InputError(GcsError, ValueError):
@@ -43,11 +64,10 @@ class InputError(GcsError, ValueError):
     def __init__(
         self, problem: str, *, path: str | PathLike | None = None, where: str | None = None
     ):
-        self.problem = problem
         self.path = None if path is None else str(path)
         self.where = where
         parts = [p for p in (self.path, where) if p]
-        super().__init__(f"{': '.join(parts)}: {problem}" if parts else problem)
+        super().__init__(problem, f"{': '.join(parts)}: {problem}" if parts else None)
 
 
 class TrajectoryError(InputError):
@@ -65,10 +85,9 @@ class ExportError(GcsError):
 class VehicleError(GcsError):
     """Something went wrong with one vehicle; ``vehicle`` names it."""
 
-    def __init__(self, vehicle: str, problem: str):
+    def __init__(self, vehicle: str, problem: str, message: str | None = None):
         self.vehicle = vehicle
-        self.problem = problem
-        super().__init__(f"vehicle {vehicle}: {problem}")
+        super().__init__(problem, f"vehicle {vehicle}: {problem}" if message is None else message)
 
 
 class VehicleTimeout(VehicleError):
@@ -89,6 +108,16 @@ class UploadError(VehicleError):
 
 class LinkLost(VehicleError):
     """The vehicle's heartbeats stopped."""
+
+
+class GroundClash(VehicleError):
+    """Before arming: two vehicles stand closer than the plan's horizontal separation on the
+    ground, or one stands on another vehicle's pad; ``vehicles`` names both and the message,
+    which names them with the distance, is the problem itself."""
+
+    def __init__(self, vehicles: tuple[str, str], problem: str):
+        super().__init__(", ".join(vehicles), problem, problem)
+        self.vehicles = vehicles
 
 
 class SimError(GcsError):

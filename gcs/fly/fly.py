@@ -49,7 +49,7 @@ import numpy as np
 from gcs.core.limits import TAKEOFF_ALT_M, Kinematics, is_airborne
 from gcs.core.trajectory import geodetic_to_enu
 from gcs.deconflict.priority import TIMING_TOLERANCE_S
-from gcs.errors import GcsError, InputError, VehicleError, VehicleTimeout
+from gcs.errors import GcsError, GroundClash, InputError, VehicleError, VehicleTimeout
 from gcs.export.mission import mission_items
 from gcs.fly.actions import FlightActions
 from gcs.fly.conformance import ConformanceBound, SpeedPolicy
@@ -61,6 +61,7 @@ from gcs.fly.link import VehicleLink
 from gcs.fly.link.retry import each
 from gcs.fly.monitor import Monitor
 from gcs.fly.pace import Pace, PaceLaw, pace_law
+from gcs.fly.pads import ground_clash
 from gcs.fly.params import check_parameters, plan_profiles
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
@@ -112,6 +113,10 @@ class FlyOptions:
     goto_start : bool
         Take vehicles from where they stand to their plans' first points first (on separate
         altitude layers), instead of refusing vehicles away from them.
+    allow_ground_clash : bool
+        Only warn (instead of refusing) when two vehicles stand closer than the plan's
+        horizontal separation on the ground or one stands on another vehicle's pad
+        (:mod:`gcs.fly.pads`).
     use_intent : bool
         Give the monitor the plans' intent (see :mod:`gcs.fly.intent`) with the conformance
         bounds ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s).
@@ -137,6 +142,7 @@ class FlyOptions:
     intent_cross_track_m: float = 2.0
     intent_timing_s: float = 1.5
     goto_start: bool = False
+    allow_ground_clash: bool = False
     pace: str = "auto"
     pace_min_rate: float = 0.5
 
@@ -395,6 +401,7 @@ class Flight:
                 getattr(self.bundle, "report", None), self.names)):
             log.warning("%s", line)
             self.say(f"warning: {line}")
+        self.check_ground()
         for k, link in enumerate(self.links):
             off_m = float(np.hypot(*(self.position(k)[:2] - self.plans[k].enu_m[0][:2])))
             if self.opt.goto_start:
@@ -408,6 +415,24 @@ class Flight:
                                f"{self.opt.max_start_offset_m:g} m): wrong vehicle order or "
                                "plan? (vehicle k flies plan vehicle k; --goto-start takes "
                                "vehicles there)")
+
+    def check_ground(self) -> None:
+        """Refuse (:class:`GroundClash`) two vehicles standing closer than H to each other, or
+        one on another vehicle's pad (:mod:`gcs.fly.pads`); ``allow_ground_clash`` only warns."""
+        clash = ground_clash(
+            self.names, np.array([self.position(k) for k in range(len(self.links))]),
+            np.array([p.enu_m[0] for p in self.plans]),
+            np.array([not x.state.in_air for x in self.links]), self.H,
+            own_pads=not self.opt.goto_start)
+        if clash is None:
+            return
+        pair, line = clash
+        if self.opt.allow_ground_clash:
+            log.warning("%s", line)
+            self.say(f"warning: {line} (--allow-ground-clash: flying anyway)")
+            return
+        raise GroundClash(pair, f"{line}: move them apart before flying "
+                                "(--allow-ground-clash flies anyway)")
 
     def prepare(self) -> None:
         """Every vehicle's mission (and so its takeoff height): the one its plan files hold.
@@ -594,7 +619,7 @@ class Flight:
             try:
                 await self.follower.to_mission(k)
             except GcsError as e2:
-                self.say(f"{link.name}: {getattr(e2, 'problem', e2)}: landing it")
+                self.say(f"{link.name}: {e2.problem}: landing it")
                 self.record_note(k, f"mission could not take over ({e2}): landing")
                 self.following[k] = False
                 with contextlib.suppress(GcsError):
@@ -602,9 +627,8 @@ class Flight:
 
     def _no_setpoints(self, k: int, e: GcsError) -> None:
         """Say once, and note in the report, why vehicle ``k`` flies its mission instead."""
-        problem = getattr(e, "problem", str(e))
-        self.say(f"{self.names[k]}: {problem}: flying its mission instead")
-        self.record_note(k, f"cannot follow setpoints ({problem})")
+        self.say(f"{self.names[k]}: {e.problem}: flying its mission instead")
+        self.record_note(k, f"cannot follow setpoints ({e.problem})")
 
     async def land_all(self) -> None:
         """Land (or return) whatever is still in the air."""
@@ -643,10 +667,8 @@ class Flight:
         if up:
             self.say(f"aborting ({e}): landing {', '.join(x.name for x in up)}")
             await self.land_all()
-        vehicle = getattr(e, "vehicle", "fleet")
-        problem = getattr(e, "problem", str(e))
-        raise FlightAborted(vehicle, f"{problem} (flight aborted, vehicles in the air landed)") \
-            from e
+        raise FlightAborted(e.vehicle or "fleet",
+                            f"{e.problem} (flight aborted, vehicles in the air landed)") from e
 
     def record_note(self, k: int, text: str) -> None:
         if self.monitor is not None:

@@ -126,7 +126,7 @@ async def upload_one(link: VehicleLink, items: list[MissionItem], *,
     except UploadError:
         raise
     except GcsError as e:
-        raise UploadError(link.name, f"upload failed: {getattr(e, 'problem', e)}") from e
+        raise UploadError(link.name, f"upload failed: {e.problem}") from e
     compare_missions(items, got, vehicle=link.name, from_seq=link.autopilot.compare_from_seq,
                      autopilot=link.autopilot)
     return UploadResult(link.name, len(items), loop.time() - t0)

@@ -381,3 +381,45 @@ def test_vehicle_whose_setpoints_fail_flies_its_mission_while_the_other_follows(
     assert [v.follow for v in result.vehicles] == ["trajectory", "mission"]
     assert all(v.finished for v in result.vehicles)
     assert _truth_pair(result)["min_normalised_separation"] >= 1.0
+
+
+def _homes_at(*enu):
+    from gcs.core.trajectory import enu_to_geodetic
+
+    return [tuple(float(v) for v in enu_to_geodetic(np.array(p, float), ORIGIN)) for p in enu]
+
+
+def test_two_vehicles_on_one_pad_are_refused_before_arming_naming_both():
+    from gcs.errors import GroundClash
+
+    # both simulators started on a's pad (what happened on PX4 SIH with one default home)
+    links_seen = []
+
+    def wrap(k, x):
+        links_seen.append(x)
+        return x
+
+    with pytest.raises(GroundClash, match=r"^a and b stand 0\.\d m apart on the ground.*5 m"):
+        _fly(_bundle(_crossing()), homes=_homes_at((-20, 0, 0), (-20, 0.3, 0)), wrap=wrap)
+    assert not any(x.state.armed for x in links_seen)
+
+
+def test_vehicles_swapped_on_their_pads_are_refused_naming_both():
+    from gcs.errors import GroundClash
+
+    a = Trajectory(np.array([0.0, 2.0, 12.0]), [(0, 0, 0), (0, 0, 5), (30, 0, 5)], ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 2.0, 12.0]), [(8, 0, 0), (8, 0, 5), (8, 30, 5)], ORIGIN, "b")
+    with pytest.raises(GroundClash, match=r"^a stands 0\.0 m from b's pad .* 8\.0 m from its own"):
+        _fly(_bundle([a, b]), homes=_homes_at((8, 0, 0), (0, 0, 0)))
+
+
+def test_allow_ground_clash_flies_two_vehicles_closer_than_h():
+    # pads 4 m apart (H = 5 m), plans that part at once: flown when the user says so
+    a = Trajectory(np.array([0.0, 2.0, 12.0]), [(0, 0, 0), (0, 0, 5), (-30, 0, 5)], ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 2.0, 12.0]), [(4, 0, 0), (4, 0, 7), (34, 0, 7)], ORIGIN, "b")
+    from gcs.errors import GroundClash
+
+    with pytest.raises(GroundClash, match=r"4\.0 m apart"):
+        _fly(_bundle([a, b]))
+    r = _fly(_bundle([a, b]), FlyOptions(allow_ground_clash=True, actions=LOG_ONLY))
+    assert r.completed

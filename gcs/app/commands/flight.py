@@ -151,6 +151,10 @@ def _add_fly_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-start-offset-m", type=float, default=25.0,
                    help="refuse to fly when a vehicle stands further than this from its plan's "
                         "first point, m")
+    p.add_argument("--allow-ground-clash", action="store_true",
+                   help="only warn when two vehicles stand closer than the plan's horizontal "
+                        "separation on the ground, or one stands on another's pad (refused "
+                        "by default: they would lift off inside each other's cylinder)")
     p.add_argument("--quiet", action="store_true", help="no live view")
 
 
@@ -169,7 +173,7 @@ def _fly_options(args: argparse.Namespace, bundle: PlanBundle) -> FlyOptions:
                       thresholds=th, correct_timing=not args.no_timing_correction,
                       speed_policy=SpeedPolicy(threshold_s=args.timing_threshold_s),
                       max_start_offset_m=args.max_start_offset_m, goto_start=args.goto_start,
-                      pace=args.pace)
+                      allow_ground_clash=args.allow_ground_clash, pace=args.pace)
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
