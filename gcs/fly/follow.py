@@ -7,12 +7,13 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
 - :meth:`~TrajectoryFollower.setpoint`: the plan's position and velocity at a plan time (held
   vehicles get zero velocity, an escape's offset moves the point, never below takeoff height
   over the pad before the plan is airborne);
-- late departures: a vehicle whose plan waits on the ground after t = 0 stays there and is
-  told to take off its takeoff latency before its plan departs (measured on the vehicles that
-  took off at the common start or departed before it, else its autopilot's
+- late departures (both modes): a vehicle whose plan waits on the ground after t = 0 stays
+  there and is told to take off its takeoff latency before its plan departs (measured on the
+  vehicles that took off at the common start or departed before it, else its autopilot's
   ``takeoff_latency_s``), armed :data:`ARM_LEAD_S` before that
   (:meth:`~TrajectoryFollower.depart_late`); where that falls before t = 0 the common start
-  waits for it (:meth:`~TrajectoryFollower.pre_start`);
+  waits for it (:meth:`~TrajectoryFollower.pre_start`); in mission mode its mission starts
+  once it is off the ground;
 - setpoints run at the fleet pace (:mod:`gcs.fly.pace`): velocity times its rate r,
   acceleration times r²;
 - :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
@@ -267,15 +268,16 @@ class TrajectoryFollower:
         """Vehicles whose plan waits on the ground after t = 0 (a planned departure delay).
 
         The planner separates such a vehicle from the others passing over or next to its pad by
-        keeping it on the ground; hovering there at takeoff height instead could put it inside
-        their cylinders. In trajectory mode it therefore takes off when its plan departs. A
-        mission has its wait as a hold over the pad (``gcs.export.mission``), so mission mode
-        (and a vehicle without setpoints, or ``goto_start``) takes off with the others."""
+        keeping it on the ground (next to an adjacent pad only the margin the ground leaves is
+        kept, :mod:`gcs.deconflict.margins`); hovering there at takeoff height instead could put
+        it inside their cylinders. So it takes off when its plan departs, in both modes (in
+        mission mode its mission then starts at once; the hold over the pad the mission has for
+        the wait is released at the planned departure by the conformance loop). Not with
+        ``goto_start``: those vehicles are already in the air."""
         f = self.flight
-        if f.opt.follow != "trajectory" or f.opt.goto_start:
+        if f.opt.goto_start:
             return set()
-        return {k for k, link in enumerate(f.links)
-                if link.supports_setpoints and depart_s(f.plans[k]) > LATE_DEPART_S}
+        return {k for k in range(len(f.links)) if depart_s(f.plans[k]) > LATE_DEPART_S}
 
     def _go_s(self, k: int) -> tuple[float, float, float]:
         """(departure, takeoff lead, plan time of the takeoff command) of late vehicle ``k``, s
@@ -330,7 +332,8 @@ class TrajectoryFollower:
         await f.links[k].takeoff(self.start_alt_m(k))
 
     async def depart_late(self, k: int) -> None:
-        """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows."""
+        """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows
+        (setpoints, or its mission)."""
         f = self.flight
         link = f.links[k]
         # The takeoff is commanded early by the time it takes to leave the ground (spool-up,
@@ -360,13 +363,18 @@ class TrajectoryFollower:
         f.takeoff_latency_s.setdefault(k, latency)
         f.record_note(k, f"off the ground {latency:.1f} s after its takeoff command "
                          f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
+        f.departed.add(k)
+        if not f.following[k]:
+            await link.start_mission()  # current item = start_seq was set at the common start
+            return
         await link.start_setpoints(*self.setpoint_now(k))
         await self.follow(k)
 
     def takeoff_lead_s(self, k: int) -> float:
         """How long before its departure vehicle ``k`` is told to take off, s: the median
-        takeoff latency measured on the vehicles that took off at the common start
-        (``Flight.takeoff_latency_s``), else its autopilot's ``takeoff_latency_s``."""
+        takeoff latency measured on the vehicles that took off at the common start or departed
+        late before it (``Flight.takeoff_latency_s``), else its autopilot's
+        ``takeoff_latency_s``."""
         f = self.flight
         seen = list(f.takeoff_latency_s.values())
         if seen:

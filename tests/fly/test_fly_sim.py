@@ -256,8 +256,9 @@ def _pass_over_waiting_pad():
     return [a, b]
 
 
+@pytest.mark.parametrize("follow", ["trajectory", "mission"])
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_planned_ground_wait_is_flown_on_the_ground(autopilot):
+def test_planned_ground_wait_is_flown_on_the_ground(autopilot, follow):
     seen = {}
 
     async def during(links, fleet, task):
@@ -266,13 +267,16 @@ def test_planned_ground_wait_is_flown_on_the_ground(autopilot):
                 seen["b"] = links[1].true_enu(ORIGIN)[2]
             await asyncio.sleep(0.1)
 
-    result = _fly(_bundle(_pass_over_waiting_pad()), FlyOptions(follow="trajectory",
+    result = _fly(_bundle(_pass_over_waiting_pad()), FlyOptions(follow=follow,
                                                               actions=LOG_ONLY),
                   autopilot=autopilot, during=during)
     assert result.completed
-    assert seen["b"] < 0.5  # still on its pad while a passes over it
+    assert seen["b"] < 0.5  # still on its pad while a passes over it (a mission too)
     assert _truth_pair(result)["min_normalised_separation"] >= 1.0
     assert all(v.finished for v in result.vehicles)
+    # once up it flies its plan on time (a mission's hold over the pad released on time)
+    err_b = _errors(result.vehicles[1])
+    assert np.median(np.abs(err_b)) < 1.0, np.median(np.abs(err_b))
 
 
 def _slow(k_slow, speed_m_s):
@@ -428,3 +432,45 @@ def test_common_start_waits_for_a_departure_due_before_its_takeoff_lead(hold_sta
         assert f"takeoff {lat_a:.1f} s early" in b_dep
     else:
         assert max(np.abs(on_air)) > 1.5, on_air
+
+
+def _homes_at(*enu):
+    from gcs.core.trajectory import enu_to_geodetic
+
+    return [tuple(float(v) for v in enu_to_geodetic(np.array(p, float), ORIGIN)) for p in enu]
+
+
+def test_two_vehicles_on_one_pad_are_refused_before_arming_naming_both():
+    from gcs.errors import GroundClash
+
+    # both simulators started on a's pad (what happened on PX4 SIH with one default home)
+    links_seen = []
+
+    def wrap(k, x):
+        links_seen.append(x)
+        return x
+
+    with pytest.raises(GroundClash, match=r"^a and b stand 0\.\d m apart on the ground.*5 m"):
+        _fly(_bundle(_crossing()), homes=_homes_at((-20, 0, 0), (-20, 0.3, 0)), wrap=wrap)
+    assert not any(x.state.armed for x in links_seen)
+
+
+def test_vehicles_swapped_on_their_pads_are_refused_naming_both():
+    from gcs.errors import GroundClash
+
+    a = Trajectory(np.array([0.0, 2.0, 12.0]), [(0, 0, 0), (0, 0, 5), (30, 0, 5)], ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 2.0, 12.0]), [(8, 0, 0), (8, 0, 5), (8, 30, 5)], ORIGIN, "b")
+    with pytest.raises(GroundClash, match=r"^a stands 0\.0 m from b's pad .* 8\.0 m from its own"):
+        _fly(_bundle([a, b]), homes=_homes_at((8, 0, 0), (0, 0, 0)))
+
+
+def test_allow_ground_clash_flies_two_vehicles_closer_than_h():
+    # pads 4 m apart (H = 5 m), plans that part at once: flown when the user says so
+    a = Trajectory(np.array([0.0, 2.0, 12.0]), [(0, 0, 0), (0, 0, 5), (-30, 0, 5)], ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 2.0, 12.0]), [(4, 0, 0), (4, 0, 7), (34, 0, 7)], ORIGIN, "b")
+    from gcs.errors import GroundClash
+
+    with pytest.raises(GroundClash, match=r"4\.0 m apart"):
+        _fly(_bundle([a, b]))
+    r = _fly(_bundle([a, b]), FlyOptions(allow_ground_clash=True, actions=LOG_ONLY))
+    assert r.completed
