@@ -54,6 +54,8 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
+#: Climb rate (m/s) assumed for a mission's takeoff when the plan records no vehicle profile.
+MISSION_CLIMB_M_S = 1.5
 #: Half-width of the centred differences giving the setpoints' velocity and acceleration, s: at
 #: least the half-second between the points of a planned flight (chords within 0.1 m of the
 #: motion), so a polyline's corners do not come out as acceleration spikes.
@@ -281,9 +283,26 @@ class TrajectoryFollower:
 
     def _go_s(self, k: int) -> tuple[float, float, float]:
         """(departure, takeoff lead, plan time of the takeoff command) of late vehicle ``k``, s
-        (the command may fall before t = 0: :meth:`pre_start`)."""
-        depart = depart_s(self.flight.plans[k])
+        (the command may fall before t = 0: :meth:`pre_start`).
+
+        Following setpoints, the vehicle joins its plan 1 m up: it must be off the ground when
+        its plan leaves it. Flying its mission, it must first climb to the mission's hold over
+        the pad at the takeoff height and leave it when that hold ends (the mission's own
+        timing: its first leg starts there): the lead adds that climb at the profile's takeoff
+        speed (ArduCopter SITL left its pad hold 4.2 s late from a ground wait timed to 1 m).
+        """
+        f = self.flight
+        plan = f.plans[k]
         lead = self.takeoff_lead_s(k)
+        if f.following[k]:
+            depart = depart_s(plan)
+        else:
+            m = f.missions[k]
+            depart = float(f.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
+            alt = f.takeoff_alt_m[k]
+            profile = f.profiles[k]
+            speed = profile.takeoff_speed_m_s if profile is not None else MISSION_CLIMB_M_S
+            lead += max(alt - LIFTOFF_M, 0.0) / speed
         return depart, lead, depart - lead
 
     async def pre_start(self, late) -> None:
