@@ -94,6 +94,8 @@ class MissionTimer:
         self.near_since_s: float | None = None
         #: When the vehicle was first at the current hold's waypoint (None: not yet).
         self.hold_t0_s: float | None = None
+        #: Waypoints set current directly, past their leg's speed item (the loop sends it).
+        self.jumped: set[int] = set()
         #: Planned departure (plan s) from each hold's waypoint: the mission's own timing (its
         #: arrival and the hold the autopilot keeps; ArduPilot's whole seconds are paid by the
         #: next leg's speed item, so the plan's own departure would not match that speed).
@@ -114,7 +116,8 @@ class MissionTimer:
             self.correcting = False
             self.near_since_s = None
             self.hold_t0_s = None
-            self.speed_m_s = leg.speed_m_s if leg is not None and leg.speed_m_s > 0 else None
+            self.speed_m_s = (leg.speed_m_s if leg is not None and leg.speed_m_s > 0
+                              and cur not in self.jumped else None)
         if leg is None or self.busy:
             return
         if leg.hold_s > 0 and self._release_due(leg, plan_t_s):
@@ -228,12 +231,21 @@ class MissionTimer:
         return float(d @ u) / n > radius + MISSED_PAST_M
 
     async def _release(self, leg: MissionLeg, t_s: float, plan_t_s: float | None) -> None:
-        """The next item current: a hold ended (``plan_t_s``: when) or a missed waypoint
-        skipped (None)."""
+        """The next waypoint current: a hold ended (``plan_t_s``: when) or a missed waypoint
+        skipped (None).
+
+        Not the leg's speed item before it: PX4 runs a DO_ item at once and reports the next
+        one current, so the request was never seen answered and was sent again (MAVSDK, gcs's
+        retry) — real PX4 SIH went back to that leg's start every second, flying to and fro for
+        100 s. The speed item so skipped is sent by the loop as the leg's speed command.
+        """
         f, k = self.f, self.k
+        later = [seq for seq in self.legs if seq > leg.seq]
+        target = min(later) if later else leg.seq + 1
         self.busy = True
         try:
-            await f.links[k].set_current_item(leg.seq + 1)
+            self.jumped.add(target)
+            await f.links[k].set_current_item(target)
             late = None if plan_t_s is None else round(plan_t_s - self.depart_s[leg.seq], 2)
             f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
             if plan_t_s is None:

@@ -77,6 +77,9 @@ def test_a_hold_begun_late_ends_at_its_planned_departure():
     ((_t_s, seq, late_s),) = k.hold_releases
     assert seq == 4  # the hover's waypoint (home, takeoff, wait over the pad, speed, 30 m E)
     assert 0.0 < late_s < 1.0
+    # the next waypoint was set current, not the speed item before it (PX4 runs a DO_ item at
+    # once: a request for it is never seen answered), and its speed sent as a command
+    assert any(t >= _t_s for t, _s in k.speed_commands)
     # it left on time: on the next leg it is no more than a second late
     assert _late_s(k, 20.0, 22.0) < 2.5
 
