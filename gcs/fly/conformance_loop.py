@@ -21,14 +21,14 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
 - a hold ends at its planned departure on the (paced) plan clock — its waypoint's planned
   arrival plus the hold the autopilot keeps — not at the autopilot's count of the hold time:
   one that began late (the autopilots count a hold from arriving inside the acceptance
-  radius; ArduCopter only once at rest) is ended then by setting the next item current (the
-  vehicle must be at the waypoint); one that would end early because the fleet pace slowed
+  radius; ArduCopter only once at rest) is ended then by setting the next waypoint current
+  (the vehicle must be at the waypoint; see :meth:`MissionTimer._release`); one that would end early because the fleet pace slowed
   the plan clock is started again just before it ends, where the autopilot restarts an item
   set current again (:attr:`~gcs.autopilot.Autopilot.restarts_current_item`: ArduPilot; PX4
   ignores it), then ended at its paced departure. The wait over the pad is timed so from the
   common start on, while the plan is still climbing;
 - a pass-through waypoint the vehicle has flown past without the autopilot counting it reached
-  is skipped: the loop sets the next item current once the vehicle is :data:`MISSED_PAST_M`
+  is skipped: the loop sets the next waypoint current once the vehicle is :data:`MISSED_PAST_M`
   beyond the acceptance radius along the leg, or has been within that distance of the waypoint
   for :data:`MISSED_DWELL_S` (``hold_releases`` records it with ``late`` None).
   Real PX4 SIH dipped 0.9 m below a waypoint while accelerating through it at 7 m/s, outside
