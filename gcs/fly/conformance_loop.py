@@ -24,8 +24,9 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
   radius; ArduCopter only once at rest) is ended then by setting the next waypoint current
   (the vehicle must be at the waypoint; see :meth:`MissionTimer._release`); one that would end
   early because the fleet pace slowed the plan clock is started again just before it ends,
-  where the autopilot restarts an item set current again (:attr:`~gcs.autopilot.Autopilot.restarts_current_item`: ArduPilot; PX4
-  ignores it), then ended at its paced departure. The wait over the pad is timed so from the
+  where the autopilot restarts an item set current again
+  (:attr:`~gcs.autopilot.Autopilot.restarts_current_item`: ArduPilot; PX4 ignores it), then
+  ended at its paced departure. The wait over the pad is timed so from the
   common start on, while the plan is still climbing;
 - a pass-through waypoint the vehicle has flown past without the autopilot counting it reached
   is skipped: the loop sets the next waypoint current once the vehicle is :data:`MISSED_PAST_M`
