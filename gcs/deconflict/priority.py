@@ -3,12 +3,15 @@
 Vehicles are planned one at a time in priority order. Each one is checked against the fixed 4D
 trajectories (as flown: retimed with their profiles) of every vehicle already planned, against
 the cylinder grown by the margins and for every relative time offset within the timing
-tolerance. If it conflicts, candidate manoeuvres (``candidates.py``: the paper's pairwise CPA
-step, altitude layers, lateral offsets, holds, slowing down, departure delays, layer + delay) are
-built, retimed and scored by the time they add at the end of the flight plus the distance they
-add (at cruise speed); the cheapest one that is clear wins. The smallest clear departure delay is
-found first (it is cheap, and always there when pads are apart); its cost bounds the search of
-the others, which builds a candidate only while its lower bound can still win.
+tolerance. The horizontal margin is per pair and per moment: full, except while one of a pair
+stands by a pad or landing spot closer than ``H + margin`` to one of the other's
+(:mod:`gcs.deconflict.margins`). If it conflicts, candidate manoeuvres (``candidates.py``: the
+paper's pairwise CPA step, altitude layers, lateral offsets, holds, slowing down, departure
+delays, layer + delay) are built, retimed and scored by the time they add at the end of the
+flight plus the distance they add (at cruise speed); the cheapest one that is clear wins. The
+smallest clear departure delay is found first (it is cheap, and always there when pads are
+apart); its cost bounds the search of the others, which builds a candidate only while its lower
+bound can still win.
 
 A departure delay is always possible, so when pads and landing spots are apart the planner ends
 with every vehicle clear of all the ones before it: a verified plan. Pads closer than ``H`` (or

@@ -26,6 +26,10 @@ linear constraints, where a linear constraint meets the ellipse, or where the el
 tangent to the function's level lines; :func:`pair_intervals` enumerates those points (29 per pair)
 for all pairs in one numpy pass and keeps the feasible ones.
 
+The radius ``H`` may differ from one piece pair to the next (the margins are per pair and per
+moment: smaller while one vehicle stands by a pad or landing spot the other is near,
+:mod:`gcs.deconflict.margins`; each piece says whether its vehicle stands, ``Pieces.stand``).
+
 **All pairs.** The conflicting shifts of two tracks are the union of their pieces' intervals
 (projection commutes with union): exact, no offset grid. Feasibility is tested with a small
 tolerance, so intervals come out a hair wide, never narrow. Pure numpy, no I/O.
