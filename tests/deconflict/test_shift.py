@@ -88,18 +88,19 @@ def test_first_free_delay_keeps_the_whole_tolerance_clear():
     assert first_free(lo, hi, 1.0, 0.5, 100.0, start_s=7.0) == 7.0
 
 
+def _flight(p, q, rng, name, wait_s=20.0):
+    """Waits up to ``wait_s`` on pad ``p``, climbs, flies to ``q`` and lands there (retimed)."""
+    alt = rng.uniform(8, 20)
+    t0 = rng.uniform(0, wait_s)
+    t1 = t0 + alt / 2
+    t2 = t1 + float(np.linalg.norm(q - p)) / 8.0 + 1.0
+    tr = track([(0, *p, 0), (t0, *p, 0), (t1, *p, alt), (t2, *q, alt), (t2 + alt, *q, 0)], name)
+    return retime(tr, PX4).flown
+
+
 def _flown(n, rng):
-    out = []
-    for k in range(n):
-        p, q = rng.uniform(0, 120, 2), rng.uniform(0, 120, 2)
-        alt = rng.uniform(8, 20)
-        t0 = rng.uniform(0, 20)
-        t1 = t0 + alt / 2
-        t2 = t1 + float(np.linalg.norm(q - p)) / 8.0 + 1.0
-        tr = track([(0, *p, 0), (t0, *p, 0), (t1, *p, alt), (t2, *q, alt), (t2 + alt, *q, 0)],
-                   f"s{k}")
-        out.append(retime(tr, PX4).flown)
-    return out
+    return [_flight(rng.uniform(0, 120, 2), rng.uniform(0, 120, 2), rng, f"s{k}")
+            for k in range(n)]
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -192,17 +193,8 @@ def test_per_pair_radii_equal_one_radius_at_a_time():
 
 def _close_pads(n, rng):
     """Like _flown, but the pads on a 6 m line (H + 1 m apart) and the landing spots too."""
-    out = []
-    for k in range(n):
-        p, q = np.array([6.0 * k, 0.0]), np.array([6.0 * (n - 1 - k), 50.0])
-        alt = rng.uniform(6, 12)
-        t0 = rng.uniform(0, 6)
-        t1 = t0 + alt / 2
-        t2 = t1 + float(np.linalg.norm(q - p)) / 8.0 + 1.0
-        tr = track([(0, *p, 0), (t0, *p, 0), (t1, *p, alt), (t2, *q, alt), (t2 + alt, *q, 0)],
-                   f"s{k}")
-        out.append(retime(tr, PX4).flown)
-    return out
+    return [_flight(np.array([6.0 * k, 0.0]), np.array([6.0 * (n - 1 - k), 50.0]), rng,
+                    f"s{k}", wait_s=6.0) for k in range(n)]
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
