@@ -120,11 +120,10 @@ def _airborne(tr):
 
 
 def test_pads_h_plus_1_m_apart_keep_the_full_margin_once_both_are_airborne():
-    # a and b stand 6 m apart (H + 1 m) and cross twice in the air; c, far away, crosses a
-    a = track([(0, 0, 0, 0), (5, 0, 0, 10), (15, 60, 0, 10), (25, 60, 40, 10), (30, 60, 40, 0)],
-              "a")
-    b = track([(0, 0, 6, 0), (5, 0, 6, 10), (15, 60, 6, 10), (25, 60, 46, 10),
-               (30, 60, 46, 0)], "b")
+    # a and b stand 6 m apart (H + 1 m), climb side by side and cross mid-air (x ~ 12 m,
+    # t ~ 7 s); c, from far away, crosses a's path
+    a = track([(0, 0, 0, 0), (5, 0, 0, 10), (15, 60, 0, 10), (20, 60, 0, 0)], "a")
+    b = track([(0, 0, 6, 0), (5, 0, 6, 10), (20, 60, -40, 10), (25, 60, -40, 0)], "b")
     c = track([(0, 30, -40, 0), (5, 30, -40, 10), (20, 30, 40, 10), (25, 30, 40, 0)], "c")
     res = plan_dense([a, b, c])
     assert res.conflict_free and res.margin_check.conflict_free
@@ -138,8 +137,8 @@ def test_pads_h_plus_1_m_apart_keep_the_full_margin_once_both_are_airborne():
     both_up = lambda t, d: _airborne(fa)(t, 0.0) & _airborne(fb)(t, d)  # noqa: E731
     # in the air the pair keeps H + 2 m / V + 1 m at every offset within the tolerance ...
     assert _worst_ratio(fa, fb, 7.0, 3.0, when=both_up) >= 1.0 - 1e-3
-    # ... which the old fleet-wide 0.99 m margin did not ask for: side by side at 6 m
-    assert _worst_ratio(a, b, 7.0, 3.0, tol=0.0) < 0.9
+    # (as recorded they meet in the crossing)
+    assert _worst_ratio(a, b, 5.0, 2.0, tol=0.0) < 0.7
     # on the ground they keep what the pads leave, and never the cylinder itself
     assert _worst_ratio(fa, fb, 5.98, 3.0) >= 1.0 - 1e-3
     # the pairs with c keep the full margins all the time, standing or flying
