@@ -243,7 +243,10 @@ def check_tolerant(
     best: dict[tuple[int, int], tuple[float, float, float]] = {}  # pair -> ratio, offset, t
     worst: tuple[float, tuple[int, int] | None, float, float] = (math.inf, None, 0.0, math.nan)
     ambiguous: list[tuple[int, int, float]] = []
-    stand = np.array([standing_s(tr.t_s, tr.enu_m) for tr in tracks]).reshape(-1, 2)
+    if ground is not None and ground.keys.size == 0:
+        ground = None  # nothing reduced: the one radius
+    stand = (np.array([standing_s(tr.t_s, tr.enu_m) for tr in tracks]).reshape(-1, 2)
+             if ground is not None else np.zeros((n, 2)))
 
     def view(vehicles: np.ndarray, shift_s: np.ndarray) -> _Ground | None:
         if ground is None:
