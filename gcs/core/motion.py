@@ -123,12 +123,18 @@ class LegLimits:
     corner_m_s: np.ndarray  # per node (n,): 0 at the ends, inf on a straight line
 
 
-def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True) -> LegLimits:
+def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
+               starts=None) -> LegLimits:
     """Geometry and limits of the legs between consecutive ``points_enu_m`` (n, 3), metres.
 
     Every leg must be at least :data:`HOVER_M` long (holds are not legs). ``takeoff``: the
     first point is on the ground, so a vertical first climb is the takeoff (takeoff speed);
     False when flying on from the air (a mission after its takeoff item).
+
+    ``starts``: several paths laid end to end, path ``i`` starting at point ``starts[i]``
+    (``starts[0] == 0``). Each path gets its own takeoff and landing rules; the leg from one
+    path's last point to the next one's first is a *gap* (:func:`gaps`): it gets unit limits,
+    counts as vertical (so both its ends are stops) and is no part of either path.
     """
     p = np.asarray(points_enu_m, dtype=float)
     d = np.diff(p, axis=0)
@@ -139,10 +145,12 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True) -
     up = unit[:, 2] > 0
     vz = np.where(up, profile.climb_m_s, profile.descent_m_s).astype(float)
     n = len(length)
-    if takeoff and n and uz[0] > 0.9 and up[0]:
-        vz[0] = min(vz[0], profile.takeoff_speed_m_s)  # the climb off the pad
-    if n and uz[-1] > 0.9 and not up[-1]:
-        vz[-1] = min(vz[-1], profile.landing_speed_m_s)  # the final descent to the ground
+    first, last, gap = _path_legs(n, starts)
+    if takeoff:
+        k = first[(uz[first] > 0.9) & up[first]]
+        vz[k] = np.minimum(vz[k], profile.takeoff_speed_m_s)  # the climb off the pad
+    k = last[(uz[last] > 0.9) & ~up[last]]
+    vz[k] = np.minimum(vz[k], profile.landing_speed_m_s)  # the final descent to the ground
     with np.errstate(divide="ignore", over="ignore"):  # the where() picks finite ones
         vmax = np.minimum(np.where(uh > 0, profile.speed_h_m_s / uh, np.inf),
                           np.where(uz > 0, vz / uz, np.inf))
@@ -159,7 +167,20 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True) -
         c = np.where(delta < 1e-6, np.inf, c)
         c = np.where(delta > STOP_TURN_RAD, 0.0, c)
         corner[1:-1] = c
-    return LegLimits(length, unit, vmax, accel, jerk, uh < VERTICAL_UH, corner)
+    vertical = uh < VERTICAL_UH
+    if gap.size:
+        length[gap], vmax[gap], accel[gap], jerk[gap] = 1.0, 1.0, 1.0, 1.0
+        vertical[gap] = True
+        corner[gap] = corner[gap + 1] = 0.0
+    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner)
+
+
+def _path_legs(n_legs: int, starts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """First legs, last legs and gap legs of paths laid end to end (see :func:`leg_limits`)."""
+    s = np.zeros(1, dtype=np.int64) if starts is None else np.asarray(starts, dtype=np.int64)
+    ends = np.append(s[1:], n_legs + 1) - 1  # last point of each path
+    real = ends > s  # paths of one point have no legs
+    return s[real], ends[real] - 1, s[1:] - 1
 
 
 @dataclass(frozen=True)
@@ -266,7 +287,10 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
     """Node speeds, leg peak speeds, cruise speeds and leg durations (no sampling).
 
     ``speed_m_s`` (n - 1,) are the commanded path speeds, ``stops`` (n,) a mask of waypoints
-    the vehicle stops at (besides the first and last).
+    the vehicle stops at (besides the first and last). Paths laid end to end
+    (``leg_limits(..., starts=...)``) are solved in one call. The passes run leg by leg: on
+    the few legs of a planned track numpy's per-call cost is more than the loop's (a
+    vectorised version measured 2-5x slower on 3-80 legs).
     """
     n = lim.length_m.size
     cruise = np.minimum(np.asarray(speed_m_s, dtype=float), lim.vmax_m_s)
@@ -317,31 +341,64 @@ def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: fl
     takeoff : bool
         The first point is on the ground (see :func:`leg_limits`).
     """
-    p = np.asarray(points_enu_m, dtype=float)
-    hold = np.asarray(hold_s, dtype=float)
-    lim = leg_limits(p, profile, takeoff=takeoff)
-    w, peak, cruise, dur = solve(lim, speed_m_s, hold > 0)
-    n = lim.length_m.size
-    # start, hold 0, leg 0, hold 1, leg 1, ...: summed in that order
-    steps = np.empty(2 * n + 2)
-    steps[0], steps[1::2], steps[2::2] = start_s, hold, dur
-    acc = np.cumsum(steps)
-    depart, arrive = acc[1::2], np.concatenate([[start_s], acc[2::2]])
-    t, s = _samples(lim, w, peak, dur, hold, arrive, depart, sample_s)
-    keep = np.concatenate([[True], np.diff(t) > 1e-9])
-    t, s = t[keep], s[keep]
-    s_node = np.concatenate([[0.0], np.cumsum(lim.length_m)])
-    enu = np.stack([np.interp(s, s_node, p[:, i]) for i in range(3)], axis=1)
-    # a hold repeats the arc length; interp gives the same point, which is what we want
-    return Flight(arrive, depart, w, peak, cruise, dur, t, enu)
+    return fly_many([(points_enu_m, speed_m_s, hold_s, start_s)], profile, sample_s=sample_s,
+                    takeoff=takeoff)[0]
 
 
-def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, sample_s: float
-             ) -> tuple[np.ndarray, np.ndarray]:
-    """Dense (time, arc length) samples of every leg at once: chords at most ``sample_s``
-    apart inside each speed change, one chord over the cruise, the holds as repeated points."""
+def fly_many(paths, profile: VehicleProfile, *, sample_s: float = SAMPLE_S,
+             takeoff: bool = True) -> list[Flight]:
+    """:func:`fly` for several paths with one profile, in one pass over all their legs.
+
+    ``paths`` holds ``(points_enu_m, speed_m_s, hold_s, start_s)`` per path. The paths are
+    laid end to end (``leg_limits(..., starts=...)``), solved and sampled together; each one's
+    :class:`Flight` is what :func:`fly` gives it alone (its clock and arc length are summed
+    on their own, in the same order).
+    """
+    pts = [np.asarray(p, dtype=float).reshape(-1, 3) for p, *_ in paths]
+    sizes = np.array([len(p) for p in pts], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    hold = np.concatenate([np.asarray(h, dtype=float).reshape(-1) for _, _, h, _ in paths])
+    gap = np.ones(1)
+    speed = np.concatenate([z for i, (_, v, _, _) in enumerate(paths)
+                            for z in ((np.asarray(v, dtype=float).reshape(-1),)
+                                      + ((gap,) if i + 1 < len(paths) else ()))])
+    lim = leg_limits(np.concatenate(pts), profile, takeoff=takeoff, starts=starts)
+    w, peak, cruise, dur = solve(lim, speed, hold > 0)
+    # each path's clock and arc length summed on their own: start, hold 0, leg 0, hold 1, ...
+    arrive, depart, s_node = np.empty(hold.size), np.empty(hold.size), np.empty(hold.size)
+    for (_, _, _, t0), s0, m in zip(paths, starts.tolist(), sizes.tolist(), strict=True):
+        steps = np.empty(2 * m)
+        steps[0], steps[1::2], steps[2::2] = t0, hold[s0:s0 + m], dur[s0:s0 + m - 1]
+        acc = np.cumsum(steps)
+        depart[s0:s0 + m] = acc[1::2]
+        arrive[s0], arrive[s0 + 1:s0 + m] = t0, acc[2::2]
+        s_node[s0] = 0.0
+        s_node[s0 + 1:s0 + m] = np.cumsum(lim.length_m[s0:s0 + m - 1])
+    t, s, path = _samples(lim, w, peak, dur, hold, arrive, depart, s_node, starts, sample_s)
+    cuts = np.cumsum(np.bincount(path, minlength=len(pts)))[:-1]
+    out = []
+    for p, s0, m, tp, sp in zip(pts, starts.tolist(), sizes.tolist(), np.split(t, cuts),
+                                np.split(s, cuts), strict=True):
+        keep = np.concatenate([[True], np.diff(tp) > 1e-9])
+        tp, sp = tp[keep], sp[keep]
+        sn = s_node[s0:s0 + m]
+        # a hold repeats the arc length; interp gives the same point, which is what we want
+        enu = np.stack([np.interp(sp, sn, p[:, i]) for i in range(3)], axis=1)
+        legs = slice(s0, s0 + m - 1)
+        out.append(Flight(arrive[s0:s0 + m], depart[s0:s0 + m], w[s0:s0 + m], peak[legs],
+                          cruise[legs], dur[legs], tp, enu))
+    return out
+
+
+def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
+             sample_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dense (time, arc length, path) samples of every leg of every path at once: chords at most
+    ``sample_s`` apart inside each speed change, one chord over the cruise, the holds as
+    repeated points. ``s_node``: each path's own arc length at its nodes; the legs between
+    paths (their ``starts``) have no samples."""
     n = lim.length_m.size
-    s_node = np.concatenate([[0.0], np.cumsum(lim.length_m)])
+    real = np.ones(n, dtype=bool)
+    real[starts[1:] - 1] = False
     a, j = lim.accel_m_s2, lim.jerk_m_s3
     w0, w1 = w[:-1], w[1:]
     t_a = change_time_s(peak - w0, a, j)
@@ -349,9 +406,9 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, sample_s: float
     d_a = 0.5 * (w0 + peak) * t_a
     t_c = dur - t_a - t_b
     legs = np.arange(n)
-    n_a = np.where(t_a > 0, np.maximum(1, np.ceil(t_a / sample_s)), 0).astype(np.int64)
-    n_b = np.where(t_b > 0, np.maximum(1, np.ceil(t_b / sample_s)), 0).astype(np.int64)
-    has_c = t_c > 1e-9
+    n_a = np.where(real & (t_a > 0), np.maximum(1, np.ceil(t_a / sample_s)), 0).astype(np.int64)
+    n_b = np.where(real & (t_b > 0), np.maximum(1, np.ceil(t_b / sample_s)), 0).astype(np.int64)
+    has_c = real & (t_c > 1e-9)
     # speed-up samples
     ka, ia = _ranks(n_a)
     ua = t_a[ka] * ia / n_a[ka]
@@ -368,7 +425,7 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, sample_s: float
     sb = (s_node[kb] + d_a[kb] + np.maximum(peak[kb] * t_c[kb], 0.0)
           + _change_s(ub, peak[kb], w1[kb] - peak[kb], a[kb], j[kb]))
     # a leg with no sample gets one: its end
-    ke = legs[(n_a == 0) & ~has_c & (n_b == 0)]
+    ke = legs[real & (n_a == 0) & ~has_c & (n_b == 0)]
     leg = np.concatenate([ka, kc, kb, ke])
     phase = np.concatenate([np.zeros(ka.size), np.ones(kc.size), np.full(kb.size, 2),
                             np.full(ke.size, 3)])
@@ -377,17 +434,26 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, sample_s: float
     ss = np.concatenate([sa, sc, sb, s_node[ke + 1]])
     order = np.lexsort((rank, phase, leg))
     leg, tt, ss = leg[order], tt[order], ss[order]
-    last = np.flatnonzero(np.append(leg[1:] != leg[:-1], True))
+    last = np.flatnonzero(np.append(leg[1:] != leg[:-1], leg.size > 0))
     tt[last], ss[last] = arrive[leg[last] + 1], s_node[leg[last] + 1]  # exactly on the waypoint
-    # holds: after the start and after each leg's arrival
-    held = np.flatnonzero(hold[1:] > 0)
-    ins = np.searchsorted(leg, held, side="right")
-    tt = np.insert(tt, ins, depart[held + 1])
-    ss = np.insert(ss, ins, s_node[held + 1])
-    head_t = [arrive[0]] + ([depart[0]] if hold[0] > 0 else [])
-    t = np.concatenate([head_t, tt])
-    s = np.clip(np.concatenate([np.zeros(len(head_t)), ss]), 0.0, s_node[-1])
-    return t, s
+    # holds after each leg's arrival, and each path's start (with its hold there); where
+    # several fall between the same samples, they go path by path
+    held = np.flatnonzero((hold[1:] > 0) & real)
+    h0 = starts[hold[starts] > 0]
+    pos = np.concatenate([np.searchsorted(leg, held, side="right"),
+                          np.searchsorted(leg, starts, side="left"),
+                          np.searchsorted(leg, h0, side="left")])
+    tie = np.concatenate([np.zeros(held.size), np.ones(starts.size), np.full(h0.size, 2)])
+    node = np.concatenate([held + 1, starts, h0])
+    val_t = np.concatenate([depart[held + 1], arrive[starts], depart[h0]])
+    owner = np.searchsorted(starts, np.arange(hold.size), side="right") - 1  # path of each node
+    ins = np.lexsort((tie, owner[node], pos))
+    t = np.insert(tt, pos[ins], val_t[ins])
+    s = np.insert(ss, pos[ins], s_node[node[ins]])
+    path = np.insert(owner[leg], pos[ins], owner[node[ins]])
+    ends = np.append(starts[1:], hold.size) - 1
+    s = np.clip(s, 0.0, s_node[ends][path])
+    return t, s, path
 
 
 def _ranks(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 
@@ -31,7 +31,7 @@ import numpy as np
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
-from gcs.deconflict.retime import Retimed, retime
+from gcs.deconflict.retime import Retimed, retime, retime_many
 
 #: Clearance an avoidance aims for beyond the (margin-grown) cylinder, metres.
 BUFFER_M = 0.5
@@ -66,11 +66,15 @@ class Cost:
 
 @dataclass(frozen=True)
 class Candidate:
-    """One manoeuvre: its :class:`Choice` fields, how to build it, a lower bound of its cost."""
+    """One manoeuvre: its :class:`Choice` fields, how to build it, a lower bound of its cost,
+    and (for :func:`build_all`) the waypoints ``build`` retimes, or ``layer``: the height of
+    a :class:`Layers` entry."""
 
     info: dict
     build: Callable[[], Retimed | None]
     bound: float = -math.inf
+    waypoints: Callable[[], Trajectory | None] | None = None
+    layer: float | None = None
 
 
 class Layers:
@@ -80,11 +84,46 @@ class Layers:
         self.wp, self.prof = wp, prof
         self._made: dict[float, Retimed | None] = {}
 
+    def shifted(self, dz_m: float) -> Trajectory | None:
+        """The waypoints moved by ``dz_m`` (None where that goes below takeoff height)."""
+        return shift_airborne(self.wp, dz_m, float(self.wp.enu_m[0, 2]) + TAKEOFF_ALT_M)
+
+    def __contains__(self, dz_m: float) -> bool:
+        return dz_m in self._made
+
+    def put(self, dz_m: float, r: Retimed | None) -> None:
+        self._made[dz_m] = r
+
     def __call__(self, dz_m: float) -> Retimed | None:
         if dz_m not in self._made:
-            s = shift_airborne(self.wp, dz_m, float(self.wp.enu_m[0, 2]) + TAKEOFF_ALT_M)
+            s = self.shifted(dz_m)
             self._made[dz_m] = None if s is None else retime(s, self.prof)
         return self._made[dz_m]
+
+
+def build_all(cands: Sequence[Candidate], prof: VehicleProfile, layers: Layers
+              ) -> list[Retimed | None]:
+    """What ``build`` gives for each of ``cands``, the retiming done in one batch
+    (:func:`~gcs.deconflict.retime.retime_many`): every layer height not built yet and every
+    candidate with ``waypoints``; the others (the paper's avoidance) are built one by one."""
+    dzs = [c.layer for c in cands if c.layer is not None and c.layer not in layers]
+    dzs = list(dict.fromkeys(dzs))
+    wps: list[Trajectory | None] = [layers.shifted(dz) for dz in dzs]
+    own = [c.waypoints() if c.layer is None and c.waypoints is not None else None
+           for c in cands]
+    todo = [w for w in wps + own if w is not None]
+    done = iter(retime_many(todo, prof) if todo else [])
+    for dz, w in zip(dzs, wps, strict=True):
+        layers.put(dz, None if w is None else next(done))
+    out: list[Retimed | None] = []
+    for c, w in zip(cands, own, strict=True):
+        if c.layer is not None:
+            out.append(layers(c.layer))
+        elif c.waypoints is not None:
+            out.append(None if w is None else next(done))
+        else:
+            out.append(c.build())
+    return out
 
 
 def families(base: Retimed, prof: VehicleProfile, layers: Layers, layer_m: float,
@@ -102,23 +141,27 @@ def families(base: Retimed, prof: VehicleProfile, layers: Layers, layer_m: float
         fams.append([Candidate({"kind": "paper"}, paper)])
     for sgn in (1, -1):
         fams.append([Candidate({"kind": "layer", "dz_m": sgn * k * layer_m},
-                               partial(layers, sgn * k * layer_m)) for k in LAYERS])
+                               partial(layers, sgn * k * layer_m), layer=sgn * k * layer_m)
+                     for k in LAYERS])
     if window is not None:
         w = (window[0] - tol_s, window[1] + tol_s, window[2])
         for sgn in (1, -1):
             off = sgn * (h_m + BUFFER_M + prof.speed_h_m_s * tol_s)
             ramp = max(abs(off) / (0.5 * prof.speed_h_m_s), 2.0)
             fams.append([Candidate({"kind": "lateral", "lateral_m": off},
-                                   partial(_built, lateral, prof, wp, base.flown, w, off, ramp))])
+                                   partial(_built, lateral, prof, wp, base.flown, w, off, ramp),
+                                   waypoints=partial(lateral, wp, base.flown, w, off, ramp))])
         # a hold of h seconds makes the flight end at least h later
         fams.append([Candidate({"kind": "hover", "hover_s": hold},
-                               partial(_built, hover_before, prof, wp, w[0], hold), bound=hold)
+                               partial(_built, hover_before, prof, wp, w[0], hold), bound=hold,
+                               waypoints=partial(hover_before, wp, w[0], hold))
                      for hold in HOLDS_S])
     # flown slower, the flight ends at least as late as its slowed waypoints ask (retiming
     # only ever stretches time), less a rounding allowance
     fams.append([Candidate({"kind": "speed", "speed_factor": f},
                            partial(_built, slower, prof, wp, f),
-                           bound=slower(wp, f).end_s - base.flown.end_s - BOUND_SLACK_S)
+                           bound=slower(wp, f).end_s - base.flown.end_s - BOUND_SLACK_S,
+                           waypoints=partial(slower, wp, f))
                  for f in SLOWER])
     return fams
 

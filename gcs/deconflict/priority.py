@@ -38,6 +38,7 @@ from gcs.deconflict.candidates import (
     Candidate,
     Cost,
     Layers,
+    build_all,
     delayed,
     families,
     paper_avoidance,
@@ -250,7 +251,7 @@ def _plan_vehicle(fleet: _Fleet, g: int, b: Retimed, prof: VehicleProfile
         if fleet.method == "full":
             fams = families(b, prof, layers, layer_m, srch.h_exact, fleet.tol_s,
                             q0.window, _paper_builder(fleet, q0, b.waypoints, prof, srch))
-            best, n = _cheapest_clear(srch, g, fams, cost, against, best)
+            best, n = _cheapest_clear(srch, g, fams, cost, against, best, prof, layers)
             tried += n
             tops = [(k * layer_m, layers(k * layer_m)) for k in (1, -1, 2, -2)]
             starts = [(dz, r0, cost.of(r0)[0]) for dz, r0 in tops if r0 is not None]
@@ -273,11 +274,29 @@ def _paper_builder(fleet: _Fleet, q0, wp: Trajectory, prof: VehicleProfile, srch
 
 
 def _cheapest_clear(srch: ShiftSearch, g: int, fams: list[list[Candidate]], cost: Cost,
-                    against: tuple[int, ...], best: _Best | None) -> tuple[_Best | None, int]:
+                    against: tuple[int, ...], best: _Best | None, prof: VehicleProfile,
+                    layers: Layers) -> tuple[_Best | None, int]:
     """The cheapest clear candidate of the families (each in increasing cost) if cheaper than
-    ``best``, building only what may still win: entries are taken in order of cost, a lower
-    bound standing in for the cost of what is not built yet."""
+    ``best``, taking entries in order of cost, a lower bound standing in for the cost of what
+    is not built yet. Every candidate whose bound is below the ceiling is built and checked
+    at once first (one retiming batch, one query: far cheaper than one by one); the walk in
+    order of cost then reads those answers, so it picks what building lazily would."""
     ceiling = math.inf if best is None else best[0]
+    made: dict[tuple[int, int], Retimed | None] = {}
+    verdict: dict[tuple[int, int], bool] = {}
+
+    def batch(keys: list[tuple[int, int]]) -> None:
+        made.update(zip(keys, build_all([fams[fi][mi] for fi, mi in keys], prof, layers),
+                        strict=True))
+        flown = [(k, made[k]) for k in keys if made[k] is not None]
+        verdict.update(zip((k for k, _ in flown),
+                           srch.conflicts(g, [r.flown for _, r in flown if r is not None]),
+                           strict=True))
+
+    # everything the walk may reach (building only each family's first entries up front
+    # and the rest as reached measured slower: the walk often goes deep)
+    batch([(fi, mi) for fi, fam in enumerate(fams) for mi, c in enumerate(fam)
+           if c.bound < ceiling])
     heap: list = []
     for fi, fam in enumerate(fams):
         if fam:
@@ -289,7 +308,9 @@ def _cheapest_clear(srch: ShiftSearch, g: int, fams: list[list[Candidate]], cost
             break
         cand = fams[fi][mi]
         if r is None:  # not built yet: build it and queue it at its real cost
-            r = cand.build()
+            if (fi, mi) not in made:
+                batch([(fi, mi)])
+            r = made[fi, mi]
             if r is None:
                 if mi + 1 < len(fams[fi]):
                     heapq.heappush(heap, (fams[fi][mi + 1].bound, fi, mi + 1, None))
@@ -297,7 +318,7 @@ def _cheapest_clear(srch: ShiftSearch, g: int, fams: list[list[Candidate]], cost
             heapq.heappush(heap, (cost.of(r)[0], fi, mi, r))
             continue
         tried += 1
-        if not srch.clear(g, r.flown).conflict:
+        if not verdict[fi, mi]:
             c, at, ad = cost.of(r)
             return (c, r, Choice(g, against=against, added_time_s=at, added_distance_m=ad,
                                  cost=c, **cand.info)), tried
@@ -310,17 +331,28 @@ def _cheapest_delay(fleet: _Fleet, srch: ShiftSearch, g: int,
                     starts: list[tuple[float, Retimed, float]], cost: Cost,
                     against: tuple[int, ...], best: _Best | None) -> tuple[_Best | None, int]:
     """A departure delay after one of ``starts`` (altitude change, flight, its cost) cheaper
-    than ``best``, if there is one."""
-    tried = 0
-    for dz, r0, c0 in starts:
-        limit = fleet.max_delay_s if best is None else min(fleet.max_delay_s,
-                                                            best[0] - c0 - 1e-6)
+    than ``best``, if there is one. The delay sweeps of all starts run in step
+    (:meth:`ShiftSearch.first_delays`) up to the limits ``best`` sets before them; taken in
+    order, each start then keeps its delay only within the limit the ones before it leave
+    (the first clear delay within a smaller limit is the same delay, or none)."""
+
+    def limit(c0: float, b: _Best | None) -> float | None:
+        lim = fleet.max_delay_s if b is None else min(fleet.max_delay_s, b[0] - c0 - 1e-6)
         # no delay on the grid is cheaper than a manoeuvre costing less than one step
-        if limit < DELAY_STEP_S or (best is not None and c0 >= best[0]):
+        return None if lim < DELAY_STEP_S or (b is not None and c0 >= b[0]) else lim
+
+    first = [limit(c0, best) for _, _, c0 in starts]
+    ask = [k for k, lim in enumerate(first) if lim is not None]
+    found = dict(zip(ask, srch.first_delays(g, [starts[k][1].flown for k in ask],
+                                            [first[k] or 0.0 for k in ask]), strict=True))
+    tried = 0
+    for k, (dz, r0, c0) in enumerate(starts):
+        lim = limit(c0, best)
+        if lim is None:
             continue
-        d = srch.first_delay(g, r0.flown, limit)
         tried += 1
-        if d is None:
+        d = found[k]
+        if d is None or d > lim + 1e-9:
             continue
         c, at, ad = cost.of(r0, d)
         if best is None or c < best[0]:

@@ -19,11 +19,12 @@ Retiming the waypoints again gives the same timing. Pure numpy, no I/O.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.core.motion import HOVER_M, Flight, fly, leg_limits, solve
+from gcs.core.motion import HOVER_M, Flight, LegLimits, fly_many, leg_limits, solve
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
 
@@ -126,58 +127,119 @@ def retime(track: Trajectory, profile: VehicleProfile, *, iterations: int = 20) 
     iterations : int
         Rounds of the speed fit (each one is a model solve; 4-6 usually converge).
     """
-    limits, profile = profile, profile.planning()
-    nodes, arrive, depart = nodes_of(track)
+    return retime_many([track], profile, iterations=iterations)[0]
+
+
+def retime_many(tracks: Sequence[Trajectory], profile: VehicleProfile, *,
+                iterations: int = 20) -> list[Retimed]:
+    """:func:`retime` of several tracks with one profile, in one pass.
+
+    The planner retimes all of a vehicle's candidate manoeuvres at once: their legs are laid
+    end to end (:func:`gcs.core.motion.leg_limits` ``starts``) so that every round of the speed
+    fit is one model solve for all of them, and the flights are sampled together
+    (:func:`gcs.core.motion.fly_many`). Each track's fit stops when it has converged, as it
+    would alone, so each answer is the one :func:`retime` gives.
+    """
+    limits, prof = profile, profile.planning()
+    split = [nodes_of(tr) for tr in tracks]
+    sizes = np.array([len(nd) for nd, _, _ in split], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    nodes = np.concatenate([nd for nd, _, _ in split])
+    arrive = np.concatenate([a for _, a, _ in split])
+    depart = np.concatenate([d for _, _, d in split])
     hold = depart - arrive
-    m = len(nodes)
-    if m == 1:
-        return Retimed(track, track, nodes, np.zeros(0), hold,
-                       fly(nodes, [], hold, profile, start_s=float(arrive[0])), 0.0, 0, profile,
-                       limits)
-    want = arrive[1:] - depart[:-1]  # leg durations the track asks for
-    lim = leg_limits(nodes, profile)
-    # legs the track asks to fly in no more than their fastest time are flown flat out; the
+    lim = leg_limits(nodes, prof, starts=starts)
+    nl = lim.length_m.size
+    gap = np.zeros(nl, dtype=bool)
+    gap[starts[1:] - 1] = True
+    track_of_leg = np.searchsorted(starts, np.arange(nl), side="right") - 1
+    track_of_node = np.searchsorted(starts, np.arange(nodes.shape[0]), side="right") - 1
+    want = np.where(gap, 1.0, arrive[1:] - depart[:-1])  # leg durations the tracks ask for
+    # legs a track asks to fly in no more than their fastest time are flown flat out; the
     # others start from their mean speed and speed up until the modelled time fits
     fastest = solve(lim, lim.vmax_m_s, hold > 0)[3]
     speed = np.where(want <= fastest * (1 + 1e-6), lim.vmax_m_s,
                      np.clip(lim.length_m / want, MIN_SPEED_M_S, lim.vmax_m_s))
-    extra = np.zeros(m)
-    last_is_landing = bool(lim.vertical[-1] and lim.unit[-1, 2] < 0)
+    extra = np.zeros(nodes.shape[0])
+    ends = starts + sizes - 1  # last node of each track
+    last_leg = ends - 1
+    moves = sizes > 1
+    landing = ends[moves][lim.vertical[last_leg[moves]] & (lim.unit[last_leg[moves], 2] < 0)]
+    vertical = lim.vertical & ~gap
+    active = moves
     prev: tuple[np.ndarray, np.ndarray] | None = None
     for _ in range(iterations):
-        dur = solve(lim, speed, (hold + extra) > 0)[3]
+        if not active.any():
+            break
+        dur = _solve_some(lim, speed, (hold + extra) > 0, active, starts, sizes, fastest)
         # a vertical leg is flown at the vertical limit: what it saves is a hold at its end,
         # except before the final descent to the ground, which waits at its top
-        slack = np.where(lim.vertical, np.maximum(want - dur, 0.0), 0.0)
+        slack = np.where(vertical, np.maximum(want - dur, 0.0), 0.0)
         extra_new = np.concatenate([[0.0], slack])
-        if last_is_landing:
-            extra_new[-2] += extra_new[-1]
-            extra_new[-1] = 0.0
+        extra_new[landing - 1] += extra_new[landing]
+        extra_new[landing] = 0.0
         new = np.clip(_next_speed(speed, dur, want, prev), MIN_SPEED_M_S, lim.vmax_m_s)
         prev = (speed, dur)
-        # numpy.allclose's test, without its overhead (this loop runs for every candidate)
-        done = bool((np.abs(new - speed) <= 1e-9 + 1e-5 * np.abs(speed)).all()
-                    and (np.abs(extra_new - extra) <= 1e-6 + 1e-5 * np.abs(extra)).all())
-        speed, extra = new, extra_new
-        if done:
-            break
+        # numpy.allclose's test, without its overhead; per track
+        moved = ~(np.abs(new - speed) <= 1e-9 + 1e-5 * np.abs(speed)) & ~gap
+        moved_x = ~(np.abs(extra_new - extra) <= 1e-6 + 1e-5 * np.abs(extra))
+        busy = active[track_of_leg] & ~gap
+        speed = np.where(busy, new, speed)
+        extra = np.where(active[track_of_node], extra_new, extra)
+        still = np.zeros(active.size, dtype=bool)
+        still[track_of_leg[moved]] = True
+        still[track_of_node[moved_x]] = True
+        active &= still
     hold_all = hold + extra
-    flight = fly(nodes, speed, hold_all, profile, start_s=float(arrive[0]))
+    flights = fly_many([(nodes[s0:s0 + m], speed[s0:s0 + m - 1], hold_all[s0:s0 + m],
+                         float(arrive[s0])) for s0, m in zip(starts.tolist(), sizes.tolist(),
+                                                              strict=True)], prof)
+    return [_retimed(tr, flight, nodes[s0:s0 + m], want[s0:s0 + m - 1], hold_all[s0:s0 + m],
+                     lim.vertical[s0:s0 + m - 1], prof, limits)
+            for tr, flight, s0, m in zip(tracks, flights, starts.tolist(), sizes.tolist(),
+                                         strict=True)]
+
+
+def _solve_some(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, active: np.ndarray,
+                starts: np.ndarray, sizes: np.ndarray, fill: np.ndarray) -> np.ndarray:
+    """Leg durations of the ``active`` tracks (laid end to end in ``lim``), the others'
+    taken from ``fill``: the fit solves only what has not converged yet."""
+    if active.all():
+        return solve(lim, speed, stops)[3]
+    k = np.flatnonzero(active)
+    # each active track's legs and the gap after it (the gap's limits are the same
+    # placeholders whatever it joins), the last one's gap left out
+    cnt = sizes[k].copy()
+    cnt[-1] -= 1
+    legs = np.repeat(starts[k], cnt) + (np.arange(cnt.sum())
+                                        - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    nodes = np.append(legs, legs[-1] + 1) if legs.size else starts[k]
+    sub = LegLimits(lim.length_m[legs], lim.unit[legs], lim.vmax_m_s[legs],
+                    lim.accel_m_s2[legs], lim.jerk_m_s3[legs], lim.vertical[legs],
+                    lim.corner_m_s[nodes])
+    out = fill.copy()
+    out[legs] = solve(sub, speed[legs], stops[nodes])[3]
+    return out
+
+
+def _retimed(track: Trajectory, flight: Flight, nodes: np.ndarray, want: np.ndarray,
+             hold_all: np.ndarray, vertical: np.ndarray, profile: VehicleProfile,
+             limits: VehicleProfile) -> Retimed:
+    """The :class:`Retimed` of one track from its modelled flight."""
+    if nodes.shape[0] == 1:
+        return Retimed(track, track, nodes, np.zeros(0), hold_all, flight, 0.0, 0, profile,
+                       limits)
     # sparse waypoints at the modelled times; a held node appears at arrival and departure
-    wt, wp = [], []
-    for k in range(m):
-        wt.append(flight.arrive_s[k])
-        wp.append(nodes[k])
-        if hold_all[k] > 1e-9:
-            wt.append(flight.depart_s[k])
-            wp.append(nodes[k])
-    wt_a = np.asarray(wt)
+    held = hold_all > 1e-9
+    k = np.repeat(np.arange(nodes.shape[0]), np.where(held, 2, 1))
+    second = np.concatenate([[False], k[1:] == k[:-1]])
+    wt_a = np.where(second, flight.depart_s[k], flight.arrive_s[k])
     keep = np.concatenate([[True], np.diff(wt_a) > 1e-9])
-    waypoints = track.replace(t_s=wt_a[keep], enu_m=np.asarray(wp)[keep])
+    waypoints = track.replace(t_s=wt_a[keep], enu_m=nodes[k][keep])
     flown = track.replace(t_s=flight.t_s, enu_m=flight.enu_m)
     stretch = float(flight.t_s[-1] - track.end_s)
     # a vertical leg's own slack (the hold it gave away) does not count as lateness
-    slack = np.where(lim.vertical, np.maximum(want - flight.leg_s, 0.0), 0.0)
+    slack = np.where(vertical, np.maximum(want - flight.leg_s, 0.0), 0.0)
     legs_retimed = int(np.sum(flight.leg_s + slack > want + RETIMED_S))
     return Retimed(waypoints, flown, nodes, flight.cruise_m_s, hold_all, flight, stretch,
                    legs_retimed, profile, limits)

@@ -18,8 +18,9 @@ as a conflict) cannot dispute. Pure numpy, no I/O.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,12 +28,20 @@ import numpy as np
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import detect
 from gcs.deconflict.index import FixedIndex
-from gcs.deconflict.shift import first_free, nearest_inside, pair_intervals, pieces_of, touches
+from gcs.deconflict.shift import (
+    Pieces,
+    first_free,
+    nearest_inside,
+    pair_intervals,
+    pieces_of,
+    touches,
+)
 
 #: Departure delays are chosen on this grid (s).
 DELAY_STEP_S = 0.5
 #: The cylinder queries keep clear of is this much bigger (m) than asked, for the final check.
 SAFETY_M = 0.01
+_PIECE_FIELDS = tuple(f.name for f in dataclasses.fields(Pieces))
 #: Delay searches look this far (s) at first, doubling up to SWEEP_CHUNK_S per step.
 SWEEP_FIRST_S = 8.0
 SWEEP_CHUNK_S = 32.0
@@ -71,7 +80,12 @@ class ShiftSearch:
         """Closed intervals ``(lo, hi)`` of shifts of ``tr`` that conflict, with the fixed
         vehicle of each; complete for shifts in ``[d_lo_s, d_hi_s]``."""
         self.checks += 1
-        q = pieces_of(tr)
+        lo, hi, own, _ = self._intervals(g, pieces_of(tr), d_lo_s, d_hi_s)
+        return lo, hi, own
+
+    def _intervals(self, g: int, q: Pieces, d_lo_s: float, d_hi_s: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`intervals` of the pieces ``q``, with the query piece of each interval."""
         ia, ib = self.index.pairs(q, d_lo_s, d_hi_s, self.h, self.v)
         fp, owner = self.index.pieces()
         own = owner[ib]
@@ -80,7 +94,26 @@ class ShiftSearch:
                              for o in own.tolist()], dtype=bool)
             ia, ib, own = ia[keep], ib[keep], own[keep]
         lo, hi, hit = pair_intervals(q, ia, fp, ib, self.h, self.v)
-        return lo[hit], hi[hit], own[hit]
+        return lo[hit], hi[hit], own[hit], ia[hit]
+
+    def _pieces(self, trs: Sequence[Trajectory]) -> tuple[Pieces, np.ndarray]:
+        """The pieces of several flights as one :class:`Pieces`, and the flight of each."""
+        parts = [pieces_of(tr) for tr in trs]
+        q = Pieces(*(np.concatenate([getattr(p, f) for p in parts]) for f in _PIECE_FIELDS))
+        return q, np.repeat(np.arange(len(parts)), [len(p) for p in parts])
+
+    def conflicts(self, g: int, trs: Sequence[Trajectory]) -> np.ndarray:
+        """For each of ``trs`` (candidate flights of ``g``): is it in conflict at some shift
+        within ±T? The verdict of :meth:`clear` for each, from one index query and one pass
+        of :func:`~gcs.deconflict.shift.pair_intervals` over all their pieces."""
+        self.checks += len(trs)
+        if not trs:
+            return np.zeros(0, dtype=bool)
+        q, whose = self._pieces(trs)
+        tol = self.tol
+        lo, hi, _, ia = self._intervals(g, q, -tol, tol)
+        bad = touches(lo, hi, -tol, tol)
+        return np.bincount(whose[ia[bad]], minlength=len(trs)) > 0
 
     def clear(self, g: int, tr: Trajectory, *, window: bool = False) -> Query:
         """Is ``tr`` clear at every shift within ±T? With the partners, and with ``window``
@@ -127,3 +160,40 @@ class ShiftSearch:
                 return found
             start = DELAY_STEP_S * math.floor(stop / DELAY_STEP_S + 1.0)
         return None
+
+    def first_delays(self, g: int, trs: Sequence[Trajectory], max_delay_s: Sequence[float]
+                     ) -> list[float | None]:
+        """:meth:`first_delay` of each of ``trs`` with its own limit, the sweeps of all of
+        them in step: one query per step for all (each flight keeps only the intervals that
+        meet its own range, so each answer is the one :meth:`first_delay` gives)."""
+        if len(trs) <= 1:
+            return [self.first_delay(g, tr, lim) for tr, lim in zip(trs, max_delay_s,
+                                                                      strict=True)]
+        tol = self.tol
+        out: list[float | None] = [None] * len(trs)
+        start = [0.0] * len(trs)
+        live = [i for i, lim in enumerate(max_delay_s) if lim >= -1e-9]
+        self.checks += len(live)
+        q_all, whose_all = self._pieces(trs)
+        chunk = SWEEP_FIRST_S
+        while live:
+            stop = {i: min(start[i] + chunk, max_delay_s[i]) for i in live}
+            chunk = min(2 * chunk, SWEEP_CHUNK_S)
+            sel = np.isin(whose_all, live)
+            q = Pieces(*(getattr(q_all, f)[sel] for f in _PIECE_FIELDS))
+            whose = whose_all[sel]
+            lo, hi, _, ia = self._intervals(g, q, min(start[i] for i in live) - tol,
+                                            max(stop.values()) + tol)
+            owner = whose[ia]
+            nxt = []
+            for i in live:
+                k = (owner == i) & touches(lo, hi, start[i] - tol, stop[i] + tol)
+                found = first_free(lo[k], hi[k], tol, DELAY_STEP_S, stop[i], start_s=start[i])
+                if found is not None:
+                    out[i] = found
+                    continue
+                start[i] = DELAY_STEP_S * math.floor(stop[i] / DELAY_STEP_S + 1.0)
+                if start[i] <= max_delay_s[i] + 1e-9:
+                    nxt.append(i)
+            live = nxt
+        return out
