@@ -133,6 +133,9 @@ class MissionTimer:
             tg.create_task(self._release(leg, t_s, None))
             return
         if not departed:
+            if self.speed_m_s is None and cur in self.jumped and leg.speed_m_s > 0:
+                # the speed item a release skipped (its leg starts before the plan is airborne)
+                tg.create_task(self._command(leg, leg.speed_m_s, t_s))
             return
         policy = f.opt.speed_policy
         if leg.speed_m_s <= 0 or (self._stops_at(leg)
