@@ -23,7 +23,8 @@ Goals: min_norm >= 1.0 everywhere; 4D p95 <= 1 m (trajectory), <= 3 m (mission);
 critical alert on a conforming flight.
 
 Run: ``.venv/bin/python benchmarks/bench_flight.py [--cases NAME,...] [--quick]
-[--flavours px4,ardupilot] [--modes trajectory,mission] [--pace auto|off]``
+[--flavours px4,ardupilot] [--modes trajectory,mission] [--pace auto|off]
+[--gps-noise-m M]``
 """
 
 from __future__ import annotations
@@ -120,13 +121,14 @@ def _relative_timing_p95(samples, plans) -> float:
     return float(np.percentile(spread, 95)) if spread else 0.0
 
 
-def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "auto") -> dict:
+def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "auto",
+             gps_noise_m: float = 0.0, log: list | None = None) -> dict:
     bundle, conflict_free = _bundle(tracks, autopilot)
     samples: list[tuple[float, np.ndarray]] = []
 
     async def main():
         links = sim_links(homes_of(bundle), autopilot, seed=seed, wind_enu_m_s=WIND,
-                          gust_std_m_s=GUST_M_S, gps_noise_m=0.0)
+                          gust_std_m_s=GUST_M_S, gps_noise_m=gps_noise_m)
         async with LinkFleet(links) as fleet:
             def truth():
                 p = np.array([x.true_enu(bundle.origin) for x in links])
@@ -143,6 +145,8 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
             return await flight.run()
 
     r = run_virtual(main)
+    if log is not None:
+        log.extend(r.log)
     plans = [pv.track for pv in bundle.vehicles]
     errs = []
     for plan_t, p, air in samples:
@@ -176,6 +180,8 @@ def main(argv=None) -> int:
     ap.add_argument("--modes", default="trajectory,mission", help="execution modes")
     ap.add_argument("--pace", choices=("auto", "off"), default="auto",
                     help="the fleet pace of gcs fly (off: the plan clock never waits)")
+    ap.add_argument("--gps-noise-m", type=float, default=0.0,
+                    help="reported-position noise of the simulated vehicles, std (m)")
     args = ap.parse_args(argv)
     all_cases = cases()
     names = args.cases.split(",") if args.cases else list(all_cases)
@@ -187,7 +193,8 @@ def main(argv=None) -> int:
         for flav in flavours:
             for follow in args.modes.split(","):
                 t0 = time.perf_counter()
-                m = fly_case(all_cases[name], flav, follow, pace=args.pace)
+                m = fly_case(all_cases[name], flav, follow, pace=args.pace,
+                             gps_noise_m=args.gps_noise_m)
                 print(f"{name:<18} {flav:<9} {follow:<10} {m['planned_free']!s:>4.4} "
                       f"{m['completed']!s:>4.4} {m['min_norm']:>8.2f} {m['p50']:>7.2f} "
                       f"{m['p95']:>6.2f} {m['max']:>6.2f} {m['timing_med']:>8.2f} "

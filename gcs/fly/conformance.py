@@ -260,11 +260,14 @@ def speed_correction(
 class ConformanceBound:
     """How far from its plan a vehicle may be and still count as flying it.
 
+    Every field is a float, or an (N,) array with one value per vehicle of a fleet
+    (:func:`fit_fleet`); :meth:`from_plan` derives them from what the plan allows.
+
     Parameters
     ----------
-    cross_track_h_m, cross_track_v_m : float
+    cross_track_h_m, cross_track_v_m : float or (N,) array
         Largest horizontal / vertical offset from the plan's path, metres.
-    timing_s : float
+    timing_s : float or (N,) array
         Largest |timing error| along the path, seconds.
     look_ahead_s : float
         The offset the live deviation velocity (live velocity minus the plan's) reaches this
@@ -272,15 +275,52 @@ class ConformanceBound:
         not trusted to follow it any more from the moment it starts leaving.
     """
 
-    cross_track_h_m: float = 2.0
-    cross_track_v_m: float = 1.5
-    timing_s: float = 1.5
+    cross_track_h_m: float | np.ndarray = 2.0
+    cross_track_v_m: float | np.ndarray = 1.5
+    timing_s: float | np.ndarray = 1.5
     look_ahead_s: float = 0.5
 
     def __post_init__(self) -> None:
-        if not (self.cross_track_h_m > 0 and self.cross_track_v_m > 0 and self.timing_s > 0
-                and self.look_ahead_s >= 0):
+        if not (np.all(np.asarray(self.cross_track_h_m) > 0)
+                and np.all(np.asarray(self.cross_track_v_m) > 0)
+                and np.all(np.asarray(self.timing_s) > 0) and self.look_ahead_s >= 0):
             raise ValueError("conformance bounds must be > 0 (look_ahead_s >= 0)")
+
+    @classmethod
+    def from_plan(cls, margin_h_m: float, margin_v_m: float, timing_tolerance_s: float, *,
+                  accuracy_h_m=np.nan, accuracy_v_m=np.nan,
+                  look_ahead_s: float = 0.5) -> ConformanceBound:
+        """The bound of a plan made with these margins and timing tolerance, for vehicles
+        that report their position this accurately.
+
+        The planner kept every pair H + ``margin_h_m`` / V + ``margin_v_m`` apart for any
+        relative timing within ±``timing_tolerance_s``: a vehicle that is off its plan by no
+        more than that, while the other flies its own, keeps the plan's separation. So that
+        is the bound, on the *true* offset. What the vehicle reports carries its position
+        error too, so the bound on the reported offset is widened by
+        :data:`ACCURACY_SIGMAS` times its reported accuracy (1-sigma, metres; NaN = not
+        given: no widening): a vehicle on its plan is not distrusted for its GPS wandering
+        (with 0.5 m of simulated GPS error the fixed 2 m bound distrusted conforming
+        vehicles and raised alerts), and one further off than that is not trusted.
+
+        ``accuracy_h_m`` / ``accuracy_v_m`` may be (N,) arrays (one per vehicle).
+        """
+        acc_h = np.nan_to_num(np.asarray(accuracy_h_m, float), nan=0.0)
+        acc_v = np.nan_to_num(np.asarray(accuracy_v_m, float), nan=0.0)
+        h = margin_h_m + ACCURACY_SIGMAS * acc_h
+        v = margin_v_m + ACCURACY_SIGMAS * acc_v
+        return cls(cross_track_h_m=_scalar_or_array(h), cross_track_v_m=_scalar_or_array(v),
+                   timing_s=float(timing_tolerance_s), look_ahead_s=look_ahead_s)
+
+
+def _scalar_or_array(x: np.ndarray) -> float | np.ndarray:
+    return float(x) if np.ndim(x) == 0 else x
+
+
+#: How many reported 1-sigma position accuracies widen a plan's conformance bound
+#: (:meth:`ConformanceBound.from_plan`): an error beyond 3 sigma is rare enough (about 1 % of
+#: a wandering GPS error's time, horizontally) not to be taken for leaving the plan.
+ACCURACY_SIGMAS = 3.0
 
 
 @dataclass(frozen=True)
@@ -456,6 +496,8 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
     h_now, h_next = np.hypot(off[:, 0], off[:, 1]), np.hypot(dev[:, 0], dev[:, 1])
     v_now, v_next = np.abs(off[:, 2]), np.abs(dev[:, 2])
     cruise = ~over_pad
+    b_h = np.broadcast_to(np.asarray(bound.cross_track_h_m, float), (bank.n,))
+    b_v = np.broadcast_to(np.asarray(bound.cross_track_v_m, float), (bank.n,))
     bad_h = np.maximum(h_now, h_next) > bound.cross_track_h_m
     bad_t = cruise & (np.abs(timing) > bound.timing_s)
     bad_v = cruise & (np.maximum(v_now, v_next) > bound.cross_track_v_m)
@@ -467,13 +509,13 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
             reason[k] = "no position"
         elif bad_h[k]:
             reason[k] = (f"{h_now[k]:.1f} m off its plan horizontally"
-                         if h_now[k] > bound.cross_track_h_m else
+                         if h_now[k] > b_h[k] else
                          f"leaving its plan horizontally ({h_next[k]:.1f} m in {look})")
         elif bad_t[k]:
             reason[k] = f"{abs(timing[k]):.1f} s {'late' if timing[k] > 0 else 'early'}"
         else:
             reason[k] = (f"{v_now[k]:.1f} m off its plan vertically"
-                         if v_now[k] > bound.cross_track_v_m else
+                         if v_now[k] > b_v[k] else
                          f"leaving its plan vertically ({v_next[k]:.1f} m in {look})")
     phase = np.where(over_pad & (t < pads[:, 0]), "takeoff",
                      np.where(over_pad, "landing", "cruise"))

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import math
 import time
@@ -48,7 +49,7 @@ import numpy as np
 
 from gcs.core.limits import TAKEOFF_ALT_M, Kinematics, is_airborne
 from gcs.core.trajectory import geodetic_to_enu
-from gcs.deconflict.priority import TIMING_TOLERANCE_S
+from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.errors import GcsError, GroundClash, InputError, VehicleError, VehicleTimeout
 from gcs.export.mission import mission_items
 from gcs.fly.actions import FlightActions
@@ -118,8 +119,10 @@ class FlyOptions:
         horizontal separation on the ground or one stands on another vehicle's pad
         (:mod:`gcs.fly.pads`).
     use_intent : bool
-        Give the monitor the plans' intent (see :mod:`gcs.fly.intent`) with the conformance
-        bounds ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s).
+        Give the monitor the plans' intent (see :mod:`gcs.fly.intent`); a vehicle counts as
+        flying its plan within the plan's margins and timing tolerance widened by its reported
+        position accuracy (:meth:`Flight.conformance_bound`), or within
+        ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s) where given.
     """
 
     follow: str = "trajectory"
@@ -139,8 +142,8 @@ class FlyOptions:
     resume_clear_s: float = 2.0
     use_intent: bool = True
     max_start_offset_m: float = 25.0
-    intent_cross_track_m: float = 2.0
-    intent_timing_s: float = 1.5
+    intent_cross_track_m: float | None = None
+    intent_timing_s: float | None = None
     goto_start: bool = False
     allow_ground_clash: bool = False
     pace: str = "auto"
@@ -172,6 +175,11 @@ class VehicleRecord:
     #: once the plan is airborne (from its first airborne point on, also past its end).
     error_4d_m: list = field(default_factory=list)
     schedule_shift_s: float = 0.0
+    #: How long getting it into the air took, wall seconds (loop clock): ``ready_s`` from the
+    #: start of the readiness wait until armable, ``arm_s`` for the arm command (retries
+    #: included), ``takeoff_cmd_s`` for the takeoff command, ``liftoff_s`` from it being
+    #: accepted until off the ground, ``climb_s`` from then until at takeoff altitude.
+    startup: dict = field(default_factory=dict)
     finished: bool = False
     fell_back_at_s: float | None = None
 
@@ -195,6 +203,10 @@ class FlightResult:
     start_unix_s: float | None = None
     #: The fleet pace (:meth:`gcs.fly.pace.Pace.report`).
     pace: dict | None = None
+    #: Fleet start-up, wall seconds: ``ready_s`` (until all armable) and
+    #: ``arm_to_all_airborne_s`` (first arm command until every vehicle taking off at the
+    #: common start is at takeoff altitude); per vehicle in ``VehicleRecord.startup``.
+    startup: dict = field(default_factory=dict)
 
     @property
     def separation_kept(self) -> bool:
@@ -298,6 +310,11 @@ class Flight:
         self.items: list = []
         self.bundle_parameters = dict(bundle.report.get("parameters", {})
                                       if isinstance(getattr(bundle, "report", None), dict) else {})
+        #: What the plan allows a vehicle: margins (m) and timing tolerance (s).
+        self.plan_margins = {
+            "margin_h_m": float(self.bundle_parameters.get("margin_h_m", MARGIN_H_M)),
+            "margin_v_m": float(self.bundle_parameters.get("margin_v_m", MARGIN_V_M)),
+            "timing_tolerance_s": self._timing_tolerance_s()}
         self.takeoff_alt_m: list[float] = []
         self.following = [False] * len(self.links)  # trajectory mode, per vehicle
         self.end_s = max(p.end_s for p in self.plans)
@@ -316,6 +333,8 @@ class Flight:
         #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took
         #: off at the common start (late departures take off this much early).
         self.takeoff_latency_s: dict[int, float] = {}
+        #: Fleet start-up times, wall s (FlightResult.startup).
+        self.startup: dict = {}
 
     # ---- time ----------------------------------------------------------------------------
 
@@ -340,8 +359,7 @@ class Flight:
         planned speed and the lowest horizontal acceleration of its vehicle profiles."""
         report = getattr(self.bundle, "report", None)
         report = report if isinstance(report, dict) else {}
-        tol = (report.get("timing_tolerance") or {}).get("timing_tolerance_s") \
-            or report.get("parameters", {}).get("timing_tolerance_s") or TIMING_TOLERANCE_S
+        tol = self._timing_tolerance_s()
         accels = [float(v["profile"]["accel_h_m_s2"])
                   for v in (report.get("vehicle_timing") or {}).values()
                   if isinstance(v, dict) and "accel_h_m_s2" in (v.get("profile") or {})]
@@ -350,6 +368,14 @@ class Flight:
         return pace_law(float(tol), max_speed_m_s=speed,
                         accel_h_m_s2=min(accels, default=Kinematics().accel_h_m_s2),
                         min_rate=self.opt.pace_min_rate)
+
+    def _timing_tolerance_s(self) -> float:
+        """The relative timing error the plan was made to survive (``report.json``), s."""
+        report = getattr(self.bundle, "report", None)
+        report = report if isinstance(report, dict) else {}
+        return float((report.get("timing_tolerance") or {}).get("timing_tolerance_s")
+                     or report.get("parameters", {}).get("timing_tolerance_s")
+                     or TIMING_TOLERANCE_S)
 
     def position(self, k: int) -> np.ndarray:
         st = self.links[k].state
@@ -467,14 +493,20 @@ class Flight:
     async def ready(self) -> None:
         """Wait until every vehicle reports itself armable (position fix, home, pre-arm)."""
         loop = asyncio.get_running_loop()
+        t0 = loop.time()
         await each(self.links, lambda x: x.prepare_to_arm())
-        deadline = loop.time() + self.opt.ready_timeout_s
+        deadline = t0 + self.opt.ready_timeout_s
         last_say = -math.inf
         while True:
-            waiting = [x for x in self.links if not (x.state.health_ok and x.state.link_alive)]
+            now = loop.time()
+            waiting = []
+            for k, x in enumerate(self.links):
+                if not (x.state.health_ok and x.state.link_alive):
+                    waiting.append(x)
+                else:
+                    self.records[k].startup.setdefault("ready_s", round(now - t0, 2))
             if not waiting:
                 break
-            now = loop.time()
             if now >= deadline:
                 w = waiting[0]
                 raise VehicleTimeout(
@@ -486,6 +518,7 @@ class Flight:
                 self.say("waiting until armable: " + ", ".join(
                     f"{x.name} ({x.state.health_note})" for x in waiting))
             await asyncio.sleep(0.2)
+        self.startup["ready_s"] = round(loop.time() - t0, 2)
         self.say(f"all {len(self.links)} vehicles armable")
 
     async def takeoff(self) -> None:
@@ -499,11 +532,20 @@ class Flight:
             self.say("on the ground until their plans depart: "
                      + ", ".join(self.links[k].name for k in sorted(self._late)))
 
+        loop = asyncio.get_running_loop()
+        t_arm = loop.time()
+
         async def up(link: VehicleLink) -> None:
             k = self.links.index(link)
+            times = self.records[k].startup
+            w0 = loop.time()
             await link.arm()
+            w1 = loop.time()
+            times["arm_s"] = round(w1 - w0, 2)
             t0 = self.fleet.now_s()
             await link.takeoff(alts[k])
+            w2 = loop.time()
+            times["takeoff_cmd_s"] = round(w2 - w1, 2)
             # what a late departure's takeoff must lead its plan by (TrajectoryFollower)
             await self.fleet.wait_for(
                 lambda: link.state.in_air
@@ -511,6 +553,13 @@ class Flight:
                 what=f"{link.name} off the ground", vehicle=link.name,
                 timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
             self.takeoff_latency_s[k] = self.fleet.now_s() - t0
+            w3 = loop.time()
+            times["liftoff_s"] = round(w3 - w2, 2)
+            await self.fleet.wait_for(
+                lambda: is_airborne(link.state.in_air, link.state.rel_alt_m, alts[k]),
+                what=f"{link.name} at takeoff altitude", vehicle=link.name,
+                timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
+            times["climb_s"] = round(loop.time() - w3, 2)
 
         await each(now, up)
         await self.fleet.wait_for(
@@ -518,6 +567,16 @@ class Flight:
                         for k, x in enumerate(self.links) if k not in self._late),
             what="all vehicles airborne at takeoff altitude",
             timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
+        self.startup["arm_to_all_airborne_s"] = round(loop.time() - t_arm, 2)
+        slow = max(now, key=lambda x: sum(self.records[self.links.index(x)].startup.get(p, 0.0)
+                                          for p in ("arm_s", "takeoff_cmd_s", "liftoff_s",
+                                                    "climb_s")), default=None)
+        if slow is not None:
+            t = self.records[self.links.index(slow)].startup
+            self.say(f"arm -> all airborne {self.startup['arm_to_all_airborne_s']:g} s; slowest "
+                     f"{slow.name}: arm {t.get('arm_s')} s, takeoff command "
+                     f"{t.get('takeoff_cmd_s')} s, lift-off {t.get('liftoff_s')} s, climb "
+                     f"{t.get('climb_s')} s")
         # Let the climb settle: the takeoff mode holds once at altitude.
         await self.fleet.sleep(1.0)
         self.say("all airborne: common start")
@@ -659,7 +718,7 @@ class Flight:
             truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
             events=[{"t_wall_ago_s": round(now - t, 2), "vehicle": v, "event": e}
                     for t, v, e in events],
-            start_unix_s=self.start_unix_s, pace=self.pace.report())
+            start_unix_s=self.start_unix_s, pace=self.pace.report(), startup=dict(self.startup))
 
     async def _abort(self, e: GcsError) -> None:
         """Something failed with vehicles in the air: land those, then one line naming it."""
@@ -682,8 +741,23 @@ class Flight:
         return PlanIntent(
             self.plans, plan_time_s=self.plan_time_s,
             held=lambda k: self.monitor is not None and k in self.monitor.held,
-            thresholds=self.th, bound=ConformanceBound(
-                cross_track_h_m=self.opt.intent_cross_track_m, timing_s=self.opt.intent_timing_s))
+            thresholds=self.th, bound=self.conformance_bound)
+
+    def conformance_bound(self) -> ConformanceBound:
+        """What counts as flying the plan, per vehicle: the plan's margins and timing
+        tolerance (``report.json``) widened by each vehicle's reported position accuracy
+        (:meth:`ConformanceBound.from_plan`); ``intent_cross_track_m`` / ``intent_timing_s``
+        fix the horizontal bound / the timing one instead."""
+        m = self.plan_margins
+        b = ConformanceBound.from_plan(
+            m["margin_h_m"], m["margin_v_m"], m["timing_tolerance_s"],
+            accuracy_h_m=np.array([x.state.pos_accuracy_h_m for x in self.links]),
+            accuracy_v_m=np.array([x.state.pos_accuracy_v_m for x in self.links]))
+        if self.opt.intent_cross_track_m is None and self.opt.intent_timing_s is None:
+            return b
+        return dataclasses.replace(
+            b, cross_track_h_m=self.opt.intent_cross_track_m or b.cross_track_h_m,
+            timing_s=self.opt.intent_timing_s or b.timing_s)
 
     def _tick(self, a) -> None:
         if self.on_tick is not None:

@@ -44,17 +44,20 @@ class PlanIntent:
     held : callable
         ``held(k)`` -> whether the monitor holds vehicle ``k``.
     thresholds : Thresholds
-    bound : ConformanceBound, optional
+    bound : ConformanceBound or callable, optional
+        The bound, or ``bound()`` giving it at each :meth:`update` (per-vehicle fields follow
+        each vehicle's reported position accuracy, :meth:`ConformanceBound.from_plan`).
         Default: :class:`ConformanceBound`'s defaults.
     """
 
     def __init__(self, plans: Sequence[Trajectory], *, plan_time_s: Callable[[int], float],
                  held: Callable[[int], bool], thresholds: Thresholds,
-                 bound: ConformanceBound | None = None):
+                 bound: ConformanceBound | Callable[[], ConformanceBound] | None = None):
         self.plans = list(plans)
         self.plan_time_s, self.held = plan_time_s, held
         self.th = thresholds
-        self.bound = bound if bound is not None else ConformanceBound()
+        self._bound_of = bound if callable(bound) else None
+        self.bound = bound if isinstance(bound, ConformanceBound) else ConformanceBound()
         self._bank = PlanBank(self.plans)
         self._pad = np.array([pad_window_s(p) for p in self.plans]).reshape(-1, 2)
         n = len(self.plans)
@@ -68,6 +71,8 @@ class PlanIntent:
         self._pos = np.asarray(pos_enu_m, float).reshape(n, 3)
         t = np.array([self.plan_time_s(k) for k in range(n)])
         self._held = np.array([self.held(k) for k in range(n)], bool)
+        if self._bound_of is not None:
+            self.bound = self._bound_of()
         f = fit_fleet(self._bank, self._pos, vel_enu_m_s, t, self.bound, pad_s=self._pad)
         if self._held.any():
             # A held vehicle's intent is known: it stays where it holds (or escapes from there).
@@ -134,8 +139,10 @@ class PlanIntent:
         f = self.fit(k)
         if self.held(k) or f is None:
             return self._here(k, len(taus))
+        bound_h = np.broadcast_to(np.asarray(self.bound.cross_track_h_m, float),
+                                  (len(self.plans),))[k]
         if not np.isfinite(f.offset_enu_m).all() or \
-                math.hypot(*f.offset_enu_m[:2]) > 2.0 * self.bound.cross_track_h_m:
+                math.hypot(*f.offset_enu_m[:2]) > 2.0 * bound_h:
             return None
         return self._along(k, taus, f)
 

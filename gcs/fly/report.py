@@ -50,6 +50,7 @@ def report_dict(result) -> dict:
             },
             "error_4d_m": _percentiles(getattr(r, "error_4d_m", [])),
             "schedule_shift_s": round(r.schedule_shift_s, 3),
+            "startup_s": dict(getattr(r, "startup", {})),
             "speed_commands": r.speed_commands,
             "hold_releases": getattr(r, "hold_releases", []),
         })
@@ -64,6 +65,7 @@ def report_dict(result) -> dict:
         "start_unix_s": None if result.start_unix_s is None else round(result.start_unix_s, 3),
         "monitor_ticks": result.monitor_ticks,
         "pace": getattr(result, "pace", None),
+        "startup_s": dict(getattr(result, "startup", {})),
         "separation_kept": bool(all(n >= 1.0 for n in norms)),
         "notes_per_vehicle": [e for e in result.log if e["kind"] == "note"],
         "separation_basis": "truth" if result.truth_pairs else "telemetry",

@@ -113,9 +113,12 @@ def register(subparsers) -> None:
     p.add_argument("--base-port", type=int, default=14540,
                    help="UDP port vehicle 1 streams to; vehicle i uses BASE_PORT+i-1")
     p.add_argument("--target-host", default="127.0.0.1", help="host the streams go to")
-    p.add_argument("--gcs-port", type=int, default=14550,
-                   help="also stream all vehicles to TARGET_HOST:GCS_PORT (QGroundControl's "
-                        "default UDP port, like PX4 SITL); 0 turns it off")
+    p.add_argument("--gcs-port", type=int, default=0,
+                   help="also stream all vehicles to TARGET_HOST:GCS_PORT, e.g. 14550 "
+                        "(QGroundControl's default UDP port, like PX4 SITL); 0: off. Off by "
+                        "default: a real SITL beside the simulator streams there too, and "
+                        "QGroundControl would see two vehicles with one system id (use --sysid "
+                        "to keep them apart)")
     p.add_argument("--home", type=parse_home, default=None,
                    help="home of vehicle 1 as LAT,LON,ALT (deg, deg, m AMSL); "
                         "default PX4 SITL's 47.397742,8.545594,488")
@@ -197,6 +200,11 @@ async def _serve(fleet, faults: list[FaultSpec]) -> None:
             print(f"vehicle {v.system_id}: {v.autopilot.firmware.name} streaming to "
                   f"{fleet.target_host}:{v.port} (connect udpin://0.0.0.0:{v.port}), "
                   f"home {h.lat_deg:.7f},{h.lon_deg:.7f},{h.alt_m:.2f}", flush=True)
+        if fleet.gcs_port is not None:
+            last = fleet.first_system_id + len(fleet.vehicles) - 1
+            print(f"all vehicles also stream to {fleet.target_host}:{fleet.gcs_port} (system "
+                  f"ids {fleet.first_system_id}..{last}: anything else streaming there must "
+                  "use other ids, see --sysid)", flush=True)
         print(f"simulating at {fleet.speedup:g}x; Ctrl-C to stop", flush=True)
         async with asyncio.TaskGroup() as tg:
             for f in faults:

@@ -423,3 +423,26 @@ def test_allow_ground_clash_flies_two_vehicles_closer_than_h():
         _fly(_bundle([a, b]))
     r = _fly(_bundle([a, b]), FlyOptions(allow_ground_clash=True, actions=LOG_ONLY))
     assert r.completed
+
+
+def test_flight_report_says_how_long_readiness_arming_and_takeoff_took_per_vehicle():
+    # b's pre-arm checks settle 6 s later than a's: the report shows where the time went
+    from gcs.fly.report import report_dict
+
+    links_seen = []
+
+    def wrap(k, x):
+        if k == 1:
+            x.ap.ready_after_s = 9.0
+        links_seen.append(x)
+        return x
+
+    r = _fly(_bundle(_crossing()), FlyOptions(actions=LOG_ONLY), wrap=wrap)
+    rep = report_dict(r)
+    a, b = (v["startup_s"] for v in rep["vehicles"])
+    assert set(a) == {"ready_s", "arm_s", "takeoff_cmd_s", "liftoff_s", "climb_s"}
+    assert b["ready_s"] - a["ready_s"] > 4.0
+    assert rep["startup_s"]["ready_s"] >= b["ready_s"]
+    assert rep["startup_s"]["arm_to_all_airborne_s"] >= max(
+        v["arm_s"] + v["takeoff_cmd_s"] + v["liftoff_s"] + v["climb_s"] for v in (a, b)) - 0.05
+    assert all(v >= 0 for v in (*a.values(), *b.values()))

@@ -55,7 +55,7 @@ def _velocity(plan, t):
     return (plan.position_at(t + 0.05) - plan.position_at(t - 0.05)) / 0.1
 
 
-def fly(plans, where, *, t_end_s=None, silent=None):
+def fly(plans, where, *, t_end_s=None, silent=None, bound=None):
     """Fly ``where(k, t) -> (pos, vel)`` for every vehicle at 10 Hz; returns (monitor, clock).
 
     ``silent(k, t)`` -> True: no telemetry from vehicle ``k`` at ``t``.
@@ -65,7 +65,7 @@ def fly(plans, where, *, t_end_s=None, silent=None):
     m = Monitor(links, ORIGIN, TH, lambda stamp: clock["t"] - stamp, lambda: clock["t"],
                 policy=dict(LOG_ONLY))
     m.intent = PlanIntent(plans, plan_time_s=lambda k: clock["t"], held=lambda k: False,
-                          thresholds=TH)
+                          thresholds=TH, bound=bound)
     t_end = t_end_s if t_end_s is not None else max(p.end_s for p in plans)
     for t in np.arange(0.0, t_end, 0.1):
         clock["t"] = float(t)
@@ -193,3 +193,39 @@ def test_conforming_pair_whose_plans_really_meet_is_warned_and_critical_early():
     warn, crit = first_alert_s(m, "warning"), first_alert_s(m, "critical")
     assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.2
     assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.2
+
+
+def test_bound_from_the_plan_trusts_a_wandering_gps_within_the_margin_and_nothing_beyond():
+    # b's GPS reads 1.8 m towards a for the whole flight (a wandering error, 0.5 m per axis
+    # reported as 0.71 m horizontal RMS) on top of 0.6 m of gusts; truly b is on its plan,
+    # 8 m from a. The plan was made with 2 m / 1 m margins and 1 s of timing tolerance.
+    plans = side_by_side()
+    steady = on_plan(plans)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1:
+            p = p - np.array([0.0, 1.8, 0.0])
+        return p, v
+
+    acc = np.array([0.71, 0.71])
+    from_plan = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=acc, accuracy_v_m=0.5)
+    assert np.allclose(from_plan.cross_track_h_m, 2.0 + 3 * 0.71)
+    assert from_plan.cross_track_v_m == 2.5 and from_plan.timing_s == 1.0
+    m, _ = fly(plans, where, bound=lambda: from_plan)
+    assert alerts(m) == []
+    # a fixed 2 m bound takes the GPS error for leaving the plan, and warns
+    m_fixed, _ = fly(plans, where, bound=ConformanceBound(cross_track_h_m=2.0))
+    assert alerts(m_fixed) and "off its plan horizontally" in str(alerts(m_fixed)[0]["off_plan"])
+    # further off than the margin and the position error explain is not trusted
+    a = plans[0]
+    t = 10.0
+    off = a.position_at(t) + np.array([0.0, -(2.0 + 3 * 0.71 + 0.3), 0.0])
+    one = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
+    fit = fit_plan(a, off, _velocity(a, t), t, one)
+    assert not fit.conforms and "off its plan horizontally" in fit.reason
+    # ... and without a reported accuracy the bound is the plan's margin alone
+    plain = ConformanceBound.from_plan(2.0, 1.0, 1.0)
+    near = a.position_at(t) + np.array([0.0, -2.3, 0.0])
+    assert not fit_plan(a, near, _velocity(a, t), t, plain).conforms
+    assert fit_plan(a, near, _velocity(a, t), t, one).conforms

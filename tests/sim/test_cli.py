@@ -38,6 +38,8 @@ async def test_cli_runs_vehicles_from_a_plan_dir_with_a_fault_and_stops(tmp_path
         assert lines[0].startswith("vehicle 1:") and f":{port}" in lines[0]
         assert "47.1000000,8.1000000,400.00" in lines[0]
         assert lines[1].startswith("vehicle 2:") and f":{port + 1}" in lines[1]
+        # the shared GCS port only when asked, naming the system ids sent there
+        assert f"also stream to 127.0.0.1:{port + 2} (system ids 1..2" in lines[2]
         gcs = clients[2]
         await gcs.recv("HEARTBEAT", cond=lambda m: m.get_srcSystem() == 1)
         await gcs.recv("HEARTBEAT", cond=lambda m: m.get_srcSystem() == 2)
@@ -82,3 +84,15 @@ def test_fault_spec_parsing():
         parse_fault("1:explode:3")
     with pytest.raises(argparse.ArgumentTypeError):
         parse_fault("nonsense")
+
+
+def test_shared_gcs_port_is_off_unless_asked():
+    # beside a real SITL streaming to 14550, a second stream there shows duplicate system ids
+    import argparse
+
+    from gcs.sim.cli import register
+
+    sub = argparse.ArgumentParser().add_subparsers()
+    register(sub)
+    args = sub.choices["sim"].parse_args([])
+    assert args.gcs_port == 0

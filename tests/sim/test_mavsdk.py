@@ -21,6 +21,7 @@ from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs.fly.link.retry import retry
 from gcs.sim import SimFleet
 
 from .simtools import horizontal_distance_m, wait_until
@@ -136,11 +137,19 @@ def mission_items(home, *, ardupilot: bool) -> list[MissionItem]:
     return items
 
 
+async def command(call, what: str):
+    """A command as gcs sends every one: through its retry helper. MAVSDK's own deadline is
+    0.5 s x 3 of wall time, and at load 8 on 2 cores this process sat unscheduled for up to
+    0.35 s at a time: three land() of one fleet all timed out once that way."""
+    return await retry(call, vehicle="test", what=what, attempts=3, timeout_s=10.0)
+
+
 async def take_off(c: Client, flavour: str, alt_m: float = 3.0) -> None:
     await c.wait_armable()
-    await c.action.set_takeoff_altitude(alt_m)
-    await c.action.arm()  # for ArduPilot, MAVSDK itself switches to GUIDED before the takeoff
-    await c.action.takeoff()
+    await command(lambda: c.action.set_takeoff_altitude(alt_m), "set_takeoff_altitude")
+    # for ArduPilot, MAVSDK itself switches to GUIDED before the takeoff
+    await command(c.action.arm, "arm")
+    await command(c.action.takeoff, "takeoff")
     await c.wait_alt(alt_m - 0.8)
 
 
@@ -201,7 +210,7 @@ async def test_three_vehicles_discovered_and_fly_together(flavours, base_port_fo
         assert all(v.true_state().in_air for v in fleet.vehicles)
         async with asyncio.TaskGroup() as tg:
             for c in clients:
-                tg.create_task(c.action.land())
+                tg.create_task(command(c.action.land, "land"))
         for c in clients:
             await c.wait_disarmed()
 

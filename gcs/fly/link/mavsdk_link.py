@@ -38,6 +38,32 @@ def _now() -> float:
     return asyncio.get_running_loop().time()
 
 
+class LagAllowance:
+    """How late this process runs, to allow for in a wall-clock deadline.
+
+    The heartbeat deadline is the vehicle's (``timeout_s`` vehicle seconds), but the gap
+    between two heartbeats as seen here also holds how long the sender and this process sat
+    unscheduled on a busy machine. Both share the machine's load, so the allowance is twice
+    the worst lateness of this process's own sleeps over the last ``window_s`` wall seconds
+    (a quiet machine: ~0.03 s; at load 8 on 2 cores: up to 0.35 s). A lost link is still
+    lost: a silent vehicle is declared lost ``allowance_s`` later, never not at all.
+    """
+
+    def __init__(self, window_s: float = 10.0):
+        self.window_s = window_s
+        self._worst: list[tuple[float, float]] = []  # (loop s, lateness s), decreasing
+
+    def observe(self, late_s: float, now_s: float) -> None:
+        while self._worst and self._worst[-1][1] <= late_s:
+            self._worst.pop()
+        self._worst.append((now_s, max(late_s, 0.0)))
+
+    def allowance_s(self, now_s: float) -> float:
+        while self._worst and self._worst[0][0] < now_s - self.window_s:
+            self._worst.pop(0)
+        return 2.0 * self._worst[0][1] if self._worst else 0.0
+
+
 class MavsdkLink(VehicleLink):
     """A vehicle through MAVSDK 4.x plugins on one discovered ``System``.
 
@@ -124,6 +150,7 @@ class MavsdkLink(VehicleLink):
             tg.create_task(d(t.subscribe_heading(), self._on_heading))
             tg.create_task(d(t.subscribe_health(), self._on_health))
             tg.create_task(d(t.subscribe_position_velocity_ned(), self._on_local))
+            tg.create_task(d(t.subscribe_raw_gps(), self._on_raw_gps))
             tg.create_task(d(self.mission.subscribe_mission_progress(), self._on_progress))
             tg.create_task(d(self.direct.subscribe_message("HEARTBEAT"), self._on_heartbeat))
             tg.create_task(d(self.direct.subscribe_message("SYSTEM_TIME"),
@@ -155,18 +182,25 @@ class MavsdkLink(VehicleLink):
                     self._on_home(await self.telemetry.home())
 
     async def _watchdog(self, timeout_s: float) -> None:
+        """Link lost when no heartbeat came for ``timeout_s`` vehicle seconds, plus what this
+        machine's own scheduling delays a heartbeat by (:class:`LagAllowance`): at load 8 on
+        2 cores this process sat up to 0.35 s unscheduled, and heartbeats of a simulator at
+        6x (2.5 vehicle s = 0.42 wall s) arrived up to 0.44 s apart with the link alive."""
         period = min(0.2, timeout_s / 5 / self.time_scale)
+        lag = LagAllowance()
         while True:
             t0 = _now()
             await asyncio.sleep(period)
-            if _now() - t0 > 2 * period + 0.05:
+            late_s = _now() - t0 - period
+            lag.observe(late_s, _now())
+            if late_s > period + 0.05:
                 # The loop itself was stalled (busy CPU): heartbeats may be waiting in the
                 # queue. Let them in before judging the link.
                 for _ in range(3):
                     await asyncio.sleep(0)
                 continue
-            # Vehicle seconds: heartbeats come at 1 Hz of the vehicle's clock.
-            alive = (_now() - self.state.last_heartbeat) * self.time_scale <= timeout_s
+            gap_s = _now() - self.state.last_heartbeat
+            alive = gap_s <= timeout_s / self.time_scale + lag.allowance_s(_now())
             if alive != self.state.link_alive:
                 self.state.link_alive = alive
                 if alive:
@@ -201,6 +235,12 @@ class MavsdkLink(VehicleLink):
         s.last_position = _now()
         self._estimate_origin()
         self._notify_position()
+
+    def _on_raw_gps(self, g) -> None:
+        # GPS_RAW_INT h_acc / v_acc; 0 or NaN: the receiver does not say
+        h, v = float(g.horizontal_uncertainty_m), float(g.vertical_uncertainty_m)
+        self.state.pos_accuracy_h_m = h if h > 0 else math.nan
+        self.state.pos_accuracy_v_m = v if v > 0 else math.nan
 
     def _on_local(self, pv) -> None:
         p = pv.position

@@ -37,6 +37,10 @@ class VehicleState:
     #: One-way link latency, vehicle clock to us and us to it, estimated by the link (half
     #: the quickest command round trip seen), s; 0 for an in-process vehicle.
     latency_s: float = 0.0
+    #: Reported position accuracy (1-sigma, the receiver's or estimator's own figure, e.g.
+    #: GPS_RAW_INT h_acc / v_acc), metres; NaN where the vehicle does not say.
+    pos_accuracy_h_m: float = math.nan
+    pos_accuracy_v_m: float = math.nan
     mission_current: int = -1
     mission_total: int = 0
     link_losses: int = 0
