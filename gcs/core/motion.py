@@ -169,7 +169,8 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         corner[1:-1] = c
     vertical = uh < VERTICAL_UH
     if gap.size:
-        length[gap], vmax[gap], accel[gap], jerk[gap] = 1.0, 1.0, 1.0, 1.0
+        # long enough to reach its unit speed: the solver has no work on it
+        length[gap], vmax[gap], accel[gap], jerk[gap] = 1e3, 1.0, 1.0, 1.0
         vertical[gap] = True
         corner[gap] = corner[gap + 1] = 0.0
     return LegLimits(length, unit, vmax, accel, jerk, vertical, corner)
@@ -312,12 +313,19 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
         w[k] = min(w[k], reach_m_s(w[k + 1], L[k], A[k], J[k]))
     peak, dur = [0.0] * n, [0.0] * n
     for k in range(n):
-        a, j = A[k], J[k]
-        vp = _peak(w[k], w[k + 1], C[k], L[k], a, j)
-        d1, d2 = _dchange(w[k], vp, a, j), _dchange(vp, w[k + 1], a, j)
+        a, j, w0, w1 = A[k], J[k], w[k], w[k + 1]
+        # most legs reach their cruise speed (the first test of _peak): the changes into and
+        # out of it are then the leg's own, computed once
+        vp = max(C[k], w0, w1)
+        t1, t2 = _tchange(vp - w0, a, j), _tchange(vp - w1, a, j)
+        d1, d2 = 0.5 * (w0 + vp) * t1, 0.5 * (vp + w1) * t2
+        if d1 + d2 > L[k]:
+            vp = _peak(w0, w1, C[k], L[k], a, j)
+            t1, t2 = _tchange(vp - w0, a, j), _tchange(vp - w1, a, j)
+            d1, d2 = 0.5 * (w0 + vp) * t1, 0.5 * (vp + w1) * t2
         cruise_t = max(L[k] - d1 - d2, 0.0) / vp if vp > 0 else 0.0
         peak[k] = vp
-        dur[k] = _tchange(vp - w[k], a, j) + _tchange(vp - w[k + 1], a, j) + cruise_t
+        dur[k] = t1 + t2 + cruise_t
     return np.array(w), np.array(peak), cruise, np.array(dur)
 
 

@@ -46,8 +46,10 @@ DELAY_STEP_S = 0.5
 SAFETY_M = 0.01
 _PIECE_FIELDS = tuple(f.name for f in dataclasses.fields(Pieces))
 #: Delay searches look this far (s) at first, doubling up to SWEEP_CHUNK_S per step.
-SWEEP_FIRST_S = 8.0
-SWEEP_CHUNK_S = 32.0
+SWEEP_FIRST_S = 16.0
+SWEEP_CHUNK_S = 64.0
+#: Pieces of this many flights asked about last are kept.
+RECENT = 24
 
 
 @dataclass(frozen=True)
@@ -79,13 +81,14 @@ class ShiftSearch:
         self.tol = float(tol_s)
         self.ignore = set(ignore)
         self.checks = 0
+        self._recent: list[tuple[Trajectory, Pieces]] = []
 
     def intervals(self, g: int, tr: Trajectory, d_lo_s: float, d_hi_s: float
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closed intervals ``(lo, hi)`` of shifts of ``tr`` that conflict, with the fixed
         vehicle of each; complete for shifts in ``[d_lo_s, d_hi_s]``."""
         self.checks += 1
-        lo, hi, own, _ = self._intervals(g, pieces_of(tr), d_lo_s, d_hi_s)
+        lo, hi, own, _ = self._intervals(g, self._pieces_of(tr), d_lo_s, d_hi_s)
         return lo, hi, own
 
     def _intervals(self, g: int, q: Pieces, d_lo_s: float, d_hi_s: float
@@ -104,9 +107,19 @@ class ShiftSearch:
         lo, hi, hit = pair_intervals(q, ia, fp, ib, h, self.v)
         return lo[hit], hi[hit], own[hit], ia[hit]
 
+    def _pieces_of(self, tr: Trajectory) -> Pieces:
+        """:func:`pieces_of` ``tr``, kept for the flights asked about last (a vehicle's own
+        flight and its layer changes are checked, then swept for delays)."""
+        for kept, p in self._recent:
+            if kept is tr:
+                return p
+        p = pieces_of(tr)
+        self._recent = [(tr, p), *self._recent[:RECENT - 1]]
+        return p
+
     def _pieces(self, trs: Sequence[Trajectory]) -> tuple[Pieces, np.ndarray]:
         """The pieces of several flights as one :class:`Pieces`, and the flight of each."""
-        parts = [pieces_of(tr) for tr in trs]
+        parts = [self._pieces_of(tr) for tr in trs]
         q = Pieces(*(np.concatenate([getattr(p, f) for p in parts]) for f in _PIECE_FIELDS))
         return q, np.repeat(np.arange(len(parts)), [len(p) for p in parts])
 
