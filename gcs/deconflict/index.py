@@ -17,9 +17,14 @@ returned pairs are then cut by exact box and time-window tests.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from gcs.deconflict.shift import Pieces
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.deconflict.shift import Pieces, pieces_of
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(Pieces))
 
 #: Horizontal cell size (m) and time bucket length (s) of the grid.
 CELL_M = 24.0
@@ -76,13 +81,16 @@ class FixedIndex:
 
     def __init__(self, grow_m: float):
         self.grow_m = float(grow_m)
-        self._parts: list[Pieces] = []
-        self._owner_parts: list[np.ndarray] = []
         self._size = 0
         self._timed: dict[int, list[np.ndarray]] = {}
         self._by_cell: dict[int, list[np.ndarray]] = {}
         self._long: dict[int, list[np.ndarray]] = {}
-        self._cache: tuple[Pieces, np.ndarray] | None = None
+        # every registered piece's fields in arrays grown by doubling (re-joining all parts
+        # after each vehicle cost time quadratic in the fleet), and the box corners by axis
+        self._buf: dict[str, np.ndarray] = {}
+        self._owner = np.zeros(0, dtype=np.int64)
+        self._lo_t = np.zeros((3, 0))
+        self._hi_t = np.zeros((3, 0))
 
     def __len__(self) -> int:
         return self._size
@@ -103,27 +111,33 @@ class FixedIndex:
             else:
                 own, key = _cells(pieces.lo_m[k], pieces.hi_m[k], self.grow_m)
             _register(table, key, ids[k][own])
-        self._parts.append(pieces)
-        self._owner_parts.append(np.full(len(pieces), owner, dtype=np.int64))
-        self._size += len(pieces)
-        self._cache = None
+        end = first + len(pieces)
+        if end > self._owner.size:
+            cap = max(2 * self._owner.size, end, 1024)
+            self._buf = {f: _grown(self._buf.get(f), getattr(pieces, f), first, cap)
+                         for f in _FIELDS}
+            self._owner = _grown(self._owner, self._owner, first, cap)
+            self._lo_t = _grown(self._lo_t.T, pieces.lo_m, first, cap).T.copy()
+            self._hi_t = _grown(self._hi_t.T, pieces.hi_m, first, cap).T.copy()
+        for f in _FIELDS:
+            self._buf[f][first:end] = getattr(pieces, f)
+        self._owner[first:end] = owner
+        self._lo_t[:, first:end] = pieces.lo_m.T
+        self._hi_t[:, first:end] = pieces.hi_m.T
+        self._size = end
+
+    def _columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fixed pieces' box corners as (3, N) rows (gathers per axis are contiguous)."""
+        return self._lo_t[:, :self._size], self._hi_t[:, :self._size]
 
     def pieces(self) -> tuple[Pieces, np.ndarray]:
-        """All fixed pieces as one :class:`Pieces`, and the owner of each."""
-        if self._cache is None:
-            if not self._parts:
-                z = np.zeros(0)
-                z3 = np.zeros((0, 3))
-                self._cache = (Pieces(z, z, z3, z3, z3, z3, np.zeros(0, dtype=bool),
-                                      np.zeros(0, dtype=np.int8)),
-                               np.zeros(0, dtype=np.int64))
-            else:
-                ps = self._parts
-                self._cache = (Pieces(*(np.concatenate([getattr(p, f) for p in ps])
-                                        for f in ("t0_s", "t1_s", "p0_m", "v_m_s", "lo_m",
-                                                  "hi_m", "hold", "stand"))),
-                               np.concatenate(self._owner_parts))
-        return self._cache
+        """All fixed pieces as one :class:`Pieces` (views), and the owner of each."""
+        n = self._size
+        if not self._buf:
+            # what the pieces of no track look like (their shapes and types)
+            none = pieces_of(Trajectory(np.zeros(1), np.zeros((1, 3)), GeodeticOrigin(0, 0, 0)))
+            return Pieces(**{f: getattr(none, f)[:0] for f in _FIELDS}), self._owner[:0]
+        return Pieces(**{f: self._buf[f][:n] for f in _FIELDS}), self._owner[:n]
 
     def pairs(self, q: Pieces, d_lo_s: float, d_hi_s: float, h_m: float, v_m: float
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -159,12 +173,23 @@ class FixedIndex:
         fp, _ = self.pieces()
         # shifted by d the query piece spans [t0 + d, t1 + d]: it must meet the fixed one
         ok = (fp.t0_s[ib] - q.t1_s[ia] <= d_hi_s) & (fp.t1_s[ib] - q.t0_s[ia] >= d_lo_s)
+        ia, ib = ia[ok], ib[ok]
+        lo_t, hi_t = self._columns()
         for axis, g in ((0, h_m), (1, h_m), (2, v_m)):
-            ok &= ((q.lo_m[ia, axis] <= fp.hi_m[ib, axis] + g)
-                   & (fp.lo_m[ib, axis] <= q.hi_m[ia, axis] + g))
+            ok = (q.lo_m[ia, axis] <= hi_t[axis][ib] + g) & (lo_t[axis][ib] <= q.hi_m[ia, axis] + g)
+            ia, ib = ia[ok], ib[ok]
         # a pair sharing several cells or buckets was found several times
-        code = np.unique(ia[ok] * self._size + ib[ok])
+        code = np.unique(ia * self._size + ib)
         return code // self._size, code % self._size
+
+
+def _grown(old: np.ndarray | None, like: np.ndarray, keep: int, cap: int) -> np.ndarray:
+    """An array of ``cap`` rows shaped and typed like ``like``'s, the first ``keep`` of
+    ``old`` copied in."""
+    out = np.zeros((cap, *like.shape[1:]), dtype=like.dtype)
+    if old is not None and keep:
+        out[:keep] = old[:keep]
+    return out
 
 
 def _register(table: dict[int, list[np.ndarray]], key: np.ndarray, ids: np.ndarray) -> None:
@@ -182,11 +207,19 @@ def _lookup(table: dict[int, list[np.ndarray]], key: np.ndarray, owner: np.ndarr
     if key.size == 0:
         return none, none
     uk, inv = np.unique(key, return_inverse=True)
-    chunks = [table.get(k, ()) for k in uk.tolist()]
-    cnt = np.array([sum(c.size for c in ch) for ch in chunks], dtype=np.int64)
+    chunks = []
+    for k in uk.tolist():
+        ch = table.get(k)
+        if ch is None:
+            chunks.append(none)
+            continue
+        if len(ch) > 1:  # one array per key from now on (each add appends one per key)
+            ch[:] = [np.concatenate(ch)]
+        chunks.append(ch[0])
+    cnt = np.array([c.size for c in chunks], dtype=np.int64)
     if cnt.sum() == 0:
         return none, none
-    flat = np.concatenate([c for ch in chunks for c in ch])
+    flat = np.concatenate(chunks)
     start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
     rep = cnt[inv]
     a = np.repeat(owner, rep)
