@@ -289,12 +289,16 @@ class TrajectoryFollower:
         its plan leaves it. Flying its mission, it must first climb to the mission's hold over
         the pad at the takeoff height and leave it when that hold ends (the mission's own
         timing: its first leg starts there): the lead adds that climb at the profile's takeoff
-        speed (ArduCopter SITL left its pad hold 4.2 s late from a ground wait timed to 1 m).
+        speed (PX4 SIH, timed to 1 m up, was 2 s late out of its pad hold). Not on an autopilot
+        that counts a stop reached only at rest (ArduCopter): there it would stop at the hold
+        first, while the conformance loop's release at the hold's end, once within 1.5 m of
+        it, takes it on from its climb (simulator, two pads crossing: mission 4D p95 3.6 m
+        with the climb in the lead, 2.3 m without).
         """
         f = self.flight
         plan = f.plans[k]
         lead = self.takeoff_lead_s(k)
-        if f.following[k]:
+        if f.following[k] or f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
             depart = depart_s(plan)
         else:
             m = f.missions[k]
