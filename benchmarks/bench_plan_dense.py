@@ -41,7 +41,7 @@ from gcs.deconflict.priority import (
     path_length_m,
     plan_prioritised,
 )
-from gcs.deconflict.retime import retime
+from gcs.deconflict.retime import retime_each
 from gcs.deconflict.tolerance import check_tolerant
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
@@ -121,7 +121,7 @@ def main() -> None:
         rng = np.random.default_rng(args.seed)
         tracks = scene(name, rng)
         t0 = time.perf_counter()
-        base = [retime(tr, PX4) for tr in tracks]
+        base = retime_each(tracks, [PX4] * len(tracks))
         t_retime = time.perf_counter() - t0
         rows = {m: run(tracks, m, base) for m in ("full", "delay")}
         for m, r in rows.items():

@@ -49,7 +49,7 @@ from gcs.deconflict.candidates import (
 )
 from gcs.deconflict.index import FixedIndex
 from gcs.deconflict.margins import GroundMargins, ground_margins
-from gcs.deconflict.retime import Retimed, retime
+from gcs.deconflict.retime import Retimed, retime_each
 from gcs.deconflict.search import DELAY_STEP_S, SAFETY_M, ShiftSearch
 from gcs.deconflict.shift import pieces_of
 from gcs.errors import InputError
@@ -216,8 +216,7 @@ def plan_prioritised(
     if method not in ("full", "delay"):
         raise ValueError(f"method must be 'full' or 'delay', got {method!r}")
     n = len(waypoints)
-    base = list(base) if base is not None else [retime(w, p) for w, p in
-                                                zip(waypoints, profiles, strict=True)]
+    base = list(base) if base is not None else retime_each(waypoints, profiles)
     index = FixedIndex(max(separation_h_m, *(fallback or (0.0,))) + SAFETY_M)
     flown: dict[int, Trajectory] = {}
     cylinders = [(separation_h_m, separation_v_m)] + ([fallback] if fallback else [])
@@ -460,7 +459,7 @@ def plan_dense(
     mh = float(margin_h_m)
     ground, more = ground_margins(tracks, h, v, mh, float(margin_v_m))
     warnings.extend(more)
-    base = [retime(tr, p) for tr, p in zip(tracks, profs, strict=True)]
+    base = retime_each(tracks, profs)
     for r in base:
         if r.stretch_s > 0.5:
             warnings.append(f"{r.flown.name}: the profile ({r.profile.source}) cannot fly "

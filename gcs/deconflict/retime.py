@@ -200,6 +200,20 @@ def retime_many(tracks: Sequence[Trajectory], profile: VehicleProfile, *,
                                          strict=True)]
 
 
+def retime_each(tracks: Sequence[Trajectory], profiles: Sequence[VehicleProfile]
+                ) -> list[Retimed]:
+    """:func:`retime` of each track with its own profile: one :func:`retime_many` batch per
+    distinct profile."""
+    groups: dict[VehicleProfile, list[int]] = {}
+    for k, prof in enumerate(profiles):
+        groups.setdefault(prof, []).append(k)
+    out: list[Retimed | None] = [None] * len(tracks)
+    for prof, ks in groups.items():
+        for k, r in zip(ks, retime_many([tracks[k] for k in ks], prof), strict=True):
+            out[k] = r
+    return [r for r in out if r is not None]
+
+
 def _solve_some(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, active: np.ndarray,
                 starts: np.ndarray, sizes: np.ndarray, fill: np.ndarray) -> np.ndarray:
     """Leg durations of the ``active`` tracks (laid end to end in ``lim``), the others'

@@ -15,7 +15,7 @@ from gcs.core.motion import fly, fly_many
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.deconflict.candidates import shift_airborne, slower
 from gcs.deconflict.index import FixedIndex
-from gcs.deconflict.retime import retime, retime_many
+from gcs.deconflict.retime import retime, retime_each, retime_many
 from gcs.deconflict.search import SAFETY_M, ShiftSearch
 from gcs.deconflict.shift import pieces_of
 
@@ -96,3 +96,13 @@ def test_batched_queries_answer_as_single_ones(seed):
     limits = [float(x) for x in rng.choice([0.5, 3.0, 12.0, 40.0, 200.0], len(cands))]
     assert srch.first_delays(99, cands, limits) == [
         srch.first_delay(99, c, lim) for c, lim in zip(cands, limits, strict=True)]
+
+
+def test_retime_each_takes_each_tracks_own_profile():
+    trs = _tracks(np.random.default_rng(7))
+    profs = [(PX4, ARDUPILOT)[k % 2] for k in range(len(trs))]
+    for tr, prof, got in zip(trs, profs, retime_each(trs, profs), strict=True):
+        alone = retime(tr, prof)
+        assert got.limits is prof
+        np.testing.assert_array_equal(got.flown.t_s, alone.flown.t_s)
+        np.testing.assert_array_equal(got.flown.enu_m, alone.flown.enu_m)
