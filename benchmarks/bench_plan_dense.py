@@ -17,7 +17,8 @@ much later each lands), path stretch (added distance), manoeuvre counts, and the
 new / baseline.
 
 Goals: 100 % verified; ring 16 and fleet 100 in <= 2 s, fleet 1000 in <= 60 s; total added
-delay at least 30 % below the baseline's.
+delay at least 30 % below the baseline's. With headroom for a loaded 2-core machine the aim is
+fleet 100 <= 1.2 CPU s and fleet 1000 <= 40 CPU s.
 
 Usage: ``.venv/bin/python benchmarks/bench_plan_dense.py [--scenes ring8 ring16 ...]
 [--seed 0]``
