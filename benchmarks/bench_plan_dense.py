@@ -17,7 +17,8 @@ much later each lands), path stretch (added distance), manoeuvre counts, and the
 new / baseline.
 
 Goals: 100 % verified; ring 16 and fleet 100 in <= 2 s, fleet 1000 in <= 60 s; total added
-delay at least 30 % below the baseline's.
+delay at least 30 % below the baseline's. With headroom for a loaded 2-core machine the aim is
+fleet 100 <= 1.2 CPU s and fleet 1000 <= 40 CPU s.
 
 Usage: ``.venv/bin/python benchmarks/bench_plan_dense.py [--scenes ring8 ring16 ...]
 [--seed 0]``
@@ -41,7 +42,7 @@ from gcs.deconflict.priority import (
     path_length_m,
     plan_prioritised,
 )
-from gcs.deconflict.retime import retime
+from gcs.deconflict.retime import retime_each
 from gcs.deconflict.tolerance import check_tolerant
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
@@ -121,7 +122,7 @@ def main() -> None:
         rng = np.random.default_rng(args.seed)
         tracks = scene(name, rng)
         t0 = time.perf_counter()
-        base = [retime(tr, PX4) for tr in tracks]
+        base = retime_each(tracks, [PX4] * len(tracks))
         t_retime = time.perf_counter() - t0
         rows = {m: run(tracks, m, base) for m in ("full", "delay")}
         for m, r in rows.items():
