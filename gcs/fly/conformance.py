@@ -273,12 +273,18 @@ class ConformanceBound:
         The offset the live deviation velocity (live velocity minus the plan's) reaches this
         many seconds from now must be within the bound too, so a vehicle leaving its plan is
         not trusted to follow it any more from the moment it starts leaving.
+    timing_accuracy_m : float or (N,) array
+        Position error (m) that the timing error is also allowed, at the plan's speed there:
+        a timing error is an along-path offset divided by the plan's speed, so a position
+        known to within ``timing_accuracy_m`` makes the timing known to within that over the
+        speed (the speed taken as at least 1 m/s). 0: the timing bound alone.
     """
 
     cross_track_h_m: float | np.ndarray = 2.0
     cross_track_v_m: float | np.ndarray = 1.5
     timing_s: float | np.ndarray = 1.5
     look_ahead_s: float = 0.5
+    timing_accuracy_m: float | np.ndarray = 0.0
 
     def __post_init__(self) -> None:
         if not (np.all(np.asarray(self.cross_track_h_m) > 0)
@@ -301,7 +307,9 @@ class ConformanceBound:
         :data:`ACCURACY_SIGMAS` times its reported accuracy (1-sigma, metres; NaN = not
         given: no widening): a vehicle on its plan is not distrusted for its GPS wandering
         (with 0.5 m of simulated GPS error the fixed 2 m bound distrusted conforming
-        vehicles and raised alerts), and one further off than that is not trusted.
+        vehicles and raised alerts), and one further off than that is not trusted. The timing
+        bound is the plan's tolerance plus what that position error makes of a timing error at
+        the plan's speed (``timing_accuracy_m``).
 
         ``accuracy_h_m`` / ``accuracy_v_m`` may be (N,) arrays (one per vehicle).
         """
@@ -310,7 +318,8 @@ class ConformanceBound:
         h = margin_h_m + ACCURACY_SIGMAS * acc_h
         v = margin_v_m + ACCURACY_SIGMAS * acc_v
         return cls(cross_track_h_m=_scalar_or_array(h), cross_track_v_m=_scalar_or_array(v),
-                   timing_s=float(timing_tolerance_s), look_ahead_s=look_ahead_s)
+                   timing_s=float(timing_tolerance_s), look_ahead_s=look_ahead_s,
+                   timing_accuracy_m=_scalar_or_array(ACCURACY_SIGMAS * np.maximum(acc_h, acc_v)))
 
 
 def _scalar_or_array(x: np.ndarray) -> float | np.ndarray:
@@ -499,7 +508,8 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
     b_h = np.broadcast_to(np.asarray(bound.cross_track_h_m, float), (bank.n,))
     b_v = np.broadcast_to(np.asarray(bound.cross_track_v_m, float), (bank.n,))
     bad_h = np.maximum(h_now, h_next) > bound.cross_track_h_m
-    bad_t = cruise & (np.abs(timing) > bound.timing_s)
+    speed = np.maximum(np.linalg.norm(plan_vel, axis=1), 1.0)
+    bad_t = cruise & (np.abs(timing) > bound.timing_s + bound.timing_accuracy_m / speed)
     bad_v = cruise & (np.maximum(v_now, v_next) > bound.cross_track_v_m)
     conforms = known & ~bad_h & ~bad_t & ~bad_v
     look = f"{bound.look_ahead_s:g} s"

@@ -229,3 +229,18 @@ def test_bound_from_the_plan_trusts_a_wandering_gps_within_the_margin_and_nothin
     near = a.position_at(t) + np.array([0.0, -2.3, 0.0])
     assert not fit_plan(a, near, _velocity(a, t), t, plain).conforms
     assert fit_plan(a, near, _velocity(a, t), t, one).conforms
+
+
+def test_timing_bound_allows_what_the_position_error_makes_of_timing_at_the_plan_speed():
+    # on a 5 m/s leg, 1.3 s behind: 6.5 m along the path. 0.71 m of reported accuracy makes
+    # the timing known to 3 x 0.71 / 5 = 0.43 s: 1.3 s is within 1 s + 0.43 s, 1.6 s is not
+    a = _plan("a", (0, 0), (80, 0))
+    t = 10.0
+    acc = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
+    plain = ConformanceBound.from_plan(2.0, 1.0, 1.0)
+    for late_s, with_acc, without in ((1.3, True, False), (1.6, False, False)):
+        p = a.position_at(t - late_s)
+        v = _velocity(a, t - late_s)
+        assert fit_plan(a, p, v, t, acc).conforms is with_acc
+        fit = fit_plan(a, p, v, t, plain)
+        assert fit.conforms is without and "s late" in fit.reason
