@@ -29,7 +29,10 @@ import numpy as np
 
 from gcs.core.limits import is_airborne
 from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
-from gcs.errors import GcsError, InputError, LinkLost, VehicleTimeout
+from gcs.errors import GcsError, InputError, LinkLost, VehicleError, VehicleTimeout
+
+#: Lowest height above where it took off that the scripted pilot flies a route at, m.
+ROUTE_FLOOR_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -168,6 +171,11 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
         if not st.link_alive:
             raise LinkLost(link.name, "link lost while flying the route")
 
+    def flying() -> None:
+        alive()
+        if not st.armed:
+            raise VehicleError(link.name, "disarmed before the end of the route (landed?)")
+
     await link.arm()
     await link.takeoff(alt0)
     while not is_airborne(st.in_air, st.rel_alt_m, alt0):
@@ -179,9 +187,14 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
     wobble = 0.0
     direction = (0.0, 0.0)  # unit vector the pilot is steering along (E, N)
     for wp in route:
+        # A recorded track ends on the ground; the sticks never fly the vehicle below
+        # ROUTE_FLOOR_M (it lands with `land` at the end): flown down to its last point, a
+        # late position on a loaded machine put it on the ground mid-route, where PX4 disarms
+        # and the pilot waited for its deadline.
+        wp = np.array([wp[0], wp[1], max(float(wp[2]), ROUTE_FLOOR_M)])
         overshoot_left = None
         while True:
-            alive()
+            flying()
             here = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, origin)
             to = wp - here
             dist_h = math.hypot(to[0], to[1])
