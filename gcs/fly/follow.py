@@ -9,9 +9,11 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
   over the pad before the plan is airborne);
 - late departures (both modes): a vehicle whose plan waits on the ground after t = 0 stays
   there and is told to take off its takeoff latency before its plan departs (measured on the
-  vehicles that took off at the common start, else its autopilot's ``takeoff_latency_s``),
-  armed :data:`ARM_LEAD_S` before that (:meth:`~TrajectoryFollower.depart_late`); in mission
-  mode its mission starts once it is off the ground;
+  vehicles that took off at the common start or departed before it, else its autopilot's
+  ``takeoff_latency_s``), armed :data:`ARM_LEAD_S` before that
+  (:meth:`~TrajectoryFollower.depart_late`); where that falls before t = 0 the common start
+  waits for it (:meth:`~TrajectoryFollower.pre_start`); in mission mode its mission starts
+  once it is off the ground;
 - setpoints run at the fleet pace (:mod:`gcs.fly.pace`): velocity times its rate r,
   acceleration times r²;
 - :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
@@ -52,6 +54,8 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
+#: Climb rate (m/s) assumed for a mission's takeoff when the plan records no vehicle profile.
+MISSION_CLIMB_M_S = 1.5
 #: Half-width of the centred differences giving the setpoints' velocity and acceleration, s: at
 #: least the half-second between the points of a planned flight (chords within 0.1 m of the
 #: motion), so a polyline's corners do not come out as acceleration spikes.
@@ -138,6 +142,10 @@ class TrajectoryFollower:
     def __init__(self, flight: Flight):
         self.flight = flight
         self._joins: dict[int, tuple[float, float, float]] = {}
+        #: Late departures armed / told to take off (vehicle s) before the common start, or
+        #: told to take off since.
+        self._armed: set[int] = set()
+        self._took_off: dict[int, float] = {}
 
     def follows(self, k: int) -> bool:
         """Vehicle ``k`` will follow its plan with setpoints from the common start."""
@@ -273,34 +281,107 @@ class TrajectoryFollower:
             return set()
         return {k for k in range(len(f.links)) if depart_s(f.plans[k]) > LATE_DEPART_S}
 
+    def _go_s(self, k: int) -> tuple[float, float, float]:
+        """(departure, takeoff lead, plan time of the takeoff command) of late vehicle ``k``, s
+        (the command may fall before t = 0: :meth:`pre_start`).
+
+        Following setpoints, the vehicle joins its plan 1 m up: it must be off the ground when
+        its plan leaves it. Flying its mission, it must first climb to the mission's hold over
+        the pad at the takeoff height and leave it when that hold ends (the mission's own
+        timing: its first leg starts there): the lead adds that climb at the profile's takeoff
+        speed (ArduCopter SITL left its pad hold 4.2 s late from a ground wait timed to 1 m).
+        """
+        f = self.flight
+        plan = f.plans[k]
+        lead = self.takeoff_lead_s(k)
+        if f.following[k]:
+            depart = depart_s(plan)
+        else:
+            m = f.missions[k]
+            depart = float(f.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
+            alt = f.takeoff_alt_m[k]
+            profile = f.profiles[k]
+            speed = profile.takeoff_speed_m_s if profile is not None else MISSION_CLIMB_M_S
+            lead += max(alt - LIFTOFF_M, 0.0) / speed
+        return depart, lead, depart - lead
+
+    async def pre_start(self, late) -> None:
+        """Hold the common start until the late departures that must arm (:data:`ARM_LEAD_S`
+        ahead) or take off (their takeoff lead ahead) before t = 0 have done so.
+
+        A plan departing 1.4 s after the common start on ArduCopter SITL (2.6 s from takeoff
+        command to 1 m up, ~2 s to arm) otherwise arms and takes off at t = 0 and starts 3.6 s
+        behind its plan. The vehicles already in the air hover at their start points meanwhile.
+        """
+        f = self.flight
+        go = {k: self._go_s(k)[2] for k in late}
+        early = min((g - ARM_LEAD_S for g in go.values()), default=0.0)
+        if early >= 0.0:
+            return
+        t0 = f.fleet.now_s() - early  # the common start to come, vehicle s
+
+        async def until(t_s: float) -> None:
+            await f.fleet.sleep(max(t_s - f.fleet.now_s(), 0.0))
+
+        async def one(k: int) -> None:
+            if go[k] - ARM_LEAD_S >= 0.0:
+                return
+            link = f.links[k]
+            await until(t0 + go[k] - ARM_LEAD_S)
+            await link.arm()
+            self._armed.add(k)
+            if go[k] < 0.0:
+                await until(t0 + go[k])
+                await self._take_off(k)
+
+        f.say("holding the common start "
+              f"{-early:.1f} s for {', '.join(f.links[k].name for k in sorted(go))} to depart")
+        async with asyncio.TaskGroup() as tg:
+            for k in go:
+                tg.create_task(one(k))
+        await until(t0)
+        # on the clock the caller zeroes now
+        self._took_off = {k: t - t0 for k, t in self._took_off.items()}
+
+    async def _take_off(self, k: int) -> None:
+        f = self.flight
+        depart, lead, _ = self._go_s(k)
+        f.say(f"{f.links[k].name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
+        self._took_off[k] = f.fleet.now_s()
+        await f.links[k].takeoff(self.start_alt_m(k))
+
     async def depart_late(self, k: int) -> None:
         """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows
         (setpoints, or its mission)."""
         f = self.flight
         link = f.links[k]
-        depart = depart_s(f.plans[k])
         # The takeoff is commanded early by the time it takes to leave the ground (spool-up,
         # the takeoff mode's ramp), so that the vehicle is off its pad when its plan departs.
-        lead = self.takeoff_lead_s(k)
-        go = max(depart - lead, 0.0)
-        # armed a little ahead: arming and spooling up take time the plan's climb does not have
-        await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go - ARM_LEAD_S,
-                               what=f"{link.name} arming time",
-                               timeout_s=(f.end_s + f.opt.finish_margin_s)
-                               / f.fleet.time_scale, vehicle=link.name)
-        await link.arm()
-        await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go,
-                               what=f"{link.name} departure time",
-                               timeout_s=(ARM_LEAD_S + 1.0) / max(f.pace.rate, 0.1),
-                               vehicle=link.name)
-        f.say(f"{link.name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
-        await link.takeoff(self.start_alt_m(k))
+        go = max(self._go_s(k)[2], 0.0)
+        if k not in self._armed:
+            # armed a little ahead: arming and spooling up take time the plan's climb has not
+            await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go - ARM_LEAD_S,
+                                   what=f"{link.name} arming time",
+                                   timeout_s=(f.end_s + f.opt.finish_margin_s)
+                                   / f.fleet.time_scale, vehicle=link.name)
+            await link.arm()
+        if k not in self._took_off:
+            await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go,
+                                   what=f"{link.name} departure time",
+                                   timeout_s=(ARM_LEAD_S + 1.0) / max(f.pace.rate, 0.1),
+                                   vehicle=link.name)
+            await self._take_off(k)
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
         # climb (and the wait for it to settle) would leave it seconds behind its plan.
         await f.fleet.wait_for(
             lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
+        # measured, it leads the later departures' takeoffs (and is in the report)
+        latency = f.fleet.now_s() - self._took_off[k]
+        f.takeoff_latency_s.setdefault(k, latency)
+        f.record_note(k, f"off the ground {latency:.1f} s after its takeoff command "
+                         f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
         f.departed.add(k)
         if not f.following[k]:
             await link.start_mission()  # current item = start_seq was set at the common start
@@ -310,8 +391,9 @@ class TrajectoryFollower:
 
     def takeoff_lead_s(self, k: int) -> float:
         """How long before its departure vehicle ``k`` is told to take off, s: the median
-        takeoff latency measured on the vehicles that took off at the common start
-        (``Flight.takeoff_latency_s``), else its autopilot's ``takeoff_latency_s``."""
+        takeoff latency measured on the vehicles that took off at the common start or departed
+        late before it (``Flight.takeoff_latency_s``), else its autopilot's
+        ``takeoff_latency_s``."""
         f = self.flight
         seen = list(f.takeoff_latency_s.values())
         if seen:

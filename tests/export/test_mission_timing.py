@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from gcs.autopilot import MAV_CMD, autopilot_for
 from gcs.core.motion import fly
 from gcs.core.profile import ARDUPILOT, PX4
-from gcs.core.trajectory import Trajectory, geodetic_to_enu
+from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
 from gcs.deconflict.priority import plan_dense
 from gcs.deconflict.retime import retime
 from gcs.export.mission import MIN_SPEED_M_S, mission_items
@@ -123,3 +123,41 @@ def test_leg_slower_than_the_speed_floor_arrives_on_time(autopilot):
     assert MIN_SPEED_M_S <= min(speeds) < 1.2 * MIN_SPEED_M_S
     slow_leg = [it for it in m.items if it.command == MAV_CMD.NAV_WAYPOINT][-2]
     assert slow_leg.param1 > 0.5  # ... after waiting out the ~0.7 s it saves at the point before
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_pass_through_radius_gives_the_planned_corner_speed(autopilot):
+    # PX4 turns a pass-through waypoint with MPC_XY_TRAJ_P (0.5) of MPC_ACC_HOR: its radius is
+    # doubled so that sqrt(0.5 a 2r tan) is the corner speed the retiming assumed, sqrt(a r tan);
+    # stops (holds) and the last waypoint keep the profile's radius (it counts them reached there)
+    t = np.array([0.0, 3.0, 13.0, 17.0, 22.0, 27.0, 34.0])
+    p = [(0, 0, 0), (0, 0, 6), (30, 0, 6), (30, 0, 6), (40, 8, 6), (50, 20, 6), (50, 20, 0)]
+    profile = PX4 if autopilot == "px4" else ARDUPILOT
+    tr = Trajectory(t, p, GeodeticOrigin(47.3977, 8.5456, 488.0), "c")
+    r = retime(tr, profile)
+    m = mission_items(r.waypoints, autopilot=autopilot, timing=r)
+    wps = [it for it in m.items[m.start_seq:] if it.command == MAV_CMD.NAV_WAYPOINT]
+    share = autopilot_for(autopilot).corner_accel_fraction
+    assert share == (0.5 if autopilot == "px4" else 1.0)
+    radius = profile.acceptance_radius_m
+    for k, it in enumerate(wps):
+        passes = it.param1 <= 0 and k < len(wps) - 1 and k > 0
+        assert it.param2 == pytest.approx(radius / share if passes else radius)
+    assert any(it.param1 <= 0 and it.param2 > radius for it in wps) == (autopilot == "px4")
+
+
+@pytest.mark.parametrize("wait_s", [7.1, 7.3, 7.5, 7.7, 7.9])
+def test_whole_second_hold_is_the_nearer_one_when_both_arrive_on_time(wait_s):
+    # ArduPilot keeps holds in whole seconds; the next leg's speed item pays the rounding, so
+    # both the second below and above arrive on time: the nearer one leaves nearer the plan's
+    # departure, and the leg is flown at a speed nearer the plan's (bench_flight's ArduPilot
+    # overtake: the wait 14.85 s kept as 14 s left 0.85 s early, 3.8 m ahead along the leg)
+    t = np.array([0.0, wait_s, wait_s + 3.0, wait_s + 19.0, wait_s + 22.0])
+    p = [(0, 0, 0), (0, 0, 0), (0, 0, 9.5), (80, 0, 9.5), (80, 0, 0)]
+    r = retime(Trajectory(t, p, GeodeticOrigin(47.3977, 8.5456, 488.0), "b"), ARDUPILOT)
+    exact = mission_items(r.waypoints, autopilot="px4", timing=r)
+    kept = mission_items(r.waypoints, autopilot="ardupilot", timing=r)
+    (wait_exact, wait_kept) = (m.items[m.start_seq].param1 for m in (exact, kept))
+    assert wait_kept == float(round(wait_kept))
+    assert abs(wait_kept - wait_exact) <= 0.5 + 1e-9
+    _check(r, "ardupilot")

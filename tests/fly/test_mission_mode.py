@@ -77,6 +77,9 @@ def test_a_hold_begun_late_ends_at_its_planned_departure():
     ((_t_s, seq, late_s),) = k.hold_releases
     assert seq == 4  # the hover's waypoint (home, takeoff, wait over the pad, speed, 30 m E)
     assert 0.0 < late_s < 1.0
+    # the next waypoint was set current, not the speed item before it (PX4 runs a DO_ item at
+    # once: a request for it is never seen answered), and its speed sent as a command
+    assert any(t >= _t_s for t, _s in k.speed_commands)
     # it left on time: on the next leg it is no more than a second late
     assert _late_s(k, 20.0, 22.0) < 2.5
 
@@ -87,3 +90,106 @@ def test_timing_is_sampled_until_the_vehicle_has_finished():
     (f,) = free.vehicles
     last_t = max(t for t, _e, _x in f.timing_error_s)
     assert last_t > plan.end_s
+
+
+def _fly_missing_a_waypoint(skip: bool):
+    """East 30 m then north 30 m through a pass-through corner the vehicle never counts as
+    reached (its stored acceptance radius shrunk to 1 mm after the verified upload, as real PX4
+    missed a waypoint by altitude): the flight ends only if gcs skips it."""
+    from dataclasses import replace
+
+    from gcs.autopilot import MAV_CMD, MAV_MISSION_TYPE
+    from gcs.fly import conformance_loop
+    from gcs.fly.fly import Flight
+
+    t = np.array([0.0, 3.0, 13.0, 23.0, 30.0])
+    p = [(0, 0, 0), (0, 0, 6), (30, 0, 6), (30, 30, 6), (30, 30, 0)]
+    plan = Trajectory(t, p, ORIGIN, "a")
+    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", plan, 0)], separation_h_m=5.0,
+                             separation_v_m=2.0)
+    corner: list[int] = []
+
+    class Missing(Flight):
+        async def ready(self):
+            await super().ready()
+            ex = self.links[0].ap.executor
+            items = ex.missions[MAV_MISSION_TYPE.MISSION]
+            home = next(it for it in items if it.command == MAV_CMD.NAV_TAKEOFF)
+            wps = [it for it in items if it.command == MAV_CMD.NAV_WAYPOINT  # 30 m E of home
+                   and abs(it.x - home.x) < 10 and abs(it.y - home.y) > 10]
+            seq = wps[-1].seq
+            corner.append(seq)
+            items[seq] = replace(items[seq], param2=0.001)
+
+    async def main():
+        # a side wind: the corner is passed near, never within 1 mm
+        links = sim_links(homes_of(bundle), "px4", gps_noise_m=0.0, wind_enu_m_s=(0.0, 2.0, 0.0),
+                          gust_std_m_s=0.5, seed=1)
+        async with LinkFleet(links) as fleet:
+            f = Missing(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY,
+                                                  finish_margin_s=20.0))
+            return await f.run()
+
+    if skip:
+        return corner, run_virtual(main)
+    saved = conformance_loop.MissionTimer._missed
+    conformance_loop.MissionTimer._missed = lambda self, leg, t_s: False
+    try:
+        return corner, run_virtual(main)
+    finally:
+        conformance_loop.MissionTimer._missed = saved
+
+
+def test_a_waypoint_flown_past_unreached_is_skipped():
+    (seq,), r = _fly_missing_a_waypoint(skip=True)
+    (v,) = r.vehicles
+    assert r.completed
+    ((_t, skipped, late),) = v.hold_releases
+    assert (skipped, late) == (seq, None)
+    assert any("flown past" in x.get("note", "") for x in r.log)
+    # and without the skip the same flight never finishes
+    _, stuck = _fly_missing_a_waypoint(skip=False)
+    assert not stuck.completed and not stuck.vehicles[0].hold_releases
+
+
+def _fly_hold_under_pace(restart: bool):
+    """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed: the pace
+    slows the plan clock during a's hold (ArduPilot)."""
+    from gcs.autopilot import ArduPilot
+
+    a = Trajectory(np.array([0.0, 3.0, 11.0, 19.0, 27.0, 31.0]),
+                   [(0, 0, 0), (0, 0, 6), (20, 0, 6), (20, 0, 6), (40, 0, 6), (40, 0, 0)],
+                   ORIGIN, "a")
+    b = Trajectory(np.array([0.0, 3.0, 23.0, 27.0]),
+                   [(0, 30, 0), (0, 30, 6), (60, 30, 6), (60, 30, 0)], ORIGIN, "b")
+    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", a, 0), PlannedVehicle("b", b, 1)],
+                             separation_h_m=5.0, separation_v_m=2.0)
+
+    async def main():
+        links = sim_links(homes_of(bundle), "ardupilot", gps_noise_m=0.0)
+        assert links[1].ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
+        async with LinkFleet(links) as fleet:
+            return await fly_plan(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY))
+
+    saved = ArduPilot.restarts_current_item
+    ArduPilot.restarts_current_item = restart
+    try:
+        return run_virtual(main)
+    finally:
+        ArduPilot.restarts_current_item = saved
+
+
+def test_a_hold_the_paced_clock_outlasts_is_started_again_and_ends_on_it():
+    kept = _fly_hold_under_pace(restart=True)
+    free = _fly_hold_under_pace(restart=False)
+    assert kept.pace["slow_down_s"] > 2.0 and free.pace["slow_down_s"] > 2.0
+    ka, fa = kept.vehicles[0], free.vehicles[0]
+    notes = [x["note"] for x in kept.log if x["kind"] == "note" and x["vehicle"] == "a"]
+    assert any("started again" in x for x in notes)
+    # started again, the hold is ended by gcs at its paced departure (a little after: ticks)
+    ((_t, _seq, late),) = ka.hold_releases
+    assert 0.0 <= late < 0.6
+    # left to the autopilot's count, a leaves while its paced plan still holds: it runs early
+    early_kept = min(e for t, e, _x in ka.timing_error_s if 18.0 <= t <= 30.0)
+    early_free = min(e for t, e, _x in fa.timing_error_s if 18.0 <= t <= 30.0)
+    assert early_free < -1.0 and early_kept > early_free + 0.7
