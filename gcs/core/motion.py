@@ -248,10 +248,10 @@ def _peak(w0: float, w1: float, cruise: float, length: float, a: float, j: float
     at ``length`` is bracketed and found by Newton steps in ``sqrt(v - max(w0, w1))`` that aim
     a hair past the root (so the bracket closes from both sides), bisecting where a step would
     leave the bracket; the answer is the side that fits, within ~1e-12 m/s of the root.
+    Only for a leg too short for ``max(cruise, w0, w1)``: the caller (:func:`solve`) has
+    tested that already.
     """
     top = max(cruise, w0, w1)
-    if _dchange(w0, top, a, j) + _dchange(top, w1, a, j) <= length:
-        return top
     if w0 == w1:
         # symmetric: the peak is what half the leg reaches from the end speed (closed form),
         # nudged down to the side that fits

@@ -66,12 +66,12 @@ class Cost:
 
 @dataclass(frozen=True)
 class Candidate:
-    """One manoeuvre: its :class:`Choice` fields, how to build it, a lower bound of its cost,
-    and (for :func:`build_all`) the waypoints ``build`` retimes, or ``layer``: the height of
-    a :class:`Layers` entry."""
+    """One manoeuvre: its :class:`Choice` fields, a lower bound of its cost, and how
+    :func:`build_all` makes it: ``layer`` (the height of a :class:`Layers` entry),
+    ``waypoints`` (retimed in the batch), or else ``build`` (the paper's avoidance)."""
 
     info: dict
-    build: Callable[[], Retimed | None]
+    build: Callable[[], Retimed | None] | None = None
     bound: float = -math.inf
     waypoints: Callable[[], Trajectory | None] | None = None
     layer: float | None = None
@@ -122,11 +122,12 @@ def build_all(cands: Sequence[Candidate], prof: VehicleProfile, layers: Layers
         elif c.waypoints is not None:
             out.append(None if w is None else next(done))
         else:
+            assert c.build is not None, c.info
             out.append(c.build())
     return out
 
 
-def families(base: Retimed, prof: VehicleProfile, layers: Layers, layer_m: float,
+def families(base: Retimed, prof: VehicleProfile, layer_m: float,
              h_m: float, tol_s: float, window: tuple[float, float, float] | None,
              paper: Callable[[], Retimed | None] | None) -> list[list[Candidate]]:
     """The candidate families for one vehicle, each in increasing cost.
@@ -141,7 +142,7 @@ def families(base: Retimed, prof: VehicleProfile, layers: Layers, layer_m: float
         fams.append([Candidate({"kind": "paper"}, paper)])
     for sgn in (1, -1):
         fams.append([Candidate({"kind": "layer", "dz_m": sgn * k * layer_m},
-                               partial(layers, sgn * k * layer_m), layer=sgn * k * layer_m)
+                               layer=sgn * k * layer_m)
                      for k in LAYERS])
     if window is not None:
         w = (window[0] - tol_s, window[1] + tol_s, window[2])
@@ -149,28 +150,18 @@ def families(base: Retimed, prof: VehicleProfile, layers: Layers, layer_m: float
             off = sgn * (h_m + BUFFER_M + prof.speed_h_m_s * tol_s)
             ramp = max(abs(off) / (0.5 * prof.speed_h_m_s), 2.0)
             fams.append([Candidate({"kind": "lateral", "lateral_m": off},
-                                   partial(_built, lateral, prof, wp, base.flown, w, off, ramp),
                                    waypoints=partial(lateral, wp, base.flown, w, off, ramp))])
         # a hold of h seconds makes the flight end at least h later
-        fams.append([Candidate({"kind": "hover", "hover_s": hold},
-                               partial(_built, hover_before, prof, wp, w[0], hold), bound=hold,
+        fams.append([Candidate({"kind": "hover", "hover_s": hold}, bound=hold,
                                waypoints=partial(hover_before, wp, w[0], hold))
                      for hold in HOLDS_S])
     # flown slower, the flight ends at least as late as its slowed waypoints ask (retiming
     # only ever stretches time), less a rounding allowance
     fams.append([Candidate({"kind": "speed", "speed_factor": f},
-                           partial(_built, slower, prof, wp, f),
                            bound=slower(wp, f).end_s - base.flown.end_s - BOUND_SLACK_S,
                            waypoints=partial(slower, wp, f))
                  for f in SLOWER])
     return fams
-
-
-def _built(make: Callable[..., Trajectory | None], prof: VehicleProfile, *args
-           ) -> Retimed | None:
-    """``make(*args)`` retimed with ``prof`` (None when there is no such manoeuvre)."""
-    wp = make(*args)
-    return None if wp is None else retime(wp, prof)
 
 
 def delayed(r: Retimed, delay_s: float) -> Retimed:

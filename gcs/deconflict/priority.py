@@ -157,7 +157,6 @@ class _Fleet:
     searches: list[ShiftSearch]
     method: str
     max_delay_s: float
-    h_m: float
     v_m: float
     tol_s: float
 
@@ -223,8 +222,7 @@ def plan_prioritised(
     searches = [ShiftSearch(index, flown, h, v, tolerance_s, ignore or (),
                             ground=ground if k == 0 else None)
                 for k, (h, v) in enumerate(cylinders)]
-    fleet = _Fleet(index, flown, searches, method, max_delay_s, separation_h_m, separation_v_m,
-                   tolerance_s)
+    fleet = _Fleet(index, flown, searches, method, max_delay_s, separation_v_m, tolerance_s)
     out: list[Retimed | None] = [None] * n
     choices: list[Choice | None] = [None] * n
     for g in order:
@@ -258,7 +256,7 @@ def _plan_vehicle(fleet: _Fleet, g: int, b: Retimed, prof: VehicleProfile
         best, n = _cheapest_delay(fleet, srch, g, [(0.0, b, 0.0)], cost, against, None)
         tried += n
         if fleet.method == "full":
-            fams = families(b, prof, layers, layer_m, srch.h_exact, fleet.tol_s,
+            fams = families(b, prof, layer_m, srch.h_exact, fleet.tol_s,
                             q0.window, _paper_builder(fleet, q0, b.waypoints, prof, srch))
             best, n = _cheapest_clear(srch, g, fams, cost, against, best, prof, layers)
             tried += n
