@@ -54,7 +54,6 @@ import numpy as np
 from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError
 from gcs.fly.conformance import MissionLeg, conformance, mission_legs, speed_correction
-from gcs.fly.follow import air_end_s
 
 if TYPE_CHECKING:
     from gcs.fly.fly import Flight
@@ -85,6 +84,7 @@ class MissionTimer:
         m = flight.missions[k]
         self.legs = mission_legs(m.items, m.start_seq, flight.waypoint_t_s[k])
         self.last_seq = m.items[-1].seq if m.items else 0
+        self._enu_m: dict[int, np.ndarray] = {}  # waypoint positions, converted once
         self.correcting = False
         #: The speed the vehicle flies now as far as the loop knows (None: not known).
         self.speed_m_s: float | None = None
@@ -162,11 +162,14 @@ class MissionTimer:
 
     def _waypoint_enu_m(self, seq: int) -> np.ndarray:
         """Item ``seq``'s position: its latitude/longitude, its altitude above the plan's home
-        (ENU m in the flight's frame)."""
-        f, k = self.f, self.k
-        item = f.missions[k].items[seq]
-        at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.origin.alt_m, f.origin)
-        at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
+        (ENU m in the flight's frame); the mission does not change in flight, so once each."""
+        at = self._enu_m.get(seq)
+        if at is None:
+            f, k = self.f, self.k
+            item = f.missions[k].items[seq]
+            at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.origin.alt_m, f.origin)
+            at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
+            self._enu_m[seq] = at
         return at
 
     def _at(self, seq: int) -> bool:
@@ -303,7 +306,7 @@ async def conformance_loop(flight: Flight) -> None:
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
                 if (first_air <= plan_t and rec.fell_back_at_s is None
-                        and c.planned_t_s < air_end_s(f.plans[k], f.follower.start_alt_m(k))):
+                        and c.planned_t_s < f.follower.air_end_s(k)):
                     lags.append(c.timing_error_s)  # departed, not yet at its plan's end
                 if f.following[k] or not opt.correct_timing:
                     continue

@@ -365,7 +365,7 @@ class Flight:
         planned speed and the lowest horizontal acceleration of its vehicle profiles."""
         report = getattr(self.bundle, "report", None)
         report = report if isinstance(report, dict) else {}
-        tol = self._timing_tolerance_s()
+        tol = self.plan_margins["timing_tolerance_s"]
         accels = [float(v["profile"]["accel_h_m_s2"])
                   for v in (report.get("vehicle_timing") or {}).values()
                   if isinstance(v, dict) and "accel_h_m_s2" in (v.get("profile") or {})]
@@ -429,8 +429,7 @@ class Flight:
         await self.fleet.wait_for(lambda: all(x.state.has_position for x in self.links),
                                   what="a position from every vehicle",
                                   timeout_s=self.opt.ready_timeout_s)
-        for line in await check_parameters(self.links, plan_profiles(
-                getattr(self.bundle, "report", None), self.names)):
+        for line in await check_parameters(self.links, self.profiles):
             log.warning("%s", line)
             self.say(f"warning: {line}")
         self.check_ground()

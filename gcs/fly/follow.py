@@ -173,6 +173,9 @@ class TrajectoryFollower:
     def first_air_s(self, k: int) -> float:
         return first_air_s(self.flight.plans[k], self.start_alt_m(k))
 
+    def air_end_s(self, k: int) -> float:
+        return air_end_s(self.flight.plans[k], self.start_alt_m(k))
+
     def lead_s(self, k: int) -> float:
         """How far ahead of the plan clock vehicle ``k``'s setpoints are sent, s.
 
@@ -408,17 +411,12 @@ class TrajectoryFollower:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
         f = self.flight
         link = f.links[k]
-        end = air_end_s(f.plans[k], self.start_alt_m(k))
+        end = self.air_end_s(k)
         while f.plan_time_s(k) < end:
             if not link.state.link_alive:
                 await self.fall_back(k)
                 return
-            try:
-                async with asyncio.timeout(1.0):
-                    await link.send_setpoint(*self.setpoint_now(k))
-            except (TimeoutError, GcsError) as e:
-                log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-            await f.fleet.sleep(self.period_s())
+            await self._send(k, *self.setpoint_now(k))
         await self._arrive(k, end)
         f.records[k].finished = True
         f.say(f"{link.name}: plan flown, {f.opt.end}")
@@ -447,12 +445,18 @@ class TrajectoryFollower:
         t0 = f.fleet.now_s()
         while (link.state.link_alive and off_m() > ARRIVE_M
                and f.fleet.now_s() - t0 < ARRIVE_TIMEOUT_S):
-            try:
-                async with asyncio.timeout(1.0):
-                    await link.send_setpoint(geo, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-            except (TimeoutError, GcsError) as e:
-                log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-            await f.fleet.sleep(self.period_s())
+            await self._send(k, geo, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    async def _send(self, k: int, *setpoint) -> None:
+        """Send one setpoint to vehicle ``k`` (bounded; a lost one is logged, the next period
+        sends another), then wait a send period."""
+        link = self.flight.links[k]
+        try:
+            async with asyncio.timeout(1.0):
+                await link.send_setpoint(*setpoint)
+        except (TimeoutError, GcsError) as e:
+            log.info("vehicle %s: setpoint not sent: %s", link.name, e)
+        await self.flight.fleet.sleep(self.period_s())
 
     async def fall_back(self, k: int) -> None:
         """Link lost while following: once it is back, fly the rest of the uploaded mission."""
