@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.arrays import ranks
 from gcs.core.profile import VehicleProfile
 
 #: A leg shorter than this (m) does not move: it is a hold.
@@ -467,5 +468,5 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
 def _ranks(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For counts per leg: the leg of each of their sum, and its rank 1..count within it."""
     k = np.repeat(np.arange(counts.size), counts)
-    r = np.arange(1, counts.sum() + 1) - np.repeat(np.cumsum(counts) - counts, counts)
+    r = ranks(counts) + 1
     return k, r.astype(float)

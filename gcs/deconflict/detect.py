@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.arrays import ranks
 from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.geometry import closest_approach, cylinder_window
@@ -235,7 +236,7 @@ def _broad_phase(packed: _Packed, count: int, edges: np.ndarray, grow_m: np.ndar
     cnt = np.maximum(stop - start, 0)
     a = np.repeat(np.arange(order.size), cnt)
     # b runs over start[a] .. stop[a]-1
-    b = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(start, cnt)
+    b = ranks(cnt) + np.repeat(start, cnt)
     ia, ib = order[a], order[b]
     ok = (lo[ia, 1] <= hi[ib, 1]) & (lo[ib, 1] <= hi[ia, 1])
     ok &= (lo[ia, 2] <= hi[ib, 2]) & (lo[ib, 2] <= hi[ia, 2])
@@ -268,7 +269,7 @@ def _intervals(packed: _Packed, ia, ja, first_i, cnt_i, first_j, cnt_j, t_lo, t_
     groups = ia.size
     cnt = cnt_i + cnt_j
     pid = np.repeat(np.arange(groups), cnt)
-    local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    local = ranks(cnt)
     from_i = local < cnt_i[pid]
     src = np.where(from_i, first_i[pid] + local, first_j[pid] + local - cnt_i[pid])
     pid = np.concatenate([pid, np.repeat(np.arange(groups), 2)])

@@ -17,14 +17,11 @@ returned pairs are then cut by exact box and time-window tests.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
+from gcs.core.arrays import ranks
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.deconflict.shift import Pieces, pieces_of
-
-_FIELDS = tuple(f.name for f in dataclasses.fields(Pieces))
+from gcs.deconflict.shift import PIECE_FIELDS, Pieces, pieces_of
 
 #: Horizontal cell size (m) and time bucket length (s) of the grid.
 CELL_M = 24.0
@@ -44,7 +41,7 @@ def _cells(lo: np.ndarray, hi: np.ndarray, grow_m: float) -> tuple[np.ndarray, n
     nx, ny = x1 - x0 + 1, y1 - y0 + 1
     cnt = nx * ny
     owner = np.repeat(np.arange(lo.shape[0]), cnt)
-    local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    local = ranks(cnt)
     cx = x0[owner] + local // ny[owner]
     cy = y0[owner] + local % ny[owner]
     return owner, (cx << 24) + cy
@@ -56,7 +53,7 @@ def _buckets(t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     b1 = np.floor(t1 / BUCKET_S).astype(np.int64)
     cnt = b1 - b0 + 1
     owner = np.repeat(np.arange(t0.size), cnt)
-    local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    local = ranks(cnt)
     return owner, b0[owner] + local
 
 
@@ -68,7 +65,7 @@ def _cell_time_keys(lo, hi, t0, t1, grow_m):
     start = np.concatenate([[0], np.cumsum(nb)[:-1]])
     rep = nb[co]
     owner = np.repeat(co, rep)
-    local = np.arange(rep.sum()) - np.repeat(np.cumsum(rep) - rep, rep)
+    local = ranks(rep)
     bucket = bk[start[owner] + local]
     return owner, np.repeat(ck, rep) * 1_000_003 + bucket
 
@@ -115,11 +112,11 @@ class FixedIndex:
         if end > self._owner.size:
             cap = max(2 * self._owner.size, end, 1024)
             self._buf = {f: _grown(self._buf.get(f), getattr(pieces, f), first, cap)
-                         for f in _FIELDS}
+                         for f in PIECE_FIELDS}
             self._owner = _grown(self._owner, self._owner, first, cap)
             self._lo_t = _grown(self._lo_t.T, pieces.lo_m, first, cap).T.copy()
             self._hi_t = _grown(self._hi_t.T, pieces.hi_m, first, cap).T.copy()
-        for f in _FIELDS:
+        for f in PIECE_FIELDS:
             self._buf[f][first:end] = getattr(pieces, f)
         self._owner[first:end] = owner
         self._lo_t[:, first:end] = pieces.lo_m.T
@@ -136,8 +133,8 @@ class FixedIndex:
         if not self._buf:
             # what the pieces of no track look like (their shapes and types)
             none = pieces_of(Trajectory(np.zeros(1), np.zeros((1, 3)), GeodeticOrigin(0, 0, 0)))
-            return Pieces(**{f: getattr(none, f)[:0] for f in _FIELDS}), self._owner[:0]
-        return Pieces(**{f: self._buf[f][:n] for f in _FIELDS}), self._owner[:n]
+            return Pieces(**{f: getattr(none, f)[:0] for f in PIECE_FIELDS}), self._owner[:0]
+        return Pieces(**{f: self._buf[f][:n] for f in PIECE_FIELDS}), self._owner[:n]
 
     def pairs(self, q: Pieces, d_lo_s: float, d_hi_s: float, h_m: float, v_m: float
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -223,7 +220,7 @@ def _lookup(table: dict[int, list[np.ndarray]], key: np.ndarray, owner: np.ndarr
     start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
     rep = cnt[inv]
     a = np.repeat(owner, rep)
-    local = np.arange(rep.sum()) - np.repeat(np.cumsum(rep) - rep, rep)
+    local = ranks(rep)
     b = flat[np.repeat(start[inv], rep) + local]
     return a, b
 

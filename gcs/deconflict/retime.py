@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.arrays import ranks
 from gcs.core.motion import HOVER_M, Flight, LegLimits, fly_many, leg_limits, solve
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
@@ -225,8 +226,7 @@ def _solve_some(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, active: np
     # placeholders whatever it joins), the last one's gap left out
     cnt = sizes[k].copy()
     cnt[-1] -= 1
-    legs = np.repeat(starts[k], cnt) + (np.arange(cnt.sum())
-                                        - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    legs = np.repeat(starts[k], cnt) + ranks(cnt)
     nodes = np.append(legs, legs[-1] + 1) if legs.size else starts[k]
     sub = LegLimits(lim.length_m[legs], lim.unit[legs], lim.vmax_m_s[legs],
                     lim.accel_m_s2[legs], lim.jerk_m_s3[legs], lim.vertical[legs],

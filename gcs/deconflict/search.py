@@ -20,7 +20,6 @@ as a conflict) cannot dispute. Pure numpy, no I/O.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
@@ -44,7 +43,6 @@ from gcs.deconflict.shift import (
 DELAY_STEP_S = 0.5
 #: The cylinder queries keep clear of is this much bigger (m) than asked, for the final check.
 SAFETY_M = 0.01
-_PIECE_FIELDS = tuple(f.name for f in dataclasses.fields(Pieces))
 #: Delay searches look this far (s) at first, doubling up to SWEEP_CHUNK_S per step.
 SWEEP_FIRST_S = 16.0
 SWEEP_CHUNK_S = 64.0
@@ -120,7 +118,7 @@ class ShiftSearch:
     def _pieces(self, trs: Sequence[Trajectory]) -> tuple[Pieces, np.ndarray]:
         """The pieces of several flights as one :class:`Pieces`, and the flight of each."""
         parts = [self._pieces_of(tr) for tr in trs]
-        q = Pieces(*(np.concatenate([getattr(p, f) for p in parts]) for f in _PIECE_FIELDS))
+        q = Pieces.concat(parts)
         return q, np.repeat(np.arange(len(parts)), [len(p) for p in parts])
 
     def conflicts(self, g: int, trs: Sequence[Trajectory]) -> np.ndarray:
@@ -201,7 +199,7 @@ class ShiftSearch:
             stop = {i: min(start[i] + chunk, max_delay_s[i]) for i in live}
             chunk = min(2 * chunk, SWEEP_CHUNK_S)
             sel = np.isin(whose_all, live)
-            q = Pieces(*(getattr(q_all, f)[sel] for f in _PIECE_FIELDS))
+            q = q_all.take(sel)
             whose = whose_all[sel]
             lo, hi, _, ia = self._intervals(g, q, min(start[i] for i in live) - tol,
                                             max(stop.values()) + tol)

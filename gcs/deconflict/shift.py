@@ -38,10 +38,12 @@ tolerance, so intervals come out a hair wide, never narrow. Pure numpy, no I/O.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from gcs.core.arrays import ranks
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.margins import stand_end, standing_s
 
@@ -86,6 +88,19 @@ class Pieces:
     def __len__(self) -> int:
         return int(self.t0_s.size)
 
+    @classmethod
+    def concat(cls, parts: Sequence[Pieces]) -> Pieces:
+        """The pieces of ``parts`` one after the other."""
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in PIECE_FIELDS))
+
+    def take(self, sel: np.ndarray) -> Pieces:
+        """The pieces ``sel`` picks (a mask or indices)."""
+        return Pieces(*(getattr(self, f)[sel] for f in PIECE_FIELDS))
+
+
+#: The names of :class:`Pieces`' arrays, in order.
+PIECE_FIELDS = tuple(f.name for f in fields(Pieces))
+
 
 def pieces_of(tr: Trajectory, *, piece_m: float = PIECE_M, hold_s: float = HOLD_S) -> Pieces:
     """The pieces of ``tr``: its segments cut to at most ``piece_m`` metres, plus the two holds."""
@@ -94,7 +109,7 @@ def pieces_of(tr: Trajectory, *, piece_m: float = PIECE_M, hold_s: float = HOLD_
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
         cuts = np.maximum(np.ceil(seg / piece_m).astype(np.int64), 1)
         k = np.repeat(np.arange(seg.size), cuts)
-        frac = (np.arange(cuts.sum()) - np.repeat(np.cumsum(cuts) - cuts, cuts)) / cuts[k]
+        frac = ranks(cuts) / cuts[k]
         dt = t[1:] - t[:-1]
         ta = t[k] + frac * dt[k]
         tb = np.where(frac + 1.0 / cuts[k] >= 1.0 - 1e-12, t[k + 1], ta + dt[k] / cuts[k])
