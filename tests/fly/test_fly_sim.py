@@ -478,14 +478,9 @@ def test_allow_ground_clash_flies_two_vehicles_closer_than_h():
 
 def test_flight_report_says_how_long_readiness_arming_and_takeoff_took_per_vehicle():
     # b's pre-arm checks settle 6 s later than a's: the report shows where the time went
-    from gcs.fly.report import report_dict
-
-    links_seen = []
-
     def wrap(k, x):
         if k == 1:
             x.ap.ready_after_s = 9.0
-        links_seen.append(x)
         return x
 
     r = _fly(_bundle(_crossing()), FlyOptions(actions=LOG_ONLY), wrap=wrap)

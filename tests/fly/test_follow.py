@@ -9,17 +9,14 @@ import numpy as np
 import pytest
 
 from gcs.core.profile import BUILTIN
-from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
+from gcs.core.trajectory import Trajectory, geodetic_to_enu
 from gcs.deconflict.retime import retime
 from gcs.fly.fly import FlyOptions
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.link import autopilot_for
 from gcs.fly.pace import Pace
-from gcs.fly.separation import Level
-from tests.fly.test_fly_sim import _bundle, _fly
+from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle, _fly
 
-ORIGIN = GeodeticOrigin(47.3977, 8.5456, 488.0)
-LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
 TAKEOFF_M = 5.0
 
 

@@ -6,21 +6,16 @@ length / duration: a vehicle that speeds up and slows down at its limits falls b
 leg, which is what the timing correction has to make good.
 """
 
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
 from gcs.core.clock import run_virtual
-from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.export import PlannedVehicle
+from gcs.core.trajectory import Trajectory
 from gcs.fly.fleet import LinkFleet
-from gcs.fly.fly import FlyOptions, fly_plan
-from gcs.fly.separation import Level
+from gcs.fly.fly import FlyOptions
 from tests.fly.inprocess import homes_of, sim_links
-
-ORIGIN = GeodeticOrigin(47.3977, 8.5456, 488.0)
-LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
+from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle
+from tests.fly.test_fly_sim import _fly as _fly_sim
 
 
 def _plan():
@@ -32,16 +27,9 @@ def _plan():
 
 def _fly(autopilot, correct):
     plan = _plan()
-    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", plan, 0)], separation_h_m=5.0,
-                             separation_v_m=2.0)
-
-    async def main():
-        links = sim_links(homes_of(bundle), autopilot, gps_noise_m=0.0)
-        async with LinkFleet(links) as fleet:
-            return await fly_plan(fleet, bundle, FlyOptions(
-                follow="mission", actions=LOG_ONLY, correct_timing=correct))
-
-    return plan, run_virtual(main)
+    return plan, _fly_sim(_bundle([plan]), FlyOptions(follow="mission", actions=LOG_ONLY,
+                                                      correct_timing=correct),
+                          autopilot=autopilot, gps_noise_m=0.0)
 
 
 def _late_s(rec, t0_s, t1_s):
@@ -80,7 +68,7 @@ def test_a_hold_begun_late_ends_at_its_planned_departure():
     # the next waypoint was set current, not the speed item before it (PX4 runs a DO_ item at
     # once: a request for it is never seen answered), and its speed sent as a command
     assert any(t >= _t_s for t, _s in k.speed_commands)
-    # it left on time: on the next leg it is no more than a second late
+    # it left on time: on the next leg it is less than 2.5 s late
     assert _late_s(k, 20.0, 22.0) < 2.5
 
 
@@ -92,7 +80,7 @@ def test_timing_is_sampled_until_the_vehicle_has_finished():
     assert last_t > plan.end_s
 
 
-def _fly_missing_a_waypoint(skip: bool):
+def _fly_missing_a_waypoint(skip: bool, monkeypatch):
     """East 30 m then north 30 m through a pass-through corner the vehicle never counts as
     reached (its stored acceptance radius shrunk to 1 mm after the verified upload, as real PX4
     missed a waypoint by altitude): the flight ends only if gcs skips it."""
@@ -104,9 +92,7 @@ def _fly_missing_a_waypoint(skip: bool):
 
     t = np.array([0.0, 3.0, 13.0, 23.0, 30.0])
     p = [(0, 0, 0), (0, 0, 6), (30, 0, 6), (30, 30, 6), (30, 30, 0)]
-    plan = Trajectory(t, p, ORIGIN, "a")
-    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", plan, 0)], separation_h_m=5.0,
-                             separation_v_m=2.0)
+    bundle = _bundle([Trajectory(t, p, ORIGIN, "a")])
     corner: list[int] = []
 
     class Missing(Flight):
@@ -130,29 +116,25 @@ def _fly_missing_a_waypoint(skip: bool):
                                                   finish_margin_s=20.0))
             return await f.run()
 
-    if skip:
-        return corner, run_virtual(main)
-    saved = conformance_loop.MissionTimer._missed
-    conformance_loop.MissionTimer._missed = lambda self, leg, t_s: False
-    try:
-        return corner, run_virtual(main)
-    finally:
-        conformance_loop.MissionTimer._missed = saved
+    if not skip:
+        monkeypatch.setattr(conformance_loop.MissionTimer, "_missed",
+                            lambda self, leg, t_s: False)
+    return corner, run_virtual(main)
 
 
-def test_a_waypoint_flown_past_unreached_is_skipped():
-    (seq,), r = _fly_missing_a_waypoint(skip=True)
+def test_a_waypoint_flown_past_unreached_is_skipped(monkeypatch):
+    (seq,), r = _fly_missing_a_waypoint(skip=True, monkeypatch=monkeypatch)
     (v,) = r.vehicles
     assert r.completed
     ((_t, skipped, late),) = v.hold_releases
     assert (skipped, late) == (seq, None)
     assert any("flown past" in x.get("note", "") for x in r.log)
     # and without the skip the same flight never finishes
-    _, stuck = _fly_missing_a_waypoint(skip=False)
+    _, stuck = _fly_missing_a_waypoint(skip=False, monkeypatch=monkeypatch)
     assert not stuck.completed and not stuck.vehicles[0].hold_releases
 
 
-def _fly_hold_under_pace(restart: bool):
+def _fly_hold_under_pace(restart: bool, monkeypatch):
     """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed: the pace
     slows the plan clock during a's hold (ArduPilot)."""
     from gcs.autopilot import ArduPilot
@@ -162,26 +144,20 @@ def _fly_hold_under_pace(restart: bool):
                    ORIGIN, "a")
     b = Trajectory(np.array([0.0, 3.0, 23.0, 27.0]),
                    [(0, 30, 0), (0, 30, 6), (60, 30, 6), (60, 30, 0)], ORIGIN, "b")
-    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", a, 0), PlannedVehicle("b", b, 1)],
-                             separation_h_m=5.0, separation_v_m=2.0)
 
-    async def main():
-        links = sim_links(homes_of(bundle), "ardupilot", gps_noise_m=0.0)
-        assert links[1].ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
-        async with LinkFleet(links) as fleet:
-            return await fly_plan(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY))
+    def slow_b(k, link):
+        if k == 1:
+            assert link.ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
+        return link
 
-    saved = ArduPilot.restarts_current_item
-    ArduPilot.restarts_current_item = restart
-    try:
-        return run_virtual(main)
-    finally:
-        ArduPilot.restarts_current_item = saved
+    monkeypatch.setattr(ArduPilot, "restarts_current_item", restart)
+    return _fly_sim(_bundle([a, b]), FlyOptions(follow="mission", actions=LOG_ONLY),
+                    autopilot="ardupilot", gps_noise_m=0.0, wrap=slow_b)
 
 
-def test_a_hold_the_paced_clock_outlasts_is_started_again_and_ends_on_it():
-    kept = _fly_hold_under_pace(restart=True)
-    free = _fly_hold_under_pace(restart=False)
+def test_a_hold_the_paced_clock_outlasts_is_started_again_and_ends_on_it(monkeypatch):
+    kept = _fly_hold_under_pace(restart=True, monkeypatch=monkeypatch)
+    free = _fly_hold_under_pace(restart=False, monkeypatch=monkeypatch)
     assert kept.pace["slow_down_s"] > 2.0 and free.pace["slow_down_s"] > 2.0
     ka, fa = kept.vehicles[0], free.vehicles[0]
     notes = [x["note"] for x in kept.log if x["kind"] == "note" and x["vehicle"] == "a"]
