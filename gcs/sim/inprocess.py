@@ -170,9 +170,8 @@ class InProcessLink(VehicleLink):
         reported = ap.body.reported_enu_m()
         s.lat_deg, s.lon_deg, s.alt_amsl_m = ap.geodetic(reported)
         s.rel_alt_m = float(reported[2] - ap.home_enu_m[2])
-        env = ap.body.env  # what a receiver reports: its error's horizontal RMS, vertical std
-        s.pos_accuracy_h_m = math.sqrt(2.0) * env.gps_noise_h_m or math.nan
-        s.pos_accuracy_v_m = env.gps_noise_v_m or math.nan
+        s.pos_accuracy_h_m = ap.body.env.accuracy_h_m or math.nan
+        s.pos_accuracy_v_m = ap.body.env.accuracy_v_m or math.nan
         v = ap.body.vel_enu_m_s
         s.vel_ned_m_s = (float(v[1]), float(v[0]), float(-v[2]))
         s.heading_deg = math.degrees(ap.body.yaw_rad) % 360.0

@@ -84,6 +84,17 @@ class Environment:
     def __post_init__(self) -> None:
         self.wind_enu_m_s = np.asarray(self.wind_enu_m_s, dtype=float).reshape(3)
 
+    @property
+    def accuracy_h_m(self) -> float:
+        """What a receiver reports as its horizontal accuracy: the error's horizontal RMS, m
+        (two axes of ``gps_noise_h_m``)."""
+        return math.sqrt(2.0) * self.gps_noise_h_m
+
+    @property
+    def accuracy_v_m(self) -> float:
+        """What a receiver reports as its vertical accuracy: the error's std, m."""
+        return self.gps_noise_v_m
+
 
 @dataclass
 class Battery:

@@ -165,9 +165,8 @@ class Telemetry:
         return self.mav.gps_raw_int_encode(
             self.time_usec(), fix, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
             80, 120, int(np.hypot(v[0], v[1]) * 100), int(cog * 100), 12 if ap.ready else 3,
-            # h_acc / v_acc, mm: the error's horizontal RMS and vertical std, as receivers say
-            h_acc=round(1000 * math.sqrt(2.0) * ap.body.env.gps_noise_h_m),
-            v_acc=round(1000 * ap.body.env.gps_noise_v_m),
+            h_acc=round(1000 * ap.body.env.accuracy_h_m),  # mm
+            v_acc=round(1000 * ap.body.env.accuracy_v_m),
         )  # fmt: skip
 
     def global_position_int(self):

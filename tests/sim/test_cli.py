@@ -88,11 +88,6 @@ def test_fault_spec_parsing():
 
 def test_shared_gcs_port_is_off_unless_asked():
     # beside a real SITL streaming to 14550, a second stream there shows duplicate system ids
-    import argparse
+    from gcs.cli import build_parser
 
-    from gcs.sim.cli import register
-
-    sub = argparse.ArgumentParser().add_subparsers()
-    register(sub)
-    args = sub.choices["sim"].parse_args([])
-    assert args.gcs_port == 0
+    assert build_parser("sim").parse_args(["sim"]).gcs_port == 0
