@@ -123,19 +123,19 @@ class MissionTimer:
             return
         if leg.hold_s > 0 and self._release_due(leg, plan_t_s):
             self.released.add(leg.seq)
-            tg.create_task(self._release(leg, t_s, plan_t_s))
+            tg.create_task(self._exclusive(self._release, leg, t_s, plan_t_s))
             return
         if leg.hold_s > 0 and self._restart_due(leg, t_s, plan_t_s):
-            tg.create_task(self._restart(leg, t_s, plan_t_s))
+            tg.create_task(self._exclusive(self._restart, leg, t_s, plan_t_s))
             return
         if leg.hold_s <= 0 and self._missed(leg, t_s):
             self.released.add(leg.seq)
-            tg.create_task(self._release(leg, t_s, None))
+            tg.create_task(self._exclusive(self._release, leg, t_s, None))
             return
         if not departed:
             if self.speed_m_s is None and cur in self.jumped and leg.speed_m_s > 0:
                 # the speed item a release skipped (its leg starts before the plan is airborne)
-                tg.create_task(self._command(leg, leg.speed_m_s, t_s))
+                tg.create_task(self._exclusive(self._command, leg, leg.speed_m_s, t_s))
             return
         policy = f.opt.speed_policy
         if leg.speed_m_s <= 0 or (self._stops_at(leg)
@@ -152,7 +152,7 @@ class MissionTimer:
             if want is None else want
         known = self.speed_m_s
         if known is None or abs(target - known) > max(0.15, 0.05 * leg.speed_m_s):
-            tg.create_task(self._command(leg, target, t_s))
+            tg.create_task(self._exclusive(self._command, leg, target, t_s))
 
     def _stops_at(self, leg: MissionLeg) -> bool:
         """The leg ends at rest: a hold, or no waypoint after it (a landing)."""
@@ -200,19 +200,25 @@ class MissionTimer:
         departs_in = (self.depart_s[leg.seq] - plan_t_s) / max(self.f.pace.rate, 0.1)
         return ends_in <= RESTART_AHEAD_S and departs_in > ends_in + RESTART_EARLY_S
 
-    async def _restart(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> None:
-        f, k = self.f, self.k
+    async def _exclusive(self, command, *args) -> None:
+        """``await command(*args)`` with ``busy`` set, so that the loop sends this vehicle no
+        other command meanwhile; one refused or unanswered is logged (the next tick decides
+        again)."""
         self.busy = True
         try:
-            await f.links[k].set_current_item(leg.seq)
-            self.hold_t0_s = t_s
-            f.record_note(k, f"hold at item {leg.seq} started again: it would end "
-                             f"{self.depart_s[leg.seq] - plan_t_s:.1f} plan s before its "
-                             "planned departure")
+            await command(*args)
         except GcsError as e:
             log.info("%s", e)
         finally:
             self.busy = False
+
+    async def _restart(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> None:
+        f, k = self.f, self.k
+        await f.links[k].set_current_item(leg.seq)
+        self.hold_t0_s = t_s
+        f.record_note(k, f"hold at item {leg.seq} started again: it would end "
+                         f"{self.depart_s[leg.seq] - plan_t_s:.1f} plan s before its "
+                         "planned departure")
 
     def _missed(self, leg: MissionLeg, t_s: float) -> bool:
         """The vehicle is past pass-through waypoint ``leg`` along its leg (see the module
@@ -249,33 +255,21 @@ class MissionTimer:
         f, k = self.f, self.k
         later = [seq for seq in self.legs if seq > leg.seq]
         target = min(later) if later else leg.seq + 1
-        self.busy = True
-        try:
-            self.jumped.add(target)
-            await f.links[k].set_current_item(target)
-            late = None if plan_t_s is None else round(plan_t_s - self.depart_s[leg.seq], 2)
-            f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
-            if plan_t_s is None:
-                f.record_note(k, f"waypoint {leg.seq} flown past without being reached: "
-                                 "skipped to the next item")
-        except GcsError as e:
-            log.info("%s", e)
-        finally:
-            self.busy = False
+        self.jumped.add(target)
+        await f.links[k].set_current_item(target)
+        late = None if plan_t_s is None else round(plan_t_s - self.depart_s[leg.seq], 2)
+        f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
+        if plan_t_s is None:
+            f.record_note(k, f"waypoint {leg.seq} flown past without being reached: "
+                             "skipped to the next item")
 
     async def _command(self, leg: MissionLeg, speed_m_s: float, t_s: float) -> None:
         f, k = self.f, self.k
-        self.busy = True
-        try:
-            await f.links[k].set_speed(speed_m_s)  # raises unless ACCEPTED
-            f.records[k].speed_commands.append((round(t_s, 2), round(speed_m_s, 2)))
-            # answered after the vehicle moved on: that leg's own speed item was overridden
-            same = f.links[k].state.mission_current == leg.seq == self.seq
-            self.speed_m_s = speed_m_s if same else None
-        except GcsError as e:
-            log.info("%s", e)
-        finally:
-            self.busy = False
+        await f.links[k].set_speed(speed_m_s)  # raises unless ACCEPTED
+        f.records[k].speed_commands.append((round(t_s, 2), round(speed_m_s, 2)))
+        # answered after the vehicle moved on: that leg's own speed item was overridden
+        same = f.links[k].state.mission_current == leg.seq == self.seq
+        self.speed_m_s = speed_m_s if same else None
 
 
 async def conformance_loop(flight: Flight) -> None:
