@@ -57,9 +57,10 @@ def _buckets(t0: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return owner, b0[owner] + local
 
 
-def _cell_time_keys(lo, hi, t0, t1, grow_m):
-    """(owner, key) over cells x buckets of every box and span."""
-    co, ck = _cells(lo, hi, grow_m)
+def _cell_time_keys(cells, t0, t1):
+    """(owner, key) over cells x buckets of every box and span; ``cells``: the boxes'
+    :func:`_cells`, owners indexing ``t0`` / ``t1``."""
+    co, ck = cells
     bo, bk = _buckets(t0, t1)
     nb = np.bincount(bo, minlength=t0.size)
     start = np.concatenate([[0], np.cumsum(nb)[:-1]])
@@ -97,17 +98,16 @@ class FixedIndex:
         first = self._size
         ids = first + np.arange(len(pieces))
         long = (pieces.t1_s - pieces.t0_s) > LONG_S
-        for table, sel, timed in ((self._long, long, False), (self._by_cell, ~long, False),
-                                  (self._timed, ~long, True)):
-            k = np.flatnonzero(sel)
-            if k.size == 0:
-                continue
-            if timed:
-                own, key = _cell_time_keys(pieces.lo_m[k], pieces.hi_m[k], pieces.t0_s[k],
-                                           pieces.t1_s[k], self.grow_m)
-            else:
-                own, key = _cells(pieces.lo_m[k], pieces.hi_m[k], self.grow_m)
-            _register(table, key, ids[k][own])
+        k = np.flatnonzero(long)
+        if k.size:
+            own, key = _cells(pieces.lo_m[k], pieces.hi_m[k], self.grow_m)
+            _register(self._long, key, ids[k][own])
+        k = np.flatnonzero(~long)
+        if k.size:
+            cells = _cells(pieces.lo_m[k], pieces.hi_m[k], self.grow_m)
+            _register(self._by_cell, cells[1], ids[k][cells[0]])
+            own, key = _cell_time_keys(cells, pieces.t0_s[k], pieces.t1_s[k])
+            _register(self._timed, key, ids[k][own])
         end = first + len(pieces)
         if end > self._owner.size:
             cap = max(2 * self._owner.size, end, 1024)
@@ -147,20 +147,22 @@ class FixedIndex:
         qa, qb = [], []
         span = q.t1_s - q.t0_s + (d_hi_s - d_lo_s)
         narrow = (span <= MAX_BUCKETS * BUCKET_S) & ~q.hold
+        # every piece's cells once: the long pieces are looked up from all of them, the
+        # others by cell and time bucket (narrow) or by cell alone (wide)
+        own, key = _cells(q.lo_m, q.hi_m, 0.0)
+        on_narrow = narrow[own]
         sel = np.flatnonzero(narrow)
         if sel.size:
-            own, key = _cell_time_keys(q.lo_m[sel], q.hi_m[sel], q.t0_s[sel] + d_lo_s,
-                                       q.t1_s[sel] + d_hi_s, 0.0)
-            a, b = _lookup(self._timed, key, sel[own])
+            pos = np.cumsum(narrow) - 1  # a narrow piece's place among them
+            o2, k2 = _cell_time_keys((pos[own[on_narrow]], key[on_narrow]),
+                                     q.t0_s[sel] + d_lo_s, q.t1_s[sel] + d_hi_s)
+            a, b = _lookup(self._timed, k2, sel[o2])
             qa.append(a)
             qb.append(b)
-        wide = np.flatnonzero(~narrow)
-        if wide.size:
-            own, key = _cells(q.lo_m[wide], q.hi_m[wide], 0.0)
-            a, b = _lookup(self._by_cell, key, wide[own])
+        if not narrow.all():
+            a, b = _lookup(self._by_cell, key[~on_narrow], own[~on_narrow])
             qa.append(a)
             qb.append(b)
-        own, key = _cells(q.lo_m, q.hi_m, 0.0)
         a, b = _lookup(self._long, key, own)
         qa.append(a)
         qb.append(b)
