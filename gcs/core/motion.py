@@ -371,11 +371,26 @@ def fly_many(paths, profile: VehicleProfile, *, sample_s: float = SAMPLE_S,
     speed = np.concatenate([z for i, (_, v, _, _) in enumerate(paths)
                             for z in ((np.asarray(v, dtype=float).reshape(-1),)
                                       + ((gap,) if i + 1 < len(paths) else ()))])
-    lim = leg_limits(np.concatenate(pts), profile, takeoff=takeoff, starts=starts)
-    w, peak, cruise, dur = solve(lim, speed, hold > 0)
+    nodes = np.concatenate(pts)
+    lim = leg_limits(nodes, profile, takeoff=takeoff, starts=starts)
+    return fly_laid(lim, nodes, speed, hold, starts, [t0 for *_, t0 in paths],
+                    sample_s=sample_s)
+
+
+def fly_laid(lim: LegLimits, nodes_enu_m: np.ndarray, speed_m_s: np.ndarray,
+             hold_s: np.ndarray, starts: np.ndarray, start_s, *,
+             sample_s: float = SAMPLE_S) -> list[Flight]:
+    """The flights of paths already laid end to end (:func:`fly_many`'s second half, for a
+    caller that has their :class:`LegLimits`): ``nodes_enu_m`` (n, 3) m, ``speed_m_s`` per
+    leg (the legs joining two paths included, at 1 m/s), ``hold_s`` per node, ``starts`` the
+    first node of each path, ``start_s`` each path's start time, s."""
+    hold = hold_s
+    sizes = np.diff(np.append(starts, len(nodes_enu_m))).astype(np.int64)
+    pts = [nodes_enu_m[s0:s0 + m] for s0, m in zip(starts.tolist(), sizes.tolist(), strict=True)]
+    w, peak, cruise, dur = solve(lim, speed_m_s, hold > 0)
     # each path's clock and arc length summed on their own: start, hold 0, leg 0, hold 1, ...
     arrive, depart, s_node = np.empty(hold.size), np.empty(hold.size), np.empty(hold.size)
-    for (_, _, _, t0), s0, m in zip(paths, starts.tolist(), sizes.tolist(), strict=True):
+    for t0, s0, m in zip(start_s, starts.tolist(), sizes.tolist(), strict=True):
         steps = np.empty(2 * m)
         steps[0], steps[1::2], steps[2::2] = t0, hold[s0:s0 + m], dur[s0:s0 + m - 1]
         acc = np.cumsum(steps)

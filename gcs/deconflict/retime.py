@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.core.arrays import ranks
-from gcs.core.motion import HOVER_M, Flight, LegLimits, fly_many, leg_limits, solve
+from gcs.core.motion import HOVER_M, Flight, LegLimits, fly_laid, leg_limits, solve
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
 
@@ -138,8 +138,8 @@ def retime_many(tracks: Sequence[Trajectory], profile: VehicleProfile, *,
     The planner retimes all of a vehicle's candidate manoeuvres at once: their legs are laid
     end to end (:func:`gcs.core.motion.leg_limits` ``starts``) so that every round of the speed
     fit is one model solve for all of them, and the flights are sampled together
-    (:func:`gcs.core.motion.fly_many`). Each track's fit stops when it has converged, as it
-    would alone, so each answer is the one :func:`retime` gives.
+    (:func:`gcs.core.motion.fly_laid`, on the leg limits the fit used). Each track's fit stops
+    when it has converged, as it would alone, so each answer is the one :func:`retime` gives.
     """
     limits, prof = profile, profile.planning()
     split = [nodes_of(tr) for tr in tracks]
@@ -192,9 +192,9 @@ def retime_many(tracks: Sequence[Trajectory], profile: VehicleProfile, *,
         still[track_of_node[moved_x]] = True
         active &= still
     hold_all = hold + extra
-    flights = fly_many([(nodes[s0:s0 + m], speed[s0:s0 + m - 1], hold_all[s0:s0 + m],
-                         float(arrive[s0])) for s0, m in zip(starts.tolist(), sizes.tolist(),
-                                                              strict=True)], prof)
+    # the legs joining two tracks at 1 m/s, as fly_many lays them
+    flights = fly_laid(lim, nodes, np.where(gap, 1.0, speed), hold_all, starts,
+                       [float(x) for x in arrive[starts]])
     return [_retimed(tr, flight, nodes[s0:s0 + m], want[s0:s0 + m - 1], hold_all[s0:s0 + m],
                      lim.vertical[s0:s0 + m - 1], prof, limits)
             for tr, flight, s0, m in zip(tracks, flights, starts.tolist(), sizes.tolist(),
