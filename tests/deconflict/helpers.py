@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs.deconflict.index import FixedIndex
+from gcs.deconflict.search import SAFETY_M, ShiftSearch
+from gcs.deconflict.shift import pieces_of
 from tests.tracks import ORIGIN, track
 
 __all__ = ["ORIGIN", "random_crossing_tracks", "sampled", "track"]
@@ -45,3 +48,14 @@ def random_crossing_tracks(rng, n, *, span_m=120.0, duration_s=40.0, points=4, a
         ])
         out.append(track(pts - [[min(0.0, t[0]), 0, 0, 0]], name=f"v{k}"))
     return out
+
+
+def shift_search(fixed, h_m=7.0, v_m=3.0, tol_s=1.0, ground=None):
+    """A :class:`ShiftSearch` against the flights ``fixed`` (vehicle k = the k-th), indexed as
+    the planner indexes them."""
+    index = FixedIndex(h_m + SAFETY_M)
+    flown = {}
+    for k, tr in enumerate(fixed):
+        index.add(k, pieces_of(tr))
+        flown[k] = tr
+    return ShiftSearch(index, flown, h_m, v_m, tol_s, ground=ground)

@@ -14,12 +14,9 @@ from hypothesis import strategies as st
 from gcs.core.motion import fly, fly_many
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.deconflict.candidates import shift_airborne, slower
-from gcs.deconflict.index import FixedIndex
 from gcs.deconflict.retime import retime, retime_each, retime_many
-from gcs.deconflict.search import SAFETY_M, ShiftSearch
-from gcs.deconflict.shift import pieces_of
 
-from .helpers import random_crossing_tracks, track
+from .helpers import random_crossing_tracks, shift_search, track
 
 _FLIGHT = ("arrive_s", "depart_s", "node_speed_m_s", "peak_m_s", "cruise_m_s", "leg_s", "t_s",
            "enu_m")
@@ -75,20 +72,11 @@ def test_retime_many_gives_each_track_what_retime_gives_it(seed):
             assert (got.stretch_s, got.legs_retimed) == (alone.stretch_s, alone.legs_retimed)
 
 
-def _search(fixed, h_m=7.0, v_m=3.0, tol_s=1.0):
-    index = FixedIndex(h_m + SAFETY_M)
-    flown = {}
-    for k, tr in enumerate(fixed):
-        index.add(k, pieces_of(tr))
-        flown[k] = tr
-    return ShiftSearch(index, flown, h_m, v_m, tol_s)
-
-
 @pytest.mark.parametrize("seed", range(6))
 def test_batched_queries_answer_as_single_ones(seed):
     rng = np.random.default_rng(seed)
     fixed = [retime(tr, PX4).flown for tr in random_crossing_tracks(rng, 6)]
-    srch = _search(fixed)
+    srch = shift_search(fixed)
     cands = [r.flown for r in retime_many(_tracks(rng), PX4)]
     verdict = srch.conflicts(99, cands)
     single = [srch.clear(99, c).conflict for c in cands]

@@ -16,11 +16,10 @@ from gcs.deconflict import detect
 from gcs.deconflict.index import FixedIndex
 from gcs.deconflict.margins import ground_margins
 from gcs.deconflict.retime import retime
-from gcs.deconflict.search import ShiftSearch
 from gcs.deconflict.shift import first_free, merge, pair_intervals, pieces_of
 from gcs.deconflict.tolerance import check_tolerant
 
-from .helpers import track
+from .helpers import shift_search, track
 
 
 def _random_track(rng, name, side_m=20.0):
@@ -138,12 +137,7 @@ def test_clear_verdict_agrees_with_the_tolerant_check(seed, n, tol):
     rng = np.random.default_rng(seed)
     flown = _flown(n, rng)
     h, v = 7.0, 3.0
-    index = FixedIndex(h + 0.01)
-    fixed = {}
-    for k, tr in enumerate(flown[:-1]):
-        index.add(k, pieces_of(tr))
-        fixed[k] = tr
-    srch = ShiftSearch(index, fixed, h, v, tol)
+    srch = shift_search(flown[:-1], h, v, tol)
     me = flown[-1]
     for d in (0.0, 3.0, 7.5):
         q = srch.clear(n - 1, me.shifted(d))
@@ -207,12 +201,7 @@ def test_clear_verdict_with_ground_margins_agrees_with_the_tolerant_check(seed, 
     h, v, mh, mv = 5.0, 2.0, 2.0, 1.0
     gm, _ = ground_margins(flown, h, v, mh, mv)
     assert gm.near(n - 1)
-    index = FixedIndex(h + mh + 0.01)
-    fixed = {}
-    for k, tr in enumerate(flown[:-1]):
-        index.add(k, pieces_of(tr))
-        fixed[k] = tr
-    srch = ShiftSearch(index, fixed, h + mh, v + mv, tol, ground=gm)
+    srch = shift_search(flown[:-1], h + mh, v + mv, tol, ground=gm)
     wide = dataclasses.replace(gm, h_m=h + 0.02)
     me = flown[-1]
     pairs = [(k, n - 1) for k in range(n - 1)]
