@@ -103,14 +103,20 @@ def _bundle(tracks, autopilot: str):
         return load_plan_dir(out), outcome.conflict_free
 
 
-def _relative_timing_p95(samples, plans) -> float:
-    """p95 over truth samples of the spread (max - min) of the timing errors (truth against
-    each plan, :func:`gcs.fly.conformance.conformance`) of the vehicles whose plan is airborne
-    then, s: the relative timing the plan's tolerance bounds (0 with fewer than two)."""
+def _airborne_windows(plans) -> list[tuple[float, float]]:
+    """Per plan, (first, last) plan time it is airborne, s (an empty window if never)."""
     windows = []
     for tr in plans:
         up = np.flatnonzero(tr.enu_m[:, 2] >= AIRBORNE_FRACTION * TAKEOFF_ALT_M)
         windows.append((tr.t_s[up[0]], tr.t_s[up[-1]]) if up.size else (np.inf, -np.inf))
+    return windows
+
+
+def _relative_timing_p95(samples, plans) -> float:
+    """p95 over truth samples of the spread (max - min) of the timing errors (truth against
+    each plan, :func:`gcs.fly.conformance.conformance`) of the vehicles whose plan is airborne
+    then, s: the relative timing the plan's tolerance bounds (0 with fewer than two)."""
+    windows = _airborne_windows(plans)
     spread = []
     for plan_t, p, air in samples[::5]:  # 4 Hz of the 20 Hz truth
         errs = [conformance(tr, p[k], plan_t[k]).timing_error_s
@@ -149,10 +155,10 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
         log.extend(r.log)
     plans = [pv.track for pv in bundle.vehicles]
     errs = []
+    windows = _airborne_windows(plans)
     for plan_t, p, air in samples:
         for k, tr in enumerate(plans):
-            up = np.flatnonzero(tr.enu_m[:, 2] >= AIRBORNE_FRACTION * TAKEOFF_ALT_M)
-            if up.size and air[k] and tr.t_s[up[0]] <= plan_t[k] <= tr.t_s[up[-1]]:
+            if air[k] and windows[k][0] <= plan_t[k] <= windows[k][1]:
                 errs.append(float(np.linalg.norm(p[k] - tr.position_at(plan_t[k]))))
     e = np.array(errs) if errs else np.array([np.nan])
     timing = np.concatenate([np.abs([x[1] for x in v.timing_error_s]) for v in r.vehicles])
