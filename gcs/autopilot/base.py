@@ -160,8 +160,9 @@ class Autopilot:
     firmware_version: ClassVar[tuple[int, int, int]] = (0, 0, 0)
     #: What the autopilot does when streamed setpoints stop, for reports.
     setpoint_loss: ClassVar[str] = "unknown"
-    #: Vehicle seconds from the TAKEOFF command (armed) to in the air 1 m over the pad, when
-    #: no vehicle of the flight measured it (a late departure takes off this much early).
+    #: Vehicle seconds from the TAKEOFF command to in the air 1 m over the pad, armed a
+    #: couple of seconds ahead, when no late departure of the flight measured it (a late
+    #: departure takes off this much early: :func:`gcs.fly.follow.takeoff_lead_s`).
     takeoff_latency_s: ClassVar[float] = 3.0
     #: MAVSDK ``FlightMode`` name -> this autopilot's own name for it.
     mavsdk_mode_names: ClassVar[dict[str, str]] = {}

@@ -109,9 +109,9 @@ class Px4(Autopilot):
     firmware_version = (1, 15, 0)
     setpoint_loss = ("offboard lost after COM_OF_LOSS_T s without setpoints, then "
                      "COM_OBL_RC_ACT (default: position mode, hold without RC)")
-    #: PX4 SIH x2 (v1.15, 1x) stayed 4–7 s in AUTO.TAKEOFF (spool-up, the takeoff ramp)
-    #: before it was in the air 1 m up: the middle of that.
-    takeoff_latency_s = 5.0
+    #: PX4 SIH x2 (v1.15, 1x), armed ahead: 1.2-5.6 s from TAKEOFF to 1 m up, median 2.6 s
+    #: (7 late departures). Armed just before the command it took 3.8-6.8 s (spool-up).
+    takeoff_latency_s = 2.6
     #: PX4 corners at MPC_XY_TRAJ_P (default 0.5) times MPC_ACC_HOR (PositionSmoothing /
     #: computeMaxSpeedInWaypoint): real PX4 SIH flew 5.0 m/s through a 14° turn planned at 7.1.
     corner_accel_fraction = 0.5

@@ -337,8 +337,11 @@ class Flight:
         self.pace = Pace(self._pace_law() if self.opt.pace == "auto" and len(self.links) > 1
                          else None)
         #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took
-        #: off at the common start or departed late (later departures take off this much early).
+        #: off at the common start, armed just before (spool-up included) ...
         self.takeoff_latency_s: dict[int, float] = {}
+        #: ... and per late departure, armed ahead (:data:`~gcs.fly.follow.ARM_LEAD_S`): later
+        #: departures take off this much early (:func:`~gcs.fly.follow.takeoff_lead_s`).
+        self.takeoff_latency_armed_s: dict[int, float] = {}
         #: Fleet start-up times, wall s (FlightResult.startup).
         self.startup: dict = {}
 

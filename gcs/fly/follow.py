@@ -9,8 +9,8 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
   over the pad before the plan is airborne);
 - late departures (both modes): a vehicle whose plan waits on the ground after t = 0 stays
   there and is told to take off its takeoff latency before its plan departs (measured on the
-  vehicles that took off at the common start or departed before it, else its autopilot's
-  ``takeoff_latency_s``), armed :data:`ARM_LEAD_S` before that
+  late departures before it, else its autopilot's ``takeoff_latency_s``, never more than was
+  measured at the common start: :func:`takeoff_lead_s`), armed :data:`ARM_LEAD_S` before that
   (:meth:`~TrajectoryFollower.depart_late`); where that falls before t = 0 the common start
   waits for it (:meth:`~TrajectoryFollower.pre_start`); in mission mode its mission starts
   once it is off the ground;
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -80,6 +81,25 @@ JOIN_ACCEL_FRACTION = 0.7
 
 def _height_above_pad_m(plan: Trajectory) -> np.ndarray:
     return np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
+
+
+def takeoff_lead_s(armed_ahead_s: Iterable[float], at_start_s: Iterable[float],
+                   default_s: float) -> float:
+    """The takeoff lead of a late departure (armed :data:`ARM_LEAD_S` ahead), s.
+
+    ``armed_ahead_s``: takeoff latencies measured on the late departures before it (armed
+    ahead, as it is); ``at_start_s``: those of the vehicles that took off at the common start,
+    armed just before the takeoff command, so their spool-up is in the figure (PX4 SIH: 3.8-6.8 s
+    there, 1.2-5.6 s armed ahead); ``default_s``: the autopilot's armed-ahead figure
+    (:attr:`~gcs.autopilot.Autopilot.takeoff_latency_s`). The median of the armed-ahead
+    measurements is preferred, else the default; the common-start median caps it. A vehicle
+    that takes off late stands on its pad a little longer, which the plan counts as standing;
+    one that takes off early hovers over its pad where the plan has it standing.
+    """
+    armed = sorted(float(x) for x in armed_ahead_s)
+    start = sorted(float(x) for x in at_start_s)
+    lead = float(np.median(armed)) if armed else float(default_s)
+    return min(lead, float(np.median(start))) if start else lead
 
 
 def first_air_s(plan: Trajectory, takeoff_alt_m: float) -> float:
@@ -347,8 +367,10 @@ class TrajectoryFollower:
             for k in go:
                 tg.create_task(one(k))
         await until(t0)
-        # on the clock the caller zeroes now
-        self._took_off = {k: t - t0 for k, t in self._took_off.items()}
+        # on the clock the caller zeroes now (later than t0 when a takeoff command took long
+        # to be accepted: a retried one)
+        zero = f.fleet.now_s()
+        self._took_off = {k: t - zero for k, t in self._took_off.items()}
 
     async def _take_off(self, k: int) -> None:
         f = self.flight
@@ -386,7 +408,7 @@ class TrajectoryFollower:
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
         # measured, it leads the later departures' takeoffs (and is in the report)
         latency = f.fleet.now_s() - self._took_off[k]
-        f.takeoff_latency_s.setdefault(k, latency)
+        f.takeoff_latency_armed_s.setdefault(k, latency)
         f.record_note(k, f"off the ground {latency:.1f} s after its takeoff command "
                          f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
         f.departed.add(k)
@@ -397,15 +419,11 @@ class TrajectoryFollower:
         await self.follow(k)
 
     def takeoff_lead_s(self, k: int) -> float:
-        """How long before its departure vehicle ``k`` is told to take off, s: the median
-        takeoff latency measured on the vehicles that took off at the common start or departed
-        late before it (``Flight.takeoff_latency_s``), else its autopilot's
-        ``takeoff_latency_s``."""
+        """How long before its departure vehicle ``k`` is told to take off, s
+        (:func:`takeoff_lead_s` of the latencies measured so far)."""
         f = self.flight
-        seen = list(f.takeoff_latency_s.values())
-        if seen:
-            return float(np.median(seen))
-        return float(f.links[k].autopilot.firmware.takeoff_latency_s)
+        return takeoff_lead_s(f.takeoff_latency_armed_s.values(), f.takeoff_latency_s.values(),
+                              f.links[k].autopilot.firmware.takeoff_latency_s)
 
     async def follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""

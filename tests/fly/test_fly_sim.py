@@ -348,7 +348,31 @@ def _slow_takeoff(delay_s):
     return wrap
 
 
-def test_late_departure_takes_off_early_by_the_measured_takeoff_latency():
+def _spool_up_takeoff(cold_s, warm_s):
+    """wrap= for _fly: a TAKEOFF less than a second after arming stays on the ground
+    ``cold_s`` (spool-up and the takeoff ramp, as PX4 SIH at the common start), one armed
+    longer before it ``warm_s``."""
+    def wrap(k, link):
+        arm, takeoff = link.arm, link.takeoff
+        armed_at = {}
+
+        async def arm_now(*a, **kw):
+            await arm(*a, **kw)
+            armed_at["t"] = asyncio.get_running_loop().time()
+
+        async def slow(alt_m):
+            since = asyncio.get_running_loop().time() - armed_at.get("t", -1e9)
+            await asyncio.sleep(cold_s if since < 1.0 else warm_s)
+            await takeoff(alt_m)
+
+        link.arm, link.takeoff = arm_now, slow
+        return link
+    return wrap
+
+
+def _lift_off_s(*, cold_s, warm_s):
+    """When the late departure of _pass_over_waiting_pad (plan departs t = 16 s) is 1 m up,
+    and the flight's result."""
     up_at = {}
 
     async def during(links, fleet, task):
@@ -358,14 +382,43 @@ def test_late_departure_takes_off_early_by_the_measured_takeoff_latency():
             await asyncio.sleep(0.05)
 
     result = _fly(_bundle(_pass_over_waiting_pad()),
-                  FlyOptions(follow="trajectory", actions=LOG_ONLY), wrap=_slow_takeoff(4.0),
-                  during=during)
+                  FlyOptions(follow="trajectory", actions=LOG_ONLY),
+                  wrap=_spool_up_takeoff(cold_s, warm_s), during=during)
+    return up_at["b"], result
+
+
+def test_late_departure_takes_off_early_by_its_takeoff_latency():
+    # 2.5 s armed ahead, about PX4's armed-ahead default (2.6 s): b is 1 m up when its plan
+    # departs at t = 16 s and flies its plan on time
+    up_s, result = _lift_off_s(cold_s=2.5, warm_s=2.5)
     assert result.completed and _truth_pair(result)["min_normalised_separation"] >= 1.0
-    # b's plan departs at t = 16 s: it is 1 m up by then (about, with 4 s of takeoff latency),
-    # and once airborne it flies its plan on time
-    assert 14.0 <= up_at["b"] <= 17.0
-    err_b = _errors(result.vehicles[1])
-    assert np.median(np.abs(err_b)) < 0.5
+    assert 15.0 <= up_s <= 17.0
+    assert np.median(np.abs(_errors(result.vehicles[1]))) < 0.5
+
+
+def test_late_departure_does_not_borrow_the_common_start_spool_up():
+    # At the common start the takeoff comes right after arming (6 s to lift off, as PX4 SIH
+    # took 3.8-6.8 s); b, armed ahead, needs 2 s. Led by the common-start figure it would hover
+    # over its pad ~4 s before its plan leaves it (t = 16 s), where the plan has it standing.
+    up_s, result = _lift_off_s(cold_s=6.0, warm_s=2.0)
+    assert result.completed
+    (measured,) = [float(x["note"].split()[3]) for x in result.log
+                   if x["kind"] == "note" and x["note"].startswith("off the ground")]
+    assert measured < 3.5
+    assert 15.0 <= up_s <= 17.0
+
+
+@pytest.mark.parametrize("armed, at_start, want", [
+    ((), (), 2.6),            # nothing measured: the autopilot's armed-ahead figure
+    ((), (5.6, 3.8), 2.6),    # the common start's spool-up is not borrowed ...
+    ((), (1.5,), 1.5),        # ... but caps the lead: being late on the pad is safe
+    ((1.2, 4.0, 1.4), (6.0,), 1.4),  # measured armed ahead: their median
+    ((4.0,), (3.0,), 3.0),
+])
+def test_takeoff_lead_prefers_latencies_measured_armed_ahead(armed, at_start, want):
+    from gcs.fly.follow import takeoff_lead_s
+
+    assert takeoff_lead_s(armed, at_start, 2.6) == pytest.approx(want)
 
 
 @pytest.mark.parametrize("late", [False, True])
@@ -398,9 +451,9 @@ def _departs_soon_after_the_start():
 
 @pytest.mark.parametrize("hold_start", [True, False])
 def test_common_start_waits_for_a_departure_due_before_its_takeoff_lead(hold_start, monkeypatch):
-    # a's takeoff must be commanded its lead (PX4's 5 s default: nobody took off at the common
-    # start) before t = 1.5 s: the common start waits for it, so it departs on time; and b's
-    # takeoff then leads by a's measured latency
+    # a's takeoff must be commanded its lead (PX4's 2.6 s armed-ahead default: nobody took off
+    # at the common start) before t = 1.5 s: the common start waits for it, so it departs
+    # about on time; and b's takeoff then leads by a's measured latency
     from gcs.fly.follow import TrajectoryFollower
 
     if not hold_start:
