@@ -164,6 +164,10 @@ class Autopilot:
     #: couple of seconds ahead, when no late departure of the flight measured it (a late
     #: departure takes off this much early: :func:`gcs.fly.follow.takeoff_lead_s`).
     takeoff_latency_s: ClassVar[float] = 3.0
+    #: Vehicle seconds from the mission start command to moving along the first leg beyond
+    #: what the mission model has (mode switch, trajectory start): in mission mode the fleet
+    #: starts such missions this much before t = 0.
+    mission_start_latency_s: ClassVar[float] = 0.0
     #: MAVSDK ``FlightMode`` name -> this autopilot's own name for it.
     mavsdk_mode_names: ClassVar[dict[str, str]] = {}
     #: Telemetry a client must ask for (MAVSDK telemetry topic -> Hz).

@@ -15,6 +15,7 @@ from typing import ClassVar
 from gcs.autopilot.base import Autopilot, Param, ParamNames
 from gcs.autopilot.mavlink import MAV_AUTOPILOT, MAV_MODE_FLAG, MAV_RESULT
 from gcs.autopilot.modes import Mode
+from gcs.core.motion import PX4_XY_TRAJ_P
 
 
 class Px4Main(enum.IntEnum):
@@ -112,9 +113,12 @@ class Px4(Autopilot):
     #: PX4 SIH x2 (v1.15, 1x), armed ahead: 1.2-5.6 s from TAKEOFF to 1 m up, median 2.6 s
     #: (7 late departures). Armed just before the command it took 3.8-6.8 s (spool-up).
     takeoff_latency_s = 2.6
+    #: Real PX4 SIH x2 left the pad hold at the mission's start ~0.5 s later than the PX4
+    #: mission model (gcs.core.motion) has it (truth log; the paper crossing's first waypoint).
+    mission_start_latency_s = 0.5
     #: PX4 corners at MPC_XY_TRAJ_P (default 0.5) times MPC_ACC_HOR (PositionSmoothing /
     #: computeMaxSpeedInWaypoint): real PX4 SIH flew 5.0 m/s through a 14° turn planned at 7.1.
-    corner_accel_fraction = 0.5
+    corner_accel_fraction = PX4_XY_TRAJ_P
     mavsdk_mode_names: ClassVar[dict[str, str]] = {
         "HOLD": "AUTO.LOITER", "MISSION": "AUTO.MISSION", "RETURN_TO_LAUNCH": "AUTO.RTL",
         "LAND": "AUTO.LAND", "TAKEOFF": "AUTO.TAKEOFF", "POSCTL": "POSCTL", "ALTCTL": "ALTCTL",

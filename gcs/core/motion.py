@@ -122,6 +122,15 @@ class LegLimits:
     jerk_m_s3: np.ndarray
     vertical: np.ndarray
     corner_m_s: np.ndarray  # per node (n,): 0 at the ends, inf on a straight line
+    px4: Px4Legs | None = None  # PX4 missions (:func:`px4_legs`); None: S-curves both ways
+
+    def take(self, legs: np.ndarray, nodes: np.ndarray) -> LegLimits:
+        """The limits of some legs and nodes (index arrays), for a solve of those alone."""
+        px4 = None if self.px4 is None else Px4Legs(
+            self.px4.speedup_m_s2[legs], self.px4.brake_delay_s[legs], self.px4.radius_m)
+        return LegLimits(self.length_m[legs], self.unit[legs], self.vmax_m_s[legs],
+                         self.accel_m_s2[legs], self.jerk_m_s3[legs], self.vertical[legs],
+                         self.corner_m_s[nodes], px4)
 
 
 def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
@@ -169,12 +178,21 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         c = np.where(delta > STOP_TURN_RAD, 0.0, c)
         corner[1:-1] = c
     vertical = uh < VERTICAL_UH
+    px4 = None
+    if profile.autopilot == "px4":
+        px4 = px4_legs(length, accel, jerk, vertical, profile.acceptance_radius_m)
+        # PX4 looks one waypoint ahead and plans to stop at the one after: it passes a
+        # waypoint no faster than it can stop on the leg that leaves it
+        corner[:-1] = np.minimum(corner[:-1], np.where(
+            vertical, np.inf, px4_brake_reach_m_s(0.0, length, accel, px4.brake_delay_s)))
     if gap.size:
         # long enough to reach its unit speed: the solver has no work on it
         length[gap], vmax[gap], accel[gap], jerk[gap] = 1e3, 1.0, 1.0, 1.0
         vertical[gap] = True
         corner[gap] = corner[gap + 1] = 0.0
-    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner)
+        if px4 is not None:
+            px4.speedup_m_s2[gap], px4.brake_delay_s[gap] = 1.0, 0.0
+    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner, px4)
 
 
 def _path_legs(n_legs: int, starts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -305,6 +323,8 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
         cap[:-1] = np.where(lim.vertical, 0.0, cap[:-1])
         cap[1:] = np.where(lim.vertical, 0.0, cap[1:])
     cap[0] = cap[-1] = 0.0
+    if lim.px4 is not None:
+        return _solve_px4(lim, cruise, cap)
     w = cap.tolist()
     L, A, J = lim.length_m.tolist(), lim.accel_m_s2.tolist(), lim.jerk_m_s3.tolist()
     C = cruise.tolist()
@@ -424,20 +444,30 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     real = np.ones(n, dtype=bool)
     real[starts[1:] - 1] = False
     a, j = lim.accel_m_s2, lim.jerk_m_s3
+    up = a if lim.px4 is None else lim.px4.speedup_m_s2
     w0, w1 = w[:-1], w[1:]
-    t_a = change_time_s(peak - w0, a, j)
+    t_a = change_time_s(peak - w0, up, j)
     t_b = change_time_s(peak - w1, a, j)
+    env = None
+    if lim.px4 is not None:
+        env = _px4_envelope(peak, w1, a, lim.px4)
+        t_b = np.where(env[0], env[1] + env[2], t_b)
     d_a = 0.5 * (w0 + peak) * t_a
     t_c = dur - t_a - t_b
     legs = np.arange(n)
     n_a = np.where(real & (t_a > 0), np.maximum(1, np.ceil(t_a / sample_s)), 0).astype(np.int64)
     n_b = np.where(real & (t_b > 0), np.maximum(1, np.ceil(t_b / sample_s)), 0).astype(np.int64)
+    if env is not None:
+        # along the envelope, then one more sample: the waypoint after the tail
+        n_env = np.where(real & env[0] & (env[1] > 0),
+                         np.maximum(1, np.ceil(env[1] / sample_s)), 0).astype(np.int64)
+        n_b = np.where(env[0], n_env + (env[2] > 0), n_b)
     has_c = real & (t_c > 1e-9)
     # speed-up samples
     ka, ia = _ranks(n_a)
     ua = t_a[ka] * ia / n_a[ka]
     ta = depart[ka] + ua
-    sa = s_node[ka] + _change_s(ua, w0[ka], peak[ka] - w0[ka], a[ka], j[ka])
+    sa = s_node[ka] + _change_s(ua, w0[ka], peak[ka] - w0[ka], up[ka], j[ka])
     # end of the cruise
     kc = legs[has_c]
     tc = depart[kc] + t_a[kc] + t_c[kc]
@@ -446,8 +476,18 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     kb, ib = _ranks(n_b)
     ub = t_b[kb] * ib / n_b[kb]
     tb = depart[kb] + t_a[kb] + t_c[kb] + ub
-    sb = (s_node[kb] + d_a[kb] + np.maximum(peak[kb] * t_c[kb], 0.0)
-          + _change_s(ub, peak[kb], w1[kb] - peak[kb], a[kb], j[kb]))
+    db = _change_s(ub, peak[kb], w1[kb] - peak[kb], a[kb], j[kb])
+    if env is not None:
+        on = env[0][kb]
+        ue, de = _px4_envelope_at(np.minimum(ib / np.maximum(n_env[kb], 1), 1.0), peak[kb],
+                                  env[3][kb], a[kb], lim.px4.brake_delay_s[kb])
+        # past the envelope's end: the tail at the waypoint speed (snapped to it below)
+        past = on & (ib > n_env[kb])
+        ue = np.where(past, t_b[kb], ue)
+        de = np.where(past, de + env[3][kb] * env[2][kb], de)
+        ub, db = np.where(on, ue, ub), np.where(on, de, db)
+        tb = depart[kb] + t_a[kb] + t_c[kb] + ub
+    sb = s_node[kb] + d_a[kb] + np.maximum(peak[kb] * t_c[kb], 0.0) + db
     # a leg with no sample gets one: its end
     ke = legs[real & (n_a == 0) & ~has_c & (n_b == 0)]
     leg = np.concatenate([ka, kc, kb, ke])
@@ -480,8 +520,178 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     return t, s, path
 
 
+def _px4_envelope(peak: np.ndarray, w1: np.ndarray, a: np.ndarray, px4: Px4Legs
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per leg: (slows on PX4's envelope, its time s, the tail s, its end speed m/s), as
+    :func:`_px4_brake` has them."""
+    d, r = px4.brake_delay_s, px4.radius_m
+    stop = w1 <= 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vend = np.where(stop, -a * d + np.sqrt(a * a * d * d + 2.0 * a * r), w1)
+        on = (d > 0) & (peak > vend)
+        t_env = np.where(on, (peak - vend) / a + d * np.log(peak / vend), 0.0)
+        tail = np.where(on & ~stop, np.maximum(d - r / (PX4_XY_TRAJ_P * w1), 0.0), 0.0)
+    return on, np.nan_to_num(t_env), np.nan_to_num(tail), vend
+
+
+def _px4_envelope_at(frac: np.ndarray, peak: np.ndarray, vend: np.ndarray, a: np.ndarray,
+                     d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(time s, distance m) into PX4's envelope where its speed has gone ``frac`` of the way
+    from ``peak`` to ``vend`` (m/s): samples by speed, each in closed form."""
+    v = peak + frac * (vend - peak)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (peak - v) / a + d * np.log(peak / v)
+    return np.nan_to_num(t), (peak * peak - v * v) / (2 * a) + d * (peak - v)
+
+
 def _ranks(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For counts per leg: the leg of each of their sum, and its rank 1..count within it."""
     k = np.repeat(np.arange(counts.size), counts)
     r = ranks(counts) + 1
     return k, r.astype(float)
+
+
+# --- PX4 missions ----------------------------------------------------------------------------
+# PX4 (v1.15 multicopter, FlightTaskAuto / PositionSmoothing / TrajMath) flies a mission leg
+# differently from the symmetric S-curves above:
+# - it looks one waypoint ahead and plans to stop at the one after (computeXYSpeedFromWaypoints
+#   over [position, target, next]): it passes a waypoint no faster than it can stop on the leg
+#   leaving it (leg_limits folds that into the corner speeds);
+# - it slows down on computeMaxSpeedFromDistance's conservative envelope
+#   v^2 + 2 a D v = 2 a d + v_end^2 with D = 2 a / j ("a delay of 2 a / j"): the
+#   speed it may have at distance d from the waypoint. Flown along it, slowing from v1 to v2
+#   takes (v1 - v2) / a + D ln(v1 / v2) over (v1^2 - v2^2) / (2 a) + D (v1 - v2); it reaches
+#   the corner speed D v_end before the waypoint and holds it until the acceptance radius
+#   switches it to the next leg (the tail); a stop ends when it enters the acceptance radius
+#   R (its hold time counts from there), at the envelope's speed there;
+# - on real PX4 SIH it sped up at ~0.6 of MPC_ACC_HOR (1.7-1.8 m/s² of 3, jerk 4: the
+#   trajectory slows when the vehicle lags it by a share of MPC_XY_ERR_MAX).
+# Vertical legs keep the S-curves.
+
+#: MPC_XY_TRAJ_P: the share of MPC_ACC_HOR PX4 turns a corner with (gcs exports a pass-through
+#: waypoint's acceptance radius as the profile's divided by it, so the corner speed is the
+#: profile's ``sqrt(a R tan(opening / 2))``).
+PX4_XY_TRAJ_P = 0.5
+#: Share of the horizontal acceleration PX4 speeds up with along a leg (real PX4 SIH x2, v1.15).
+PX4_SPEEDUP_SHARE = 0.6
+
+
+@dataclass(frozen=True)
+class Px4Legs:
+    """What :class:`LegLimits` holds for PX4 missions, per leg (SI)."""
+
+    speedup_m_s2: np.ndarray  # acceleration when speeding up along the leg
+    brake_delay_s: np.ndarray  # D = 2 a / j of the slow-down envelope; 0: an S-curve
+    radius_m: float  # acceptance radius of a stop (a pass-through one: / PX4_XY_TRAJ_P)
+
+
+def px4_legs(length_m, accel_m_s2, jerk_m_s3, vertical, radius_m: float) -> Px4Legs:
+    """:class:`Px4Legs` of legs with these along-path limits (arrays, SI)."""
+    a = np.asarray(accel_m_s2, dtype=float)
+    flat = ~np.asarray(vertical, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delay = np.where(flat & np.isfinite(a), 2.0 * a / np.asarray(jerk_m_s3, dtype=float), 0.0)
+    speedup = np.where(flat, PX4_SPEEDUP_SHARE * a, a)
+    return Px4Legs(speedup, np.nan_to_num(delay, nan=0.0, posinf=0.0), float(radius_m))
+
+
+def px4_brake_reach_m_s(end_m_s, distance_m, accel_m_s2, delay_s):
+    """PX4's ``computeMaxSpeedFromDistance``: the speed (m/s) it may fly ``distance_m`` (m)
+    before a waypoint it must pass at ``end_m_s`` (m/s), with ``delay_s`` = 2 a / j (s)."""
+    v = np.asarray(end_m_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    ad = a * np.asarray(delay_s, dtype=float)
+    with np.errstate(invalid="ignore"):
+        out = -ad + np.sqrt(ad * ad + 2.0 * a * np.asarray(distance_m, dtype=float) + v * v)
+    return np.maximum(out, v)
+
+
+def _px4_stop_m_s(a: float, d: float, r: float) -> float:
+    """Speed (m/s) on PX4's envelope when entering the acceptance radius ``r`` of a stop."""
+    return -a * d + math.sqrt(a * a * d * d + 2.0 * a * r)
+
+
+def _px4_brake(vp: float, w1: float, a: float, d: float, r: float) -> tuple[float, float]:
+    """(time s, distance m) of PX4's slow-down from ``vp`` into a waypoint passed at ``w1``
+    (0: a stop, which ends at the envelope's speed there) along its envelope (module notes)."""
+    if w1 > 0:
+        if vp <= w1:
+            return 0.0, 0.0
+        tail = max(d - r / (PX4_XY_TRAJ_P * w1), 0.0)
+        return ((vp - w1) / a + d * math.log(vp / w1) + tail,
+                (vp * vp - w1 * w1) / (2 * a) + d * (vp - w1) + w1 * tail)
+    vr = _px4_stop_m_s(a, d, r)
+    if vp <= vr:
+        return 0.0, 0.0
+    return (vp - vr) / a + d * math.log(vp / vr), (vp * vp - vr * vr) / (2 * a) + d * (vp - vr)
+
+
+def _px4_back(w1: float, length: float, a: float, d: float, r: float) -> float:
+    """Fastest speed (m/s) from which :func:`_px4_brake` into ``w1`` fits in ``length`` m."""
+    if w1 > 0:
+        tail = max(d - r / (PX4_XY_TRAJ_P * w1), 0.0)
+        room = length - w1 * tail
+        if room <= 0:
+            return w1
+        return -a * d + math.sqrt((a * d + w1) ** 2 + 2 * a * room)
+    vr = _px4_stop_m_s(a, d, r)
+    return -a * d + math.sqrt((a * d + vr) ** 2 + 2 * a * length)
+
+
+def _solve_px4(lim: LegLimits, cruise: np.ndarray, cap: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`solve` for PX4 (``lim.px4``): S-curves speeding up at ``speedup_m_s2``, the
+    envelope slowing down (S-curves where ``brake_delay_s`` is 0: vertical legs)."""
+    assert lim.px4 is not None
+    n = lim.length_m.size
+    w = cap.tolist()
+    L, A, J = lim.length_m.tolist(), lim.accel_m_s2.tolist(), lim.jerk_m_s3.tolist()
+    U, D = lim.px4.speedup_m_s2.tolist(), lim.px4.brake_delay_s.tolist()
+    r = lim.px4.radius_m
+    C = cruise.tolist()
+    for k in range(n):
+        w[k + 1] = min(w[k + 1], reach_m_s(w[k], L[k], U[k], J[k]))
+    for k in range(n - 1, -1, -1):
+        back = (_px4_back(w[k + 1], L[k], A[k], D[k], r) if D[k] > 0
+                else reach_m_s(w[k + 1], L[k], A[k], J[k]))
+        w[k] = min(w[k], back)
+    peak, dur = [0.0] * n, [0.0] * n
+    for k in range(n):
+        if D[k] <= 0:  # an S-curve leg, as solve() flies it
+            a, j, w0, w1 = A[k], J[k], w[k], w[k + 1]
+            vp = max(C[k], w0, w1)
+            if _dchange(w0, vp, a, j) + _dchange(vp, w1, a, j) > L[k]:
+                vp = _peak(w0, w1, C[k], L[k], a, j)
+            t1, t2 = _tchange(vp - w0, a, j), _tchange(vp - w1, a, j)
+            d12 = 0.5 * (w0 + vp) * t1 + 0.5 * (vp + w1) * t2
+        else:
+            vp, t1, t2, d12 = _px4_leg(w[k], w[k + 1], C[k], L[k], U[k], J[k], A[k], D[k], r)
+        peak[k] = vp
+        dur[k] = t1 + t2 + (max(L[k] - d12, 0.0) / vp if vp > 0 else 0.0)
+    return np.array(w), np.array(peak), cruise, np.array(dur)
+
+
+def _px4_leg(w0: float, w1: float, cruise: float, length: float, up: float, j: float,
+             a: float, d: float, r: float) -> tuple[float, float, float, float]:
+    """(peak m/s, speed-up s, slow-down s, their distance m) of one PX4 leg: its cruise
+    speed, or the highest speed the leg has room for (bisection: both parts grow with it)."""
+    def parts(v: float) -> tuple[float, float, float]:
+        t1 = _tchange(v - w0, up, j)
+        t2, d2 = _px4_brake(v, w1, a, d, r)
+        return t1, t2, 0.5 * (w0 + v) * t1 + d2
+
+    vp = max(cruise, w0, w1)
+    t1, t2, dist = parts(vp)
+    if dist > length:
+        lo, hi = max(w0, w1), vp
+        for _ in range(48):
+            mid = 0.5 * (lo + hi)
+            if parts(mid)[2] > length:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo <= 1e-9 * (1.0 + hi):
+                break
+        vp = lo
+        t1, t2, dist = parts(vp)
+    return vp, t1, t2, dist

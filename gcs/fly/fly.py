@@ -605,6 +605,7 @@ class Flight:
             self.missions[self.links.index(x)].start_seq))
         # late departures that must arm or take off before t = 0 (the others hover meanwhile)
         await self.follower.pre_start(self._late)
+        early = await self._start_missions_early()
         self.fleet.zero_clock()
         self.pace.zero()
         self._t_start_s = 0.0
@@ -615,6 +616,8 @@ class Flight:
 
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
+            if k in early:
+                return  # started ahead of t = 0
             if k in self._late:
                 return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
             if self.following[k]:
@@ -630,6 +633,28 @@ class Flight:
             await link.start_mission()
 
         await each(self.links, go)
+
+    async def _start_missions_early(self) -> set[int]:
+        """Start the missions of autopilots that take a while to get going
+        (:attr:`~gcs.autopilot.Autopilot.mission_start_latency_s`) that much before t = 0, so
+        that they leave their start points when their plans do; returns those vehicles."""
+        lead = {k: float(x.autopilot.firmware.mission_start_latency_s)
+                for k, x in enumerate(self.links)
+                if not self.following[k] and k not in self._late}
+        lead = {k: v for k, v in lead.items() if v > 0}
+        if not lead:
+            return set()
+        t0 = self.fleet.now_s() + max(lead.values())  # the common start to come
+
+        async def one(k: int) -> None:
+            await self.fleet.sleep(max(t0 - lead[k] - self.fleet.now_s(), 0.0))
+            await self.links[k].start_mission()
+
+        async with asyncio.TaskGroup() as tg:
+            for k in lead:
+                tg.create_task(one(k))
+        await self.fleet.sleep(max(t0 - self.fleet.now_s(), 0.0))
+        return set(lead)
 
     async def fly(self) -> None:
         """Follow the plans under the monitor until all have finished or the deadline."""

@@ -6,8 +6,10 @@ the airframe: a navigation item is flown in :class:`ItemPhase` steps (go there, 
 land item, hold for the item's time), DO_ items take effect at once. Waypoints with no hold time
 are flown through at the speed the turn onto the next leg allows (see
 :meth:`MissionExecutor.pass_speed_m_s`); speed changes along a leg are jerk-limited as the
-autopilots plan them (:meth:`MissionExecutor._leg_speed_m_s`), and ArduCopter reaches a stop
-only at rest. Pure: the autopilot calls :meth:`MissionExecutor.step`
+autopilots plan them (:meth:`MissionExecutor._leg_speed_m_s`; PX4 slows on its conservative
+envelope, passes a waypoint no faster than it could stop on the next leg and speeds up at a
+share of its acceleration limit, as real PX4 SIH did), and ArduCopter reaches a stop only at
+rest. Pure: the autopilot calls :meth:`MissionExecutor.step`
 with an explicit ``dt_s``.
 """
 
@@ -21,7 +23,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_MISSION_TYPE
-from gcs.core.motion import reach_m_s
+from gcs.core.motion import PX4_SPEEDUP_SHARE, px4_brake_reach_m_s, reach_m_s
 from gcs.sim.events import Event, EventKind
 from gcs.sim.mission import NAV_COMMANDS, MissionItem, item_target_enu_m
 
@@ -62,6 +64,10 @@ class MissionExecutor:
         #: The leg's jerk-limited horizontal speed command (m/s) and its rate (m/s²).
         self._v_cmd_m_s = 0.0
         self._a_cmd_m_s2 = 0.0
+        #: Left of the autopilot's mission start latency, s.
+        self._starting_s = 0.0
+        #: PX4: the speed a leg began with, kept while turning onto it (m/s; inf: free).
+        self._lock_m_s = math.inf
 
     @property
     def items(self) -> list[MissionItem]:
@@ -133,6 +139,8 @@ class MissionExecutor:
             self.set_current(self.ap.firmware.first_mission_seq)
         self.finished = False
         self.phase = ItemPhase.START
+        # real PX4 SIH got going ~0.5 s later than its mission model has it
+        self._starting_s = float(self.ap.firmware.mission_start_latency_s)
         return True
 
     def wants_liftoff(self) -> bool:
@@ -152,6 +160,11 @@ class MissionExecutor:
                 self._finish()
             if ap.body.landed:
                 return np.zeros(3), None
+            if ap.target_enu_m is None:
+                ap.target_enu_m = ap.stopping_point()
+            return ap.fly_to(ap.target_enu_m), None
+        if self._starting_s > 0:
+            self._starting_s -= dt_s
             if ap.target_enu_m is None:
                 ap.target_enu_m = ap.stopping_point()
             return ap.fly_to(ap.target_enu_m), None
@@ -175,6 +188,8 @@ class MissionExecutor:
         self._target = item_target_enu_m(item, self.ap.origin, pos)
         self._start = pos.copy()
         self._v_cmd_m_s = float(np.hypot(*self.ap.body.vel_enu_m_s[:2]))
+        # (a leg from a standstill has nothing to turn from)
+        self._lock_m_s = self._v_cmd_m_s if self._v_cmd_m_s > 1.0 else math.inf
         self._a_cmd_m_s2 = 0.0
         if cmd == MAV_CMD.NAV_TAKEOFF:
             self._target[:2] = pos[:2]
@@ -285,7 +300,15 @@ class MissionExecutor:
         if a <= 0 or j <= 0:
             return cruise
         left = float(np.hypot(*(target - pos)[:2]))
-        goal = min(cruise, reach_m_s(end_m_s, left, a, j))
+        if self._px4:
+            goal, a = self._px4_goal_m_s(cruise, end_m_s, left, a, j)
+            if self._lock_m_s < math.inf:
+                if self._px4_turning(target, pos, left):
+                    goal = min(goal, self._lock_m_s)
+                else:
+                    self._lock_m_s = math.inf  # pointing along the leg: free to speed up
+        else:
+            goal = min(cruise, reach_m_s(end_m_s, left, a, j))
         v, acc = self._v_cmd_m_s, self._a_cmd_m_s2
         dv = goal - v
         if dv <= 0:
@@ -297,6 +320,33 @@ class MissionExecutor:
             v = min(v + acc * dt_s, goal)
         self._v_cmd_m_s, self._a_cmd_m_s2 = v, acc
         return max(v, 0.05)
+
+    @property
+    def _px4(self) -> bool:
+        return self.ap.firmware.name == "px4"
+
+    def _px4_turning(self, target: np.ndarray, pos: np.ndarray, left_m: float) -> bool:
+        """PX4's PositionSmoothing::_isTurning: flying more than ~11° off the direction to
+        the waypoint (cos < 0.98) at over 0.2 m/s, outside its acceptance radius. Meanwhile
+        it keeps the speed it had when the leg began (a leg after a corner starts at the
+        corner speed until the vehicle points along it: real PX4 SIH held ~4 m/s for 1.5 s
+        after a 34° turn)."""
+        vel = self.ap.body.vel_enu_m_s[:2]
+        speed = float(np.hypot(*vel))
+        if speed <= 1.0 or left_m <= self.ap.settings.acceptance_radius_m:
+            return False
+        to = (target - pos)[:2]
+        return float(vel @ to) / (speed * left_m) < 0.98
+
+    @staticmethod
+    def _px4_goal_m_s(cruise_m_s: float, end_m_s: float, left_m: float, a_m_s2: float,
+                      j_m_s3: float) -> tuple[float, float]:
+        """PX4's leg speed now and the acceleration it speeds up with (see
+        :mod:`gcs.core.motion`'s PX4 notes): its conservative slow-down envelope
+        (``computeMaxSpeedFromDistance``: v^2 + (4 a^2 / j) v = 2 a d + v_end^2, never below
+        v_end) and :data:`~gcs.core.motion.PX4_SPEEDUP_SHARE` of MPC_ACC_HOR."""
+        allowed = float(px4_brake_reach_m_s(end_m_s, left_m, a_m_s2, 2.0 * a_m_s2 / j_m_s3))
+        return min(cruise_m_s, allowed), PX4_SPEEDUP_SHARE * a_m_s2
 
     def pass_speed_m_s(self, target: np.ndarray, speed_m_s: float,
                        radius_m: float | None = None) -> float:
@@ -329,11 +379,13 @@ class MissionExecutor:
                 return 0.0
             cos_turn = float(np.clip(a @ b / (na * nb), -1.0, 1.0))
             half_opening = 0.5 * (math.pi - math.acos(cos_turn))
-            if half_opening >= math.pi / 2 - 1e-6:
-                return speed_m_s
             share = self.ap.firmware.corner_accel_fraction
-            corner = math.sqrt(max(0.0, share * s.accel_h_m_s2 * radius
-                                   * math.tan(half_opening)))
+            corner = math.inf if half_opening >= math.pi / 2 - 1e-6 else math.sqrt(
+                max(0.0, share * s.accel_h_m_s2 * radius * math.tan(half_opening)))
+            if self._px4 and s.jerk_m_s3 > 0:
+                # PX4 plans to stop at the waypoint after: no faster than it could on the leg
+                corner = min(corner, float(px4_brake_reach_m_s(
+                    0.0, nb, s.accel_h_m_s2, 2.0 * s.accel_h_m_s2 / s.jerk_m_s3)))
             return min(speed_m_s, corner)
         return 0.0
 

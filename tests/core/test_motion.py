@@ -7,12 +7,25 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.core.motion import _change_s, change_distance_m, change_time_s, fly, leg_limits, reach_m_s
+from gcs.core.motion import (
+    PX4_SPEEDUP_SHARE,
+    _change_s,
+    change_distance_m,
+    change_time_s,
+    fly,
+    leg_limits,
+    px4_brake_reach_m_s,
+    reach_m_s,
+)
 from gcs.core.profile import ARDUPILOT, PX4
+
+#: PX4's numbers flown with the symmetric S-curves (every autopilot but PX4, whose missions
+#: have a model of their own: the tests at the end)
+SCURVE = PX4.replace(autopilot="ardupilot", source="px4 numbers, S-curves")
 
 
 def test_straight_leg_from_stop_to_stop_in_closed_form():
-    f = fly([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0], PX4)
+    f = fly([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0], SCURVE)
     # 0 -> 10 m/s at 3 m/s² with jerk 4 m/s³: 10/3 + 3/4 s, covering 5 m/s times that
     t_change = 10 / 3 + 3 / 4
     cruise = (100 - 2 * 5 * t_change) / 10
@@ -54,12 +67,12 @@ def test_change_respects_acceleration_and_jerk(v1, dv):
 
 def test_corner_speed_from_turn_angle_and_acceptance_radius():
     pts = [[0, 0, 10], [50, 0, 10], [50, 50, 10], [0, 50.0, 10]]
-    lim = leg_limits(pts, PX4)
+    lim = leg_limits(pts, SCURVE)
     expect = math.sqrt(PX4.accel_h_m_s2 * PX4.acceptance_radius_m / math.tan(math.pi / 4))
     np.testing.assert_allclose(lim.corner_m_s, [0, expect, expect, 0])
-    straight = leg_limits([[0, 0, 10], [50, 0, 10], [100, 0, 10]], PX4)
+    straight = leg_limits([[0, 0, 10], [50, 0, 10], [100, 0, 10]], SCURVE)
     assert math.isinf(straight.corner_m_s[1])
-    f = fly(pts, [10, 10, 10], [0, 0, 0, 0], PX4)
+    f = fly(pts, [10, 10, 10], [0, 0, 0, 0], SCURVE)
     np.testing.assert_allclose(f.node_speed_m_s, [0, expect, expect, 0])
 
 
@@ -85,3 +98,63 @@ def test_dense_samples_stay_within_the_profile():
         # every sample lies on the path (the shape is kept)
         assert f.depart_s[1] - f.arrive_s[1] == pytest.approx(2.0)
         assert (np.diff(f.t_s) > 0).all()
+
+
+# --- PX4 missions -----------------------------------------------------------------------------
+
+def _speeds(f):
+    """Speed (m/s) and distance left to the end (m) at the middle of each dense chord."""
+    d = np.linalg.norm(np.diff(f.enu_m, axis=0), axis=1)
+    v = d / np.diff(f.t_s)
+    left = d[::-1].cumsum()[::-1] - 0.5 * d
+    return v, left
+
+
+def test_px4_slows_down_on_its_own_envelope_not_at_the_last_moment():
+    # PX4's computeMaxSpeedFromDistance (TrajMath.hpp) allows v with
+    # v^2 + (4 a^2 / j) v = 2 a d at distance d before a stop: it starts slowing much earlier
+    # than an S-curve would (from 10 m/s: 20 m before the waypoint instead of 20.8 - 12.5)
+    a, j = PX4.accel_h_m_s2, PX4.jerk_m_s3
+    pts = [[0, 0, 10], [120, 0, 10]]
+    px4 = fly(pts, [10.0], [0, 0], PX4)
+    # (the stop counts as reached at the acceptance radius: the model is there at the waypoint)
+    r = PX4.acceptance_radius_m
+    v, left = _speeds(px4)
+    allowed = px4_brake_reach_m_s(0.0, left + r, a, 2 * a / j)
+    assert np.all(v <= allowed * 1.02 + 0.05)
+    scurve = fly(pts, [10.0], [0, 0], SCURVE)
+    v2, left2 = _speeds(scurve)
+    assert np.any(v2 > px4_brake_reach_m_s(0.0, left2 + r, a, 2 * a / j) * 1.2)
+    # the slow-down from 10 m/s takes 1.5 s longer, speeding up PX4_SPEEDUP_SHARE of it longer
+    assert px4.leg_s[0] - scurve.leg_s[0] > 2.0
+    up_s = 10 / (PX4_SPEEDUP_SHARE * a) + PX4_SPEEDUP_SHARE * a / j
+    first = np.flatnonzero(v >= 9.99)[0]
+    assert px4.t_s[first] == pytest.approx(up_s, abs=0.3)
+
+
+def test_px4_passes_a_waypoint_no_faster_than_it_could_stop_on_the_next_leg():
+    # PX4 plans to stop at the waypoint after the next one: on a straight line with an 8 m leg
+    # next, it passes at the speed it could stop within 8 m from
+    a, j = PX4.accel_h_m_s2, PX4.jerk_m_s3
+    pts = [[0, 0, 10], [60, 0, 10], [68, 0, 10], [130, 0, 10]]
+    f = fly(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0], PX4)
+    cap = float(px4_brake_reach_m_s(0.0, 8.0, a, 2 * a / j))
+    assert f.node_speed_m_s[1] == pytest.approx(cap)
+    assert fly(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0], SCURVE).node_speed_m_s[1] > cap + 4
+
+
+def test_px4_mission_as_real_px4_sih_flew_it():
+    # The paper crossing's uav2 mission (nodes ENU m, DO_CHANGE_SPEED per leg; pass-through
+    # radius doubled as exported) flown by real PX4 SIH (v1.15, 1x, no speed correction):
+    # seconds after its mission start at which it came within the acceptance radius of each
+    # waypoint (truth log). The S-curve model had it there 1.1-4.8 s early.
+    nodes = [[0.0, 0.0, 5.96], [-20.65, 8.06, 5.96], [-42.72, 18.47, 7.19],
+             [-50.77, 20.11, 7.23], [-91.09, 3.22, 6.79], [-97.07, 0.88, 6.19],
+             [-99.87, -0.22, 4.71]]
+    speed = [8.937, 9.6, 9.6, 9.6, 9.6, 2.429]
+    flown = np.array([5.42, 9.62, 11.42, 19.38, 21.13, 23.02])
+    start_s = 0.5  # PX4 left its pad hold about half a second after the start
+    f = fly(nodes, speed, np.zeros(7), PX4, start_s=start_s, takeoff=False)
+    assert np.abs(f.arrive_s[1:] - flown).max() < 1.1
+    old = fly(nodes, speed, np.zeros(7), SCURVE, start_s=start_s, takeoff=False)
+    assert np.abs(old.arrive_s[1:] - flown).max() > 4.0

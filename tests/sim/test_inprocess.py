@@ -260,8 +260,11 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
     # stopping take time at the autopilot's acceleration and jerk (this mission is not
     # retimed), so arrivals lag; hovers
     # keep their length (ArduPilot keeps whole seconds: export writes whole-second holds).
-    # ArduCopter's WPNAV_JERK (1 m/s³) makes each start and stop ~2 s longer than PX4's.
-    lag_s = 4.0 if autopilot_for(flavour).home_at_seq0 else 2.0
+    # ArduCopter's WPNAV_JERK (1 m/s³) makes each start and stop ~2 s longer; PX4 slows down
+    # on its conservative envelope, speeds up at 0.6 of MPC_ACC_HOR and gets going 0.5 s after
+    # the start (gcs.core.motion's PX4 notes), creeping into this mission's 1 m acceptance
+    # radius: a little longer.
+    lag_s = 4.5 if autopilot_for(flavour) is PX4 else 4.0
     assert 8.0 <= arrivals["north"] <= 8.0 + lag_s
     # (ArduCopter starts the hold once its S-curve has ended there, nearly at rest)
     hold_max_s = 4.5 if autopilot_for(flavour).home_at_seq0 else 3.8

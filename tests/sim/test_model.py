@@ -221,6 +221,8 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
     leg_s = arrived_at - reached_at[first + 1]
     # 40 m at 4 m/s + jerk-limited speed-up and stop: as the profile's model flies it
     prof = {PX4: PX4_PROFILE, ARDUPILOT: ARDUPILOT_PROFILE}[fl]
+    if fl is PX4:  # PX4 counts the stop reached inside param2 (0.5 m), slowly on its envelope
+        prof = prof.replace(acceptance_radius_m=0.5)
     model_s = float(fly([[0, 0, 5], [0, 40, 5]], [4.0], [0.0, 0.0], prof, takeoff=False).leg_s[0])
     assert leg_s == pytest.approx(model_s, abs=1.5)  # (arrival counted inside the radius)
     assert t_wp - arrived_at == pytest.approx(3.0, abs=0.1)  # hold time
