@@ -220,6 +220,18 @@ class Autopilot:
         n = total if total > 0 else uploaded
         return n > 0 and current >= n
 
+    def takeoff_climb_s(self, height_m: float, profile: VehicleProfile | None) -> float:
+        """Seconds a climb of ``height_m`` (m) takes at the profile's takeoff speed (1.5 m/s
+        without one): the climb off the pad as plans have it."""
+        speed = profile.takeoff_speed_m_s if profile is not None else 1.5
+        return max(height_m, 0.0) / speed
+
+    def mission_climb_s(self, height_m: float, profile: VehicleProfile | None) -> float:
+        """Vehicle seconds a mission started ``height_m`` (m) below its first waypoint (a late
+        departure, 1 m up) takes until gcs can release its hold there
+        (:meth:`takeoff_climb_s` unless the autopilot climbs otherwise)."""
+        return self.takeoff_climb_s(height_m, profile)
+
     def speed_note(self) -> str:
         """How a DO_CHANGE_SPEED acts, for messages."""
         return "DO_CHANGE_SPEED holds until the next speed item of the mission"

@@ -10,12 +10,14 @@ stop for ``COM_OF_LOSS_T`` seconds PX4 does ``COM_OBL_RC_ACT``.
 from __future__ import annotations
 
 import enum
+import math
 from typing import ClassVar
 
 from gcs.autopilot.base import Autopilot, Param, ParamNames
 from gcs.autopilot.mavlink import MAV_AUTOPILOT, MAV_MODE_FLAG, MAV_RESULT
 from gcs.autopilot.modes import Mode
-from gcs.core.motion import PX4_XY_TRAJ_P
+from gcs.core.motion import PX4_XY_TRAJ_P, px4_brake_reach_m_s
+from gcs.core.profile import VehicleProfile
 
 
 class Px4Main(enum.IntEnum):
@@ -126,6 +128,17 @@ class Px4(Autopilot):
     # PX4 streams everything on its onboard link; asking anyway is harmless and sets the rate.
     stream_rates_hz: ClassVar[dict[str, float]] = {"position": 10.0, "velocity_ned": 10.0}
 
+    def mission_climb_s(self, height_m: float, profile: VehicleProfile | None) -> float:
+        """PX4 climbs to a mission waypoint at MPC_Z_V_AUTO_UP (the profile's climb speed),
+        MPC_ACC_UP_MAX and MPC_JERK_AUTO, slowing on computeMaxSpeedFromDistance's envelope
+        until within NAV_MC_ALT_RAD, after its :attr:`mission_start_latency_s`. Real PX4 SIH
+        (two late departures): ~4.8-5 s from 1 m up until its 5.5 m pad hold could be released
+        (the takeoff speed said 3.0 s)."""
+        climb = profile.climb_m_s if profile is not None else 3.0
+        jerk = profile.jerk_m_s3 if profile is not None else 4.0
+        return self.mission_start_latency_s + _climb_s(
+            max(height_m, 0.0), climb, MPC_ACC_UP_MAX_M_S2, jerk, NAV_MC_ALT_RAD_M)
+
     def custom_mode(self, mode: Mode) -> int:
         main, sub = _ENCODE[mode]
         return (int(main) << 16) | (int(sub) << 24)
@@ -148,3 +161,27 @@ class Px4(Autopilot):
     def mode_name(self, mode: Mode) -> str:
         main, sub = _ENCODE[mode]
         return f"AUTO.{Px4Auto(sub).name}" if main == Px4Main.AUTO else main.name
+
+
+#: PX4 multicopter defaults the vertical mission climb uses (not in the vehicle profile).
+MPC_ACC_UP_MAX_M_S2 = 4.0
+NAV_MC_ALT_RAD_M = 0.8
+
+
+def _climb_s(height_m: float, climb_m_s: float, accel_m_s2: float, jerk_m_s3: float,
+             radius_m: float, dt_s: float = 0.01) -> float:
+    """Time (s) PX4's vertical trajectory takes from rest to within ``radius_m`` of a point
+    ``height_m`` above: speeding up jerk-limited toward its speed limit, the lower of
+    ``climb_m_s`` and the slow-down envelope (stepped: the envelope has no closed form there)."""
+    t = z = v = acc = 0.0
+    delay = 2.0 * accel_m_s2 / jerk_m_s3
+    while height_m - z > radius_m and t < 120.0:
+        goal = min(climb_m_s, float(px4_brake_reach_m_s(0.0, height_m - z, accel_m_s2, delay)))
+        if goal > v:
+            acc = min(acc + jerk_m_s3 * dt_s, accel_m_s2, math.sqrt(2.0 * jerk_m_s3 * (goal - v)))
+            v = min(v + acc * dt_s, goal)
+        else:
+            v, acc = goal, 0.0
+        z += v * dt_s
+        t += dt_s
+    return t

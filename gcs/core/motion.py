@@ -477,7 +477,7 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     ub = t_b[kb] * ib / n_b[kb]
     tb = depart[kb] + t_a[kb] + t_c[kb] + ub
     db = _change_s(ub, peak[kb], w1[kb] - peak[kb], a[kb], j[kb])
-    if env is not None:
+    if env is not None and lim.px4 is not None:
         on = env[0][kb]
         ue, de = _px4_envelope_at(np.minimum(ib / np.maximum(n_env[kb], 1), 1.0), peak[kb],
                                   env[3][kb], a[kb], lim.px4.brake_delay_s[kb])

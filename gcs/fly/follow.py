@@ -55,8 +55,6 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
-#: Climb rate (m/s) assumed for a mission's takeoff when the plan records no vehicle profile.
-MISSION_CLIMB_M_S = 1.5
 #: Half-width of the centred differences giving the setpoints' velocity and acceleration, s: at
 #: least the half-second between the points of a planned flight (chords within 0.1 m of the
 #: motion), so a polyline's corners do not come out as acceleration spikes.
@@ -311,9 +309,10 @@ class TrajectoryFollower:
         Following setpoints, the vehicle joins its plan 1 m up: it must be off the ground when
         its plan leaves it. Flying its mission, it must first climb to the mission's hold over
         the pad at the takeoff height and leave it when that hold ends (the mission's own
-        timing: its first leg starts there): the lead adds that climb at the profile's takeoff
-        speed (PX4 SIH, timed to 1 m up, was 2 s late out of its pad hold). Not on an autopilot
-        that counts a stop reached only at rest (ArduCopter): there it would stop at the hold
+        timing: its first leg starts there): the lead adds that climb
+        (:meth:`~gcs.autopilot.Autopilot.mission_climb_s`: PX4 SIH took 4.8 s from 1 m to
+        5.5 m where the takeoff speed said 3.0 s, and left its pad hold 2.2 s late). Not on
+        an autopilot that counts a stop reached only at rest (ArduCopter): it would stop at the hold
         first, while the conformance loop's release at the hold's end, once within 1.5 m of
         it, takes it on from its climb (simulator, two pads crossing: mission 4D p95 3.6 m
         with the climb in the lead, 2.3 m without).
@@ -327,9 +326,14 @@ class TrajectoryFollower:
             m = f.missions[k]
             depart = float(f.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
             alt = f.takeoff_alt_m[k]
-            profile = f.profiles[k]
-            speed = profile.takeoff_speed_m_s if profile is not None else MISSION_CLIMB_M_S
-            lead += max(alt - LIFTOFF_M, 0.0) / speed
+            firmware = f.links[k].autopilot.firmware
+            climb = firmware.mission_climb_s(alt - LIFTOFF_M, f.profiles[k])
+            # but off the ground no earlier than the plan's own climb allows, or than that
+            # climb at the takeoff speed would be (late on the pad is safe, early over it is
+            # not: the plan counts it standing there while others pass)
+            allowed = max(depart - depart_s(plan),
+                          firmware.takeoff_climb_s(alt - LIFTOFF_M, f.profiles[k]))
+            lead += min(climb, allowed)
         return depart, lead, depart - lead
 
     async def pre_start(self, late) -> None:

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_MISSION_TYPE
+from gcs.autopilot.px4 import MPC_ACC_UP_MAX_M_S2
 from gcs.core.motion import PX4_SPEEDUP_SHARE, px4_brake_reach_m_s, reach_m_s
 from gcs.sim.events import Event, EventKind
 from gcs.sim.mission import NAV_COMMANDS, MissionItem, item_target_enu_m
@@ -267,8 +268,13 @@ class MissionExecutor:
                 self._timer_s = hold_s
             else:
                 speed = self._leg_speed_m_s(target, pos, pass_speed, dt_s)
-                return (ap.fly_to(target, speed, pass_speed, pass_at_m=radius),
-                        ap.yaw_towards(target))
+                vel = ap.fly_to(target, speed, pass_speed, pass_at_m=radius)
+                if self._px4 and target[2] > pos[2] and s.jerk_m_s3 > 0:
+                    # PX4 climbs on its slow-down envelope too (MPC_ACC_UP_MAX, MPC_JERK_AUTO)
+                    vel[2] = min(vel[2], float(px4_brake_reach_m_s(
+                        0.0, target[2] - pos[2], MPC_ACC_UP_MAX_M_S2,
+                        2.0 * MPC_ACC_UP_MAX_M_S2 / s.jerk_m_s3)))
+                return vel, ap.yaw_towards(target)
         if self.phase is ItemPhase.HOLD:
             self._timer_s -= dt_s
             if self._timer_s <= 0:

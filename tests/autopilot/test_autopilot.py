@@ -156,3 +156,18 @@ def test_every_enum_member_gcs_names_exists():
             assert hasattr(getattr(m, enum_name), member), f"{path.name}: {enum_name}.{member}"
             seen += 1
     assert seen > 20
+
+
+def test_px4_mission_climb_to_its_first_waypoint_as_real_px4_sih_took_it():
+    # a late departure starts its mission 1 m up, 4.5 m below the pad hold: PX4 SIH took 4.8 s
+    # (its vertical slow-down envelope into NAV_MC_ALT_RAD, after its mission start latency);
+    # the takeoff speed (1.5 m/s) said 3.0 s and had it leave its pad hold 2.2 s late
+    from gcs.autopilot import ARDUPILOT as AP
+    from gcs.autopilot import PX4 as P
+    from gcs.core.profile import ARDUPILOT as AP_PROFILE
+    from gcs.core.profile import PX4 as PX4_PROFILE
+
+    assert P.mission_climb_s(4.5, PX4_PROFILE) == pytest.approx(4.8, abs=0.3)
+    assert P.mission_climb_s(9.0, PX4_PROFILE) > P.mission_climb_s(4.5, PX4_PROFILE) + 1.0
+    assert P.mission_climb_s(0.0, PX4_PROFILE) == pytest.approx(P.mission_start_latency_s)
+    assert AP.mission_climb_s(4.5, AP_PROFILE) == pytest.approx(4.5 / AP_PROFILE.takeoff_speed_m_s)
