@@ -127,7 +127,8 @@ class LegLimits:
     def take(self, legs: np.ndarray, nodes: np.ndarray) -> LegLimits:
         """The limits of some legs and nodes (index arrays), for a solve of those alone."""
         px4 = None if self.px4 is None else Px4Legs(
-            self.px4.speedup_m_s2[legs], self.px4.brake_delay_s[legs], self.px4.radius_m)
+            self.px4.speedup_m_s2[legs], self.px4.brake_delay_s[legs], self.px4.radius_m,
+            self.px4.lock_s_per_m_s[legs])
         return LegLimits(self.length_m[legs], self.unit[legs], self.vmax_m_s[legs],
                          self.accel_m_s2[legs], self.jerk_m_s3[legs], self.vertical[legs],
                          self.corner_m_s[nodes], px4)
@@ -180,7 +181,8 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
     vertical = uh < VERTICAL_UH
     px4 = None
     if profile.autopilot == "px4":
-        px4 = px4_legs(length, accel, jerk, vertical, profile.acceptance_radius_m)
+        px4 = px4_legs(unit, accel, jerk, vertical, profile.acceptance_radius_m,
+                       profile.accel_h_m_s2)
         # PX4 looks one waypoint ahead and plans to stop at the one after: it passes a
         # waypoint no faster than it can stop on the leg that leaves it
         corner[:-1] = np.minimum(corner[:-1], np.where(
@@ -192,6 +194,9 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         corner[gap] = corner[gap + 1] = 0.0
         if px4 is not None:
             px4.speedup_m_s2[gap], px4.brake_delay_s[gap] = 1.0, 0.0
+            px4.lock_s_per_m_s[gap] = 0.0
+            after = gap[gap + 1 < n] + 1
+            px4.lock_s_per_m_s[after] = 0.0  # a path's first leg starts at rest
     return LegLimits(length, unit, vmax, accel, jerk, vertical, corner, px4)
 
 
@@ -453,7 +458,9 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
         env = _px4_envelope(peak, w1, a, lim.px4)
         t_b = np.where(env[0], env[1] + env[2], t_b)
     d_a = 0.5 * (w0 + peak) * t_a
-    t_c = dur - t_a - t_b
+    # PX4: a leg after a turn begins with K w0 seconds at w0 (the speed-up follows)
+    lock = np.zeros(n) if lim.px4 is None else lim.px4.lock_s_per_m_s * w0
+    t_c = dur - lock - t_a - t_b
     legs = np.arange(n)
     n_a = np.where(real & (t_a > 0), np.maximum(1, np.ceil(t_a / sample_s)), 0).astype(np.int64)
     n_b = np.where(real & (t_b > 0), np.maximum(1, np.ceil(t_b / sample_s)), 0).astype(np.int64)
@@ -466,16 +473,17 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     # speed-up samples
     ka, ia = _ranks(n_a)
     ua = t_a[ka] * ia / n_a[ka]
-    ta = depart[ka] + ua
-    sa = s_node[ka] + _change_s(ua, w0[ka], peak[ka] - w0[ka], up[ka], j[ka])
+    ta = depart[ka] + lock[ka] + ua
+    sa = (s_node[ka] + lock[ka] * w0[ka]
+          + _change_s(ua, w0[ka], peak[ka] - w0[ka], up[ka], j[ka]))
     # end of the cruise
     kc = legs[has_c]
-    tc = depart[kc] + t_a[kc] + t_c[kc]
-    sc = s_node[kc] + d_a[kc] + peak[kc] * t_c[kc]
+    tc = depart[kc] + lock[kc] + t_a[kc] + t_c[kc]
+    sc = s_node[kc] + lock[kc] * w0[kc] + d_a[kc] + peak[kc] * t_c[kc]
     # slow-down samples
     kb, ib = _ranks(n_b)
     ub = t_b[kb] * ib / n_b[kb]
-    tb = depart[kb] + t_a[kb] + t_c[kb] + ub
+    tb = depart[kb] + lock[kb] + t_a[kb] + t_c[kb] + ub
     db = _change_s(ub, peak[kb], w1[kb] - peak[kb], a[kb], j[kb])
     if env is not None and lim.px4 is not None:
         on = env[0][kb]
@@ -486,8 +494,9 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
         ue = np.where(past, t_b[kb], ue)
         de = np.where(past, de + env[3][kb] * env[2][kb], de)
         ub, db = np.where(on, ue, ub), np.where(on, de, db)
-        tb = depart[kb] + t_a[kb] + t_c[kb] + ub
-    sb = s_node[kb] + d_a[kb] + np.maximum(peak[kb] * t_c[kb], 0.0) + db
+        tb = depart[kb] + lock[kb] + t_a[kb] + t_c[kb] + ub
+    sb = (s_node[kb] + lock[kb] * w0[kb] + d_a[kb] + np.maximum(peak[kb] * t_c[kb], 0.0)
+          + db)
     # a leg with no sample gets one: its end
     ke = legs[real & (n_a == 0) & ~has_c & (n_b == 0)]
     leg = np.concatenate([ka, kc, kb, ke])
@@ -574,6 +583,9 @@ def _ranks(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 PX4_XY_TRAJ_P = 0.5
 #: Share of the horizontal acceleration PX4 speeds up with along a leg (real PX4 SIH x2, v1.15).
 PX4_SPEEDUP_SHARE = 0.6
+#: PositionSmoothing::_isTurning: off the direction to the waypoint by more than this (rad,
+#: cos 0.98), PX4 keeps the speed it had instead of speeding up.
+PX4_ALIGNED_RAD = math.acos(0.98)
 
 
 @dataclass(frozen=True)
@@ -583,16 +595,29 @@ class Px4Legs:
     speedup_m_s2: np.ndarray  # acceleration when speeding up along the leg
     brake_delay_s: np.ndarray  # D = 2 a / j of the slow-down envelope; 0: an S-curve
     radius_m: float  # acceptance radius of a stop (a pass-through one: / PX4_XY_TRAJ_P)
+    lock_s_per_m_s: np.ndarray  # after a turn onto the leg: seconds at the corner speed, per m/s
 
 
-def px4_legs(length_m, accel_m_s2, jerk_m_s3, vertical, radius_m: float) -> Px4Legs:
-    """:class:`Px4Legs` of legs with these along-path limits (arrays, SI)."""
+def px4_legs(unit, accel_m_s2, jerk_m_s3, vertical, radius_m: float,
+             accel_h_m_s2: float) -> Px4Legs:
+    """:class:`Px4Legs` of legs with these unit vectors and along-path limits (arrays, SI)."""
     a = np.asarray(accel_m_s2, dtype=float)
     flat = ~np.asarray(vertical, dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):
         delay = np.where(flat & np.isfinite(a), 2.0 * a / np.asarray(jerk_m_s3, dtype=float), 0.0)
     speedup = np.where(flat, PX4_SPEEDUP_SHARE * a, a)
-    return Px4Legs(speedup, np.nan_to_num(delay, nan=0.0, posinf=0.0), float(radius_m))
+    # the horizontal turn onto each leg, beyond the ~11° PX4 counts as pointing along it,
+    # flown at the corner speed with MPC_XY_TRAJ_P of the acceleration sideways
+    u = np.asarray(unit, dtype=float)[:, :2]
+    uh = np.linalg.norm(u, axis=1)
+    turn = np.zeros(len(u))
+    if len(u) >= 2:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos = np.einsum("ij,ij->i", u[:-1], u[1:]) / (uh[:-1] * uh[1:])
+        both = flat[:-1] & flat[1:]
+        turn[1:] = np.where(both, np.arccos(np.clip(np.nan_to_num(cos, nan=1.0), -1, 1)), 0.0)
+    lock = np.maximum(turn - PX4_ALIGNED_RAD, 0.0) / (PX4_XY_TRAJ_P * accel_h_m_s2)
+    return Px4Legs(speedup, np.nan_to_num(delay, nan=0.0, posinf=0.0), float(radius_m), lock)
 
 
 def px4_brake_reach_m_s(end_m_s, distance_m, accel_m_s2, delay_s):
@@ -647,16 +672,28 @@ def _solve_px4(lim: LegLimits, cruise: np.ndarray, cap: np.ndarray
     w = cap.tolist()
     L, A, J = lim.length_m.tolist(), lim.accel_m_s2.tolist(), lim.jerk_m_s3.tolist()
     U, D = lim.px4.speedup_m_s2.tolist(), lim.px4.brake_delay_s.tolist()
+    K = lim.px4.lock_s_per_m_s.tolist()
     r = lim.px4.radius_m
     C = cruise.tolist()
+    # a leg after a turn begins at its corner speed w for K w seconds (the rest: L - K w^2)
     for k in range(n):
-        w[k + 1] = min(w[k + 1], reach_m_s(w[k], L[k], U[k], J[k]))
+        room = max(L[k] - K[k] * w[k] * w[k], 0.0)
+        w[k + 1] = min(w[k + 1], reach_m_s(w[k], room, U[k], J[k]))
     for k in range(n - 1, -1, -1):
-        back = (_px4_back(w[k + 1], L[k], A[k], D[k], r) if D[k] > 0
-                else reach_m_s(w[k + 1], L[k], A[k], J[k]))
+        room = max(L[k] - K[k] * w[k] * w[k], 0.0)
+        back = (_px4_back(w[k + 1], room, A[k], D[k], r) if D[k] > 0
+                else reach_m_s(w[k + 1], room, A[k], J[k]))
         w[k] = min(w[k], back)
     peak, dur = [0.0] * n, [0.0] * n
     for k in range(n):
+        lock = K[k] * w[k]
+        if lock > 0:
+            vp, t1, t2, d12 = _px4_leg(w[k], w[k + 1], C[k], max(L[k] - lock * w[k], 0.0),
+                                       U[k], J[k], A[k], D[k], r)
+            peak[k] = vp
+            rest = max(L[k] - lock * w[k] - d12, 0.0)
+            dur[k] = lock + t1 + t2 + (rest / vp if vp > 0 else 0.0)
+            continue
         if D[k] <= 0:  # an S-curve leg, as solve() flies it
             a, j, w0, w1 = A[k], J[k], w[k], w[k + 1]
             vp = max(C[k], w0, w1)

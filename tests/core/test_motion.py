@@ -155,6 +155,33 @@ def test_px4_mission_as_real_px4_sih_flew_it():
     flown = np.array([5.42, 9.62, 11.42, 19.38, 21.13, 23.02])
     start_s = 0.5  # PX4 left its pad hold about half a second after the start
     f = fly(nodes, speed, np.zeros(7), PX4, start_s=start_s, takeoff=False)
-    assert np.abs(f.arrive_s[1:] - flown).max() < 1.1
+    assert np.abs(f.arrive_s[1:] - flown).max() < 0.5
     old = fly(nodes, speed, np.zeros(7), SCURVE, start_s=start_s, takeoff=False)
     assert np.abs(old.arrive_s[1:] - flown).max() > 4.0
+
+
+def test_px4_keeps_its_corner_speed_while_it_turns_onto_the_next_leg(monkeypatch):
+    # PositionSmoothing::_isTurning: more than ~11° off the direction to the waypoint, PX4
+    # keeps its speed; the turn (at MPC_XY_TRAJ_P of MPC_ACC_HOR sideways) comes before the
+    # speed-up: after a 40° turn the next leg starts lock_s later at the corner speed
+    import gcs.core.motion as motion
+
+    t = math.radians(40)
+    pts = [[0, 0, 10], [60, 0, 10], [60 + 60 * math.cos(t), 60 * math.sin(t), 10]]
+    f = fly(pts, [8.0, 8.0], [0, 0, 0], PX4)
+    w = f.node_speed_m_s[1]
+    lock_s = (t - math.acos(0.98)) / (0.5 * PX4.accel_h_m_s2) * w
+    assert lock_s > 0.5
+    v, _ = _speeds(f)
+    mid = 0.5 * (f.t_s[1:] + f.t_s[:-1])
+    during = (mid > f.arrive_s[1]) & (mid < f.arrive_s[1] + lock_s - 0.05)
+    assert during.any() and np.allclose(v[during], w, rtol=0.02)
+    monkeypatch.setattr(motion, "PX4_ALIGNED_RAD", math.pi)  # no turn counts: no lock
+    free = fly(pts, [8.0, 8.0], [0, 0, 0], PX4)
+    assert f.leg_s[1] - free.leg_s[1] > 0.3 * lock_s
+    # a 5° turn is inside the 11°: no lock
+    t = math.radians(5)
+    pts5 = [[0, 0, 10], [60, 0, 10], [60 + 60 * math.cos(t), 60 * math.sin(t), 10]]
+    monkeypatch.undo()
+    assert leg_limits(pts5, PX4).px4.lock_s_per_m_s.tolist() == [0.0, 0.0]
+    assert leg_limits(pts, PX4).px4.lock_s_per_m_s[1] > 0
