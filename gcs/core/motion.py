@@ -16,6 +16,12 @@ speed obeys, per leg:
   PX4 and ArduPilot compute it), capped by both legs' cruise speeds;
 - between those constraints it flies as fast as the limits let it (forward/backward pass).
 
+That is PX4's mission motion. ArduCopter flies a mission differently: every leg is its own
+rest-to-rest S-curve (never faster than what half the leg reaches from rest), and at a
+pass-through waypoint the next leg's S-curve starts while this one slows down, the two adding
+up. :mod:`gcs.core.scurve` keeps that law; a profile whose ``autopilot`` is ``"ardupilot"``
+is flown with it (:class:`LegLimits` carries its :class:`~gcs.core.scurve.WPNav`).
+
 :func:`fly` gives the arrival time at every waypoint and a densely sampled trajectory whose
 piecewise-linear chords stay within ~0.1 m of the modelled motion. The planner uses it to retime
 tracks (``gcs.deconflict.retime``), the tests use it to fly exported missions. Pure numpy.
@@ -28,8 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core import scurve
 from gcs.core.arrays import ranks
 from gcs.core.profile import VehicleProfile
+from gcs.core.scurve import WPNav
 
 #: A leg shorter than this (m) does not move: it is a hold.
 HOVER_M = 0.1
@@ -113,7 +121,11 @@ def _change_s(u_s, v1, dv, a, j):
 
 @dataclass(frozen=True)
 class LegLimits:
-    """Per leg of a waypoint path: geometry and what the profile allows along it (SI)."""
+    """Per leg of a waypoint path: geometry and what the profile allows along it (SI).
+
+    ``wpnav``: the legs are flown as ArduCopter flies them (:mod:`gcs.core.scurve`); None:
+    one speed profile along the path (PX4).
+    """
 
     length_m: np.ndarray
     unit: np.ndarray
@@ -122,6 +134,13 @@ class LegLimits:
     jerk_m_s3: np.ndarray
     vertical: np.ndarray
     corner_m_s: np.ndarray  # per node (n,): 0 at the ends, inf on a straight line
+    wpnav: WPNav | None = None
+
+    def take(self, legs: np.ndarray, nodes: np.ndarray) -> LegLimits:
+        """The limits of some legs (indices) and nodes, in that order."""
+        return LegLimits(self.length_m[legs], self.unit[legs], self.vmax_m_s[legs],
+                         self.accel_m_s2[legs], self.jerk_m_s3[legs], self.vertical[legs],
+                         self.corner_m_s[nodes], self.wpnav)
 
 
 def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
@@ -158,6 +177,12 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         accel = np.minimum(np.where(uh > 0, profile.accel_h_m_s2 / uh, np.inf),
                            np.where(uz > 0, profile.accel_v_m_s2 / uz, np.inf))
         jerk = profile.jerk_m_s3 / np.maximum(np.maximum(uh, uz), 1e-12)
+    wpnav = None
+    if profile.autopilot == "ardupilot":
+        # AC_WPNav: the S-curve's jerk limit holds along the leg whatever its direction
+        jerk = np.full(n, float(profile.jerk_m_s3))
+        wpnav = WPNav(profile.acceptance_radius_m,
+                      scurve.CORNER_ACCEL_SCALE * profile.accel_h_m_s2, profile.accel_v_m_s2)
     corner = np.zeros(n + 1)
     if n >= 2:
         cosd = np.clip(np.einsum("ij,ij->i", unit[:-1], unit[1:]), -1.0, 1.0)
@@ -174,7 +199,7 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         length[gap], vmax[gap], accel[gap], jerk[gap] = 1e3, 1.0, 1.0, 1.0
         vertical[gap] = True
         corner[gap] = corner[gap + 1] = 0.0
-    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner)
+    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner, wpnav)
 
 
 def _path_legs(n_legs: int, starts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -292,8 +317,15 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
     the vehicle stops at (besides the first and last). Paths laid end to end
     (``leg_limits(..., starts=...)``) are solved in one call. The passes run leg by leg: on
     the few legs of a planned track numpy's per-call cost is more than the loop's (a
-    vectorised version measured 2-5x slower on 3-80 legs).
+    vectorised version measured 2-5x slower on 3-80 legs). ArduCopter's law
+    (``lim.wpnav``) is solved leg by leg in closed form instead (:func:`_solve_wpnav`).
     """
+    w, peak, cruise, dur, *_ = _solve(lim, speed_m_s, stops)
+    return w, peak, cruise, dur
+
+
+def _solve(lim: LegLimits, speed_m_s, stops) -> tuple:
+    """:func:`solve`, and for ArduCopter's law also its curves and overlaps."""
     n = lim.length_m.size
     cruise = np.minimum(np.asarray(speed_m_s, dtype=float), lim.vmax_m_s)
     cruise = np.where(lim.vertical, lim.vmax_m_s, cruise)
@@ -305,6 +337,14 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
         cap[:-1] = np.where(lim.vertical, 0.0, cap[:-1])
         cap[1:] = np.where(lim.vertical, 0.0, cap[1:])
     cap[0] = cap[-1] = 0.0
+    if lim.wpnav is not None:
+        # ArduCopter decides at each corner itself (even a reversal can overlap)
+        passes = ~np.asarray(stops, dtype=bool)
+        if n:
+            passes[:-1] &= ~lim.vertical
+            passes[1:] &= ~lim.vertical
+        passes[0] = passes[-1] = False
+        return _solve_wpnav(lim, cruise, passes)
     w = cap.tolist()
     L, A, J = lim.length_m.tolist(), lim.accel_m_s2.tolist(), lim.jerk_m_s3.tolist()
     C = cruise.tolist()
@@ -328,6 +368,17 @@ def solve(lim: LegLimits, speed_m_s, stops) -> tuple[np.ndarray, np.ndarray, np.
         peak[k] = vp
         dur[k] = t1 + t2 + cruise_t
     return np.array(w), np.array(peak), cruise, np.array(dur)
+
+
+def _solve_wpnav(lim: LegLimits, cruise: np.ndarray, passes: np.ndarray) -> tuple:
+    """ArduCopter's law (:mod:`gcs.core.scurve`): node speeds, peaks, cruise speeds and leg
+    durations (arrival to departure, the overlaps split at their middles), the curves and the
+    overlaps (s, per node)."""
+    assert lim.wpnav is not None
+    c = scurve.curves(lim.length_m, cruise, lim.accel_m_s2, lim.jerk_m_s3, lim.wpnav.ramp_s)
+    r, w = scurve.overlaps(c, lim.unit, cruise, passes, lim.wpnav)
+    dur = c.duration_s - 0.5 * (r[:-1] + r[1:])
+    return w, c.peak_m_s, cruise, dur, c, r
 
 
 def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: float = 0.0,
@@ -387,7 +438,7 @@ def fly_laid(lim: LegLimits, nodes_enu_m: np.ndarray, speed_m_s: np.ndarray,
     hold = hold_s
     sizes = np.diff(np.append(starts, len(nodes_enu_m))).astype(np.int64)
     pts = [nodes_enu_m[s0:s0 + m] for s0, m in zip(starts.tolist(), sizes.tolist(), strict=True)]
-    w, peak, cruise, dur = solve(lim, speed_m_s, hold > 0)
+    w, peak, cruise, dur, *curved = _solve(lim, speed_m_s, hold > 0)
     # each path's clock and arc length summed on their own: start, hold 0, leg 0, hold 1, ...
     arrive, depart, s_node = np.empty(hold.size), np.empty(hold.size), np.empty(hold.size)
     for t0, s0, m in zip(start_s, starts.tolist(), sizes.tolist(), strict=True):
@@ -398,16 +449,26 @@ def fly_laid(lim: LegLimits, nodes_enu_m: np.ndarray, speed_m_s: np.ndarray,
         arrive[s0], arrive[s0 + 1:s0 + m] = t0, acc[2::2]
         s_node[s0] = 0.0
         s_node[s0 + 1:s0 + m] = np.cumsum(lim.length_m[s0:s0 + m - 1])
-    t, s, path = _samples(lim, w, peak, dur, hold, arrive, depart, s_node, starts, sample_s)
+    if curved:
+        c, r = curved
+        t, xyz, path = _samples_wpnav(lim, c, r, nodes_enu_m, hold, arrive, depart, starts,
+                                      sample_s)
+    else:
+        t, s, path = _samples(lim, w, peak, dur, hold, arrive, depart, s_node, starts,
+                              sample_s)
     cuts = np.cumsum(np.bincount(path, minlength=len(pts)))[:-1]
+    per = np.split(xyz, cuts) if curved else np.split(s, cuts)
     out = []
-    for p, s0, m, tp, sp in zip(pts, starts.tolist(), sizes.tolist(), np.split(t, cuts),
-                                np.split(s, cuts), strict=True):
+    for p, s0, m, tp, q in zip(pts, starts.tolist(), sizes.tolist(), np.split(t, cuts), per,
+                               strict=True):
         keep = np.concatenate([[True], np.diff(tp) > 1e-9])
-        tp, sp = tp[keep], sp[keep]
-        sn = s_node[s0:s0 + m]
-        # a hold repeats the arc length; interp gives the same point, which is what we want
-        enu = np.stack([np.interp(sp, sn, p[:, i]) for i in range(3)], axis=1)
+        tp, q = tp[keep], q[keep]
+        if curved:
+            enu = q
+        else:
+            sn = s_node[s0:s0 + m]
+            # a hold repeats the arc length; interp gives the same point, which is what we want
+            enu = np.stack([np.interp(q, sn, p[:, i]) for i in range(3)], axis=1)
         legs = slice(s0, s0 + m - 1)
         out.append(Flight(arrive[s0:s0 + m], depart[s0:s0 + m], w[s0:s0 + m], peak[legs],
                           cruise[legs], dur[legs], tp, enu))
@@ -478,6 +539,34 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     ends = np.append(starts[1:], hold.size) - 1
     s = np.clip(s, 0.0, s_node[ends][path])
     return t, s, path
+
+
+def _samples_wpnav(lim: LegLimits, c: scurve.Curves, r: np.ndarray, nodes_enu_m: np.ndarray,
+                   hold, arrive, depart, starts,
+                   sample_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dense (time, ENU, path) samples of ArduCopter's law: each leg's superposed motion
+    (:func:`gcs.core.scurve.samples`, at half ``sample_s`` while the speed changes: a corner
+    turns at up to twice the acceleration, chord error ``a dt² / 8``), each path's start and
+    the holds as repeated points. The legs between paths have no samples."""
+    n = lim.length_m.size
+    real = np.ones(n, dtype=bool)
+    real[starts[1:] - 1] = False
+    legs = np.flatnonzero(real)
+    leg_start = depart[:-1] - 0.5 * r[:-1]
+    t, enu, leg = scurve.samples(c, r, lim.unit, nodes_enu_m, leg_start, depart, arrive, legs,
+                                 0.5 * sample_s)
+    _, rank = _ranks(np.bincount(leg, minlength=n) if n else np.zeros(0, dtype=np.int64))
+    held = np.flatnonzero((hold[1:] > 0) & real) + 1
+    h0 = starts[hold[starts] > 0]
+    # sort key: the node a sample belongs after, then its order there (start, hold, legs)
+    node = np.concatenate([leg, starts, h0, held])
+    sub = np.concatenate([rank, np.full(starts.size, -2.0), np.full(h0.size, -1.0),
+                          np.zeros(held.size)])
+    tt = np.concatenate([t, arrive[starts], depart[h0], depart[held]])
+    xyz = np.concatenate([enu, nodes_enu_m[starts], nodes_enu_m[h0], nodes_enu_m[held]])
+    order = np.lexsort((sub, node))
+    path = np.searchsorted(starts, node[order], side="right") - 1
+    return tt[order], xyz[order], path
 
 
 def _ranks(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

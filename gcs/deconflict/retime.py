@@ -228,9 +228,7 @@ def _solve_some(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, active: np
     cnt[-1] -= 1
     legs = np.repeat(starts[k], cnt) + ranks(cnt)
     nodes = np.append(legs, legs[-1] + 1) if legs.size else starts[k]
-    sub = LegLimits(lim.length_m[legs], lim.unit[legs], lim.vmax_m_s[legs],
-                    lim.accel_m_s2[legs], lim.jerk_m_s3[legs], lim.vertical[legs],
-                    lim.corner_m_s[nodes])
+    sub = lim.take(legs, nodes)
     out = fill.copy()
     out[legs] = solve(sub, speed[legs], stops[nodes])[3]
     return out

@@ -15,6 +15,12 @@ from tests.tracks import track as _track
 MISSIONS = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 
 
+def _corner_tol(prof):
+    """How far the flown path may leave the polyline: ArduCopter cuts a corner it passes
+    inside WPNAV_RADIUS (the middle of the corner's overlap); PX4's model stays on it."""
+    return prof.acceptance_radius_m if prof.autopilot == "ardupilot" else 1e-6
+
+
 def _on_polyline(points, nodes, tol=1e-6):
     d = []
     for p in points:
@@ -55,7 +61,7 @@ def test_the_paper_plan_is_too_fast_and_stretches():
         r = retime(tr, prof)
         assert r.stretch_s > 5.0 and r.legs_retimed > 0
         assert _within_profile(r.flown, prof)
-        assert _on_polyline(r.flown.enu_m, r.nodes_enu_m)
+        assert _on_polyline(r.flown.enu_m, r.nodes_enu_m, tol=_corner_tol(prof))
         np.testing.assert_allclose(r.flown.enu_m[[0, -1]], tr.enu_m[[0, -1]])
 
 
@@ -82,7 +88,7 @@ def test_any_track_retimes_within_the_profile_and_again_to_the_same(pts, prof):
     r = retime(tr, prof)
     assert _within_profile(r.flown, prof)
     assert r.stretch_s >= -0.05
-    assert _on_polyline(r.flown.enu_m, r.nodes_enu_m, tol=1e-6)
+    assert _on_polyline(r.flown.enu_m, r.nodes_enu_m, tol=_corner_tol(prof))
     again = retime(r.waypoints, prof)
     np.testing.assert_allclose(again.flight.arrive_s, r.flight.arrive_s, atol=0.1)
 

@@ -152,7 +152,9 @@ def test_whole_second_hold_is_the_nearer_one_when_both_arrive_on_time(wait_s):
     # both the second below and above arrive on time: the nearer one leaves nearer the plan's
     # departure, and the leg is flown at a speed nearer the plan's (bench_flight's ArduPilot
     # overtake: the wait 14.85 s kept as 14 s left 0.85 s early, 3.8 m ahead along the leg)
-    t = np.array([0.0, wait_s, wait_s + 3.0, wait_s + 19.0, wait_s + 22.0])
+    # (the 80 m leg planned 3 s slower than ArduCopter's fastest, 16 s rest to rest, so both
+    # roundings can be made good)
+    t = np.array([0.0, wait_s, wait_s + 3.0, wait_s + 22.0, wait_s + 25.0])
     p = [(0, 0, 0), (0, 0, 0), (0, 0, 9.5), (80, 0, 9.5), (80, 0, 0)]
     r = retime(Trajectory(t, p, GeodeticOrigin(47.3977, 8.5456, 488.0), "b"), ARDUPILOT)
     exact = mission_items(r.waypoints, autopilot="px4", timing=r)
