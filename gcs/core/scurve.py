@@ -174,7 +174,7 @@ def state(c: Curves, leg, tau_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.where(done, 0.0, v), np.where(done, 0.0, a))
 
 
-def _corner(c: Curves, unit, vmax, k, r, nav: WPNav):
+def corner(c: Curves, unit, vmax, k, r, nav: WPNav):
     """At the middle of an overlap ``r`` (s) of legs ``k`` and ``k + 1``: inside the radius,
     slower than both legs' limits, within the corner accelerations (mask), and its speed."""
     half = 0.5 * r
@@ -211,7 +211,7 @@ def overlaps(c: Curves, unit, vmax, passes, nav: WPNav) -> tuple[np.ndarray, np.
     top = np.minimum(c.accel_s[k], c.accel_s[k + 1])
     frac = 1.0 - np.arange(_GRID) / _GRID  # 1, ..., 1/GRID
     kk = np.repeat(k, _GRID)
-    ok, _ = _corner(c, unit, vmax, kk, np.repeat(top, _GRID) * np.tile(frac, k.size), nav)
+    ok, _ = corner(c, unit, vmax, kk, np.repeat(top, _GRID) * np.tile(frac, k.size), nav)
     ok = ok.reshape(k.size, _GRID)
     anyok = ok.any(axis=1)
     first = np.argmax(ok, axis=1)
@@ -220,11 +220,11 @@ def overlaps(c: Curves, unit, vmax, passes, nav: WPNav) -> tuple[np.ndarray, np.
     refine = anyok & (first > 0)
     for _ in range(_BISECT):
         mid = 0.5 * (lo + hi)
-        good, _ = _corner(c, unit, vmax, k, mid, nav)
+        good, _ = corner(c, unit, vmax, k, mid, nav)
         lo = np.where(refine & good, mid, lo)
         hi = np.where(refine & ~good, mid, hi)
     ov = np.where(anyok, lo, 0.0)
-    _, speed = _corner(c, unit, vmax, k, ov, nav)
+    _, speed = corner(c, unit, vmax, k, ov, nav)
     r[nodes] = ov
     w[nodes] = np.where(ov > 0, speed, 0.0)
     return r, w

@@ -456,7 +456,7 @@ class SimAutopilot:
             return DENIED
         if speed_m_s < 0:
             return ACCEPTED  # -1: no change
-        self.executor.speed_m_s = min(speed_m_s, self.settings.speed_h_m_s)
+        self.executor.set_speed(min(speed_m_s, self.settings.speed_h_m_s))
         self.target_speed_m_s = self.executor.speed_m_s
         return ACCEPTED
 

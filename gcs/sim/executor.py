@@ -7,8 +7,11 @@ land item, hold for the item's time), DO_ items take effect at once. Waypoints w
 are flown through at the speed the turn onto the next leg allows (see
 :meth:`MissionExecutor.pass_speed_m_s`); speed changes along a leg are jerk-limited as the
 autopilots plan them (:meth:`MissionExecutor._leg_speed_m_s`), and ArduCopter reaches a stop
-only at rest. Pure: the autopilot calls :meth:`MissionExecutor.step`
-with an explicit ``dt_s``.
+only at rest. That is PX4's flavour; ArduCopter's waypoints follow the moving target of its
+own waypoint navigation instead (:class:`~gcs.sim.wpnav.WaypointNav`: each leg its own
+rest-to-rest S-curve, overlapped at pass-through waypoints, the law
+:mod:`gcs.core.scurve` gives the planner). Pure: the autopilot calls
+:meth:`MissionExecutor.step` with an explicit ``dt_s``.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_MISSION_TYPE
 from gcs.core.motion import reach_m_s
 from gcs.sim.events import Event, EventKind
 from gcs.sim.mission import NAV_COMMANDS, MissionItem, item_target_enu_m
+from gcs.sim.wpnav import WaypointNav
 
 if TYPE_CHECKING:
     from gcs.sim.autopilot import SimAutopilot
@@ -62,6 +66,8 @@ class MissionExecutor:
         #: The leg's jerk-limited horizontal speed command (m/s) and its rate (m/s²).
         self._v_cmd_m_s = 0.0
         self._a_cmd_m_s2 = 0.0
+        #: ArduCopter's waypoint navigation (None: PX4's flavour).
+        self.nav = WaypointNav(ap) if ap.firmware.name == "ardupilot" else None
 
     @property
     def items(self) -> list[MissionItem]:
@@ -159,12 +165,14 @@ class MissionExecutor:
         if self.phase is ItemPhase.START:
             self._begin_item(item, pos)
         cmd = item.command
-        if cmd == MAV_CMD.DO_CHANGE_SPEED:
-            if item.param2 > 0:
-                self.speed_m_s = min(item.param2, ap.settings.speed_h_m_s)
+        if cmd == MAV_CMD.DO_CHANGE_SPEED and item.param2 > 0:
+            self.set_speed(min(item.param2, ap.settings.speed_h_m_s))
+        if cmd not in NAV_COMMANDS:  # DO_/CONDITION_ items: take effect at once
+            if self.nav is not None:
+                # ArduPilot runs them as the next navigation item starts, in the same loop
+                self._complete(pos)
+                return self.step(dt_s)
             return self._complete(pos)
-        if cmd not in NAV_COMMANDS:
-            return self._complete(pos)  # DO_/CONDITION_ items: take effect at once
         return self._NAV[cmd](self, item, pos, dt_s) if cmd in self._NAV else (
             self._waypoint(item, pos, dt_s))
 
@@ -184,6 +192,34 @@ class MissionExecutor:
             self._target = self.ap.stopping_point()
         if cmd == MAV_CMD.NAV_RETURN_TO_LAUNCH:
             self.ap.rtl.start()
+        if self.nav is not None and cmd == MAV_CMD.NAV_WAYPOINT:
+            self.nav.set_destination(self._target, self._speed)
+            after = self._next_leg(item)
+            if after is not None:
+                self.nav.set_next(*after)
+
+    def set_speed(self, speed_m_s: float) -> None:
+        """DO_CHANGE_SPEED (item or command): the horizontal speed from now on, m/s."""
+        self.speed_m_s = speed_m_s
+        if self.nav is not None:
+            self.nav.set_speed(speed_m_s)
+
+    def _next_leg(self, item: MissionItem) -> tuple[np.ndarray, float] | None:
+        """ArduCopter's next leg after a waypoint it passes through (no hold, a waypoint
+        next): its end (ENU m) and speed (the DO_CHANGE_SPEED before it, m/s); None: stop."""
+        if item.param1 > 0:
+            return None
+        speed = self._speed
+        for nxt in self.items[self.current + 1:]:
+            if nxt.command == MAV_CMD.DO_CHANGE_SPEED:
+                if nxt.param2 > 0:
+                    speed = min(nxt.param2, self.ap.settings.speed_h_m_s)
+                continue
+            if nxt.command != MAV_CMD.NAV_WAYPOINT:
+                return None
+            assert self._target is not None
+            return item_target_enu_m(nxt, self.ap.origin, self._target), speed
+        return None
 
     @property
     def _speed(self) -> float:
@@ -232,6 +268,8 @@ class MissionExecutor:
         target = self._target
         assert target is not None
         cmd = item.command
+        if self.nav is not None and cmd == MAV_CMD.NAV_WAYPOINT:
+            return self._wpnav_waypoint(item, pos, dt_s)
         if self.phase is ItemPhase.GO:
             radius = s.acceptance_radius_m
             if cmd == MAV_CMD.NAV_WAYPOINT and item.param2 > 0:
@@ -254,6 +292,28 @@ class MissionExecutor:
                 speed = self._leg_speed_m_s(target, pos, pass_speed, dt_s)
                 return (ap.fly_to(target, speed, pass_speed, pass_at_m=radius),
                         ap.yaw_towards(target))
+        if self.phase is ItemPhase.HOLD:
+            self._timer_s -= dt_s
+            if self._timer_s <= 0:
+                return self._complete(pos)
+            return ap.fly_to(target, self._speed), None
+        return np.zeros(3), None
+
+    def _wpnav_waypoint(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
+        """ArduCopter's NAV_WAYPOINT: follow the waypoint navigation's target until it counts
+        the waypoint reached, then hold for the item's delay."""
+        ap, nav = self.ap, self.nav
+        target = self._target
+        assert nav is not None and target is not None
+        if self.phase is ItemPhase.GO:
+            vel, reached = nav.step(dt_s)
+            if not reached:
+                return vel, ap.yaw_towards(target)
+            if item.param1 <= 0:
+                self._complete(pos)
+                return vel, None  # passing through: the next leg's target goes on
+            self.phase = ItemPhase.HOLD
+            self._timer_s = item.param1
         if self.phase is ItemPhase.HOLD:
             self._timer_s -= dt_s
             if self._timer_s <= 0:

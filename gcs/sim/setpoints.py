@@ -160,13 +160,13 @@ class SetpointFollower:
         # ArduCopter shapes its way back to the target with WPNAV_ACCEL; PX4's position loop
         # has only the airframe's (tilt) limit.
         shaping = ap.settings.accel_h_m_s2 if moving_target else ap.body.limits.accel_h_m_s2
-        v = (np.zeros(3) if vel is None else vel.copy()) + self._correction(
+        v = (np.zeros(3) if vel is None else vel.copy()) + self.correction(
             self._target_at(age) - ap.body.pos_enu_m, shaping)
         if acc is not None:
             v += acc * (ACCEL_LEAD_S + age)
         return v, None
 
-    def _correction(self, error_m: np.ndarray, accel_h_m_s2: float) -> np.ndarray:
+    def correction(self, error_m: np.ndarray, accel_h_m_s2: float) -> np.ndarray:
         """Position-error velocity: the gain times the error, never more than can be braked
         from at ``accel_h_m_s2`` before the error is gone (sqrt(2 a d), as PX4/ArduPilot
         limit it)."""

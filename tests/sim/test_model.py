@@ -211,7 +211,7 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
         # The hold starts inside the acceptance radius: param2 on PX4; on ArduPilot (which
         # does not keep param2) inside WPNAV_RADIUS once its S-curve has ended: at rest.
         radius = 0.5 if fl is PX4 else ap.settings.acceptance_radius_m
-        at_rest = fl is PX4 or float(np.hypot(*ap.body.vel_enu_m_s[:2])) <= 1.0
+        at_rest = fl is PX4 or float(np.hypot(*ap.body.vel_enu_m_s[:2])) <= 0.05
         if (arrived_at is None and at_rest
                 and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < radius):
             arrived_at = ap.t_s
@@ -222,8 +222,10 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
     # 40 m at 4 m/s + jerk-limited speed-up and stop: as the profile's model flies it
     prof = {PX4: PX4_PROFILE, ARDUPILOT: ARDUPILOT_PROFILE}[fl]
     model_s = float(fly([[0, 0, 5], [0, 40, 5]], [4.0], [0.0, 0.0], prof, takeoff=False).leg_s[0])
-    assert leg_s == pytest.approx(model_s, abs=1.5)  # (arrival counted inside the radius)
-    assert t_wp - arrived_at == pytest.approx(3.0, abs=0.1)  # hold time
+    # (PX4: arrival counted inside the radius; ArduCopter: its S-curve flown to the end)
+    assert leg_s == pytest.approx(model_s, abs=1.5 if fl is PX4 else 0.5)
+    # hold time (ArduCopter's S-curve ends up to 0.4 s after the speed is under 0.05 m/s)
+    assert t_wp - arrived_at == pytest.approx(3.0, abs=0.1 if fl is PX4 else 0.4)
     assert t_delay - t_wp == pytest.approx(2.0, abs=0.1)  # NAV_DELAY
     assert not ap.armed and not ap.in_air
     assert np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < 0.5

@@ -1,0 +1,196 @@
+"""The simulated ArduCopter's waypoint navigation: the moving target its missions follow.
+
+ArduCopter flies a mission's waypoints by moving a position / velocity / acceleration target
+along each leg's own rest-to-rest S-curve and letting its position controller follow it; at a
+pass-through waypoint the next leg's S-curve starts while this one slows down and the two add
+up (the law is :mod:`gcs.core.scurve`, which the planner's model flies too). This class keeps
+the three legs that matter (the one ending, the current one, the next one) and their clocks:
+
+- :meth:`WaypointNav.set_destination` starts a waypoint item: the preloaded next leg becomes
+  the current one (keeping its clock), or, when the last destination was not reached (a jump,
+  a mission started), a new leg from the stopping point;
+- :meth:`WaypointNav.set_next` preloads the leg after it (a pass-through waypoint);
+- :meth:`WaypointNav.step` advances the clocks — slowed as ArduCopter's ``track_dt_scalar``
+  does when the vehicle lags its target along the track — starts the next leg when the corner
+  check passes, and returns the velocity command (target velocity, position correction,
+  acceleration feed-forward) and whether the destination counts as reached.
+
+A speed change (DO_CHANGE_SPEED) reshapes legs not started yet; ArduCopter also reshapes the
+current leg's cruise (``SCurve::set_speed_max``), which is not simulated. Pure, explicit
+``dt_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gcs.core import scurve
+from gcs.sim.setpoints import ACCEL_LEAD_S, POSITION_GAIN_1_S
+
+if TYPE_CHECKING:
+    from gcs.sim.autopilot import SimAutopilot
+
+#: AC_WPNav counts itself inactive when not updated for this long (s).
+ACTIVE_S = 0.2
+
+
+def _along(unit: np.ndarray, h: float, up: float, down: float) -> float:
+    """A horizontal / up / down limit along a direction (ArduPilot's ``kinematic_limit``)."""
+    uh = float(np.hypot(unit[0], unit[1]))
+    uz = float(unit[2])
+    out = h / uh if uh > 1e-9 else math.inf
+    if abs(uz) > 1e-9:
+        out = min(out, (up if uz > 0 else down) / abs(uz))
+    return out
+
+
+@dataclass
+class _Leg:
+    origin: np.ndarray
+    dest: np.ndarray
+    unit: np.ndarray
+    vmax_m_s: float
+    curve: scurve.Curves
+    t_s: float = 0.0
+    started: bool = False
+
+    @property
+    def remaining_s(self) -> float:
+        return float(self.curve.duration_s[0]) - self.t_s
+
+    def at(self, t_s: float) -> tuple[float, float, float]:
+        p, v, a = scurve.state(self.curve, [0], [t_s])
+        return float(p[0]), float(v[0]), float(a[0])
+
+
+class WaypointNav:
+    """ArduCopter's AC_WPNav for one simulated vehicle (see the module docstring)."""
+
+    def __init__(self, ap: SimAutopilot):
+        self.ap = ap
+        self.prev: _Leg | None = None
+        self.this: _Leg | None = None
+        self.next: _Leg | None = None
+        self.reached = True
+        self._t_last = -math.inf
+        self._track_scalar = 1.0
+
+    def _leg(self, origin: np.ndarray, dest: np.ndarray, speed_m_s: float) -> _Leg:
+        s = self.ap.settings
+        d = dest - origin
+        length = float(np.linalg.norm(d))
+        if length < 1e-6:  # no leg: ArduCopter's S-curve is empty and done at once
+            unit, vmax, accel = np.zeros(3), max(speed_m_s, 0.1), s.accel_h_m_s2
+        else:
+            unit = d / length
+            vmax = min(_along(unit, speed_m_s, s.speed_up_m_s, s.speed_down_m_s),
+                       _along(unit, s.speed_h_m_s, s.speed_up_m_s, s.speed_down_m_s))
+            accel = _along(unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2)
+        c = scurve.curves(np.array([max(length, 1e-6)]), np.array([vmax]), np.array([accel]),
+                          np.array([s.jerk_m_s3]), 2.0 * scurve.INPUT_TC_S)
+        return _Leg(origin.copy(), dest.copy(), unit, vmax, c)
+
+    @property
+    def active(self) -> bool:
+        return self.this is not None and self.ap.t_s - self._t_last <= ACTIVE_S
+
+    def set_destination(self, dest: np.ndarray, speed_m_s: float) -> None:
+        """A waypoint item begins: fly to ``dest`` (ENU m) at ``speed_m_s`` (horizontal)."""
+        nxt = self.next
+        if (self.active and self.reached and nxt is not None and self.this is not None
+                and np.allclose(nxt.dest, dest)):
+            self.prev, self.this = self.this, nxt
+        else:
+            origin = (self.this.dest if self.active and self.reached and self.this is not None
+                      else self.ap.stopping_point())
+            if not (self.active and self.reached):
+                self._track_scalar = 1.0  # AC_WPNav starts again from the stopping point
+            self.prev = self.this if self.active and self.reached else None
+            self.this = self._leg(origin, dest, speed_m_s)
+        self.this.started = True
+        self.next = None
+        self.reached = False
+        self._t_last = self.ap.t_s
+
+    def set_next(self, dest: np.ndarray, speed_m_s: float) -> None:
+        """Preload the leg after the current one (its waypoint is passed through)."""
+        assert self.this is not None
+        self.next = self._leg(self.this.dest, dest, speed_m_s)
+
+    def set_speed(self, speed_m_s: float) -> None:
+        """DO_CHANGE_SPEED: legs not started yet are planned again at ``speed_m_s``."""
+        if self.next is not None and not self.next.started:
+            self.next = self._leg(self.next.origin, self.next.dest, speed_m_s)
+
+    def _check_corner(self, this: _Leg, nxt: _Leg) -> bool:
+        """ArduCopter's test for starting the next leg now (module docstring of scurve)."""
+        rem = this.remaining_s
+        if this.t_s < float(this.curve.duration_s[0] - this.curve.accel_s[0]) or \
+                rem > float(nxt.curve.accel_s[0]):
+            return False
+        pair = scurve.Curves(*(np.concatenate([getattr(this.curve, f), getattr(nxt.curve, f)])
+                               for f in scurve.Curves.__dataclass_fields__))
+        s = self.ap.settings
+        nav = scurve.WPNav(s.acceptance_radius_m, scurve.CORNER_ACCEL_SCALE * s.accel_h_m_s2,
+                           s.accel_v_m_s2)
+        # the check at this leg's time t + rem / 2 and the next one's rem / 2, as for an
+        # overlap of rem seconds
+        ok, _ = scurve.corner(pair, np.stack([this.unit, nxt.unit]),
+                               np.array([this.vmax_m_s, nxt.vmax_m_s]), np.array([0]),
+                               np.array([max(rem, 0.0)]), nav)
+        return bool(ok[0])
+
+    def step(self, dt_s: float) -> tuple[np.ndarray, bool]:
+        """Advance ``dt_s``: the velocity command (ENU m/s) and whether the destination is
+        reached (a pass-through one at the middle of its overlap, a stop at the end of its
+        S-curve once inside the acceptance radius)."""
+        ap = self.ap
+        this = self.this
+        assert this is not None
+        self._t_last = ap.t_s
+        dt = dt_s * self._track_scalar
+        this.t_s += dt
+        if self.prev is not None:
+            self.prev.t_s += dt
+        nxt = self.next
+        if nxt is not None and not nxt.started and self._check_corner(this, nxt):
+            nxt.started = True
+        if nxt is not None and nxt.started:
+            nxt.t_s += dt
+        pos, vel, acc = this.origin.copy(), np.zeros(3), np.zeros(3)
+        for leg, sign in ((self.prev, -1.0), (this, 1.0), (nxt, 1.0)):
+            if leg is None or not leg.started:
+                continue
+            p, v, a = leg.at(leg.t_s)
+            pos += leg.unit * (p - (leg.curve.length_m[0] if sign < 0 else 0.0))
+            vel += leg.unit * v
+            acc += leg.unit * a
+        self._track(pos, vel, dt_s)
+        finished = this.remaining_s <= 0 or (
+            nxt is not None and nxt.started and nxt.t_s >= this.remaining_s)
+        if finished and not self.reached:
+            s = ap.settings
+            self.reached = nxt is not None or float(
+                np.linalg.norm(ap.body.pos_enu_m - this.dest)) <= s.acceptance_radius_m
+        err = pos - ap.body.pos_enu_m
+        return vel + ap.setpoints.correction(err, ap.settings.accel_h_m_s2) + acc * ACCEL_LEAD_S, \
+            self.reached
+
+    def _track(self, target_pos: np.ndarray, target_vel: np.ndarray, dt_s: float) -> None:
+        """ArduCopter slows the legs' clocks while the vehicle lags its target along the track
+        (``track_dt_scalar``, filtered with the time constant WPNAV_ACCEL / WPNAV_JERK)."""
+        speed = float(np.linalg.norm(target_vel))
+        raw = 1.0
+        if speed > 0:
+            u = target_vel / speed
+            body = self.ap.body
+            lag = float((target_pos - body.pos_enu_m) @ u)
+            along = float(body.vel_enu_m_s @ u)
+            raw = min(max(0.05 + (along - POSITION_GAIN_1_S * lag) / speed, 0.0), 1.0)
+        s = self.ap.settings
+        tc = s.accel_h_m_s2 / s.jerk_m_s3 if s.jerk_m_s3 > 0 else 1.0
+        self._track_scalar += (raw - self._track_scalar) * min(dt_s / tc, 1.0)

@@ -1,0 +1,99 @@
+"""The simulated ArduCopter flies its missions by the law the planner's model flies.
+
+A mission of short legs, gentle and sharp corners and a hold, flown by the simulator's
+ArduPilot flavour, against :func:`gcs.core.motion.fly` of the same legs: the waypoints are
+reached when the model says (pass-through ones at the middle of their corner's overlap) and
+the vehicle is where the model puts it. The PX4 flavour keeps its own law (not checked here).
+"""
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.autopilot import ARDUPILOT, Mode
+from gcs.core.motion import fly
+from gcs.core.profile import ARDUPILOT as ARDUPILOT_PROFILE
+from gcs.sim.autopilot import ACCEPTED
+from gcs.sim.autopilot import SimAutopilot as Autopilot
+from gcs.sim.events import EventKind
+from gcs.sim.mission import MissionItem
+
+from .test_model import DT, HOME, item
+
+ALT_M = 10.0
+#: (east, north) of the waypoints after the takeoff point, hold s, commanded ground speed m/s
+LEGS = [((22.0, 0.0), 0.0, 8.0), ((44.0, 3.0), 0.0, 8.0), ((66.0, 10.0), 0.0, 6.0),
+        ((66.0, 40.0), 2.0, 8.0), ((40.0, 40.0), 0.0, 3.0), ((20.0, 40.0), 0.0, 8.0)]
+
+
+def _mission() -> list[MissionItem]:
+    cmds = mavlink
+    items = [item(0, cmds.MAV_CMD_NAV_WAYPOINT), item(1, cmds.MAV_CMD_NAV_TAKEOFF, z=ALT_M)]
+    for (e, n), hold, speed in LEGS:
+        items.append(item(len(items), cmds.MAV_CMD_DO_CHANGE_SPEED, p1=1, p2=speed))
+        items.append(item(len(items), cmds.MAV_CMD_NAV_WAYPOINT, p1=hold, east=e, north=n,
+                          z=ALT_M))
+    items.append(item(len(items), cmds.MAV_CMD_NAV_LAND, east=20.0, north=40.0))
+    return items
+
+
+def test_simulated_arducopter_flies_the_models_law():
+    ap = Autopilot(ARDUPILOT, 1, HOME, np.random.default_rng(0), ready_after_s=0.0)
+    items = _mission()
+    ap.set_mission(0, items)
+    ap.arm()
+    assert ap.set_mode(Mode.GUIDED) == ACCEPTED
+    assert ap.start_mission() == ACCEPTED
+    reached, track = {}, []
+    for _ in range(round(90.0 / DT)):
+        ap.step(DT)
+        for ev in ap.pop_events():
+            if ev.kind is EventKind.REACHED:
+                reached[ev.seq] = (ap.t_s, ap.body.pos_enu_m.copy())
+        track.append((ap.t_s, *ap.body.pos_enu_m))
+        if ap.executor.finished:
+            break
+    track = np.array(track)
+    t0, start = reached[2]  # the first leg starts where the takeoff ended, as the speed item
+    pts = np.array([start] + [[e, n, ALT_M] for (e, n), _, _ in LEGS])
+    speeds = [s / max(float(np.hypot(*(b - a)[:2]) / np.linalg.norm(b - a)), 1e-9)
+              for a, b, s in zip(pts[:-1], pts[1:], [s for *_, s in LEGS], strict=True)]
+    holds = [0.0] + [h for _, h, _ in LEGS]
+    model = fly(pts, speeds, holds, ARDUPILOT_PROFILE, start_s=t0, takeoff=False)
+    wp_seqs = [i.seq for i in items if i.command == mavlink.MAV_CMD_NAV_WAYPOINT][1:]
+    got = np.array([reached[s][0] for s in wp_seqs])
+    # a held waypoint's REACHED comes at the end of its hold
+    want = np.where(np.array(holds[1:]) > 0, model.depart_s[1:], model.arrive_s[1:])
+    np.testing.assert_allclose(got, want, atol=0.35)
+    # corners passed, not stopped at: the gentle ones near the legs' own peaks
+    assert model.node_speed_m_s[1] > 4.0 and model.node_speed_m_s[2] > 4.0
+    # where the vehicle is: within half a metre of the model at the model's times
+    inside = (track[:, 0] >= t0) & (track[:, 0] <= model.t_s[-1])
+    ref = np.stack([np.interp(track[inside, 0], model.t_s, model.enu_m[:, i]) for i in range(3)],
+                   axis=1)
+    assert np.linalg.norm(track[inside, 1:] - ref, axis=1).max() < 0.5
+    assert ap.mission_finished and not ap.in_air
+
+
+@pytest.mark.parametrize("speed", [3.0, 10.0])
+def test_a_short_leg_never_goes_faster_than_its_rest_to_rest_peak(speed):
+    ap = Autopilot(ARDUPILOT, 1, HOME, np.random.default_rng(0), ready_after_s=0.0)
+    cmds = mavlink
+    items = [item(0, cmds.MAV_CMD_NAV_WAYPOINT), item(1, cmds.MAV_CMD_NAV_TAKEOFF, z=ALT_M)]
+    for k in range(1, 5):
+        items.append(item(len(items), cmds.MAV_CMD_DO_CHANGE_SPEED, p1=1, p2=speed))
+        items.append(item(len(items), cmds.MAV_CMD_NAV_WAYPOINT, east=22.0 * k, z=ALT_M))
+    items.append(item(len(items), cmds.MAV_CMD_NAV_LAND, east=88.0))
+    ap.set_mission(0, items)
+    ap.arm()
+    ap.set_mode(Mode.GUIDED)
+    ap.start_mission()
+    top = 0.0
+    for _ in range(round(60.0 / DT)):
+        ap.step(DT)
+        top = max(top, float(np.hypot(*ap.body.vel_enu_m_s[:2])))
+    peak = float(fly([[0, 0, ALT_M], [22, 0, ALT_M]], [speed], [0, 0], ARDUPILOT_PROFILE,
+                     takeoff=False).peak_m_s[0])
+    assert peak == pytest.approx(min(speed, 4.72), abs=0.01)
+    assert top == pytest.approx(peak, abs=0.15)
+    assert ap.mission_finished
