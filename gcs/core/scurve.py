@@ -141,18 +141,61 @@ def curves(length_m, vmax_m_s, accel_m_s2, jerk_m_s3, ramp_s: float) -> Curves:
                     axis=1)
     h = 0.5 * j
     jerk = np.stack([h, j, h, z, -h, -j, -h, z, -h, -j, -h, z, h, j, h], axis=1)
-    n = L.size
+    t, acc, vel, pos = _integrate(durs, jerk, z, z)
+    return Curves(t, jerk, acc, vel, pos, L, peak, t_acc, t[:, 15])
+
+
+def continuation(pos_m: float, speed_m_s: float, length_m: float, vmax_m_s: float,
+                 accel_m_s2: float, jerk_m_s3: float, ramp_s: float) -> Curves | None:
+    """A leg's rest of the way after a speed change (one leg).
+
+    From ``pos_m`` along the leg at ``speed_m_s`` (cruising, no acceleration): a jerk-limited
+    change to
+    ``vmax_m_s``, a cruise, and the slow-down to rest at ``length_m``, as ArduCopter reshapes a
+    leg's cruise for a new speed (``SCurve::set_speed_max``). None when that does not fit in
+    what is left of the leg. Its ``accel_s`` is the slow-down's duration.
+    """
+    one = np.ones(1)
+    dv = vmax_m_s - speed_m_s
+    if abs(dv) < 1e-6 or vmax_m_s <= 0:
+        return None
+    ap, t4, j, tau = _pulse(abs(dv) * one, 1e9 * one, accel_m_s2 * one, jerk_m_s3 * one, ramp_s)
+    t2 = np.maximum(ap / j - tau, 0.0)
+    t_change = 4.0 * tau + 2.0 * t2 + t4
+    ad, t4d, jd, taud = _pulse(vmax_m_s * one, 1e9 * one, accel_m_s2 * one, jerk_m_s3 * one,
+                               ramp_s)
+    t2d = np.maximum(ad / jd - taud, 0.0)
+    t_slow = 4.0 * taud + 2.0 * t2d + t4d
+    left = length_m - pos_m - 0.5 * (speed_m_s + vmax_m_s) * t_change - 0.5 * vmax_m_s * t_slow
+    if float(left[0]) < 0.0:
+        return None
+    sg = 1.0 if dv > 0 else -1.0
+    h, hd = 0.5 * j, 0.5 * jd
+    durs = np.concatenate([tau, t2, tau, t4, tau, t2, tau, left / vmax_m_s,
+                           taud, t2d, taud, t4d, taud, t2d, taud])[None, :]
+    jerk = np.concatenate([sg * h, sg * j, sg * h, 0 * h, -sg * h, -sg * j, -sg * h, 0 * h,
+                           -hd, -jd, -hd, 0 * hd, hd, jd, hd])[None, :]
+    t, acc, vel, pos = _integrate(durs, jerk, speed_m_s * one, pos_m * one)
+    return Curves(t, jerk, acc, vel, pos, np.array([length_m]), np.array([vmax_m_s]), t_slow,
+                  t[:, 15])
+
+
+def _integrate(durs, jerk, v0, p0):
+    """Boundary times, accelerations, speeds and positions of constant-jerk segments (n, 15)
+    starting at speed ``v0`` and position ``p0`` (n,) with no acceleration."""
+    n = durs.shape[0]
     t = np.zeros((n, 16))
     acc = np.zeros((n, 16))
     vel = np.zeros((n, 16))
     pos = np.zeros((n, 16))
+    vel[:, 0], pos[:, 0] = v0, p0
     for i in range(15):
         d, jj = durs[:, i], jerk[:, i]
         t[:, i + 1] = t[:, i] + d
         acc[:, i + 1] = acc[:, i] + jj * d
         vel[:, i + 1] = vel[:, i] + acc[:, i] * d + jj * d * d / 2.0
         pos[:, i + 1] = pos[:, i] + vel[:, i] * d + acc[:, i] * d * d / 2.0 + jj * d ** 3 / 6.0
-    return Curves(t, jerk, acc, vel, pos, L, peak, t_acc, t[:, 15])
+    return t, acc, vel, pos
 
 
 def state(c: Curves, leg, tau_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

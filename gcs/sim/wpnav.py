@@ -15,9 +15,12 @@ the three legs that matter (the one ending, the current one, the next one) and t
   check passes, and returns the velocity command (target velocity, position correction,
   acceleration feed-forward) and whether the destination counts as reached.
 
-A speed change (DO_CHANGE_SPEED) reshapes legs not started yet; ArduCopter also reshapes the
-current leg's cruise (``SCurve::set_speed_max``), which is not simulated. Pure, explicit
-``dt_s``.
+A speed change (DO_CHANGE_SPEED, item or command) plans legs not started yet again, and
+reshapes the current one as ArduCopter does (``SCurve::set_speed_max``): early in its speed-up
+it is planned again, in its cruise it gets a jerk-limited change to the new speed where what is
+left of it has room for that and the slow-down (:func:`gcs.core.scurve.continuation`), and a
+change asked for in between waits for the cruise (ArduCopter also reshapes a speed-up under
+way; it tests the room in its own way). Pure, explicit ``dt_s``.
 """
 
 from __future__ import annotations
@@ -78,6 +81,13 @@ class WaypointNav:
         self.reached = True
         self._t_last = -math.inf
         self._track_scalar = 1.0
+        #: A speed change waiting for the current leg's cruise (m/s).
+        self._pending_m_s: float | None = None
+
+    def _vmax(self, unit: np.ndarray, speed_m_s: float) -> float:
+        s = self.ap.settings
+        return min(_along(unit, speed_m_s, s.speed_up_m_s, s.speed_down_m_s),
+                   _along(unit, s.speed_h_m_s, s.speed_up_m_s, s.speed_down_m_s))
 
     def _leg(self, origin: np.ndarray, dest: np.ndarray, speed_m_s: float) -> _Leg:
         s = self.ap.settings
@@ -87,8 +97,7 @@ class WaypointNav:
             unit, vmax, accel = np.zeros(3), max(speed_m_s, 0.1), s.accel_h_m_s2
         else:
             unit = d / length
-            vmax = min(_along(unit, speed_m_s, s.speed_up_m_s, s.speed_down_m_s),
-                       _along(unit, s.speed_h_m_s, s.speed_up_m_s, s.speed_down_m_s))
+            vmax = self._vmax(unit, speed_m_s)
             accel = _along(unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2)
         c = scurve.curves(np.array([max(length, 1e-6)]), np.array([vmax]), np.array([accel]),
                           np.array([s.jerk_m_s3]), 2.0 * scurve.INPUT_TC_S)
@@ -114,6 +123,7 @@ class WaypointNav:
         self.this.started = True
         self.next = None
         self.reached = False
+        self._pending_m_s = None
         self._t_last = self.ap.t_s
 
     def set_next(self, dest: np.ndarray, speed_m_s: float) -> None:
@@ -122,9 +132,48 @@ class WaypointNav:
         self.next = self._leg(self.this.dest, dest, speed_m_s)
 
     def set_speed(self, speed_m_s: float) -> None:
-        """DO_CHANGE_SPEED: legs not started yet are planned again at ``speed_m_s``."""
+        """DO_CHANGE_SPEED: legs not started yet are planned again at ``speed_m_s``; the
+        current leg too while that changes nothing yet (early in its speed-up), else it changes
+        to the new speed once it cruises, if what is left of it has room for the change and
+        the slow-down."""
         if self.next is not None and not self.next.started:
             self.next = self._leg(self.next.origin, self.next.dest, speed_m_s)
+        this = self.this
+        if this is None or self.reached:
+            return
+        # early in its speed-up the leg planned again at the new speed is where this one is
+        # (the same first jerk ramp): it goes on along that one
+        new = self._leg(this.origin, this.dest, speed_m_s)
+        p0, v0, _ = this.at(this.t_s)
+        p1, v1, _ = new.at(this.t_s)
+        if abs(p1 - p0) < 0.05 and abs(v1 - v0) < 0.1:
+            new.t_s, new.started = this.t_s, True
+            self.this = new
+            self._pending_m_s = None
+            return
+        self._pending_m_s = speed_m_s
+        self._reshape()
+
+    def _reshape(self) -> None:
+        """Apply a pending speed change to the current leg once it cruises (until it slows
+        down: then it is too late for this leg)."""
+        this, speed = self.this, self._pending_m_s
+        if this is None or speed is None or not np.any(this.unit):
+            return
+        T = this.curve.t_s[0]
+        if this.t_s >= T[8]:
+            self._pending_m_s = None
+            return
+        if this.t_s < T[7]:
+            return  # a speed change under way: wait for its end
+        self._pending_m_s = None
+        p, v, _ = this.at(this.t_s)
+        s = self.ap.settings
+        c = scurve.continuation(p, v, float(this.curve.length_m[0]), self._vmax(this.unit, speed),
+                                _along(this.unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2),
+                                s.jerk_m_s3, 2.0 * scurve.INPUT_TC_S)
+        if c is not None:
+            this.curve, this.t_s, this.vmax_m_s = c, 0.0, float(c.peak_m_s[0])
 
     def _check_corner(self, this: _Leg, nxt: _Leg) -> bool:
         """ArduCopter's test for starting the next leg now (module docstring of scurve)."""
@@ -153,6 +202,9 @@ class WaypointNav:
         assert this is not None
         self._t_last = ap.t_s
         dt = dt_s * self._track_scalar
+        self._reshape()
+        this = self.this
+        assert this is not None
         this.t_s += dt
         if self.prev is not None:
             self.prev.t_s += dt

@@ -70,7 +70,7 @@ def test_start_join_leaves_takeoff_height_smoothly_and_meets_the_climb(autopilot
     # (1 m/s² on ArduCopter; the plan itself uses its headroom's share of it; the centred
     # differences over the plan's chords read up to ~2 % more where the plan is at the limit)
     assert np.max(np.abs(a_up)) <= 1.03 * BUILTIN[autopilot].accel_v_m_s2
-    assert _vertical_accel_m_s2(plan) < BUILTIN[autopilot].accel_v_m_s2
+    assert _vertical_accel_m_s2(plan) <= BUILTIN[autopilot].accel_v_m_s2 * (1 + 1e-9)
     # it meets the plan and then is the plan; while joining it is within w / 4 of it
     joined = plan_z >= TAKEOFF_M + w
     assert joined.any()

@@ -263,10 +263,13 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
     # ArduCopter's WPNAV_JERK (1 m/s³) makes each start and stop ~2 s longer than PX4's.
     lag_s = 4.0 if autopilot_for(flavour).home_at_seq0 else 2.0
     assert 8.0 <= arrivals["north"] <= 8.0 + lag_s
-    # (ArduCopter starts the hold once its S-curve has ended there, nearly at rest)
-    hold_max_s = 4.5 if autopilot_for(flavour).home_at_seq0 else 3.8
+    # (ArduCopter starts the hold once its S-curve has ended there, at rest: the last metre of
+    # a rest-to-rest S-curve at WPNAV_JERK 1 m/s³ takes ~3 s)
+    hold_max_s = 6.5 if autopilot_for(flavour).home_at_seq0 else 3.8
     assert north_leaving is not None and 3.0 <= north_leaving - arrivals["north"] <= hold_max_s
-    assert 16.0 <= arrivals["east"] <= 16.0 + 1.75 * lag_s
+    # (ArduCopter also leaves the hold late, above, and starts the 20 m leg from rest)
+    assert 16.0 <= arrivals["east"] <= 16.0 + (2.25 if autopilot_for(flavour).home_at_seq0
+                                               else 1.75) * lag_s
 
 
 @in_virtual_time

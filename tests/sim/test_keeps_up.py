@@ -13,6 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.autopilot import ARDUPILOT, MAV_CMD, MAV_FRAME, PX4, Mode, OffboardLossAction
+from gcs.core.motion import fly
 from gcs.core.profile import BUILTIN
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.sim import SimFleet
@@ -313,7 +314,22 @@ def corner_speed(fw, turn_east_m: float, hold_s: float = 0.0) -> float:
     return at_corner[0]
 
 
-@pytest.mark.parametrize("fw", [PX4, ARDUPILOT])
+def test_arducopter_passes_corners_by_its_overlapping_s_curves():
+    # ArduCopter: each 30 m leg its own rest-to-rest S-curve (peak 5.8 m/s, not the 8 asked),
+    # the next one overlapping it at the corner: the speed there is the model's
+    def model(east):
+        pts = [[0, 0, 5], [0, 30, 5], [east, 30 + (30 if east == 0 else 0), 5]]
+        return float(fly(pts, [8.0, 8.0], [0, 0, 0], BUILTIN["ardupilot"],
+                         takeoff=False).node_speed_m_s[1])
+
+    assert model(0.0) == pytest.approx(5.84, abs=0.01)  # straight on: the legs' own peak
+    assert corner_speed(ARDUPILOT, 0.0) == pytest.approx(model(0.0), abs=0.3)
+    assert corner_speed(ARDUPILOT, 30.0) == pytest.approx(model(30.0), abs=0.3)
+    assert 1.0 < model(30.0) < model(0.0)
+    assert corner_speed(ARDUPILOT, 30.0, hold_s=1.0) < 0.5  # a hold: reached at rest
+
+
+@pytest.mark.parametrize("fw", [PX4])
 def test_pass_through_waypoints_corner_at_the_acceleration_limit(fw):
     straight = corner_speed(fw, 0.0)
     right_angle = corner_speed(fw, 30.0)
