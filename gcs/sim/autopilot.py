@@ -140,6 +140,15 @@ class SimAutopilot:
         return not self.body.landed
 
     @property
+    def _tracks_target(self) -> bool:
+        """The position controller follows a moving target: streamed setpoints, or
+        ArduCopter's waypoint navigation flying mission legs."""
+        executor = getattr(self, "executor", None)  # (None while being built)
+        nav = executor.nav if executor is not None else None
+        return self.following_setpoints or (self.mode is Mode.MISSION and nav is not None
+                                            and nav.active)
+
+    @property
     def following_setpoints(self) -> bool:
         """Streamed setpoints fly the vehicle: PX4 OFFBOARD, or ArduPilot GUIDED with a
         setpoint received since GUIDED was entered (a goto or takeoff replaces them)."""
@@ -223,10 +232,11 @@ class SimAutopilot:
     def _limits(self) -> Limits:
         s = self.settings
         accel_h = s.accel_h_m_s2
-        if self.following_setpoints and s.tilt_max_deg is not None:
+        if self._tracks_target and s.tilt_max_deg is not None:
             # Streamed setpoints bypass PX4's trajectory generator, and ArduCopter's position
-            # controller adds its correction to the target's acceleration up to the lean angle:
-            # only the tilt limits the airframe then.
+            # controller adds its correction to the target's acceleration up to the lean angle
+            # (a streamed target's, or its own waypoint navigation's in a mission): only the
+            # tilt limits the airframe then.
             accel_h = GRAVITY_M_S2 * math.tan(math.radians(s.tilt_max_deg))
         return Limits(
             speed_h_m_s=max(s.speed_h_m_s, s.manual_speed_h_m_s),
@@ -480,7 +490,7 @@ class SimAutopilot:
     # --- stepping ------------------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
         """Advance ``dt_s`` simulated seconds (call with dt <= 0.05 s)."""
-        following = self.following_setpoints
+        following = self._tracks_target
         if following != self._limits_following:
             # GUIDED starts or stops following setpoints without a mode change.
             self._limits_following = following

@@ -292,12 +292,7 @@ class MissionExecutor:
                 speed = self._leg_speed_m_s(target, pos, pass_speed, dt_s)
                 return (ap.fly_to(target, speed, pass_speed, pass_at_m=radius),
                         ap.yaw_towards(target))
-        if self.phase is ItemPhase.HOLD:
-            self._timer_s -= dt_s
-            if self._timer_s <= 0:
-                return self._complete(pos)
-            return ap.fly_to(target, self._speed), None
-        return np.zeros(3), None
+        return self._hold(target, pos, dt_s)
 
     def _wpnav_waypoint(self, item: MissionItem, pos: np.ndarray, dt_s: float) -> Command:
         """ArduCopter's NAV_WAYPOINT: follow the waypoint navigation's target until it counts
@@ -314,11 +309,15 @@ class MissionExecutor:
                 return vel, None  # passing through: the next leg's target goes on
             self.phase = ItemPhase.HOLD
             self._timer_s = item.param1
+        return self._hold(target, pos, dt_s)
+
+    def _hold(self, target: np.ndarray, pos: np.ndarray, dt_s: float) -> Command:
+        """At a waypoint, holding out its time (HOLD phase); nothing to do otherwise."""
         if self.phase is ItemPhase.HOLD:
             self._timer_s -= dt_s
             if self._timer_s <= 0:
                 return self._complete(pos)
-            return ap.fly_to(target, self._speed), None
+            return self.ap.fly_to(target, self._speed), None
         return np.zeros(3), None
 
     _NAV: ClassVar[dict[int, Callable[..., Command]]] = {

@@ -39,6 +39,10 @@ if TYPE_CHECKING:
 
 #: AC_WPNav counts itself inactive when not updated for this long (s).
 ACTIVE_S = 0.2
+#: The lag test of ``track_dt_scalar`` divides by the target's speed; below this (m/s) the
+#: simulated vehicle's gust-driven velocity (the truth, where ArduCopter reads its EKF's
+#: smoother estimate) would decide it, and the leg's clock is left to run.
+MIN_TRACK_SPEED_M_S = 1.0
 
 
 def _along(unit: np.ndarray, h: float, up: float, down: float) -> float:
@@ -237,7 +241,7 @@ class WaypointNav:
         (``track_dt_scalar``, filtered with the time constant WPNAV_ACCEL / WPNAV_JERK)."""
         speed = float(np.linalg.norm(target_vel))
         raw = 1.0
-        if speed > 0:
+        if speed > MIN_TRACK_SPEED_M_S:
             u = target_vel / speed
             body = self.ap.body
             lag = float((target_pos - body.pos_enu_m) @ u)
