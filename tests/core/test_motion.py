@@ -1,5 +1,6 @@
 """The kinematic model: closed forms, jerk-limited speed changes, corners, limits of the samples."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,19 +14,27 @@ from gcs.core.motion import (
     change_distance_m,
     change_time_s,
     fly,
+    fly_laid,
     leg_limits,
     px4_brake_reach_m_s,
     reach_m_s,
 )
 from gcs.core.profile import ARDUPILOT, PX4
 
-#: PX4's numbers flown with the symmetric S-curves (every autopilot but PX4, whose missions
-#: have a model of their own: the tests at the end)
-SCURVE = PX4.replace(autopilot="ardupilot", source="px4 numbers, S-curves")
+
+def _scurve(points, speed, hold, *, start_s=0.0, takeoff=True):
+    """The symmetric S-curves alone with PX4's numbers: PX4's mission model (the tests at the
+    end) without its own braking, look-ahead and speed-up."""
+    pts = np.asarray(points, dtype=float)
+    lim = dataclasses.replace(leg_limits(pts, PX4, takeoff=takeoff), px4=None)
+    lim = dataclasses.replace(lim, corner_m_s=leg_limits(pts, PX4.replace(
+        autopilot="ardupilot"), takeoff=takeoff).corner_m_s)
+    return fly_laid(lim, pts, np.asarray(speed, dtype=float), np.asarray(hold, dtype=float),
+                    np.array([0]), [start_s])[0]
 
 
 def test_straight_leg_from_stop_to_stop_in_closed_form():
-    f = fly([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0], SCURVE)
+    f = _scurve([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0])
     # 0 -> 10 m/s at 3 m/s² with jerk 4 m/s³: 10/3 + 3/4 s, covering 5 m/s times that
     t_change = 10 / 3 + 3 / 4
     cruise = (100 - 2 * 5 * t_change) / 10
@@ -67,12 +76,15 @@ def test_change_respects_acceleration_and_jerk(v1, dv):
 
 def test_corner_speed_from_turn_angle_and_acceptance_radius():
     pts = [[0, 0, 10], [50, 0, 10], [50, 50, 10], [0, 50.0, 10]]
-    lim = leg_limits(pts, SCURVE)
+    lim = leg_limits(pts, PX4)
     expect = math.sqrt(PX4.accel_h_m_s2 * PX4.acceptance_radius_m / math.tan(math.pi / 4))
     np.testing.assert_allclose(lim.corner_m_s, [0, expect, expect, 0])
-    straight = leg_limits([[0, 0, 10], [50, 0, 10], [100, 0, 10]], SCURVE)
-    assert math.isinf(straight.corner_m_s[1])
-    f = fly(pts, [10, 10, 10], [0, 0, 0, 0], SCURVE)
+    # on a straight line only PX4's look-ahead (a stop at the waypoint after) limits it
+    straight = leg_limits([[0, 0, 10], [50, 0, 10], [100, 0, 10]], PX4)
+    a = PX4.accel_h_m_s2
+    assert straight.corner_m_s[1] == pytest.approx(
+        float(px4_brake_reach_m_s(0.0, 50.0, a, 2 * a / PX4.jerk_m_s3)))
+    f = fly(pts, [10, 10, 10], [0, 0, 0, 0], PX4)
     np.testing.assert_allclose(f.node_speed_m_s, [0, expect, expect, 0])
 
 
@@ -122,7 +134,7 @@ def test_px4_slows_down_on_its_own_envelope_not_at_the_last_moment():
     v, left = _speeds(px4)
     allowed = px4_brake_reach_m_s(0.0, left + r, a, 2 * a / j)
     assert np.all(v <= allowed * 1.02 + 0.05)
-    scurve = fly(pts, [10.0], [0, 0], SCURVE)
+    scurve = _scurve(pts, [10.0], [0, 0])
     v2, left2 = _speeds(scurve)
     assert np.any(v2 > px4_brake_reach_m_s(0.0, left2 + r, a, 2 * a / j) * 1.2)
     # the slow-down from 10 m/s takes 1.5 s longer, speeding up PX4_SPEEDUP_SHARE of it longer
@@ -140,7 +152,7 @@ def test_px4_passes_a_waypoint_no_faster_than_it_could_stop_on_the_next_leg():
     f = fly(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0], PX4)
     cap = float(px4_brake_reach_m_s(0.0, 8.0, a, 2 * a / j))
     assert f.node_speed_m_s[1] == pytest.approx(cap)
-    assert fly(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0], SCURVE).node_speed_m_s[1] > cap + 4
+    assert _scurve(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0]).node_speed_m_s[1] > cap + 4
 
 
 def test_px4_mission_as_real_px4_sih_flew_it():
@@ -156,7 +168,7 @@ def test_px4_mission_as_real_px4_sih_flew_it():
     start_s = 0.5  # PX4 left its pad hold about half a second after the start
     f = fly(nodes, speed, np.zeros(7), PX4, start_s=start_s, takeoff=False)
     assert np.abs(f.arrive_s[1:] - flown).max() < 0.5
-    old = fly(nodes, speed, np.zeros(7), SCURVE, start_s=start_s, takeoff=False)
+    old = _scurve(nodes, speed, np.zeros(7), start_s=start_s, takeoff=False)
     assert np.abs(old.arrive_s[1:] - flown).max() > 4.0
 
 
