@@ -47,7 +47,7 @@ INPUT_TC_S = 0.15
 CORNER_ACCEL_SCALE = 2.0
 #: Descending grid of overlap fractions tried before the overlap is refined by bisection.
 _GRID = 24
-_BISECT = 24
+_BISECT = 14
 
 
 @dataclass(frozen=True)
@@ -104,11 +104,15 @@ def _pulse(vmax, half_m, accel, jerk, ramp):
     t4_v = np.where(full_v, vmax / accel - c, 0.0)
     full_h = half_m >= accel * c * c
     t4_h = np.where(full_h, 0.5 * (np.sqrt(c * c + 8.0 * half_m / accel) - 3.0 * c), 0.0)
-    x = accel.copy()  # x (x / j + tau)^2 = half: Newton from above (convex, increasing)
-    for _ in range(30):
-        y = x / j + tau
-        x = x - (x * y * y - half_m) / (y * y + 2.0 * x * y / j)
-    ap_h = np.where(full_h, accel, x)
+    ap_h = accel.copy()
+    short = np.flatnonzero(~full_h)
+    if short.size:
+        # x (x / j + tau)^2 = half: Newton from above (convex, increasing), on the short legs
+        x, js, ts, hs = accel[short], j[short], tau[short], half_m[short]
+        for _ in range(16):
+            y = x / js + ts
+            x = x - (x * y * y - hs) / (y * y + 2.0 * x * y / js)
+        ap_h[short] = x
     v_v = ap_v * (ap_v / j + tau + t4_v)
     v_h = ap_h * (ap_h / j + tau + t4_h)
     by_v = v_v <= v_h
@@ -184,17 +188,17 @@ def _integrate(durs, jerk, v0, p0):
     """Boundary times, accelerations, speeds and positions of constant-jerk segments (n, 15)
     starting at speed ``v0`` and position ``p0`` (n,) with no acceleration."""
     n = durs.shape[0]
-    t = np.zeros((n, 16))
-    acc = np.zeros((n, 16))
-    vel = np.zeros((n, 16))
-    pos = np.zeros((n, 16))
-    vel[:, 0], pos[:, 0] = v0, p0
-    for i in range(15):
-        d, jj = durs[:, i], jerk[:, i]
-        t[:, i + 1] = t[:, i] + d
-        acc[:, i + 1] = acc[:, i] + jj * d
-        vel[:, i + 1] = vel[:, i] + acc[:, i] * d + jj * d * d / 2.0
-        pos[:, i + 1] = pos[:, i] + vel[:, i] * d + acc[:, i] * d * d / 2.0 + jj * d ** 3 / 6.0
+    zero = np.zeros((n, 1))
+    d2 = durs * durs
+    t = np.concatenate([zero, np.cumsum(durs, axis=1)], axis=1)
+    acc = np.concatenate([zero, np.cumsum(jerk * durs, axis=1)], axis=1)
+    a0 = acc[:, :15]
+    vel = np.concatenate([zero, np.cumsum(a0 * durs + jerk * d2 / 2.0, axis=1)], axis=1)
+    vel += np.asarray(v0, dtype=float).reshape(n, 1)
+    v_0 = vel[:, :15]
+    pos = np.concatenate([zero, np.cumsum(v_0 * durs + a0 * d2 / 2.0 + jerk * d2 * durs / 6.0,
+                                          axis=1)], axis=1)
+    pos += np.asarray(p0, dtype=float).reshape(n, 1)
     return t, acc, vel, pos
 
 
@@ -261,7 +265,7 @@ def overlaps(c: Curves, unit, vmax, passes, nav: WPNav) -> tuple[np.ndarray, np.
     hi = np.where(first == 0, top, top * (1.0 - (first - 1) / _GRID))  # rejected (or top)
     lo = top * (1.0 - first / _GRID)  # accepted
     refine = anyok & (first > 0)
-    for _ in range(_BISECT):
+    for _ in range(_BISECT if refine.any() else 0):
         mid = 0.5 * (lo + hi)
         good, _ = corner(c, unit, vmax, k, mid, nav)
         lo = np.where(refine & good, mid, lo)
