@@ -748,7 +748,7 @@ class Flight:
         return PlanIntent(
             self.plans, plan_time_s=self.plan_time_s,
             held=lambda k: self.monitor is not None and k in self.monitor.held,
-            thresholds=self.th, bound=self.conformance_bound)
+            thresholds=self.th, bound=self.conformance_bound, clock_s=self.clock_s)
 
     def conformance_bound(self) -> ConformanceBound:
         """What counts as flying the plan, per vehicle: the plan's margins and timing

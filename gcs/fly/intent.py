@@ -8,7 +8,19 @@ follows its own plan from where it really is along it (its plan time minus its t
 carrying its present offset from the plan along, so at look-ahead 0 the prediction is exactly
 where the vehicle is and the pair is judged on the plain cylinder the plan was verified for.
 Over its pad (plan still on the ground or climbing, the vehicle already at takeoff height) it
-is predicted on the plan's clock and no lower than it is now. A vehicle that does not conform
+is predicted on the plan's clock and no lower than it is now.
+
+Over its pad or its landing spot the autopilot holds a point: what it will be off that point
+when it is down near its neighbours is the offset it *keeps*, not the one of the moment. So
+there the horizontal offset carried along is split in two: the part it has kept for the last
+:data:`KEPT_S` seconds or so (an exponential average, carried in full: a steady drift towards a
+standing neighbour is warned as early as before) and the rest (an overshoot on arrival, a
+gust), which the autopilot's position loop removes with a time constant of
+:data:`POSITION_LOOP_S`. Pad fleet 10, PX4 mission (gcs sim, 3 m/s wind + 1 m/s gusts): a
+vehicle arriving over its landing spot overshot it by 1.1 m towards its neighbour standing
+5.98 m away (0.98 m of margin there) and was back within 0.3 m of it 1.5 s later, 6 m up; the
+offset carried in full had it land 4.9 m from the neighbour (a warning, ttlos 6.5 s), it
+landed 5.97 m from it. A vehicle that does not conform
 gets no intent (the monitor's straight-line look-ahead stands), and a held vehicle stays where it
 is; :meth:`PlanIntent.resume_ttlos_s` tells whether resuming its plan now would meet another.
 """
@@ -31,6 +43,13 @@ from gcs.fly.conformance import (
 )
 from gcs.fly.separation import Thresholds
 
+#: Time constant (s) of the average that tells the offset a vehicle keeps over its pad or
+#: landing spot (:mod:`gcs.fly.intent`).
+KEPT_S = 3.0
+#: Time constant (s) with which an autopilot holding a point removes the rest of the offset:
+#: about 1 / its position gain (PX4 MPC_XY_P 0.95, ArduPilot PSC_POSXY_P 1.0, 1/s).
+POSITION_LOOP_S = 1.0
+
 
 class PlanIntent:
     """Plans, the vehicles' live fit to them, and the bound that counts as conforming.
@@ -48,11 +67,15 @@ class PlanIntent:
         The bound, or ``bound()`` giving it at each :meth:`update` (per-vehicle fields follow
         each vehicle's reported position accuracy, :meth:`ConformanceBound.from_plan`).
         Default: :class:`ConformanceBound`'s defaults.
+    clock_s : callable, optional
+        ``clock_s()``: flight seconds now, for the offset a vehicle keeps over its pad or
+        landing spot (see the module docstring). None: the offset of the moment is carried.
     """
 
     def __init__(self, plans: Sequence[Trajectory], *, plan_time_s: Callable[[int], float],
                  held: Callable[[int], bool], thresholds: Thresholds,
-                 bound: ConformanceBound | Callable[[], ConformanceBound] | None = None):
+                 bound: ConformanceBound | Callable[[], ConformanceBound] | None = None,
+                 clock_s: Callable[[], float] | None = None):
         self.plans = list(plans)
         self.plan_time_s, self.held = plan_time_s, held
         self.th = thresholds
@@ -64,6 +87,10 @@ class PlanIntent:
         self._pos = np.full((n, 3), np.nan)
         self._held = np.zeros(n, bool)
         self._fits: FleetFit | None = None
+        self.clock_s = clock_s
+        #: Per vehicle, the horizontal offset (m) it has kept (NaN: none yet), and when.
+        self.kept_m = np.full((n, 2), np.nan)
+        self._kept_t_s: float | None = None
 
     def update(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray) -> None:
         """Fit every vehicle's live position (m) and velocity (m/s, ENU, (N, 3)) to its plan."""
@@ -85,6 +112,23 @@ class PlanIntent:
             for k in np.flatnonzero(h).tolist():
                 f.reason[k] = "" if f.conforms[k] else "no position"
         self._fits = f
+        self._keep(f.offset_enu_m[:, :2])
+
+    def _keep(self, off_h_m: np.ndarray) -> None:
+        """Fold this tick's horizontal offsets into the kept ones (exponential average)."""
+        if self.clock_s is None:
+            self.kept_m = off_h_m.copy()
+            return
+        t = float(self.clock_s())
+        dt = 0.0 if self._kept_t_s is None else max(t - self._kept_t_s, 0.0)
+        self._kept_t_s = t
+        w = 1.0 - math.exp(-dt / KEPT_S)
+        ok = np.isfinite(off_h_m).all(axis=1)
+        new = ok & ~np.isfinite(self.kept_m).all(axis=1)
+        self.kept_m[new] = off_h_m[new]
+        old = ok & ~new
+        self.kept_m[old] += w * (off_h_m[old] - self.kept_m[old])
+        self.kept_m[~ok] = np.nan
 
     def fit(self, k: int) -> PlanFit | None:
         """Vehicle ``k``'s latest fit (None before the first :meth:`update`)."""
@@ -116,13 +160,13 @@ class PlanIntent:
         """Along each plan from where the vehicle is, carrying its offset, (N, T, 3)."""
         plan = self._bank.positions_at(f.along_t_s[:, None] + taus[None, :])
         z_end = self._bank.positions_at(self._bank.t_last)[:, 2]
-        return _shape(plan, f.offset_enu_m, f.phase, self._pos[:, 2], z_end)
+        return _shape(plan, f.offset_enu_m, f.phase, self._pos[:, 2], z_end, self.kept_m, taus)
 
     def _along(self, k: int, taus: np.ndarray, f: PlanFit) -> np.ndarray:
         p = self.plans[k]
         plan = p.position_at(f.along_t_s + taus)[None]
         return _shape(plan, f.offset_enu_m[None], np.array([f.phase]), self._pos[k:k + 1, 2],
-                      np.array([p.enu_m[-1, 2]]))[0]
+                      np.array([p.enu_m[-1, 2]]), self.kept_m[k:k + 1], taus)[0]
 
     def _here(self, k: int, n_taus: int) -> np.ndarray | None:
         here = self._pos[k]
@@ -176,15 +220,25 @@ class PlanIntent:
 
 
 def _shape(plan: np.ndarray, offset: np.ndarray, phase: np.ndarray, z_now: np.ndarray,
-           z_end: np.ndarray) -> np.ndarray:
-    """Predicted positions (N, T, 3) from the plans' positions ``plan`` (N, T, 3) along them,
-    each vehicle's offset (N, 3), phase (N,), altitude now (N,) and its plan's last altitude (N,).
+           z_end: np.ndarray, kept_h: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """Predicted positions (N, T, 3) from the plans' positions ``plan`` (N, T, 3) along them
+    at look-ahead times ``taus`` (T,), each vehicle's offset (N, 3), phase (N,), altitude now
+    (N,), its plan's last altitude (N,) and the horizontal offset it has kept (N, 2).
+
+    Over its pad or landing spot the horizontal offset beyond the kept one fades with
+    :data:`POSITION_LOOP_S` (the kept one, where known, stays); elsewhere the offset of the
+    moment is carried.
 
     Over its pad, already up while the plan still climbs, a vehicle stays at least as high as
     it is until the plan passes it; below the plan (slow to climb) it climbs at the plan's rate
     from where it is. Over its landing spot it is never predicted below the spot.
     """
     out = plan + offset[:, None, :]
+    hold = np.isin(phase, ("takeoff", "landing")) & np.isfinite(kept_h).all(axis=1)
+    if hold.any():
+        fade = np.exp(-np.asarray(taus, float) / POSITION_LOOP_S)[None, :, None]
+        kept = kept_h[hold][:, None, :]
+        out[hold, :, :2] = plan[hold, :, :2] + kept + (offset[hold, None, :2] - kept) * fade
     z_plan, z0 = plan[..., 2], z_now[:, None]
     up = np.where(z0 >= z_plan[:, :1], np.maximum(z_plan, z0), z0 + (z_plan - z_plan[:, :1]))
     out[..., 2] = np.where((phase == "takeoff")[:, None], up, out[..., 2])

@@ -55,17 +55,19 @@ def _velocity(plan, t):
     return (plan.position_at(t + 0.05) - plan.position_at(t - 0.05)) / 0.1
 
 
-def fly(plans, where, *, t_end_s=None, silent=None, bound=None):
+def fly(plans, where, *, t_end_s=None, silent=None, bound=None, keep=True):
     """Fly ``where(k, t) -> (pos, vel)`` for every vehicle at 10 Hz; returns (monitor, clock).
 
-    ``silent(k, t)`` -> True: no telemetry from vehicle ``k`` at ``t``.
+    ``silent(k, t)`` -> True: no telemetry from vehicle ``k`` at ``t``. ``keep`` False: the
+    intent has no clock, so it carries the offset of the moment over pads and landing spots.
     """
     clock = {"t": 0.0}
     links = [Link(p.name, clock) for p in plans]
     m = Monitor(links, ORIGIN, TH, lambda stamp: clock["t"] - stamp, lambda: clock["t"],
                 policy=dict(LOG_ONLY))
     m.intent = PlanIntent(plans, plan_time_s=lambda k: clock["t"], held=lambda k: False,
-                          thresholds=TH, bound=bound)
+                          thresholds=TH, bound=bound,
+                          clock_s=(lambda: clock["t"]) if keep else None)
     t_end = t_end_s if t_end_s is not None else max(p.end_s for p in plans)
     for t in np.arange(0.0, t_end, 0.1):
         clock["t"] = float(t)
@@ -244,3 +246,64 @@ def test_timing_bound_allows_what_the_position_error_makes_of_timing_at_the_plan
         assert fit_plan(a, p, v, t, acc).conforms is with_acc
         fit = fit_plan(a, p, v, t, plain)
         assert fit.conforms is without and "s late" in fit.reason
+
+
+def landing_beside_a_standing_vehicle(from_enu=(0, 45.98)):
+    """a lands at (0, 0) and stands there from t = 15 s; b flies (from the north) to its
+    landing spot 5.98 m north of a (H + 0.98 m: the ground margin such pads leave), over it at
+    t = 17 s, and descends 6 m by t = 21 s."""
+    return [_plan("a", (-40, 0), (0, 0)), _plan("b", from_enu, (0, 5.98), depart_s=6.0)]
+
+
+def test_landing_beside_a_standing_vehicle_after_an_overshoot_raises_no_warning():
+    # b overshoots its spot by 1.1 m towards a as it arrives (rising over 1 s, then its
+    # position loop takes it back) and lands on its spot: separation kept all along.
+    plans = landing_beside_a_standing_vehicle()
+    steady = on_plan(plans, wobble_m=0.3)
+
+    def over(t):  # (offset towards a, m; its rate, m/s)
+        if t < 17.0:
+            return 0.0, 0.0
+        if t < 18.0:
+            return 1.1 * (t - 17.0), 1.1
+        return 1.1 * np.exp(-(t - 18.0) / 0.7), -1.1 / 0.7 * np.exp(-(t - 18.0) / 0.7)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1:
+            s, ds = over(t)
+            p, v = p - np.array([0.0, s, 0.0]), v - np.array([0.0, ds, 0.0])
+        return p, v
+
+    assert loss_s(plans, where) is None
+    m, _ = fly(plans, where)
+    assert m.intent.conforms(1) and alerts(m) == []
+    # carrying the overshoot of the moment all the way down had b land inside a's cylinder
+    m_now, _ = fly(plans, where, keep=False)
+    got = alerts(m_now)
+    assert got and got[0]["pair"] == ["a", "b"] and got[0]["judged_on"] == "plans"
+
+
+def test_landing_vehicle_that_keeps_drifting_towards_a_standing_one_is_warned_early():
+    # b flies west to its spot, its whole leg 1.6 m south, towards a (within its 2 m bound:
+    # it conforms), and keeps that offset down to the ground: it lands 4.38 m from a.
+    plans = landing_beside_a_standing_vehicle(from_enu=(40, 5.98))
+    steady = on_plan(plans, wobble_m=0.3)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1 and t > 10.0:
+            p = p - np.array([0.0, 1.6, 0.0])
+        return p, v
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 19.0 < lost < 21.0
+    m, _ = fly(plans, where, t_end_s=lost)
+    assert m.intent.conforms(1)
+    warn, crit = first_alert_s(m, "warning"), first_alert_s(m, "critical")
+    # as early as the offset of the moment would have it: when the plan's descent comes
+    # within the warning look-ahead, and critical 4 s before the loss
+    m_now, _ = fly(plans, where, t_end_s=lost, keep=False)
+    assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.5
+    assert abs(warn - first_alert_s(m_now, "warning")) <= 0.3
+    assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.5
