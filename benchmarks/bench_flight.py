@@ -24,7 +24,7 @@ critical alert on a conforming flight.
 
 Run: ``.venv/bin/python benchmarks/bench_flight.py [--cases NAME,...] [--quick]
 [--flavours px4,ardupilot] [--modes trajectory,mission] [--pace auto|off]
-[--gps-noise-m M]``
+[--pace-max-rate R] [--gps-noise-m M]``
 """
 
 from __future__ import annotations
@@ -128,7 +128,8 @@ def _relative_timing_p95(samples, plans) -> float:
 
 
 def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "auto",
-             gps_noise_m: float = 0.0, log: list | None = None) -> dict:
+             gps_noise_m: float = 0.0, log: list | None = None,
+             pace_max_rate: float = 1.0) -> dict:
     bundle, conflict_free = _bundle(tracks, autopilot)
     samples: list[tuple[float, np.ndarray]] = []
 
@@ -145,7 +146,8 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
                 return p
 
             flight_holder: list[Flight] = []
-            flight = Flight(fleet, bundle, FlyOptions(follow=follow, actions=LOG_ONLY, pace=pace),
+            flight = Flight(fleet, bundle, FlyOptions(follow=follow, actions=LOG_ONLY, pace=pace,
+                                                   pace_max_rate=pace_max_rate),
                             truth=truth)
             flight_holder.append(flight)
             return await flight.run()
@@ -186,6 +188,8 @@ def main(argv=None) -> int:
     ap.add_argument("--modes", default="trajectory,mission", help="execution modes")
     ap.add_argument("--pace", choices=("auto", "off"), default="auto",
                     help="the fleet pace of gcs fly (off: the plan clock never waits)")
+    ap.add_argument("--pace-max-rate", type=float, default=1.0,
+                    help="fastest rate at which the pace gives slow-down back (1: never)")
     ap.add_argument("--gps-noise-m", type=float, default=0.0,
                     help="reported-position noise of the simulated vehicles, std (m)")
     args = ap.parse_args(argv)
@@ -200,7 +204,7 @@ def main(argv=None) -> int:
             for follow in args.modes.split(","):
                 t0 = time.perf_counter()
                 m = fly_case(all_cases[name], flav, follow, pace=args.pace,
-                             gps_noise_m=args.gps_noise_m)
+                             gps_noise_m=args.gps_noise_m, pace_max_rate=args.pace_max_rate)
                 print(f"{name:<18} {flav:<9} {follow:<10} {m['planned_free']!s:>4.4} "
                       f"{m['completed']!s:>4.4} {m['min_norm']:>8.2f} {m['p50']:>7.2f} "
                       f"{m['p95']:>6.2f} {m['max']:>6.2f} {m['timing_med']:>8.2f} "

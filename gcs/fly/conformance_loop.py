@@ -146,10 +146,10 @@ class MissionTimer:
         want = speed_correction(timing_error_s, leg, plan_t_s, policy,
                                 correcting=self.correcting, rate=rate)
         self.correcting = want is not None
-        # a paced plan clock (rate < 1) asks for the leg's speed times the rate
-        target = (leg.speed_m_s if rate >= 1.0 else max(policy.min_speed_m_s,
-                                                        leg.speed_m_s * rate)) \
-            if want is None else want
+        # the paced plan clock asks for the leg's speed times its rate (above 1 while the
+        # fleet gives back slow-down it no longer needs)
+        target = float(np.clip(leg.speed_m_s * rate, min(policy.min_speed_m_s, leg.speed_m_s),
+                               policy.max_speed_m_s)) if want is None else want
         known = self.speed_m_s
         if known is None or abs(target - known) > max(0.15, 0.05 * leg.speed_m_s):
             tg.create_task(self._exclusive(self._command, leg, target, t_s))

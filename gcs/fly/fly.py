@@ -123,6 +123,10 @@ class FlyOptions:
         flying its plan within the plan's margins and timing tolerance widened by its reported
         position accuracy (:meth:`Flight.conformance_bound`), or within
         ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s) where given.
+    pace, pace_min_rate, pace_max_rate : str, float, float
+        The fleet pace (:mod:`gcs.fly.pace`): ``"auto"`` or ``"off"``, its slowest rate and
+        the fastest at which it gives slow-down back (1: never; above 1 bounded by the
+        vehicle profiles' speed over the plan's fastest leg).
     """
 
     follow: str = "trajectory"
@@ -148,6 +152,7 @@ class FlyOptions:
     allow_ground_clash: bool = False
     pace: str = "auto"
     pace_min_rate: float = 0.5
+    pace_max_rate: float = 1.0
 
     def __post_init__(self) -> None:
         if self.follow not in FOLLOW_MODES:
@@ -362,18 +367,20 @@ class Flight:
 
     def _pace_law(self) -> PaceLaw:
         """The pace law of this plan: its timing tolerance (``report.json``), the fastest
-        planned speed and the lowest horizontal acceleration of its vehicle profiles."""
+        planned speed, the lowest horizontal acceleration and speed of its vehicle profiles."""
         report = getattr(self.bundle, "report", None)
         report = report if isinstance(report, dict) else {}
         tol = self.plan_margins["timing_tolerance_s"]
-        accels = [float(v["profile"]["accel_h_m_s2"])
-                  for v in (report.get("vehicle_timing") or {}).values()
-                  if isinstance(v, dict) and "accel_h_m_s2" in (v.get("profile") or {})]
+        profiles = [v.get("profile") or {} for v in (report.get("vehicle_timing") or {}).values()
+                    if isinstance(v, dict)]
+        accels = [float(p["accel_h_m_s2"]) for p in profiles if "accel_h_m_s2" in p]
+        speeds = [float(p["speed_h_m_s"]) for p in profiles if "speed_h_m_s" in p]
         speed = max((float(np.hypot(*np.asarray(p.segment_velocity_m_s())[:, :2].T).max())
                      for p in self.plans if len(p) > 1), default=1.0)
         return pace_law(float(tol), max_speed_m_s=speed,
                         accel_h_m_s2=min(accels, default=Kinematics().accel_h_m_s2),
-                        min_rate=self.opt.pace_min_rate)
+                        min_rate=self.opt.pace_min_rate, max_rate=self.opt.pace_max_rate,
+                        profile_speed_h_m_s=min(speeds) if speeds else None)
 
     def _timing_tolerance_s(self) -> float:
         """The relative timing error the plan was made to survive (``report.json``), s."""

@@ -1,17 +1,61 @@
-"""The fleet pace law (gcs.fly.pace): plain functions and the Pace state, no flight."""
+"""The fleet pace law (gcs.fly.pace): plain functions and the Pace state, no flight.
+
+The closed-loop tests fly one late vehicle against the pace: it follows the paced clock and
+makes up its lag on it over 3 s (as mission mode's speed correction does), no faster than what
+it can fly (``cap``, plan seconds per flight second).
+"""
 
 import numpy as np
 import pytest
 
-from gcs.fly.pace import Pace, PaceLaw, advance, pace_law, target_rate
+from gcs.fly.pace import (
+    MAX_CATCH_UP_RATE,
+    Pace,
+    PaceLaw,
+    advance,
+    pace_law,
+    target_rate,
+    wanted_slow_down_s,
+)
 
-LAW = PaceLaw(dead_band_s=0.5, gain_per_s=1.0, min_rate=0.5, max_rate_change_per_s=0.1)
+LAW = PaceLaw(dead_band_s=0.5, gain_per_s=1.0, min_rate=0.5, max_rate_change_per_s=0.1,
+              max_rate=1.2)
 
 
-def test_target_rate_is_one_inside_the_dead_band_and_bounded_beyond():
-    lags = np.array([-3.0, 0.0, 0.5, 0.75, 1.0, 5.0])
-    np.testing.assert_allclose(target_rate(lags, LAW), [1.0, 1.0, 1.0, 0.75, 0.5, 0.5])
-    assert target_rate(0.75, LAW) == pytest.approx(0.75)
+def fly_late_vehicle(law, cap, t_end_s, dt=0.05):
+    """(pace, per tick: t, slow-down, vehicle's lateness against the unpaced clock, lag on
+    the paced clock, rate)."""
+    p = Pace(law)
+    s, t, rows = 0.0, 0.0, []
+    while t < t_end_s:
+        tau = p.at(t)
+        lag = tau - s
+        p.steer(t, lag)
+        rows.append((t, p.slow_down_s, t - s, lag, p.rate))
+        s += min(cap(t), p.rate * (1.0 + max(lag, 0.0) / 3.0)) * dt
+        t += dt
+    return p, np.array(rows)
+
+
+def test_wanted_slow_down_is_the_lateness_beyond_the_dead_band_never_below_zero():
+    # slowed 2 s, the latest vehicle 1.5 s late on that clock: 3.5 s late in all, 3.0 wanted
+    assert wanted_slow_down_s(2.0, 1.5, LAW) == pytest.approx(3.0)
+    np.testing.assert_allclose(wanted_slow_down_s(np.array([0.0, 0.0, 2.0, 2.0]),
+                                                  np.array([0.3, 0.5, 0.0, -3.0]), LAW),
+                               [0.0, 0.0, 1.5, 0.0])
+
+
+def test_target_rate_brakes_into_the_wanted_slow_down():
+    assert target_rate(1.0, 1.0, LAW) == 1.0
+    # far from it: as fast as the bounded change can still stop at it, sqrt(2 a e)
+    assert target_rate(0.0, 0.8, LAW) == pytest.approx(1.0 - np.sqrt(2 * 0.1 * 0.8))
+    # close to it: linear
+    assert target_rate(0.0, 0.1, LAW) == pytest.approx(0.9)
+    # giving back: above 1, bounded
+    assert target_rate(3.0, 2.95, LAW) == pytest.approx(1.05)
+    assert target_rate(3.0, 2.5, LAW) == pytest.approx(1.2)  # sqrt(2 a 0.5) = 0.32, capped
+    np.testing.assert_allclose(target_rate(np.zeros(2), np.array([50.0, -50.0]), LAW),
+                               [0.5, 1.2])
 
 
 def test_advance_integrates_the_ramp_exactly():
@@ -19,61 +63,62 @@ def test_advance_integrates_the_ramp_exactly():
     tau, r = advance(0.0, 1.0, 0.5, 10.0, 0.1)
     assert r == pytest.approx(0.5)
     assert tau == pytest.approx(3.75 + 2.5)
-    # the same in many small steps
     tau_s, r_s = 0.0, 1.0
     for _ in range(1000):
         tau_s, r_s = advance(tau_s, r_s, 0.5, 0.01, 0.1)
     assert tau_s == pytest.approx(tau) and r_s == pytest.approx(r)
 
 
-def test_plan_time_never_runs_backwards_and_rate_change_is_bounded():
+def test_plan_time_never_runs_backwards_nor_ahead_and_rate_change_is_bounded():
     p = Pace(LAW)
     rng = np.random.default_rng(1)
     t, last_tau, last_rate = 0.0, 0.0, 1.0
-    for _ in range(400):
+    rates = []
+    for _ in range(800):
         t += 0.25
-        p.steer(t, float(rng.uniform(-1, 4)))
+        p.steer(t, float(rng.uniform(-3, 4)))
         tau = p.at(t)
-        assert tau >= last_tau
-        assert 0.5 - 1e-12 <= p.rate <= 1.0
+        assert last_tau <= tau <= t
+        assert 0.5 - 1e-12 <= p.rate <= 1.2 + 1e-12
         assert abs(p.rate - last_rate) <= 0.1 * 0.25 + 1e-12
         last_tau, last_rate = tau, p.rate
+        rates.append(p.rate)
+    assert min(rates) < 0.9 and max(rates) > 1.05  # both ways exercised
     assert p.at(t - 5.0) == last_tau  # an earlier time does not undo plan time
 
 
-def test_lag_slows_the_plan_then_it_comes_back_to_full_rate():
-    p = Pace(LAW)
-    # the late vehicle stays 2 s behind for 20 s, then is back on the plan
-    t = 0.0
-    while t < 20.0:
-        t += 0.25
-        p.steer(t, 2.0)
-    assert p.rate == pytest.approx(0.5)
-    slowed = t - p.at(t)
-    assert slowed > 5.0
-    while t < 40.0:
-        t += 0.25
-        p.steer(t, 0.0)
-    assert p.rate == pytest.approx(1.0)
-    rep = p.report()
-    assert rep["min_rate"] == pytest.approx(0.5)
-    assert rep["slow_down_s"] == pytest.approx(t - p.at(t), abs=1e-3)
-    assert rep["slow_down_s"] > slowed
-    (start, end), = rep["paced_s"]
-    assert 0.0 <= start < 1.0 and 20.0 < end < 27.0
+def test_a_lag_the_vehicle_cannot_make_up_is_absorbed_with_the_smallest_slow_down():
+    # 4 s lost in the first 10 s (it flies 0.6 of the plan's pace), then it flies the plan's
+    # own pace and no faster: the fleet waits 4 s less the dead band, never more than the
+    # vehicle is really late
+    law = PaceLaw(dead_band_s=0.5, min_rate=0.5, max_rate_change_per_s=0.1, max_rate=1.2)
+    p, rows = fly_late_vehicle(law, lambda t: 0.6 if t < 10.0 else 1.0, 60.0)
+    _, slow, late, lag, rate = rows.T
+    # (it also lost some while the slowed clock slowed it, before the rate was back at 1)
+    assert 4.0 <= late[-1] < 4.5
+    assert p.slow_down_s == pytest.approx(late[-1] - 0.5, abs=0.1)
+    assert np.all(slow <= late + 1e-9)
+    assert p.max_slow_down_s <= late[-1]
+    assert lag[-1] == pytest.approx(0.5, abs=0.1) and rate[-1] == pytest.approx(1.0, abs=1e-3)
+    # a rate that followed the lag alone (slowing to 0.5 at a lag of 1 s) kept the late
+    # vehicle's commands slowed too and held the fleet back for as long as it lagged
+    assert p.report()["slow_down_s"] == pytest.approx(p.slow_down_s, abs=1e-3)
 
 
-def test_a_vehicle_catching_up_ends_the_pacing():
-    # closed loop: the late vehicle flies at full rate, the plan slows: its lag shrinks
-    p = Pace(LAW)
-    late_by_s, t, dt = 3.0, 0.0, 0.25
-    while t < 60.0:
-        t += dt
-        tau_before = p.at(t - dt)
-        p.steer(t, late_by_s)
-        late_by_s -= dt - (p.at(t) - tau_before)  # it flies plan time at 1 s per s
-    assert late_by_s <= LAW.dead_band_s + 0.05
-    assert p.rate == pytest.approx(1.0)
+def test_a_vehicle_that_catches_up_gets_the_fleet_back_on_the_clock():
+    # the same 4 s lost, then it can fly 1.15 of the plan's pace: the slow-down is given
+    # back (rate above 1, within max_rate) until the plan clock is the flight clock again
+    law = PaceLaw(dead_band_s=0.5, min_rate=0.5, max_rate_change_per_s=0.1, max_rate=1.2)
+    p, rows = fly_late_vehicle(law, lambda t: 0.6 if t < 10.0 else 1.15, 90.0)
+    _, slow, late, _, _ = rows.T
+    assert late[-1] < 0.6 and p.slow_down_s < 0.05
+    assert 1.05 < p.max_rate_seen <= 1.2 + 1e-9
+    assert np.all(slow <= late + 1e-9) and np.all(slow >= -1e-9)
+    # without catch-up (max_rate 1) the same vehicle catches up with the slowed clock only
+    p1, _ = fly_late_vehicle(PaceLaw(dead_band_s=0.5, min_rate=0.5,
+                                     max_rate_change_per_s=0.1), lambda t: 0.6 if t < 10.0
+                             else 1.15, 90.0)
+    assert p1.slow_down_s > 3.0 and p1.max_rate_seen == 1.0
 
 
 def test_off_is_the_flight_clock():
@@ -83,11 +128,32 @@ def test_off_is_the_flight_clock():
     assert p.report()["slow_down_s"] == 0.0 and p.report()["mode"] == "off"
 
 
+def test_no_lag_reading_keeps_the_slow_down():
+    p, _ = fly_late_vehicle(LAW, lambda t: 0.6 if t < 10.0 else 1.0, 30.0)
+    d = p.slow_down_s
+    for k in range(1, 200):
+        p.steer(30.0 + 0.1 * k, None)
+    assert p.slow_down_s == pytest.approx(d, abs=0.02)
+
+
 def test_law_from_a_plan_respects_its_profile():
-    law = pace_law(1.0, max_speed_m_s=12.0, accel_h_m_s2=3.0)
+    law = pace_law(1.0, max_speed_m_s=8.0, accel_h_m_s2=3.0, profile_speed_h_m_s=9.0)
     assert law.dead_band_s == pytest.approx(0.5)
-    assert target_rate(1.0, law) == pytest.approx(0.5)
     # the rate's change adds at most 1/4 of the profile's acceleration at the plan's speed
-    assert law.max_rate_change_per_s * 12.0 == pytest.approx(0.25 * 3.0)
+    assert law.max_rate_change_per_s * 8.0 == pytest.approx(0.25 * 3.0)
+    # no giving back unless asked for ...
+    assert law.max_rate == 1.0
+    # ... and then no faster than the profile's speed over the plan's fastest leg
+    assert pace_law(1.0, max_speed_m_s=8.0, accel_h_m_s2=3.0, max_rate=1.5,
+                    profile_speed_h_m_s=9.0).max_rate == pytest.approx(9.0 / 8.0)
+    assert pace_law(1.0, max_speed_m_s=5.0, accel_h_m_s2=3.0, max_rate=1.1,
+                    profile_speed_h_m_s=12.0).max_rate == pytest.approx(1.1)
+    assert pace_law(1.0, max_speed_m_s=5.0, accel_h_m_s2=3.0, max_rate=2.0,
+                    profile_speed_h_m_s=12.0).max_rate == MAX_CATCH_UP_RATE
+    assert pace_law(1.0, max_speed_m_s=12.0, accel_h_m_s2=3.0, max_rate=1.2,
+                    profile_speed_h_m_s=10.0).max_rate == 1.0
+    assert pace_law(1.0, max_speed_m_s=5.0, accel_h_m_s2=3.0, max_rate=1.2).max_rate == 1.0
     with pytest.raises(ValueError):
         PaceLaw(min_rate=0.0)
+    with pytest.raises(ValueError):
+        PaceLaw(max_rate=0.9)
