@@ -16,11 +16,16 @@ the relative timing stays what was verified), never backwards. The *slow-down* i
   schedule.
 - The pace aims at the smallest slow-down that keeps that vehicle within ``dead_band_s`` of
   the plan clock: ``D* = max(0, D + lag - dead_band_s)`` (:func:`wanted_slow_down_s`). So the
-  plan clock never falls further behind the flight clock than the latest vehicle really is,
-  and when that vehicle catches up (mission mode's speed correction, a hold it arrived late at)
-  the slow-down it no longer needs is given back: the rate goes above 1, up to ``max_rate``
-  (the speed the vehicle profiles have beyond the plan's fastest leg), until ``D = 0``; plan
-  time is never ahead of the flight clock.
+  plan clock never falls further behind the flight clock than the latest vehicle really is.
+  Once the lag is absorbed the rate is back at 1, so the late vehicle (whose mission-mode
+  speed commands are the leg's speed times the rate, :mod:`gcs.fly.conformance_loop`) is
+  slowed only while the fleet waits for it, and its speed correction makes up what it can on
+  the paced clock. A law with ``max_rate`` above 1 also gives back slow-down no longer needed
+  (the rate above 1, within the speed the vehicle profiles have beyond the plan's fastest leg,
+  until ``D = 0``; plan time is never ahead of the flight clock). ``gcs fly`` does not by
+  default (``FlyOptions.pace_max_rate`` 1): on ``gcs sim`` in mission mode, where every
+  vehicle then flies faster than its plan, it raised the 4D error (pad fleet 10, ArduPilot,
+  p95 2.81 -> 2.90 m at 1.1, 3.15 m at 1.2) and made a pair on adjacent pads warn.
 - The rate moves toward ``D*`` as fast as its bounded change allows without overshooting
   (:func:`target_rate`: the time-optimal law for ``dD/dt = 1 - r`` with ``|dr/dt| <=
   max_rate_change_per_s``, linear near the target), within ``[min_rate, max_rate]``
