@@ -37,10 +37,12 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
   for 100 s with its mission stuck on that item.
 
 Held vehicles (the monitor's) are sampled but not corrected. The largest timing error among the
-vehicles flying their plans (airborne past their plan's first airborne point and not yet at its
-end, not held, not fallen back, not finished) steers the fleet pace (:mod:`gcs.fly.pace`) at
-every tick; the speed correction aims at the paced plan time (the leg's speed times the pace's
-rate).
+vehicles flying their plans (airborne past their plan's first airborne point and not yet over
+its landing spot or at its final descent, not held, not fallen back, not finished) steers the
+fleet pace (:mod:`gcs.fly.pace`) at every tick; the speed correction aims at the paced plan
+time (the leg's speed times the pace's rate), except for a vehicle the fleet is waiting for
+(lagging beyond the pace's dead band), which flies its plan's own pace
+(:func:`gcs.fly.pace.own_rate`) and so catches up while the others slow down.
 """
 
 from __future__ import annotations
@@ -53,7 +55,13 @@ import numpy as np
 
 from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError
-from gcs.fly.conformance import MissionLeg, conformance, mission_legs, speed_correction
+from gcs.fly.conformance import (
+    MissionLeg,
+    conformance,
+    mission_legs,
+    pad_window_s,
+    speed_correction,
+)
 
 if TYPE_CHECKING:
     from gcs.fly.fly import Flight
@@ -142,7 +150,8 @@ class MissionTimer:
                                   and leg.arrive_s - plan_t_s < policy.horizon_s):
             # no speed item; or slowing into a stop, which the autopilot's braking decides
             return
-        rate = f.pace.rate
+        # the fleet's rate, or its plan's own pace if the fleet is waiting for it
+        rate = f.pace.own_rate(timing_error_s)
         want = speed_correction(timing_error_s, leg, plan_t_s, policy,
                                 correcting=self.correcting, rate=rate)
         self.correcting = want is not None
@@ -277,6 +286,9 @@ async def conformance_loop(flight: Flight) -> None:
     f = flight
     opt = f.opt
     timers: dict[int, MissionTimer] = {}  # vehicles flying their missions
+    # over its landing spot a vehicle descends at its autopilot's rate, not the plan's
+    # (gcs.fly.conformance.fit_plan judges only where it is there): no lag for the pace
+    landing_s = [pad_window_s(p)[1] for p in f.plans]
     async with asyncio.TaskGroup() as tg:
         while True:
             await f.fleet.sleep(1.0 / opt.conformance_hz)
@@ -300,8 +312,8 @@ async def conformance_loop(flight: Flight) -> None:
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
                 if (first_air <= plan_t and rec.fell_back_at_s is None
-                        and c.planned_t_s < f.follower.air_end_s(k)):
-                    lags.append(c.timing_error_s)  # departed, not yet at its plan's end
+                        and c.planned_t_s < min(f.follower.air_end_s(k), landing_s[k])):
+                    lags.append(c.timing_error_s)  # departed, not yet over its landing spot
                 if f.following[k] or not opt.correct_timing:
                     continue
                 if k not in timers:  # (also a vehicle fallen back from following to it)

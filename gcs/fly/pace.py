@@ -20,7 +20,10 @@ the relative timing stays what was verified), never backwards. The *slow-down* i
   Once the lag is absorbed the rate is back at 1, so the late vehicle (whose mission-mode
   speed commands are the leg's speed times the rate, :mod:`gcs.fly.conformance_loop`) is
   slowed only while the fleet waits for it, and its speed correction makes up what it can on
-  the paced clock. A law with ``max_rate`` above 1 also gives back slow-down no longer needed
+  the paced clock. Nor is it slowed with the fleet it is late for (:func:`own_rate`): a
+  vehicle lagging beyond the dead band flies (from 1.25 bands on) its plan's own pace while the
+  others slow down,
+  so it catches up. A law with ``max_rate`` above 1 also gives back slow-down no longer needed
   (the rate above 1, within the speed the vehicle profiles have beyond the plan's fastest leg,
   until ``D = 0``; plan time is never ahead of the flight clock). ``gcs fly`` does not by
   default (``FlyOptions.pace_max_rate`` 1): on ``gcs sim`` in mission mode, where every
@@ -140,6 +143,24 @@ def target_rate(slow_down_s, wanted_s, law: PaceLaw):
     return float(out) if out.ndim == 0 else out
 
 
+def own_rate(rate, lag_s, law: PaceLaw):
+    """The rate a vehicle's own speed follows (scalars or arrays): the fleet's ``rate`` while
+    it lags no more than the dead band (the fleet does not wait for it), its plan's own pace
+    (at least 1) once it lags 1.25 dead bands, linear between.
+
+    The fleet slows down *for* the vehicle it waits for; that one does not slow down with it.
+    Were it slowed too (mission mode scales its speed commands by the rate), a vehicle that
+    trails the plan clock by a steady delay would trail the slowed clock by the same delay and
+    the fleet would go on slowing as long as it flies.
+    """
+    lag = np.asarray(lag_s, float)
+    band = law.dead_band_s
+    w = np.clip((lag - band) / max(0.25 * band, 1e-6), 0.0, 1.0)
+    r = np.asarray(rate, float)
+    out = r + w * (np.maximum(r, 1.0) - r)
+    return float(out) if out.ndim == 0 else out
+
+
 def advance(tau_s: float, rate: float, target: float, dt_s: float,
             max_change_per_s: float) -> tuple[float, float]:
     """Plan time and rate after ``dt_s`` flight seconds with the rate moving linearly toward
@@ -201,6 +222,10 @@ class Pace:
                 self.paced[-1][1] = self.t_s
             self.max_slow_down_s = max(self.max_slow_down_s, self.slow_down_s)
         return self.tau_s
+
+    def own_rate(self, lag_s: float) -> float:
+        """:func:`own_rate` of a vehicle lagging ``lag_s`` on the paced clock now."""
+        return self.rate if self.law is None else own_rate(self.rate, lag_s, self.law)
 
     def steer(self, t_s: float, lag_s: float | None) -> None:
         """A new lag reading at flight time ``t_s`` (None: nobody to wait for; the slow-down

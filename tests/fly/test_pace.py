@@ -13,6 +13,7 @@ from gcs.fly.pace import (
     Pace,
     PaceLaw,
     advance,
+    own_rate,
     pace_law,
     target_rate,
     wanted_slow_down_s,
@@ -157,3 +158,34 @@ def test_law_from_a_plan_respects_its_profile():
         PaceLaw(min_rate=0.0)
     with pytest.raises(ValueError):
         PaceLaw(max_rate=0.9)
+
+
+def test_the_vehicle_the_fleet_waits_for_flies_its_own_pace():
+    # within the dead band (not waited for) the fleet's rate, from 1.25 bands on its plan's
+    # own, linear between
+    np.testing.assert_allclose(own_rate(0.6, np.array([-1.0, 0.5, 0.5625, 0.625, 3.0]), LAW),
+                               [0.6, 0.6, 0.8, 1.0, 1.0])
+    assert own_rate(1.1, 3.0, LAW) == pytest.approx(1.1)  # giving back: the fleet's rate
+    assert Pace(None).own_rate(3.0) == 1.0
+
+
+def test_a_vehicle_trailing_by_a_steady_delay_is_waited_for_once():
+    # its commands follow a clock c (the fleet's rate, or its own); it flies 1.5 s behind
+    # them (a steady lag of its autopilot). Slowed with the fleet, it trails the slowed clock
+    # by as much and the fleet slows for as long as it flies; flying its own pace while the
+    # fleet waits for it, the fleet waits once, about 1.5 s less the dead band (gcs fly's
+    # default law: no giving back)
+    law = PaceLaw(dead_band_s=0.5, min_rate=0.5, max_rate_change_per_s=0.1)
+
+    def fly(own):
+        p, t, dt, c = Pace(law), 0.0, 0.05, 0.0
+        while t < 60.0:
+            lag = p.at(t) - (c - 1.5)
+            p.steer(t, lag)
+            c += (p.own_rate(lag) if own else p.rate) * dt
+            t += dt
+        return p
+
+    assert fly(own=False).slow_down_s > 20.0
+    waited = fly(own=True)
+    assert 1.5 - 0.5 <= waited.slow_down_s <= 1.5
