@@ -12,9 +12,13 @@ closest point of its planned path near the expected time (vectorised over segmen
 predicts it along its plan, see :mod:`gcs.fly.intent`), and :func:`fit_plan` applies it to a live
 position and velocity, phase by phase: while the plan is on or over its take-off pad and once it
 is over its landing spot only the horizontal offset counts (the flight takes off to takeoff
-height before the plan's clock starts and lands at the autopilot's rate); in between the timing
-error, the horizontal and vertical offsets from the plan, and where the live deviation velocity
-takes them within ``look_ahead_s``, must all stay within the bound.
+height before the plan's clock starts and lands at the autopilot's rate); in between the
+vehicle is fitted to its plan where it really is along it, but at a plan time no further from
+its own than the timing bound, and the horizontal and vertical offsets from there, and where the
+live deviation velocity takes them within ``look_ahead_s``, must stay within the bound: what the
+planner verified (any position within the margins of the plan at any time within the timing
+tolerance), so a vehicle late by more than the bound where its plan is slow, but still within
+the margins of where its plan was one bound ago, conforms.
 
 :func:`speed_correction` turns a timing error beyond a threshold into a new ground speed for the
 current leg of a timed mission (:class:`MissionLeg`, from :func:`mission_legs`): faster when
@@ -268,23 +272,18 @@ class ConformanceBound:
     cross_track_h_m, cross_track_v_m : float or (N,) array
         Largest horizontal / vertical offset from the plan's path, metres.
     timing_s : float or (N,) array
-        Largest |timing error| along the path, seconds.
+        Largest |timing error| along the path, seconds: the vehicle is judged against its
+        plan at a plan time no further than this from its own (:func:`fit_fleet`).
     look_ahead_s : float
         The offset the live deviation velocity (live velocity minus the plan's) reaches this
         many seconds from now must be within the bound too, so a vehicle leaving its plan is
         not trusted to follow it any more from the moment it starts leaving.
-    timing_accuracy_m : float or (N,) array
-        Position error (m) that the timing error is also allowed, at the plan's speed there:
-        a timing error is an along-path offset divided by the plan's speed, so a position
-        known to within ``timing_accuracy_m`` makes the timing known to within that over the
-        speed (the speed taken as at least 1 m/s). 0: the timing bound alone.
     """
 
     cross_track_h_m: float | np.ndarray = 2.0
     cross_track_v_m: float | np.ndarray = 1.5
     timing_s: float | np.ndarray = 1.5
     look_ahead_s: float = 0.5
-    timing_accuracy_m: float | np.ndarray = 0.0
 
     def __post_init__(self) -> None:
         if not (np.all(np.asarray(self.cross_track_h_m) > 0)
@@ -308,8 +307,8 @@ class ConformanceBound:
         given: no widening): a vehicle on its plan is not distrusted for its GPS wandering
         (with 0.5 m of simulated GPS error the fixed 2 m bound distrusted conforming
         vehicles and raised alerts), and one further off than that is not trusted. The timing
-        bound is the plan's tolerance plus what that position error makes of a timing error at
-        the plan's speed (``timing_accuracy_m``).
+        bound is the plan's tolerance: an along-path position error is within the widened
+        offset from the plan's position one tolerance ago (:func:`fit_fleet`).
 
         ``accuracy_h_m`` / ``accuracy_v_m`` may be (N,) arrays (one per vehicle).
         """
@@ -318,8 +317,7 @@ class ConformanceBound:
         h = margin_h_m + ACCURACY_SIGMAS * acc_h
         v = margin_v_m + ACCURACY_SIGMAS * acc_v
         return cls(cross_track_h_m=_scalar_or_array(h), cross_track_v_m=_scalar_or_array(v),
-                   timing_s=float(timing_tolerance_s), look_ahead_s=look_ahead_s,
-                   timing_accuracy_m=_scalar_or_array(ACCURACY_SIGMAS * np.maximum(acc_h, acc_v)))
+                   timing_s=float(timing_tolerance_s), look_ahead_s=look_ahead_s)
 
 
 def _scalar_or_array(x: np.ndarray) -> float | np.ndarray:
@@ -343,12 +341,14 @@ class PlanFit:
         over it — and the vehicle within the horizontal bound of it), ``"landing"`` (likewise
         over its landing spot, see :func:`pad_window_s`) or ``"cruise"``.
     along_t_s : float
-        Plan time of where the vehicle really is along its plan, seconds (its plan time minus
-        its timing error; the plan time itself over the pad).
+        Plan time the vehicle is fitted to, seconds: where it really is along its plan (its
+        plan time minus its timing error), but no further from its plan time than the timing
+        bound; the plan time itself over the pad.
     offset_enu_m : numpy.ndarray, shape (3,)
         Live position minus the plan's position at ``along_t_s``, metres.
     timing_error_s : float
-        Plan time minus ``along_t_s``, seconds (> 0 late).
+        Plan time minus the plan time of where it really is along its plan, seconds (> 0
+        late; ``along_t_s`` holds within the bound of it).
     conforms : bool
     reason : str
         Why not, when it does not conform ("" when it does).
@@ -493,9 +493,17 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
         (np.maximum(np.hypot(d_pad[:, 0], d_pad[:, 1]), np.hypot(d_next[:, 0], d_next[:, 1]))
          <= bound.cross_track_h_m)
     tau, _ = bank.closest(np.where(known[:, None], x, 0.0), t)
-    along = np.where(over_pad, t, tau)
-    timing = t - along
+    found = np.where(over_pad, t, tau)
+    timing = t - found
     dt = 0.2
+    tol = np.broadcast_to(np.asarray(bound.timing_s, float), (bank.n,))
+    # Fitted to the plan at a time within the timing bound of its plan time: the planner kept
+    # every pair apart for any position within the margins of the plan at any such time. A
+    # vehicle later than the bound where its plan is slow (leaving a hold, accelerating from
+    # rest) may still be within the margins of its plan's position one bound ago: then it
+    # conforms (pad fleet 10, PX4 mission: a vehicle released from its pad hold 0.3 s late was
+    # 1.5 s "late" 0.7 s later, a few decimetres behind its plan).
+    along = np.where(over_pad, t, np.clip(found, t - tol, t + tol))
     here, before, after = np.moveaxis(
         bank.positions_at(along[:, None] + np.array([0.0, -dt, dt])), 1, 0)
     off = x - here
@@ -508,21 +516,21 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
     b_h = np.broadcast_to(np.asarray(bound.cross_track_h_m, float), (bank.n,))
     b_v = np.broadcast_to(np.asarray(bound.cross_track_v_m, float), (bank.n,))
     bad_h = np.maximum(h_now, h_next) > bound.cross_track_h_m
-    speed = np.maximum(np.linalg.norm(plan_vel, axis=1), 1.0)
-    bad_t = cruise & (np.abs(timing) > bound.timing_s + bound.timing_accuracy_m / speed)
     bad_v = cruise & (np.maximum(v_now, v_next) > bound.cross_track_v_m)
-    conforms = known & ~bad_h & ~bad_t & ~bad_v
+    # beyond the timing bound and off the plan where it stood one bound ago: late (early)
+    bad_t = cruise & (np.abs(timing) > tol) & (bad_h | bad_v)
+    conforms = known & ~bad_h & ~bad_v
     look = f"{bound.look_ahead_s:g} s"
     reason = [""] * bank.n
     for k in np.flatnonzero(~conforms).tolist():
         if not known[k]:
             reason[k] = "no position"
+        elif bad_t[k]:
+            reason[k] = f"{abs(timing[k]):.1f} s {'late' if timing[k] > 0 else 'early'}"
         elif bad_h[k]:
             reason[k] = (f"{h_now[k]:.1f} m off its plan horizontally"
                          if h_now[k] > b_h[k] else
                          f"leaving its plan horizontally ({h_next[k]:.1f} m in {look})")
-        elif bad_t[k]:
-            reason[k] = f"{abs(timing[k]):.1f} s {'late' if timing[k] > 0 else 'early'}"
         else:
             reason[k] = (f"{v_now[k]:.1f} m off its plan vertically"
                          if v_now[k] > b_v[k] else

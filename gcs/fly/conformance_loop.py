@@ -40,8 +40,8 @@ Held vehicles (the monitor's) are sampled but not corrected. The largest timing 
 vehicles flying their plans (airborne past their plan's first airborne point and not yet over
 its landing spot or at its final descent, not held, not fallen back, not finished) steers the
 fleet pace (:mod:`gcs.fly.pace`) at every tick; the speed correction aims at the paced plan
-time (the leg's speed times the pace's rate), except for a vehicle the fleet is waiting for
-(lagging beyond the pace's dead band), which flies its plan's own pace
+time (the leg's speed times the pace's rate), except for the vehicle the fleet is waiting for
+(the latest, lagging beyond the pace's dead band), which flies its plan's own pace
 (:func:`gcs.fly.pace.own_rate`) and so catches up while the others slow down.
 """
 

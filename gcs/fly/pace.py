@@ -20,9 +20,9 @@ the relative timing stays what was verified), never backwards. The *slow-down* i
   Once the lag is absorbed the rate is back at 1, so the late vehicle (whose mission-mode
   speed commands are the leg's speed times the rate, :mod:`gcs.fly.conformance_loop`) is
   slowed only while the fleet waits for it, and its speed correction makes up what it can on
-  the paced clock. Nor is it slowed with the fleet it is late for (:func:`own_rate`): a
-  vehicle lagging beyond the dead band flies (from 1.25 bands on) its plan's own pace while the
-  others slow down,
+  the paced clock. Nor is it slowed with the fleet it is late for (:func:`own_rate`): the
+  latest vehicle, lagging beyond the dead band, flies (from 1.25 bands on) its plan's own pace
+  while the others slow down,
   so it catches up. A law with ``max_rate`` above 1 also gives back slow-down no longer needed
   (the rate above 1, within the speed the vehicle profiles have beyond the plan's fastest leg,
   until ``D = 0``; plan time is never ahead of the flight clock). ``gcs fly`` does not by
@@ -60,6 +60,9 @@ ACCEL_FRACTION = 0.25
 MAX_RATE_CHANGE_PER_S = 0.2
 #: Fastest catch-up rate, whatever speed the profiles have to spare.
 MAX_CATCH_UP_RATE = 1.2
+#: A vehicle lagging this much less (s) than the latest is not the one the fleet waits for
+#: (:func:`own_rate`).
+LATEST_S = 0.25
 #: :meth:`Pace.at` integrates in steps no longer than this (s), so that a rate above 1 starts
 #: braking in time to be back at 1 when the slow-down is all given back.
 SUBSTEP_S = 0.05
@@ -143,19 +146,25 @@ def target_rate(slow_down_s, wanted_s, law: PaceLaw):
     return float(out) if out.ndim == 0 else out
 
 
-def own_rate(rate, lag_s, law: PaceLaw):
-    """The rate a vehicle's own speed follows (scalars or arrays): the fleet's ``rate`` while
-    it lags no more than the dead band (the fleet does not wait for it), its plan's own pace
-    (at least 1) once it lags 1.25 dead bands, linear between.
+def own_rate(rate, lag_s, latest_lag_s, law: PaceLaw):
+    """The rate a vehicle's own speed follows (scalars or arrays): the fleet's ``rate``,
+    except for the vehicle the fleet waits for — the latest (``lag_s`` within
+    :data:`LATEST_S` of ``latest_lag_s``, the lag the pace follows) and lagging beyond the
+    dead band — which flies its plan's own pace (at least 1) once it lags 1.25 dead bands
+    (linear in both between).
 
     The fleet slows down *for* the vehicle it waits for; that one does not slow down with it.
     Were it slowed too (mission mode scales its speed commands by the rate), a vehicle that
     trails the plan clock by a steady delay would trail the slowed clock by the same delay and
-    the fleet would go on slowing as long as it flies.
+    the fleet would go on slowing as long as it flies. Every other vehicle slows with the
+    fleet, late or not: on real ArduCopter SITL a vehicle 2 s late but not the latest, let fly
+    its own pace, caught up with the plan clock while the latest stayed 3 s behind it, and the
+    pair came to 0.90 of the cylinder.
     """
     lag = np.asarray(lag_s, float)
     band = law.dead_band_s
-    w = np.clip((lag - band) / max(0.25 * band, 1e-6), 0.0, 1.0)
+    latest = np.clip(1.0 - (np.asarray(latest_lag_s, float) - lag) / LATEST_S, 0.0, 1.0)
+    w = latest * np.clip((lag - band) / max(0.25 * band, 1e-6), 0.0, 1.0)
     r = np.asarray(rate, float)
     out = r + w * (np.maximum(r, 1.0) - r)
     return float(out) if out.ndim == 0 else out
@@ -189,6 +198,8 @@ class Pace:
     min_rate_seen: float = 1.0
     max_rate_seen: float = 1.0
     max_slow_down_s: float = 0.0
+    #: The lag of the last :meth:`steer` (the latest vehicle's), s; None: nobody flying.
+    lag_s: float | None = None
     #: Flight-time intervals [start, end] (end None while pacing) with a rate below 1.
     paced: list = field(default_factory=list)
 
@@ -224,8 +235,11 @@ class Pace:
         return self.tau_s
 
     def own_rate(self, lag_s: float) -> float:
-        """:func:`own_rate` of a vehicle lagging ``lag_s`` on the paced clock now."""
-        return self.rate if self.law is None else own_rate(self.rate, lag_s, self.law)
+        """:func:`own_rate` of a vehicle lagging ``lag_s`` on the paced clock now (against
+        the lag of the last :meth:`steer`)."""
+        if self.law is None or self.lag_s is None:
+            return self.rate
+        return own_rate(self.rate, lag_s, self.lag_s, self.law)
 
     def steer(self, t_s: float, lag_s: float | None) -> None:
         """A new lag reading at flight time ``t_s`` (None: nobody to wait for; the slow-down
@@ -233,6 +247,7 @@ class Pace:
         if self.law is None:
             return
         self.at(t_s)
+        self.lag_s = lag_s
         d = self.slow_down_s
         want = d if lag_s is None else wanted_slow_down_s(d, lag_s, self.law)
         self.target = target_rate(d, want, self.law)
@@ -241,6 +256,7 @@ class Pace:
         """Flight time 0 is plan time 0 (the common start)."""
         self.t_s = self.tau_s = self.max_slow_down_s = 0.0
         self.rate = self.target = self.min_rate_seen = self.max_rate_seen = 1.0
+        self.lag_s = None
         self.paced = []
 
     def report(self) -> dict:

@@ -12,6 +12,7 @@ separation is lost.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, enu_to_geodetic
 from gcs.fly.conformance import ConformanceBound, fit_plan, pad_window_s
@@ -233,19 +234,32 @@ def test_bound_from_the_plan_trusts_a_wandering_gps_within_the_margin_and_nothin
     assert fit_plan(a, near, _velocity(a, t), t, one).conforms
 
 
-def test_timing_bound_allows_what_the_position_error_makes_of_timing_at_the_plan_speed():
-    # on a 5 m/s leg, 1.3 s behind: 6.5 m along the path. 0.71 m of reported accuracy makes
-    # the timing known to 3 x 0.71 / 5 = 0.43 s: 1.3 s is within 1 s + 0.43 s, 1.6 s is not
+def test_a_vehicle_late_beyond_the_bound_but_within_the_margins_of_its_plan_then_conforms():
+    # the planner kept the pair apart for any position within the margins (2 m) of the plan at
+    # any time within the tolerance (1 s). On a 5 m/s leg 1.3 s late is 1.5 m behind where
+    # the plan was 1 s ago: within it; 1.6 s late is 3 m behind: not, "1.6 s late". Leaving
+    # a hold (the plan accelerating from rest) 1.5 s late is a few decimetres: within it.
     a = _plan("a", (0, 0), (80, 0))
     t = 10.0
-    acc = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
     plain = ConformanceBound.from_plan(2.0, 1.0, 1.0)
-    for late_s, with_acc, without in ((1.3, True, False), (1.6, False, False)):
-        p = a.position_at(t - late_s)
-        v = _velocity(a, t - late_s)
-        assert fit_plan(a, p, v, t, acc).conforms is with_acc
-        fit = fit_plan(a, p, v, t, plain)
-        assert fit.conforms is without and "s late" in fit.reason
+    for late_s, conforms in ((0.5, True), (1.3, True), (1.6, False), (3.0, False)):
+        fit = fit_plan(a, a.position_at(t - late_s), _velocity(a, t - late_s), t, plain)
+        assert fit.conforms is conforms, late_s
+        assert fit.timing_error_s == pytest.approx(late_s, abs=0.05)
+        assert abs(fit.along_t_s - t) <= 1.0 + 1e-9
+        if not conforms:
+            assert fit.reason == f"{late_s:.1f} s late"
+    # with 0.71 m of reported accuracy the offset may be 3 sigma more: 1.6 s late conforms
+    acc = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
+    assert fit_plan(a, a.position_at(t - 1.6), _velocity(a, t - 1.6), t, acc).conforms
+    assert not fit_plan(a, a.position_at(t - 2.0), _velocity(a, t - 2.0), t, acc).conforms
+    # leaving the pad hold: a hovers at (0, 0, 6) until 3 s; 1.5 s late, it has not moved
+    hover = Trajectory([0.0, 3.0, 4.0, 5.0, 20.0],
+                       np.array([(0, 0, 6), (0, 0, 6), (0.5, 0, 6), (2.5, 0, 6), (77.5, 0, 6)],
+                                float), ORIGIN, "h")
+    fit = fit_plan(hover, (0.05, 0.0, 6.0), (0.0, 0.0, 0.0), 4.5, plain)
+    assert fit.timing_error_s > 1.0 and fit.conforms
+    assert not fit_plan(hover, (0.05, 0.0, 6.0), (0.0, 0.0, 0.0), 6.5, plain).conforms
 
 
 def landing_beside_a_standing_vehicle(from_enu=(0, 45.98)):

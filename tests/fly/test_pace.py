@@ -161,11 +161,19 @@ def test_law_from_a_plan_respects_its_profile():
 
 
 def test_the_vehicle_the_fleet_waits_for_flies_its_own_pace():
-    # within the dead band (not waited for) the fleet's rate, from 1.25 bands on its plan's
-    # own, linear between
-    np.testing.assert_allclose(own_rate(0.6, np.array([-1.0, 0.5, 0.5625, 0.625, 3.0]), LAW),
-                               [0.6, 0.6, 0.8, 1.0, 1.0])
-    assert own_rate(1.1, 3.0, LAW) == pytest.approx(1.1)  # giving back: the fleet's rate
+    # the latest: within the dead band (not waited for) the fleet's rate, from 1.25 bands on
+    # its plan's own, linear between
+    lags = np.array([-1.0, 0.5, 0.5625, 0.625, 3.0])
+    np.testing.assert_allclose(own_rate(0.6, lags, lags, LAW), [0.6, 0.6, 0.8, 1.0, 1.0])
+    assert own_rate(1.1, 3.0, 3.0, LAW) == pytest.approx(1.1)  # giving back: the fleet's rate
+    # a vehicle late too but not the latest slows with the fleet (else it runs ahead of the
+    # vehicle everyone waits for and the relative timing is lost)
+    np.testing.assert_allclose(own_rate(0.6, np.array([2.0, 2.875, 3.0]), 3.0, LAW),
+                               [0.6, 0.8, 1.0])
+    p = Pace(LAW)
+    assert p.own_rate(3.0) == 1.0  # no lag read yet: the fleet's rate
+    p.steer(0.1, 3.0)
+    assert p.own_rate(3.0) == 1.0 and p.own_rate(2.0) == pytest.approx(p.rate)
     assert Pace(None).own_rate(3.0) == 1.0
 
 
