@@ -151,7 +151,7 @@ class MissionTimer:
             # no speed item; or slowing into a stop, which the autopilot's braking decides
             return
         # the fleet's rate, or its plan's own pace if the fleet is waiting for it
-        rate = f.pace.own_rate(timing_error_s)
+        rate = f.pace.own_rate(k, timing_error_s)
         want = speed_correction(timing_error_s, leg, plan_t_s, policy,
                                 correcting=self.correcting, rate=rate)
         self.correcting = want is not None

@@ -202,6 +202,8 @@ class Pace:
     lag_s: float | None = None
     #: Flight-time intervals [start, end] (end None while pacing) with a rate below 1.
     paced: list = field(default_factory=list)
+    #: Per vehicle, (flight time, rate) of its last :meth:`own_rate`.
+    _own: dict = field(default_factory=dict)
 
     @property
     def slow_down_s(self) -> float:
@@ -234,12 +236,21 @@ class Pace:
             self.max_slow_down_s = max(self.max_slow_down_s, self.slow_down_s)
         return self.tau_s
 
-    def own_rate(self, lag_s: float) -> float:
-        """:func:`own_rate` of a vehicle lagging ``lag_s`` on the paced clock now (against
-        the lag of the last :meth:`steer`)."""
-        if self.law is None or self.lag_s is None:
+    def own_rate(self, k: int, lag_s: float) -> float:
+        """The rate vehicle ``k``'s own speed follows now, lagging ``lag_s`` on the paced
+        clock: :func:`own_rate` against the lag of the last :meth:`steer`, reached with the
+        same bounded change as the fleet's rate (a timing error that jumps at a waypoint does
+        not make its speed commands jump; real ArduCopter SITL got 8.5 and 11.6 m/s by turns
+        every 0.25 s without it)."""
+        if self.law is None:
             return self.rate
-        return own_rate(self.rate, lag_s, self.lag_s, self.law)
+        want = self.rate if self.lag_s is None else own_rate(self.rate, lag_s, self.lag_s,
+                                                             self.law)
+        t_was, r_was = self._own.get(k, (self.t_s, self.rate))
+        step = self.law.max_rate_change_per_s * max(self.t_s - t_was, 0.0)
+        r = r_was + float(np.clip(want - r_was, -step, step))
+        self._own[k] = (self.t_s, r)
+        return r
 
     def steer(self, t_s: float, lag_s: float | None) -> None:
         """A new lag reading at flight time ``t_s`` (None: nobody to wait for; the slow-down
@@ -258,6 +269,7 @@ class Pace:
         self.rate = self.target = self.min_rate_seen = self.max_rate_seen = 1.0
         self.lag_s = None
         self.paced = []
+        self._own = {}
 
     def report(self) -> dict:
         """``slow_down_s`` (flight minus plan time at the end), ``max_slow_down_s``,

@@ -171,10 +171,27 @@ def test_the_vehicle_the_fleet_waits_for_flies_its_own_pace():
     np.testing.assert_allclose(own_rate(0.6, np.array([2.0, 2.875, 3.0]), 3.0, LAW),
                                [0.6, 0.8, 1.0])
     p = Pace(LAW)
-    assert p.own_rate(3.0) == 1.0  # no lag read yet: the fleet's rate
-    p.steer(0.1, 3.0)
-    assert p.own_rate(3.0) == 1.0 and p.own_rate(2.0) == pytest.approx(p.rate)
-    assert Pace(None).own_rate(3.0) == 1.0
+    assert p.own_rate(0, 3.0) == 1.0  # no lag read yet: the fleet's rate
+    t = 0.0
+    for _ in range(100):  # the fleet slows for vehicle 0, 3 s late; vehicle 1 is 2 s late
+        t += 0.25
+        p.steer(t, 3.0)
+        mine, other = p.own_rate(0, 3.0), p.own_rate(1, 2.0)
+    assert p.rate < 0.6 and mine == 1.0 and other == pytest.approx(p.rate)
+    assert Pace(None).own_rate(0, 3.0) == 1.0
+
+
+def test_own_rate_changes_as_boundedly_as_the_fleets():
+    # a timing error that jumps at every tick (a waypoint's matching) moves the own rate by
+    # no more than the fleet's rate may change
+    p = Pace(LAW)
+    t, last = 0.0, 1.0
+    for i in range(200):
+        t += 0.25
+        p.steer(t, 3.0)
+        r = p.own_rate(0, 3.0 if i % 2 else 0.2)
+        assert abs(r - last) <= LAW.max_rate_change_per_s * 0.25 + 1e-12
+        last = r
 
 
 def test_a_vehicle_trailing_by_a_steady_delay_is_waited_for_once():
@@ -190,7 +207,7 @@ def test_a_vehicle_trailing_by_a_steady_delay_is_waited_for_once():
         while t < 60.0:
             lag = p.at(t) - (c - 1.5)
             p.steer(t, lag)
-            c += (p.own_rate(lag) if own else p.rate) * dt
+            c += (p.own_rate(0, lag) if own else p.rate) * dt
             t += dt
         return p
 
