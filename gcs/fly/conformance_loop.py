@@ -160,7 +160,11 @@ class MissionTimer:
         target = float(np.clip(leg.speed_m_s * rate, min(policy.min_speed_m_s, leg.speed_m_s),
                                policy.max_speed_m_s)) if want is None else want
         known = self.speed_m_s
-        if known is None or abs(target - known) > max(0.15, 0.05 * leg.speed_m_s):
+        # re-sent beyond 3 % (0.1 m/s): a vehicle left 0.15 m/s fast on a 1.4 m/s paced leg
+        # (the earlier 0.15 m/s / 5 % dead band) ran 0.3 s early in 25 s, outside the
+        # correction's threshold, and with the latest vehicle 0.8 s late the pair was 1.1 s
+        # apart: beyond the plan's tolerance (tests/fly/test_fly_sim.py)
+        if known is None or abs(target - known) > max(0.1, 0.03 * target):
             tg.create_task(self._exclusive(self._command, leg, target, t_s))
 
     def _stops_at(self, leg: MissionLeg) -> bool:
