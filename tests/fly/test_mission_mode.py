@@ -138,8 +138,10 @@ def test_a_waypoint_flown_past_unreached_is_skipped(monkeypatch):
 
 
 def _fly_hold_under_pace(restart: bool, monkeypatch):
-    """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed: the pace
-    slows the plan clock during a's hold (ArduPilot)."""
+    """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed (and speeds
+    up slowly: the vehicle the pace waits for flies its own pace, and a speed command would
+    otherwise take it back to its plan's): the pace slows the plan clock during a's hold
+    (ArduPilot)."""
     from gcs.autopilot import ArduPilot
 
     a = Trajectory(np.array([0.0, 3.0, 11.0, 19.0, 27.0, 31.0]),
@@ -151,6 +153,7 @@ def _fly_hold_under_pace(restart: bool, monkeypatch):
     def slow_b(k, link):
         if k == 1:
             assert link.ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
+            assert link.ap.set_param("WPNAV_ACCEL", 25.0)  # cm/s²
         else:
             # a brisk speed-up from the hover (ArduCopter's default 1 m/s³ takes seconds,
             # which would hide how early a leaves)
