@@ -136,6 +136,10 @@ class LegLimits:
     corner_m_s: np.ndarray  # per node (n,): 0 at the ends, inf on a straight line
     wpnav: WPNav | None = None
     px4: Px4Legs | None = None  # PX4 missions (:func:`px4_legs`)
+    #: per node (n,): where ArduCopter stops whatever the corner (the ends of every path laid
+    #: end to end, the top of the takeoff climb, the top of a final vertical descent: the
+    #: NAV_LAND); None: only the ends
+    stop_node: np.ndarray | None = None
 
     def take(self, legs: np.ndarray, nodes: np.ndarray) -> LegLimits:
         """The limits of some legs (indices) and nodes, in that order."""
@@ -144,7 +148,8 @@ class LegLimits:
             self.px4.lock_s_per_m_s[legs])
         return LegLimits(self.length_m[legs], self.unit[legs], self.vmax_m_s[legs],
                          self.accel_m_s2[legs], self.jerk_m_s3[legs], self.vertical[legs],
-                         self.corner_m_s[nodes], self.wpnav, px4)
+                         self.corner_m_s[nodes], self.wpnav, px4,
+                         None if self.stop_node is None else self.stop_node[nodes])
 
 
 def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
@@ -198,6 +203,15 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         c = np.where(delta > STOP_TURN_RAD, 0.0, c)
         corner[1:-1] = c
     vertical = uh < VERTICAL_UH
+    # ArduCopter stops at the ends of each path, at the top of the takeoff climb (NAV_TAKEOFF
+    # ends at rest; the first waypoint starts from there) and over its landing spot before the
+    # final vertical descent (the mission's NAV_LAND: no waypoint next to pass on to)
+    stop_node = np.zeros(n + 1, dtype=bool)
+    s0 = np.zeros(1, dtype=np.int64) if starts is None else np.asarray(starts, dtype=np.int64)
+    stop_node[s0] = stop_node[s0[1:] - 1] = stop_node[n] = True
+    if takeoff:
+        stop_node[first[(uz[first] > 0.9) & up[first]] + 1] = True
+    stop_node[last[vertical[last] & (unit[last, 2] < 0)]] = True
     px4 = None
     if profile.autopilot == "px4":
         px4 = px4_legs(unit, accel, jerk, vertical, profile.acceptance_radius_m,
@@ -216,7 +230,7 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
             px4.lock_s_per_m_s[gap] = 0.0
             after = gap[gap + 1 < n] + 1
             px4.lock_s_per_m_s[after] = 0.0  # a path's first leg starts at rest
-    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner, wpnav, px4)
+    return LegLimits(length, unit, vmax, accel, jerk, vertical, corner, wpnav, px4, stop_node)
 
 
 def _path_legs(n_legs: int, starts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -350,18 +364,18 @@ def _solve(lim: LegLimits, speed_m_s, stops) -> tuple:
     cap[np.asarray(stops, dtype=bool)] = 0.0
     if n:
         cap[1:-1] = np.minimum(cap[1:-1], np.minimum(cruise[:-1], cruise[1:]))
-        # vertical legs start and end at rest (the autopilots stop around a vertical leg)
+        # vertical legs start and end at rest (PX4 stops around a vertical leg)
         cap[:-1] = np.where(lim.vertical, 0.0, cap[:-1])
         cap[1:] = np.where(lim.vertical, 0.0, cap[1:])
     cap[0] = cap[-1] = 0.0
     if lim.px4 is not None:
         return _solve_px4(lim, cruise, cap)
     if lim.wpnav is not None:
-        # ArduCopter decides at each corner itself (even a reversal can overlap)
+        # ArduCopter decides at each corner itself (even a reversal, even onto or off a
+        # vertical leg, can overlap), except where its mission has it stop
         passes = ~np.asarray(stops, dtype=bool)
-        if n:
-            passes[:-1] &= ~lim.vertical
-            passes[1:] &= ~lim.vertical
+        if lim.stop_node is not None:
+            passes &= ~lim.stop_node
         passes[0] = passes[-1] = False
         return _solve_wpnav(lim, cruise, passes)
     w = cap.tolist()

@@ -15,6 +15,7 @@ from gcs.core.motion import (
     change_time_s,
     fly,
     fly_laid,
+    fly_many,
     leg_limits,
     px4_brake_reach_m_s,
     reach_m_s,
@@ -96,6 +97,29 @@ def test_slopes_use_the_vertical_limits_takeoff_and_landing():
     slope = np.array([40.0, 0, 10]) / math.hypot(40, 10)
     assert lim.vmax_m_s[1] == pytest.approx(min(10 / slope[0], 2.5 / slope[2]))
     assert lim.vertical.tolist() == [True, False, True]
+
+
+def test_ardupilot_corners_onto_and_off_vertical_legs_and_stops_where_its_mission_does():
+    # takeoff, east, a climb in place, east, land: ArduCopter's corner check overlaps the legs
+    # around the mid-mission climb (PX4 stops there); it stops at the top of the takeoff
+    # (NAV_TAKEOFF ends at rest) and before the final descent (NAV_LAND)
+    pts = np.array([[0, 0, 0], [0, 0, 10], [30, 0, 10], [30, 0, 20], [60, 0, 20], [60, 0, 0]])
+    holds = np.zeros(len(pts))
+    ap = fly(pts, [10.0] * 5, holds, ARDUPILOT)
+    assert ap.node_speed_m_s[[0, 1, 4, 5]].tolist() == [0, 0, 0, 0]
+    assert ap.node_speed_m_s[2] > 0.5 and ap.node_speed_m_s[3] > 0.5
+    stopped = fly(pts, [10.0] * 5, np.where(np.arange(len(pts)) == 2, 1e-9, 0.0), ARDUPILOT)
+    assert ap.arrive_s[3] < stopped.arrive_s[3] - 1.0
+    px4 = fly(pts, [10.0] * 5, holds, PX4)
+    assert px4.node_speed_m_s.tolist() == [0.0] * len(pts)
+    # laid end to end, each path stops at its own ends (as alone)
+    one, two = fly_many([(pts, [10.0] * 5, holds, 0.0), (pts[1:5], [10.0] * 3, holds[:4], 50.0)],
+                        ARDUPILOT, takeoff=False)
+    alone = fly(pts[1:5], [10.0] * 3, holds[:4], ARDUPILOT, start_s=50.0, takeoff=False)
+    assert two.node_speed_m_s[[0, -1]].tolist() == [0, 0]
+    np.testing.assert_array_equal(two.arrive_s, alone.arrive_s)
+    np.testing.assert_array_equal(
+        one.arrive_s, fly(pts, [10.0] * 5, holds, ARDUPILOT, takeoff=False).arrive_s)
 
 
 def test_dense_samples_stay_within_the_profile():

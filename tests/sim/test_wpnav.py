@@ -37,15 +37,16 @@ def _mission() -> list[MissionItem]:
     return items
 
 
-def test_simulated_arducopter_flies_the_models_law():
+def _fly(items: list[MissionItem], seconds: float = 90.0):
+    """Fly ``items`` on the simulated ArduCopter: REACHED (time, position) per seq, the track
+    (t, e, n, u) and the autopilot."""
     ap = Autopilot(ARDUPILOT, 1, HOME, np.random.default_rng(0), ready_after_s=0.0)
-    items = _mission()
     ap.set_mission(0, items)
     ap.arm()
     assert ap.set_mode(Mode.GUIDED) == ACCEPTED
     assert ap.start_mission() == ACCEPTED
     reached, track = {}, []
-    for _ in range(round(90.0 / DT)):
+    for _ in range(round(seconds / DT)):
         ap.step(DT)
         for ev in ap.pop_events():
             if ev.kind is EventKind.REACHED:
@@ -53,7 +54,20 @@ def test_simulated_arducopter_flies_the_models_law():
         track.append((ap.t_s, *ap.body.pos_enu_m))
         if ap.executor.finished:
             break
-    track = np.array(track)
+    return reached, np.array(track), ap
+
+
+def _assert_on_the_model(track: np.ndarray, model, t0: float) -> None:
+    """The vehicle within half a metre of the model at the model's times."""
+    inside = (track[:, 0] >= t0) & (track[:, 0] <= model.t_s[-1])
+    ref = np.stack([np.interp(track[inside, 0], model.t_s, model.enu_m[:, i]) for i in range(3)],
+                   axis=1)
+    assert np.linalg.norm(track[inside, 1:] - ref, axis=1).max() < 0.5
+
+
+def test_simulated_arducopter_flies_the_models_law():
+    items = _mission()
+    reached, track, ap = _fly(items)
     t0, start = reached[2]  # the first leg starts where the takeoff ended, as the speed item
     pts = np.array([start] + [[e, n, ALT_M] for (e, n), _, _ in LEGS])
     speeds = [s / max(float(np.hypot(*(b - a)[:2]) / np.linalg.norm(b - a)), 1e-9)
@@ -67,11 +81,30 @@ def test_simulated_arducopter_flies_the_models_law():
     np.testing.assert_allclose(got, want, atol=0.35)
     # corners passed, not stopped at: the gentle ones near the legs' own peaks
     assert model.node_speed_m_s[1] > 4.0 and model.node_speed_m_s[2] > 4.0
-    # where the vehicle is: within half a metre of the model at the model's times
-    inside = (track[:, 0] >= t0) & (track[:, 0] <= model.t_s[-1])
-    ref = np.stack([np.interp(track[inside, 0], model.t_s, model.enu_m[:, i]) for i in range(3)],
-                   axis=1)
-    assert np.linalg.norm(track[inside, 1:] - ref, axis=1).max() < 0.5
+    _assert_on_the_model(track, model, t0)
+    assert ap.mission_finished and not ap.in_air
+
+
+def test_vertical_legs_are_cornered_as_the_model_corners_them():
+    # east, a climb in place, east, a descent in place, north, land: ArduCopter's corner
+    # check overlaps the legs onto and off the vertical ones (no stop), and so does the model
+    cmds = mavlink
+    wps = [(30.0, 0.0, ALT_M), (30.0, 0.0, ALT_M + 10.0), (60.0, 0.0, ALT_M + 10.0),
+           (60.0, 0.0, ALT_M + 4.0), (60.0, 25.0, ALT_M + 4.0)]
+    items = [item(0, cmds.MAV_CMD_NAV_WAYPOINT), item(1, cmds.MAV_CMD_NAV_TAKEOFF, z=ALT_M)]
+    for e, n, z in wps:
+        items.append(item(len(items), cmds.MAV_CMD_NAV_WAYPOINT, east=e, north=n, z=z))
+    items.append(item(len(items), cmds.MAV_CMD_NAV_LAND, east=60.0, north=25.0))
+    reached, track, ap = _fly(items)
+    t0, start = reached[1]
+    pts = np.array([start, *wps])
+    speed = ap.settings.cruise_h_m_s  # no speed item: WPNAV_SPEED (vertical legs: their limit)
+    model = fly(pts, [speed] * len(wps), [0.0] * len(pts), ARDUPILOT_PROFILE, start_s=t0,
+                takeoff=False)
+    got = np.array([reached[k][0] for k in range(2, 2 + len(wps))])
+    np.testing.assert_allclose(got, model.arrive_s[1:], atol=0.35)
+    assert np.all(model.node_speed_m_s[1:-1] > 0.5)
+    _assert_on_the_model(track, model, t0)
     assert ap.mission_finished and not ap.in_air
 
 
