@@ -112,11 +112,21 @@ class WaypointNav:
         return self.this is not None and self.ap.t_s - self._t_last <= ACTIVE_S
 
     def set_destination(self, dest: np.ndarray, speed_m_s: float) -> None:
-        """A waypoint item begins: fly to ``dest`` (ENU m) at ``speed_m_s`` (horizontal)."""
+        """A waypoint item begins: fly to ``dest`` (ENU m) at ``speed_m_s`` (horizontal).
+
+        A preloaded leg already under way keeps its clock; if it was planned at another speed
+        (a speed command replanned it after it was preloaded) it changes to ``speed_m_s`` as
+        for a DO_CHANGE_SPEED (:meth:`set_speed`)."""
         nxt = self.next
+        replan = False
         if (self.active and self.reached and nxt is not None and self.this is not None
                 and np.allclose(nxt.dest, dest)):
             self.prev, self.this = self.this, nxt
+            # the leg was preloaded at the speed then in force (a speed command since
+            # replanned it): this item's own speed (its DO_CHANGE_SPEED, run as the leg had
+            # already started, so it could not reach it) reshapes it now
+            replan = bool(np.any(nxt.unit)) and abs(
+                nxt.vmax_m_s - self._vmax(nxt.unit, speed_m_s)) > 1e-6
         else:
             origin = (self.this.dest if self.active and self.reached and self.this is not None
                       else self.ap.stopping_point())
@@ -129,6 +139,8 @@ class WaypointNav:
         self.reached = False
         self._pending_m_s = None
         self._t_last = self.ap.t_s
+        if replan:
+            self.set_speed(speed_m_s)
 
     def set_next(self, dest: np.ndarray, speed_m_s: float) -> None:
         """Preload the leg after the current one (its waypoint is passed through)."""

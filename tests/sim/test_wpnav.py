@@ -130,3 +130,44 @@ def test_a_short_leg_never_goes_faster_than_its_rest_to_rest_peak(speed):
     assert peak == pytest.approx(min(speed, 4.72), abs=0.01)
     assert top == pytest.approx(peak, abs=0.15)
     assert ap.mission_finished
+
+
+def _straight(first_m_s: float) -> list[MissionItem]:
+    """Three 80 m legs east, the first one's speed item at ``first_m_s``, the others' at 8."""
+    cmds = mavlink
+    items = [item(0, cmds.MAV_CMD_NAV_WAYPOINT), item(1, cmds.MAV_CMD_NAV_TAKEOFF, z=ALT_M)]
+    for k, speed in enumerate((first_m_s, 8.0, 8.0)):
+        items.append(item(len(items), cmds.MAV_CMD_DO_CHANGE_SPEED, p1=1, p2=speed))
+        items.append(item(len(items), cmds.MAV_CMD_NAV_WAYPOINT, east=80.0 * (k + 1), z=ALT_M))
+    items.append(item(len(items), cmds.MAV_CMD_NAV_LAND, east=240.0))
+    return items
+
+
+def test_a_waypoints_own_speed_item_holds_after_a_speed_command_on_the_leg_before():
+    # a speed command in the first leg's cruise replans the preloaded second leg; passing the
+    # first waypoint, the second leg's own DO_CHANGE_SPEED (8 m/s) is what it flies
+    ap = Autopilot(ARDUPILOT, 1, HOME, np.random.default_rng(0), ready_after_s=0.0)
+    ap.set_mission(0, _straight(8.0))
+    ap.arm()
+    ap.set_mode(Mode.GUIDED)
+    ap.start_mission()
+    reached: dict[int, float] = {}
+    top = 0.0
+    sent = False
+    for _ in range(round(90.0 / DT)):
+        ap.step(DT)
+        for ev in ap.pop_events():
+            if ev.kind is EventKind.REACHED:
+                reached[ev.seq] = ap.t_s
+        if not sent and ap.body.pos_enu_m[0] > 40.0:
+            assert ap.change_speed(6.5) == ACCEPTED
+            sent = True
+        if 3 in reached and 5 not in reached:
+            top = max(top, float(np.hypot(*ap.body.vel_enu_m_s[:2])))
+        if ap.executor.finished:
+            break
+    assert top == pytest.approx(8.0, abs=0.15)
+    # as when the first leg's own item had asked 6.5 m/s (it ends the same way)
+    ref, _, _ = _fly(_straight(6.5))
+    assert reached[5] - reached[3] == pytest.approx(ref[5][0] - ref[3][0], abs=0.1)
+    assert reached[7] - reached[3] == pytest.approx(ref[7][0] - ref[3][0], abs=0.1)
