@@ -100,8 +100,13 @@ class MissionTimer:
         #: Planned departure (plan s) from each hold's waypoint: the mission's own timing (its
         #: arrival and the hold the autopilot keeps; ArduPilot's whole seconds are paid by the
         #: next leg's speed item, so the plan's own departure would not match that speed).
+        #: The pad waypoint too where it has no hold on an autopilot that counts a stop reached
+        #: only at rest: ArduCopter SITL, at it at the common start, took 1.9 s to settle and
+        #: begin its first leg.
+        self.pad_seq = (m.start_seq if flight.links[k].autopilot.firmware.reaches_waypoint_at_rest
+                        else -1)
         self.depart_s = {seq: leg.arrive_s + leg.hold_s for seq, leg in self.legs.items()
-                         if leg.hold_s > 0}
+                         if leg.hold_s > 0 or seq == self.pad_seq}
 
     def step(self, tg: asyncio.TaskGroup, t_s: float, plan_t_s: float,
              timing_error_s: float, *, departed: bool = True) -> None:
@@ -121,7 +126,7 @@ class MissionTimer:
                               and cur not in self.jumped else None)
         if leg is None or self.busy:
             return
-        if leg.hold_s > 0 and self._release_due(leg, plan_t_s):
+        if leg.seq in self.depart_s and self._release_due(leg, plan_t_s):
             self.released.add(leg.seq)
             tg.create_task(self._exclusive(self._release, leg, t_s, plan_t_s))
             return

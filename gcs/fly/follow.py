@@ -13,7 +13,8 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
   ``takeoff_latency_s``), armed :data:`ARM_LEAD_S` before that
   (:meth:`~TrajectoryFollower.depart_late`); where that falls before t = 0 the common start
   waits for it (:meth:`~TrajectoryFollower.pre_start`); in mission mode its mission starts
-  once it is off the ground;
+  once it is off the ground, timed to reach the mission's hold over the pad when that hold
+  ends (on ArduCopter a mission whose hold ends by then takes off with the others);
 - setpoints run at the fleet pace (:mod:`gcs.fly.pace`): velocity times its rate r,
   acceleration times r²;
 - :meth:`~TrajectoryFollower.follow`: the setpoint loop until the plan's final descent (and,
@@ -34,6 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gcs.autopilot import MAV_CMD
+from gcs.core.motion import fly
 from gcs.core.trajectory import Trajectory, enu_to_geodetic
 from gcs.errors import GcsError
 
@@ -282,7 +284,32 @@ class TrajectoryFollower:
         f = self.flight
         if f.opt.goto_start:
             return set()
-        return {k for k in range(len(f.links)) if depart_s(f.plans[k]) > LATE_DEPART_S}
+        return {k for k in range(len(f.links)) if self._leaves_pad_s(k) > LATE_DEPART_S}
+
+    def _pad_hold_end_s(self, k: int) -> float:
+        """Plan time at which vehicle ``k``'s mission leaves its hold over the pad at the
+        takeoff height (its first leg starts there, from rest on ArduCopter), s."""
+        f = self.flight
+        m = f.missions[k]
+        return float(f.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
+
+    def _leaves_pad_s(self, k: int) -> float:
+        """Plan time until which vehicle ``k`` may stay on its pad, s.
+
+        Until its plan leaves the ground; flying its mission on an autopilot that reaches a
+        stop only at rest (ArduCopter), no later than the mission's hold over the pad ends
+        either: its first leg starts from rest there, at the takeoff height, at that time. A
+        plan whose climb-out slants off the pad leaves the ground after that hold (paper
+        crossing: uav2 at 1.7 s, its mission's first leg from 0 s), so such a vehicle takes
+        off with the others; timed by its plan's lift-off it left the pad 4.4 s late on
+        ArduCopter SITL (a vertical climb of 5 m, then the leg). PX4 passes a hold-free
+        waypoint on the fly: its late departures keep the plan's lift-off.
+        """
+        f = self.flight
+        up = depart_s(f.plans[k])
+        if not self.follows(k) and f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
+            return min(up, self._pad_hold_end_s(k))
+        return up
 
     def _go_s(self, k: int) -> tuple[float, float, float]:
         """(departure, takeoff lead, plan time of the takeoff command) of late vehicle ``k``, s
@@ -292,25 +319,38 @@ class TrajectoryFollower:
         its plan leaves it. Flying its mission, it must first climb to the mission's hold over
         the pad at the takeoff height and leave it when that hold ends (the mission's own
         timing: its first leg starts there): the lead adds that climb at the profile's takeoff
-        speed (PX4 SIH, timed to 1 m up, was 2 s late out of its pad hold). Not on an autopilot
-        that counts a stop reached only at rest (ArduCopter): there it would stop at the hold
-        first, while the conformance loop's release at the hold's end, once within 1.5 m of
-        it, takes it on from its climb (simulator, two pads crossing: mission 4D p95 3.6 m
-        with the climb in the lead, 2.3 m without).
+        speed. PX4 SIH, timed to 1 m up, was 2 s late out of its pad hold; ArduCopter SITL,
+        timed to 1 m up at its plan's lift-off (2.2 s after its mission's pad hold ended),
+        left it 3.8 s late. Arriving early the hold keeps it (the conformance loop restarts
+        an ArduCopter hold and ends it at its planned departure); a little late, the loop
+        ends it on the climb once within reach of the hold's waypoint.
         """
         f = self.flight
         plan = f.plans[k]
         lead = self.takeoff_lead_s(k)
-        if f.following[k] or f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
+        if f.following[k]:
             depart = depart_s(plan)
         else:
-            m = f.missions[k]
-            depart = float(f.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
-            alt = f.takeoff_alt_m[k]
-            profile = f.profiles[k]
-            speed = profile.takeoff_speed_m_s if profile is not None else MISSION_CLIMB_M_S
-            lead += max(alt - LIFTOFF_M, 0.0) / speed
+            depart = self._pad_hold_end_s(k)
+            lead += self._climb_s(k)
         return depart, lead, depart - lead
+
+    def _climb_s(self, k: int) -> float:
+        """Time mission vehicle ``k`` takes from :data:`LIFTOFF_M` up to its mission's hold over
+        the pad, s: at the profile's takeoff speed; on ArduCopter, which flies that climb as a
+        leg of its own from where its mission starts, the leg's rest-to-rest S-curve (the
+        motion model: 5.9 s for 5 m; SITL took 3.8-4.1 s, the simulator 3.2-4 s, and at the
+        speed 2 s: 2.2 s late out of the pad hold; early, the hold keeps it)."""
+        f = self.flight
+        climb = max(f.takeoff_alt_m[k] - LIFTOFF_M, 0.0)
+        profile = f.profiles[k]
+        if profile is None:
+            return climb / MISSION_CLIMB_M_S
+        if climb > 0.0 and f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
+            leg = fly(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, climb]]),
+                      np.array([profile.climb_m_s]), np.zeros(2), profile, takeoff=False)
+            return float(leg.arrive_s[-1])
+        return climb / profile.takeoff_speed_m_s
 
     async def pre_start(self, late) -> None:
         """Hold the common start until the late departures that must arm (:data:`ARM_LEAD_S`

@@ -6,16 +6,23 @@ length / duration: a vehicle that speeds up and slows down at its limits falls b
 leg, which is what the timing correction has to make good.
 """
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from gcs.app.plan import plan_files
 from gcs.core.clock import run_virtual
 from gcs.core.trajectory import Trajectory
+from gcs.export.bundle import load_plan_dir
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import FlyOptions
 from tests.fly.inprocess import homes_of, sim_links
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle
 from tests.fly.test_fly_sim import _fly as _fly_sim
+
+PAPER = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 
 
 def _plan():
@@ -176,3 +183,26 @@ def test_a_hold_the_paced_clock_outlasts_is_started_again_and_ends_on_it(monkeyp
     early_kept = min(e for t, e, _x in ka.timing_error_s if 18.0 <= t <= 30.0)
     early_free = min(e for t, e, _x in fa.timing_error_s if 18.0 <= t <= 30.0)
     assert early_free < -0.6 and early_kept > early_free + 0.7
+
+
+def test_ardupilot_mission_leaves_its_pad_when_its_mission_does():
+    # The paper plan's climb-outs slant off the pads: uav2's leaves the ground at 1.7 s while
+    # its mission's first leg starts over the pad at 0 s, uav1's at 10.2 s, its pad hold ending
+    # at 8 s. Timed by the plans' lift-off, ArduCopter (a stop reached at rest) climbed 5 m
+    # first and left its pad seconds late (SITL: 4.4 s; here 2.9 s and a 3.4 s late release).
+    with tempfile.TemporaryDirectory() as d:
+        plan_files([PAPER / "uav1.csv", PAPER / "uav2.csv"], Path(d) / "plan",
+                   priority=["uav2", "uav1"], max_speed_h_m_s=12.0, vehicle_profile="ardupilot")
+        bundle = load_plan_dir(Path(d) / "plan")
+    r = _fly_sim(bundle, FlyOptions(follow="mission", actions=LOG_ONLY), autopilot="ardupilot",
+                 gps_noise_m=0.0)
+    assert r.completed
+    uav1, uav2 = r.vehicles
+    # uav2 took off with the common start and its pad waypoint was ended at once
+    assert [(seq, late) for _t, seq, late in uav2.hold_releases][:1] == [(2, pytest.approx(
+        0.2, abs=0.2))]
+    assert _late_s(uav2, 4.0, 12.0) < 1.2
+    # uav1 reached its pad hold in time and left it at its end
+    ((_t, seq, late),) = [x for x in uav1.hold_releases if x[1] == 2]
+    assert 0.0 <= late < 0.6
+    assert r.pace["slow_down_s"] < 5.0
