@@ -27,6 +27,8 @@ from gcs.autopilot.mavlink import (
     MAV_RESULT,
 )
 from gcs.autopilot.modes import Mode
+from gcs.core import scurve
+from gcs.core.profile import VehicleProfile
 
 _ENCODE: dict[Mode, int] = {
     Mode.MANUAL: COPTER_MODE.STABILIZE,
@@ -156,6 +158,18 @@ class ArduPilot(Autopilot):
         MAV_CMD.NAV_RETURN_TO_LAUNCH: frozenset({"frame"}),
         MAV_CMD.DO_CHANGE_SPEED: frozenset({"frame"}),
     }
+
+    def mission_climb_s(self, height_m: float, profile: VehicleProfile | None) -> float:
+        """ArduCopter flies the climb from where its mission starts to its first waypoint as a
+        leg of its own: a rest-to-rest S-curve at WPNAV_SPEED_UP, WPNAV_ACCEL_Z and WPNAV_JERK
+        (:mod:`gcs.core.scurve`: 5.9 s for 5 m). ArduCopter SITL, 1 m up and climbing when its
+        mission started, took 3.8-4.1 s to a 5.5-6 m pad hold where the takeoff speed said
+        2 s (it left the hold 2.2 s late); early, the hold keeps it."""
+        if profile is None or height_m <= 0.0:
+            return super().mission_climb_s(height_m, profile)
+        leg = scurve.curves([height_m], [profile.climb_m_s], [profile.accel_v_m_s2],
+                            [profile.jerk_m_s3], 2.0 * scurve.INPUT_TC_S)
+        return float(leg.duration_s[0])
 
     def quantise(self, item: ItemT) -> ItemT:
         cmd = item.command

@@ -160,9 +160,14 @@ class Autopilot:
     firmware_version: ClassVar[tuple[int, int, int]] = (0, 0, 0)
     #: What the autopilot does when streamed setpoints stop, for reports.
     setpoint_loss: ClassVar[str] = "unknown"
-    #: Vehicle seconds from the TAKEOFF command (armed) to in the air 1 m over the pad, when
-    #: no vehicle of the flight measured it (a late departure takes off this much early).
+    #: Vehicle seconds from the TAKEOFF command to in the air 1 m over the pad, armed a
+    #: couple of seconds ahead, when no late departure of the flight measured it (a late
+    #: departure takes off this much early: :func:`gcs.fly.follow.takeoff_lead_s`).
     takeoff_latency_s: ClassVar[float] = 3.0
+    #: Vehicle seconds from the mission start command to moving along the first leg beyond
+    #: what the mission model has (mode switch, trajectory start): in mission mode the fleet
+    #: starts such missions this much before t = 0.
+    mission_start_latency_s: ClassVar[float] = 0.0
     #: MAVSDK ``FlightMode`` name -> this autopilot's own name for it.
     mavsdk_mode_names: ClassVar[dict[str, str]] = {}
     #: Telemetry a client must ask for (MAVSDK telemetry topic -> Hz).
@@ -214,6 +219,18 @@ class Autopilot:
         """Whether mission progress (MAVSDK ``current``/``total``) says the mission is done."""
         n = total if total > 0 else uploaded
         return n > 0 and current >= n
+
+    def takeoff_climb_s(self, height_m: float, profile: VehicleProfile | None) -> float:
+        """Seconds a climb of ``height_m`` (m) takes at the profile's takeoff speed (1.5 m/s
+        without one): the climb off the pad as plans have it."""
+        speed = profile.takeoff_speed_m_s if profile is not None else 1.5
+        return max(height_m, 0.0) / speed
+
+    def mission_climb_s(self, height_m: float, profile: VehicleProfile | None) -> float:
+        """Vehicle seconds a mission started ``height_m`` (m) below its first waypoint (a late
+        departure, 1 m up) takes until gcs can release its hold there
+        (:meth:`takeoff_climb_s` unless the autopilot climbs otherwise)."""
+        return self.takeoff_climb_s(height_m, profile)
 
     def speed_note(self) -> str:
         """How a DO_CHANGE_SPEED acts, for messages."""

@@ -228,9 +228,8 @@ def _solve_some(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, active: np
     cnt[-1] -= 1
     legs = np.repeat(starts[k], cnt) + ranks(cnt)
     nodes = np.append(legs, legs[-1] + 1) if legs.size else starts[k]
-    sub = lim.take(legs, nodes)
     out = fill.copy()
-    out[legs] = solve(sub, speed[legs], stops[nodes])[3]
+    out[legs] = solve(lim.take(legs, nodes), speed[legs], stops[nodes])[3]
     return out
 
 

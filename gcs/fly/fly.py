@@ -123,6 +123,10 @@ class FlyOptions:
         flying its plan within the plan's margins and timing tolerance widened by its reported
         position accuracy (:meth:`Flight.conformance_bound`), or within
         ``intent_cross_track_m`` (m, horizontal) and ``intent_timing_s`` (s) where given.
+    pace, pace_min_rate, pace_max_rate : str, float, float
+        The fleet pace (:mod:`gcs.fly.pace`): ``"auto"`` or ``"off"``, its slowest rate and
+        the fastest at which it gives slow-down back (1: never; above 1 bounded by the
+        vehicle profiles' speed over the plan's fastest leg).
     """
 
     follow: str = "trajectory"
@@ -148,6 +152,7 @@ class FlyOptions:
     allow_ground_clash: bool = False
     pace: str = "auto"
     pace_min_rate: float = 0.5
+    pace_max_rate: float = 1.0
 
     def __post_init__(self) -> None:
         if self.follow not in FOLLOW_MODES:
@@ -337,8 +342,11 @@ class Flight:
         self.pace = Pace(self._pace_law() if self.opt.pace == "auto" and len(self.links) > 1
                          else None)
         #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took
-        #: off at the common start or departed late (later departures take off this much early).
+        #: off at the common start, armed just before (spool-up included) ...
         self.takeoff_latency_s: dict[int, float] = {}
+        #: ... and per late departure, armed ahead (:data:`~gcs.fly.follow.ARM_LEAD_S`): later
+        #: departures take off this much early (:func:`~gcs.fly.follow.takeoff_lead_s`).
+        self.takeoff_latency_armed_s: dict[int, float] = {}
         #: Fleet start-up times, wall s (FlightResult.startup).
         self.startup: dict = {}
 
@@ -362,18 +370,20 @@ class Flight:
 
     def _pace_law(self) -> PaceLaw:
         """The pace law of this plan: its timing tolerance (``report.json``), the fastest
-        planned speed and the lowest horizontal acceleration of its vehicle profiles."""
+        planned speed, the lowest horizontal acceleration and speed of its vehicle profiles."""
         report = getattr(self.bundle, "report", None)
         report = report if isinstance(report, dict) else {}
         tol = self.plan_margins["timing_tolerance_s"]
-        accels = [float(v["profile"]["accel_h_m_s2"])
-                  for v in (report.get("vehicle_timing") or {}).values()
-                  if isinstance(v, dict) and "accel_h_m_s2" in (v.get("profile") or {})]
+        profiles = [v.get("profile") or {} for v in (report.get("vehicle_timing") or {}).values()
+                    if isinstance(v, dict)]
+        accels = [float(p["accel_h_m_s2"]) for p in profiles if "accel_h_m_s2" in p]
+        speeds = [float(p["speed_h_m_s"]) for p in profiles if "speed_h_m_s" in p]
         speed = max((float(np.hypot(*np.asarray(p.segment_velocity_m_s())[:, :2].T).max())
                      for p in self.plans if len(p) > 1), default=1.0)
         return pace_law(float(tol), max_speed_m_s=speed,
                         accel_h_m_s2=min(accels, default=Kinematics().accel_h_m_s2),
-                        min_rate=self.opt.pace_min_rate)
+                        min_rate=self.opt.pace_min_rate, max_rate=self.opt.pace_max_rate,
+                        profile_speed_h_m_s=min(speeds) if speeds else None)
 
     def _timing_tolerance_s(self) -> float:
         """The relative timing error the plan was made to survive (``report.json``), s."""
@@ -602,6 +612,7 @@ class Flight:
             self.missions[self.links.index(x)].start_seq))
         # late departures that must arm or take off before t = 0 (the others hover meanwhile)
         await self.follower.pre_start(self._late)
+        early = await self._start_missions_early()
         self.fleet.zero_clock()
         self.pace.zero()
         self._t_start_s = 0.0
@@ -612,6 +623,8 @@ class Flight:
 
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
+            if k in early:
+                return  # started ahead of t = 0
             if k in self._late:
                 return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
             if self.following[k]:
@@ -627,6 +640,28 @@ class Flight:
             await link.start_mission()
 
         await each(self.links, go)
+
+    async def _start_missions_early(self) -> set[int]:
+        """Start the missions of autopilots that take a while to get going
+        (:attr:`~gcs.autopilot.Autopilot.mission_start_latency_s`) that much before t = 0, so
+        that they leave their start points when their plans do; returns those vehicles."""
+        lead = {k: float(x.autopilot.firmware.mission_start_latency_s)
+                for k, x in enumerate(self.links)
+                if not self.following[k] and k not in self._late}
+        lead = {k: v for k, v in lead.items() if v > 0}
+        if not lead:
+            return set()
+        t0 = self.fleet.now_s() + max(lead.values())  # the common start to come
+
+        async def one(k: int) -> None:
+            await self.fleet.sleep(max(t0 - lead[k] - self.fleet.now_s(), 0.0))
+            await self.links[k].start_mission()
+
+        async with asyncio.TaskGroup() as tg:
+            for k in lead:
+                tg.create_task(one(k))
+        await self.fleet.sleep(max(t0 - self.fleet.now_s(), 0.0))
+        return set(lead)
 
     async def fly(self) -> None:
         """Follow the plans under the monitor until all have finished or the deadline."""
@@ -748,7 +783,7 @@ class Flight:
         return PlanIntent(
             self.plans, plan_time_s=self.plan_time_s,
             held=lambda k: self.monitor is not None and k in self.monitor.held,
-            thresholds=self.th, bound=self.conformance_bound)
+            thresholds=self.th, bound=self.conformance_bound, clock_s=self.clock_s)
 
     def conformance_bound(self) -> ConformanceBound:
         """What counts as flying the plan, per vehicle: the plan's margins and timing

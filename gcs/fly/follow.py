@@ -9,8 +9,8 @@ link's setpoint calls). :class:`TrajectoryFollower` holds what that takes:
   over the pad before the plan is airborne);
 - late departures (both modes): a vehicle whose plan waits on the ground after t = 0 stays
   there and is told to take off its takeoff latency before its plan departs (measured on the
-  vehicles that took off at the common start or departed before it, else its autopilot's
-  ``takeoff_latency_s``), armed :data:`ARM_LEAD_S` before that
+  late departures before it, else its autopilot's ``takeoff_latency_s``, never more than was
+  measured at the common start: :func:`takeoff_lead_s`), armed :data:`ARM_LEAD_S` before that
   (:meth:`~TrajectoryFollower.depart_late`); where that falls before t = 0 the common start
   waits for it (:meth:`~TrajectoryFollower.pre_start`); in mission mode its mission starts
   once it is off the ground, timed to reach the mission's hold over the pad when that hold
@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gcs.autopilot import MAV_CMD
-from gcs.core.motion import fly
 from gcs.core.trajectory import Trajectory, enu_to_geodetic
 from gcs.errors import GcsError
 
@@ -56,8 +56,6 @@ LATE_DEPART_S = 1.0
 ARM_LEAD_S = 2.0
 #: Height above its pad at which a late-departing vehicle's setpoints take over, m.
 LIFTOFF_M = 1.0
-#: Climb rate (m/s) assumed for a mission's takeoff when the plan records no vehicle profile.
-MISSION_CLIMB_M_S = 1.5
 #: Half-width of the centred differences giving the setpoints' velocity and acceleration, s: at
 #: least the half-second between the points of a planned flight (chords within 0.1 m of the
 #: motion), so a polyline's corners do not come out as acceleration spikes.
@@ -82,6 +80,25 @@ JOIN_ACCEL_FRACTION = 0.7
 
 def _height_above_pad_m(plan: Trajectory) -> np.ndarray:
     return np.asarray(plan.enu_m)[:, 2] - plan.enu_m[0][2]
+
+
+def takeoff_lead_s(armed_ahead_s: Iterable[float], at_start_s: Iterable[float],
+                   default_s: float) -> float:
+    """The takeoff lead of a late departure (armed :data:`ARM_LEAD_S` ahead), s.
+
+    ``armed_ahead_s``: takeoff latencies measured on the late departures before it (armed
+    ahead, as it is); ``at_start_s``: those of the vehicles that took off at the common start,
+    armed just before the takeoff command, so their spool-up is in the figure (PX4 SIH: 3.8-6.8 s
+    there, 1.2-5.6 s armed ahead); ``default_s``: the autopilot's armed-ahead figure
+    (:attr:`~gcs.autopilot.Autopilot.takeoff_latency_s`). The median of the armed-ahead
+    measurements is preferred, else the default; the common-start median caps it. A vehicle
+    that takes off late stands on its pad a little longer, which the plan counts as standing;
+    one that takes off early hovers over its pad where the plan has it standing.
+    """
+    armed = sorted(float(x) for x in armed_ahead_s)
+    start = sorted(float(x) for x in at_start_s)
+    lead = float(np.median(armed)) if armed else float(default_s)
+    return min(lead, float(np.median(start))) if start else lead
 
 
 def first_air_s(plan: Trajectory, takeoff_alt_m: float) -> float:
@@ -318,12 +335,13 @@ class TrajectoryFollower:
         Following setpoints, the vehicle joins its plan 1 m up: it must be off the ground when
         its plan leaves it. Flying its mission, it must first climb to the mission's hold over
         the pad at the takeoff height and leave it when that hold ends (the mission's own
-        timing: its first leg starts there): the lead adds that climb at the profile's takeoff
-        speed. PX4 SIH, timed to 1 m up, was 2 s late out of its pad hold; ArduCopter SITL,
-        timed to 1 m up at its plan's lift-off (2.2 s after its mission's pad hold ended),
-        left it 3.8 s late. Arriving early the hold keeps it (the conformance loop restarts
-        an ArduCopter hold and ends it at its planned departure); a little late, the loop
-        ends it on the climb once within reach of the hold's waypoint.
+        timing: its first leg starts there): the lead adds that climb
+        (:meth:`~gcs.autopilot.Autopilot.mission_climb_s`: PX4 SIH took 4.8 s from 1 m to
+        5.5 m where the takeoff speed said 3.0 s, and left its pad hold 2.2 s late; ArduCopter
+        SITL, timed to 1 m up at its plan's lift-off, 2.2 s after its mission's pad hold
+        ended, left it 3.8 s late). Arriving early the hold keeps it (the conformance loop
+        restarts an ArduCopter hold and ends it at its planned departure); a little late, the
+        loop ends it on the climb once within reach of the hold's waypoint.
         """
         f = self.flight
         plan = f.plans[k]
@@ -332,25 +350,16 @@ class TrajectoryFollower:
             depart = depart_s(plan)
         else:
             depart = self._pad_hold_end_s(k)
-            lead += self._climb_s(k)
+            alt = f.takeoff_alt_m[k]
+            firmware = f.links[k].autopilot.firmware
+            climb = firmware.mission_climb_s(alt - LIFTOFF_M, f.profiles[k])
+            # but off the ground no earlier than the plan's own climb allows, or than that
+            # climb at the takeoff speed would be (late on the pad is safe, early over it is
+            # not: the plan counts it standing there while others pass)
+            allowed = max(depart - depart_s(plan),
+                          firmware.takeoff_climb_s(alt - LIFTOFF_M, f.profiles[k]))
+            lead += min(climb, allowed)
         return depart, lead, depart - lead
-
-    def _climb_s(self, k: int) -> float:
-        """Time mission vehicle ``k`` takes from :data:`LIFTOFF_M` up to its mission's hold over
-        the pad, s: at the profile's takeoff speed; on ArduCopter, which flies that climb as a
-        leg of its own from where its mission starts, the leg's rest-to-rest S-curve (the
-        motion model: 5.9 s for 5 m; SITL took 3.8-4.1 s, the simulator 3.2-4 s, and at the
-        speed 2 s: 2.2 s late out of the pad hold; early, the hold keeps it)."""
-        f = self.flight
-        climb = max(f.takeoff_alt_m[k] - LIFTOFF_M, 0.0)
-        profile = f.profiles[k]
-        if profile is None:
-            return climb / MISSION_CLIMB_M_S
-        if climb > 0.0 and f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
-            leg = fly(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, climb]]),
-                      np.array([profile.climb_m_s]), np.zeros(2), profile, takeoff=False)
-            return float(leg.arrive_s[-1])
-        return climb / profile.takeoff_speed_m_s
 
     async def pre_start(self, late) -> None:
         """Hold the common start until the late departures that must arm (:data:`ARM_LEAD_S`
@@ -387,8 +396,10 @@ class TrajectoryFollower:
             for k in go:
                 tg.create_task(one(k))
         await until(t0)
-        # on the clock the caller zeroes now
-        self._took_off = {k: t - t0 for k, t in self._took_off.items()}
+        # on the clock the caller zeroes now (later than t0 when a takeoff command took long
+        # to be accepted: a retried one)
+        zero = f.fleet.now_s()
+        self._took_off = {k: t - zero for k, t in self._took_off.items()}
 
     async def _take_off(self, k: int) -> None:
         f = self.flight
@@ -426,7 +437,7 @@ class TrajectoryFollower:
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
         # measured, it leads the later departures' takeoffs (and is in the report)
         latency = f.fleet.now_s() - self._took_off[k]
-        f.takeoff_latency_s.setdefault(k, latency)
+        f.takeoff_latency_armed_s.setdefault(k, latency)
         f.record_note(k, f"off the ground {latency:.1f} s after its takeoff command "
                          f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
         f.departed.add(k)
@@ -437,15 +448,11 @@ class TrajectoryFollower:
         await self.follow(k)
 
     def takeoff_lead_s(self, k: int) -> float:
-        """How long before its departure vehicle ``k`` is told to take off, s: the median
-        takeoff latency measured on the vehicles that took off at the common start or departed
-        late before it (``Flight.takeoff_latency_s``), else its autopilot's
-        ``takeoff_latency_s``."""
+        """How long before its departure vehicle ``k`` is told to take off, s
+        (:func:`takeoff_lead_s` of the latencies measured so far)."""
         f = self.flight
-        seen = list(f.takeoff_latency_s.values())
-        if seen:
-            return float(np.median(seen))
-        return float(f.links[k].autopilot.firmware.takeoff_latency_s)
+        return takeoff_lead_s(f.takeoff_latency_armed_s.values(), f.takeoff_latency_s.values(),
+                              f.links[k].autopilot.firmware.takeoff_latency_s)
 
     async def follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""

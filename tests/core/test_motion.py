@@ -1,5 +1,6 @@
 """The kinematic model: closed forms, jerk-limited speed changes, corners, limits of the samples."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -7,12 +8,33 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.core.motion import _change_s, change_distance_m, change_time_s, fly, leg_limits, reach_m_s
+from gcs.core.motion import (
+    PX4_SPEEDUP_SHARE,
+    _change_s,
+    change_distance_m,
+    change_time_s,
+    fly,
+    fly_laid,
+    leg_limits,
+    px4_brake_reach_m_s,
+    reach_m_s,
+)
 from gcs.core.profile import ARDUPILOT, PX4
 
 
+def _scurve(points, speed, hold, *, start_s=0.0, takeoff=True):
+    """The symmetric S-curves alone with PX4's numbers: PX4's mission model (the tests at the
+    end) without its own braking, look-ahead and speed-up."""
+    pts = np.asarray(points, dtype=float)
+    lim = dataclasses.replace(leg_limits(pts, PX4, takeoff=takeoff), px4=None)
+    lim = dataclasses.replace(lim, corner_m_s=leg_limits(pts, PX4.replace(
+        autopilot="ardupilot"), takeoff=takeoff).corner_m_s)
+    return fly_laid(lim, pts, np.asarray(speed, dtype=float), np.asarray(hold, dtype=float),
+                    np.array([0]), [start_s])[0]
+
+
 def test_straight_leg_from_stop_to_stop_in_closed_form():
-    f = fly([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0], PX4)
+    f = _scurve([[0, 0, 10], [100, 0, 10]], [10.0], [0, 0])
     # 0 -> 10 m/s at 3 m/s² with jerk 4 m/s³: 10/3 + 3/4 s, covering 5 m/s times that
     t_change = 10 / 3 + 3 / 4
     cruise = (100 - 2 * 5 * t_change) / 10
@@ -57,8 +79,11 @@ def test_corner_speed_from_turn_angle_and_acceptance_radius():
     lim = leg_limits(pts, PX4)
     expect = math.sqrt(PX4.accel_h_m_s2 * PX4.acceptance_radius_m / math.tan(math.pi / 4))
     np.testing.assert_allclose(lim.corner_m_s, [0, expect, expect, 0])
+    # on a straight line only PX4's look-ahead (a stop at the waypoint after) limits it
     straight = leg_limits([[0, 0, 10], [50, 0, 10], [100, 0, 10]], PX4)
-    assert math.isinf(straight.corner_m_s[1])
+    a = PX4.accel_h_m_s2
+    assert straight.corner_m_s[1] == pytest.approx(
+        float(px4_brake_reach_m_s(0.0, 50.0, a, 2 * a / PX4.jerk_m_s3)))
     f = fly(pts, [10, 10, 10], [0, 0, 0, 0], PX4)
     np.testing.assert_allclose(f.node_speed_m_s, [0, expect, expect, 0])
 
@@ -85,3 +110,90 @@ def test_dense_samples_stay_within_the_profile():
         # every sample lies on the path (the shape is kept)
         assert f.depart_s[1] - f.arrive_s[1] == pytest.approx(2.0)
         assert (np.diff(f.t_s) > 0).all()
+
+
+# --- PX4 missions -----------------------------------------------------------------------------
+
+def _speeds(f):
+    """Speed (m/s) and distance left to the end (m) at the middle of each dense chord."""
+    d = np.linalg.norm(np.diff(f.enu_m, axis=0), axis=1)
+    v = d / np.diff(f.t_s)
+    left = d[::-1].cumsum()[::-1] - 0.5 * d
+    return v, left
+
+
+def test_px4_slows_down_on_its_own_envelope_not_at_the_last_moment():
+    # PX4's computeMaxSpeedFromDistance (TrajMath.hpp) allows v with
+    # v^2 + (4 a^2 / j) v = 2 a d at distance d before a stop: it starts slowing much earlier
+    # than an S-curve would (from 10 m/s: 20 m before the waypoint instead of 20.8 - 12.5)
+    a, j = PX4.accel_h_m_s2, PX4.jerk_m_s3
+    pts = [[0, 0, 10], [120, 0, 10]]
+    px4 = fly(pts, [10.0], [0, 0], PX4)
+    # (the stop counts as reached at the acceptance radius: the model is there at the waypoint)
+    r = PX4.acceptance_radius_m
+    v, left = _speeds(px4)
+    allowed = px4_brake_reach_m_s(0.0, left + r, a, 2 * a / j)
+    assert np.all(v <= allowed * 1.02 + 0.05)
+    scurve = _scurve(pts, [10.0], [0, 0])
+    v2, left2 = _speeds(scurve)
+    assert np.any(v2 > px4_brake_reach_m_s(0.0, left2 + r, a, 2 * a / j) * 1.2)
+    # the slow-down from 10 m/s takes 1.5 s longer, speeding up PX4_SPEEDUP_SHARE of it longer
+    assert px4.leg_s[0] - scurve.leg_s[0] > 2.0
+    up_s = 10 / (PX4_SPEEDUP_SHARE * a) + PX4_SPEEDUP_SHARE * a / j
+    first = np.flatnonzero(v >= 9.99)[0]
+    assert px4.t_s[first] == pytest.approx(up_s, abs=0.3)
+
+
+def test_px4_passes_a_waypoint_no_faster_than_it_could_stop_on_the_next_leg():
+    # PX4 plans to stop at the waypoint after the next one: on a straight line with an 8 m leg
+    # next, it passes at the speed it could stop within 8 m from
+    a, j = PX4.accel_h_m_s2, PX4.jerk_m_s3
+    pts = [[0, 0, 10], [60, 0, 10], [68, 0, 10], [130, 0, 10]]
+    f = fly(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0], PX4)
+    cap = float(px4_brake_reach_m_s(0.0, 8.0, a, 2 * a / j))
+    assert f.node_speed_m_s[1] == pytest.approx(cap)
+    assert _scurve(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0]).node_speed_m_s[1] > cap + 4
+
+
+def test_px4_mission_as_real_px4_sih_flew_it():
+    # The paper crossing's uav2 mission (nodes ENU m, DO_CHANGE_SPEED per leg; pass-through
+    # radius doubled as exported) flown by real PX4 SIH (v1.15, 1x, no speed correction):
+    # seconds after its mission start at which it came within the acceptance radius of each
+    # waypoint (truth log). The S-curve model had it there 1.1-4.8 s early.
+    nodes = [[0.0, 0.0, 5.96], [-20.65, 8.06, 5.96], [-42.72, 18.47, 7.19],
+             [-50.77, 20.11, 7.23], [-91.09, 3.22, 6.79], [-97.07, 0.88, 6.19],
+             [-99.87, -0.22, 4.71]]
+    speed = [8.937, 9.6, 9.6, 9.6, 9.6, 2.429]
+    flown = np.array([5.42, 9.62, 11.42, 19.38, 21.13, 23.02])
+    start_s = 0.5  # PX4 left its pad hold about half a second after the start
+    f = fly(nodes, speed, np.zeros(7), PX4, start_s=start_s, takeoff=False)
+    assert np.abs(f.arrive_s[1:] - flown).max() < 0.5
+    old = _scurve(nodes, speed, np.zeros(7), start_s=start_s, takeoff=False)
+    assert np.abs(old.arrive_s[1:] - flown).max() > 4.0
+
+
+def test_px4_keeps_its_corner_speed_while_it_turns_onto_the_next_leg(monkeypatch):
+    # PositionSmoothing::_isTurning: more than ~11° off the direction to the waypoint, PX4
+    # keeps its speed; the turn (at MPC_XY_TRAJ_P of MPC_ACC_HOR sideways) comes before the
+    # speed-up: after a 40° turn the next leg starts lock_s later at the corner speed
+    import gcs.core.motion as motion
+
+    t = math.radians(40)
+    pts = [[0, 0, 10], [60, 0, 10], [60 + 60 * math.cos(t), 60 * math.sin(t), 10]]
+    f = fly(pts, [8.0, 8.0], [0, 0, 0], PX4)
+    w = f.node_speed_m_s[1]
+    lock_s = (t - math.acos(0.98)) / (0.5 * PX4.accel_h_m_s2) * w
+    assert lock_s > 0.5
+    v, _ = _speeds(f)
+    mid = 0.5 * (f.t_s[1:] + f.t_s[:-1])
+    during = (mid > f.arrive_s[1]) & (mid < f.arrive_s[1] + lock_s - 0.05)
+    assert during.any() and np.allclose(v[during], w, rtol=0.02)
+    monkeypatch.setattr(motion, "PX4_ALIGNED_RAD", math.pi)  # no turn counts: no lock
+    free = fly(pts, [8.0, 8.0], [0, 0, 0], PX4)
+    assert f.leg_s[1] - free.leg_s[1] > 0.3 * lock_s
+    # a 5° turn is inside the 11°: no lock
+    t = math.radians(5)
+    pts5 = [[0, 0, 10], [60, 0, 10], [60 + 60 * math.cos(t), 60 * math.sin(t), 10]]
+    monkeypatch.undo()
+    assert leg_limits(pts5, PX4).px4.lock_s_per_m_s.tolist() == [0.0, 0.0]
+    assert leg_limits(pts, PX4).px4.lock_s_per_m_s[1] > 0

@@ -12,6 +12,7 @@ separation is lost.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, enu_to_geodetic
 from gcs.fly.conformance import ConformanceBound, fit_plan, pad_window_s
@@ -55,17 +56,19 @@ def _velocity(plan, t):
     return (plan.position_at(t + 0.05) - plan.position_at(t - 0.05)) / 0.1
 
 
-def fly(plans, where, *, t_end_s=None, silent=None, bound=None):
+def fly(plans, where, *, t_end_s=None, silent=None, bound=None, keep=True):
     """Fly ``where(k, t) -> (pos, vel)`` for every vehicle at 10 Hz; returns (monitor, clock).
 
-    ``silent(k, t)`` -> True: no telemetry from vehicle ``k`` at ``t``.
+    ``silent(k, t)`` -> True: no telemetry from vehicle ``k`` at ``t``. ``keep`` False: the
+    intent has no clock, so it carries the offset of the moment over pads and landing spots.
     """
     clock = {"t": 0.0}
     links = [Link(p.name, clock) for p in plans]
     m = Monitor(links, ORIGIN, TH, lambda stamp: clock["t"] - stamp, lambda: clock["t"],
                 policy=dict(LOG_ONLY))
     m.intent = PlanIntent(plans, plan_time_s=lambda k: clock["t"], held=lambda k: False,
-                          thresholds=TH, bound=bound)
+                          thresholds=TH, bound=bound,
+                          clock_s=(lambda: clock["t"]) if keep else None)
     t_end = t_end_s if t_end_s is not None else max(p.end_s for p in plans)
     for t in np.arange(0.0, t_end, 0.1):
         clock["t"] = float(t)
@@ -231,16 +234,90 @@ def test_bound_from_the_plan_trusts_a_wandering_gps_within_the_margin_and_nothin
     assert fit_plan(a, near, _velocity(a, t), t, one).conforms
 
 
-def test_timing_bound_allows_what_the_position_error_makes_of_timing_at_the_plan_speed():
-    # on a 5 m/s leg, 1.3 s behind: 6.5 m along the path. 0.71 m of reported accuracy makes
-    # the timing known to 3 x 0.71 / 5 = 0.43 s: 1.3 s is within 1 s + 0.43 s, 1.6 s is not
+def test_a_vehicle_late_beyond_the_bound_but_within_the_margins_of_its_plan_then_conforms():
+    # the planner kept the pair apart for any position within the margins (2 m) of the plan at
+    # any time within the tolerance (1 s). On a 5 m/s leg 1.3 s late is 1.5 m behind where
+    # the plan was 1 s ago: within it; 1.6 s late is 3 m behind: not, "1.6 s late". Leaving
+    # a hold (the plan accelerating from rest) 1.5 s late is a few decimetres: within it.
     a = _plan("a", (0, 0), (80, 0))
     t = 10.0
-    acc = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
     plain = ConformanceBound.from_plan(2.0, 1.0, 1.0)
-    for late_s, with_acc, without in ((1.3, True, False), (1.6, False, False)):
-        p = a.position_at(t - late_s)
-        v = _velocity(a, t - late_s)
-        assert fit_plan(a, p, v, t, acc).conforms is with_acc
-        fit = fit_plan(a, p, v, t, plain)
-        assert fit.conforms is without and "s late" in fit.reason
+    for late_s, conforms in ((0.5, True), (1.3, True), (1.6, False), (3.0, False)):
+        fit = fit_plan(a, a.position_at(t - late_s), _velocity(a, t - late_s), t, plain)
+        assert fit.conforms is conforms, late_s
+        assert fit.timing_error_s == pytest.approx(late_s, abs=0.05)
+        assert abs(fit.along_t_s - t) <= 1.0 + 1e-9
+        if not conforms:
+            assert fit.reason == f"{late_s:.1f} s late"
+    # with 0.71 m of reported accuracy the offset may be 3 sigma more: 1.6 s late conforms
+    acc = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
+    assert fit_plan(a, a.position_at(t - 1.6), _velocity(a, t - 1.6), t, acc).conforms
+    assert not fit_plan(a, a.position_at(t - 2.0), _velocity(a, t - 2.0), t, acc).conforms
+    # leaving the pad hold: a hovers at (0, 0, 6) until 3 s; 1.5 s late, it has not moved
+    hover = Trajectory([0.0, 3.0, 4.0, 5.0, 20.0],
+                       np.array([(0, 0, 6), (0, 0, 6), (0.5, 0, 6), (2.5, 0, 6), (77.5, 0, 6)],
+                                float), ORIGIN, "h")
+    fit = fit_plan(hover, (0.05, 0.0, 6.0), (0.0, 0.0, 0.0), 4.5, plain)
+    assert fit.timing_error_s > 1.0 and fit.conforms
+    assert not fit_plan(hover, (0.05, 0.0, 6.0), (0.0, 0.0, 0.0), 6.5, plain).conforms
+
+
+def landing_beside_a_standing_vehicle(from_enu=(0, 45.98)):
+    """a lands at (0, 0) and stands there from t = 15 s; b flies (from the north) to its
+    landing spot 5.98 m north of a (H + 0.98 m: the ground margin such pads leave), over it at
+    t = 17 s, and descends 6 m by t = 21 s."""
+    return [_plan("a", (-40, 0), (0, 0)), _plan("b", from_enu, (0, 5.98), depart_s=6.0)]
+
+
+def test_landing_beside_a_standing_vehicle_after_an_overshoot_raises_no_warning():
+    # b overshoots its spot by 1.1 m towards a as it arrives (rising over 1 s, then its
+    # position loop takes it back) and lands on its spot: separation kept all along.
+    plans = landing_beside_a_standing_vehicle()
+    steady = on_plan(plans, wobble_m=0.3)
+
+    def over(t):  # (offset towards a, m; its rate, m/s)
+        if t < 17.0:
+            return 0.0, 0.0
+        if t < 18.0:
+            return 1.1 * (t - 17.0), 1.1
+        return 1.1 * np.exp(-(t - 18.0) / 0.7), -1.1 / 0.7 * np.exp(-(t - 18.0) / 0.7)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1:
+            s, ds = over(t)
+            p, v = p - np.array([0.0, s, 0.0]), v - np.array([0.0, ds, 0.0])
+        return p, v
+
+    assert loss_s(plans, where) is None
+    m, _ = fly(plans, where)
+    assert m.intent.conforms(1) and alerts(m) == []
+    # carrying the overshoot of the moment all the way down had b land inside a's cylinder
+    m_now, _ = fly(plans, where, keep=False)
+    got = alerts(m_now)
+    assert got and got[0]["pair"] == ["a", "b"] and got[0]["judged_on"] == "plans"
+
+
+def test_landing_vehicle_that_keeps_drifting_towards_a_standing_one_is_warned_early():
+    # b flies west to its spot, its whole leg 1.6 m south, towards a (within its 2 m bound:
+    # it conforms), and keeps that offset down to the ground: it lands 4.38 m from a.
+    plans = landing_beside_a_standing_vehicle(from_enu=(40, 5.98))
+    steady = on_plan(plans, wobble_m=0.3)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1 and t > 10.0:
+            p = p - np.array([0.0, 1.6, 0.0])
+        return p, v
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 19.0 < lost < 21.0
+    m, _ = fly(plans, where, t_end_s=lost)
+    assert m.intent.conforms(1)
+    warn, crit = first_alert_s(m, "warning"), first_alert_s(m, "critical")
+    # as early as the offset of the moment would have it: when the plan's descent comes
+    # within the warning look-ahead, and critical 4 s before the loss
+    m_now, _ = fly(plans, where, t_end_s=lost, keep=False)
+    assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.5
+    assert abs(warn - first_alert_s(m_now, "warning")) <= 0.3
+    assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.5

@@ -145,8 +145,10 @@ def test_a_waypoint_flown_past_unreached_is_skipped(monkeypatch):
 
 
 def _fly_hold_under_pace(restart: bool, monkeypatch):
-    """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed: the pace
-    slows the plan clock during a's hold (ArduPilot)."""
+    """a hovers 8 s mid-flight while b, 30 m away, flies at half its plan's speed (and speeds
+    up slowly: the vehicle the pace waits for flies its own pace, and a speed command would
+    otherwise take it back to its plan's): the pace slows the plan clock during a's hold
+    (ArduPilot)."""
     from gcs.autopilot import ArduPilot
 
     a = Trajectory(np.array([0.0, 3.0, 11.0, 19.0, 27.0, 31.0]),
@@ -158,6 +160,7 @@ def _fly_hold_under_pace(restart: bool, monkeypatch):
     def slow_b(k, link):
         if k == 1:
             assert link.ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
+            assert link.ap.set_param("WPNAV_ACCEL", 25.0)  # cm/s²
         else:
             # a brisk speed-up from the hover (ArduCopter's default 1 m/s³ takes seconds,
             # which would hide how early a leaves)
@@ -202,7 +205,8 @@ def test_ardupilot_mission_leaves_its_pad_when_its_mission_does():
     assert [(seq, late) for _t, seq, late in uav2.hold_releases][:1] == [(2, pytest.approx(
         0.2, abs=0.2))]
     assert _late_s(uav2, 4.0, 12.0) < 1.2
-    # uav1 reached its pad hold in time and left it at its end
+    # uav1 left its pad hold about at its end (its climb off the ground waits for the plan's,
+    # which the hold's end leads by 2.2 s: the release comes on the climb)
     ((_t, seq, late),) = [x for x in uav1.hold_releases if x[1] == 2]
-    assert 0.0 <= late < 0.6
+    assert 0.0 <= late < 1.5
     assert r.pace["slow_down_s"] < 5.0
