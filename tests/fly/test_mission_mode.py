@@ -207,6 +207,6 @@ def test_ardupilot_mission_leaves_its_pad_when_its_mission_does():
     assert _late_s(uav2, 4.0, 12.0) < 1.2
     # uav1 left its pad hold about at its end (its climb off the ground waits for the plan's,
     # which the hold's end leads by 2.2 s: the release comes on the climb)
-    ((_t, seq, late),) = [x for x in uav1.hold_releases if x[1] == 2]
+    ((_t, _seq, late),) = [x for x in uav1.hold_releases if x[1] == 2]
     assert 0.0 <= late < 1.5
     assert r.pace["slow_down_s"] < 5.0
