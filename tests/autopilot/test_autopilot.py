@@ -170,4 +170,6 @@ def test_px4_mission_climb_to_its_first_waypoint_as_real_px4_sih_took_it():
     assert P.mission_climb_s(4.5, PX4_PROFILE) == pytest.approx(4.8, abs=0.3)
     assert P.mission_climb_s(9.0, PX4_PROFILE) > P.mission_climb_s(4.5, PX4_PROFILE) + 1.0
     assert P.mission_climb_s(0.0, PX4_PROFILE) == pytest.approx(P.mission_start_latency_s)
-    assert AP.mission_climb_s(4.5, AP_PROFILE) == pytest.approx(4.5 / AP_PROFILE.takeoff_speed_m_s)
+    # ArduCopter flies it as a rest-to-rest S-curve leg (SITL: 3.8-4.1 s, climbing already)
+    assert AP.mission_climb_s(4.5, AP_PROFILE) == pytest.approx(5.7, abs=0.2)
+    assert AP.mission_climb_s(4.5, None) == pytest.approx(4.5 / 1.5)
