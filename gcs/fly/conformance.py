@@ -341,17 +341,23 @@ class PlanFit:
         over it — and the vehicle within the horizontal bound of it), ``"landing"`` (likewise
         over its landing spot, see :func:`pad_window_s`) or ``"cruise"``.
     along_t_s : float
-        Plan time the vehicle is fitted to, seconds: where it really is along its plan (its
-        plan time minus its timing error), but no further from its plan time than the timing
-        bound; the plan time itself over the pad.
+        Plan time the vehicle is judged at, seconds: ``found_t_s`` held within the timing
+        bound of its plan time (what the planner verified); the plan time itself over the pad.
     offset_enu_m : numpy.ndarray, shape (3,)
-        Live position minus the plan's position at ``along_t_s``, metres.
+        Live position minus the plan's position at ``along_t_s``, metres (the offset the
+        bound judges).
     timing_error_s : float
-        Plan time minus the plan time of where it really is along its plan, seconds (> 0
-        late; ``along_t_s`` holds within the bound of it).
+        Plan time minus ``found_t_s``, seconds (> 0 late; ``along_t_s`` holds within the
+        bound of it).
     conforms : bool
     reason : str
         Why not, when it does not conform ("" when it does).
+    found_t_s : float
+        Plan time of where the vehicle really is along its plan, seconds (its plan time minus
+        its timing error, not held within the bound; the plan time itself over the pad): what
+        its plan has it do next (:mod:`gcs.fly.intent` predicts from here).
+    found_offset_enu_m : numpy.ndarray, shape (3,)
+        Live position minus the plan's position at ``found_t_s``, metres.
     """
 
     phase: str
@@ -360,6 +366,8 @@ class PlanFit:
     timing_error_s: float
     conforms: bool
     reason: str
+    found_t_s: float
+    found_offset_enu_m: np.ndarray
 
 
 def pad_window_s(plan: Trajectory, *, pad_radius_m: float = 0.5) -> tuple[float, float]:
@@ -467,10 +475,13 @@ class FleetFit:
     timing_error_s: np.ndarray
     conforms: np.ndarray
     reason: list[str]
+    found_t_s: np.ndarray
+    found_offset_enu_m: np.ndarray
 
     def row(self, k: int) -> PlanFit:
         return PlanFit(str(self.phase[k]), float(self.along_t_s[k]), self.offset_enu_m[k],
-                       float(self.timing_error_s[k]), bool(self.conforms[k]), self.reason[k])
+                       float(self.timing_error_s[k]), bool(self.conforms[k]), self.reason[k],
+                       float(self.found_t_s[k]), self.found_offset_enu_m[k])
 
 
 def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
@@ -503,9 +514,11 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
     # rest) may still be within the margins of its plan's position one bound ago: then it
     # conforms (pad fleet 10, PX4 mission: a vehicle released from its pad hold 0.3 s late was
     # 1.5 s "late" 0.7 s later, a few decimetres behind its plan).
+    # Judged there, but predicted from where it really is (gcs.fly.intent): a conforming
+    # vehicle 3 s behind a slow leg flies the fast one that follows 3 s late, not one bound.
     along = np.where(over_pad, t, np.clip(found, t - tol, t + tol))
-    here, before, after = np.moveaxis(
-        bank.positions_at(along[:, None] + np.array([0.0, -dt, dt])), 1, 0)
+    here, before, after, really = np.moveaxis(
+        bank.positions_at(np.stack([along, along - dt, along + dt, found], axis=1)), 1, 0)
     off = x - here
     plan_vel = (after - before) / (2 * dt)
     v_ok = np.isfinite(v).all(axis=1)
@@ -537,7 +550,7 @@ def fit_fleet(bank: PlanBank, pos_enu_m, vel_enu_m_s, t_s,
                          f"leaving its plan vertically ({v_next[k]:.1f} m in {look})")
     phase = np.where(over_pad & (t < pads[:, 0]), "takeoff",
                      np.where(over_pad, "landing", "cruise"))
-    return FleetFit(phase, along, off, timing, conforms, reason)
+    return FleetFit(phase, along, off, timing, conforms, reason, found, x - really)
 
 
 def fit_plan(plan: Trajectory, pos_enu_m, vel_enu_m_s, t_s: float,

@@ -4,8 +4,10 @@
 tick it fits each vehicle's live position and velocity to its plan
 (:func:`gcs.fly.conformance.fit_plan`, against a :class:`~gcs.fly.conformance.ConformanceBound`).
 A vehicle *conforms* while that fit is within the bound; for a conforming vehicle the look-ahead
-follows its own plan from where it really is along it (its plan time minus its timing error),
-carrying its present offset from the plan along, so at look-ahead 0 the prediction is exactly
+follows its own plan from where it really is along it (its plan time minus its timing error,
+however late: it is *judged* within the timing tolerance of its plan time, but a conforming
+vehicle 3 s behind a slow leg flies the fast one after it 3 s late), carrying its present
+offset from there along, so at look-ahead 0 the prediction is exactly
 where the vehicle is and the pair is judged on the plain cylinder the plan was verified for.
 Over its pad (plan still on the ground or climbing, the vehicle already at takeoff height) it
 is predicted on the plan's clock and no lower than it is now.
@@ -105,14 +107,15 @@ class PlanIntent:
             # A held vehicle's intent is known: it stays where it holds (or escapes from there).
             h = self._held
             f.phase[h] = "held"
-            f.along_t_s[h] = t[h]
-            f.offset_enu_m[h] = self._pos[h] - self._bank.positions_at(t)[h]
+            f.along_t_s[h] = f.found_t_s[h] = t[h]
+            f.offset_enu_m[h] = f.found_offset_enu_m[h] = \
+                self._pos[h] - self._bank.positions_at(t)[h]
             f.timing_error_s[h] = 0.0
             f.conforms[h] = np.isfinite(self._pos[h]).all(axis=1)
             for k in np.flatnonzero(h).tolist():
                 f.reason[k] = "" if f.conforms[k] else "no position"
         self._fits = f
-        self._keep(f.offset_enu_m[:, :2])
+        self._keep(f.found_offset_enu_m[:, :2])
 
     def _keep(self, off_h_m: np.ndarray) -> None:
         """Fold this tick's horizontal offsets into the kept ones (exponential average)."""
@@ -157,15 +160,17 @@ class PlanIntent:
         return out
 
     def _along_all(self, taus: np.ndarray, f: FleetFit) -> np.ndarray:
-        """Along each plan from where the vehicle is, carrying its offset, (N, T, 3)."""
-        plan = self._bank.positions_at(f.along_t_s[:, None] + taus[None, :])
+        """Along each plan from where the vehicle really is, carrying its offset from there
+        (the fit's ``found_t_s``, not the time it is judged at), (N, T, 3)."""
+        plan = self._bank.positions_at(f.found_t_s[:, None] + taus[None, :])
         z_end = self._bank.positions_at(self._bank.t_last)[:, 2]
-        return _shape(plan, f.offset_enu_m, f.phase, self._pos[:, 2], z_end, self.kept_m, taus)
+        return _shape(plan, f.found_offset_enu_m, f.phase, self._pos[:, 2], z_end, self.kept_m,
+                      taus)
 
     def _along(self, k: int, taus: np.ndarray, f: PlanFit) -> np.ndarray:
         p = self.plans[k]
-        plan = p.position_at(f.along_t_s + taus)[None]
-        return _shape(plan, f.offset_enu_m[None], np.array([f.phase]), self._pos[k:k + 1, 2],
+        plan = p.position_at(f.found_t_s + taus)[None]
+        return _shape(plan, f.found_offset_enu_m[None], np.array([f.phase]), self._pos[k:k + 1, 2],
                       np.array([p.enu_m[-1, 2]]), self.kept_m[k:k + 1], taus)[0]
 
     def _here(self, k: int, n_taus: int) -> np.ndarray | None:
@@ -185,8 +190,8 @@ class PlanIntent:
             return self._here(k, len(taus))
         bound_h = np.broadcast_to(np.asarray(self.bound.cross_track_h_m, float),
                                   (len(self.plans),))[k]
-        if not np.isfinite(f.offset_enu_m).all() or \
-                math.hypot(*f.offset_enu_m[:2]) > 2.0 * bound_h:
+        if not np.isfinite(f.found_offset_enu_m).all() or \
+                math.hypot(*f.found_offset_enu_m[:2]) > 2.0 * bound_h:
             return None
         return self._along(k, taus, f)
 

@@ -262,6 +262,38 @@ def test_a_vehicle_late_beyond_the_bound_but_within_the_margins_of_its_plan_then
     assert not fit_plan(hover, (0.05, 0.0, 6.0), (0.0, 0.0, 0.0), 6.5, plain).conforms
 
 
+def test_conforming_vehicle_far_behind_a_slow_leg_is_predicted_where_it_really_is():
+    # a's plan: 1 m/s for 10 s, then 8 m/s east. a flies it 3 s late: 3 m behind on the slow
+    # leg, within the margins of where its plan was one tolerance ago, so it conforms. b
+    # crosses a's path at x = 40 when a really gets there (16.4 s), not when its plan does.
+    a = Trajectory([0.0, 10.0, 20.0], np.array([(0, 0, 6), (10, 0, 6), (90, 0, 6)], float),
+                   ORIGIN, "a")
+    late = 3.0
+    over_s = 10.0 + 30.0 / 8.0 + late
+    b = Trajectory([0.0, 30.0], np.array([(40, -8 * over_s, 6), (40, 8 * (30 - over_s), 6)],
+                                         float), ORIGIN, "b")
+    plans = [a, b]
+
+    def where(k, t):
+        if k == 0:
+            t = max(t - late, 0.0)
+        return plans[k].position_at(t), _velocity(plans[k], t)
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 16.0 < lost < 17.0
+    fit = fit_plan(a, *where(0, 6.0), 6.0, ConformanceBound())
+    assert fit.conforms and fit.timing_error_s == pytest.approx(late, abs=0.05)
+    assert fit.along_t_s == pytest.approx(6.0 - 1.5)  # judged one tolerance late ...
+    assert fit.found_t_s == pytest.approx(3.0, abs=0.05)  # ... predicted from where it is
+    assert np.allclose(fit.found_offset_enu_m, 0.0, atol=0.05)
+    m, _ = fly(plans, where, t_end_s=lost)
+    # warned as its plan's speed-up comes within the look-ahead from where a really is
+    # (predicted from one tolerance late, a's speed-up was 1.5 s early: first alert 3.3 s
+    # ahead of the loss, a critical)
+    warn = first_alert_s(m, "warning")
+    assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.5
+
+
 def landing_beside_a_standing_vehicle(from_enu=(0, 45.98)):
     """a lands at (0, 0) and stands there from t = 15 s; b flies (from the north) to its
     landing spot 5.98 m north of a (H + 0.98 m: the ground margin such pads leave), over it at
