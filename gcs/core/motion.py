@@ -423,7 +423,8 @@ def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: fl
     points_enu_m : array (n, 3)
         Waypoints, metres ENU; consecutive ones at least :data:`HOVER_M` apart.
     speed_m_s : array (n - 1,)
-        Commanded speed along each leg, m/s (capped by the profile on that leg).
+        Commanded speed along each leg, m/s (capped by the profile on that leg); > 0 on
+        every leg (ValueError naming the leg otherwise).
     hold_s : array (n,)
         Time to hold at each waypoint after arriving (s); the vehicle stops where it is > 0.
     profile : VehicleProfile
@@ -448,6 +449,8 @@ def fly_many(paths, profile: VehicleProfile, *, sample_s: float = SAMPLE_S,
     on their own, in the same order).
     """
     pts = [np.asarray(p, dtype=float).reshape(-1, 3) for p, *_ in paths]
+    for i, (p, (_, v, _, _)) in enumerate(zip(pts, paths, strict=True)):
+        _check_speeds(p, v, f"path {i} " if len(paths) > 1 else "")
     sizes = np.array([len(p) for p in pts], dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     hold = np.concatenate([np.asarray(h, dtype=float).reshape(-1) for _, _, h, _ in paths])
@@ -459,6 +462,20 @@ def fly_many(paths, profile: VehicleProfile, *, sample_s: float = SAMPLE_S,
     lim = leg_limits(nodes, profile, takeoff=takeoff, starts=starts)
     return fly_laid(lim, nodes, speed, hold, starts, [t0 for *_, t0 in paths],
                     sample_s=sample_s)
+
+
+def _check_speeds(points_enu_m: np.ndarray, speed_m_s, where: str) -> None:
+    """ValueError naming the first leg that moves (length > 0) with no positive speed: the
+    model would fly it in no time (or not at all)."""
+    v = np.asarray(speed_m_s, dtype=float).reshape(-1)
+    moves = np.linalg.norm(np.diff(points_enu_m, axis=0), axis=1) > 0
+    if v.size != moves.size:
+        raise ValueError(f"{where}{moves.size} legs but {v.size} speeds")
+    bad = np.flatnonzero(moves & ~(v > 0))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(f"{where}leg {k} (waypoint {k} -> {k + 1}): commanded speed "
+                         f"{v[k]:g} m/s, must be > 0")
 
 
 def fly_laid(lim: LegLimits, nodes_enu_m: np.ndarray, speed_m_s: np.ndarray,

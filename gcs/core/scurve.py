@@ -96,6 +96,7 @@ def _pulse(vmax, half_m, accel, jerk, ramp):
     ``a_p = J tau^2 / ramp`` before any constant jerk; legs too slow or too short for a full
     ramp get a narrower one (few: done leg by leg).
     """
+    vmax, half_m = np.maximum(vmax, 0.0), np.maximum(half_m, 0.0)  # (below 0: none at all)
     tau = np.minimum(ramp, np.sqrt(accel * ramp / jerk))  # a ramp never overshoots accel
     j = jerk * tau / ramp
     c = accel / j + tau  # time to ramp the acceleration up to its limit
@@ -120,11 +121,20 @@ def _pulse(vmax, half_m, accel, jerk, ramp):
     t4 = np.maximum(np.where(by_v, t4_v, t4_h), 0.0)
     for k in np.flatnonzero(ap < j * tau * (1.0 - 1e-12)).tolist():
         # a single pulse (no constant jerk), narrowed until it fits the speed or the length
+        # (no speed or no length: no pulse at all, tau = j = 0)
         r, jj = float(ramp), float(jerk[k])
         t = min(float(tau[k]), (float(vmax[k]) * r / (2.0 * jj)) ** (1.0 / 3.0),
                 math.sqrt(math.sqrt(float(half_m[k]) * r / (4.0 * jj))))
         tau[k], j[k], ap[k], t4[k] = t, jj * t / r, jj * t * t / r, 0.0
     return ap, t4, j, tau
+
+
+def _ramp_hold_s(ap, j, tau):
+    """Time (s) at constant jerk ``j`` between the two ramps of width ``tau`` reaching the
+    acceleration ``ap`` (0 where there is no pulse: ``j = 0`` for a leg of no length or
+    speed)."""
+    q = np.divide(ap, j, out=np.zeros_like(ap), where=j > 0)
+    return np.maximum(q - tau, 0.0)
 
 
 def curves(length_m, vmax_m_s, accel_m_s2, jerk_m_s3, ramp_s: float) -> Curves:
@@ -135,7 +145,7 @@ def curves(length_m, vmax_m_s, accel_m_s2, jerk_m_s3, ramp_s: float) -> Curves:
     a = np.asarray(accel_m_s2, dtype=float)
     jm = np.asarray(jerk_m_s3, dtype=float)
     ap, t4, j, tau = _pulse(vm, 0.5 * L, a, jm, ramp_s)
-    t2 = np.maximum(ap / j - tau, 0.0)
+    t2 = _ramp_hold_s(ap, j, tau)
     peak = ap * (t2 + 2.0 * tau + t4)
     t_acc = 4.0 * tau + 2.0 * t2 + t4
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -163,12 +173,12 @@ def continuation(pos_m: float, speed_m_s: float, length_m: float, vmax_m_s: floa
     dv = vmax_m_s - speed_m_s
     if abs(dv) < 1e-6 or vmax_m_s <= 0:
         return None
-    ap, t4, j, tau = _pulse(abs(dv) * one, 1e9 * one, accel_m_s2 * one, jerk_m_s3 * one, ramp_s)
-    t2 = np.maximum(ap / j - tau, 0.0)
+    room = np.full(1, np.inf)  # a speed change is limited by its speeds, not by a length
+    ap, t4, j, tau = _pulse(abs(dv) * one, room, accel_m_s2 * one, jerk_m_s3 * one, ramp_s)
+    t2 = _ramp_hold_s(ap, j, tau)
     t_change = 4.0 * tau + 2.0 * t2 + t4
-    ad, t4d, jd, taud = _pulse(vmax_m_s * one, 1e9 * one, accel_m_s2 * one, jerk_m_s3 * one,
-                               ramp_s)
-    t2d = np.maximum(ad / jd - taud, 0.0)
+    ad, t4d, jd, taud = _pulse(vmax_m_s * one, room, accel_m_s2 * one, jerk_m_s3 * one, ramp_s)
+    t2d = _ramp_hold_s(ad, jd, taud)
     t_slow = 4.0 * taud + 2.0 * t2d + t4d
     left = length_m - pos_m - 0.5 * (speed_m_s + vmax_m_s) * t_change - 0.5 * vmax_m_s * t_slow
     if float(left[0]) < 0.0:

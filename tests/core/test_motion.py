@@ -122,6 +122,18 @@ def test_ardupilot_corners_onto_and_off_vertical_legs_and_stops_where_its_missio
         one.arrive_s, fly(pts, [10.0] * 5, holds, ARDUPILOT, takeoff=False).arrive_s)
 
 
+@pytest.mark.parametrize("speeds", [[0.0, 0.0], [5.0, -1.0], [5.0, math.nan]])
+@pytest.mark.parametrize("prof", [PX4, ARDUPILOT], ids=["px4", "ardupilot"])
+def test_a_leg_with_no_positive_speed_is_refused_by_name(speeds, prof):
+    pts = [[0, 0, 10], [20, 0, 10], [40, 0, 10]]
+    leg = 0 if speeds[0] <= 0 else 1
+    with pytest.raises(ValueError, match=rf"^leg {leg} \(waypoint {leg} -> {leg + 1}\): "
+                                          r"commanded speed .* must be > 0"):
+        fly(pts, speeds, [0, 0, 0], prof, takeoff=False)
+    with pytest.raises(ValueError, match=rf"^path 1 leg {leg} "):
+        fly_many([(pts, [5.0, 5.0], [0, 0, 0], 0.0), (pts, speeds, [0, 0, 0], 0.0)], prof)
+
+
 def test_dense_samples_stay_within_the_profile():
     pts = np.array([[0, 0, 0], [0, 0, 8], [60, 10, 12], [80, 60, 12], [80, 60, 0]])
     for prof in (PX4, ARDUPILOT):

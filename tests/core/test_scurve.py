@@ -10,6 +10,7 @@ and within the corner accelerations; the waypoint is reached at the middle of th
 """
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -187,3 +188,21 @@ def test_batched_ardupilot_flights_equal_single_ones():
         np.testing.assert_array_equal(got.t_s, alone.t_s)
         np.testing.assert_array_equal(got.enu_m, alone.enu_m)
         np.testing.assert_array_equal(got.arrive_s, alone.arrive_s)
+
+
+@pytest.mark.parametrize("length_m, vmax_m_s", [(0.0, 5.0), (20.0, 0.0), (0.0, 0.0),
+                                                (20.0, -1.0)])
+def test_a_leg_with_no_length_or_no_speed_does_not_move(length_m, vmax_m_s):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 0 / 0 on the way
+        c = scurve.curves(np.array([length_m]), np.array([vmax_m_s]), np.array([2.5]),
+                          np.array([1.0]), 2.0 * scurve.INPUT_TC_S)
+    assert c.duration_s.tolist() == [0.0] and c.peak_m_s.tolist() == [0.0]
+    for f in ("t_s", "accel", "speed", "pos"):
+        assert np.isfinite(getattr(c, f)).all()
+    # the tiniest leg still moves (the simulator's waypoint navigation flies one for a
+    # waypoint where the vehicle already is)
+    tiny = scurve.curves(np.array([1e-6]), np.array([0.1]), np.array([2.5]), np.array([1.0]),
+                         2.0 * scurve.INPUT_TC_S)
+    assert 0.0 < float(tiny.duration_s[0]) < 1.0
+    assert float(scurve.state(tiny, [0], tiny.duration_s)[0][0]) == pytest.approx(1e-6)
