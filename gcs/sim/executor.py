@@ -330,6 +330,8 @@ class MissionExecutor:
                 return vel, None  # passing through: the next leg's target goes on
             self.phase = ItemPhase.HOLD
             self._timer_s = item.param1
+        if self.phase is ItemPhase.HOLD:
+            nav.hold()
         return self._hold(target, pos, dt_s)
 
     def _hold(self, target: np.ndarray, pos: np.ndarray, dt_s: float) -> Command:

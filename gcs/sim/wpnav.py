@@ -142,6 +142,12 @@ class WaypointNav:
         if replan:
             self.set_speed(speed_m_s)
 
+    def hold(self) -> None:
+        """The vehicle waits out a waypoint's delay at its destination. ArduCopter's waypoint
+        navigation still runs meanwhile, so it stays active: the next leg starts from this
+        destination with the clock scalar it had, not from the stopping point."""
+        self._t_last = self.ap.t_s
+
     def set_next(self, dest: np.ndarray, speed_m_s: float) -> None:
         """Preload the leg after the current one (its waypoint is passed through)."""
         assert self.this is not None

@@ -13,6 +13,8 @@ import pymap3d
 import pytest
 
 from gcs.autopilot import ARDUPILOT, MAV_CMD, MAV_FRAME, PX4, MissionItem, Mode, autopilot_for
+from gcs.core.motion import fly
+from gcs.core.profile import BUILTIN
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.errors import CommandRejected, LinkLost, VehicleTimeout
 from gcs.export import mission_items
@@ -243,10 +245,12 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
         ap = link.ap
         t0 = ap.t_s
         arrivals: dict[str, float] = {}
-        north_leaving = None
+        north_leaving = pad_left = None
         while ap.armed:
             e, n, _ = ap.body.pos_enu_m
             t = ap.t_s - t0
+            if pad_left is None and ap.executor.current > mission.start_seq:
+                pad_left = t  # the hold over the pad has ended
             if "north" not in arrivals and abs(n - 30) < 1.0 and abs(e) < 1.0:
                 arrivals["north"] = t
             if "north" in arrivals and north_leaving is None and e > 0.2:
@@ -264,15 +268,48 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
     # on its conservative envelope, speeds up at 0.6 of MPC_ACC_HOR and gets going 0.5 s after
     # the start (gcs.core.motion's PX4 notes), creeping into this mission's 1 m acceptance
     # radius: a little longer.
-    lag_s = 4.5 if autopilot_for(flavour) is PX4 else 4.0
+    assert north_leaving is not None and pad_left is not None
+    if autopilot_for(flavour) is ARDUPILOT:
+        # ArduCopter flies each leg as its own rest-to-rest S-curve (WPNAV_JERK 1 m/s³: the
+        # last metre into the hold takes ~3 s): from the pad on, the times are the planner's
+        # model of the same mission's items, within what tests/sim/test_wpnav.py allows.
+        # Its first item, over the pad where the vehicle already is, is a leg of a few
+        # millimetres, itself a rest-to-rest S-curve of ~0.6 s before the pad hold (the plan
+        # has the hold start at t = 0)
+        wait = float(mission.items[mission.start_seq].param1)
+        assert wait <= pad_left <= wait + 1.0
+        want = _model_arrivals(mission.items[mission.start_seq:])
+        got = [arrivals["north"], north_leaving, arrivals["east"]]
+        np.testing.assert_allclose(np.array(got) - pad_left, want, atol=0.5)
+        return
+    lag_s = 4.5
     assert 8.0 <= arrivals["north"] <= 8.0 + lag_s
-    # (ArduCopter starts the hold once its S-curve has ended there, at rest: the last metre of
-    # a rest-to-rest S-curve at WPNAV_JERK 1 m/s³ takes ~3 s)
-    hold_max_s = 6.5 if autopilot_for(flavour).home_at_seq0 else 3.8
-    assert north_leaving is not None and 3.0 <= north_leaving - arrivals["north"] <= hold_max_s
-    # (ArduCopter also leaves the hold late, above, and starts the 20 m leg from rest)
-    assert 16.0 <= arrivals["east"] <= 16.0 + (2.25 if autopilot_for(flavour).home_at_seq0
-                                               else 1.75) * lag_s
+    assert 3.0 <= north_leaving - arrivals["north"] <= 3.8
+    assert 16.0 <= arrivals["east"] <= 16.0 + 1.75 * lag_s
+
+
+def _model_arrivals(items: list[MissionItem]) -> list[float]:
+    """When :func:`gcs.core.motion.fly` of the mission's waypoints (ArduPilot profile) first
+    comes within 1 m of the north point, leaves it eastwards and reaches the east point, as the
+    test above judges the simulated flight (s after leaving the first waypoint)."""
+    pts, speeds, holds, speed = [], [], [], 0.0
+    for it in items:
+        if it.command == MAV_CMD.DO_CHANGE_SPEED:
+            speed = float(it.param2)
+        elif it.command == MAV_CMD.NAV_WAYPOINT:
+            e, n, _ = pymap3d.geodetic2enu(it.x / 1e7, it.y / 1e7, HOME[2], *HOME)
+            pts.append((e, n, float(it.z)))
+            holds.append(float(it.param1) if pts[1:] else 0.0)
+            if len(pts) > 1:
+                speeds.append(speed)
+    model = fly(np.array(pts), speeds, holds, BUILTIN["ardupilot"], takeoff=False)
+    t = np.arange(0.0, model.t_s[-1], 0.01)
+    e, n = (np.interp(t, model.t_s, model.enu_m[:, i]) for i in (0, 1))
+    north = (np.abs(n - 30) < 1.0) & (np.abs(e) < 1.0)
+    leaving = north.cumsum() > 0
+    east = (np.abs(e - 20) < 1.0) & (np.abs(n - 30) < 1.0)
+    return [float(t[np.argmax(north)]), float(t[np.argmax(leaving & (e > 0.2))]),
+            float(t[np.argmax(east)])]
 
 
 @in_virtual_time

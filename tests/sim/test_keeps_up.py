@@ -329,14 +329,14 @@ def test_arducopter_passes_corners_by_its_overlapping_s_curves():
     assert corner_speed(ARDUPILOT, 30.0, hold_s=1.0) < 0.5  # a hold: reached at rest
 
 
-@pytest.mark.parametrize("fw", [PX4])
-def test_pass_through_waypoints_corner_at_the_acceleration_limit(fw):
-    straight = corner_speed(fw, 0.0)
-    right_angle = corner_speed(fw, 30.0)
-    stop = corner_speed(fw, 30.0, hold_s=1.0)
+def test_px4_passes_waypoints_corner_at_the_acceleration_limit():
+    # (ArduCopter corners by its overlapping S-curves: the test above)
+    straight = corner_speed(PX4, 0.0)
+    right_angle = corner_speed(PX4, 30.0)
+    stop = corner_speed(PX4, 30.0, hold_s=1.0)
     assert straight > 7.0  # flown through at the leg speed
-    # PX4 turns at MPC_XY_TRAJ_P (0.5) times MPC_ACC_HOR (3 m/s²); ArduCopter at WPNAV_ACCEL
-    a = 0.5 * 3.0 if fw is PX4 else 2.5
+    # PX4 turns at MPC_XY_TRAJ_P (0.5) times MPC_ACC_HOR (3 m/s²)
+    a = 0.5 * 3.0
     # PX4 computeMaxSpeedInWaypoint: sqrt(a r tan(alpha / 2)), alpha = 90°, r = 2 m
     # (reached on entering the acceptance radius, at the corner speed)
     assert right_angle == pytest.approx(math.sqrt(a * 2.0), abs=0.3)

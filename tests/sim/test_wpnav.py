@@ -16,6 +16,7 @@ from gcs.core.profile import ARDUPILOT as ARDUPILOT_PROFILE
 from gcs.sim.autopilot import ACCEPTED
 from gcs.sim.autopilot import SimAutopilot as Autopilot
 from gcs.sim.events import EventKind
+from gcs.sim.executor import ItemPhase
 from gcs.sim.mission import MissionItem
 
 from .test_model import DT, HOME, item
@@ -171,3 +172,33 @@ def test_a_waypoints_own_speed_item_holds_after_a_speed_command_on_the_leg_befor
     ref, _, _ = _fly(_straight(6.5))
     assert reached[5] - reached[3] == pytest.approx(ref[5][0] - ref[3][0], abs=0.1)
     assert reached[7] - reached[3] == pytest.approx(ref[7][0] - ref[3][0], abs=0.1)
+
+
+def test_the_waypoint_navigation_stays_active_through_a_hold():
+    # ArduCopter's waypoint navigation runs on while a waypoint's delay is waited out: the
+    # position controller keeps tracking its target and the next leg starts from the held
+    # waypoint, not from a stopping point worked out afresh
+    ap = Autopilot(ARDUPILOT, 1, HOME, np.random.default_rng(0), ready_after_s=0.0)
+    items = _mission()
+    ap.set_mission(0, items)
+    ap.arm()
+    ap.set_mode(Mode.GUIDED)
+    ap.start_mission()
+    held = next(i.seq for i in items if i.command == mavlink.MAV_CMD_NAV_WAYPOINT and i.param1 > 0)
+    nav, ex = ap.executor.nav, ap.executor
+    assert nav is not None
+    steps = 0
+    while ex.current <= held:
+        ap.step(DT)
+        if ex.current == held and ex.phase is ItemPhase.HOLD:
+            steps += 1
+            assert nav.active and ap._tracks_target
+        assert ap.t_s < 90.0
+    assert steps * DT > 1.5  # the 2 s hold was flown
+    while ex.current < len(items) and items[ex.current].command != mavlink.MAV_CMD_NAV_WAYPOINT:
+        ap.step(DT)
+    ap.step(DT)
+    assert nav.this is not None and nav.prev is not None  # (a fresh start has no leg before)
+    np.testing.assert_array_equal(nav.this.origin, nav.prev.dest)
+    e, n = LEGS[3][0]
+    np.testing.assert_allclose(nav.this.origin, [e, n, ALT_M], atol=0.02)
