@@ -359,6 +359,10 @@ class TrajectoryFollower:
             allowed = max(depart - depart_s(plan),
                           firmware.takeoff_climb_s(alt - LIFTOFF_M, f.profiles[k]))
             lead += min(climb, allowed)
+            if firmware.reaches_waypoint_at_rest:
+                # and off the ground no later than its plan (the simulator's ten pads: a late
+                # departure on its pad while its plan climbed brought a warning)
+                lead = max(lead, depart - depart_s(plan) + self.takeoff_lead_s(k))
         return depart, lead, depart - lead
 
     async def pre_start(self, late) -> None:
