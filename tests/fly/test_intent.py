@@ -353,3 +353,58 @@ def test_landing_vehicle_that_keeps_drifting_towards_a_standing_one_is_warned_ea
     assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.5
     assert abs(warn - first_alert_s(m_now, "warning")) <= 0.3
     assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.5
+
+
+def test_landing_vehicle_drifting_ever_further_towards_a_standing_one_is_warned_early():
+    # b, on its plan until 16 s, then drifts south towards a at 0.4 m/s (its offset growing
+    # the whole time, within its 2 m bound: it conforms) while over its landing spot.
+    plans = landing_beside_a_standing_vehicle(from_enu=(40, 5.98))
+    steady = on_plan(plans, wobble_m=0.0)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1 and t > 16.0:
+            p = p - np.array([0.0, min(0.4 * (t - 16.0), 1.9), 0.0])
+            v = v - np.array([0.0, 0.4 if t < 16.0 + 1.9 / 0.4 else 0.0, 0.0])
+        return p, v
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 19.0 < lost < 20.5
+    m, _ = fly(plans, where, t_end_s=lost)
+    assert m.intent.conforms(1)
+    # as early as carrying the offset of the moment: the 3 s average of a growing offset
+    # trails it by ~1.2 m, which pulled b back towards its spot (warned 0.8 s later, 0.4 s
+    # before the loss)
+    m_now, _ = fly(plans, where, t_end_s=lost, keep=False)
+    now = first_alert_s(m_now, "warning")
+    warn = first_alert_s(m, "warning")
+    assert now is not None and lost - now >= 1.0
+    assert warn is not None and warn <= now + 0.2
+
+
+def test_what_a_vehicle_keeps_over_its_landing_spot_is_measured_from_its_arrival():
+    # b flies its leg 1.8 m north of it (away from a), swings 1.4 m south of its spot as it
+    # arrives and creeps back north at 0.05 m/s only: it lands 4.8 m from a. The cruise's
+    # offset says nothing of where it holds: the pair stays alerted from the arrival on (the
+    # cruise in the average had the prediction fade back north, silent until 0.2 s before).
+    plans = landing_beside_a_standing_vehicle(from_enu=(40, 5.98))
+    steady = on_plan(plans, wobble_m=0.0)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1 and 10.0 < t < 16.5:
+            p = p + np.array([0.0, 1.8, 0.0])
+        elif k == 1 and 16.5 <= t < 17.0:
+            p, v = p + np.array([0.0, 1.8 - 6.4 * (t - 16.5), 0.0]), v - np.array([0, 6.4, 0])
+        elif k == 1 and t >= 17.0:
+            p = p + np.array([0.0, -1.4 + 0.05 * (t - 17.0), 0.0])
+            v = v + np.array([0.0, 0.05, 0.0])
+        return p, v
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 19.0 < lost < 20.5
+    m, _ = fly(plans, where, t_end_s=lost)
+    assert m.intent.conforms(1)
+    got = [e for e in m.log if e["kind"] == "alert"]
+    assert got and got[0]["level"] == "critical" and got[0]["t_s"] <= 17.5
+    assert [e["level"] for e in got] == ["critical"]  # and never let go
