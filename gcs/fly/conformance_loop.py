@@ -285,13 +285,23 @@ class MissionTimer:
         self.speed_m_s = speed_m_s if same else None
 
 
+def paces(plan_t_s: float, found_t_s: float, *, first_air_s: float, last_s: float,
+          fell_back: bool) -> bool:
+    """Whether a vehicle's timing error is a lag the fleet pace waits for: its plan departed
+    (``plan_t_s``, plan s, past ``first_air_s``), not fallen back, and where it really is along
+    its plan (``found_t_s``, :func:`gcs.fly.conformance.conformance`'s ``planned_t_s``) not yet
+    at ``last_s`` -- its landing spot (:func:`gcs.fly.conformance.pad_window_s`) or its final
+    descent. Over its landing spot it descends at its autopilot's rate, not the plan's: a slow
+    final stop (ArduCopter's) added ~3 s of slow-down."""
+    return first_air_s <= plan_t_s and not fell_back and found_t_s < last_s
+
+
 async def conformance_loop(flight: Flight) -> None:
     """Run until cancelled (see the module docstring)."""
     f = flight
     opt = f.opt
     timers: dict[int, MissionTimer] = {}  # vehicles flying their missions
-    # over its landing spot a vehicle descends at its autopilot's rate, not the plan's
-    # (gcs.fly.conformance.fit_plan judges only where it is there): no lag for the pace
+    # over its landing spot a vehicle gives the pace no lag (paces)
     landing_s = [pad_window_s(p)[1] for p in f.plans]
     async with asyncio.TaskGroup() as tg:
         while True:
@@ -315,9 +325,10 @@ async def conformance_loop(flight: Flight) -> None:
                 c = conformance(f.plans[k], p, plan_t)
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
-                if (first_air <= plan_t and rec.fell_back_at_s is None
-                        and c.planned_t_s < min(f.follower.air_end_s(k), landing_s[k])):
-                    lags.append(c.timing_error_s)  # departed, not yet over its landing spot
+                if paces(plan_t, c.planned_t_s, first_air_s=first_air,
+                         last_s=min(f.follower.air_end_s(k), landing_s[k]),
+                         fell_back=rec.fell_back_at_s is not None):
+                    lags.append(c.timing_error_s)
                 if f.following[k] or not opt.correct_timing:
                     continue
                 if k not in timers:  # (also a vehicle fallen back from following to it)

@@ -1,4 +1,5 @@
-"""The fleet pace law (gcs.fly.pace): plain functions and the Pace state, no flight.
+"""The fleet pace law (gcs.fly.pace): plain functions and the Pace state, and which vehicles'
+lags it follows (gcs.fly.conformance_loop.paces); no flight.
 
 The closed-loop tests fly one late vehicle against the pace: it follows the paced clock and
 makes up its lag on it over 3 s (as mission mode's speed correction does), no faster than what
@@ -8,6 +9,9 @@ it can fly (``cap``, plan seconds per flight second).
 import numpy as np
 import pytest
 
+from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.fly.conformance import conformance, pad_window_s
+from gcs.fly.conformance_loop import paces
 from gcs.fly.pace import (
     MAX_CATCH_UP_RATE,
     Pace,
@@ -214,3 +218,28 @@ def test_a_vehicle_trailing_by_a_steady_delay_is_waited_for_once():
     assert fly(own=False).slow_down_s > 20.0
     waited = fly(own=True)
     assert 1.5 - 0.5 <= waited.slow_down_s <= 1.5
+
+
+def test_a_vehicle_over_its_landing_spot_adds_no_lag_to_the_pace():
+    # plan: climb 0-3 s, 50 m east at 5 m/s (3-13 s), over its landing spot from 13 s on,
+    # descending to 17 s. 2 s late on the leg it is waited for; 2 s "late" over its spot
+    # (descending at its autopilot's rate, slower than the plan's) it is not.
+    plan = Trajectory([0.0, 3.0, 13.0, 17.0],
+                      np.array([(0, 0, 0), (0, 0, 6), (50, 0, 6), (50, 0, 0)], float),
+                      GeodeticOrigin(47.0, 8.0, 500.0), "a")
+    landing = pad_window_s(plan)[1]
+    assert landing == pytest.approx(13.0)
+
+    def lag(at_t_s, plan_t_s, **kw):
+        c = conformance(plan, plan.position_at(at_t_s), plan_t_s)
+        counts = paces(plan_t_s, c.planned_t_s, first_air_s=0.0, last_s=landing,
+                       **{"fell_back": False, **kw})
+        return counts, c.timing_error_s
+
+    counts, err = lag(8.0, 10.0)
+    assert counts and err == pytest.approx(2.0, abs=0.05)
+    counts, err = lag(15.0, 17.0)  # 3 m up over its spot, the plan already down
+    assert not counts and err == pytest.approx(2.0, abs=0.05)
+    assert not lag(8.0, 10.0, fell_back=True)[0]
+    # nor before its plan departs
+    assert not paces(-1.0, -1.0, first_air_s=0.0, last_s=landing, fell_back=False)
