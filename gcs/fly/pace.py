@@ -204,6 +204,8 @@ class Pace:
     paced: list = field(default_factory=list)
     #: Per vehicle, (flight time, rate) of its last :meth:`own_rate`.
     _own: dict = field(default_factory=dict)
+    #: Flight times of the last two :meth:`steer` calls (the conformance tick).
+    _steers: tuple = (None, None)
 
     @property
     def slow_down_s(self) -> float:
@@ -241,12 +243,17 @@ class Pace:
         clock: :func:`own_rate` against the lag of the last :meth:`steer`, reached with the
         same bounded change as the fleet's rate (a timing error that jumps at a waypoint does
         not make its speed commands jump; real ArduCopter SITL got 8.5 and 11.6 m/s by turns
-        every 0.25 s without it)."""
+        every 0.25 s without it). After a gap of more than a tick (held, not departed, no
+        speed item: no call) it starts again from the fleet's rate, as a new vehicle does (the
+        bounded change over the whole gap would allow any jump)."""
         if self.law is None:
             return self.rate
         want = self.rate if self.lag_s is None else own_rate(self.rate, lag_s, self.lag_s,
                                                              self.law)
         t_was, r_was = self._own.get(k, (self.t_s, self.rate))
+        a, b = self._steers
+        if a is not None and self.t_s - t_was > 1.5 * (b - a):
+            t_was, r_was = self.t_s, self.rate
         step = self.law.max_rate_change_per_s * max(self.t_s - t_was, 0.0)
         r = r_was + float(np.clip(want - r_was, -step, step))
         self._own[k] = (self.t_s, r)
@@ -258,6 +265,7 @@ class Pace:
         if self.law is None:
             return
         self.at(t_s)
+        self._steers = (self._steers[1], t_s)
         self.lag_s = lag_s
         d = self.slow_down_s
         want = d if lag_s is None else wanted_slow_down_s(d, lag_s, self.law)
@@ -270,6 +278,7 @@ class Pace:
         self.lag_s = None
         self.paced = []
         self._own = {}
+        self._steers = (None, None)
 
     def report(self) -> dict:
         """``slow_down_s`` (flight minus plan time at the end), ``max_slow_down_s``,

@@ -243,3 +243,22 @@ def test_a_vehicle_over_its_landing_spot_adds_no_lag_to_the_pace():
     assert not lag(8.0, 10.0, fell_back=True)[0]
     # nor before its plan departs
     assert not paces(-1.0, -1.0, first_air_s=0.0, last_s=landing, fell_back=False)
+
+
+def test_own_rate_starts_again_from_the_fleets_after_a_gap():
+    # vehicle 0 is the latest, 3 s late, but not asked for its own rate for 10 s (held, or
+    # its plan not departed): its first answer after that is the fleet's rate, then it moves
+    # as boundedly as the fleet's (the change allowed over the whole gap was a jump to 1)
+    p = Pace(LAW)
+    t, last = 0.0, 1.0
+    for i in range(60):
+        t += 0.25
+        p.steer(t, 3.0)
+        if i < 2 or i >= 41:
+            r = p.own_rate(0, 3.0)
+            if i == 41:
+                assert p.rate < 0.75 and r == pytest.approx(p.rate)
+            elif i > 41:
+                assert abs(r - last) <= LAW.max_rate_change_per_s * 0.25 + 1e-12
+            last = r
+    assert last > p.rate  # and it does fly its own pace again
