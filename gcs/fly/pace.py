@@ -20,12 +20,14 @@ the relative timing stays what was verified), never backwards. The *slow-down* i
   Once the lag is absorbed the rate is back at 1, so the late vehicle (whose mission-mode
   speed commands are the leg's speed times the rate, :mod:`gcs.fly.conformance_loop`) is
   slowed only while the fleet waits for it, and its speed correction makes up what it can on
-  the paced clock. Nor is it slowed with the fleet it is late for (:func:`own_rate`): the
-  latest vehicle, lagging beyond the dead band, flies (from 1.25 bands on) its plan's own pace
-  while the others slow down,
-  so it catches up. A law with ``max_rate`` above 1 also gives back slow-down no longer needed
-  (the rate above 1, within the speed the vehicle profiles have beyond the plan's fastest leg,
-  until ``D = 0``; plan time is never ahead of the flight clock). ``gcs fly`` does not by
+  the paced clock. In mission mode it is not slowed with the fleet it is late for either
+  (:func:`own_rate`): the latest vehicle, lagging beyond the dead band, flies (from 1.25 bands
+  on) its plan's own pace while the others slow down, so it catches up. In trajectory mode
+  every vehicle's setpoints run at the fleet's rate (:mod:`gcs.fly.follow`), the latest's
+  too (docs/known-limits.md). A law with ``max_rate`` above 1 also gives back slow-down no
+  longer needed (the rate above 1, within the speed the vehicle profiles have beyond the
+  plan's fastest leg, until ``D = 0``; plan time is never ahead of the flight clock).
+  ``gcs fly`` does not by
   default (``FlyOptions.pace_max_rate`` 1): on ``gcs sim`` in mission mode, where every
   vehicle then flies faster than its plan, it raised the 4D error (pad fleet 10, ArduPilot,
   p95 2.81 -> 2.90 m at 1.1, 3.15 m at 1.2) and made a pair on adjacent pads warn.
