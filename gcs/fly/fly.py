@@ -162,6 +162,10 @@ class FlyOptions:
             raise InputError(f"--pace must be auto or off, got {self.pace!r}")
         if self.end not in ("land", "rtl"):
             raise InputError(f"--end must be land or rtl, got {self.end!r}")
+        if not 0.0 < self.pace_min_rate <= 1.0:
+            raise InputError(f"pace_min_rate must be in (0, 1], got {self.pace_min_rate!r}")
+        if not self.pace_max_rate >= 1.0:
+            raise InputError(f"pace_max_rate must be >= 1, got {self.pace_max_rate!r}")
 
 
 @dataclass

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
+from gcs.errors import InputError
 from gcs.fly.conformance import conformance, pad_window_s
 from gcs.fly.conformance_loop import paces
+from gcs.fly.fly import FlyOptions
 from gcs.fly.pace import (
     MAX_CATCH_UP_RATE,
     Pace,
@@ -262,3 +264,14 @@ def test_own_rate_starts_again_from_the_fleets_after_a_gap():
                 assert abs(r - last) <= LAW.max_rate_change_per_s * 0.25 + 1e-12
             last = r
     assert last > p.rate  # and it does fly its own pace again
+
+
+@pytest.mark.parametrize("opts, name", [
+    ({"pace_min_rate": 0.0}, "pace_min_rate"), ({"pace_min_rate": 1.5}, "pace_min_rate"),
+    ({"pace_min_rate": float("nan")}, "pace_min_rate"),
+    ({"pace_max_rate": 0.9}, "pace_max_rate"), ({"pace_max_rate": float("nan")}, "pace_max_rate"),
+])
+def test_fly_options_name_a_pace_rate_out_of_range(opts, name):
+    with pytest.raises(InputError, match=name):
+        FlyOptions(**opts)
+    FlyOptions(pace_min_rate=1.0, pace_max_rate=1.2)  # the edges are fine
