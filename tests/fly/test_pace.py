@@ -248,22 +248,23 @@ def test_a_vehicle_over_its_landing_spot_adds_no_lag_to_the_pace():
 
 
 def test_own_rate_starts_again_from_the_fleets_after_a_gap():
-    # vehicle 0 is the latest, 3 s late, but not asked for its own rate for 10 s (held, or
-    # its plan not departed): its first answer after that is the fleet's rate, then it moves
-    # as boundedly as the fleet's (the change allowed over the whole gap was a jump to 1)
+    # vehicle 0 slows with the fleet (not the latest) for 7.5 s, then is not asked for 2.5 s
+    # (held, or no speed item), then is the latest, 3 s late: its first answer is the fleet's
+    # rate, then it moves as boundedly as the fleet's (the change allowed over the whole gap
+    # let it jump from the fleet's 0.5 to 0.78 in one call; after a 5 s gap, to its own 1.0)
     p = Pace(LAW)
     t, last = 0.0, 1.0
     for i in range(60):
         t += 0.25
         p.steer(t, 3.0)
-        if i < 2 or i >= 41:
-            r = p.own_rate(0, 3.0)
-            if i == 41:
-                assert p.rate < 0.75 and r == pytest.approx(p.rate)
-            elif i > 41:
+        if i < 30 or i >= 40:
+            r = p.own_rate(0, 0.2 if i < 30 else 3.0)
+            if i == 40:
+                assert p.rate < 0.6 and r == pytest.approx(p.rate)
+            else:
                 assert abs(r - last) <= LAW.max_rate_change_per_s * 0.25 + 1e-12
             last = r
-    assert last > p.rate  # and it does fly its own pace again
+    assert last > p.rate + 0.2  # and it does fly its own pace again
 
 
 @pytest.mark.parametrize("opts, name", [
