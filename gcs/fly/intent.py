@@ -15,20 +15,16 @@ is predicted on the plan's clock and no lower than it is now.
 Over its pad or its landing spot the autopilot holds a point: what it will be off that point
 when it is down near its neighbours is the offset it *keeps*, not the one of the moment. So
 there the horizontal offset carried along is split in two: the part it has kept for the last
-:data:`KEPT_S` seconds or so (an exponential average since it came over its pad or spot,
-carried in full) and the rest (an overshoot on arrival, a gust), which the autopilot's position
-loop removes with a time constant of :data:`POSITION_LOOP_S` -- but only while the vehicle is
-taking it back (its deviation velocity, live minus plan, points from the offset towards the
-kept one). While the rest still grows it is carried in full too: the average of an offset
-growing at 0.4 m/s trails it by ~1.2 m, and fading that pulled a vehicle drifting towards a
-standing neighbour back to its spot (warned 0.4 s before the loss, instead of 1.2 s).
-Pad fleet 10, PX4 mission (gcs sim, 3 m/s wind + 1 m/s gusts): a vehicle arriving over its
-landing spot overshot it by 1.1 m towards its neighbour standing 5.98 m away (0.98 m of margin
-there) and was back within 0.3 m of it 1.5 s later, 6 m up; the offset carried in full had it
-land 4.9 m from the neighbour (a warning, ttlos 6.5 s), it landed 5.97 m from it. A vehicle
-that does not conform gets no intent (the monitor's straight-line look-ahead stands), and a
-held vehicle stays where it is; :meth:`PlanIntent.resume_ttlos_s` tells whether resuming its
-plan now would meet another.
+:data:`KEPT_S` seconds or so (an exponential average, carried in full: a steady drift towards a
+standing neighbour is warned as early as before) and the rest (an overshoot on arrival, a
+gust), which the autopilot's position loop removes with a time constant of
+:data:`POSITION_LOOP_S`. Pad fleet 10, PX4 mission (gcs sim, 3 m/s wind + 1 m/s gusts): a
+vehicle arriving over its landing spot overshot it by 1.1 m towards its neighbour standing
+5.98 m away (0.98 m of margin there) and was back within 0.3 m of it 1.5 s later, 6 m up; the
+offset carried in full had it land 4.9 m from the neighbour (a warning, ttlos 6.5 s), it
+landed 5.97 m from it. A vehicle that does not conform
+gets no intent (the monitor's straight-line look-ahead stands), and a held vehicle stays where it
+is; :meth:`PlanIntent.resume_ttlos_s` tells whether resuming its plan now would meet another.
 """
 
 from __future__ import annotations
@@ -97,9 +93,6 @@ class PlanIntent:
         #: Per vehicle, the horizontal offset (m) it has kept (NaN: none yet), and when.
         self.kept_m = np.full((n, 2), np.nan)
         self._kept_t_s: float | None = None
-        self._phase = np.full(n, "", dtype=object)
-        #: Per vehicle, its horizontal deviation velocity (live minus its plan's, m/s).
-        self.dev_vel_m_s = np.zeros((n, 2))
 
     def update(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray) -> None:
         """Fit every vehicle's live position (m) and velocity (m/s, ENU, (N, 3)) to its plan."""
@@ -122,17 +115,6 @@ class PlanIntent:
             for k in np.flatnonzero(h).tolist():
                 f.reason[k] = "" if f.conforms[k] else "no position"
         self._fits = f
-        dt = 0.2
-        ahead, behind = np.moveaxis(self._bank.positions_at(
-            f.found_t_s[:, None] + np.array([dt, -dt])), 1, 0)
-        dev = np.asarray(vel_enu_m_s, float).reshape(n, 3)[:, :2] - \
-            (ahead - behind)[:, :2] / (2 * dt)
-        self.dev_vel_m_s = np.where(np.isfinite(dev), dev, 0.0)
-        # Entering the hold over its pad or landing spot, what it keeps is measured afresh:
-        # the cruise's offsets say nothing of where it will hold.
-        enter = np.isin(f.phase, ("takeoff", "landing")) & (f.phase != self._phase)
-        self.kept_m[enter] = np.nan
-        self._phase = f.phase.astype(object)
         self._keep(f.found_offset_enu_m[:, :2])
 
     def _keep(self, off_h_m: np.ndarray) -> None:
@@ -183,14 +165,13 @@ class PlanIntent:
         plan = self._bank.positions_at(f.found_t_s[:, None] + taus[None, :])
         z_end = self._bank.positions_at(self._bank.t_last)[:, 2]
         return _shape(plan, f.found_offset_enu_m, f.phase, self._pos[:, 2], z_end, self.kept_m,
-                      self.dev_vel_m_s, taus)
+                      taus)
 
     def _along(self, k: int, taus: np.ndarray, f: PlanFit) -> np.ndarray:
         p = self.plans[k]
         plan = p.position_at(f.found_t_s + taus)[None]
         return _shape(plan, f.found_offset_enu_m[None], np.array([f.phase]), self._pos[k:k + 1, 2],
-                      np.array([p.enu_m[-1, 2]]), self.kept_m[k:k + 1],
-                      self.dev_vel_m_s[k:k + 1], taus)[0]
+                      np.array([p.enu_m[-1, 2]]), self.kept_m[k:k + 1], taus)[0]
 
     def _here(self, k: int, n_taus: int) -> np.ndarray | None:
         here = self._pos[k]
@@ -244,26 +225,21 @@ class PlanIntent:
 
 
 def _shape(plan: np.ndarray, offset: np.ndarray, phase: np.ndarray, z_now: np.ndarray,
-           z_end: np.ndarray, kept_h: np.ndarray, dev_vel_h: np.ndarray,
-           taus: np.ndarray) -> np.ndarray:
+           z_end: np.ndarray, kept_h: np.ndarray, taus: np.ndarray) -> np.ndarray:
     """Predicted positions (N, T, 3) from the plans' positions ``plan`` (N, T, 3) along them
     at look-ahead times ``taus`` (T,), each vehicle's offset (N, 3), phase (N,), altitude now
     (N,), its plan's last altitude (N,) and the horizontal offset it has kept (N, 2).
 
     Over its pad or landing spot the horizontal offset beyond the kept one fades with
-    :data:`POSITION_LOOP_S` while the horizontal deviation velocity ``dev_vel_h`` (N, 2),
-    m/s, takes it back (the kept one, where known, stays); while it grows, and elsewhere, the
-    offset of the moment is carried.
+    :data:`POSITION_LOOP_S` (the kept one, where known, stays); elsewhere the offset of the
+    moment is carried.
 
     Over its pad, already up while the plan still climbs, a vehicle stays at least as high as
     it is until the plan passes it; below the plan (slow to climb) it climbs at the plan's rate
     from where it is. Over its landing spot it is never predicted below the spot.
     """
     out = plan + offset[:, None, :]
-    rest = offset[:, :2] - kept_h
-    # Only what the vehicle is taking back fades; a part still growing is carried in full.
-    back = np.einsum("ij,ij->i", np.nan_to_num(rest), dev_vel_h) < 0.0
-    hold = np.isin(phase, ("takeoff", "landing")) & np.isfinite(kept_h).all(axis=1) & back
+    hold = np.isin(phase, ("takeoff", "landing")) & np.isfinite(kept_h).all(axis=1)
     if hold.any():
         fade = np.exp(-np.asarray(taus, float) / POSITION_LOOP_S)[None, :, None]
         kept = kept_h[hold][:, None, :]
