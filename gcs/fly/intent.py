@@ -15,16 +15,21 @@ is predicted on the plan's clock and no lower than it is now.
 Over its pad or its landing spot the autopilot holds a point: what it will be off that point
 when it is down near its neighbours is the offset it *keeps*, not the one of the moment. So
 there the horizontal offset carried along is split in two: the part it has kept for the last
-:data:`KEPT_S` seconds or so (an exponential average, carried in full: a steady drift towards a
-standing neighbour is warned as early as before) and the rest (an overshoot on arrival, a
-gust), which the autopilot's position loop removes with a time constant of
-:data:`POSITION_LOOP_S`. Pad fleet 10, PX4 mission (gcs sim, 3 m/s wind + 1 m/s gusts): a
-vehicle arriving over its landing spot overshot it by 1.1 m towards its neighbour standing
-5.98 m away (0.98 m of margin there) and was back within 0.3 m of it 1.5 s later, 6 m up; the
-offset carried in full had it land 4.9 m from the neighbour (a warning, ttlos 6.5 s), it
-landed 5.97 m from it. A vehicle that does not conform
-gets no intent (the monitor's straight-line look-ahead stands), and a held vehicle stays where it
-is; :meth:`PlanIntent.resume_ttlos_s` tells whether resuming its plan now would meet another.
+:data:`KEPT_S` seconds or so (an exponential average, carried in full) and the rest (an
+overshoot on arrival, a gust), which the autopilot's position loop removes with a time
+constant of :data:`POSITION_LOOP_S` -- unless the rest has kept growing (the deviation
+velocity, live minus plan, pointing away from the kept offset) for :data:`GROWING_S`: then the
+vehicle is drifting and the offset of the moment is carried. The average of an offset growing
+at 0.4 m/s trails it by ~1.2 m, and fading that pulled a vehicle drifting towards a standing
+neighbour back to its spot (warned 0.4 s before the loss, instead of 1.2 s); carried in full
+as soon as it grew, the wobble of gusts raised 3 alerts on pad fleet 10 (PX4 mission, below).
+Pad fleet 10, PX4 mission (gcs sim, 3 m/s wind + 1 m/s gusts): a vehicle arriving over its
+landing spot overshot it by 1.1 m towards its neighbour standing 5.98 m away (0.98 m of margin
+there) and was back within 0.3 m of it 1.5 s later, 6 m up; the offset carried in full had it
+land 4.9 m from the neighbour (a warning, ttlos 6.5 s), it landed 5.97 m from it. A vehicle
+that does not conform gets no intent (the monitor's straight-line look-ahead stands), and a
+held vehicle stays where it is; :meth:`PlanIntent.resume_ttlos_s` tells whether resuming its
+plan now would meet another.
 """
 
 from __future__ import annotations
@@ -51,6 +56,9 @@ KEPT_S = 3.0
 #: Time constant (s) with which an autopilot holding a point removes the rest of the offset:
 #: about 1 / its position gain (PX4 MPC_XY_P 0.95, ArduPilot PSC_POSXY_P 1.0, 1/s).
 POSITION_LOOP_S = 1.0
+#: A vehicle whose offset beyond the kept one has grown this long (s) is drifting, not pushed
+#: by a gust its position loop takes back (pad fleet 10: a gust's push turned within ~1 s).
+GROWING_S = 2.0
 
 
 class PlanIntent:
@@ -93,6 +101,10 @@ class PlanIntent:
         #: Per vehicle, the horizontal offset (m) it has kept (NaN: none yet), and when.
         self.kept_m = np.full((n, 2), np.nan)
         self._kept_t_s: float | None = None
+        #: Per vehicle, since when (flight s) the offset beyond the kept one has grown (NaN:
+        #: it does not), and whether for :data:`GROWING_S` or more.
+        self._grows_since_s = np.full(n, np.nan)
+        self.growing = np.zeros(n, bool)
 
     def update(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray) -> None:
         """Fit every vehicle's live position (m) and velocity (m/s, ENU, (N, 3)) to its plan."""
@@ -115,6 +127,19 @@ class PlanIntent:
             for k in np.flatnonzero(h).tolist():
                 f.reason[k] = "" if f.conforms[k] else "no position"
         self._fits = f
+        dt = 0.2
+        ahead, behind = np.moveaxis(self._bank.positions_at(
+            f.found_t_s[:, None] + np.array([dt, -dt])), 1, 0)
+        dev = np.asarray(vel_enu_m_s, float).reshape(n, 3)[:, :2] - \
+            (ahead - behind)[:, :2] / (2 * dt)
+        dev = np.where(np.isfinite(dev), dev, 0.0)
+        rest = np.nan_to_num(f.found_offset_enu_m[:, :2] - self.kept_m)
+        grows = np.einsum("ij,ij->i", rest, dev) > 0.0
+        if self.clock_s is not None:
+            now = float(self.clock_s())
+            self._grows_since_s = np.where(
+                grows, np.where(np.isnan(self._grows_since_s), now, self._grows_since_s), np.nan)
+            self.growing = now - self._grows_since_s >= GROWING_S
         self._keep(f.found_offset_enu_m[:, :2])
 
     def _keep(self, off_h_m: np.ndarray) -> None:
@@ -165,13 +190,14 @@ class PlanIntent:
         plan = self._bank.positions_at(f.found_t_s[:, None] + taus[None, :])
         z_end = self._bank.positions_at(self._bank.t_last)[:, 2]
         return _shape(plan, f.found_offset_enu_m, f.phase, self._pos[:, 2], z_end, self.kept_m,
-                      taus)
+                      self.growing, taus)
 
     def _along(self, k: int, taus: np.ndarray, f: PlanFit) -> np.ndarray:
         p = self.plans[k]
         plan = p.position_at(f.found_t_s + taus)[None]
         return _shape(plan, f.found_offset_enu_m[None], np.array([f.phase]), self._pos[k:k + 1, 2],
-                      np.array([p.enu_m[-1, 2]]), self.kept_m[k:k + 1], taus)[0]
+                      np.array([p.enu_m[-1, 2]]), self.kept_m[k:k + 1],
+                      self.growing[k:k + 1], taus)[0]
 
     def _here(self, k: int, n_taus: int) -> np.ndarray | None:
         here = self._pos[k]
@@ -225,21 +251,22 @@ class PlanIntent:
 
 
 def _shape(plan: np.ndarray, offset: np.ndarray, phase: np.ndarray, z_now: np.ndarray,
-           z_end: np.ndarray, kept_h: np.ndarray, taus: np.ndarray) -> np.ndarray:
+           z_end: np.ndarray, kept_h: np.ndarray, growing: np.ndarray,
+           taus: np.ndarray) -> np.ndarray:
     """Predicted positions (N, T, 3) from the plans' positions ``plan`` (N, T, 3) along them
     at look-ahead times ``taus`` (T,), each vehicle's offset (N, 3), phase (N,), altitude now
     (N,), its plan's last altitude (N,) and the horizontal offset it has kept (N, 2).
 
     Over its pad or landing spot the horizontal offset beyond the kept one fades with
-    :data:`POSITION_LOOP_S` (the kept one, where known, stays); elsewhere the offset of the
-    moment is carried.
+    :data:`POSITION_LOOP_S` (the kept one, where known, stays), unless it has been ``growing``
+    (N,) for :data:`GROWING_S`; then, and elsewhere, the offset of the moment is carried.
 
     Over its pad, already up while the plan still climbs, a vehicle stays at least as high as
     it is until the plan passes it; below the plan (slow to climb) it climbs at the plan's rate
     from where it is. Over its landing spot it is never predicted below the spot.
     """
     out = plan + offset[:, None, :]
-    hold = np.isin(phase, ("takeoff", "landing")) & np.isfinite(kept_h).all(axis=1)
+    hold = np.isin(phase, ("takeoff", "landing")) & np.isfinite(kept_h).all(axis=1) & ~growing
     if hold.any():
         fade = np.exp(-np.asarray(taus, float) / POSITION_LOOP_S)[None, :, None]
         kept = kept_h[hold][:, None, :]

@@ -353,3 +353,30 @@ def test_landing_vehicle_that_keeps_drifting_towards_a_standing_one_is_warned_ea
     assert warn is not None and lost - warn >= TH.warning_ttlos_s - 0.5
     assert abs(warn - first_alert_s(m_now, "warning")) <= 0.3
     assert crit is not None and lost - crit >= TH.critical_ttlos_s - 0.5
+
+
+def test_landing_vehicle_drifting_ever_further_towards_a_standing_one_is_warned_early():
+    # b, on its plan until 16 s, then drifts south towards a at 0.4 m/s (its offset growing
+    # the whole time, within its 2 m bound: it conforms) while over its landing spot.
+    plans = landing_beside_a_standing_vehicle(from_enu=(40, 5.98))
+    steady = on_plan(plans, wobble_m=0.0)
+
+    def where(k, t):
+        p, v = steady(k, t)
+        if k == 1 and t > 16.0:
+            p = p - np.array([0.0, min(0.4 * (t - 16.0), 1.9), 0.0])
+            v = v - np.array([0.0, 0.4 if t < 16.0 + 1.9 / 0.4 else 0.0, 0.0])
+        return p, v
+
+    lost = loss_s(plans, where)
+    assert lost is not None and 19.0 < lost < 20.5
+    m, _ = fly(plans, where, t_end_s=lost)
+    assert m.intent.conforms(1)
+    # as early as carrying the offset of the moment: the 3 s average of a growing offset
+    # trails it by ~1.2 m, which pulled b back towards its spot (warned 0.8 s later, 0.4 s
+    # before the loss)
+    m_now, _ = fly(plans, where, t_end_s=lost, keep=False)
+    now = first_alert_s(m_now, "warning")
+    warn = first_alert_s(m, "warning")
+    assert now is not None and lost - now >= 1.0
+    assert warn is not None and warn <= now + 0.2
