@@ -256,6 +256,13 @@ def speed_correction(
                               policy.horizon_max_s))
     factor = float(np.clip(rate * (remaining + err) / remaining, 1.0 / policy.max_factor,
                            policy.max_factor))
+    return scaled_speed_m_s(leg, factor, policy)
+
+
+def scaled_speed_m_s(leg: MissionLeg, factor: float, policy: SpeedPolicy) -> float:
+    """The leg's commanded speed (m/s) times ``factor``, within the policy's speeds: no
+    faster than ``policy.max_speed_m_s``, no slower than ``policy.min_speed_m_s`` (or the
+    leg's own speed where that is lower)."""
     low = min(policy.min_speed_m_s, leg.speed_m_s)
     return float(np.clip(leg.speed_m_s * factor, low, policy.max_speed_m_s))
 

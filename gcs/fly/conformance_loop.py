@@ -60,6 +60,7 @@ from gcs.fly.conformance import (
     conformance,
     mission_legs,
     pad_window_s,
+    scaled_speed_m_s,
     speed_correction,
 )
 
@@ -162,8 +163,7 @@ class MissionTimer:
         self.correcting = want is not None
         # the paced plan clock asks for the leg's speed times its rate (above 1 while the
         # fleet gives back slow-down it no longer needs)
-        target = float(np.clip(leg.speed_m_s * rate, min(policy.min_speed_m_s, leg.speed_m_s),
-                               policy.max_speed_m_s)) if want is None else want
+        target = scaled_speed_m_s(leg, rate, policy) if want is None else want
         known = self.speed_m_s
         # re-sent beyond 3 % (0.1 m/s): a vehicle left 0.15 m/s fast on a 1.4 m/s paced leg
         # (the earlier 0.15 m/s / 5 % dead band) ran 0.3 s early in 25 s, outside the
