@@ -129,12 +129,14 @@ def _pulse(vmax, half_m, accel, jerk, ramp):
     return ap, t4, j, tau
 
 
-def _ramp_hold_s(ap, j, tau):
-    """Time (s) at constant jerk ``j`` between the two ramps of width ``tau`` reaching the
+def _change_s(ap, j, tau, t4):
+    """(t2, total), s, of a speed change whose pulse is ``_pulse``'s ``ap, t4, j, tau``: t2 the
+    time at constant jerk ``j`` between the two ramps of width ``tau`` reaching the
     acceleration ``ap`` (0 where there is no pulse: ``j = 0`` for a leg of no length or
-    speed)."""
+    speed), total the whole change (two pulses and the hold ``t4`` at ``ap`` between them)."""
     q = np.divide(ap, j, out=np.zeros_like(ap), where=j > 0)
-    return np.maximum(q - tau, 0.0)
+    t2 = np.maximum(q - tau, 0.0)
+    return t2, 4.0 * tau + 2.0 * t2 + t4
 
 
 def curves(length_m, vmax_m_s, accel_m_s2, jerk_m_s3, ramp_s: float) -> Curves:
@@ -145,9 +147,8 @@ def curves(length_m, vmax_m_s, accel_m_s2, jerk_m_s3, ramp_s: float) -> Curves:
     a = np.asarray(accel_m_s2, dtype=float)
     jm = np.asarray(jerk_m_s3, dtype=float)
     ap, t4, j, tau = _pulse(vm, 0.5 * L, a, jm, ramp_s)
-    t2 = _ramp_hold_s(ap, j, tau)
+    t2, t_acc = _change_s(ap, j, tau, t4)
     peak = ap * (t2 + 2.0 * tau + t4)
-    t_acc = 4.0 * tau + 2.0 * t2 + t4
     with np.errstate(divide="ignore", invalid="ignore"):
         cruise = np.where(peak > 0, np.maximum(L - peak * t_acc, 0.0) / peak, 0.0)
     z = np.zeros_like(L)
@@ -175,11 +176,9 @@ def continuation(pos_m: float, speed_m_s: float, length_m: float, vmax_m_s: floa
         return None
     room = np.full(1, np.inf)  # a speed change is limited by its speeds, not by a length
     ap, t4, j, tau = _pulse(abs(dv) * one, room, accel_m_s2 * one, jerk_m_s3 * one, ramp_s)
-    t2 = _ramp_hold_s(ap, j, tau)
-    t_change = 4.0 * tau + 2.0 * t2 + t4
+    t2, t_change = _change_s(ap, j, tau, t4)
     ad, t4d, jd, taud = _pulse(vmax_m_s * one, room, accel_m_s2 * one, jerk_m_s3 * one, ramp_s)
-    t2d = _ramp_hold_s(ad, jd, taud)
-    t_slow = 4.0 * taud + 2.0 * t2d + t4d
+    t2d, t_slow = _change_s(ad, jd, taud, t4d)
     left = length_m - pos_m - 0.5 * (speed_m_s + vmax_m_s) * t_change - 0.5 * vmax_m_s * t_slow
     if float(left[0]) < 0.0:
         return None
