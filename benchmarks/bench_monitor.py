@@ -76,7 +76,7 @@ class _Link:
     """Just what the monitor reads of a link."""
 
     def __init__(self, name):
-        from gcs.fly.link import VehicleState
+        from gcs.link import VehicleState
 
         self.name = name
         self.state = VehicleState(link_alive=True, armed=True, in_air=True)

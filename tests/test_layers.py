@@ -26,14 +26,13 @@ ALLOWED: dict[str, set[str]] = {
     "deconflict": PURE | {"autopilot"},
     # export consumes deconflict's result types (a plan is what it writes); never the reverse
     "export": PURE | {"autopilot", "deconflict"},
-    "fly": PURE | {"autopilot", "record", "revise", "deconflict", "export"},
-    "sim": PURE | {"autopilot", "record", "revise", "deconflict", "export"},
-    "app": PURE | {"autopilot", "record", "revise", "deconflict", "export", "fly", "sim"},
+    # the vehicle interface both the flight logic and the simulator's in-process link speak
+    "link": PURE | {"autopilot", "export"},
+    "fly": PURE | {"autopilot", "record", "revise", "deconflict", "export", "link"},
+    "sim": PURE | {"autopilot", "record", "revise", "deconflict", "export", "link"},
+    "app": PURE | {"autopilot", "record", "revise", "deconflict", "export", "link", "fly", "sim"},
     "cli": PURE | {"app"},
 }
-#: Single modules that may reach one layer further: the simulator's in-process vehicle link
-#: implements fly's VehicleLink interface (so flight logic runs on simulated vehicles).
-FILE_EXTRA: dict[str, set[str]] = {"sim/inprocess.py": {"fly"}}
 #: Pure layers: no event loop, no vehicle link, even inside a function.
 NO_IO = ("asyncio", "mavsdk")
 PURE_LAYERS = ("core", "autopilot", "record", "revise", "deconflict", "export")
@@ -97,7 +96,7 @@ def test_imports_follow_the_layers(path):
     bad = []
     for line, module, module_level in imports(path):
         them = layer_of(module)
-        allowed = ALLOWED.get(me or "", set()) | FILE_EXTRA.get(rel, set())
+        allowed = ALLOWED.get(me or "", set())
         if them not in (None, "root", me) and them not in allowed:
             bad.append(f"{rel}:{line}: {me} imports {module}")
         top = module.split(".")[0]

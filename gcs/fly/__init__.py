@@ -1,7 +1,7 @@
 """Flying: vehicle links, the fleet, mission upload, flying a plan together, live monitoring.
 
 The I/O edge of gcs. :mod:`gcs.fly.separation` and :mod:`gcs.fly.conformance` hold the pure maths
-the monitor runs; :mod:`gcs.fly.link` talks to one vehicle (MAVSDK 4.x), :mod:`gcs.fly.fleet` keeps
+the monitor runs; :mod:`gcs.link` talks to one vehicle (MAVSDK 4.x), :mod:`gcs.fly.fleet` keeps
 many of them, :mod:`gcs.fly.upload` and :mod:`gcs.fly.fly` do the work (with :mod:`gcs.fly.follow`,
 :mod:`gcs.fly.actions`, :mod:`gcs.fly.gotostart`, :mod:`gcs.fly.conformance_loop`).
 """

@@ -3,7 +3,7 @@
 ``async with Fleet(endpoints) as fleet:`` opens one MAVSDK instance per endpoint URL, waits until
 the expected vehicles have shown up (heartbeat + autopilot type), orders them (endpoint order,
 then system id — the k-th vehicle of a plan flies on the k-th), wraps each in a
-:class:`~gcs.fly.link.MavsdkLink` with the right :class:`~gcs.fly.link.Autopilot` adapter and runs
+:class:`~gcs.link.MavsdkLink` with the right :class:`~gcs.link.Autopilot` adapter and runs
 every link's telemetry tasks in one ``TaskGroup`` owned by the fleet. Leaving the block (normally,
 on error or on Ctrl-C/cancellation) cancels those tasks and destroys the MAVSDK instances, so
 nothing keeps running.
@@ -28,8 +28,8 @@ from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures.thread import _worker
 
 from gcs.errors import InputError, VehicleTimeout
-from gcs.fly.link import MavsdkLink, VehicleLink, autopilot_for
 from gcs.fly.vclock import ScaledClock, VehicleClock
+from gcs.link import MavsdkLink, VehicleLink, autopilot_for
 
 log = logging.getLogger(__name__)
 

@@ -58,14 +58,14 @@ from gcs.fly.conformance_loop import conformance_loop
 from gcs.fly.follow import LIFTOFF_M, TrajectoryFollower
 from gcs.fly.gotostart import goto_start, layers
 from gcs.fly.intent import PlanIntent
-from gcs.fly.link import VehicleLink
-from gcs.fly.link.retry import each
 from gcs.fly.monitor import Monitor
 from gcs.fly.pace import Pace, PaceLaw, pace_law
 from gcs.fly.pads import ground_clash
 from gcs.fly.params import check_parameters, plan_profiles
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
+from gcs.link import VehicleLink
+from gcs.link.retry import each
 
 log = logging.getLogger(__name__)
 

@@ -17,8 +17,8 @@ import numpy as np
 from gcs.core.trajectory import enu_to_geodetic
 from gcs.errors import VehicleTimeout
 from gcs.fly.follow import SETPOINT_MAX_WALL_HZ
-from gcs.fly.link import VehicleLink
-from gcs.fly.link.retry import each
+from gcs.link import VehicleLink
+from gcs.link.retry import each
 
 if TYPE_CHECKING:
     from gcs.fly.fly import Flight

@@ -15,8 +15,8 @@ import asyncio
 from collections.abc import Mapping, Sequence
 
 from gcs.core.profile import VehicleProfile
-from gcs.fly.link import VehicleLink
-from gcs.fly.link.retry import each
+from gcs.link import VehicleLink
+from gcs.link.retry import each
 
 #: Seconds for reading one vehicle's profile parameters.
 READ_TIMEOUT_S = 10.0

@@ -26,8 +26,8 @@ import numpy as np
 from gcs.autopilot import MAV_FRAME
 from gcs.errors import GcsError, UploadError
 from gcs.export.mission import MissionItem
-from gcs.fly.link import Autopilot, VehicleLink, mission_item_from
-from gcs.fly.link.retry import each
+from gcs.link import Autopilot, VehicleLink, mission_item_from
+from gcs.link.retry import each
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +59,7 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
     """Raise :class:`UploadError` naming the first difference between two missions.
 
     Each field read back must be *exactly* what the autopilot keeps of what was sent
-    (:meth:`~gcs.fly.link.Autopilot.quantise` of :meth:`~gcs.fly.link.Autopilot.to_wire`:
+    (:meth:`~gcs.link.Autopilot.quantise` of :meth:`~gcs.link.Autopilot.to_wire`:
     ArduPilot's whole centimetres of altitude, its zeroed params; PX4's float32), or exactly
     what was sent at float32 (an autopilot or simulator that keeps everything); anything else
     is a difference.
@@ -98,7 +98,7 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
 
 def to_link_items(mission, autopilot: Autopilot | None = None) -> list[MissionItem]:
     """``gcs.export`` Mission items as link items (plain data; ``autopilot`` is not needed:
-    the link sends :meth:`~gcs.fly.link.Autopilot.to_wire` of them)."""
+    the link sends :meth:`~gcs.link.Autopilot.to_wire` of them)."""
     return [mission_item_from(it) for it in mission.items]
 
 

@@ -10,7 +10,7 @@ vehicle's measured rate. Before any vehicle has reported its time, or when none 
 runs at ``fallback_scale`` of the loop clock (``--time-scale`` sets a fixed scale instead and
 bypasses all of this).
 
-Pure bookkeeping over :class:`~gcs.fly.link.VehicleState`; time comes from the running loop.
+Pure bookkeeping over :class:`~gcs.link.VehicleState`; time comes from the running loop.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import math
 import statistics
 from collections.abc import Sequence
 
-from gcs.fly.link import VehicleState
+from gcs.link import VehicleState
 
 #: Loop seconds of observation before a vehicle's measured rate is trusted.
 RATE_BASELINE_S = 1.0

@@ -1,4 +1,4 @@
-"""An in-process vehicle link: :class:`gcs.fly.link.VehicleLink` driving a simulated vehicle.
+"""An in-process vehicle link: :class:`gcs.link.VehicleLink` driving a simulated vehicle.
 
 :class:`InProcessLink` calls a :class:`~gcs.sim.autopilot.SimAutopilot` directly — no sockets,
 no MAVLink, no MAVSDK — so flight logic (fleet, upload, monitor, setpoints) runs under
@@ -6,7 +6,7 @@ no MAVLink, no MAVSDK — so flight logic (fleet, upload, monitor, setpoints) ru
 semantics a ground station sees through MAVSDK:
 
 - every command takes ``latency_s`` of vehicle time and answers as the autopilot would: a
-  refusal raises through :func:`gcs.fly.link.retry` with the MAV_RESULT's name (``DENIED``,
+  refusal raises through :func:`gcs.link.retry` with the MAV_RESULT's name (``DENIED``,
   ``TEMPORARILY_REJECTED``, ``FAILED``), which ``retry`` retries or not as for MAVSDK;
 - ``arm`` on ArduPilot first switches to GUIDED (as MAVSDK's ``before_arm`` does), ``takeoff``
   sends each autopilot's NAV_TAKEOFF (PX4 param7 AMSL, ArduPilot above home);
@@ -40,8 +40,8 @@ from gcs.autopilot.items import MissionItem
 from gcs.core.clock import LoopClock
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.errors import CommandRejected
-from gcs.fly.link import SETTLING_RESULTS, VehicleLink, VehicleState, retry
-from gcs.fly.link import autopilot_for as fly_autopilot_for
+from gcs.link import SETTLING_RESULTS, VehicleLink, VehicleState, retry
+from gcs.link import autopilot_for as fly_autopilot_for
 from gcs.sim.autopilot import SimAutopilot
 from gcs.sim.mission import MissionItem as StoredItem
 from gcs.sim.model import Environment

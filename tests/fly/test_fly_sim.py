@@ -17,9 +17,9 @@ from gcs.errors import CommandRejected
 from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import FlightAborted, FlyOptions, fly_plan
-from gcs.fly.link import FaultyLink
 from gcs.fly.report import report_dict
 from gcs.fly.separation import Level
+from gcs.link import FaultyLink
 from tests.fly.inprocess import homes_of, sim_links
 
 HOME = (47.3977, 8.5456, 488.0)

@@ -17,9 +17,9 @@ import pytest
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, enu_to_geodetic
 from gcs.fly.conformance import ConformanceBound, fit_plan, pad_window_s
 from gcs.fly.intent import PlanIntent
-from gcs.fly.link import VehicleState
 from gcs.fly.monitor import Monitor
 from gcs.fly.separation import Level, Thresholds
+from gcs.link import VehicleState
 
 ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
 LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}

@@ -6,9 +6,9 @@ import time
 import numpy as np
 
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
-from gcs.fly.link import VehicleState
 from gcs.fly.monitor import Monitor, parse_actions
 from gcs.fly.separation import Level, Thresholds
+from gcs.link import VehicleState
 
 ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
 

@@ -12,8 +12,8 @@ from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight
-from gcs.fly.link import FaultyLink
 from gcs.fly.params import check_parameters, plan_profiles, read_profile_params
+from gcs.link import FaultyLink
 from tests.fly.inprocess import sim_links
 
 HOME = (47.3977, 8.5456, 488.0)

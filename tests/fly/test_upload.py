@@ -11,8 +11,8 @@ from gcs.errors import CommandRejected, UploadError
 from gcs.export import mission_items
 from gcs.export.mission import MissionItem
 from gcs.fly.fleet import Fleet
-from gcs.fly.link import ArduPilot, FaultyLink
 from gcs.fly.upload import compare_missions, to_link_items, upload_all, upload_one
+from gcs.link import ArduPilot, FaultyLink
 from gcs.sim.ports import free_udp_base
 
 HOME = (47.3977, 8.5456, 488.0)

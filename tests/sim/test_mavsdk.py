@@ -21,7 +21,7 @@ from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.fly.link.retry import retry
+from gcs.link.retry import retry
 from gcs.sim import SimFleet
 
 from .simtools import horizontal_distance_m, wait_until

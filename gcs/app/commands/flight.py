@@ -22,13 +22,13 @@ from gcs.export.bundle import PlanBundle, load_plan_dir
 from gcs.fly.conformance import SpeedPolicy
 from gcs.fly.fleet import Fleet, sitl_endpoints
 from gcs.fly.fly import FlyOptions, fly_plan
-from gcs.fly.link import VehicleLink
 from gcs.fly.monitor import parse_actions
 from gcs.fly.pilot import PilotStyle, fly_route, route_from_text, route_from_track
 from gcs.fly.recorder import Recording
 from gcs.fly.report import write_report
 from gcs.fly.separation import Thresholds
 from gcs.fly.view import LiveView, Progress
+from gcs.link import VehicleLink
 from gcs.record import read_track
 
 log = logging.getLogger(__name__)

@@ -1,8 +1,8 @@
 """The interface every vehicle link implements: :class:`VehicleLink`.
 
 The rest of :mod:`gcs.fly` only talks to vehicles through it, so the same flight logic runs on
-MAVSDK (:class:`~gcs.fly.link.mavsdk_link.MavsdkLink`), on an in-process simulated vehicle in
-virtual time, or behind the fault-injecting :class:`~gcs.fly.link.faulty.FaultyLink`.
+MAVSDK (:class:`~gcs.link.mavsdk_link.MavsdkLink`), on an in-process simulated vehicle in
+virtual time, or behind the fault-injecting :class:`~gcs.link.faulty.FaultyLink`.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from typing import Any
 
 from gcs.errors import LinkLost
 from gcs.export.mission import MissionItem
-from gcs.fly.link.autopilots import Autopilot
-from gcs.fly.link.state import VehicleState
+from gcs.link.autopilots import Autopilot
+from gcs.link.state import VehicleState
 
 log = logging.getLogger(__name__)
 

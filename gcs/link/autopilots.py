@@ -24,10 +24,10 @@ from gcs.autopilot import ARDUPILOT, MAV_CMD, PX4, Mode, OffboardLossAction
 from gcs.autopilot import Autopilot as Firmware
 from gcs.autopilot import autopilot_for as firmware_for
 from gcs.export.mission import MissionItem
-from gcs.fly.link.retry import TRANSIENT_RESULTS
+from gcs.link.retry import TRANSIENT_RESULTS
 
 if TYPE_CHECKING:
-    from gcs.fly.link.mavsdk_link import MavsdkLink
+    from gcs.link.mavsdk_link import MavsdkLink
 
 
 class Autopilot:

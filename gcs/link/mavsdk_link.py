@@ -2,10 +2,10 @@
 
 Telemetry streams are drained each by its own task in the link's ``TaskGroup`` (MAVSDK queues
 updates without limit, so a slow reader would fall behind); the link keeps only the latest value
-in :class:`~gcs.fly.link.state.VehicleState`. Besides MAVSDK's telemetry it reads
+in :class:`~gcs.link.state.VehicleState`. Besides MAVSDK's telemetry it reads
 SYSTEM_TIME through MavlinkDirect for the vehicle's own clock (``time_boot_ms``, about 1 Hz: light
 to parse), which the fleet's plan clock follows.
-Every command goes through :func:`~gcs.fly.link.retry.retry`.
+Every command goes through :func:`~gcs.link.retry.retry`.
 
 Setpoint following uses MAVSDK Offboard on both autopilots: MAVSDK maps its Offboard mode to
 ArduCopter's GUIDED and sends SET_POSITION_TARGET_LOCAL_NED (position + velocity
@@ -26,10 +26,10 @@ from gcs.autopilot import MAV_MODE_FLAG, MAV_RESULT
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
 from gcs.errors import CommandRejected, VehicleError
 from gcs.export.mission import MissionItem
-from gcs.fly.link.autopilots import Autopilot
-from gcs.fly.link.interface import VehicleLink, mission_item_from
-from gcs.fly.link.retry import SETTLING_RESULTS, TRANSIENT_RESULTS, retry
-from gcs.fly.link.state import VehicleState
+from gcs.link.autopilots import Autopilot
+from gcs.link.interface import VehicleLink, mission_item_from
+from gcs.link.retry import SETTLING_RESULTS, TRANSIENT_RESULTS, retry
+from gcs.link.state import VehicleState
 
 log = logging.getLogger(__name__)
 

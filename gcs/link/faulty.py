@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
-from gcs.fly.link.interface import VehicleLink
+from gcs.link.interface import VehicleLink
 
 
 class FaultyLink(VehicleLink):
