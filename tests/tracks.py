@@ -6,7 +6,8 @@ Use these instead of building ``Trajectory`` objects by hand in each test folder
 
 - :func:`track` -- from ``(t_s, east_m, north_m, up_m)`` rows;
 - :func:`flight` -- a vehicle that takes off from its pad, flies waypoints and lands;
-- :func:`write_csv` -- a track CSV (what ``gcs record`` writes) of a track, for CLI tests.
+- :func:`write_csv` -- a track CSV (what ``gcs record`` writes) of a track, for CLI tests;
+- :func:`pad_fleet` -- noisy recordings of a fleet taking off from pads close together.
 """
 
 from __future__ import annotations
@@ -76,3 +77,48 @@ def cruise(name: str = "v", *, length_m: float = 60.0, alt_m: float = 2 * TAKEOF
 def write_csv(folder: Path, tr: Trajectory, name: str | None = None) -> Path:
     """``folder/NAME.csv`` (t_s,lat_deg,lon_deg,alt_m) holding ``tr``."""
     return write_track_csv(Path(folder) / f"{name or tr.name}.csv", tr)
+
+
+def pad_fleet(n: int, rng: np.random.Generator, *, pad_spacing_m: float = 8.0,
+              rate_hz: float = 10.0) -> list[Trajectory]:
+    """Noisy 10 Hz recordings (GPS noise, drift, spikes) of ``n`` vehicles named ``d00``, ...
+    on a grid of pads ``pad_spacing_m`` apart, as pilots fly them: each waits on its pad,
+    climbs, moves sideways before it is up, may hover, flies to a landing spot of its own (a
+    10 m grid around the pads) and descends."""
+    from gcs.record.synthetic import noisy_recording
+
+    side = int(np.ceil(np.sqrt(n)))
+    cells = np.array([(i, j) for i in range(-side, 2 * side) for j in range(-side, 2 * side)])
+    dests = cells[rng.permutation(len(cells))[:n]] * 10.0 + 4.0
+    out = []
+    for k in range(n):
+        pad = np.array([(k % side) * pad_spacing_m, (k // side) * pad_spacing_m, 0.0])
+        alt, wait, climb = rng.uniform(8, 30), rng.uniform(0, 20), rng.uniform(1.0, 3.0)
+        sideways_from = rng.uniform(0.2, 1.0) * alt
+        speed = rng.uniform(3, 10)
+        kt = [0.0, wait, wait + sideways_from / climb]
+        kp = [pad, pad, np.array([*pad[:2], sideways_from])]
+        mid = pad[:2] + 0.3 * (dests[k] - pad[:2])
+        t = kt[-1] + max(float(np.linalg.norm(mid - pad[:2])) / speed,
+                         (alt - sideways_from) / climb)
+        kt.append(t)
+        kp.append(np.array([*mid, alt]))
+        if rng.uniform() < 0.5:
+            t += rng.uniform(2, 15)
+            kt.append(t)
+            kp.append(np.array([*mid, alt]))
+        t += float(np.linalg.norm(dests[k] - mid)) / speed
+        kt.append(t)
+        kp.append(np.array([*dests[k], alt]))
+        t += alt / rng.uniform(0.7, 1.5)
+        kt.append(t)
+        kp.append(np.array([*dests[k], 0.0]))
+        t += rng.uniform(0, 5)
+        kt.append(t)
+        kp.append(np.array([*dests[k], 0.0]))
+        ts = np.arange(0.0, t, 1.0 / rate_hz)
+        knots = np.array(kp)
+        enu = np.column_stack([np.interp(ts, kt, knots[:, i]) for i in range(3)])
+        out.append(noisy_recording(Trajectory(ts, enu, ORIGIN, f"d{k:02d}"), rng=rng,
+                                   gps_noise_m=0.3, spike_fraction=0.005))
+    return out

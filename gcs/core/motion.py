@@ -542,7 +542,9 @@ def _samples(lim: LegLimits, w, peak, dur, hold, arrive, depart, s_node, starts,
     env = None
     if lim.px4 is not None:
         env = _px4_envelope(peak, w1, a, lim.px4)
-        t_b = np.where(env[0], env[1] + env[2], t_b)
+        # a leg with an envelope slows on it or not at all, as _px4_brake times it: a stop
+        # on a leg too short to exceed the envelope's speed at the radius ends at its peak
+        t_b = np.where(lim.px4.brake_delay_s > 0, env[1] + env[2], t_b)
     d_a = 0.5 * (w0 + peak) * t_a
     # PX4: a leg after a turn begins with K w0 seconds at w0 (the speed-up follows)
     lock = np.zeros(n) if lim.px4 is None else lim.px4.lock_s_per_m_s * w0

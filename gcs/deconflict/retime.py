@@ -5,8 +5,10 @@ distinct points gets a commanded speed, a point the track lingers at becomes a h
 vehicle accelerates, turns and stops as :mod:`gcs.core.motion` models it. :func:`retime` finds,
 per leg, the commanded speed that makes the modelled leg take as long as the track says; where
 no speed can (too fast for the profile, or no room to accelerate out of a stop or into a turn)
-the leg is flown as fast as the profile allows and the track's time stretches there. The path
-keeps its shape; the later legs keep their durations, shifted by the stretch so far.
+the leg is flown as fast as the profile allows and the track's time stretches there. A leg the
+track asks slower than :data:`MIN_SPEED_M_S` (or a vertical one slower than the vertical limit)
+is flown at that speed and holds at its end for the rest of its time. The path keeps its shape;
+the later legs keep their durations, shifted by the stretch so far.
 
 Retiming plans at the profile's headroom (:meth:`~gcs.core.profile.VehicleProfile.planning`):
 every leg's speed, climb/descent rate and acceleration stays at that fraction of the
@@ -33,6 +35,10 @@ from gcs.core.trajectory import Trajectory
 MIN_SPEED_M_S = 0.1
 #: A leg counts as retimed when it takes this much longer (s) than the track asked.
 RETIMED_S = 0.05
+#: A wait shorter than this (s) is no hold: the vehicle passes there. A hold makes the model
+#: stop at its node, so the rounding left in a retimed track's own times (~1e-15 s) must not
+#: turn a pass into a stop when the track is retimed again.
+HOLD_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -148,7 +154,7 @@ def retime_many(tracks: Sequence[Trajectory], profile: VehicleProfile, *,
     nodes = np.concatenate([nd for nd, _, _ in split])
     arrive = np.concatenate([a for _, a, _ in split])
     depart = np.concatenate([d for _, _, d in split])
-    hold = depart - arrive
+    hold = np.where(depart - arrive > HOLD_S, depart - arrive, 0.0)
     lim = leg_limits(nodes, prof, starts=starts)
     nl = lim.length_m.size
     gap = np.zeros(nl, dtype=bool)
@@ -173,9 +179,13 @@ def retime_many(tracks: Sequence[Trajectory], profile: VehicleProfile, *,
         if not active.any():
             break
         dur = _solve_some(lim, speed, (hold + extra) > 0, active, starts, sizes, fastest)
-        # a vertical leg is flown at the vertical limit: what it saves is a hold at its end,
-        # except before the final descent to the ground, which waits at its top
-        slack = np.where(vertical, np.maximum(want - dur, 0.0), 0.0)
+        # a vertical leg is flown at the vertical limit, a leg asked slower than the speed
+        # floor at the floor: what they save is a hold at their end, except before the final
+        # descent to the ground, which waits at its top
+        stops = (hold + extra) > 0
+        slack = np.where(vertical | (~gap & (speed <= MIN_SPEED_M_S)), want - dur, 0.0)
+        slack = _slack_at_rest(lim, speed, stops, slack, want, dur, active, starts, sizes)
+        slack = np.where(slack > HOLD_S, slack, 0.0)
         extra_new = np.concatenate([[0.0], slack])
         extra_new[landing - 1] += extra_new[landing]
         extra_new[landing] = 0.0
@@ -233,6 +243,31 @@ def _solve_some(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, active: np
     return out
 
 
+def _slack_at_rest(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, slack: np.ndarray,
+                   want: np.ndarray, dur: np.ndarray, active: np.ndarray, starts: np.ndarray,
+                   sizes: np.ndarray) -> np.ndarray:
+    """``slack`` (the track's ``want`` minus the leg's ``dur``, s) of the legs that pass their
+    end node, measured as if they stopped there: the hold that takes it up makes them stop.
+
+    Measured on the passing leg, the slack would make a hold, the hold a stop, the stop (which
+    takes longer) no slack, and so on: the fit would not settle, and retiming the result again
+    could choose the other way. Measured at rest it settles: a hold where the stopped leg still
+    leaves time, otherwise the vehicle passes (and arrives up to what passing saves early).
+    The PX4 and plain models end a vertical leg at rest anyway; ArduCopter overlaps it.
+    """
+    at_rest = stops if lim.stop_node is None else stops | lim.stop_node
+    if lim.wpnav is None:
+        at_rest = at_rest | np.concatenate([[False], lim.vertical])
+    legs = np.flatnonzero((slack > HOLD_S) & ~at_rest[1:])
+    if legs.size == 0:
+        return slack
+    stopped = stops.copy()
+    stopped[legs + 1] = True
+    out = slack.copy()
+    out[legs] = (want - _solve_some(lim, speed, stopped, active, starts, sizes, dur))[legs]
+    return out
+
+
 def _retimed(track: Trajectory, flight: Flight, nodes: np.ndarray, want: np.ndarray,
              hold_all: np.ndarray, vertical: np.ndarray, profile: VehicleProfile,
              limits: VehicleProfile) -> Retimed:
@@ -241,7 +276,7 @@ def _retimed(track: Trajectory, flight: Flight, nodes: np.ndarray, want: np.ndar
         return Retimed(track, track, nodes, np.zeros(0), hold_all, flight, 0.0, 0, profile,
                        limits)
     # sparse waypoints at the modelled times; a held node appears at arrival and departure
-    held = hold_all > 1e-9
+    held = hold_all > 0
     k = np.repeat(np.arange(nodes.shape[0]), np.where(held, 2, 1))
     second = np.concatenate([[False], k[1:] == k[:-1]])
     wt_a = np.where(second, flight.depart_s[k], flight.arrive_s[k])

@@ -191,6 +191,21 @@ def test_px4_passes_a_waypoint_no_faster_than_it_could_stop_on_the_next_leg():
     assert _scurve(pts, [10.0, 10.0, 10.0], [0, 0, 0, 0]).node_speed_m_s[1] > cap + 4
 
 
+def test_px4_samples_a_leg_too_short_to_slow_down_as_the_solver_times_it():
+    # a 0.6 m hop between a climb and a descent (as on a pad fleet): too short to exceed the
+    # envelope's speed at the stop's acceptance radius, so it has no slow-down; its samples
+    # once had an S-curve one that the leg's time had no room for, and ran back in time
+    prof = PX4.planning()
+    pts = [[0, 0, 0], [0, 0, 2], [0, 0.625, 2], [0, 0.625, 0]]
+    f = fly(pts, [1.5, 9.6, 0.1], [0, 0, 1.3, 0], prof)
+    assert np.all(np.diff(f.t_s) > 0)
+    for k in range(1, 4):  # each waypoint sampled when the solver has it arrive there
+        at = np.flatnonzero(np.abs(f.t_s - f.arrive_s[k]) < 1e-9)
+        assert at.size == 1 and np.allclose(f.enu_m[at[0]], pts[k])
+    hop = (f.t_s > f.depart_s[1]) & (f.t_s <= f.arrive_s[2])
+    assert np.all(np.diff(f.enu_m[hop, 1]) > 0)  # forward along the hop, never back
+
+
 def test_px4_mission_as_real_px4_sih_flew_it():
     # The paper crossing's uav2 mission (nodes ENU m, DO_CHANGE_SPEED per leg; pass-through
     # radius doubled as exported) flown by real PX4 SIH (v1.15, 1x, no speed correction):

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gcs.core.profile import ARDUPILOT, PX4
@@ -75,6 +75,14 @@ def test_holds_and_pad_waits_stay():
 
 
 @settings(max_examples=40, deadline=None)
+# what hypothesis found: a 0.6 m hop between a climb and a descent, too short to slow down
+# (PX4: its samples ran back in time); a reversal at the top of two vertical legs, whose
+# rounding left a 4e-16 s "hold" on the second retime that made the vehicle stop there
+# (ArduPilot: 1.3 s later); a vertical leg into a slow slanted one, whose hold came and went
+# with the stop it made (ArduPilot: the fit did not settle, 0.13 s off on the second retime)
+@example([(0.0, 0.0, 2.0, 1.0), (0.0, 0.625, 2.0, 1.0)], PX4)
+@example([(0.0, 0.0, 2.0, 1.0), (0.0, 0.0, 4.0, 1.0), (0.0, 0.0, 2.0, 1.0)], ARDUPILOT)
+@example([(0.0, 0.0, 2.0, 1.0), (0.0, 0.0, 23.0, 1.0), (0.0, 1.0, 20.0, 6.0)], ARDUPILOT)
 @given(st.lists(st.tuples(st.floats(-80, 80), st.floats(-80, 80), st.floats(2, 40),
                           st.floats(0.3, 20)), min_size=1, max_size=6),
        st.sampled_from([PX4, ARDUPILOT]))
