@@ -3,7 +3,9 @@
 Each command module (``gcs.app.commands.*``, and ``gcs.sim.cli`` for the simulator) provides
 ``register(subparsers)``, adding its subcommands with a ``func(args) -> int`` default.
 Exit codes: 0 ok, 1 a result the user must look at (e.g. conflicts remain), 2 bad input or a
-failure, printed as one line ``gcs: error: ...``; 130 on Ctrl-C.
+failure, printed as one line ``gcs: error: ...``; 3 a fault inside gcs, printed as one line
+``gcs: internal error in <stage> (<vehicle>): <problem> -- please report this`` (the traceback
+follows with ``-v``); 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -12,11 +14,12 @@ import argparse
 import importlib
 import logging
 import sys
+import traceback
 from collections.abc import Sequence
 
 from gcs import __version__
 from gcs.app.commands import COMMANDS
-from gcs.errors import GcsError
+from gcs.errors import GcsError, InternalError
 
 
 def command_in(argv: Sequence[str]) -> str | None:
@@ -65,6 +68,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GcsError as e:
         print(f"gcs: error: {e}", file=sys.stderr)
         return 2
+    except OSError:
+        raise
+    except Exception as e:  # a fault inside gcs: in one of its stages, or in the command itself
+        fault = e if isinstance(e, InternalError) else InternalError(
+            args.command, f"{type(e).__name__}: {e}")
+        print(f"gcs: {fault}", file=sys.stderr)
+        if args.verbose:
+            traceback.print_exception(e.__cause__ or e, file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("gcs: interrupted", file=sys.stderr)
         return 130

@@ -1,13 +1,15 @@
 """The exception tree of gcs.
 
-Every error that gcs raises on purpose derives from :class:`GcsError` and carries the data needed
-to act on it; its message is one line naming the file or vehicle and the problem. Every one has
-``problem`` (what is wrong, without the file or vehicle), ``vehicle`` and ``path`` (None where
-they do not apply), so a caller that re-words an error reads them instead of parsing ``str(e)``::
+Two roots: :class:`GcsError` is what the user acts on (bad input, a vehicle that says no), and
+:class:`InternalError` is a fault inside gcs, which the user can only report. Every error that
+gcs raises on purpose derives from :class:`GcsError` and carries the data needed to act on it;
+its message is one line naming the file or vehicle and the problem. Every one has ``problem``
+(what is wrong, without the file or vehicle), ``vehicle`` and ``path`` (None where they do not
+apply), so a caller that re-words an error reads them instead of parsing ``str(e)``::
 
-    GcsError
+    GcsError                  the user's to act on: ``gcs: error: <file or vehicle>: <problem>``
     ├── InputError            bad input data: file, record/line, problem
-    │   └── TrajectoryError   a track that breaks the trajectory invariants
+    │   └── TrajectoryError   a track that breaks the trajectory invariants (``vehicle``: its name)
     ├── PlanError             planning could not run (not: "conflicts remain", which is a result)
     ├── ExportError           a mission cannot be encoded for the target format
     ├── VehicleError          something about one vehicle: ``vehicle`` names it
@@ -19,11 +21,21 @@ they do not apply), so a caller that re-words an error reads them instead of par
     │                         another's pad (``vehicles`` names both)
     └── SimError              the built-in simulator could not start or run
 
-The CLI prints ``gcs: error: <message>`` and exits 2 for any of them.
+    InternalError             a fault inside gcs: ``stage``, ``vehicle``, ``problem``; message:
+                              ``internal error in <stage> (<vehicle>): <problem> -- please report``
+                              ``this``
+
+The CLI prints ``gcs: error: <message>`` and exits 2 for a :class:`GcsError`, and prints
+``gcs: <message>`` and exits 3 for an :class:`InternalError`. A command runs its steps in
+:func:`stage` blocks: what goes wrong inside one that is not a deliberate :class:`GcsError`
+(an exception of gcs's own code, or a trajectory gcs built that breaks the invariants) becomes
+an :class:`InternalError` naming the stage.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from os import PathLike
 
 
@@ -59,19 +71,24 @@ class InputError(GcsError, ValueError):
         The file it came from.
     where : str, optional
         Where in the file: ``"line 17"``, ``"record 230"``, ``"column lat_deg"``.
+    vehicle : str, optional
+        The vehicle the data belongs to.
     """
 
     def __init__(
-        self, problem: str, *, path: str | PathLike | None = None, where: str | None = None
+        self, problem: str, *, path: str | PathLike | None = None, where: str | None = None,
+        vehicle: str | None = None,
     ):
         self.path = None if path is None else str(path)
         self.where = where
-        parts = [p for p in (self.path, where) if p]
+        self.vehicle = vehicle
+        parts = [p for p in (vehicle, self.path, where) if p]
         super().__init__(problem, f"{': '.join(parts)}: {problem}" if parts else None)
 
 
 class TrajectoryError(InputError):
-    """A trajectory that is not finite, not time-ordered, or not shaped right."""
+    """A trajectory that is not finite, not time-ordered, or not shaped right; ``vehicle`` is
+    the trajectory's name where it has one."""
 
 
 class PlanError(GcsError):
@@ -122,3 +139,59 @@ class GroundClash(VehicleError):
 
 class SimError(GcsError):
     """The built-in simulator could not start or keep running."""
+
+
+class InternalError(Exception):
+    """A fault inside gcs (not a :class:`GcsError`: nothing the user gave is wrong).
+
+    Parameters
+    ----------
+    stage : str
+        The step of the command it happened in: ``read``, ``revise``, ``plan``, ``verify``,
+        ``export``, or the command's name.
+    problem : str
+        What went wrong, one line.
+    vehicle : str, optional
+        The vehicle it happened with, where known.
+    """
+
+    def __init__(self, stage: str, problem: str, vehicle: str | None = None):
+        self.stage = stage
+        self.problem = problem
+        self.vehicle = vehicle
+        where = stage if vehicle is None else f"{stage} ({vehicle})"
+        super().__init__(f"internal error in {where}: {problem} -- please report this")
+
+
+@contextmanager
+def stage(name: str, vehicle: str | None = None, *, reads_input: bool = False
+          ) -> Iterator[None]:
+    """Run one step of a command; a fault inside it leaves as an :class:`InternalError`.
+
+    A deliberate :class:`GcsError` (bad input found, planning refused) and an ``OSError`` (a
+    file that cannot be read or written) pass unchanged, and so does a :class:`TrajectoryError`
+    where the step ``reads_input`` (a recording that breaks the invariants is bad input). Any
+    other exception is gcs's own fault, and so is a :class:`TrajectoryError` after reading: the
+    step built that trajectory from valid ones.
+
+    Parameters
+    ----------
+    name : str
+        The step, for the message (``read``, ``revise``, ``plan``, ``verify``, ``export``).
+    vehicle : str, optional
+        The vehicle the step works on; else the failing trajectory's name, where it has one.
+    reads_input : bool
+        The step reads the user's files.
+    """
+    try:
+        yield
+    except InternalError:
+        raise
+    except TrajectoryError as e:
+        if reads_input:
+            raise
+        raise InternalError(name, e.problem, vehicle or e.vehicle) from e
+    except (GcsError, OSError):
+        raise
+    except Exception as e:
+        raise InternalError(name, f"{type(e).__name__}: {e}", vehicle) from e

@@ -23,7 +23,7 @@ from gcs.core.profile import load_profiles
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S, plan_dense
-from gcs.errors import InputError
+from gcs.errors import InputError, stage
 from gcs.export.bundle import PlanWritten, write_plan_dir
 from gcs.export.report import conflict_lines
 from gcs.revise.revision import revise as revise_track
@@ -142,8 +142,9 @@ def plan_files(
     InputError
         A flight cannot be read, or two flights would share a name.
     """
-    read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
-    profiles = load_profiles(vehicle_profile)
+    with stage("read", reads_input=True):
+        read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
+        profiles = load_profiles(vehicle_profile)
     tracks, inputs = [], []
     for flight in read:
         tr = flight.track
@@ -152,37 +153,41 @@ def plan_files(
                              path=flight.path)
         entry: dict[str, object] = {"path": str(flight.path), "points_in": len(tr),
                                     "duration_s": round(tr.duration_s, 3)}
-        if revise:
-            rev = revise_track(tr, tolerance_m=tolerance_m)
-            entry.update(points_revised=rev.points_out, outliers_removed=rev.outliers_removed,
-                         max_deviation_m=round(float(rev.max_deviation_m), 3))
-            tr = rev.track
-        if flight.airborne:
-            # no takeoff (landing) recorded: plan and fly one, vertically, from (to) the ground
-            entry["airborne_ends"] = [e.end for e in flight.airborne]
-            prof = profiles.for_vehicle(tr.name)
-            tr = with_ground_ends(tr, flight.airborne, climb_m_s=prof.takeoff_speed_m_s,
-                                  descent_m_s=prof.landing_speed_m_s)
-        tracks.append(_start_at_zero(tr))
+        with stage("revise", tr.name):
+            if revise:
+                rev = revise_track(tr, tolerance_m=tolerance_m)
+                entry.update(points_revised=rev.points_out, outliers_removed=rev.outliers_removed,
+                             max_deviation_m=round(float(rev.max_deviation_m), 3))
+                tr = rev.track
+            if flight.airborne:
+                # no takeoff (landing) recorded: plan and fly one, vertically, from (to) the
+                # ground
+                entry["airborne_ends"] = [e.end for e in flight.airborne]
+                prof = profiles.for_vehicle(tr.name)
+                tr = with_ground_ends(tr, flight.airborne, climb_m_s=prof.takeoff_speed_m_s,
+                                      descent_m_s=prof.landing_speed_m_s)
+            tracks.append(_start_at_zero(tr))
         inputs.append(entry)
     tracks = common_origin(tracks)
     params: dict[str, object] = {"tolerance_m": float(tolerance_m), "revise": bool(revise)}
-    if planner == "paper":
-        result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                      step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
-                      max_speed_v_m_s=max_speed_v_m_s)
-    elif planner in ("priority", "delay"):
-        result = plan_dense(
-            tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),
-            separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-            margin_h_m=margin_h_m, margin_v_m=margin_v_m,
-            timing_tolerance_s=timing_tolerance_s, priority=priority,
-            method="full" if planner == "priority" else "delay", plan_anyway=plan_anyway)
-        params["vehicle_profile"] = profiles.spec
-    else:
-        raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
-    written = write_plan_dir(out_dir, result, inputs=inputs, parameters=params,
-                             takeoff_alt_m=takeoff_alt_m, end=end,
-                             warnings=[w for f in read for w in f.warnings]
-                             + list(result.warnings))
+    with stage("plan"):
+        if planner == "paper":
+            result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+                          step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
+                          max_speed_v_m_s=max_speed_v_m_s)
+        elif planner in ("priority", "delay"):
+            result = plan_dense(
+                tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),
+                separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+                margin_h_m=margin_h_m, margin_v_m=margin_v_m,
+                timing_tolerance_s=timing_tolerance_s, priority=priority,
+                method="full" if planner == "priority" else "delay", plan_anyway=plan_anyway)
+            params["vehicle_profile"] = profiles.spec
+        else:
+            raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
+    with stage("export"):
+        written = write_plan_dir(out_dir, result, inputs=inputs, parameters=params,
+                                 takeoff_alt_m=takeoff_alt_m, end=end,
+                                 warnings=[w for f in read for w in f.warnings]
+                                 + list(result.warnings))
     return PlanOutcome(result, written, tuple(conflict_lines(result.after)))

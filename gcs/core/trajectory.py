@@ -152,24 +152,23 @@ class Trajectory:
         t = _frozen(self.t_s)
         p = _frozen(self.enu_m)
         if t.ndim != 1 or t.size < 1:
-            raise TrajectoryError(f"{self.name}: t_s must be a non-empty 1-D array, got {t.shape}")
+            raise TrajectoryError(f"t_s must be a non-empty 1-D array, got {t.shape}",
+                                  vehicle=self.name)
         if p.shape != (t.size, 3):
-            raise TrajectoryError(
-                f"{self.name}: enu_m must have shape ({t.size}, 3), got {p.shape}"
-            )
+            raise TrajectoryError(f"enu_m must have shape ({t.size}, 3), got {p.shape}",
+                                  vehicle=self.name)
         if not np.isfinite(t).all():
             i = int(np.flatnonzero(~np.isfinite(t))[0])
-            raise TrajectoryError(f"{self.name}: t_s is not finite at point {i}")
+            raise TrajectoryError(f"t_s is not finite at point {i}", vehicle=self.name)
         if not np.isfinite(p).all():
             i = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
-            raise TrajectoryError(f"{self.name}: position is not finite at point {i}")
+            raise TrajectoryError(f"position is not finite at point {i}", vehicle=self.name)
         dt = np.diff(t)
         if (dt <= 0).any():
             i = int(np.flatnonzero(dt <= 0)[0]) + 1
             how = "repeats" if dt[i - 1] == 0 else "goes backwards"
-            raise TrajectoryError(
-                f"{self.name}: time {how} at point {i} ({t[i]:g} s after {t[i - 1]:g} s)"
-            )
+            raise TrajectoryError(f"time {how} at point {i} ({t[i]:g} s after {t[i - 1]:g} s)",
+                                  vehicle=self.name)
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "enu_m", p)
 
@@ -194,13 +193,13 @@ class Trajectory:
         lon = np.atleast_1d(np.asarray(lon_deg, dtype=float))
         alt = np.atleast_1d(np.asarray(alt_m, dtype=float))
         if not (lat.shape == lon.shape == alt.shape) or lat.ndim != 1:
-            raise TrajectoryError(f"{name}: lat/lon/alt must be 1-D arrays of equal length")
+            raise TrajectoryError("lat/lon/alt must be 1-D arrays of equal length", vehicle=name)
         if lat.size == 0:
-            raise TrajectoryError(f"{name}: no samples")
+            raise TrajectoryError("no samples", vehicle=name)
         try:
             _check_geodetic(lat, lon, alt)
         except TrajectoryError as e:
-            raise TrajectoryError(f"{name}: {e}") from None
+            raise TrajectoryError(e.problem, vehicle=name) from None
         if origin is None:
             origin = GeodeticOrigin(lat[0], lon[0], alt[0])
         enu_m = geodetic_to_enu(lat, lon, alt, origin)

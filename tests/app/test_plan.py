@@ -79,3 +79,37 @@ def test_a_one_sample_recording_exits_2_naming_the_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("gcs: error: ") and str(one) in err and "one position sample" in err
     assert not (tmp_path / "plan").exists()
+
+
+def _bad_track(*_a, **_kw):
+    """A fault of the kind retiming had: a trajectory gcs builds with time running back."""
+    from gcs.core.trajectory import Trajectory
+    from tests.tracks import ORIGIN
+    return Trajectory([0.0, 1.0, 0.5], [[0, 0, 0], [1, 0, 0], [2, 0, 0]], ORIGIN, "east")
+
+
+def _zero_division(*_a, **_kw):
+    return 1 / 0
+
+
+@pytest.mark.parametrize("target, fault, line", [
+    ("plan_dense", _bad_track, "gcs: internal error in plan (east): time goes backwards at "
+                               "point 2 (0.5 s after 1 s) -- please report this"),
+    ("revise_track", _zero_division, "gcs: internal error in revise (east): ZeroDivisionError: "
+                                     "division by zero -- please report this"),
+    ("write_plan_dir", _zero_division, "gcs: internal error in export: ZeroDivisionError: "
+                                       "division by zero -- please report this"),
+])
+def test_a_fault_inside_gcs_exits_3_naming_the_stage_not_2_as_bad_input(
+        tmp_path, capsys, monkeypatch, target, fault, line):
+    flights = [write_csv(tmp_path, cruise("east")),
+               write_csv(tmp_path, cruise("north", heading="north", pad_enu_m=(30, -30, 0)))]
+    monkeypatch.setattr(f"gcs.app.plan.{target}", fault)
+    assert main(["plan", *map(str, flights), "--out", str(tmp_path / "plan")]) == 3
+    assert capsys.readouterr().err.strip() == line
+    # bad input, with the same fault in place, still exits 2 with the file named
+    junk = tmp_path / "junk.csv"
+    junk.write_text("not a track\n")
+    assert main(["plan", str(flights[0]), str(junk), "--out", str(tmp_path / "plan")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gcs: error: ") and str(junk) in err
