@@ -131,8 +131,16 @@ class ArduPilot(Autopilot):
     streams_home_position = False
     quiet_until_asked = True
     firmware_version = (4, 5, 0)
-    setpoint_loss = ("GUIDED keeps the last position target; velocity / acceleration targets "
-                     "stop the vehicle after GUID_TIMEOUT s without an update")
+    #: GUIDED stops a velocity/acceleration target after GUID_TIMEOUT s; a position target is
+    #: flown to and held. gcs sends position + velocity, so the vehicle stops where it was sent.
+    GUIDED_TIMEOUT_S = 1.0
+    setpoint_loss = (
+        f"ArduCopter GUIDED: the last position target is flown to and held; its velocity "
+        f"feed-forward stops after GUID_TIMEOUT = {GUIDED_TIMEOUT_S:g} s (set by gcs)")
+    holds_setpoint = False
+    #: The one GCS system id whose MANUAL_CONTROL / RC override ArduCopter accepts (4.7 name
+    #: first, then the older one); default 255, MAVSDK's own id is 245.
+    gcs_sysid_params = ("MAV_GCS_SYSID", "SYSID_MYGCS")
     #: ArduCopter SITL (4.5, 1x), armed 2 s ahead: 2.6 s from the takeoff command to 1 m up
     #: (the 2 s estimate from MOT_SPOOL_TIME and WPNAV_SPEED_UP left a late departure behind).
     takeoff_latency_s = 2.6
@@ -198,8 +206,13 @@ class ArduPilot(Autopilot):
 
     def to_wire(self, item: ItemT) -> ItemT:
         # float32(k / 100) * 100 truncates to k - 1 for some k: a quarter of a centimetre more
-        # truncates to k for every k.
+        # truncates to k for every k (items without a location keep no altitude).
+        if item.command not in _WITH_LOCATION:
+            return item
         return replace(item, z=_f32(item.z + self.z_resolution_m / 4))
+
+    def setpoint_loss_params(self) -> dict[str, float | int]:
+        return {self.params.setpoint_timeout_s.name: self.GUIDED_TIMEOUT_S}
 
     def mission_finished(self, current: int, total: int, uploaded: int) -> bool:
         # MAVSDK reports total = 0 on ArduPilot; done when current reaches the item count.

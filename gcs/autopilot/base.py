@@ -158,8 +158,15 @@ class Autopilot:
     quiet_until_asked: ClassVar[bool] = False
     #: Firmware release the simulator imitates (major, minor, patch).
     firmware_version: ClassVar[tuple[int, int, int]] = (0, 0, 0)
-    #: What the autopilot does when streamed setpoints stop, for reports.
+    #: What the autopilot does when streamed setpoints stop, with the parameters gcs sets
+    #: (:meth:`setpoint_loss_params`), for messages and docs.
     setpoint_loss: ClassVar[str] = "unknown"
+    #: The autopilot holds a streamed position setpoint as sent until the next one (PX4
+    #: offboard: its trajectory setpoint is used as is); False: it moves the target on along
+    #: the setpoint's velocity and acceleration in between (ArduCopter GUIDED's pos-vel-accel
+    #: target). A held setpoint is half a send period old on average, so gcs sends it that
+    #: much ahead.
+    holds_setpoint: ClassVar[bool] = True
     #: Vehicle seconds from the TAKEOFF command to in the air 1 m over the pad, armed a
     #: couple of seconds ahead, when no late departure of the flight measured it (a late
     #: departure takes off this much early: :func:`gcs.fly.follow.takeoff_lead_s`).
@@ -172,8 +179,15 @@ class Autopilot:
     mavsdk_mode_names: ClassVar[dict[str, str]] = {}
     #: Telemetry a client must ask for (MAVSDK telemetry topic -> Hz).
     stream_rates_hz: ClassVar[dict[str, float]] = {}
-    #: Native mode names the vehicle arms in (None: any).
+    #: Native mode names the vehicle arms in (None: any); a link switches to GUIDED (by
+    #: MAV_CMD_DO_SET_MODE, :meth:`set_mode_params`) before arming from any other.
     armable_modes: ClassVar[frozenset[str] | None] = None
+    #: Native mode names the vehicle, disarmed, stays in and never becomes armable in; a link
+    #: switches to Hold before waiting for its health.
+    unready_modes: ClassVar[frozenset[str]] = frozenset()
+    #: Parameters naming the one ground-station system id whose MANUAL_CONTROL the vehicle
+    #: accepts, newest name first (a vehicle has one of them); empty: it accepts any.
+    gcs_sysid_params: ClassVar[tuple[str, ...]] = ()
     #: Item fields the autopilot does not keep, per MAV_CMD (not compared after read-back).
     _readback_ignored: ClassVar[dict[int, frozenset[str]]] = {}
 
@@ -231,6 +245,11 @@ class Autopilot:
         departure, 1 m up) takes until gcs can release its hold there
         (:meth:`takeoff_climb_s` unless the autopilot climbs otherwise)."""
         return self.takeoff_climb_s(height_m, profile)
+
+    def setpoint_loss_params(self) -> dict[str, float | int]:
+        """Parameters gcs sets before following setpoints, so that the vehicle stops safely when
+        they stop (name -> raw value; int for integer parameters); none by default."""
+        return {}
 
     def speed_note(self) -> str:
         """How a DO_CHANGE_SPEED acts, for messages."""

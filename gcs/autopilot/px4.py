@@ -110,8 +110,16 @@ class Px4(Autopilot):
     streams_home_position = True
     quiet_until_asked = False
     firmware_version = (1, 15, 0)
-    setpoint_loss = ("offboard lost after COM_OF_LOSS_T s without setpoints, then "
-                     "COM_OBL_RC_ACT (default: position mode, hold without RC)")
+    #: Seconds without offboard setpoints before PX4's failsafe, and what it then does (both
+    #: set by gcs: :meth:`setpoint_loss_params`).
+    OFFBOARD_LOSS_S = 1.0
+    OFFBOARD_LOSS_ACTION = OffboardLossAction.HOLD
+    setpoint_loss = (
+        f"PX4: after COM_OF_LOSS_T = {OFFBOARD_LOSS_S:g} s without setpoints, COM_OBL_RC_ACT = "
+        f"{OFFBOARD_LOSS_ACTION.name.title()} (set by gcs)")
+    #: Seen on PX4 SIH: after landing from offboard it stays in OFFBOARD, a mode it cannot
+    #: arm in without setpoints, so its health never says armable. Hold is armable.
+    unready_modes = frozenset({"OFFBOARD"})
     #: PX4 SIH x2 (v1.15, 1x), armed ahead: 1.2-5.6 s from TAKEOFF to 1 m up, median 2.6 s
     #: (7 late departures). Armed just before the command it took 3.8-6.8 s (spool-up).
     takeoff_latency_s = 2.6
@@ -138,6 +146,13 @@ class Px4(Autopilot):
         jerk = profile.jerk_m_s3 if profile is not None else 4.0
         return self.mission_start_latency_s + _climb_s(
             max(height_m, 0.0), climb, MPC_ACC_UP_MAX_M_S2, jerk, NAV_MC_ALT_RAD_M)
+
+    def setpoint_loss_params(self) -> dict[str, float | int]:
+        p = self.params
+        out: dict[str, float | int] = {p.setpoint_timeout_s.name: self.OFFBOARD_LOSS_S}
+        if p.setpoint_loss_action is not None:
+            out[p.setpoint_loss_action.name] = int(self.OFFBOARD_LOSS_ACTION)
+        return out
 
     def custom_mode(self, mode: Mode) -> int:
         main, sub = _ENCODE[mode]

@@ -19,8 +19,9 @@ speed obeys, per leg:
 That is PX4's mission motion. ArduCopter flies a mission differently: every leg is its own
 rest-to-rest S-curve (never faster than what half the leg reaches from rest), and at a
 pass-through waypoint the next leg's S-curve starts while this one slows down, the two adding
-up. :mod:`gcs.core.scurve` keeps that law; a profile whose ``autopilot`` is ``"ardupilot"``
-is flown with it (:class:`LegLimits` carries its :class:`~gcs.core.scurve.WPNav`).
+up. :mod:`gcs.core.scurve` keeps that law; a profile whose ``mission_motion`` is
+:attr:`~gcs.core.profile.MissionMotion.SCURVE_LEGS` is flown with it (:class:`LegLimits`
+carries its :class:`~gcs.core.scurve.WPNav`).
 
 :func:`fly` gives the arrival time at every waypoint and a densely sampled trajectory whose
 piecewise-linear chords stay within ~0.1 m of the modelled motion. The planner uses it to retime
@@ -36,7 +37,7 @@ import numpy as np
 
 from gcs.core import scurve
 from gcs.core.arrays import ranks
-from gcs.core.profile import VehicleProfile
+from gcs.core.profile import MissionMotion, VehicleProfile
 from gcs.core.scurve import WPNav
 
 #: A leg shorter than this (m) does not move: it is a hold.
@@ -187,7 +188,7 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
                            np.where(uz > 0, profile.accel_v_m_s2 / uz, np.inf))
         jerk = profile.jerk_m_s3 / np.maximum(np.maximum(uh, uz), 1e-12)
     wpnav = None
-    if profile.autopilot == "ardupilot":
+    if profile.mission_motion is MissionMotion.SCURVE_LEGS:
         # AC_WPNav: the S-curve's jerk limit holds along the leg whatever its direction
         jerk = np.full(n, float(profile.jerk_m_s3))
         wpnav = WPNav(profile.acceptance_radius_m,
@@ -213,7 +214,7 @@ def leg_limits(points_enu_m, profile: VehicleProfile, *, takeoff: bool = True,
         stop_node[first[(uz[first] > 0.9) & up[first]] + 1] = True
     stop_node[last[vertical[last] & (unit[last, 2] < 0)]] = True
     px4 = None
-    if profile.autopilot == "px4":
+    if profile.mission_motion is MissionMotion.LOOKAHEAD:
         px4 = px4_legs(unit, accel, jerk, vertical, profile.acceptance_radius_m,
                        profile.accel_h_m_s2)
         # PX4 looks one waypoint ahead and plans to stop at the one after: it passes a

@@ -51,6 +51,7 @@ Pure: reading the TOML file is the only I/O.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import os
 import tomllib
@@ -59,6 +60,17 @@ from dataclasses import dataclass, field, fields
 
 from gcs.core.limits import Kinematics
 from gcs.errors import InputError
+
+
+class MissionMotion(enum.Enum):
+    """How an autopilot flies the legs of a mission (:mod:`gcs.core.motion` models each)."""
+
+    #: PX4: one jerk-limited trajectory through the waypoints, looking one waypoint ahead and
+    #: passing each no faster than it can stop on the leg after it.
+    LOOKAHEAD = "lookahead"
+    #: ArduCopter (AC_WPNav): every leg its own rest-to-rest S-curve, blended at pass-through
+    #: waypoints.
+    SCURVE_LEGS = "scurve_legs"
 
 
 @dataclass(frozen=True)
@@ -113,6 +125,11 @@ class VehicleProfile(Kinematics):
             raise ValueError(f"VehicleProfile.autopilot must be one of {', '.join(AUTOPILOTS)}, "
                              f"got {self.autopilot!r}")
 
+    @property
+    def mission_motion(self) -> MissionMotion:
+        """How this profile's autopilot flies a mission's legs."""
+        return MISSION_MOTION[self.autopilot]
+
     def vertical_limit_m_s(self, up: bool) -> float:
         """Fastest vertical speed in flight (m/s): climb when ``up``, else descent."""
         return self.climb_m_s if up else self.descent_m_s
@@ -150,6 +167,9 @@ class VehicleProfile(Kinematics):
 
 
 AUTOPILOTS = ("px4", "ardupilot")
+#: How each autopilot flies a mission's legs.
+MISSION_MOTION: Mapping[str, MissionMotion] = {"px4": MissionMotion.LOOKAHEAD,
+                                               "ardupilot": MissionMotion.SCURVE_LEGS}
 
 #: The numeric fields that are limits, in declaration order (every one of them in SI units);
 #: each has its parameter in :attr:`gcs.autopilot.Autopilot.params`.

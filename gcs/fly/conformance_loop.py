@@ -112,7 +112,7 @@ class MissionTimer:
         #: The pad waypoint too where it has no hold on an autopilot that counts a stop reached
         #: only at rest: ArduCopter SITL, at it at the common start, took 1.9 s to settle and
         #: begin its first leg.
-        self.pad_seq = (m.start_seq if flight.links[k].autopilot.firmware.reaches_waypoint_at_rest
+        self.pad_seq = (m.start_seq if flight.links[k].autopilot.reaches_waypoint_at_rest
                         else -1)
         self.depart_s = {seq: leg.arrive_s + leg.hold_s for seq, leg in self.legs.items()
                          if leg.hold_s > 0 or seq == self.pad_seq}
@@ -208,7 +208,7 @@ class MissionTimer:
     def _restart_due(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> bool:
         """The autopilot is about to end this hold well before its planned departure."""
         if (leg.seq in self.released or leg.seq >= self.last_seq
-                or not self.f.links[self.k].autopilot.firmware.restarts_current_item):
+                or not self.f.links[self.k].autopilot.restarts_current_item):
             return False
         if self.hold_t0_s is None:
             if self._at(leg.seq):

@@ -3,7 +3,7 @@
 ``async with Fleet(endpoints) as fleet:`` opens one MAVSDK instance per endpoint URL, waits until
 the expected vehicles have shown up (heartbeat + autopilot type), orders them (endpoint order,
 then system id — the k-th vehicle of a plan flies on the k-th), wraps each in a
-:class:`~gcs.link.MavsdkLink` with the right :class:`~gcs.link.Autopilot` adapter and runs
+:class:`~gcs.link.MavsdkLink` with the right :class:`~gcs.autopilot.Autopilot` and runs
 every link's telemetry tasks in one ``TaskGroup`` owned by the fleet. Leaving the block (normally,
 on error or on Ctrl-C/cancellation) cancels those tasks and destroys the MAVSDK instances, so
 nothing keeps running.
@@ -27,9 +27,10 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures.thread import _worker
 
+from gcs.autopilot import AUTOPILOTS, PX4
 from gcs.errors import InputError, VehicleTimeout
 from gcs.fly.vclock import ScaledClock, VehicleClock
-from gcs.link import MavsdkLink, VehicleLink, autopilot_for
+from gcs.link import MavsdkLink, VehicleLink
 
 log = logging.getLogger(__name__)
 
@@ -342,7 +343,7 @@ class Fleet(LinkFleet):
         found = await self._discover(instances)
         for idx, (k, sysid, system, kind) in enumerate(found):
             name = self.names[idx] if self.names else f"v{sysid}"
-            self.links.append(MavsdkLink(system, name, sysid, autopilot_for(kind), endpoint=k,
+            self.links.append(MavsdkLink(system, name, sysid, AUTOPILOTS.get(kind, PX4), endpoint=k,
                                          command_timeout_s=self.command_timeout_s,
                                          time_scale=self.fixed_scale or 1.0))
         await self._run_links()

@@ -649,7 +649,7 @@ class Flight:
         """Start the missions of autopilots that take a while to get going
         (:attr:`~gcs.autopilot.Autopilot.mission_start_latency_s`) that much before t = 0, so
         that they leave their start points when their plans do; returns those vehicles."""
-        lead = {k: float(x.autopilot.firmware.mission_start_latency_s)
+        lead = {k: float(x.autopilot.mission_start_latency_s)
                 for k, x in enumerate(self.links)
                 if not self.following[k] and k not in self._late}
         lead = {k: v for k, v in lead.items() if v > 0}

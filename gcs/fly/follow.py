@@ -324,7 +324,7 @@ class TrajectoryFollower:
         """
         f = self.flight
         up = depart_s(f.plans[k])
-        if not self.follows(k) and f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
+        if not self.follows(k) and f.links[k].autopilot.reaches_waypoint_at_rest:
             return min(up, self._pad_hold_end_s(k))
         return up
 
@@ -351,7 +351,7 @@ class TrajectoryFollower:
         else:
             depart = self._pad_hold_end_s(k)
             alt = f.takeoff_alt_m[k]
-            firmware = f.links[k].autopilot.firmware
+            firmware = f.links[k].autopilot
             climb = firmware.mission_climb_s(alt - LIFTOFF_M, f.profiles[k])
             # but off the ground no earlier than the plan's own climb allows, or than that
             # climb at the takeoff speed would be (late on the pad is safe, early over it is
@@ -456,7 +456,7 @@ class TrajectoryFollower:
         (:func:`takeoff_lead_s` of the latencies measured so far)."""
         f = self.flight
         return takeoff_lead_s(f.takeoff_latency_armed_s.values(), f.takeoff_latency_s.values(),
-                              f.links[k].autopilot.firmware.takeoff_latency_s)
+                              f.links[k].autopilot.takeoff_latency_s)
 
     async def follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""

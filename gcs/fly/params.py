@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Mapping, Sequence
 
+from gcs.autopilot import autopilot_for
 from gcs.core.profile import VehicleProfile
 from gcs.link import VehicleLink
 from gcs.link.retry import each
@@ -39,7 +40,7 @@ def plan_profiles(report: Mapping | None, names: Sequence[str]) -> list[VehicleP
 async def read_profile_params(link: VehicleLink) -> dict[str, float]:
     """The vehicle's values of the parameters behind a profile (its own names and units);
     empty when none can be read."""
-    for names in link.autopilot.firmware.profile_name_sets():
+    for names in link.autopilot.profile_name_sets():
         first = await link.read_param(names[0])
         if first is None:
             continue  # not this generation's names
@@ -59,10 +60,10 @@ async def check_parameters(links: Sequence[VehicleLink],
     async def one(link: VehicleLink, profile: VehicleProfile | None) -> list[str]:
         if profile is None:
             return []
-        firmware = link.autopilot.firmware
-        if profile.autopilot != firmware.name:
+        autopilot = link.autopilot
+        if autopilot_for(profile.autopilot) != autopilot:
             return [f"{link.name}: planned with a {profile.autopilot} profile but the vehicle "
-                    f"runs {firmware.name}: its limits were not compared"]
+                    f"runs {autopilot.name}: its limits were not compared"]
         try:
             async with asyncio.timeout(READ_TIMEOUT_S):
                 params = await read_profile_params(link)
@@ -71,7 +72,7 @@ async def check_parameters(links: Sequence[VehicleLink],
         if not params:
             return [f"{link.name}: could not read its speed and acceleration parameters: "
                     "not compared with the plan's profile"]
-        return [f"{link.name}: {line}" for line in firmware.profile_differences(profile, params)]
+        return [f"{link.name}: {line}" for line in autopilot.profile_differences(profile, params)]
 
     profile_of = {id(link): p for link, p in zip(links, profiles, strict=True)}
     found = await each(list(links), lambda link: one(link, profile_of[id(link)]))

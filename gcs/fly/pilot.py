@@ -14,7 +14,7 @@ Every wait has a deadline (``timeout_s`` for the whole flight); on any exit othe
 landing — an error, the deadline, Ctrl-C — a vehicle still in the air is told to land. A link
 that goes away ends that vehicle's flight with one :class:`~gcs.errors.LinkLost` line, not an
 error per stick message. ArduCopter accepts MANUAL_CONTROL only from the GCS id in its
-``MAV_GCS_SYSID`` parameter: the link sets it (see :mod:`gcs.link.autopilots`).
+``MAV_GCS_SYSID`` parameter: the link sets it (:attr:`gcs.autopilot.Autopilot.gcs_sysid_params`).
 """
 
 from __future__ import annotations

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.autopilot import MAV_FRAME
+from gcs.autopilot import MAV_FRAME, PX4, Autopilot
 from gcs.errors import GcsError, UploadError
 from gcs.export.mission import MissionItem
-from gcs.link import Autopilot, VehicleLink, mission_item_from
+from gcs.link import VehicleLink, mission_item_from
 from gcs.link.retry import each
 
 log = logging.getLogger(__name__)
@@ -59,7 +59,7 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
     """Raise :class:`UploadError` naming the first difference between two missions.
 
     Each field read back must be *exactly* what the autopilot keeps of what was sent
-    (:meth:`~gcs.link.Autopilot.quantise` of :meth:`~gcs.link.Autopilot.to_wire`:
+    (:meth:`~gcs.autopilot.Autopilot.quantise` of :meth:`~gcs.autopilot.Autopilot.to_wire`:
     ArduPilot's whole centimetres of altitude, its zeroed params; PX4's float32), or exactly
     what was sent at float32 (an autopilot or simulator that keeps everything); anything else
     is a difference.
@@ -75,7 +75,7 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
     autopilot : Autopilot, optional
         How it stores items; its ``readback_ignores(command)`` fields are not compared.
     """
-    ap = autopilot or Autopilot()
+    ap = autopilot or PX4
     if len(sent) != len(got):
         raise UploadError(vehicle, f"read-back has {len(got)} mission items, sent {len(sent)}")
     for a, b in zip(sent, got, strict=True):
@@ -98,7 +98,7 @@ def compare_missions(sent: Sequence[MissionItem], got: Sequence[MissionItem], *,
 
 def to_link_items(mission, autopilot: Autopilot | None = None) -> list[MissionItem]:
     """``gcs.export`` Mission items as link items (plain data; ``autopilot`` is not needed:
-    the link sends :meth:`~gcs.link.Autopilot.to_wire` of them)."""
+    the link sends :meth:`~gcs.autopilot.Autopilot.to_wire` of them)."""
     return [mission_item_from(it) for it in mission.items]
 
 

@@ -2,13 +2,11 @@
 
 - :mod:`~gcs.link.state`: :class:`VehicleState`, the latest telemetry;
 - :mod:`~gcs.link.retry`: :func:`retry`, the one retry loop every command goes through;
-- :mod:`~gcs.link.autopilots`: what differs between PX4 and ArduPilot through MAVSDK;
 - :mod:`~gcs.link.interface`: :class:`VehicleLink`, the interface the flight logic uses;
 - :mod:`~gcs.link.mavsdk_link`: :class:`MavsdkLink`, on MAVSDK 4.x (``mavsdk.asyncio``);
 - :mod:`~gcs.link.faulty`: :class:`FaultyLink`, a fault-injecting test double.
 """
 
-from gcs.link.autopilots import ArduPilot, Autopilot, Px4, autopilot_for
 from gcs.link.faulty import FaultyLink
 from gcs.link.interface import VehicleLink, mission_item_from
 from gcs.link.mavsdk_link import MavsdkLink
@@ -16,7 +14,6 @@ from gcs.link.retry import SETTLING_RESULTS, TRANSIENT_RESULTS, result_name, ret
 from gcs.link.state import VehicleState
 
 __all__ = [
-    "SETTLING_RESULTS", "TRANSIENT_RESULTS", "ArduPilot", "Autopilot", "FaultyLink",
-    "MavsdkLink", "Px4", "VehicleLink", "VehicleState", "autopilot_for", "mission_item_from",
-    "result_name", "retry",
+    "SETTLING_RESULTS", "TRANSIENT_RESULTS", "FaultyLink", "MavsdkLink", "VehicleLink",
+    "VehicleState", "mission_item_from", "result_name", "retry",
 ]

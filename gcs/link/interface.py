@@ -14,9 +14,9 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
+from gcs.autopilot import Autopilot
 from gcs.errors import LinkLost
 from gcs.export.mission import MissionItem
-from gcs.link.autopilots import Autopilot
 from gcs.link.state import VehicleState
 
 log = logging.getLogger(__name__)

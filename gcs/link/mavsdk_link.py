@@ -22,11 +22,10 @@ import math
 
 import numpy as np
 
-from gcs.autopilot import MAV_MODE_FLAG, MAV_RESULT
+from gcs.autopilot import MAV_CMD, MAV_MODE_FLAG, MAV_RESULT, Autopilot, Mode
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
 from gcs.errors import CommandRejected, VehicleError
 from gcs.export.mission import MissionItem
-from gcs.link.autopilots import Autopilot
 from gcs.link.interface import VehicleLink, mission_item_from
 from gcs.link.retry import SETTLING_RESULTS, TRANSIENT_RESULTS, retry
 from gcs.link.state import VehicleState
@@ -276,7 +275,7 @@ class MavsdkLink(VehicleLink):
         self.state.in_air = bool(a)
 
     def _on_mode(self, m) -> None:
-        self.state.mode = self.autopilot.mode_name(getattr(m, "name", str(m)))
+        self.state.mode = self.autopilot.mavsdk_mode_name(getattr(m, "name", str(m)))
 
     def _on_heading(self, h) -> None:
         self.state.heading_deg = h.heading_deg
@@ -325,10 +324,19 @@ class MavsdkLink(VehicleLink):
         await self._cmd(what, once, attempts=2)
 
     async def prepare_to_arm(self) -> None:
-        await self.autopilot.before_ready(self)
+        if self.state.mode in self.autopilot.unready_modes and not self.state.armed:
+            self.event(f"in {self.state.mode} on the ground: switching to Hold so it can arm")
+            await self.hold()
 
     async def arm(self) -> None:
-        await self.autopilot.before_arm(self)
+        armable = self.autopilot.armable_modes
+        if armable is not None and self.state.mode not in armable:
+            self.event(f"mode {self.state.mode} is not armable: switching to GUIDED")
+            # MAVSDK has no "set GUIDED" call: send MAV_CMD_DO_SET_MODE (custom mode) directly.
+            await self.command_long(MAV_CMD.DO_SET_MODE,
+                                    *self.autopilot.set_mode_params(Mode.GUIDED),
+                                    what="set mode GUIDED")
+            await asyncio.sleep(0.3)
         # FAILED / TEMPORARILY_REJECTED: pre-arm checks still settling (EKF, GPS).
         await self._cmd("arm", self.action.arm, attempts=8, transient=SETTLING_RESULTS,
                         delay_s=1.0)
@@ -376,8 +384,7 @@ class MavsdkLink(VehicleLink):
 
     async def start_mission(self) -> None:
         # PX4 sometimes answers DENIED straight after an upload; a retry a second later works.
-        await self._cmd("start mission", self.mission.start_mission, attempts=5, delay_s=1.0,
-                        transient=self.autopilot.start_transient)
+        await self._cmd("start mission", self.mission.start_mission, attempts=5, delay_s=1.0)
 
     async def pause_mission(self) -> None:
         await self._cmd("pause mission", self.mission.pause_mission)
@@ -435,8 +442,23 @@ class MavsdkLink(VehicleLink):
             except VehicleError as e:
                 self.event(f"could not restore {name} to {value}: {e.problem}")
 
+    async def _accept_manual_input(self) -> None:
+        """Make the vehicle accept this ground station's MANUAL_CONTROL (set the parameter
+        naming the one GCS it listens to, where the autopilot has one)."""
+        names = self.autopilot.gcs_sysid_params
+        for name in names:
+            try:
+                await self.set_param_int(name, self.gcs_system_id)
+            except VehicleError:
+                continue
+            self.event(f"{name} = {self.gcs_system_id}: manual input from gcs accepted")
+            return
+        if names:
+            self.event(f"could not set the GCS system id parameter: the vehicle may ignore "
+                       f"manual input from gcs (set {names[0]} to {self.gcs_system_id})")
+
     async def start_manual(self) -> None:
-        await self.autopilot.before_manual(self)
+        await self._accept_manual_input()
         # Position control needs a stream of inputs first (else the autopilot refuses).
         for _ in range(5):
             await self.manual_input(0.0, 0.0, 0.5, 0.0)

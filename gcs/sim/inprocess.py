@@ -8,7 +8,7 @@ semantics a ground station sees through MAVSDK:
 - every command takes ``latency_s`` of vehicle time and answers as the autopilot would: a
   refusal raises through :func:`gcs.link.retry` with the MAV_RESULT's name (``DENIED``,
   ``TEMPORARILY_REJECTED``, ``FAILED``), which ``retry`` retries or not as for MAVSDK;
-- ``arm`` on ArduPilot first switches to GUIDED (as MAVSDK's ``before_arm`` does), ``takeoff``
+- ``arm`` on ArduPilot first switches to GUIDED (as the MAVSDK link does), ``takeoff``
   sends each autopilot's NAV_TAKEOFF (PX4 param7 AMSL, ArduPilot above home);
 - a mission upload is stored as the autopilot stores it and a download returns exactly what the
   autopilot hands back (:meth:`gcs.autopilot.Autopilot.quantise`; ArduPilot: home in seq 0,
@@ -41,7 +41,6 @@ from gcs.core.clock import LoopClock
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.errors import CommandRejected
 from gcs.link import SETTLING_RESULTS, VehicleLink, VehicleState, retry
-from gcs.link import autopilot_for as fly_autopilot_for
 from gcs.sim.autopilot import SimAutopilot
 from gcs.sim.mission import MissionItem as StoredItem
 from gcs.sim.model import Environment
@@ -101,8 +100,7 @@ class InProcessLink(VehicleLink):
         super().__init__()
         self.name = name
         firmware = autopilot_for(vehicle.firmware if vehicle is not None else autopilot)
-        self.firmware = firmware
-        self.autopilot = fly_autopilot_for(firmware)
+        self.autopilot = firmware
         self.system_id = vehicle.system_id if vehicle is not None else system_id
         self.state = VehicleState()
         self.steps_vehicle = vehicle is None
@@ -244,7 +242,7 @@ class InProcessLink(VehicleLink):
         await self._do("change speed", lambda: self.ap.change_speed(speed_m_s), attempts=2)
 
     async def upload_mission(self, items: list[MissionItem]) -> None:
-        # What goes on the wire, as the MAVSDK link sends it (the adapter's to_wire).
+        # What goes on the wire, as the MAVSDK link sends it (the autopilot's to_wire).
         wire = [self.autopilot.to_wire(it) for it in items]
 
         def store() -> None:
@@ -282,7 +280,7 @@ class InProcessLink(VehicleLink):
     # ---- setpoints ---------------------------------------------------------------------
 
     async def configure_setpoint_loss(self) -> None:
-        """Set the parameters the flight wants for when setpoints stop (its adapter's)."""
+        """Set the parameters the flight wants for when setpoints stop (its autopilot's)."""
         for name, value in self.autopilot.setpoint_loss_params().items():
             ok = self.ap.set_param(name, value)
             self.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")

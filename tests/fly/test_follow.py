@@ -8,13 +8,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from gcs.autopilot import autopilot_for
 from gcs.core.profile import BUILTIN
 from gcs.core.trajectory import Trajectory, geodetic_to_enu
 from gcs.deconflict.retime import retime
 from gcs.fly.fly import FlyOptions
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.pace import Pace
-from gcs.link import autopilot_for
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle, _fly
 
 TAKEOFF_M = 5.0

@@ -6,13 +6,14 @@ import dataclasses
 import numpy as np
 import pytest
 
+from gcs.autopilot import ARDUPILOT
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.errors import CommandRejected, UploadError
 from gcs.export import mission_items
 from gcs.export.mission import MissionItem
 from gcs.fly.fleet import Fleet
 from gcs.fly.upload import compare_missions, to_link_items, upload_all, upload_one
-from gcs.link import ArduPilot, FaultyLink
+from gcs.link import FaultyLink
 from gcs.sim.ports import free_udp_base
 
 HOME = (47.3977, 8.5456, 488.0)
@@ -121,7 +122,7 @@ def test_ardupilot_centimetre_altitudes_read_back_exactly():
     # ArduPilot keeps int(z * 100.0f) centimetres: 3.0989999 m would come back as 3.09 m, and
     # float32(k / 100) itself truncates to k - 1 for some k. What gcs sends keeps the nearest
     # centimetre on every value, and the read-back is compared exactly with what ArduPilot keeps.
-    ap = ArduPilot()
+    ap = ARDUPILOT
     for cm in range(0, 20000, 7):
         for z in (cm / 100.0, cm / 100.0 + 0.0089999, cm / 100.0 - 0.0021):
             item = dataclasses.replace(_ITEM, z=z)
@@ -147,7 +148,7 @@ _ITEM = MissionItem(5, 3, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, 473977000, 85456000, 3.0
 
 def test_compare_missions_tolerates_float32_and_skips_home():
     tr = _track("a", 0.0)
-    sent = to_link_items(mission_items(tr, autopilot="ardupilot"), ArduPilot())
+    sent = to_link_items(mission_items(tr, autopilot="ardupilot"), ARDUPILOT)
     got = [dataclasses.replace(it) for it in sent]
     got[0] = dataclasses.replace(got[0], x=0, y=0, z=0.0)  # ArduPilot rewrote home
     got[2] = dataclasses.replace(got[2], param2=float(np.float32(got[2].param2)))

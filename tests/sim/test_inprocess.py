@@ -198,7 +198,7 @@ async def test_goto_and_speed(flavour):
         enu = link.ap.body.pos_enu_m
         t1 = await until(lambda: float(np.linalg.norm(enu - [-15, 10, 6])) < 0.5, timeout_s=30,
                          what="arrival at the goto point")
-        assert link.state.mode == link.firmware.mode_name(link.firmware.goto_mode)
+        assert link.state.mode == link.autopilot.mode_name(link.autopilot.goto_mode)
         assert t1 - t0 > 18.0 / 5.0  # no faster than the cruise speed (the goto resets it)
 
 
@@ -318,7 +318,7 @@ async def test_fleet_without_sockets_runs_on_virtual_time():
     async with SimFleet(3, autopilot=["px4", "ardupilot", "px4"], home=HOME, udp=False,
                         ready_after_s=1.0) as fleet:
         links = fleet.links()
-        assert [x.firmware for x in links] == [PX4, ARDUPILOT, PX4]
+        assert [x.autopilot for x in links] == [PX4, ARDUPILOT, PX4]
         async with running(*links):
             async with asyncio.TaskGroup() as tg:
                 for x in links:
