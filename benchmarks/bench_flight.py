@@ -142,7 +142,7 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
                 flight_ref = flight_holder[0]
                 if flight_ref._t_start_s is not None:
                     plan_t = np.array([flight_ref.plan_time_s(k) for k in range(len(links))])
-                    samples.append((plan_t, p, np.array([x.ap.in_air for x in links])))
+                    samples.append((plan_t, p, np.array([x.ap.vehicle.in_air for x in links])))
                 return p
 
             flight_holder: list[Flight] = []

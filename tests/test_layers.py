@@ -118,6 +118,74 @@ def test_the_checker_catches_a_local_import_across_layers(tmp_path, monkeypatch)
     assert "deconflict/sneaky.py:3: pure layer deconflict imports asyncio" in str(exc.value)
 
 
+def _import_graph(package: str) -> dict[str, set[str]]:
+    """Module -> the modules of ``package`` it imports (function-local and TYPE_CHECKING ones
+    included; ``from gcs.pkg import mod`` imports the package and the module)."""
+    mods = {module_of(p): p for p in SOURCES}
+    graph: dict[str, set[str]] = {}
+    for m, p in mods.items():
+        if layer_of(m) != package:
+            continue
+        tree = ast.parse(p.read_text(encoding="utf-8"))
+        base = m if p.name == "__init__.py" else m.rpartition(".")[0]
+        deps = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                mod = node.module or ""
+                if node.level:
+                    parts = base.split(".")[: len(base.split(".")) - node.level + 1]
+                    mod = ".".join([*parts, mod] if mod else parts)
+                names = [mod, *(f"{mod}.{a.name}" for a in node.names)]
+            else:
+                continue
+            deps |= {n for n in names if n in mods and n != m and layer_of(n) == package}
+        graph[m] = deps
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph`` (its strongly connected parts of two or more)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while True:
+                w = stack.pop()
+                part.append(w)
+                if w == v:
+                    break
+            if len(part) > 1:
+                out.append(sorted(part))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_simulator_has_no_import_circle():
+    # no module of gcs.sim imports one that imports it back, directly or through others
+    assert _circles(_import_graph("sim")) == []
+
+
+def test_the_circle_check_sees_a_circle():
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
 def _loaded_by(*argv: str) -> set[str]:
     """Top-level modules a fresh ``python -m gcs.cli ARGV`` imports."""
     code = ("import sys, runpy; sys.argv = ['gcs', *sys.argv[1:]]\n"

@@ -6,13 +6,18 @@ two autopilots comes from :mod:`gcs.autopilot`. Layout::
 
     model.py       point-mass airframe, wind, GPS noise, battery (pure, explicit dt, seeded rng)
     params.py      real parameter names and their SI settings
-    mission.py     stored mission items and their targets
-    autopilot.py   SimAutopilot: state, modes and commands (pure)
+    mission.py     mission items as stored and their targets
+    vehicle.py     VehicleBody: airframe, settings, home, frame, events, position controller;
+                   the one surface the parts below see (pure)
+    autopilot.py   SimAutopilot: modes and commands over a VehicleBody (pure)
+    store.py       the stored mission, fence and rally items (pure)
     executor.py    the mission, item by item (pure)
+    legs.py        how each autopilot flies a mission leg (a registry by autopilot; pure)
+    wpnav.py       ArduCopter's waypoint navigation (pure)
     guidance.py    return to launch and the sticks (pure)
     setpoints.py   offboard / guided setpoints (pure)
     events.py      what the autopilot asks its link to send; ground truth
-    telemetry.py   one encoder per MAVLink message
+    telemetry.py   one encoder per MAVLink message (motionmsgs.py: attitude, IMU, odometry)
     streams.py     stream rates and when each message is due
     commands.py    COMMAND_LONG / COMMAND_INT: a table from MAV_CMD to its handler
     paramlink.py   the parameter protocol

@@ -12,14 +12,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
-from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_RESULT
-from gcs.sim.autopilot import FORCE_MAGIC
+from gcs.autopilot import MAV_CMD, MAV_FRAME, MAV_RESULT, Mode
+from gcs.sim.autopilot import FORCE_MAGIC, SimAutopilot
 from gcs.sim.mission import GLOBAL_FRAMES
-
-if TYPE_CHECKING:
-    from gcs.sim.endpoint import VehicleEndpoint
+from gcs.sim.streams import Streams
+from gcs.sim.telemetry import Telemetry
 
 #: Frames whose altitude is relative to home.
 _RELATIVE = (MAV_FRAME.GLOBAL_RELATIVE_ALT, MAV_FRAME.GLOBAL_RELATIVE_ALT_INT)
@@ -38,8 +37,18 @@ class Command:
         return self.frame in _RELATIVE
 
 
+class VehicleEndpoint(Protocol):
+    """What a handler reaches of the vehicle's MAVLink endpoint: the autopilot it commands, the
+    telemetry and stream rates it answers from, and the message encoder."""
+
+    ap: SimAutopilot
+    telemetry: Telemetry
+    streams: Streams
+    mav: Any
+
+
 Reply = tuple[int, Any]  # (MAV_RESULT, message to send after the ACK or None)
-Handler = Callable[["VehicleEndpoint", Command], Reply]
+Handler = Callable[[VehicleEndpoint, Command], Reply]
 
 
 def _arm_disarm(ep: VehicleEndpoint, c: Command) -> Reply:
@@ -50,7 +59,7 @@ def _arm_disarm(ep: VehicleEndpoint, c: Command) -> Reply:
 def _amsl(ep: VehicleEndpoint, c: Command, alt_m: float) -> float:
     """An altitude param as AMSL metres (a relative frame's is above home)."""
     if c.relative_alt and math.isfinite(alt_m):
-        return alt_m + ep.ap.origin.alt_m + float(ep.ap.home_enu_m[2])
+        return alt_m + ep.ap.vehicle.origin.alt_m + float(ep.ap.vehicle.home_enu_m[2])
     return alt_m
 
 
@@ -71,11 +80,11 @@ def _mission_start(ep: VehicleEndpoint, c: Command) -> Reply:
 
 
 def _pause_continue(ep: VehicleEndpoint, c: Command) -> Reply:
-    return (ep.ap.hold() if c.p[0] < 0.5 else ep.ap.start_mission()), None
+    return (ep.ap.set_mode(Mode.HOLD) if c.p[0] < 0.5 else ep.ap.start_mission()), None
 
 
 def _set_mission_current(ep: VehicleEndpoint, c: Command) -> Reply:
-    ok = ep.ap.set_mission_current(int(c.p[0]))
+    ok = ep.ap.executor.jump_to(int(c.p[0]))
     return (MAV_RESULT.ACCEPTED if ok else MAV_RESULT.DENIED), ep.telemetry.mission_current()
 
 
@@ -90,12 +99,12 @@ def _change_speed(ep: VehicleEndpoint, c: Command) -> Reply:
 
 def _set_home(ep: VehicleEndpoint, c: Command) -> Reply:
     if c.p[0] >= 0.5:
-        ep.ap.set_home()
+        ep.ap.vehicle.set_home()
         return MAV_RESULT.ACCEPTED, ep.telemetry.home_position()
     lat, lon, alt = c.p[4], c.p[5], c.p[6]
     if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt)):
         return MAV_RESULT.FAILED, ep.telemetry.home_position()
-    ep.ap.set_home(ep.ap.enu(lat, lon, alt))
+    ep.ap.vehicle.set_home(ep.ap.vehicle.enu(lat, lon, alt))
     return MAV_RESULT.ACCEPTED, ep.telemetry.home_position()
 
 
@@ -126,7 +135,7 @@ def _return_to_launch(ep: VehicleEndpoint, c: Command) -> Reply:
 
 
 def _hold(ep: VehicleEndpoint, c: Command) -> Reply:
-    return ep.ap.hold(), None
+    return ep.ap.set_mode(Mode.HOLD), None
 
 
 def _capabilities(ep: VehicleEndpoint, c: Command) -> Reply:
@@ -174,7 +183,7 @@ def from_command_int(msg) -> Command:
                    msg.frame)
 
 
-def run(ep: VehicleEndpoint, c: Command) -> Reply:
+def run_command(ep: VehicleEndpoint, c: Command) -> Reply:
     """The reply to ``c``."""
     handler = COMMANDS.get(c.command)
     return (MAV_RESULT.UNSUPPORTED, None) if handler is None else handler(ep, c)

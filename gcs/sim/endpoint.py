@@ -26,13 +26,16 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.autopilot import MAV_SEVERITY
-from gcs.sim import commands, ftp, setpoints, timesync
 from gcs.sim.autopilot import SimAutopilot
+from gcs.sim.commands import Command, from_command_int, from_command_long, run_command
 from gcs.sim.events import Event, EventKind
+from gcs.sim.ftp import nak_payload
 from gcs.sim.missionlink import MissionServer
 from gcs.sim.paramlink import ParamLink
+from gcs.sim.setpoints import from_global_int, from_local_ned
 from gcs.sim.streams import Streams, StreamStats
 from gcs.sim.telemetry import Telemetry
+from gcs.sim.timesync import reply as timesync_reply
 
 log = logging.getLogger(__name__)
 
@@ -112,12 +115,12 @@ class VehicleEndpoint:
         self.params = ParamLink(autopilot, self.mav, self.send, self.text)
         self._handlers: dict[str, Callable[[Any, Address], None]] = {
             **self.params.handlers,
-            "COMMAND_LONG": lambda m, a: self._command(commands.from_command_long(m), m, a),
-            "COMMAND_INT": lambda m, a: self._command(commands.from_command_int(m), m, a),
+            "COMMAND_LONG": lambda m, a: self._command(from_command_long(m), m, a),
+            "COMMAND_INT": lambda m, a: self._command(from_command_int(m), m, a),
             "REQUEST_DATA_STREAM": self._on_request_data_stream,
             "MANUAL_CONTROL": self._on_manual_control,
-            "SET_POSITION_TARGET_LOCAL_NED": lambda m, a: setpoints.from_local_ned(self.ap, m),
-            "SET_POSITION_TARGET_GLOBAL_INT": lambda m, a: setpoints.from_global_int(self.ap, m),
+            "SET_POSITION_TARGET_LOCAL_NED": lambda m, a: from_local_ned(self.ap.setpoints, m),
+            "SET_POSITION_TARGET_GLOBAL_INT": lambda m, a: from_global_int(self.ap.setpoints, m),
             "FILE_TRANSFER_PROTOCOL": self._on_file_transfer_protocol,
             "TIMESYNC": self._on_timesync,
         }
@@ -129,7 +132,7 @@ class VehicleEndpoint:
     # --- sending -------------------------------------------------------------------------------
     @property
     def silent(self) -> bool:
-        return self.ap.t_s < self.silent_until_s
+        return self.ap.vehicle.t_s < self.silent_until_s
 
     def _pack(self, msg) -> bytes:
         self.mav.send(msg)
@@ -158,10 +161,10 @@ class VehicleEndpoint:
     def tick(self, wall_s: float) -> None:
         """Send due streams and events, retry mission transfers; ``wall_s`` is monotonic time."""
         self._wall_s = wall_s
-        for ev in self.ap.pop_events():
+        for ev in self.ap.vehicle.pop_events():
             self._event(ev)
         builders = self.telemetry.builders
-        for msg_id in self.streams.due(self.ap.t_s, self.speedup / MAX_WALL_RATE_HZ):
+        for msg_id in self.streams.due(self.ap.vehicle.t_s, self.speedup / MAX_WALL_RATE_HZ):
             self.send(builders[msg_id]())
         self.missions.tick(wall_s)
 
@@ -204,10 +207,10 @@ class VehicleEndpoint:
             else:
                 self.missions.handle(msg, addr, wall_s)
 
-    def _command(self, c: commands.Command, msg, addr: Address) -> None:
+    def _command(self, c: Command, msg, addr: Address) -> None:
         log.debug("vehicle %d: command %d %s frame %s", self.ap.system_id, c.command, c.p,
                   c.frame)
-        result, follow_up = commands.run(self, c)
+        result, follow_up = run_command(self, c)
         log.debug("vehicle %d: command %d -> result %d", self.ap.system_id, c.command, result)
         self.send(self.mav.command_ack_encode(c.command, result, 0, 0, msg.get_srcSystem(),
                                               msg.get_srcComponent()), addr)
@@ -222,16 +225,16 @@ class VehicleEndpoint:
         def axis(v: int, default: float) -> float:
             return default if v == 32767 else max(-1.0, min(1.0, v / 1000.0))
 
-        self.ap.manual_input(axis(msg.x, 0.0), axis(msg.y, 0.0), axis(msg.z, 0.5),
+        self.ap.sticks.set(axis(msg.x, 0.0), axis(msg.y, 0.0), axis(msg.z, 0.5),
                              axis(msg.r, 0.0))
 
     def _on_file_transfer_protocol(self, msg, addr: Address) -> None:
         self.send(self.mav.file_transfer_protocol_encode(
-            0, msg.get_srcSystem(), msg.get_srcComponent(), ftp.nak_payload(bytes(msg.payload))),
+            0, msg.get_srcSystem(), msg.get_srcComponent(), nak_payload(bytes(msg.payload))),
             addr)
 
     def _on_timesync(self, msg, addr: Address) -> None:
-        answer = timesync.reply(msg.tc1, msg.ts1, self.ap.t_s)
+        answer = timesync_reply(msg.tc1, msg.ts1, self.ap.vehicle.t_s)
         if answer is not None:
             self.send(self.mav.timesync_encode(*answer), addr)
 

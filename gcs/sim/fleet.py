@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gcs.autopilot import autopilot_for
+from gcs.autopilot import Autopilot, autopilot_for
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.errors import SimError
@@ -62,7 +62,7 @@ class Faults:
 
     def link_silence(self, duration_s: float) -> None:
         """Send nothing and ignore everything received for ``duration_s``."""
-        until_s = self._v.autopilot.t_s + float(duration_s)
+        until_s = self._v.autopilot.vehicle.t_s + float(duration_s)
         if self._v.endpoint is not None:
             self._v.endpoint.silent_until_s = until_s
         for link in self._v.links:
@@ -72,8 +72,8 @@ class Faults:
         """Offset the *reported* position by ``offset_m`` (north metres, or an ENU vector)."""
         off = np.asarray(offset_m, dtype=float)
         vec = np.array([0.0, float(off), 0.0]) if off.ndim == 0 else off.reshape(3)
-        self._v.autopilot.body.gps_offset_m = vec
-        self._glitch_until_s = self._v.autopilot.t_s + float(duration_s)
+        self._v.autopilot.vehicle.body.gps_offset_m = vec
+        self._glitch_until_s = self._v.autopilot.vehicle.t_s + float(duration_s)
 
     def reject_next_upload(self) -> None:
         """Answer the next MISSION_COUNT with MISSION_ACK MAV_MISSION_DENIED."""
@@ -87,11 +87,11 @@ class Faults:
 
     def low_battery(self) -> None:
         """Drop the battery below the low threshold: warning, and RTL when flying."""
-        self._v.autopilot.low_battery()
+        self._v.autopilot.vehicle.low_battery()
 
     def _expire(self) -> None:
-        if self._v.autopilot.t_s >= self._glitch_until_s:
-            self._v.autopilot.body.gps_offset_m = np.zeros(3)
+        if self._v.autopilot.vehicle.t_s >= self._glitch_until_s:
+            self._v.autopilot.vehicle.body.gps_offset_m = np.zeros(3)
             self._glitch_until_s = math.inf
 
 
@@ -144,7 +144,7 @@ class SimVehicle:
         self.endpoint = endpoint
         self.system_id = autopilot.system_id
         self.port = port
-        self.home = autopilot.origin
+        self.home = autopilot.vehicle.origin
         self.link = link
         self.truth = truth
         self.faults = Faults(self)
@@ -165,14 +165,54 @@ class SimVehicle:
     def advance(self, sim_t_s: float, wall_s: float) -> None:
         """Step physics to ``sim_t_s``, then send what is due."""
         ap = self.autopilot
-        while ap.t_s < sim_t_s - 1e-9:
-            ap.step(min(MAX_STEP_S, sim_t_s - ap.t_s))
-            if self.truth is not None and ap.t_s >= self._next_truth_s:
+        while ap.vehicle.t_s < sim_t_s - 1e-9:
+            ap.step(min(MAX_STEP_S, sim_t_s - ap.vehicle.t_s))
+            if self.truth is not None and ap.vehicle.t_s >= self._next_truth_s:
                 self.truth.write(ap.true_state())
-                self._next_truth_s = ap.t_s + 1.0 / TRUTH_RATE_HZ
+                self._next_truth_s = ap.vehicle.t_s + 1.0 / TRUTH_RATE_HZ
         self.faults._expire()
         if self.endpoint is not None:
             self.endpoint.tick(wall_s)
+
+
+def _firmwares(autopilot: str | Sequence[str], count: int) -> list[Autopilot]:
+    """Each vehicle's autopilot from one flavour name or one per vehicle."""
+    names = [autopilot] * count if isinstance(autopilot, str) else list(autopilot)
+    if len(names) != count:
+        raise SimError(f"{len(names)} autopilot flavours given for {count} vehicles")
+    try:
+        return [autopilot_for(n) for n in names]
+    except ValueError as e:
+        raise SimError(str(e)) from None
+
+
+def _profiles(profiles: VehicleProfile | Sequence[VehicleProfile] | None,
+              firmwares: list[Autopilot], first_system_id: int) -> list[VehicleProfile | None]:
+    """Each vehicle's profile (None: the autopilot's defaults), checked against its autopilot."""
+    count = len(firmwares)
+    if profiles is None or isinstance(profiles, VehicleProfile):
+        out: list[VehicleProfile | None] = [profiles] * count
+    else:
+        out = list(profiles)
+    if len(out) != count:
+        raise SimError(f"{len(out)} vehicle profiles given for {count} vehicles")
+    for k, (pr, fw) in enumerate(zip(out, firmwares, strict=True)):
+        if pr is not None and pr.autopilot != fw.name:
+            raise SimError(f"vehicle {first_system_id + k}: profile {pr.source!r} is for "
+                           f"{pr.autopilot}, the vehicle is {fw.name}")
+    return out
+
+
+def _addresses(target_host: str, bind_host: str | None) -> tuple[str, str]:
+    """The target's IP address and the local address to bind (default: loopback for a
+    loopback target, else all interfaces)."""
+    try:
+        target_ip = socket.gethostbyname(target_host)
+    except OSError as e:
+        raise SimError(f"cannot resolve target host {target_host!r}: {e}") from None
+    if bind_host is None:
+        bind_host = "127.0.0.1" if target_ip.startswith("127.") else "0.0.0.0"
+    return target_ip, bind_host
 
 
 def _home_grid(home: tuple[float, float, float], count: int, spacing_m: float):
@@ -271,13 +311,7 @@ class SimFleet:
         self.first_system_id = first_system_id
         if not speedup > 0:
             raise SimError(f"speedup must be > 0, not {speedup}")
-        names = [autopilot] * count if isinstance(autopilot, str) else list(autopilot)
-        if len(names) != count:
-            raise SimError(f"{len(names)} autopilot flavours given for {count} vehicles")
-        try:
-            self.firmwares = [autopilot_for(n) for n in names]
-        except ValueError as e:
-            raise SimError(str(e)) from None
+        self.firmwares = _firmwares(autopilot, count)
         if homes is not None:
             if len(homes) != count:
                 raise SimError(f"{len(homes)} homes given for {count} vehicles")
@@ -293,32 +327,15 @@ class SimFleet:
         self.telemetry_rate_hz = telemetry_rate_hz
         # Environment's fields, each vehicle gets its own Environment (and random state)
         self.environment: dict[str, Any] = dict(
-            wind_enu_m_s=np.asarray(wind_enu_m_s, dtype=float),
-            gust_std_m_s=gust_std_m_s,
-            gps_noise_h_m=gps_noise_m,
-            gps_noise_v_m=gps_noise_m * 0.5,  # the estimator fuses the barometer
+            wind_enu_m_s=np.asarray(wind_enu_m_s, dtype=float), gust_std_m_s=gust_std_m_s,
+            gps_noise_h_m=gps_noise_m, gps_noise_v_m=gps_noise_m * 0.5,  # (and the barometer)
         )
         self.ready_after_s = ready_after_s
         self.quiet_streams = quiet_streams
-        try:
-            self._target_ip = socket.gethostbyname(target_host)
-        except OSError as e:
-            raise SimError(f"cannot resolve target host {target_host!r}: {e}") from None
-        if bind_host is None:
-            bind_host = "127.0.0.1" if self._target_ip.startswith("127.") else "0.0.0.0"
-        self.bind_host = bind_host
+        self._target_ip, self.bind_host = _addresses(target_host, bind_host)
         self.gcs_port = gcs_port
         self.udp = udp
-        if profiles is None or isinstance(profiles, VehicleProfile):
-            self.profiles: list[VehicleProfile | None] = [profiles] * count
-        else:
-            self.profiles = list(profiles)
-        if len(self.profiles) != count:
-            raise SimError(f"{len(self.profiles)} vehicle profiles given for {count} vehicles")
-        for k, (pr, fw) in enumerate(zip(self.profiles, self.firmwares, strict=True)):
-            if pr is not None and pr.autopilot != fw.name:
-                raise SimError(f"vehicle {first_system_id + k}: profile {pr.source!r} is for "
-                               f"{pr.autopilot}, the vehicle is {fw.name}")
+        self.profiles = _profiles(profiles, self.firmwares, first_system_id)
         self.vehicles: list[SimVehicle] = []
         self._task: asyncio.Task | None = None
         self._t0 = 0.0
@@ -340,8 +357,7 @@ class SimFleet:
 
     async def __aenter__(self) -> SimFleet:
         loop = asyncio.get_running_loop()
-        rng_root = np.random.SeedSequence(self.seed)
-        children = rng_root.spawn(self.count)
+        children = np.random.SeedSequence(self.seed).spawn(self.count)
         if self.truth_dir is not None:
             try:
                 self.truth_dir.mkdir(parents=True, exist_ok=True)
@@ -351,56 +367,68 @@ class SimFleet:
         epoch = time.time()
         try:
             for i in range(self.count):
-                fw = self.firmwares[i]
-                sysid = self.first_system_id + i
-                ap = SimAutopilot(
-                    fw, sysid, self.homes[i], np.random.default_rng(children[i]),
-                    environment=Environment(**self.environment),
-                    ready_after_s=(
-                        READY_AFTER_S[fw.name] if self.ready_after_s is None
-                        else self.ready_after_s
-                    ),
-                )  # fmt: skip
-                ap.manual_timeout_s = max(1.0, self.speedup)
-                profile = self.profiles[i]
-                if profile is not None:
-                    ap.apply_profile(profile)
-                truth = None
-                if self.truth_dir is not None:
-                    path = self.truth_dir / f"vehicle-{sysid}.truth.csv"
-                    try:
-                        truth = _TruthWriter(path)
-                    except OSError as e:
-                        raise SimError(f"{path}: cannot write ground truth: {e}") from e
-                if not self.udp:
-                    self.vehicles.append(SimVehicle(ap, None, self.base_port + i, None, truth))
-                    continue
-                try:
-                    _transport, link = await loop.create_datagram_endpoint(
-                        lambda: UdpLink(loop.time),
-                        local_addr=(self.bind_host, 0),
-                        family=socket.AF_INET,
-                    )
-                except OSError as e:
-                    if truth is not None:
-                        truth.close()
-                    raise SimError(f"vehicle {sysid}: cannot open a UDP socket: {e}") from e
-                target = (self._target_ip, self.base_port + i)
-                ep = VehicleEndpoint(
-                    ap, link.sendto, target,
-                    telemetry_rate_hz=self.telemetry_rate_hz,
-                    quiet=self.quiet_streams and fw.quiet_until_asked,
-                    speedup=self.speedup, unix_epoch_s=epoch,
-                )  # fmt: skip
-                if self.gcs_port is not None:
-                    ep.extra_targets.append((self._target_ip, self.gcs_port))
-                link.endpoint = ep
+                ap = self._autopilot(i, np.random.default_rng(children[i]))
+                truth = self._truth(ap.system_id)
+                ep, link = (await self._endpoint(loop, ap, i, truth, epoch) if self.udp
+                            else (None, None))
                 self.vehicles.append(SimVehicle(ap, ep, self.base_port + i, link, truth))
         except BaseException:
             self._close_all()
             raise
         self._task = asyncio.create_task(self._run(), name="gcs-sim-fleet")
         return self
+
+    def _autopilot(self, i: int, rng: np.random.Generator) -> SimAutopilot:
+        """Vehicle ``i``'s autopilot, with its profile's parameters set."""
+        fw = self.firmwares[i]
+        ap = SimAutopilot(
+            fw, self.first_system_id + i, self.homes[i], rng,
+            environment=Environment(**self.environment),
+            ready_after_s=(
+                READY_AFTER_S[fw.name] if self.ready_after_s is None else self.ready_after_s
+            ),
+        )  # fmt: skip
+        ap.vehicle.manual_timeout_s = max(1.0, self.speedup)
+        profile = self.profiles[i]
+        if profile is not None:
+            ap.vehicle.apply_profile(profile)
+        return ap
+
+    def _truth(self, system_id: int) -> _TruthWriter | None:
+        """The ground-truth writer of one vehicle (None: no truth folder)."""
+        if self.truth_dir is None:
+            return None
+        path = self.truth_dir / f"vehicle-{system_id}.truth.csv"
+        try:
+            return _TruthWriter(path)
+        except OSError as e:
+            raise SimError(f"{path}: cannot write ground truth: {e}") from e
+
+    async def _endpoint(self, loop: asyncio.AbstractEventLoop, ap: SimAutopilot, i: int,
+                        truth: _TruthWriter | None,
+                        epoch_s: float) -> tuple[VehicleEndpoint, UdpLink]:
+        """Vehicle ``i``'s UDP socket and MAVLink endpoint (streaming to its port)."""
+        try:
+            _transport, link = await loop.create_datagram_endpoint(
+                lambda: UdpLink(loop.time),
+                local_addr=(self.bind_host, 0),
+                family=socket.AF_INET,
+            )
+        except OSError as e:
+            if truth is not None:
+                truth.close()
+            raise SimError(f"vehicle {ap.system_id}: cannot open a UDP socket: {e}") from e
+        target = (self._target_ip, self.base_port + i)
+        ep = VehicleEndpoint(
+            ap, link.sendto, target,
+            telemetry_rate_hz=self.telemetry_rate_hz,
+            quiet=self.quiet_streams and self.firmwares[i].quiet_until_asked,
+            speedup=self.speedup, unix_epoch_s=epoch_s,
+        )  # fmt: skip
+        if self.gcs_port is not None:
+            ep.extra_targets.append((self._target_ip, self.gcs_port))
+        link.endpoint = ep
+        return ep, link
 
     async def __aexit__(self, *exc) -> None:
         task, self._task = self._task, None

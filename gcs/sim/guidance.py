@@ -1,6 +1,7 @@
 """Guidance of the simulated autopilot's own flight modes: return to launch and the sticks.
 
-Each class turns one mode into velocity commands for the airframe and keeps that mode's state
+Each class works on the vehicle's body (:class:`~gcs.sim.vehicle.VehicleBody`), turns one mode
+into velocity commands for the airframe and keeps that mode's state
 (:class:`RtlPhase` for the return, the held point for the sticks). Pure, explicit ``dt_s``.
 """
 
@@ -8,14 +9,10 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gcs.autopilot import Mode
-
-if TYPE_CHECKING:
-    from gcs.sim.autopilot import SimAutopilot
+from gcs.sim.vehicle import VehicleBody
 
 Command = tuple[np.ndarray, float | None]  # (velocity ENU m/s, yaw rad or None)
 
@@ -37,8 +34,8 @@ class RtlPhase(enum.Enum):
 class ReturnToLaunch:
     """Climb to the return altitude (RTL_RETURN_ALT / RTL_ALT), fly home, land."""
 
-    def __init__(self, ap: SimAutopilot):
-        self.ap = ap
+    def __init__(self, vehicle: VehicleBody):
+        self.vehicle = vehicle
         self.phase = RtlPhase.IDLE
         self._alt_m = 0.0
 
@@ -53,11 +50,11 @@ class ReturnToLaunch:
         self.phase = RtlPhase.IDLE
 
     def velocity(self) -> Command:
-        ap = self.ap
-        pos = ap.body.pos_enu_m
-        home = ap.home_enu_m
-        rtl_alt = home[2] + ap.settings.rtl_alt_m
-        if ap.body.landed:
+        v = self.vehicle
+        pos = v.body.pos_enu_m
+        home = v.home_enu_m
+        rtl_alt = home[2] + v.settings.rtl_alt_m
+        if v.body.landed:
             return np.zeros(3), None
         over_home = float(np.hypot(*(pos[:2] - home[:2]))) < 1
         if self.phase is RtlPhase.CLIMB:
@@ -65,53 +62,55 @@ class ReturnToLaunch:
                 self.phase = RtlPhase.RETURN
                 self._alt_m = pos[2] if over_home else max(pos[2], rtl_alt)
             else:
-                return ap.fly_to(np.array([pos[0], pos[1], max(rtl_alt, pos[2])])), None
+                return v.fly_to(np.array([pos[0], pos[1], max(rtl_alt, pos[2])])), None
         if self.phase is RtlPhase.RETURN:
             target = np.array([home[0], home[1], self._alt_m])
             if float(np.hypot(*(pos[:2] - home[:2]))) >= 0.5:
-                return ap.fly_to(target), ap.yaw_towards(target)
-            ap.target_enu_m = target
-            ap.text("RTL: landing")
+                return v.fly_to(target), v.yaw_towards(target)
+            v.target_enu_m = target
+            v.text("RTL: landing")
         self.phase = RtlPhase.LAND
-        if ap.target_enu_m is None:
-            ap.target_enu_m = home.copy()
-        return ap.land_velocity(), None
+        if v.target_enu_m is None:
+            v.target_enu_m = home.copy()
+        return v.land_velocity(), None
 
 
 class Sticks:
     """MANUAL_CONTROL flying (POSCTL, ALTCTL, MANUAL/STABILIZED)."""
 
-    def __init__(self, ap: SimAutopilot):
-        self.ap = ap
+    def __init__(self, vehicle: VehicleBody):
+        self.vehicle = vehicle
         self.input = CENTRED
         self.t_s = -math.inf
         self.hold_enu_m: np.ndarray | None = None
 
     def set(self, x: float, y: float, z: float, r: float) -> None:
         self.input = (x, y, z, r)
-        self.t_s = self.ap.t_s
+        self.t_s = self.vehicle.t_s
 
     @property
     def alive(self) -> bool:
         """The pilot's input is arriving (MANUAL_CONTROL within the timeout)."""
-        return self.ap.t_s - self.t_s <= self.ap.manual_timeout_s
+        return self.vehicle.t_s - self.t_s <= self.vehicle.manual_timeout_s
 
     @property
     def wants_climb(self) -> bool:
         return self.input[2] > 0.5 + STICK_DEADZONE
 
-    def velocity(self, dt_s: float) -> Command:
-        ap = self.ap
+    def velocity(self, dt_s: float, *, hold_position: bool) -> Command:
+        """The velocity the sticks ask for; ``hold_position``: POSCTL (centred sticks hold the
+        position), else only the altitude is held (ALTCTL, MANUAL / STABILIZED)."""
+        vb = self.vehicle
         x, y, z, r = self.input
-        if ap.t_s - self.t_s > ap.manual_timeout_s:
+        if vb.t_s - self.t_s > vb.manual_timeout_s:
             x, y, z, r = CENTRED  # no pilot input: sticks taken as centred
 
         def dz(v: float) -> float:
             return 0.0 if abs(v) < STICK_DEADZONE else v
 
         x, y, r, thr = dz(x), dz(y), dz(r), dz(z - 0.5) * 2.0
-        s = ap.settings
-        yaw = ap.body.yaw_rad
+        s = vb.settings
+        yaw = vb.body.yaw_rad
         c, sn = math.cos(yaw), math.sin(yaw)
         v = np.zeros(3)
         speed = s.manual_speed_h_m_s
@@ -120,19 +119,19 @@ class Sticks:
         v[2] = thr * (s.speed_up_m_s if thr > 0 else s.speed_down_m_s)
         yaw_cmd = None
         if r != 0.0:
-            yaw_cmd = yaw + r * ap.body.limits.yaw_rate_rad_s * max(dt_s, 0.02) * 2.0
-        if ap.body.landed:
+            yaw_cmd = yaw + r * vb.body.limits.yaw_rate_rad_s * max(dt_s, 0.02) * 2.0
+        if vb.body.landed:
             return (np.array([0.0, 0.0, v[2]]) if v[2] > 0 else np.zeros(3)), None
-        pos = ap.body.pos_enu_m
-        if ap.mode is Mode.POSCTL:
+        pos = vb.body.pos_enu_m
+        if hold_position:
             if x == 0.0 and y == 0.0 and thr == 0.0:
                 if self.hold_enu_m is None:
-                    self.hold_enu_m = ap.stopping_point()
-                return ap.fly_to(self.hold_enu_m, s.manual_speed_h_m_s), yaw_cmd
+                    self.hold_enu_m = vb.stopping_point()
+                return vb.fly_to(self.hold_enu_m, s.manual_speed_h_m_s), yaw_cmd
             self.hold_enu_m = None
         elif thr == 0.0:
             if self.hold_enu_m is None:
-                self.hold_enu_m = ap.stopping_point()
+                self.hold_enu_m = vb.stopping_point()
             v[2] = (self.hold_enu_m[2] - pos[2]) * 1.0
         else:
             self.hold_enu_m = None

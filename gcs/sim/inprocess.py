@@ -114,7 +114,7 @@ class InProcessLink(VehicleLink):
                                    np.random.default_rng(seed), environment=env,
                                    ready_after_s=ready_after_s)
         self.ap = vehicle
-        self.origin = vehicle.origin
+        self.origin = vehicle.vehicle.origin
         self.speedup = float(speedup)
         self.latency_s = latency_s
         self.telemetry_hz = telemetry_hz
@@ -126,16 +126,17 @@ class InProcessLink(VehicleLink):
 
     def silence(self, duration_s: float) -> None:
         """Fault: the vehicle sends nothing and hears nothing for ``duration_s`` vehicle s."""
-        self.silent_until_s = self.ap.t_s + duration_s
+        self.silent_until_s = self.ap.vehicle.t_s + duration_s
 
     @property
     def silent(self) -> bool:
-        return self.ap.t_s < self.silent_until_s
+        return self.ap.vehicle.t_s < self.silent_until_s
 
     def true_enu(self, origin: GeodeticOrigin) -> np.ndarray:
         """The vehicle's true position in the ENU frame of ``origin``, m."""
         # frame to frame through ECEF: two rotations, no geodetic round trip per sample
-        e, n, u = origin.frame.from_ecef(*self.ap.origin.frame.to_ecef(*self.ap.body.pos_enu_m))
+        v = self.ap.vehicle
+        e, n, u = origin.frame.from_ecef(*v.origin.frame.to_ecef(*v.body.pos_enu_m))
         return np.array([float(e), float(n), float(u)])
 
     async def run(self, heartbeat_timeout_s: float = 2.5) -> None:
@@ -149,8 +150,8 @@ class InProcessLink(VehicleLink):
                 self.ap.step(STEP_S)
             now = loop.time()
             self._heartbeat(now, heartbeat_timeout_s)
-            if self.ap.t_s + 1e-9 >= next_report_s and not self.silent:
-                next_report_s = self.ap.t_s + 1.0 / self.telemetry_hz
+            if self.ap.vehicle.t_s + 1e-9 >= next_report_s and not self.silent:
+                next_report_s = self.ap.vehicle.t_s + 1.0 / self.telemetry_hz
                 self._report(now)
 
     def _heartbeat(self, now: float, timeout_s: float) -> None:
@@ -167,25 +168,25 @@ class InProcessLink(VehicleLink):
 
     def _report(self, now: float) -> None:
         ap, s = self.ap, self.state
-        reported = ap.body.reported_enu_m()
-        s.lat_deg, s.lon_deg, s.alt_amsl_m = ap.geodetic(reported)
-        s.rel_alt_m = float(reported[2] - ap.home_enu_m[2])
-        s.pos_accuracy_h_m = ap.body.env.accuracy_h_m or math.nan
-        s.pos_accuracy_v_m = ap.body.env.accuracy_v_m or math.nan
-        v = ap.body.vel_enu_m_s
+        reported = ap.vehicle.body.reported_enu_m()
+        s.lat_deg, s.lon_deg, s.alt_amsl_m = ap.vehicle.geodetic(reported)
+        s.rel_alt_m = float(reported[2] - ap.vehicle.home_enu_m[2])
+        s.pos_accuracy_h_m = ap.vehicle.body.env.accuracy_h_m or math.nan
+        s.pos_accuracy_v_m = ap.vehicle.body.env.accuracy_v_m or math.nan
+        v = ap.vehicle.body.vel_enu_m_s
         s.vel_ned_m_s = (float(v[1]), float(v[0]), float(-v[2]))
-        s.heading_deg = math.degrees(ap.body.yaw_rad) % 360.0
-        s.armed, s.in_air = ap.armed, ap.in_air
+        s.heading_deg = math.degrees(ap.vehicle.body.yaw_rad) % 360.0
+        s.armed, s.in_air = ap.armed, ap.vehicle.in_air
         s.mode = ap.firmware.mode_name(ap.mode)
-        s.home = ap.geodetic(ap.home_enu_m)
-        s.battery_pct = 100.0 * ap.body.battery_remaining
+        s.home = ap.vehicle.geodetic(ap.vehicle.home_enu_m)
+        s.battery_pct = 100.0 * ap.vehicle.body.battery_remaining
         s.health_ok = ap.ready
         s.health_note = "ready" if ap.ready else "waiting for position estimate"
-        s.vehicle_time = (ap.t_s, now)
+        s.vehicle_time = (ap.vehicle.t_s, now)
         # As MAVSDK's mission progress reports it: current = count once finished.
-        n = len(ap.mission)
+        n = len(ap.executor.store.items)
         s.mission_total = n
-        s.mission_current = n if ap.mission_finished else ap.mission_current
+        s.mission_current = n if ap.executor.store.finished else ap.executor.store.current
         s.last_position = now
         self._notify_position()
 
@@ -223,7 +224,7 @@ class InProcessLink(VehicleLink):
 
     async def takeoff(self, alt_m: float) -> None:
         ap = self.ap
-        param7 = (self.origin.alt_m + float(ap.home_enu_m[2]) + alt_m
+        param7 = (self.origin.alt_m + float(ap.vehicle.home_enu_m[2]) + alt_m
                   if ap.firmware.takeoff_alt_is_amsl else alt_m)
         await self._do("takeoff", lambda: ap.takeoff(param7), attempts=5,
                        transient=SETTLING_RESULTS, delay_s=1.0)
@@ -235,7 +236,7 @@ class InProcessLink(VehicleLink):
         await self._do("return to launch", self.ap.return_to_launch)
 
     async def hold(self) -> None:
-        await self._do("hold", self.ap.hold)
+        await self._do("hold", lambda: self.ap.set_mode(Mode.HOLD))
 
     async def goto(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
         await self._do("goto", lambda: self.ap.reposition(lat_deg, lon_deg, alt_amsl_m))
@@ -256,17 +257,17 @@ class InProcessLink(VehicleLink):
 
     async def download_mission(self) -> list[MissionItem]:
         await self._do("mission download", lambda: None, attempts=2)
-        got = self.ap.mission_for_download(MAV_MISSION_TYPE.MISSION)
+        got = self.ap.executor.store.for_download(MAV_MISSION_TYPE.MISSION)
         return [MissionItem(**{f: getattr(it, f) for f in _ITEM_FIELDS}) for it in got]
 
     async def set_current_item(self, seq: int) -> None:
-        await self._do("set current item", lambda: self.ap.set_mission_current(seq))
+        await self._do("set current item", lambda: self.ap.executor.jump_to(seq))
 
     async def start_mission(self) -> None:
         await self._do("start mission", self.ap.start_mission, attempts=5, delay_s=1.0)
 
     async def pause_mission(self) -> None:
-        await self._do("pause mission", self.ap.hold)
+        await self._do("pause mission", lambda: self.ap.set_mode(Mode.HOLD))
 
     async def start_manual(self) -> None:
         # Position control needs a stream of inputs first (as on the real autopilots).
@@ -277,18 +278,18 @@ class InProcessLink(VehicleLink):
 
     async def manual_input(self, x: float, y: float, z: float, r: float) -> None:
         if not self.silent:
-            self.ap.manual_input(x, y, z, r)
+            self.ap.sticks.set(x, y, z, r)
 
     # ---- setpoints ---------------------------------------------------------------------
 
     async def configure_setpoint_loss(self) -> None:
         """Set the parameters the flight wants for when setpoints stop (its adapter's)."""
         for name, value in self.autopilot.setpoint_loss_params().items():
-            ok = self.ap.set_param(name, value)
+            ok = self.ap.vehicle.set_param(name, value)
             self.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
 
     async def read_param(self, name: str) -> float | None:
-        got = self.ap.params.get(name)
+        got = self.ap.vehicle.params.get(name)
         return None if got is None else float(got[0])
 
     async def start_setpoints(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
@@ -307,12 +308,12 @@ class InProcessLink(VehicleLink):
         if accel_ned_m_s2 is not None:
             an, ae, ad = accel_ned_m_s2
             acc = np.array([ae, an, -ad], float)
-        self.ap.offboard_setpoint(position_enu_m=self.ap.enu(*geo),
+        self.ap.setpoints.set(position_enu_m=self.ap.vehicle.enu(*geo),
                                   velocity_enu_m_s=np.array([e, n, -d], float),
                                   accel_enu_m_s2=acc)
 
     async def stop_setpoints(self) -> None:
-        await self._do("stop setpoints", self.ap.hold)
+        await self._do("stop setpoints", lambda: self.ap.set_mode(Mode.HOLD))
 
 
 def in_process_links(homes: Sequence[tuple[float, float, float]],

@@ -168,7 +168,7 @@ class MissionServer:
 
     def _on_mission_request_list(self, msg, addr: Address) -> None:
         mission_type = getattr(msg, "mission_type", 0)
-        items = self.ap.mission_for_download(mission_type)
+        items = self.ap.executor.store.for_download(mission_type)
         self.send(
             self.mav.mission_count_encode(
                 msg.get_srcSystem(), msg.get_srcComponent(), len(items), mission_type
@@ -178,13 +178,13 @@ class MissionServer:
 
     def _send_item(self, msg, addr: Address, *, use_int: bool) -> None:
         mission_type = getattr(msg, "mission_type", 0)
-        items = self.ap.mission_for_download(mission_type)
+        items = self.ap.executor.store.for_download(mission_type)
         if not 0 <= msg.seq < len(items):
             self._mission_ack(addr, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type, msg)
             return
         it = items[msg.seq]
         ts, tc = msg.get_srcSystem(), msg.get_srcComponent()
-        current = 1 if msg.seq == self.ap.mission_current else 0
+        current = 1 if msg.seq == self.ap.executor.store.current else 0
         if use_int:
             m = self.mav.mission_item_int_encode(
                 ts, tc, it.seq, it.frame, it.command, current, it.autocontinue,
@@ -212,14 +212,14 @@ class MissionServer:
     def _on_mission_clear_all(self, msg, addr: Address) -> None:
         mission_type = getattr(msg, "mission_type", 0)
         types = (
-            list(self.ap.missions) if mission_type == mavlink.MAV_MISSION_TYPE_ALL
+            list(self.ap.executor.store.missions) if mission_type == mavlink.MAV_MISSION_TYPE_ALL
             else [mission_type]
         )
         for t in types:
-            if t in self.ap.missions:
-                self.ap.clear_mission(t)
+            if t in self.ap.executor.store.missions:
+                self.ap.set_mission(t, [])
         self._mission_ack(addr, mavlink.MAV_MISSION_ACCEPTED, mission_type, msg)
 
     def _on_mission_set_current(self, msg, addr: Address) -> None:
-        self.ap.set_mission_current(msg.seq)
+        self.ap.executor.jump_to(msg.seq)
         self.send(self._current_msg(), addr)

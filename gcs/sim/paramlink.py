@@ -45,8 +45,8 @@ class ParamLink:
     def value_message(self, name: str):
         """PARAM_VALUE of ``name``."""
         ap = self.ap
-        names = list(ap.params)
-        value, kind = ap.params[name]
+        names = list(ap.vehicle.params)
+        value, kind = ap.vehicle.params[name]
         if kind == MAV_PARAM_TYPE.INT32 and ap.firmware.params_bytewise:
             wire = struct.unpack("<f", struct.pack("<i", int(value)))[0]
         else:
@@ -55,28 +55,28 @@ class ParamLink:
                                            names.index(name))
 
     def _on_request_list(self, msg, addr: Address) -> None:
-        for name in self.ap.params:
+        for name in self.ap.vehicle.params:
             self.send(self.value_message(name), addr)
 
     def _on_request_read(self, msg, addr: Address) -> None:
-        names = list(self.ap.params)
+        names = list(self.ap.vehicle.params)
         name = msg.param_id if msg.param_index < 0 else (
             names[msg.param_index] if msg.param_index < len(names) else None)
-        if name in self.ap.params:
+        if name in self.ap.vehicle.params:
             self.send(self.value_message(name), addr)
 
     def _on_set(self, msg, addr: Address) -> None:
         ap = self.ap
         name = msg.param_id
-        if name not in ap.params:
+        if name not in ap.vehicle.params:
             self.text(f"Parameter {name} not found", MAV_SEVERITY.WARNING)
             return
-        kind = ap.params[name][1]
+        kind = ap.vehicle.params[name][1]
         value = msg.param_value
         if kind == MAV_PARAM_TYPE.INT32:
             if ap.firmware.params_bytewise and msg.param_type == MAV_PARAM_TYPE.INT32:
                 value = struct.unpack("<i", struct.pack("<f", value))[0]
             else:
                 value = round(value)
-        ap.set_param(name, value)
+        ap.vehicle.set_param(name, value)
         self.send(self.value_message(name), addr)

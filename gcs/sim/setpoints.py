@@ -20,21 +20,19 @@ When the setpoints stop, the two autopilots differ:
   vehicle stops where the moving target had got to (a velocity-only target: where it can
   brake to) and holds there in GUIDED.
 
-Times are the vehicle's; :attr:`SimAutopilot.manual_timeout_s` stretches the timeouts when the
+Times are the vehicle's; :attr:`VehicleBody.manual_timeout_s` stretches the timeouts when the
 simulator runs faster than the clients that stream (they send at wall-clock rates). Pure.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gcs.autopilot import POSITION_TARGET_TYPEMASK, Mode, OffboardLossAction
-
-if TYPE_CHECKING:
-    from gcs.sim.autopilot import SimAutopilot
+from gcs.sim.mission import RELATIVE_FRAMES
+from gcs.sim.vehicle import VehicleBody
 
 Command = tuple[np.ndarray, float | None]
 
@@ -69,8 +67,8 @@ _AUTO_MODES = {
 class SetpointFollower:
     """The latest setpoint of one vehicle and how it is followed."""
 
-    def __init__(self, ap: SimAutopilot):
-        self.ap = ap
+    def __init__(self, vehicle: VehicleBody):
+        self.vehicle = vehicle
         self.position_enu_m: np.ndarray | None = None
         self.velocity_enu_m_s: np.ndarray | None = None
         self.accel_enu_m_s2: np.ndarray | None = None
@@ -84,7 +82,7 @@ class SetpointFollower:
         def arr(v):
             return None if v is None else np.asarray(v, dtype=float).reshape(3)
 
-        self.t_s = self.ap.t_s
+        self.t_s = self.vehicle.t_s
         self.position_enu_m = arr(position_enu_m)
         self.velocity_enu_m_s = arr(velocity_enu_m_s)
         self.accel_enu_m_s2 = arr(accel_enu_m_s2)
@@ -102,11 +100,11 @@ class SetpointFollower:
 
     @property
     def age_s(self) -> float:
-        return self.ap.t_s - self.t_s
+        return self.vehicle.t_s - self.t_s
 
     @property
     def _stretch(self) -> float:
-        return max(1.0, self.ap.manual_timeout_s)
+        return max(1.0, self.vehicle.manual_timeout_s)
 
     @property
     def streaming(self) -> bool:
@@ -116,21 +114,22 @@ class SetpointFollower:
     @property
     def timeout_s(self) -> float:
         """COM_OF_LOSS_T / GUID_TIMEOUT, stretched for clients slower than the vehicle's clock."""
-        return self.ap.settings.setpoint_timeout_s * self._stretch
+        return self.vehicle.settings.setpoint_timeout_s * self._stretch
 
     @property
     def lost(self) -> bool:
         return self.age_s > self.timeout_s
 
-    def loss_mode(self) -> Mode | None:
-        """PX4's failsafe mode for COM_OBL_RC_ACT (None: motors off)."""
+    def loss_mode(self, *, pilot_alive: bool) -> Mode | None:
+        """PX4's failsafe mode for COM_OBL_RC_ACT (None: motors off); ``pilot_alive``: manual
+        control is arriving."""
         try:
-            action = OffboardLossAction(self.ap.settings.setpoint_loss_action)
+            action = OffboardLossAction(self.vehicle.settings.setpoint_loss_action)
         except ValueError:
             action = OffboardLossAction.HOLD
         if action in _STICK_MODES:
             # Those need the pilot: without manual control PX4 falls back to Hold.
-            return _STICK_MODES[action] if self.ap.sticks.alive else Mode.HOLD
+            return _STICK_MODES[action] if pilot_alive else Mode.HOLD
         if action in _AUTO_MODES:
             return _AUTO_MODES[action]
         return None
@@ -142,7 +141,7 @@ class SetpointFollower:
         ``moving_target``: ArduPilot's semantics (the target moves on along the velocity and
         stops after the timeout); PX4 holds the sent position as it is.
         """
-        ap = self.ap
+        ap = self.vehicle
         pos, vel, acc = self.position_enu_m, self.velocity_enu_m_s, self.accel_enu_m_s2
         if moving_target and (vel is not None or acc is not None) and self.lost:
             if self._stopped_enu_m is None:
@@ -160,26 +159,11 @@ class SetpointFollower:
         # ArduCopter shapes its way back to the target with WPNAV_ACCEL; PX4's position loop
         # has only the airframe's (tilt) limit.
         shaping = ap.settings.accel_h_m_s2 if moving_target else ap.body.limits.accel_h_m_s2
-        v = (np.zeros(3) if vel is None else vel.copy()) + self.correction(
-            self._target_at(age) - ap.body.pos_enu_m, shaping)
+        v = (np.zeros(3) if vel is None else vel.copy()) + correction(
+            self._target_at(age) - ap.body.pos_enu_m, shaping, ap.body.limits.accel_v_m_s2)
         if acc is not None:
             v += acc * (ACCEL_LEAD_S + age)
         return v, None
-
-    def correction(self, error_m: np.ndarray, accel_h_m_s2: float) -> np.ndarray:
-        """Position-error velocity: the gain times the error, never more than can be braked
-        from at ``accel_h_m_s2`` before the error is gone (sqrt(2 a d), as PX4/ArduPilot
-        limit it)."""
-        lim = self.ap.body.limits
-        out = np.zeros(3)
-        d_h = float(np.hypot(error_m[0], error_m[1]))
-        if d_h > 0:
-            v_h = min(POSITION_GAIN_1_S * d_h, math.sqrt(2.0 * 0.8 * accel_h_m_s2 * d_h))
-            out[:2] = error_m[:2] / d_h * v_h
-        d_v = abs(float(error_m[2]))
-        v_v = min(POSITION_GAIN_1_S * d_v, math.sqrt(2.0 * 0.8 * lim.accel_v_m_s2 * d_v))
-        out[2] = math.copysign(v_v, float(error_m[2]))
-        return out
 
     def _target_at(self, age_s: float) -> np.ndarray:
         assert self.position_enu_m is not None
@@ -191,6 +175,21 @@ class SetpointFollower:
         return target
 
 
+def correction(error_m: np.ndarray, accel_h_m_s2: float, accel_v_m_s2: float) -> np.ndarray:
+    """Position-error velocity (m/s ENU) of the position controller: the gain times the error
+    (m), never more than can be braked from at ``accel_h_m_s2`` / ``accel_v_m_s2`` (m/s²)
+    before the error is gone (sqrt(2 a d), as PX4/ArduPilot limit it)."""
+    out = np.zeros(3)
+    d_h = float(np.hypot(error_m[0], error_m[1]))
+    if d_h > 0:
+        v_h = min(POSITION_GAIN_1_S * d_h, math.sqrt(2.0 * 0.8 * accel_h_m_s2 * d_h))
+        out[:2] = error_m[:2] / d_h * v_h
+    d_v = abs(float(error_m[2]))
+    v_v = min(POSITION_GAIN_1_S * d_v, math.sqrt(2.0 * 0.8 * accel_v_m_s2 * d_v))
+    out[2] = math.copysign(v_v, float(error_m[2]))
+    return out
+
+
 def _vector(msg, names: tuple[str, str, str], mask: int, ignore: int) -> np.ndarray | None:
     """A NED triple of the message as ENU, or None when its type_mask ignores it."""
     if mask & ignore == ignore:
@@ -199,20 +198,21 @@ def _vector(msg, names: tuple[str, str, str], mask: int, ignore: int) -> np.ndar
     return np.array([e, n, -d], dtype=float)
 
 
-def from_local_ned(ap: SimAutopilot, msg) -> None:
-    """SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED: the vehicle's home frame) into ``ap``."""
+def from_local_ned(follower: SetpointFollower, msg) -> None:
+    """SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED: the vehicle's home frame) into
+    ``follower``."""
     mask = msg.type_mask
-    ap.offboard_setpoint(
+    follower.set(
         position_enu_m=_vector(msg, ("x", "y", "z"), mask, _NO_POSITION),
         velocity_enu_m_s=_vector(msg, ("vx", "vy", "vz"), mask, _NO_VELOCITY),
         accel_enu_m_s2=_vector(msg, ("afx", "afy", "afz"), mask, _NO_ACCEL),
     )
 
 
-def from_global_int(ap: SimAutopilot, msg) -> None:
-    """SET_POSITION_TARGET_GLOBAL_INT into ``ap`` (relative frames: altitude above home)."""
-    from gcs.sim.mission import RELATIVE_FRAMES
-
+def from_global_int(follower: SetpointFollower, msg) -> None:
+    """SET_POSITION_TARGET_GLOBAL_INT into ``follower`` (relative frames: altitude above
+    home)."""
+    ap = follower.vehicle
     mask = msg.type_mask
     pos = None
     if mask & _NO_POSITION != _NO_POSITION:
@@ -220,7 +220,7 @@ def from_global_int(ap: SimAutopilot, msg) -> None:
         if msg.coordinate_frame in RELATIVE_FRAMES:
             alt = alt + ap.origin.alt_m + float(ap.home_enu_m[2])
         pos = ap.enu(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
-    ap.offboard_setpoint(
+    follower.set(
         position_enu_m=pos,
         velocity_enu_m_s=_vector(msg, ("vx", "vy", "vz"), mask, _NO_VELOCITY),
         accel_enu_m_s2=_vector(msg, ("afx", "afy", "afz"), mask, _NO_ACCEL),

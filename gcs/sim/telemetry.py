@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.autopilot import Mode
 from gcs.sim.autopilot import SimAutopilot
-from gcs.sim.model import GRAVITY_M_S2
+from gcs.sim.motionmsgs import BodyMessages, time_boot_ms, time_usec
 
 M = mavlink  # message ids below read as M.MAVLINK_MSG_ID_...
 
@@ -78,6 +78,7 @@ class Telemetry:
         self.unix_epoch_s = unix_epoch_s
         self._cache_t = -1.0
         self._cache_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        body = BodyMessages(autopilot.vehicle, mav)
         self.builders: dict[int, Callable[[], object]] = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
@@ -85,7 +86,7 @@ class Telemetry:
             M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
             M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
             M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.local_position_ned,
-            M.MAVLINK_MSG_ID_ATTITUDE: self.attitude,
+            M.MAVLINK_MSG_ID_ATTITUDE: body.attitude,
             M.MAVLINK_MSG_ID_VFR_HUD: self.vfr_hud,
             M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
@@ -93,27 +94,20 @@ class Telemetry:
             M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
             # Off unless asked for (SET_MESSAGE_INTERVAL / REQUEST_MESSAGE):
-            M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self.attitude_quaternion,
+            M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: body.attitude_quaternion,
             M.MAVLINK_MSG_ID_ALTITUDE: self.altitude,
-            M.MAVLINK_MSG_ID_HIGHRES_IMU: self.highres_imu,
-            M.MAVLINK_MSG_ID_SCALED_IMU: self.scaled_imu,
-            M.MAVLINK_MSG_ID_RAW_IMU: self.raw_imu,
-            M.MAVLINK_MSG_ID_ODOMETRY: self.odometry,
+            M.MAVLINK_MSG_ID_HIGHRES_IMU: body.highres_imu,
+            M.MAVLINK_MSG_ID_SCALED_IMU: body.scaled_imu,
+            M.MAVLINK_MSG_ID_RAW_IMU: body.raw_imu,
+            M.MAVLINK_MSG_ID_ODOMETRY: body.odometry,
             M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: self.ekf_status_report,
-            M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: self.ground_truth,
+            M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: body.ground_truth,
         }
 
-    def time_usec(self) -> int:
-        """Simulated microseconds since boot."""
-        return int(self.ap.t_s * 1e6)
-
-    def time_boot_ms(self) -> int:
-        return int(self.ap.t_s * 1000.0) & 0xFFFFFFFF
-
     def reported_geo(self) -> tuple[float, float, float]:
-        if self._cache_t != self.ap.t_s:
-            self._cache_t = self.ap.t_s
-            self._cache_geo = self.ap.geodetic(self.ap.body.reported_enu_m())
+        if self._cache_t != self.ap.vehicle.t_s:
+            self._cache_t = self.ap.vehicle.t_s
+            self._cache_geo = self.ap.vehicle.geodetic(self.ap.vehicle.body.reported_enu_m())
         return self._cache_geo
 
     def heartbeat(self):
@@ -136,12 +130,12 @@ class Telemetry:
     def sys_status(self):
         ap = self.ap
         health = (_SENSORS if ap.ready else _SENSORS & ~_NEEDS_READY) | _FENCE_OK
-        if ap.body.battery_remaining < ap.settings.low_battery_fraction:
+        if ap.vehicle.body.battery_remaining < ap.vehicle.settings.low_battery_fraction:
             health &= ~(mavlink.MAV_SYS_STATUS_SENSOR_BATTERY | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
-        rem = ap.body.battery_remaining
+        rem = ap.vehicle.body.battery_remaining
         return self.mav.sys_status_encode(
             _SENSORS, _SENSORS, health, 200,
-            int(ap.body.battery.voltage_v(rem) * 1000), self.current_ca(),
+            int(ap.vehicle.body.battery.voltage_v(rem) * 1000), self.current_ca(),
             round(rem * 100), 0, 0, 0, 0, 0, 0,
         )  # fmt: skip
 
@@ -149,103 +143,51 @@ class Telemetry:
         ap = self.ap
         if not ap.armed:
             return 50
-        return 1500 if ap.body.landed else 2500 + int(40 * np.linalg.norm(ap.body.vel_enu_m_s))
+        body = ap.vehicle.body
+        return 1500 if body.landed else 2500 + int(40 * np.linalg.norm(body.vel_enu_m_s))
 
     def system_time(self):
         return self.mav.system_time_encode(
-            int((self.unix_epoch_s + self.ap.t_s) * 1e6), self.time_boot_ms()
+            int((self.unix_epoch_s + self.ap.vehicle.t_s) * 1e6), time_boot_ms(self.ap.vehicle)
         )
 
     def gps_raw_int(self):
         ap = self.ap
         lat, lon, alt = self.reported_geo()
-        v = ap.body.vel_enu_m_s
+        v = ap.vehicle.body.vel_enu_m_s
         fix = mavlink.GPS_FIX_TYPE_3D_FIX if ap.ready else mavlink.GPS_FIX_TYPE_NO_FIX
         cog = (math.degrees(math.atan2(v[0], v[1])) % 360.0) if np.hypot(v[0], v[1]) > 0.2 else 0
         return self.mav.gps_raw_int_encode(
-            self.time_usec(), fix, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            time_usec(self.ap.vehicle), fix, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
             80, 120, int(np.hypot(v[0], v[1]) * 100), int(cog * 100), 12 if ap.ready else 3,
-            h_acc=round(1000 * ap.body.env.accuracy_h_m),  # mm
-            v_acc=round(1000 * ap.body.env.accuracy_v_m),
+            h_acc=round(1000 * ap.vehicle.body.env.accuracy_h_m),  # mm
+            v_acc=round(1000 * ap.vehicle.body.env.accuracy_v_m),
         )  # fmt: skip
 
     def global_position_int(self):
         ap = self.ap
         lat, lon, alt = self.reported_geo()
-        v = ap.body.vel_enu_m_s
-        rel = ap.body.reported_enu_m()[2] - ap.home_enu_m[2]
-        hdg = int(math.degrees(ap.body.yaw_rad) % 360.0 * 100)
+        v = ap.vehicle.body.vel_enu_m_s
+        rel = ap.vehicle.body.reported_enu_m()[2] - ap.vehicle.home_enu_m[2]
+        hdg = int(math.degrees(ap.vehicle.body.yaw_rad) % 360.0 * 100)
         return self.mav.global_position_int_encode(
-            self.time_boot_ms(), round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
+            time_boot_ms(self.ap.vehicle), round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
             round(rel * 1000), int(v[1] * 100), int(v[0] * 100), int(-v[2] * 100), hdg,
         )  # fmt: skip
 
     def local_position_ned(self):
-        p = self.ap.body.reported_enu_m()
-        v = self.ap.body.vel_enu_m_s
+        p = self.ap.vehicle.body.reported_enu_m()
+        v = self.ap.vehicle.body.vel_enu_m_s
         return self.mav.local_position_ned_encode(
-            self.time_boot_ms(), p[1], p[0], -p[2], v[1], v[0], -v[2]
+            time_boot_ms(self.ap.vehicle), p[1], p[0], -p[2], v[1], v[0], -v[2]
         )
-
-    def attitude(self):
-        roll, pitch, yaw = self.ap.body.attitude_rad()
-        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
-        return self.mav.attitude_encode(self.time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, 0.0)
-
-    def quaternion(self) -> list[float]:
-        roll, pitch, yaw = self.ap.body.attitude_rad()
-        cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-        cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-        cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-        return [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-
-    def accel_frd_m_s2(self) -> tuple[float, float, float]:
-        """Specific force in the body frame (what an accelerometer reads), m/s^2."""
-        roll, pitch, _ = self.ap.body.attitude_rad()
-        g = GRAVITY_M_S2
-        if self.ap.body.landed:
-            return 0.0, 0.0, -g
-        return g * math.sin(pitch), -g * math.sin(roll) * math.cos(pitch), -g * math.cos(
-            roll) * math.cos(pitch)
-
-    def attitude_quaternion(self):
-        q = self.quaternion()
-        return self.mav.attitude_quaternion_encode(self.time_boot_ms(), *q, 0.0, 0.0, 0.0)
 
     def altitude(self):
         _, _, alt = self.reported_geo()
-        rel = alt - self.ap.origin.alt_m - self.ap.home_enu_m[2]
-        local = self.ap.body.reported_enu_m()[2]
-        return self.mav.altitude_encode(self.time_usec(), alt, alt, local, rel, math.nan,
-                                        max(self.ap.body.pos_enu_m[2], 0.0))
-
-    def highres_imu(self):
-        ax, ay, az = self.accel_frd_m_s2()
-        return self.mav.highres_imu_encode(self.time_usec(), ax, ay, az, 0.0, 0.0, 0.0,
-                                           0.2, 0.0, 0.4, 950.0, 0.0, 0.0, 25.0, 0x1FFF)
-
-    def scaled_imu(self):
-        ax, ay, az = (int(v / GRAVITY_M_S2 * 1000) for v in self.accel_frd_m_s2())
-        return self.mav.scaled_imu_encode(self.time_boot_ms(), ax, ay, az, 0, 0, 0, 200, 0, 400)
-
-    def raw_imu(self):
-        ax, ay, az = (int(v / GRAVITY_M_S2 * 1000) for v in self.accel_frd_m_s2())
-        return self.mav.raw_imu_encode(self.time_usec(), ax, ay, az, 0, 0, 0, 200, 0, 400)
-
-    def odometry(self):
-        p = self.ap.body.reported_enu_m()
-        v = self.ap.body.vel_enu_m_s
-        nan21 = [math.nan] * 21
-        return self.mav.odometry_encode(
-            self.time_usec(), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
-            p[1], p[0], -p[2], self.quaternion(), v[1], v[0], -v[2], 0.0, 0.0, 0.0,
-            nan21, nan21,
-        )  # fmt: skip
+        rel = alt - self.ap.vehicle.origin.alt_m - self.ap.vehicle.home_enu_m[2]
+        local = self.ap.vehicle.body.reported_enu_m()[2]
+        return self.mav.altitude_encode(time_usec(self.ap.vehicle), alt, alt, local, rel, math.nan,
+                                        max(self.ap.vehicle.body.pos_enu_m[2], 0.0))
 
     def ekf_status_report(self):
         flags = 0
@@ -257,38 +199,24 @@ class Telemetry:
             )
         return self.mav.ekf_status_report_encode(flags, 0.02, 0.02, 0.02, 0.02, 0.0)
 
-    def ground_truth(self):
-        """HIL_STATE_QUATERNION with the *true* state, as PX4 SITL's ground-truth stream."""
-        ap = self.ap
-        lat, lon, alt = ap.geodetic(ap.body.pos_enu_m)
-        v = ap.body.vel_enu_m_s
-        ax, ay, az = (int(a / GRAVITY_M_S2 * 1000) for a in self.accel_frd_m_s2())
-        return self.mav.hil_state_quaternion_encode(
-            self.time_usec(), self.quaternion(), 0.0, 0.0, 0.0,
-            round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
-            int(v[1] * 100), int(v[0] * 100), int(-v[2] * 100),
-            int(np.linalg.norm(ap.body.air_vel_enu_m_s) * 100),
-            int(np.linalg.norm(ap.body.air_vel_enu_m_s) * 100), ax, ay, az,
-        )  # fmt: skip
-
     def vfr_hud(self):
         ap = self.ap
-        v = ap.body.vel_enu_m_s
-        air = ap.body.air_vel_enu_m_s
+        v = ap.vehicle.body.vel_enu_m_s
+        air = ap.vehicle.body.air_vel_enu_m_s
         _, _, alt = self.reported_geo()
-        throttle = 0 if not ap.armed else (20 if ap.body.landed else 50)
+        throttle = 0 if not ap.armed else (20 if ap.vehicle.body.landed else 50)
         return self.mav.vfr_hud_encode(
             float(np.linalg.norm(air[:2])), float(np.hypot(v[0], v[1])),
-            int(math.degrees(ap.body.yaw_rad) % 360.0), throttle, alt, float(v[2]),
+            int(math.degrees(ap.vehicle.body.yaw_rad) % 360.0), throttle, alt, float(v[2]),
         )  # fmt: skip
 
     def home_position(self):
         ap = self.ap
-        lat, lon, alt = ap.geodetic(ap.home_enu_m)
-        h = ap.home_enu_m
+        lat, lon, alt = ap.vehicle.geodetic(ap.vehicle.home_enu_m)
+        h = ap.vehicle.home_enu_m
         return self.mav.home_position_encode(
             round(lat * 1e7), round(lon * 1e7), round(alt * 1000), h[1], h[0], -h[2],
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.time_usec(),
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, time_usec(self.ap.vehicle),
         )  # fmt: skip
 
     def extended_sys_state(self):
@@ -298,9 +226,9 @@ class Telemetry:
 
     def battery_status(self):
         ap = self.ap
-        rem = ap.body.battery_remaining
-        cells = ap.body.battery.cells
-        cell_mv = int(ap.body.battery.voltage_v(rem) / cells * 1000)
+        rem = ap.vehicle.body.battery_remaining
+        cells = ap.vehicle.body.battery.cells
+        cell_mv = int(ap.vehicle.body.battery.voltage_v(rem) / cells * 1000)
         voltages = [cell_mv] * cells + [65535] * (10 - cells)
         used_mah = int((1.0 - rem) * 5000)
         return self.mav.battery_status_encode(
@@ -310,19 +238,19 @@ class Telemetry:
 
     def mission_current(self):
         ap = self.ap
-        items = ap.mission
+        items = ap.executor.store.items
         total = len(items) - (1 if ap.firmware.home_at_seq0 and items else 0)
         if not items:
             state, total = mavlink.MISSION_STATE_NO_MISSION, 65535
-        elif ap.mission_finished:
+        elif ap.executor.store.finished:
             state = mavlink.MISSION_STATE_COMPLETE
         elif ap.mode is Mode.MISSION:
             state = mavlink.MISSION_STATE_ACTIVE
         else:
-            state = mavlink.MISSION_STATE_PAUSED if ap.in_air else (
+            state = mavlink.MISSION_STATE_PAUSED if ap.vehicle.in_air else (
                 mavlink.MISSION_STATE_NOT_STARTED)
         in_mission = 1 if ap.mode is Mode.MISSION else 2
-        return self.mav.mission_current_encode(ap.mission_current, total, state, in_mission)
+        return self.mav.mission_current_encode(ap.executor.store.current, total, state, in_mission)
 
     def autopilot_version(self):
         ap = self.ap

@@ -27,15 +27,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gcs.core import scurve
-from gcs.sim.setpoints import ACCEL_LEAD_S, POSITION_GAIN_1_S
-
-if TYPE_CHECKING:
-    from gcs.sim.autopilot import SimAutopilot
+from gcs.sim.setpoints import ACCEL_LEAD_S, POSITION_GAIN_1_S, correction
+from gcs.sim.vehicle import VehicleBody
 
 #: AC_WPNav counts itself inactive when not updated for this long (s).
 ACTIVE_S = 0.2
@@ -77,8 +74,8 @@ class _Leg:
 class WaypointNav:
     """ArduCopter's AC_WPNav for one simulated vehicle (see the module docstring)."""
 
-    def __init__(self, ap: SimAutopilot):
-        self.ap = ap
+    def __init__(self, vehicle: VehicleBody):
+        self.vehicle = vehicle
         self.prev: _Leg | None = None
         self.this: _Leg | None = None
         self.next: _Leg | None = None
@@ -89,12 +86,12 @@ class WaypointNav:
         self._pending_m_s: float | None = None
 
     def _vmax(self, unit: np.ndarray, speed_m_s: float) -> float:
-        s = self.ap.settings
+        s = self.vehicle.settings
         return min(_along(unit, speed_m_s, s.speed_up_m_s, s.speed_down_m_s),
                    _along(unit, s.speed_h_m_s, s.speed_up_m_s, s.speed_down_m_s))
 
     def _leg(self, origin: np.ndarray, dest: np.ndarray, speed_m_s: float) -> _Leg:
-        s = self.ap.settings
+        s = self.vehicle.settings
         d = dest - origin
         length = float(np.linalg.norm(d))
         if length < 1e-6:  # no leg: ArduCopter's S-curve is empty and done at once
@@ -109,7 +106,7 @@ class WaypointNav:
 
     @property
     def active(self) -> bool:
-        return self.this is not None and self.ap.t_s - self._t_last <= ACTIVE_S
+        return self.this is not None and self.vehicle.t_s - self._t_last <= ACTIVE_S
 
     def set_destination(self, dest: np.ndarray, speed_m_s: float) -> None:
         """A waypoint item begins: fly to ``dest`` (ENU m) at ``speed_m_s`` (horizontal).
@@ -129,7 +126,7 @@ class WaypointNav:
                 nxt.vmax_m_s - self._vmax(nxt.unit, speed_m_s)) > 1e-6
         else:
             origin = (self.this.dest if self.active and self.reached and self.this is not None
-                      else self.ap.stopping_point())
+                      else self.vehicle.stopping_point())
             if not (self.active and self.reached):
                 self._track_scalar = 1.0  # AC_WPNav starts again from the stopping point
             self.prev = self.this if self.active and self.reached else None
@@ -138,7 +135,7 @@ class WaypointNav:
         self.next = None
         self.reached = False
         self._pending_m_s = None
-        self._t_last = self.ap.t_s
+        self._t_last = self.vehicle.t_s
         if replan:
             self.set_speed(speed_m_s)
 
@@ -146,7 +143,7 @@ class WaypointNav:
         """The vehicle waits out a waypoint's delay at its destination. ArduCopter's waypoint
         navigation still runs meanwhile, so it stays active: the next leg starts from this
         destination with the clock scalar it had, not from the stopping point."""
-        self._t_last = self.ap.t_s
+        self._t_last = self.vehicle.t_s
 
     def set_next(self, dest: np.ndarray, speed_m_s: float) -> None:
         """Preload the leg after the current one (its waypoint is passed through)."""
@@ -190,7 +187,7 @@ class WaypointNav:
             return  # a speed change under way: wait for its end
         self._pending_m_s = None
         p, v, _ = this.at(this.t_s)
-        s = self.ap.settings
+        s = self.vehicle.settings
         c = scurve.continuation(p, v, float(this.curve.length_m[0]), self._vmax(this.unit, speed),
                                 _along(this.unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2),
                                 s.jerk_m_s3, 2.0 * scurve.INPUT_TC_S)
@@ -205,7 +202,7 @@ class WaypointNav:
             return False
         pair = scurve.Curves(*(np.concatenate([getattr(this.curve, f), getattr(nxt.curve, f)])
                                for f in scurve.Curves.__dataclass_fields__))
-        s = self.ap.settings
+        s = self.vehicle.settings
         nav = scurve.WPNav(s.acceptance_radius_m, scurve.CORNER_ACCEL_SCALE * s.accel_h_m_s2,
                            s.accel_v_m_s2)
         # the check at this leg's time t + rem / 2 and the next one's rem / 2, as for an
@@ -219,7 +216,7 @@ class WaypointNav:
         """Advance ``dt_s``: the velocity command (ENU m/s) and whether the destination is
         reached (a pass-through one at the middle of its overlap, a stop at the end of its
         S-curve once inside the acceptance radius)."""
-        ap = self.ap
+        ap = self.vehicle
         this = self.this
         assert this is not None
         self._t_last = ap.t_s
@@ -251,8 +248,8 @@ class WaypointNav:
             self.reached = nxt is not None or float(
                 np.linalg.norm(ap.body.pos_enu_m - this.dest)) <= s.acceptance_radius_m
         err = pos - ap.body.pos_enu_m
-        return vel + ap.setpoints.correction(err, ap.settings.accel_h_m_s2) + acc * ACCEL_LEAD_S, \
-            self.reached
+        corr = correction(err, ap.settings.accel_h_m_s2, ap.body.limits.accel_v_m_s2)
+        return vel + corr + acc * ACCEL_LEAD_S, self.reached
 
     def _track(self, target_pos: np.ndarray, target_vel: np.ndarray, dt_s: float) -> None:
         """ArduCopter slows the legs' clocks while the vehicle lags its target along the track
@@ -261,10 +258,10 @@ class WaypointNav:
         raw = 1.0
         if speed > MIN_TRACK_SPEED_M_S:
             u = target_vel / speed
-            body = self.ap.body
+            body = self.vehicle.body
             lag = float((target_pos - body.pos_enu_m) @ u)
             along = float(body.vel_enu_m_s @ u)
             raw = min(max(0.05 + (along - POSITION_GAIN_1_S * lag) / speed, 0.0), 1.0)
-        s = self.ap.settings
+        s = self.vehicle.settings
         tc = s.accel_h_m_s2 / s.jerk_m_s3 if s.jerk_m_s3 > 0 else 1.0
         self._track_scalar += (raw - self._track_scalar) * min(dt_s / tc, 1.0)

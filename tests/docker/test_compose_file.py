@@ -61,7 +61,7 @@ async def test_sim_vehicle_takes_the_system_id_it_is_given(tmp_path):
     async with SimFleet(1, first_system_id=2, base_port=15940, truth_dir=tmp_path,
                         speedup=10) as fleet:
         (v,) = fleet.vehicles
-        assert v.system_id == 2 and v.autopilot.params["MAV_SYS_ID"][0] == 2
+        assert v.system_id == 2 and v.autopilot.vehicle.params["MAV_SYS_ID"][0] == 2
         await asyncio.sleep(0.05)
     assert (tmp_path / "vehicle-2.truth.csv").is_file()
     assert not (tmp_path / "vehicle-1.truth.csv").exists()

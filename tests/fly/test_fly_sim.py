@@ -223,7 +223,7 @@ def test_goto_start_brings_vehicles_from_where_they_landed(follow):
     async def watch(links, fleet, task):
         while not task.done():
             p = np.array([x.true_enu(ORIGIN) for x in links])
-            if all(x.ap.in_air for x in links):
+            if all(x.ap.vehicle.in_air for x in links):
                 d = p[1] - p[0]
                 closest.append(max(np.hypot(d[0], d[1]) / H, abs(d[2]) / V))
             await fleet.sleep(0.1)
@@ -287,7 +287,7 @@ def _slow(k_slow, speed_m_s):
     def wrap(k, link):
         if k == k_slow:
             for name in ("MPC_XY_VEL_MAX", "MPC_VEL_MANUAL"):
-                assert link.ap.set_param(name, speed_m_s)
+                assert link.ap.vehicle.set_param(name, speed_m_s)
         return link
     return wrap
 

@@ -199,7 +199,7 @@ def test_a_vehicle_behind_its_plan_lands_at_the_plans_end_not_short_of_it():
 
     def slow(k, link):
         for name in ("MPC_XY_VEL_MAX", "MPC_VEL_MANUAL"):
-            assert link.ap.set_param(name, 3.0)
+            assert link.ap.vehicle.set_param(name, 3.0)
         return link
 
     result = _fly(_bundle([a, b]), FlyOptions(actions=LOG_ONLY), wrap=slow)

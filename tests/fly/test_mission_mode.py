@@ -109,7 +109,7 @@ def _fly_missing_a_waypoint(skip: bool, monkeypatch):
         async def ready(self):
             await super().ready()
             ex = self.links[0].ap.executor
-            items = ex.missions[MAV_MISSION_TYPE.MISSION]
+            items = ex.store.missions[MAV_MISSION_TYPE.MISSION]
             home = next(it for it in items if it.command == MAV_CMD.NAV_TAKEOFF)
             wps = [it for it in items if it.command == MAV_CMD.NAV_WAYPOINT  # 30 m E of home
                    and abs(it.x - home.x) < 10 and abs(it.y - home.y) > 10]
@@ -159,12 +159,12 @@ def _fly_hold_under_pace(restart: bool, monkeypatch):
 
     def slow_b(k, link):
         if k == 1:
-            assert link.ap.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
-            assert link.ap.set_param("WPNAV_ACCEL", 25.0)  # cm/s²
+            assert link.ap.vehicle.set_param("WPNAV_SPEED", 150.0)  # cm/s: b flies 1.5 of 3 m/s
+            assert link.ap.vehicle.set_param("WPNAV_ACCEL", 25.0)  # cm/s²
         else:
             # a brisk speed-up from the hover (ArduCopter's default 1 m/s³ takes seconds,
             # which would hide how early a leaves)
-            assert link.ap.set_param("WPNAV_JERK", 5.0)
+            assert link.ap.vehicle.set_param("WPNAV_JERK", 5.0)
         return link
 
     monkeypatch.setattr(ArduPilot, "restarts_current_item", restart)

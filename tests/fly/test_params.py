@@ -39,8 +39,8 @@ def test_vehicles_with_the_plan_profile_give_no_warning():
 
 def test_a_changed_parameter_is_named_with_both_values_and_units():
     def slow(links):
-        links[1].ap.set_param("WPNAV_SPEED", 500.0)
-        links[0].ap.set_param("MPC_ACC_HOR", 2.0)
+        links[1].ap.vehicle.set_param("WPNAV_SPEED", 500.0)
+        links[0].ap.vehicle.set_param("MPC_ACC_HOR", 2.0)
 
     got = _check(["px4", "ardupilot"], [PX4, ARDUPILOT], edit=slow)
     assert got == [
@@ -51,7 +51,7 @@ def test_a_changed_parameter_is_named_with_both_values_and_units():
 
 def test_arducopter_4_7_names_in_si_units_are_read_and_compared():
     def rename(links):
-        params = links[0].ap.params
+        params = links[0].ap.vehicle.params
         for p in ARDUPILOT_FW.params.for_profile().values():
             if p.name in params:
                 value, kind = params.pop(p.name)
@@ -90,7 +90,7 @@ def test_profiles_come_from_the_report_and_the_flight_warns_before_it_starts():
 
     async def main():
         (link,) = sim_links([HOME], "ardupilot")
-        link.ap.set_param("WPNAV_ACCEL", 100.0)
+        link.ap.vehicle.set_param("WPNAV_ACCEL", 100.0)
         async with LinkFleet([link]) as fleet:
             await Flight(fleet, bundle, progress=said.append).check()
 

@@ -163,11 +163,11 @@ async def test_parameters_gcs_changes_are_put_back(fleet2):
     sim, fleet = fleet2
     for vehicle, link in zip(sim.vehicles, fleet.links, strict=True):
         changes = link.autopilot.setpoint_loss_params()
-        before = {n: vehicle.autopilot.params[n][0] for n in changes}
+        before = {n: vehicle.autopilot.vehicle.params[n][0] for n in changes}
         await link.configure_setpoint_loss()
-        during = {n: vehicle.autopilot.params[n][0] for n in changes}
+        during = {n: vehicle.autopilot.vehicle.params[n][0] for n in changes}
         assert during == pytest.approx(changes)
         assert during != pytest.approx(before)
         await link.restore_params()
-        after = {n: vehicle.autopilot.params[n][0] for n in changes}
+        after = {n: vehicle.autopilot.vehicle.params[n][0] for n in changes}
         assert after == pytest.approx(before)

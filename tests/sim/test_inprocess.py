@@ -92,7 +92,7 @@ async def test_arm_takeoff_land(flavour):
         assert s.vehicle_time is not None and s.vehicle_time[0] > 3.0
         await link.land()
         await until(lambda: not s.armed, timeout_s=30, what="landed and disarmed")
-        assert not link.ap.in_air
+        assert not link.ap.vehicle.in_air
 
 
 @in_virtual_time
@@ -146,7 +146,7 @@ async def test_pause_resume_and_return_to_launch(flavour):
         await link.upload_mission(square(flavour))
         await take_off(link, 3.0)
         await link.start_mission()
-        enu = link.ap.body.pos_enu_m
+        enu = link.ap.vehicle.body.pos_enu_m
         await until(lambda: enu[1] > 5.0, timeout_s=20, what="flying the first leg")
         await link.pause_mission()
         await asyncio.sleep(3.0)
@@ -169,7 +169,7 @@ async def test_position_control_sticks_move_and_centred_sticks_hold(flavour):
     async with running(link):
         await take_off(link, 4.0)
         await link.start_manual()
-        enu = link.ap.body.pos_enu_m
+        enu = link.ap.vehicle.body.pos_enu_m
         start = enu.copy()
         for _ in range(40):  # forward stick for 2 s: the vehicle faces north after takeoff
             await link.manual_input(0.6, 0.0, 0.5, 0.0)
@@ -195,7 +195,7 @@ async def test_goto_and_speed(flavour):
         lat, lon, _ = pymap3d.enu2geodetic(-15.0, 10.0, 0, *HOME)
         t0 = asyncio.get_running_loop().time()
         await link.goto(float(lat), float(lon), HOME[2] + 6.0)
-        enu = link.ap.body.pos_enu_m
+        enu = link.ap.vehicle.body.pos_enu_m
         t1 = await until(lambda: float(np.linalg.norm(enu - [-15, 10, 6])) < 0.5, timeout_s=30,
                          what="arrival at the goto point")
         assert link.state.mode == link.firmware.mode_name(link.firmware.goto_mode)
@@ -243,13 +243,13 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
         await link.set_current_item(mission.start_seq)
         await link.start_mission()
         ap = link.ap
-        t0 = ap.t_s
+        t0 = ap.vehicle.t_s
         arrivals: dict[str, float] = {}
         north_leaving = pad_left = None
         while ap.armed:
-            e, n, _ = ap.body.pos_enu_m
-            t = ap.t_s - t0
-            if pad_left is None and ap.executor.current > mission.start_seq:
+            e, n, _ = ap.vehicle.body.pos_enu_m
+            t = ap.vehicle.t_s - t0
+            if pad_left is None and ap.executor.store.current > mission.start_seq:
                 pad_left = t  # the hold over the pad has ended
             if "north" not in arrivals and abs(n - 30) < 1.0 and abs(e) < 1.0:
                 arrivals["north"] = t

@@ -37,7 +37,7 @@ def hovering(fw=PX4, alt_m: float = 5.0, **env) -> SimAutopilot:
     assert ap.arm() == ACCEPTED
     assert ap.takeoff(HOME.alt_m + alt_m if fw is PX4 else alt_m) == ACCEPTED
     run(ap, 8.0)
-    assert abs(ap.body.pos_enu_m[2] - alt_m) < 0.3
+    assert abs(ap.vehicle.body.pos_enu_m[2] - alt_m) < 0.3
     return ap
 
 
@@ -52,7 +52,7 @@ def run(ap: SimAutopilot, seconds: float, each=None) -> None:
 def test_offboard_needs_a_setpoint_stream_before_the_switch():
     ap = hovering()
     assert ap.set_mode(Mode.OFFBOARD) == DENIED
-    ap.offboard_setpoint(position_enu_m=[0, 0, 5])
+    ap.setpoints.set(position_enu_m=[0, 0, 5])
     assert ap.set_mode(Mode.OFFBOARD) == ACCEPTED
     assert ap.mode is Mode.OFFBOARD
 
@@ -60,8 +60,8 @@ def test_offboard_needs_a_setpoint_stream_before_the_switch():
 def moving_setpoint(speed_m_s: float, accel_ff: bool = True):
     """A setpoint flying north at ``speed_m_s`` from the origin, sent every step."""
     def send(ap):
-        t = ap.t_s - t0[0]
-        ap.offboard_setpoint(position_enu_m=[0, speed_m_s * t, 5],
+        t = ap.vehicle.t_s - t0[0]
+        ap.setpoints.set(position_enu_m=[0, speed_m_s * t, 5],
                              velocity_enu_m_s=[0, speed_m_s, 0],
                              accel_enu_m_s2=[0, 0, 0] if accel_ff else None)
     t0 = [0.0]
@@ -72,52 +72,52 @@ def moving_setpoint(speed_m_s: float, accel_ff: bool = True):
 def test_position_and_velocity_feed_forward_track_a_moving_setpoint(fw):
     ap = hovering(fw)
     send, t0 = moving_setpoint(5.0)
-    t0[0] = ap.t_s
+    t0[0] = ap.vehicle.t_s
     send(ap)
     assert ap.set_mode(fw.setpoint_mode) == ACCEPTED
     run(ap, 12.0, send)
-    t = ap.t_s - t0[0]
-    err = ap.body.pos_enu_m - [0, 5.0 * t, 5]
+    t = ap.vehicle.t_s - t0[0]
+    err = ap.vehicle.body.pos_enu_m - [0, 5.0 * t, 5]
     assert float(np.linalg.norm(err)) < 0.3, err  # steady state: on the moving setpoint
-    assert ap.body.vel_enu_m_s[1] == pytest.approx(5.0, abs=0.1)
+    assert ap.vehicle.body.vel_enu_m_s[1] == pytest.approx(5.0, abs=0.1)
 
 
 def test_position_only_setpoint_is_flown_to_and_held():
     ap = hovering()
-    ap.offboard_setpoint(position_enu_m=[20, 0, 8])
+    ap.setpoints.set(position_enu_m=[20, 0, 8])
     assert ap.set_mode(Mode.OFFBOARD) == ACCEPTED
-    run(ap, 15.0, lambda a: a.offboard_setpoint(position_enu_m=[20, 0, 8]))
-    assert np.allclose(ap.body.pos_enu_m, [20, 0, 8], atol=0.2)
+    run(ap, 15.0, lambda a: a.setpoints.set(position_enu_m=[20, 0, 8]))
+    assert np.allclose(ap.vehicle.body.pos_enu_m, [20, 0, 8], atol=0.2)
 
 
 @pytest.mark.parametrize("fw", [PX4, ARDUPILOT])
 def test_position_velocity_and_acceleration_follow_an_accelerating_setpoint(fw):
     ap = hovering(fw)
-    t0 = ap.t_s
+    t0 = ap.vehicle.t_s
 
     def send(a):
-        t = a.t_s - t0
-        a.offboard_setpoint(position_enu_m=[0, 0.5 * 1.5 * t * t, 5],
+        t = a.vehicle.t_s - t0
+        a.setpoints.set(position_enu_m=[0, 0.5 * 1.5 * t * t, 5],
                             velocity_enu_m_s=[0, 1.5 * t, 0], accel_enu_m_s2=[0, 1.5, 0])
 
     send(ap)
     assert ap.set_mode(fw.setpoint_mode) == ACCEPTED
     run(ap, 4.0, send)
-    t = ap.t_s - t0
-    assert ap.body.pos_enu_m[1] == pytest.approx(0.5 * 1.5 * t * t, abs=0.3)
-    assert ap.body.vel_enu_m_s[1] == pytest.approx(1.5 * t, abs=0.2)
+    t = ap.vehicle.t_s - t0
+    assert ap.vehicle.body.pos_enu_m[1] == pytest.approx(0.5 * 1.5 * t * t, abs=0.3)
+    assert ap.vehicle.body.vel_enu_m_s[1] == pytest.approx(1.5 * t, abs=0.2)
 
 
 def test_offboard_brakes_at_the_tilt_limit_not_mpc_acc_hor():
     # PX4 offboard bypasses the trajectory generator: MPC_ACC_HOR (3 m/s²) does not bound it.
     ap = hovering()
-    ap.offboard_setpoint(velocity_enu_m_s=[0, 8, 0])
+    ap.setpoints.set(velocity_enu_m_s=[0, 8, 0])
     ap.set_mode(Mode.OFFBOARD)
-    run(ap, 0.5, lambda a: a.offboard_setpoint(velocity_enu_m_s=[0, 8, 0]))
-    assert ap.body.vel_enu_m_s[1] > 0.5 * 3.0 * 1.5  # faster than 3 m/s² would allow
-    assert ap.body.limits.accel_h_m_s2 == pytest.approx(9.80665, rel=1e-3)  # tan(45°) g
-    ap.hold()
-    assert ap.body.limits.accel_h_m_s2 == pytest.approx(3.0)
+    run(ap, 0.5, lambda a: a.setpoints.set(velocity_enu_m_s=[0, 8, 0]))
+    assert ap.vehicle.body.vel_enu_m_s[1] > 0.5 * 3.0 * 1.5  # faster than 3 m/s² would allow
+    assert ap.vehicle.body.limits.accel_h_m_s2 == pytest.approx(9.80665, rel=1e-3)  # tan(45°) g
+    ap.set_mode(Mode.HOLD)
+    assert ap.vehicle.body.limits.accel_h_m_s2 == pytest.approx(3.0)
 
 
 @pytest.mark.parametrize(("action", "sticks", "expect"), [
@@ -130,56 +130,57 @@ def test_offboard_brakes_at_the_tilt_limit_not_mpc_acc_hor():
 ])
 def test_offboard_loss_failsafe_after_com_of_loss_t(action, sticks, expect):
     ap = hovering()
-    assert ap.set_param("COM_OF_LOSS_T", 1.5) and ap.set_param("COM_OBL_RC_ACT", int(action))
-    ap.offboard_setpoint(position_enu_m=[0, 0, 5])
+    assert ap.vehicle.set_param("COM_OF_LOSS_T", 1.5)
+    assert ap.vehicle.set_param("COM_OBL_RC_ACT", int(action))
+    ap.setpoints.set(position_enu_m=[0, 0, 5])
     ap.set_mode(Mode.OFFBOARD)
-    last = ap.t_s
+    last = ap.vehicle.t_s
 
     def pilot(a):
         if sticks:
-            a.manual_input(0.0, 0.0, 0.5, 0.0)
+            a.sticks.set(0.0, 0.0, 0.5, 0.0)
 
     run(ap, 1.4, pilot)
     assert ap.mode is Mode.OFFBOARD  # within COM_OF_LOSS_T
     run(ap, 0.3, pilot)
-    assert ap.t_s - last > 1.5
+    assert ap.vehicle.t_s - last > 1.5
     if expect is None:
         assert not ap.armed
     else:
         assert ap.mode is expect and ap.armed
-    assert any("offboard lost" in e.text for e in ap.pop_events())
+    assert any("offboard lost" in e.text for e in ap.vehicle.pop_events())
 
 
 # --- ArduPilot GUIDED ----------------------------------------------------------------------------
 def test_guided_moving_target_stops_after_guid_timeout_and_holds():
     ap = hovering(ARDUPILOT)
-    assert ap.settings.setpoint_timeout_s == 3.0  # GUID_TIMEOUT default
-    ap.offboard_setpoint(position_enu_m=[0, 0, 5], velocity_enu_m_s=[0, 2, 0])
+    assert ap.vehicle.settings.setpoint_timeout_s == 3.0  # GUID_TIMEOUT default
+    ap.setpoints.set(position_enu_m=[0, 0, 5], velocity_enu_m_s=[0, 2, 0])
     run(ap, 2.0)
-    assert ap.body.vel_enu_m_s[1] > 1.5  # the target moves on along its velocity
+    assert ap.vehicle.body.vel_enu_m_s[1] > 1.5  # the target moves on along its velocity
     run(ap, 12.0)
     # Stopped where the moving target had got to at the timeout (2 m/s * 3 s), held in GUIDED.
-    assert ap.body.pos_enu_m[1] == pytest.approx(6.0, abs=0.3)
-    assert float(np.hypot(*ap.body.vel_enu_m_s[:2])) < 0.05 and ap.mode is Mode.GUIDED
+    assert ap.vehicle.body.pos_enu_m[1] == pytest.approx(6.0, abs=0.3)
+    assert float(np.hypot(*ap.vehicle.body.vel_enu_m_s[:2])) < 0.05 and ap.mode is Mode.GUIDED
 
 
 def test_guided_velocity_only_target_stops_after_the_timeout():
     ap = hovering(ARDUPILOT)
-    ap.offboard_setpoint(velocity_enu_m_s=[3, 0, 0])
+    ap.setpoints.set(velocity_enu_m_s=[3, 0, 0])
     run(ap, 2.9)
-    assert ap.body.vel_enu_m_s[0] == pytest.approx(3.0, abs=0.1)
+    assert ap.vehicle.body.vel_enu_m_s[0] == pytest.approx(3.0, abs=0.1)
     run(ap, 6.0)
-    assert abs(ap.body.vel_enu_m_s[0]) < 0.05
-    here = ap.body.pos_enu_m.copy()
+    assert abs(ap.vehicle.body.vel_enu_m_s[0]) < 0.05
+    here = ap.vehicle.body.pos_enu_m.copy()
     run(ap, 3.0)
-    assert np.allclose(ap.body.pos_enu_m, here, atol=0.05)
+    assert np.allclose(ap.vehicle.body.pos_enu_m, here, atol=0.05)
 
 
 def test_guided_position_target_is_kept_without_updates():
     ap = hovering(ARDUPILOT)
-    ap.offboard_setpoint(position_enu_m=[-10, 10, 7])
+    ap.setpoints.set(position_enu_m=[-10, 10, 7])
     run(ap, 20.0)
-    assert np.allclose(ap.body.pos_enu_m, [-10, 10, 7], atol=0.2)
+    assert np.allclose(ap.vehicle.body.pos_enu_m, [-10, 10, 7], atol=0.2)
 
 
 def test_guided_setpoints_correct_with_the_lean_angle_not_wpnav_accel():
@@ -188,34 +189,35 @@ def test_guided_setpoints_correct_with_the_lean_angle_not_wpnav_accel():
     # WPNAV_ACCEL (2.5 m/s², what plans use) still catches up. A goto (WP navigation) is
     # bounded by WPNAV_ACCEL.
     ap = hovering(ARDUPILOT)
-    assert ap.body.limits.accel_h_m_s2 == pytest.approx(2.5)
-    t0 = ap.t_s
+    assert ap.vehicle.body.limits.accel_h_m_s2 == pytest.approx(2.5)
+    t0 = ap.vehicle.t_s
 
     def send(a):
-        t = a.t_s - t0
-        a.offboard_setpoint(position_enu_m=[0, 1.5 + 0.5 * 2.5 * t * t, 5],
+        t = a.vehicle.t_s - t0
+        a.setpoints.set(position_enu_m=[0, 1.5 + 0.5 * 2.5 * t * t, 5],
                             velocity_enu_m_s=[0, 2.5 * t, 0], accel_enu_m_s2=[0, 2.5, 0])
 
     send(ap)
     run(ap, 0.1, send)
-    assert ap.body.limits.accel_h_m_s2 == pytest.approx(9.80665 * math.tan(math.radians(30)))
+    tilt_m_s2 = 9.80665 * math.tan(math.radians(30))
+    assert ap.vehicle.body.limits.accel_h_m_s2 == pytest.approx(tilt_m_s2)
     run(ap, 2.9, send)
-    t = ap.t_s - t0
-    assert ap.body.pos_enu_m[1] == pytest.approx(1.5 + 0.5 * 2.5 * t * t, abs=0.3)
+    t = ap.vehicle.t_s - t0
+    assert ap.vehicle.body.pos_enu_m[1] == pytest.approx(1.5 + 0.5 * 2.5 * t * t, abs=0.3)
     lat, lon, _ = pymap3d.enu2geodetic(0, 0, 0, HOME.lat_deg, HOME.lon_deg, HOME.alt_m)
     assert ap.reposition(lat, lon, HOME.alt_m + 5) == ACCEPTED
     run(ap, 0.1)
-    assert ap.body.limits.accel_h_m_s2 == pytest.approx(2.5)
+    assert ap.vehicle.body.limits.accel_h_m_s2 == pytest.approx(2.5)
 
 
 def test_a_goto_replaces_guided_setpoints():
     ap = hovering(ARDUPILOT)
-    ap.offboard_setpoint(velocity_enu_m_s=[3, 0, 0])
+    ap.setpoints.set(velocity_enu_m_s=[3, 0, 0])
     run(ap, 1.0)
     lat, lon, _ = pymap3d.enu2geodetic(0, -10, 0, HOME.lat_deg, HOME.lon_deg, HOME.alt_m)
     assert ap.reposition(lat, lon, HOME.alt_m + 5) == ACCEPTED
     run(ap, 15.0)
-    assert np.allclose(ap.body.pos_enu_m, [0, -10, 5], atol=0.3)
+    assert np.allclose(ap.vehicle.body.pos_enu_m, [0, -10, 5], atol=0.3)
 
 
 # --- setpoints on the wire -----------------------------------------------------------------------
@@ -263,7 +265,7 @@ async def test_local_ned_and_global_int_setpoints_over_mavlink(base_port_for):
                 0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, IGNORE_ACCEL | IGNORE_YAW,
                 10.0, 0.0, -6.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0))
             await asyncio.sleep(0.1)
-        assert np.allclose(ap.body.pos_enu_m, [0, 10, 6], atol=0.3)
+        assert np.allclose(ap.vehicle.body.pos_enu_m, [0, 10, 6], atol=0.3)
         # GLOBAL_INT, relative altitude, with velocity and acceleration
         lat, lon, _ = pymap3d.enu2geodetic(5, 10, 0, HOME.lat_deg, HOME.lon_deg, HOME.alt_m)
         c.send(c.mav.set_position_target_global_int_encode(
@@ -305,9 +307,9 @@ def corner_speed(fw, turn_east_m: float, hold_s: float = 0.0) -> float:
     at_corner = []
 
     def watch(a):
-        for ev in a.pop_events():
+        for ev in a.vehicle.pop_events():
             if ev.kind is EventKind.REACHED and ev.seq == corner:
-                at_corner.append(float(np.hypot(*a.body.vel_enu_m_s[:2])))
+                at_corner.append(float(np.hypot(*a.vehicle.body.vel_enu_m_s[:2])))
 
     run(ap, 20.0, watch)
     assert at_corner, "corner waypoint not reached"
@@ -351,22 +353,22 @@ async def test_vehicle_profile_sets_the_airframe_limits():
     async with SimFleet(2, autopilot=["px4", "ardupilot"], udp=False,
                         profiles=[slow, apm]) as fleet:
         px4, ardu = (v.autopilot for v in fleet.vehicles)
-        assert px4.params["MPC_ACC_HOR"][0] == pytest.approx(1.5)
-        assert px4.body.limits.accel_h_m_s2 == pytest.approx(1.5)
-        assert px4.settings.speed_h_m_s == pytest.approx(6.0)
-        assert ardu.params["WPNAV_ACCEL_Z"][0] == pytest.approx(100.0)
-        assert ardu.body.limits.accel_v_m_s2 == pytest.approx(1.0)
+        assert px4.vehicle.params["MPC_ACC_HOR"][0] == pytest.approx(1.5)
+        assert px4.vehicle.body.limits.accel_h_m_s2 == pytest.approx(1.5)
+        assert px4.vehicle.settings.speed_h_m_s == pytest.approx(6.0)
+        assert ardu.vehicle.params["WPNAV_ACCEL_Z"][0] == pytest.approx(100.0)
+        assert ardu.vehicle.body.limits.accel_v_m_s2 == pytest.approx(1.0)
     with pytest.raises(Exception, match="profile"):
         SimFleet(1, autopilot="px4", profiles=[apm], udp=False)
 
 
 def test_airframe_acceleration_never_exceeds_the_profile():
     ap = hovering()
-    ap.apply_profile(BUILTIN["px4"].replace(accel_h_m_s2=1.5))
+    ap.vehicle.apply_profile(BUILTIN["px4"].replace(accel_h_m_s2=1.5))
     lat, lon, _ = pymap3d.enu2geodetic(0, 40, 0, HOME.lat_deg, HOME.lon_deg, HOME.alt_m)
     ap.reposition(lat, lon, HOME.alt_m + 5)
     peaks = []
-    run(ap, 10.0, lambda a: peaks.append(float(np.hypot(*a.body.accel_enu_m_s2[:2]))))
+    run(ap, 10.0, lambda a: peaks.append(float(np.hypot(*a.vehicle.body.accel_enu_m_s2[:2]))))
     assert max(peaks) <= 1.5 + 1e-6
 
 
@@ -395,7 +397,7 @@ async def test_time_boot_ms_system_time_and_timesync_on_the_vehicle_clock(base_p
         c.send(c.mav.timesync_encode(0, 123456789))
         ts = await c.recv("TIMESYNC")
         assert ts.ts1 == 123456789
-        assert ts.tc1 / 1e9 == pytest.approx(fleet.vehicles[0].autopilot.t_s, abs=0.1)
+        assert ts.tc1 / 1e9 == pytest.approx(fleet.vehicles[0].autopilot.vehicle.t_s, abs=0.1)
         c.send(c.mav.timesync_encode(5, 6))  # an answer is not answered
         with pytest.raises(pytest.fail.Exception):
             await c.recv("TIMESYNC", timeout_s=0.5)
@@ -404,10 +406,10 @@ async def test_time_boot_ms_system_time_and_timesync_on_the_vehicle_clock(base_p
 # --- wind ----------------------------------------------------------------------------------------
 def test_three_metre_wind_with_one_metre_gusts_is_settable_and_held_against():
     ap = hovering(wind_enu_m_s=[3.0, 0.0, 0.0], gust_std_m_s=1.0)
-    assert np.allclose(ap.body.env.wind_enu_m_s, [3, 0, 0])
+    assert np.allclose(ap.vehicle.body.env.wind_enu_m_s, [3, 0, 0])
     winds, offsets = [], []
-    run(ap, 120.0, lambda a: (winds.append(a.body.wind_m_s.copy()),
-                              offsets.append(float(np.hypot(*a.body.pos_enu_m[:2])))))
+    run(ap, 120.0, lambda a: (winds.append(a.vehicle.body.wind_m_s.copy()),
+                              offsets.append(float(np.hypot(*a.vehicle.body.pos_enu_m[:2])))))
     w = np.array(winds)
     assert w[:, 0].mean() == pytest.approx(3.0, abs=0.5)
     assert w[:, :2].std(axis=0).mean() == pytest.approx(1.0, abs=0.4)
@@ -420,5 +422,5 @@ async def test_fleet_and_cli_take_wind_and_gusts():
     from gcs.sim.cli import register  # noqa: F401  (the flags: --wind E N, --gust-m-s)
 
     async with SimFleet(1, udp=False, wind_enu_m_s=(0.0, 3.0, 0.0), gust_std_m_s=1.0) as f:
-        env = f.vehicles[0].autopilot.body.env
+        env = f.vehicles[0].autopilot.vehicle.body.env
         assert np.allclose(env.wind_enu_m_s, [0, 3, 0]) and env.gust_std_m_s == 1.0

@@ -232,7 +232,7 @@ async def test_params_read_and_set_change_speed_limit(base_port_for):
     async with SimFleet(1, base_port=port, speedup=SPEEDUP) as fleet, connected(fleet) as (c,):
         assert await c.param.get_param_float("MPC_XY_CRUISE") == pytest.approx(5.0)
         await c.param.set_param_float("MPC_XY_CRUISE", 7.5)
-        assert fleet.vehicles[0].autopilot.settings.cruise_h_m_s == pytest.approx(7.5)
+        assert fleet.vehicles[0].autopilot.vehicle.settings.cruise_h_m_s == pytest.approx(7.5)
         assert await c.param.get_param_int("MAV_SYS_ID") == 1
 
 

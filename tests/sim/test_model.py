@@ -101,11 +101,11 @@ def test_a_wind_step_is_rejected_at_the_velocity_loops_rate(fw, param, gain):
     # removes it: time constant 1 / its P gain (PX4 MPC_XY_VEL_P_ACC, ArduCopter PSC_VELXY_P).
     ap = Autopilot(fw, 1, HOME, np.random.default_rng(0), ready_after_s=0.0,
                    environment=Environment(gps_noise_h_m=0.0, gps_noise_v_m=0.0))
-    assert ap.params[param][0] == pytest.approx(gain)
+    assert ap.vehicle.params[param][0] == pytest.approx(gain)
     for g in (gain, 1.0):
-        assert ap.set_param(param, g)
-        assert ap.body.limits.velocity_tau_s == pytest.approx(1.0 / g)
-        body = ap.body
+        assert ap.vehicle.set_param(param, g)
+        assert ap.vehicle.body.limits.velocity_tau_s == pytest.approx(1.0 / g)
+        body = ap.vehicle.body
         body.landed = False
         body.pos_enu_m[:] = (0.0, 0.0, 10.0)
         body.env.wind_enu_m_s = np.zeros(3)
@@ -149,7 +149,7 @@ def step_for(ap: Autopilot, seconds: float):
     events = []
     for _ in range(round(seconds / DT)):
         ap.step(DT)
-        events.extend(ap.pop_events())
+        events.extend(ap.vehicle.pop_events())
     return events
 
 
@@ -167,11 +167,11 @@ def test_arming_waits_for_ready_and_takeoff_reaches_mis_takeoff_alt():
     assert ap.arm() == TEMPORARILY_REJECTED
     step_for(ap, 2.0)
     assert ap.arm() == ACCEPTED
-    ap.set_param("MIS_TAKEOFF_ALT", 6.0)
+    ap.vehicle.set_param("MIS_TAKEOFF_ALT", 6.0)
     assert ap.takeoff(None) == ACCEPTED
     step_for(ap, 6.0)
-    assert ap.body.pos_enu_m[2] == pytest.approx(6.0, abs=0.3)
-    assert ap.mode is Mode.HOLD and ap.in_air
+    assert ap.vehicle.body.pos_enu_m[2] == pytest.approx(6.0, abs=0.3)
+    assert ap.mode is Mode.HOLD and ap.vehicle.in_air
 
 
 def test_auto_disarm_when_armed_and_never_taking_off():
@@ -205,16 +205,16 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
     arrived_at = None
     for _ in range(round(60.0 / DT)):
         ap.step(DT)
-        for ev in ap.pop_events():
+        for ev in ap.vehicle.pop_events():
             if ev.kind is EventKind.REACHED:
-                reached_at[ev.seq] = ap.t_s
+                reached_at[ev.seq] = ap.vehicle.t_s
         # The hold starts inside the acceptance radius: param2 on PX4; on ArduPilot (which
         # does not keep param2) inside WPNAV_RADIUS once its S-curve has ended: at rest.
-        radius = 0.5 if fl is PX4 else ap.settings.acceptance_radius_m
-        at_rest = fl is PX4 or float(np.hypot(*ap.body.vel_enu_m_s[:2])) <= 0.05
+        radius = 0.5 if fl is PX4 else ap.vehicle.settings.acceptance_radius_m
+        at_rest = fl is PX4 or float(np.hypot(*ap.vehicle.body.vel_enu_m_s[:2])) <= 0.05
         if (arrived_at is None and at_rest
-                and np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < radius):
-            arrived_at = ap.t_s
+                and np.hypot(*(ap.vehicle.body.pos_enu_m[:2] - [0, 40.0])) < radius):
+            arrived_at = ap.vehicle.t_s
     first = 1 if fl is ARDUPILOT else 0
     assert sorted(reached_at) == list(range(first, len(items)))
     t_wp, t_delay = reached_at[first + 2], reached_at[first + 3]
@@ -229,8 +229,8 @@ def test_mission_timing_speed_hold_and_reached_order(fl):
     # hold time (ArduCopter's S-curve ends up to 0.4 s after the speed is under 0.05 m/s)
     assert t_wp - arrived_at == pytest.approx(3.0, abs=0.1 if fl is PX4 else 0.4)
     assert t_delay - t_wp == pytest.approx(2.0, abs=0.1)  # NAV_DELAY
-    assert not ap.armed and not ap.in_air
-    assert np.hypot(*(ap.body.pos_enu_m[:2] - [0, 40.0])) < 0.5
+    assert not ap.armed and not ap.vehicle.in_air
+    assert np.hypot(*(ap.vehicle.body.pos_enu_m[:2] - [0, 40.0])) < 0.5
 
 
 def test_rtl_climbs_to_return_altitude_then_lands_home():
@@ -241,17 +241,17 @@ def test_rtl_climbs_to_return_altitude_then_lands_home():
     ap.reposition(*pymap3d.enu2geodetic(30.0, 0.0, 5.0, HOME.lat_deg, HOME.lon_deg,
                                         HOME.alt_m))
     step_for(ap, 15.0)
-    assert ap.body.pos_enu_m[0] == pytest.approx(30.0, abs=0.5)
+    assert ap.vehicle.body.pos_enu_m[0] == pytest.approx(30.0, abs=0.5)
     ap.return_to_launch()
     alts, easts = [], []
     for _ in range(round(90.0 / DT)):
         ap.step(DT)
-        alts.append(ap.body.pos_enu_m[2])
-        easts.append(ap.body.pos_enu_m[0])
+        alts.append(ap.vehicle.body.pos_enu_m[2])
+        easts.append(ap.vehicle.body.pos_enu_m[0])
     alts, easts = np.array(alts), np.array(easts)
     assert alts.max() == pytest.approx(30.0, abs=0.6)  # RTL_RETURN_ALT
     assert easts[alts < 29.0][: np.argmax(alts > 29.0)].min() > 29.0  # climbed before going
-    assert not ap.armed and np.abs(ap.body.pos_enu_m).max() < 0.5
+    assert not ap.armed and np.abs(ap.vehicle.body.pos_enu_m).max() < 0.5
 
 
 def test_low_battery_in_flight_returns_home():
@@ -260,7 +260,7 @@ def test_low_battery_in_flight_returns_home():
     ap.arm()
     assert ap.takeoff(4.0) == ACCEPTED
     step_for(ap, 5.0)
-    ap.low_battery()
+    ap.vehicle.low_battery()
     events = step_for(ap, 0.1)
     assert ap.mode is Mode.RTL
     assert any(e.kind is EventKind.TEXT and "battery" in e.text.lower() for e in events)

@@ -203,7 +203,7 @@ async def test_params_list_and_set(base_port_for):
                                       mavlink.MAV_PARAM_TYPE_REAL32))
         m = await c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "WPNAV_SPEED")
         assert m.param_value == pytest.approx(700.0)
-        assert fleet.vehicles[0].autopilot.settings.cruise_h_m_s == pytest.approx(7.0)
+        assert fleet.vehicles[0].autopilot.vehicle.settings.cruise_h_m_s == pytest.approx(7.0)
 
 
 @in_virtual_time
@@ -307,7 +307,7 @@ async def test_upload_survives_a_lost_item_and_a_lost_ack(base_port_for):
         assert (await c.recv("MISSION_ACK")).type == mavlink.MAV_MISSION_ACCEPTED
         c.send(item_msg(len(items) - 1))  # as if our ACK was lost
         assert (await c.recv("MISSION_ACK")).type == mavlink.MAV_MISSION_ACCEPTED
-        assert len(fleet.vehicles[0].autopilot.mission) == len(items)
+        assert len(fleet.vehicles[0].autopilot.executor.store.items) == len(items)
 
 
 @in_virtual_time

@@ -17,6 +17,7 @@ from gcs.sim.autopilot import ACCEPTED
 from gcs.sim.autopilot import SimAutopilot as Autopilot
 from gcs.sim.events import EventKind
 from gcs.sim.executor import ItemPhase
+from gcs.sim.legs import ArduCopterLegFlight
 from gcs.sim.mission import MissionItem
 
 from .test_model import DT, HOME, item
@@ -49,11 +50,11 @@ def _fly(items: list[MissionItem], seconds: float = 90.0):
     reached, track = {}, []
     for _ in range(round(seconds / DT)):
         ap.step(DT)
-        for ev in ap.pop_events():
+        for ev in ap.vehicle.pop_events():
             if ev.kind is EventKind.REACHED:
-                reached[ev.seq] = (ap.t_s, ap.body.pos_enu_m.copy())
-        track.append((ap.t_s, *ap.body.pos_enu_m))
-        if ap.executor.finished:
+                reached[ev.seq] = (ap.vehicle.t_s, ap.vehicle.body.pos_enu_m.copy())
+        track.append((ap.vehicle.t_s, *ap.vehicle.body.pos_enu_m))
+        if ap.executor.store.finished:
             break
     return reached, np.array(track), ap
 
@@ -83,7 +84,7 @@ def test_simulated_arducopter_flies_the_models_law():
     # corners passed, not stopped at: the gentle ones near the legs' own peaks
     assert model.node_speed_m_s[1] > 4.0 and model.node_speed_m_s[2] > 4.0
     _assert_on_the_model(track, model, t0)
-    assert ap.mission_finished and not ap.in_air
+    assert ap.executor.store.finished and not ap.vehicle.in_air
 
 
 def test_vertical_legs_are_cornered_as_the_model_corners_them():
@@ -99,14 +100,15 @@ def test_vertical_legs_are_cornered_as_the_model_corners_them():
     reached, track, ap = _fly(items)
     t0, start = reached[1]
     pts = np.array([start, *wps])
-    speed = ap.settings.cruise_h_m_s  # no speed item: WPNAV_SPEED (vertical legs: their limit)
+    # no speed item: WPNAV_SPEED (vertical legs: their limit)
+    speed = ap.vehicle.settings.cruise_h_m_s
     model = fly(pts, [speed] * len(wps), [0.0] * len(pts), ARDUPILOT_PROFILE, start_s=t0,
                 takeoff=False)
     got = np.array([reached[k][0] for k in range(2, 2 + len(wps))])
     np.testing.assert_allclose(got, model.arrive_s[1:], atol=0.35)
     assert np.all(model.node_speed_m_s[1:-1] > 0.5)
     _assert_on_the_model(track, model, t0)
-    assert ap.mission_finished and not ap.in_air
+    assert ap.executor.store.finished and not ap.vehicle.in_air
 
 
 @pytest.mark.parametrize("speed", [3.0, 10.0])
@@ -125,12 +127,12 @@ def test_a_short_leg_never_goes_faster_than_its_rest_to_rest_peak(speed):
     top = 0.0
     for _ in range(round(60.0 / DT)):
         ap.step(DT)
-        top = max(top, float(np.hypot(*ap.body.vel_enu_m_s[:2])))
+        top = max(top, float(np.hypot(*ap.vehicle.body.vel_enu_m_s[:2])))
     peak = float(fly([[0, 0, ALT_M], [22, 0, ALT_M]], [speed], [0, 0], ARDUPILOT_PROFILE,
                      takeoff=False).peak_m_s[0])
     assert peak == pytest.approx(min(speed, 4.72), abs=0.01)
     assert top == pytest.approx(peak, abs=0.15)
-    assert ap.mission_finished
+    assert ap.executor.store.finished
 
 
 def _straight(first_m_s: float) -> list[MissionItem]:
@@ -157,15 +159,15 @@ def test_a_waypoints_own_speed_item_holds_after_a_speed_command_on_the_leg_befor
     sent = False
     for _ in range(round(90.0 / DT)):
         ap.step(DT)
-        for ev in ap.pop_events():
+        for ev in ap.vehicle.pop_events():
             if ev.kind is EventKind.REACHED:
-                reached[ev.seq] = ap.t_s
-        if not sent and ap.body.pos_enu_m[0] > 40.0:
+                reached[ev.seq] = ap.vehicle.t_s
+        if not sent and ap.vehicle.body.pos_enu_m[0] > 40.0:
             assert ap.change_speed(6.5) == ACCEPTED
             sent = True
         if 3 in reached and 5 not in reached:
-            top = max(top, float(np.hypot(*ap.body.vel_enu_m_s[:2])))
-        if ap.executor.finished:
+            top = max(top, float(np.hypot(*ap.vehicle.body.vel_enu_m_s[:2])))
+        if ap.executor.store.finished:
             break
     assert top == pytest.approx(8.0, abs=0.15)
     # as when the first leg's own item had asked 6.5 m/s (it ends the same way)
@@ -185,17 +187,19 @@ def test_the_waypoint_navigation_stays_active_through_a_hold():
     ap.set_mode(Mode.GUIDED)
     ap.start_mission()
     held = next(i.seq for i in items if i.command == mavlink.MAV_CMD_NAV_WAYPOINT and i.param1 > 0)
-    nav, ex = ap.executor.nav, ap.executor
-    assert nav is not None
+    ex = ap.executor
+    assert isinstance(ex.flight, ArduCopterLegFlight)
+    nav = ex.flight.nav
     steps = 0
-    while ex.current <= held:
+    while ex.store.current <= held:
         ap.step(DT)
-        if ex.current == held and ex.phase is ItemPhase.HOLD:
+        if ex.store.current == held and ex.phase is ItemPhase.HOLD:
             steps += 1
             assert nav.active and ap._tracks_target
-        assert ap.t_s < 90.0
+        assert ap.vehicle.t_s < 90.0
     assert steps * DT > 1.5  # the 2 s hold was flown
-    while ex.current < len(items) and items[ex.current].command != mavlink.MAV_CMD_NAV_WAYPOINT:
+    wp = mavlink.MAV_CMD_NAV_WAYPOINT
+    while ex.store.current < len(items) and items[ex.store.current].command != wp:
         ap.step(DT)
     ap.step(DT)
     assert nav.this is not None and nav.prev is not None  # (a fresh start has no leg before)
