@@ -167,19 +167,34 @@ def gcs_calls(text: str) -> list[tuple[str, list[str]]]:
     return calls
 
 
-@functools.cache
-def gcs_help(sub: str | None = None) -> str:
-    """``gcs [SUB] --help`` as printed (it must exit 0)."""
-    cmd = [str(BIN / "gcs"), *([sub] if sub else []), "--help"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, f"{' '.join(cmd)} exited {r.returncode}: {r.stderr}"
-    return r.stdout
+def _help_command(sub: str | None) -> list[str]:
+    return [str(BIN / "gcs"), *([sub] if sub else []), "--help"]
 
 
 @functools.cache
 def commands_listed() -> frozenset[str]:
-    text = gcs_help()
-    return frozenset(re.findall(r"^ {4}([a-z]+)\s", text, flags=re.M))
+    """The subcommands ``gcs --help`` lists (it must exit 0)."""
+    r = subprocess.run(_help_command(None), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, f"gcs --help exited {r.returncode}: {r.stderr}"
+    return frozenset(re.findall(r"^ {4}([a-z]+)\s", r.stdout, flags=re.M))
+
+
+@functools.cache
+def all_helps() -> dict[str, str]:
+    """``gcs SUB --help`` of every listed subcommand, started side by side; each must exit 0."""
+    procs = {sub: subprocess.Popen(_help_command(sub), stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+             for sub in sorted(commands_listed())}
+    out = {}
+    for sub, proc in procs.items():
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 0, f"gcs {sub} --help exited {proc.returncode}: {stderr}"
+        out[sub] = stdout
+    return out
+
+
+def gcs_help(sub: str) -> str:
+    return all_helps()[sub]
 
 
 @functools.cache
