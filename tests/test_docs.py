@@ -136,6 +136,16 @@ def blocks(page: Path) -> list[Block]:
     return out
 
 
+def prose_of(page: Path) -> str:
+    """The page's text with its fenced blocks blanked out (line numbers kept)."""
+    lines = page.read_text(encoding="utf-8").splitlines()
+    for b in ALL_BLOCKS[page]:
+        for n in range(b.line, b.line + len(b.lines) + 2):
+            if n <= len(lines):
+                lines[n - 1] = ""
+    return "\n".join(lines)
+
+
 def strip_comment(text: str) -> str:
     """The command without its trailing ``# ...`` comment (a ``#`` outside quotes)."""
     quote = ""
@@ -377,17 +387,18 @@ def test_commands_not_run_exist_with_their_flags() -> None:
                 for cmd in b.commands():
                     problems += check_command(cmd.text, cmd.where)
     for page in PAGES:
-        for n, line in enumerate(page.read_text(encoding="utf-8").splitlines(), start=1):
-            for span in GCS_SPAN.findall(line):
-                problems += check_command(span, f"{page.relative_to(ROOT)}:{n}")
+        prose = prose_of(page)
+        for m in GCS_SPAN.finditer(prose):
+            n = prose.count("\n", 0, m.start()) + 1
+            problems += check_command(" ".join(m.group(1).split()),
+                                      f"{page.relative_to(ROOT)}:{n}")
     assert not problems, "\n".join(problems)
 
 
 def test_every_command_named_has_its_help() -> None:
     named = set()
     for page in PAGES:
-        text = page.read_text(encoding="utf-8")
-        named |= {m for m in re.findall(r"`gcs ([a-z]+)", text)}
+        named |= set(re.findall(r"`gcs ([a-z]+)", prose_of(page)))
         for b in ALL_BLOCKS[page]:
             if b.is_shell:
                 named |= {sub for c in b.commands() for sub, _ in gcs_calls(c.text)}
