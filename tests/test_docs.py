@@ -11,7 +11,8 @@ How a page's fences are read:
   with SIGTERM, numbered as an interactive bash numbers them, and the job must exit 0; jobs still
   running at the end of the page are stopped the same way. Commands that talk to vehicles run on
   free UDP ports: ``gcs sim/pilot/record/fly/demo`` without ``--base-port`` get one, and
-  ``:14540``-style ports in URLs move with it, so the suite can run beside other work.
+  ports 14540-14599 in URLs and ``--base-port`` move with it, so the suite can run beside other
+  work.
 - ```` ```sh sitl ````, ``docker``, ``manual`` (needs a person or hardware), ``long`` (minutes):
   **checked only**: every ``gcs`` command's subcommand and flags exist per its ``--help``, a
   ``./scripts/X`` exists and is executable, a ``benchmarks/X.py`` exists and defines its flags.
@@ -59,6 +60,11 @@ GCS_SPAN = re.compile(r"`(gcs [^`]+)`")
 FILE_LINE = re.compile(r"^#\s*([\w.-]+\.\w+)\s*$")
 
 
+def shown(page: Path) -> str:
+    """A page's path as the messages name it: from the repository's root when inside it."""
+    return str(page.relative_to(ROOT)) if page.is_relative_to(ROOT) else str(page)
+
+
 @dataclass
 class Command:
     """One shell command of a page: its text and where it stands."""
@@ -69,7 +75,7 @@ class Command:
 
     @property
     def where(self) -> str:
-        return f"{self.page.relative_to(ROOT)}:{self.line}"
+        return f"{shown(self.page)}:{self.line}"
 
 
 @dataclass
@@ -260,7 +266,7 @@ class Page:
         self.folder = folder
         self.jobs: dict[int, tuple[subprocess.Popen[bytes], Command, Path]] = {}
         self.started = 0
-        self.base_port = free_udp_base(40)
+        self.base_port = free_udp_base(60)
         self.env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
                         MPLBACKEND="Agg")
         for name in ("missions",):
@@ -270,8 +276,8 @@ class Page:
     def on_free_ports(self, text: str) -> str:
         """The command with its vehicle ports moved to this page's free range."""
         body = strip_comment(text)
-        body = re.sub(r":(145[4-9]\d)\b",
-                      lambda m: f":{self.base_port + int(m.group(1)) - 14540}", body)
+        body = re.sub(r"(:|--base-port )(145[4-9]\d)\b",
+                      lambda m: f"{m.group(1)}{self.base_port + int(m.group(2)) - 14540}", body)
         background = body.endswith("&")
         if background:
             body = body[:-1].rstrip()
@@ -322,7 +328,7 @@ class Page:
         assert log.stat().st_size, f"{cmd.where}: background `{cmd.text}` printed nothing"
 
     def stop(self, number: int, cmd: Command | None = None) -> None:
-        where = cmd.where if cmd else str(self.page.relative_to(ROOT))
+        where = cmd.where if cmd else shown(self.page)
         assert number in self.jobs, f"{where}: there is no job %{number}"
         proc, started, log = self.jobs.pop(number)
         if proc.poll() is None:
@@ -355,7 +361,7 @@ ALL_BLOCKS = {page: blocks(page) for page in PAGES}
 RUN_PAGES = [p for p, bs in ALL_BLOCKS.items() if any(b.runs for b in bs)]
 
 
-@pytest.mark.parametrize("page", RUN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("page", RUN_PAGES, ids=shown)
 def test_the_page_s_commands_run(page: Path, tmp_path: Path) -> None:
     runner = Page(page, tmp_path)
     try:
@@ -372,7 +378,7 @@ def test_the_page_s_commands_run(page: Path, tmp_path: Path) -> None:
 
 
 def test_every_shell_block_is_run_or_says_why_not() -> None:
-    wrong = [f"{b.page.relative_to(ROOT)}:{b.line}: ```{b.lang} {' '.join(b.markers)}"
+    wrong = [f"{shown(b.page)}:{b.line}: ```{b.lang} {' '.join(b.markers)}"
              for bs in ALL_BLOCKS.values() for b in bs
              if b.is_shell and not set(b.markers) <= CHECK_ONLY]
     assert not wrong, f"unknown markers (known: {sorted(CHECK_ONLY)}):\n" + "\n".join(wrong)
@@ -391,7 +397,7 @@ def test_commands_not_run_exist_with_their_flags() -> None:
         for m in GCS_SPAN.finditer(prose):
             n = prose.count("\n", 0, m.start()) + 1
             problems += check_command(" ".join(m.group(1).split()),
-                                      f"{page.relative_to(ROOT)}:{n}")
+                                      f"{shown(page)}:{n}")
     assert not problems, "\n".join(problems)
 
 
@@ -406,3 +412,18 @@ def test_every_command_named_has_its_help() -> None:
     for sub in sorted(named):
         assert gcs_help(sub).startswith(f"usage: gcs {sub}"), sub
     assert {"record", "pilot", "revise", "plan", "fly", "sim", "demo"} <= named
+
+
+def test_the_runner_fails_on_a_wrong_exit_status_and_a_missing_job(tmp_path: Path) -> None:
+    page = tmp_path / "page.md"
+    page.write_text("```sh\nsh -c 'exit 3'   # exit 3\nsh -c 'exit 3'\n```\n\n"
+                    "```sh\nkill %1\n```\n", encoding="utf-8")
+    first, second = blocks(page)
+    ok, wrong = first.commands()
+    (tmp_path / "run").mkdir()
+    runner = Page(ROOT / "README.md", tmp_path / "run")
+    runner.run(ok)
+    with pytest.raises(AssertionError, match="exited 3, the docs say 0"):
+        runner.run(wrong)
+    with pytest.raises(AssertionError, match="no job %1"):
+        runner.run(second.commands()[0])
