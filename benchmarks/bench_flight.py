@@ -45,7 +45,8 @@ from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.export.bundle import load_plan_dir
 from gcs.fly.conformance import conformance
 from gcs.fly.fleet import LinkFleet
-from gcs.fly.fly import Flight, FlyOptions
+from gcs.fly.fly import Flight
+from gcs.fly.options import FlyOptions
 from gcs.fly.separation import Level
 
 # The in-process simulated vehicle lives with the tests that use it.
@@ -140,8 +141,9 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
             def truth():
                 p = np.array([x.true_enu(bundle.origin) for x in links])
                 flight_ref = flight_holder[0]
-                if flight_ref._t_start_s is not None:
-                    plan_t = np.array([flight_ref.plan_time_s(k) for k in range(len(links))])
+                clock = flight_ref.ctx.clock
+                if clock.started:
+                    plan_t = np.array([clock.plan_time_s(k) for k in range(len(links))])
                     samples.append((plan_t, p, np.array([x.ap.in_air for x in links])))
                 return p
 

@@ -28,7 +28,8 @@ from gcs.app.plan import plan_files
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
 from gcs.export.bundle import load_plan_dir
 from gcs.fly.fleet import Fleet
-from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.fly import fly_plan
+from gcs.fly.options import FlyOptions
 from gcs.fly.pilot import PilotStyle, fly_route, route_from_track
 from gcs.fly.recorder import Recording
 from gcs.fly.report import write_report

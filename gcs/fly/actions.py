@@ -1,16 +1,16 @@
 """What the separation monitor does to a flying vehicle: holds, resumes, escapes, land, RTL.
 
-:class:`FlightActions` implements :class:`gcs.fly.monitor.Actions` for a
-:class:`~gcs.fly.fly.Flight`:
+:class:`FlightActions` implements :class:`gcs.fly.monitor.Actions` on the vehicles of a flight
+(:class:`~gcs.fly.context.FlightContext`):
 
-- a hold freezes the vehicle's plan time (:attr:`FlightActions.held_at`); a vehicle following
-  setpoints holds at its frozen setpoint, a mission is paused;
+- a hold freezes the vehicle's plan time (:meth:`gcs.fly.context.PlanClock.hold`); a vehicle
+  following setpoints holds at its frozen setpoint, a mission is paused;
 - a resume shifts that vehicle's schedule by the time it held, so it does not race to catch up
   into the conflict it just avoided;
 - an escape moves a held vehicle by an offset: the follower's held setpoint moves
-  (:attr:`FlightActions.escape_offset`), a vehicle flying its mission is held at the offset
-  point with setpoints (a goto is DO_REPOSITION, which not every PX4 takes from MAVSDK) until it
-  resumes;
+  (:attr:`gcs.fly.context.FleetState.escape_offset`), a vehicle flying its mission is held at
+  the offset point with setpoints (a goto is DO_REPOSITION, which not every PX4 takes from
+  MAVSDK) until it resumes;
 - land and RTL end its plan.
 
 Commands run as tasks in the flight's task group (:attr:`FlightActions.tg`), so the monitor's
@@ -21,29 +21,22 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gcs.core.trajectory import enu_to_geodetic
 from gcs.errors import GcsError
+from gcs.fly.context import FlightContext
 from gcs.fly.follow import SETPOINT_MAX_WALL_HZ
-
-if TYPE_CHECKING:
-    from gcs.fly.fly import Flight
 
 log = logging.getLogger(__name__)
 
 
 class FlightActions:
-    """The monitor's actions on the vehicles of a :class:`~gcs.fly.fly.Flight`."""
+    """The monitor's actions on the vehicles of a flight."""
 
-    def __init__(self, flight: Flight):
-        self.flight = flight
-        #: Vehicle -> plan-clock time its hold began.
-        self.held_at: dict[int, float] = {}
-        #: Vehicle -> ENU offset (m) of its escape while held.
-        self.escape_offset: dict[int, np.ndarray] = {}
+    def __init__(self, ctx: FlightContext):
+        self.ctx = ctx
         #: The flight's task group while it flies (commands run in it); None otherwise.
         self.tg: asyncio.TaskGroup | None = None
         #: Commands still running (cancelled when the flight ends).
@@ -51,15 +44,11 @@ class FlightActions:
         self._stations: dict[int, asyncio.Task] = {}
 
     def _spawn(self, coro, what: str) -> None:
-        f = self.flight
-
         async def guarded():
             try:
                 await coro
             except GcsError as e:
-                if f.monitor is not None:
-                    f.monitor.log.append({"t_s": round(f.clock_s(), 2), "kind": "error",
-                                          "what": what, "error": str(e)})
+                self.ctx.log.error(what, str(e))
                 log.warning("%s: %s", what, e)
 
         if self.tg is None:
@@ -70,33 +59,33 @@ class FlightActions:
         task.add_done_callback(self.pending.discard)
 
     def hold(self, v: int) -> None:
-        f = self.flight
-        self.held_at[v] = f.paced_s()
-        if not f.following[v]:
-            self._spawn(f.links[v].pause_mission(), f"hold {f.names[v]}")
+        f = self.ctx
+        f.clock.hold(v)
+        if not f.state.following[v]:
+            self._spawn(f.links[v].pause_mission(), f"hold {f.links[v].name}")
 
     def resume(self, v: int) -> None:
-        f = self.flight
-        if v in self.held_at:
-            f.records[v].schedule_shift_s += f.paced_s() - self.held_at.pop(v)
-        self.escape_offset.pop(v, None)
+        f = self.ctx
+        f.records[v].schedule_shift_s = f.clock.resume(v)
+        f.state.escape_offset.pop(v, None)
         station = self._stations.pop(v, None)
         if station is not None:
             station.cancel()
-        if not f.following[v]:
-            self._spawn(f.links[v].start_mission(), f"resume {f.names[v]}")
+        if not f.state.following[v]:
+            self._spawn(f.links[v].start_mission(), f"resume {f.links[v].name}")
 
     def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
         # Following: the held setpoint moves by the offset. Mission: the vehicle is held there
         # with setpoints, and "start mission" takes it back when it resumes.
-        f = self.flight
-        self.escape_offset[v] = self.escape_offset.get(v, np.zeros(3)) + offset_enu_m
-        if f.following[v] or not f.links[v].supports_setpoints:
+        f = self.ctx
+        offsets = f.state.escape_offset
+        offsets[v] = offsets.get(v, np.zeros(3)) + offset_enu_m
+        if f.state.following[v] or not f.links[v].supports_setpoints:
             return
         old = self._stations.pop(v, None)
         if old is not None:
             old.cancel()
-        lat, lon, alt = enu_to_geodetic(f.position(v) + offset_enu_m, f.origin)
+        lat, lon, alt = enu_to_geodetic(f.position(v) + offset_enu_m, f.plans.origin)
         geo = (float(lat), float(lon), float(alt))
         if self.tg is not None:
             self._stations[v] = self.tg.create_task(self._station(v, geo))
@@ -105,7 +94,7 @@ class FlightActions:
 
     async def _station(self, v: int, geo: tuple[float, float, float]) -> None:
         """Hold vehicle ``v`` at ``geo`` with setpoints until cancelled (mission-mode escape)."""
-        f = self.flight
+        f = self.ctx
         link = f.links[v]
         try:
             await link.start_setpoints(geo, (0.0, 0.0, 0.0))
@@ -116,11 +105,11 @@ class FlightActions:
             log.warning("escape %s: %s", link.name, e)
 
     def rtl(self, v: int) -> None:
-        f = self.flight
-        f.following[v] = False
-        self._spawn(f.links[v].return_to_launch(), f"rtl {f.names[v]}")
+        f = self.ctx
+        f.state.following[v] = False
+        self._spawn(f.links[v].return_to_launch(), f"rtl {f.links[v].name}")
 
     def land(self, v: int) -> None:
-        f = self.flight
-        f.following[v] = False
-        self._spawn(f.links[v].land(), f"land {f.names[v]}")
+        f = self.ctx
+        f.state.following[v] = False
+        self._spawn(f.links[v].land(), f"land {f.links[v].name}")

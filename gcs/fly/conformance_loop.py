@@ -2,8 +2,8 @@
 correction.
 
 At ``FlyOptions.conformance_hz`` :func:`conformance_loop` samples every airborne vehicle of a
-:class:`~gcs.fly.fly.Flight`: its telemetry track, its 4D error (distance from the plan's
-position at the plan's clock, once the plan is airborne) and its conformance
+flight (:class:`~gcs.fly.context.FlightContext`): its telemetry track, its 4D error (distance
+from the plan's position at the plan's clock, once the plan is airborne) and its conformance
 (:func:`gcs.fly.conformance.conformance`: timing error and cross-track distance, which the
 monitor's intent reads) — also after the plan's end, so a late vehicle's lateness is measured
 until it has finished.
@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 import numpy as np
 
@@ -63,9 +63,8 @@ from gcs.fly.conformance import (
     scaled_speed_m_s,
     speed_correction,
 )
-
-if TYPE_CHECKING:
-    from gcs.fly.fly import Flight
+from gcs.fly.context import FlightContext, FlightMissions
+from gcs.fly.follow import TrajectoryFollower
 
 log = logging.getLogger(__name__)
 
@@ -87,11 +86,12 @@ RESTART_EARLY_S = 0.3
 class MissionTimer:
     """The timing correction of one vehicle flying its mission (see the module docstring)."""
 
-    def __init__(self, flight: Flight, k: int):
-        self.f = flight
+    def __init__(self, ctx: FlightContext, missions: FlightMissions, k: int):
+        self.f = ctx
         self.k = k
-        m = flight.missions[k]
-        self.legs = mission_legs(m.items, m.start_seq, flight.waypoint_t_s[k])
+        m = missions.missions[k]
+        self.mission = m
+        self.legs = mission_legs(m.items, m.start_seq, missions.waypoint_t_s[k])
         self.last_seq = m.items[-1].seq if m.items else 0
         self._enu_m: dict[int, np.ndarray] = {}  # waypoint positions, converted once
         self.correcting = False
@@ -112,7 +112,7 @@ class MissionTimer:
         #: The pad waypoint too where it has no hold on an autopilot that counts a stop reached
         #: only at rest: ArduCopter SITL, at it at the common start, took 1.9 s to settle and
         #: begin its first leg.
-        self.pad_seq = (m.start_seq if flight.links[k].autopilot.firmware.reaches_waypoint_at_rest
+        self.pad_seq = (m.start_seq if ctx.links[k].autopilot.firmware.reaches_waypoint_at_rest
                         else -1)
         self.depart_s = {seq: leg.arrive_s + leg.hold_s for seq, leg in self.legs.items()
                          if leg.hold_s > 0 or seq == self.pad_seq}
@@ -157,7 +157,7 @@ class MissionTimer:
             # no speed item; or slowing into a stop, which the autopilot's braking decides
             return
         # the fleet's rate, or its plan's own pace if the fleet is waiting for it
-        rate = f.pace.own_rate(k, timing_error_s)
+        rate = f.clock.pace.own_rate(k, timing_error_s)
         want = speed_correction(timing_error_s, leg, plan_t_s, policy,
                                 correcting=self.correcting, rate=rate)
         self.correcting = want is not None
@@ -184,9 +184,10 @@ class MissionTimer:
         at = self._enu_m.get(seq)
         if at is None:
             f, k = self.f, self.k
-            item = f.missions[k].items[seq]
-            at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.origin.alt_m, f.origin)
-            at[2] = float(f.plans[k].enu_m[0][2]) + float(item.z)
+            item = self.mission.items[seq]
+            at = geodetic_to_enu(item.x / 1e7, item.y / 1e7, f.plans.origin.alt_m,
+                                 f.plans.origin)
+            at[2] = float(f.plans.tracks[k].enu_m[0][2]) + float(item.z)
             self._enu_m[seq] = at
         return at
 
@@ -194,7 +195,7 @@ class MissionTimer:
         """The vehicle is at waypoint ``seq`` (within its radius + :data:`RELEASE_NEAR_M`)."""
         f, k = self.f, self.k
         d = f.position(k) - self._waypoint_enu_m(seq)
-        radius = float(f.missions[k].items[seq].param2) or 2.0
+        radius = float(self.mission.items[seq].param2) or 2.0
         return bool(np.hypot(d[0], d[1]) <= radius + RELEASE_NEAR_M
                     and abs(d[2]) <= RELEASE_NEAR_M)
 
@@ -215,7 +216,7 @@ class MissionTimer:
                 self.hold_t0_s = t_s  # the autopilot's count starts then, or (at rest) later
             return False
         ends_in = self.hold_t0_s + leg.hold_s - t_s
-        departs_in = (self.depart_s[leg.seq] - plan_t_s) / max(self.f.pace.rate, 0.1)
+        departs_in = (self.depart_s[leg.seq] - plan_t_s) / max(self.f.clock.pace.rate, 0.1)
         return ends_in <= RESTART_AHEAD_S and departs_in > ends_in + RESTART_EARLY_S
 
     async def _exclusive(self, command, *args) -> None:
@@ -234,9 +235,9 @@ class MissionTimer:
         f, k = self.f, self.k
         await f.links[k].set_current_item(leg.seq)
         self.hold_t0_s = t_s
-        f.record_note(k, f"hold at item {leg.seq} started again: it would end "
-                         f"{self.depart_s[leg.seq] - plan_t_s:.1f} plan s before its "
-                         "planned departure")
+        f.log.note(k, f"hold at item {leg.seq} started again: it would end "
+                      f"{self.depart_s[leg.seq] - plan_t_s:.1f} plan s before its "
+                      "planned departure")
 
     def _missed(self, leg: MissionLeg, t_s: float) -> bool:
         """The vehicle is past pass-through waypoint ``leg`` along its leg (see the module
@@ -252,7 +253,7 @@ class MissionTimer:
         n = float(np.hypot(u[0], u[1]))
         if n < 1.0:
             return False
-        radius = float(f.missions[k].items[leg.seq].param2) or 2.0
+        radius = float(self.mission.items[leg.seq].param2) or 2.0
         d = (f.position(k) - at)[:2]
         if float(np.hypot(d[0], d[1])) <= radius + MISSED_PAST_M:
             if self.near_since_s is None:
@@ -278,8 +279,8 @@ class MissionTimer:
         late = None if plan_t_s is None else round(plan_t_s - self.depart_s[leg.seq], 2)
         f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
         if plan_t_s is None:
-            f.record_note(k, f"waypoint {leg.seq} flown past without being reached: "
-                             "skipped to the next item")
+            f.log.note(k, f"waypoint {leg.seq} flown past without being reached: "
+                          "skipped to the next item")
 
     async def _command(self, leg: MissionLeg, speed_m_s: float, t_s: float) -> None:
         f, k = self.f, self.k
@@ -301,17 +302,19 @@ def paces(plan_t_s: float, found_t_s: float, *, first_air_s: float, last_s: floa
     return first_air_s <= plan_t_s and not fell_back and found_t_s < last_s
 
 
-async def conformance_loop(flight: Flight) -> None:
-    """Run until cancelled (see the module docstring)."""
-    f = flight
+async def conformance_loop(ctx: FlightContext, missions: FlightMissions,
+                           follower: TrajectoryFollower, held: Callable[[int], bool]) -> None:
+    """Run until cancelled (see the module docstring); ``held(k)``: the monitor holds vehicle
+    ``k`` (sampled, not corrected)."""
+    f = ctx
     opt = f.opt
     timers: dict[int, MissionTimer] = {}  # vehicles flying their missions
     # over its landing spot a vehicle gives the pace no lag (paces)
-    landing_s = [pad_window_s(p)[1] for p in f.plans]
+    landing_s = [pad_window_s(p)[1] for p in f.plans.tracks]
     async with asyncio.TaskGroup() as tg:
         while True:
             await f.fleet.sleep(1.0 / opt.conformance_hz)
-            t = f.clock_s()
+            t = f.clock.clock_s()
             lags: list[float] = []  # timing errors of the vehicles flying their plans (pace)
             for k, link in enumerate(f.links):
                 st = link.state
@@ -320,24 +323,24 @@ async def conformance_loop(flight: Flight) -> None:
                     continue
                 p = f.position(k)
                 rec.track.append((round(t, 3), *map(float, p)))
-                if f.monitor is not None and k in f.monitor.held:
+                if held(k):
                     continue
-                plan_t = f.plan_time_s(k)
-                first_air = f.follower.first_air_s(k)
+                plan_t = f.clock.plan_time_s(k)
+                first_air = follower.first_air_s(k)
                 if first_air <= plan_t:
                     rec.error_4d_m.append(round(float(np.linalg.norm(
-                        p - f.plans[k].position_at(plan_t))), 3))
-                c = conformance(f.plans[k], p, plan_t)
+                        p - f.plans.tracks[k].position_at(plan_t))), 3))
+                c = conformance(f.plans.tracks[k], p, plan_t)
                 rec.timing_error_s.append(
                     (round(t, 2), round(c.timing_error_s, 3), round(c.cross_track_m, 3)))
                 if paces(plan_t, c.planned_t_s, first_air_s=first_air,
-                         last_s=min(f.follower.air_end_s(k), landing_s[k]),
+                         last_s=min(follower.air_end_s(k), landing_s[k]),
                          fell_back=rec.fell_back_at_s is not None):
                     lags.append(c.timing_error_s)
-                if f.following[k] or not opt.correct_timing:
+                if f.state.following[k] or not opt.correct_timing:
                     continue
                 if k not in timers:  # (also a vehicle fallen back from following to it)
-                    timers[k] = MissionTimer(f, k)
+                    timers[k] = MissionTimer(f, missions, k)
                 # (the wait over the pad is timed while the plan is still climbing)
                 timers[k].step(tg, t, plan_t, c.timing_error_s, departed=first_air <= plan_t)
-            f.pace.steer(t, max(lags) if lags else None)
+            f.clock.pace.steer(t, max(lags) if lags else None)

@@ -31,16 +31,13 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Iterable
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gcs.autopilot import MAV_CMD
 from gcs.core.trajectory import Trajectory, enu_to_geodetic
 from gcs.errors import GcsError
-
-if TYPE_CHECKING:
-    from gcs.fly.fly import Flight
+from gcs.fly.context import FlightContext, FlightMissions
 
 log = logging.getLogger(__name__)
 
@@ -156,10 +153,18 @@ def depart_s(plan: Trajectory) -> float:
 
 
 class TrajectoryFollower:
-    """Setpoints from the plans of a :class:`~gcs.fly.fly.Flight` (see module docstring)."""
+    """Setpoints from the plans of a flight (see module docstring).
 
-    def __init__(self, flight: Flight):
-        self.flight = flight
+    Parameters
+    ----------
+    ctx : FlightContext
+    missions : FlightMissions
+        The missions as uploaded (their takeoff heights, the fall back's items).
+    """
+
+    def __init__(self, ctx: FlightContext, missions: FlightMissions):
+        self.ctx = ctx
+        self.missions = missions
         self._joins: dict[int, tuple[float, float, float]] = {}
         #: Late departures armed / told to take off (vehicle s) before the common start, or
         #: told to take off since.
@@ -168,7 +173,7 @@ class TrajectoryFollower:
 
     def follows(self, k: int) -> bool:
         """Vehicle ``k`` will follow its plan with setpoints from the common start."""
-        f = self.flight
+        f = self.ctx
         return (f.opt.follow == "trajectory" and f.links[k].supports_setpoints
                 and not f.opt.goto_start)
 
@@ -183,17 +188,17 @@ class TrajectoryFollower:
         than the vehicle can: that vehicle goes to its mission's height, as in mission mode
         (below its plan, it would be at other vehicles' heights for longer than planned).
         """
-        f = self.flight
-        own = f.takeoff_alt_m[k]
-        if not self.follows(k) or f.profiles[k] is None:
+        f = self.ctx
+        own = self.missions.takeoff_alt_m[k]
+        if not self.follows(k) or f.plans.profiles[k] is None:
             return own
         return min(own, f.opt.takeoff_alt_m)
 
     def first_air_s(self, k: int) -> float:
-        return first_air_s(self.flight.plans[k], self.start_alt_m(k))
+        return first_air_s(self.ctx.plans.tracks[k], self.start_alt_m(k))
 
     def air_end_s(self, k: int) -> float:
-        return air_end_s(self.flight.plans[k], self.start_alt_m(k))
+        return air_end_s(self.ctx.plans.tracks[k], self.start_alt_m(k))
 
     def lead_s(self, k: int) -> float:
         """How far ahead of the plan clock vehicle ``k``'s setpoints are sent, s.
@@ -202,7 +207,7 @@ class TrajectoryFollower:
         setpoint arrives one latency later; an autopilot that holds the sent position until the
         next setpoint (PX4) flies, on average, a setpoint half a send period old.
         """
-        f = self.flight
+        f = self.ctx
         link = f.links[k]
         lead = 2.0 * max(link.state.latency_s, 0.0)
         if link.autopilot.holds_setpoint:
@@ -211,7 +216,7 @@ class TrajectoryFollower:
 
     def period_s(self) -> float:
         """Vehicle seconds between two setpoints of one vehicle."""
-        f = self.flight
+        f = self.ctx
         return max(1.0 / f.opt.setpoint_hz, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ)
 
     def reference_enu_m(self, k: int, t_s) -> np.ndarray:
@@ -224,8 +229,8 @@ class TrajectoryFollower:
         (:func:`join_width_m`) below it, then blends into the plan (continuous position and
         velocity, bounded acceleration), which it meets that much above takeoff height.
         """
-        f = self.flight
-        plan = f.plans[k]
+        f = self.ctx
+        plan = f.plans.tracks[k]
         t = np.clip(np.asarray(t_s, float), plan.start_s, plan.end_s)
         pos = np.array(plan.position_at(t), float)
         floor, w, joined = self._join(k)
@@ -242,7 +247,7 @@ class TrajectoryFollower:
     def _join(self, k: int) -> tuple[float, float, float]:
         """(floor ENU up m, half-width m, end plan time s) of vehicle ``k``'s start join."""
         if k not in self._joins:
-            plan = self.flight.plans[k]
+            plan = self.ctx.plans.tracks[k]
             floor = float(plan.enu_m[0][2]) + self.start_alt_m(k)
             w = join_width_m(plan, floor)
             self._joins[k] = (floor, w, _join_end_s(plan, floor, w))
@@ -258,14 +263,14 @@ class TrajectoryFollower:
         / :data:`ACCEL_FF_MAX_V_M_S2`. A held vehicle gets its frozen point with zero velocity
         and acceleration; an escape moves the point by its offset.
         """
-        f = self.flight
+        f = self.ctx
         h = DIFF_S
         before, here, after = self.reference_enu_m(k, np.array([t_s - h, t_s, t_s + h]))
-        if k in f.actions.held_at:
+        if f.clock.held(k):
             vel, acc = np.zeros(3), np.zeros(3)
         else:
             # plan seconds run at the fleet pace's rate r (gcs.fly.pace): d/dt = r d/d(plan t)
-            r = f.pace.rate
+            r = f.clock.pace.rate
             vel = r * (after - before) / (2.0 * h)
             acc = r * r * (after - 2.0 * here + before) / (h * h)
             a_h = float(np.hypot(acc[0], acc[1]))
@@ -273,9 +278,9 @@ class TrajectoryFollower:
                 acc[:2] *= ACCEL_FF_MAX_H_M_S2 / a_h
             acc[2] = float(np.clip(acc[2], -ACCEL_FF_MAX_V_M_S2, ACCEL_FF_MAX_V_M_S2))
         pos = here
-        if k in f.actions.escape_offset:
-            pos = pos + f.actions.escape_offset[k]
-        lat, lon, alt = enu_to_geodetic(pos, f.origin)
+        if k in f.state.escape_offset:
+            pos = pos + f.state.escape_offset[k]
+        lat, lon, alt = enu_to_geodetic(pos, f.plans.origin)
         return ((float(lat), float(lon), float(alt)),
                 (float(vel[1]), float(vel[0]), float(-vel[2])),
                 (float(acc[1]), float(acc[0]), float(-acc[2])))
@@ -283,9 +288,9 @@ class TrajectoryFollower:
     def setpoint_now(self, k: int):
         """:meth:`setpoint` for now on vehicle ``k``'s plan clock, sent :meth:`lead_s` ahead
         (not while it is held: its plan time stands still)."""
-        t = self.flight.plan_time_s(k)
-        if k not in self.flight.actions.held_at:
-            t += self.lead_s(k) * self.flight.pace.rate
+        t = self.ctx.clock.plan_time_s(k)
+        if not self.ctx.clock.held(k):
+            t += self.lead_s(k) * self.ctx.clock.pace.rate
         return self.setpoint(k, t)
 
     def late_departures(self) -> set[int]:
@@ -298,7 +303,7 @@ class TrajectoryFollower:
         mission mode its mission then starts at once; the hold over the pad the mission has for
         the wait is released at the planned departure by the conformance loop). Not with
         ``goto_start``: those vehicles are already in the air."""
-        f = self.flight
+        f = self.ctx
         if f.opt.goto_start:
             return set()
         return {k for k in range(len(f.links)) if self._leaves_pad_s(k) > LATE_DEPART_S}
@@ -306,9 +311,8 @@ class TrajectoryFollower:
     def _pad_hold_end_s(self, k: int) -> float:
         """Plan time at which vehicle ``k``'s mission leaves its hold over the pad at the
         takeoff height (its first leg starts there, from rest on ArduCopter), s."""
-        f = self.flight
-        m = f.missions[k]
-        return float(f.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
+        m = self.missions.missions[k]
+        return float(self.missions.waypoint_t_s[k][0]) + float(m.items[m.start_seq].param1)
 
     def _leaves_pad_s(self, k: int) -> float:
         """Plan time until which vehicle ``k`` may stay on its pad, s.
@@ -322,8 +326,8 @@ class TrajectoryFollower:
         ArduCopter SITL (a vertical climb of 5 m, then the leg). PX4 passes a hold-free
         waypoint on the fly: its late departures keep the plan's lift-off.
         """
-        f = self.flight
-        up = depart_s(f.plans[k])
+        f = self.ctx
+        up = depart_s(f.plans.tracks[k])
         if not self.follows(k) and f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
             return min(up, self._pad_hold_end_s(k))
         return up
@@ -343,21 +347,21 @@ class TrajectoryFollower:
         restarts an ArduCopter hold and ends it at its planned departure); a little late, the
         loop ends it on the climb once within reach of the hold's waypoint.
         """
-        f = self.flight
-        plan = f.plans[k]
+        f = self.ctx
+        plan = f.plans.tracks[k]
         lead = self.takeoff_lead_s(k)
-        if f.following[k]:
+        if f.state.following[k]:
             depart = depart_s(plan)
         else:
             depart = self._pad_hold_end_s(k)
-            alt = f.takeoff_alt_m[k]
+            alt = self.missions.takeoff_alt_m[k]
             firmware = f.links[k].autopilot.firmware
-            climb = firmware.mission_climb_s(alt - LIFTOFF_M, f.profiles[k])
+            climb = firmware.mission_climb_s(alt - LIFTOFF_M, f.plans.profiles[k])
             # but off the ground no earlier than the plan's own climb allows, or than that
             # climb at the takeoff speed would be (late on the pad is safe, early over it is
             # not: the plan counts it standing there while others pass)
             allowed = max(depart - depart_s(plan),
-                          firmware.takeoff_climb_s(alt - LIFTOFF_M, f.profiles[k]))
+                          firmware.takeoff_climb_s(alt - LIFTOFF_M, f.plans.profiles[k]))
             lead += min(climb, allowed)
             if firmware.reaches_waypoint_at_rest:
                 # and off the ground no later than its plan (the simulator's ten pads: a late
@@ -373,7 +377,7 @@ class TrajectoryFollower:
         command to 1 m up, ~2 s to arm) otherwise arms and takes off at t = 0 and starts 3.6 s
         behind its plan. The vehicles already in the air hover at their start points meanwhile.
         """
-        f = self.flight
+        f = self.ctx
         go = {k: self._go_s(k)[2] for k in late}
         early = min((g - ARM_LEAD_S for g in go.values()), default=0.0)
         if early >= 0.0:
@@ -394,8 +398,8 @@ class TrajectoryFollower:
                 await until(t0 + go[k])
                 await self._take_off(k)
 
-        f.say("holding the common start "
-              f"{-early:.1f} s for {', '.join(f.links[k].name for k in sorted(go))} to depart")
+        f.log.say("holding the common start "
+                  f"{-early:.1f} s for {', '.join(f.links[k].name for k in sorted(go))} to depart")
         async with asyncio.TaskGroup() as tg:
             for k in go:
                 tg.create_task(one(k))
@@ -406,31 +410,32 @@ class TrajectoryFollower:
         self._took_off = {k: t - zero for k, t in self._took_off.items()}
 
     async def _take_off(self, k: int) -> None:
-        f = self.flight
+        f = self.ctx
         depart, lead, _ = self._go_s(k)
-        f.say(f"{f.links[k].name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
+        f.log.say(f"{f.links[k].name}: departs (plan t = {depart:.1f} s, "
+                  f"takeoff {lead:.1f} s early)")
         self._took_off[k] = f.fleet.now_s()
         await f.links[k].takeoff(self.start_alt_m(k))
 
     async def depart_late(self, k: int) -> None:
         """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows
         (setpoints, or its mission)."""
-        f = self.flight
+        f = self.ctx
         link = f.links[k]
         # The takeoff is commanded early by the time it takes to leave the ground (spool-up,
         # the takeoff mode's ramp), so that the vehicle is off its pad when its plan departs.
         go = max(self._go_s(k)[2], 0.0)
         if k not in self._armed:
             # armed a little ahead: arming and spooling up take time the plan's climb has not
-            await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go - ARM_LEAD_S,
+            await f.fleet.wait_for(lambda: f.clock.plan_time_s(k) >= go - ARM_LEAD_S,
                                    what=f"{link.name} arming time",
-                                   timeout_s=(f.end_s + f.opt.finish_margin_s)
+                                   timeout_s=(f.plans.end_s + f.opt.finish_margin_s)
                                    / f.fleet.time_scale, vehicle=link.name)
             await link.arm()
         if k not in self._took_off:
-            await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go,
+            await f.fleet.wait_for(lambda: f.clock.plan_time_s(k) >= go,
                                    what=f"{link.name} departure time",
-                                   timeout_s=(ARM_LEAD_S + 1.0) / max(f.pace.rate, 0.1),
+                                   timeout_s=(ARM_LEAD_S + 1.0) / max(f.clock.pace.rate, 0.1),
                                    vehicle=link.name)
             await self._take_off(k)
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
@@ -441,11 +446,12 @@ class TrajectoryFollower:
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
         # measured, it leads the later departures' takeoffs (and is in the report)
         latency = f.fleet.now_s() - self._took_off[k]
-        f.takeoff_latency_armed_s.setdefault(k, latency)
-        f.record_note(k, f"off the ground {latency:.1f} s after its takeoff command "
-                         f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
-        f.departed.add(k)
-        if not f.following[k]:
+        f.state.takeoff_latency_armed_s.setdefault(k, latency)
+        f.log.note(k, f"off the ground {latency:.1f} s after its takeoff command "
+                      f"(plan t = {f.clock.plan_time_s(k):.1f} s, "
+                      f"departs {self._go_s(k)[0]:.1f} s)")
+        f.state.departed.add(k)
+        if not f.state.following[k]:
             await link.start_mission()  # current item = start_seq was set at the common start
             return
         await link.start_setpoints(*self.setpoint_now(k))
@@ -454,23 +460,24 @@ class TrajectoryFollower:
     def takeoff_lead_s(self, k: int) -> float:
         """How long before its departure vehicle ``k`` is told to take off, s
         (:func:`takeoff_lead_s` of the latencies measured so far)."""
-        f = self.flight
-        return takeoff_lead_s(f.takeoff_latency_armed_s.values(), f.takeoff_latency_s.values(),
+        f = self.ctx
+        return takeoff_lead_s(f.state.takeoff_latency_armed_s.values(),
+                              f.state.takeoff_latency_s.values(),
                               f.links[k].autopilot.firmware.takeoff_latency_s)
 
     async def follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""
-        f = self.flight
+        f = self.ctx
         link = f.links[k]
         end = self.air_end_s(k)
-        while f.plan_time_s(k) < end:
+        while f.clock.plan_time_s(k) < end:
             if not link.state.link_alive:
                 await self.fall_back(k)
                 return
             await self._send(k, *self.setpoint_now(k))
         await self._arrive(k, end)
         f.records[k].finished = True
-        f.say(f"{link.name}: plan flown, {f.opt.end}")
+        f.log.say(f"{link.name}: plan flown, {f.opt.end}")
         await (link.land() if f.opt.end == "land" else link.return_to_launch())
 
     async def _arrive(self, k: int, end_s: float) -> None:
@@ -481,17 +488,17 @@ class TrajectoryFollower:
         its pad. Its setpoint stays the end point (no velocity) until it is within
         :data:`ARRIVE_M` horizontally, or :data:`ARRIVE_TIMEOUT_S` have passed.
         """
-        f = self.flight
+        f = self.ctx
         link = f.links[k]
-        target = f.plans[k].position_at(end_s)
+        target = f.plans.tracks[k].position_at(end_s)
 
         def off_m() -> float:
             return float(np.hypot(*(f.position(k)[:2] - target[:2])))
 
         if off_m() <= ARRIVE_M:
             return
-        f.record_note(k, f"{off_m():.1f} m short of its plan's end at the plan's time: "
-                         "flying there before it lands")
+        f.log.note(k, f"{off_m():.1f} m short of its plan's end at the plan's time: "
+                      "flying there before it lands")
         geo, _, _ = self.setpoint(k, end_s)
         t0 = f.fleet.now_s()
         while (link.state.link_alive and off_m() > ARRIVE_M
@@ -501,47 +508,47 @@ class TrajectoryFollower:
     async def _send(self, k: int, *setpoint) -> None:
         """Send one setpoint to vehicle ``k`` (bounded; a lost one is logged, the next period
         sends another), then wait a send period."""
-        link = self.flight.links[k]
+        link = self.ctx.links[k]
         try:
             async with asyncio.timeout(1.0):
                 await link.send_setpoint(*setpoint)
         except (TimeoutError, GcsError) as e:
             log.info("vehicle %s: setpoint not sent: %s", link.name, e)
-        await self.flight.fleet.sleep(self.period_s())
+        await self.ctx.fleet.sleep(self.period_s())
 
     async def fall_back(self, k: int) -> None:
         """Link lost while following: once it is back, fly the rest of the uploaded mission."""
-        f = self.flight
+        f = self.ctx
         link = f.links[k]
-        f.record_note(k, "link lost while following setpoints: the autopilot's "
-                         f"setpoint-loss failsafe acts ({link.autopilot.setpoint_loss}); "
-                         "the mission takes over when the link is back")
+        f.log.note(k, "link lost while following setpoints: the autopilot's "
+                      f"setpoint-loss failsafe acts ({link.autopilot.setpoint_loss}); "
+                      "the mission takes over when the link is back")
         await f.fleet.wait_for(lambda: link.state.link_alive, what=f"{link.name} link back",
-                               timeout_s=(f.end_s + f.opt.finish_margin_s)
+                               timeout_s=(f.plans.end_s + f.opt.finish_margin_s)
                                / f.fleet.time_scale, vehicle=link.name)
         await self.to_mission(k)
 
     async def to_mission(self, k: int) -> None:
         """Vehicle ``k`` stops following setpoints and flies the rest of its uploaded mission,
         from the leg its plan is on now."""
-        f = self.flight
+        f = self.ctx
         link = f.links[k]
-        t = f.plan_time_s(k)
+        t = f.clock.plan_time_s(k)
         seq = self.seq_at(k, t)
-        f.following[k] = False
+        f.state.following[k] = False
         f.records[k].follow = "mission"
-        f.records[k].fell_back_at_s = round(f.clock_s(), 2)
+        f.records[k].fell_back_at_s = round(f.clock.clock_s(), 2)
         await link.set_current_item(seq)
         await link.start_mission()
-        f.record_note(k, f"flying its mission from item {seq} (plan time {t:.1f} s)")
+        f.log.note(k, f"flying its mission from item {seq} (plan time {t:.1f} s)")
 
     def seq_at(self, k: int, t_s: float) -> int:
         """Mission item to resume at for plan time ``t_s``: the speed item before the next
         waypoint."""
-        m = self.flight.missions[k]
+        m = self.missions.missions[k]
         wp_seqs = [it.seq for it in m.items[m.start_seq:]
                    if it.command == MAV_CMD.NAV_WAYPOINT]
-        for seq, arrive_s in zip(wp_seqs, self.flight.waypoint_t_s[k], strict=False):
+        for seq, arrive_s in zip(wp_seqs, self.missions.waypoint_t_s[k], strict=False):
             if arrive_s > t_s:
                 return max(m.start_seq, seq - 1)
         return len(m.items) - 1

@@ -10,18 +10,16 @@ all descend there to takeoff height. Each step waits for all, with a deadline.
 from __future__ import annotations
 
 import asyncio
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from gcs.core.trajectory import enu_to_geodetic
+from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.errors import VehicleTimeout
+from gcs.fly.context import FleetClock, FlightPlans, position_enu_m
 from gcs.fly.follow import SETPOINT_MAX_WALL_HZ
 from gcs.link import VehicleLink
 from gcs.link.retry import each
-
-if TYPE_CHECKING:
-    from gcs.fly.fly import Flight
 
 
 def layers(takeoff_alt_m: list[float], separation_v_m: float) -> list[float]:
@@ -32,72 +30,74 @@ def layers(takeoff_alt_m: list[float], separation_v_m: float) -> list[float]:
     return [base + k * step for k in range(len(takeoff_alt_m))]
 
 
-def geo_of(flight: Flight, enu: np.ndarray) -> tuple[float, float, float]:
-    """Latitude, longitude (deg) and AMSL altitude (m) of an ENU point of the flight's frame."""
-    lat, lon, alt = enu_to_geodetic(np.asarray(enu, float), flight.origin)
+def geo_of(origin: GeodeticOrigin, enu: np.ndarray) -> tuple[float, float, float]:
+    """Latitude, longitude (deg) and AMSL altitude (m) of an ENU point of ``origin``'s frame."""
+    lat, lon, alt = enu_to_geodetic(np.asarray(enu, float), origin)
     return float(lat), float(lon), float(alt)
 
 
-async def goto_start(flight: Flight) -> None:
-    """Take every vehicle of ``flight`` to its plan's first point at takeoff height (see the
-    module docstring); the vehicles are airborne in their layers."""
-    f = flight
-    lay = layers(f.takeoff_alt_m, f.V)
-    f.say("going to the start: " + ", ".join(
-        f"{x.name} at {lay[k]:.1f} m" for k, x in enumerate(f.links)))
-    home_alt = [float(p.enu_m[0][2]) for p in f.plans]
+async def goto_start(links: Sequence[VehicleLink], fleet: FleetClock, plans: FlightPlans,
+                     takeoff_alt_m: Sequence[float], say: Callable[[str], None]) -> None:
+    """Take every vehicle (``links[k]`` flies ``plans.tracks[k]``) to its plan's first point at
+    its takeoff height (``takeoff_alt_m``, m above home; see the module docstring); the
+    vehicles are airborne in their layers."""
+    lay = layers(list(takeoff_alt_m), plans.separation_v_m)
+    say("going to the start: " + ", ".join(
+        f"{x.name} at {lay[k]:.1f} m" for k, x in enumerate(links)))
+    home_alt = [float(p.enu_m[0][2]) for p in plans.tracks]
     above = [np.array([*p.enu_m[0][:2], h + lay[k]]) for k, (p, h) in
-             enumerate(zip(f.plans, home_alt, strict=True))]
-    pads = [np.array([*p.enu_m[0][:2], h + f.takeoff_alt_m[k]]) for k, (p, h) in
-            enumerate(zip(f.plans, home_alt, strict=True))]
-    await each(f.links, lambda x: x.configure_setpoint_loss())
-    here = [f.position(k) for k in range(len(f.links))]
-    await each(f.links, lambda x: x.start_setpoints(
-        geo_of(f, here[f.links.index(x)]), (0.0, 0.0, 0.0)))
+             enumerate(zip(plans.tracks, home_alt, strict=True))]
+    pads = [np.array([*p.enu_m[0][:2], h + takeoff_alt_m[k]]) for k, (p, h) in
+            enumerate(zip(plans.tracks, home_alt, strict=True))]
+    origin = plans.origin
+    await each(links, lambda x: x.configure_setpoint_loss())
+    here = [position_enu_m(x.state, origin) for x in links]
+    await each(links, lambda x: x.start_setpoints(geo_of(origin, here[list(links).index(x)]),
+                                                  (0.0, 0.0, 0.0)))
     arrived: list[set[int]] = [set(), set()]
     failed = asyncio.Event()
 
     async def route(x: VehicleLink) -> None:
-        k = f.links.index(x)
+        k = list(links).index(x)
         try:
             for phase, target in enumerate((above[k], pads[k])):
-                await move(f, k, target)
+                await move(x, fleet, origin, target)
                 arrived[phase].add(k)
                 # Wait for the others there, still sending setpoints (offboard / GUIDED
                 # would time out otherwise); a vehicle that failed ends the wait.
-                while len(arrived[phase]) < len(f.links) and not failed.is_set():
-                    await x.send_setpoint(geo_of(f, target), (0.0, 0.0, 0.0))
-                    await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
+                while len(arrived[phase]) < len(links) and not failed.is_set():
+                    await x.send_setpoint(geo_of(origin, target), (0.0, 0.0, 0.0))
+                    await fleet.sleep(max(0.1, fleet.time_scale / SETPOINT_MAX_WALL_HZ))
                 if failed.is_set():
                     return
         except BaseException:
             failed.set()
             raise
 
-    await each(f.links, route)
-    f.say("all at their start points")
+    await each(links, route)
+    say("all at their start points")
 
 
-async def move(flight: Flight, k: int, target: np.ndarray, *, speed_m_s: float = 3.0,
-               within_m: float = 1.0) -> None:
-    """Fly vehicle ``k`` in a straight line to ``target`` (ENU, m) with setpoints."""
-    f = flight
-    link = f.links[k]
-    start = f.position(k)
+async def move(link: VehicleLink, fleet: FleetClock, origin: GeodeticOrigin,
+               target: np.ndarray, *, speed_m_s: float = 3.0, within_m: float = 1.0) -> None:
+    """Fly ``link``'s vehicle in a straight line to ``target`` (ENU m in ``origin``'s frame)
+    with setpoints."""
+    start = position_enu_m(link.state, origin)
     dist = float(np.linalg.norm(target - start))
     dur_s = max(dist / speed_m_s, 0.1)
     vel = (target - start) / dur_s
-    t0 = f.fleet.now_s()
+    t0 = fleet.now_s()
     deadline_s = dur_s + 60.0
     while True:
-        t = f.fleet.now_s() - t0
+        t = fleet.now_s() - t0
         if t > deadline_s:
             raise VehicleTimeout(link.name, f"did not reach its start point within "
                                             f"{deadline_s:.0f} s")
         frac = min(t / dur_s, 1.0)
         sp = start + frac * (target - start)
         v = vel if frac < 1.0 else np.zeros(3)
-        await link.send_setpoint(geo_of(f, sp), (float(v[1]), float(v[0]), float(-v[2])))
-        if frac >= 1.0 and float(np.linalg.norm(f.position(k) - target)) < within_m:
+        await link.send_setpoint(geo_of(origin, sp), (float(v[1]), float(v[0]), float(-v[2])))
+        if (frac >= 1.0
+                and float(np.linalg.norm(position_enu_m(link.state, origin) - target)) < within_m):
             return
-        await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
+        await fleet.sleep(max(0.1, fleet.time_scale / SETPOINT_MAX_WALL_HZ))

@@ -15,8 +15,10 @@ from gcs.core.clock import run_virtual
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.errors import CommandRejected
 from gcs.export import PlannedVehicle
+from gcs.fly.airborne import FlightAborted
 from gcs.fly.fleet import LinkFleet
-from gcs.fly.fly import FlightAborted, FlyOptions, fly_plan
+from gcs.fly.fly import fly_plan
+from gcs.fly.options import FlyOptions
 from gcs.fly.report import report_dict
 from gcs.fly.separation import Level
 from gcs.link import FaultyLink

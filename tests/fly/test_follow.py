@@ -11,8 +11,9 @@ import pytest
 from gcs.core.profile import BUILTIN
 from gcs.core.trajectory import Trajectory, geodetic_to_enu
 from gcs.deconflict.retime import retime
-from gcs.fly.fly import FlyOptions
+from gcs.fly.context import FleetState, FlightMissions, FlightPlans
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
+from gcs.fly.options import FlyOptions
 from gcs.fly.pace import Pace
 from gcs.link import autopilot_for
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle, _fly
@@ -32,14 +33,14 @@ def _follower(plan: Trajectory, *, autopilot: str = "ardupilot", latency_s: floa
               held: bool = False, setpoint_hz: float = 20.0) -> TrajectoryFollower:
     link = SimpleNamespace(supports_setpoints=True, autopilot=autopilot_for(autopilot),
                            state=SimpleNamespace(latency_s=latency_s))
-    flight = SimpleNamespace(
-        plans=[plan], takeoff_alt_m=[float(plan.enu_m[:, 2].max())], links=[link],
-        profiles=[BUILTIN[autopilot]],
+    ctx = SimpleNamespace(
+        plans=FlightPlans(["a"], ORIGIN, [plan], [BUILTIN[autopilot]], 5.0, 2.0), links=[link],
         opt=FlyOptions(takeoff_alt_m=TAKEOFF_M, setpoint_hz=setpoint_hz),
-        actions=SimpleNamespace(held_at={0: 1.0} if held else {}, escape_offset={}),
-        origin=ORIGIN, fleet=SimpleNamespace(time_scale=1.0), plan_time_s=lambda k: 3.0,
-        pace=Pace())
-    return TrajectoryFollower(flight)  # type: ignore[arg-type]
+        state=FleetState(following=[True]),
+        clock=SimpleNamespace(held=lambda k: held, plan_time_s=lambda k: 3.0, pace=Pace()),
+        fleet=SimpleNamespace(time_scale=1.0))
+    missions = FlightMissions([], [], [], [float(plan.enu_m[:, 2].max())])
+    return TrajectoryFollower(ctx, missions)  # type: ignore[arg-type]
 
 
 def _vertical_accel_m_s2(plan: Trajectory) -> float:

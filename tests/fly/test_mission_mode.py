@@ -17,7 +17,7 @@ from gcs.core.clock import run_virtual
 from gcs.core.trajectory import Trajectory
 from gcs.export.bundle import load_plan_dir
 from gcs.fly.fleet import LinkFleet
-from gcs.fly.fly import FlyOptions
+from gcs.fly.options import FlyOptions
 from tests.fly.inprocess import homes_of, sim_links
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle
 from tests.fly.test_fly_sim import _fly as _fly_sim
@@ -97,7 +97,7 @@ def _fly_missing_a_waypoint(skip: bool, monkeypatch):
     from dataclasses import replace
 
     from gcs.autopilot import MAV_CMD, MAV_MISSION_TYPE
-    from gcs.fly import conformance_loop
+    from gcs.fly import conformance_loop, preflight
     from gcs.fly.fly import Flight
 
     t = np.array([0.0, 3.0, 13.0, 23.0, 30.0])
@@ -105,27 +105,30 @@ def _fly_missing_a_waypoint(skip: bool, monkeypatch):
     bundle = _bundle([Trajectory(t, p, ORIGIN, "a")])
     corner: list[int] = []
 
-    class Missing(Flight):
-        async def ready(self):
-            await super().ready()
-            ex = self.links[0].ap.executor
-            items = ex.missions[MAV_MISSION_TYPE.MISSION]
-            home = next(it for it in items if it.command == MAV_CMD.NAV_TAKEOFF)
-            wps = [it for it in items if it.command == MAV_CMD.NAV_WAYPOINT  # 30 m E of home
-                   and abs(it.x - home.x) < 10 and abs(it.y - home.y) > 10]
-            seq = wps[-1].seq
-            corner.append(seq)
-            items[seq] = replace(items[seq], param2=0.001)
+    ready = preflight.ready
+
+    async def ready_then_shrink(links, records, **kw):
+        out = await ready(links, records, **kw)
+        ex = links[0].ap.executor
+        items = ex.missions[MAV_MISSION_TYPE.MISSION]
+        home = next(it for it in items if it.command == MAV_CMD.NAV_TAKEOFF)
+        wps = [it for it in items if it.command == MAV_CMD.NAV_WAYPOINT  # 30 m E of home
+               and abs(it.x - home.x) < 10 and abs(it.y - home.y) > 10]
+        seq = wps[-1].seq
+        corner.append(seq)
+        items[seq] = replace(items[seq], param2=0.001)
+        return out
 
     async def main():
         # a side wind: the corner is passed near, never within 1 mm
         links = sim_links(homes_of(bundle), "px4", gps_noise_m=0.0, wind_enu_m_s=(0.0, 2.0, 0.0),
                           gust_std_m_s=0.5, seed=1)
         async with LinkFleet(links) as fleet:
-            f = Missing(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY,
-                                                  finish_margin_s=20.0))
+            f = Flight(fleet, bundle, FlyOptions(follow="mission", actions=LOG_ONLY,
+                                                 finish_margin_s=20.0))
             return await f.run()
 
+    monkeypatch.setattr(preflight, "ready", ready_then_shrink)
     if not skip:
         monkeypatch.setattr(conformance_loop.MissionTimer, "_missed",
                             lambda self, leg, t_s: False)

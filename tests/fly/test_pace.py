@@ -13,7 +13,7 @@ from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.errors import InputError
 from gcs.fly.conformance import conformance, pad_window_s
 from gcs.fly.conformance_loop import paces
-from gcs.fly.fly import FlyOptions
+from gcs.fly.options import FlyOptions
 from gcs.fly.pace import (
     MAX_CATCH_UP_RATE,
     Pace,

@@ -13,6 +13,7 @@ from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight
 from gcs.fly.params import check_parameters, plan_profiles, read_profile_params
+from gcs.fly.preflight import check
 from gcs.link import FaultyLink
 from tests.fly.inprocess import sim_links
 
@@ -92,7 +93,7 @@ def test_profiles_come_from_the_report_and_the_flight_warns_before_it_starts():
         (link,) = sim_links([HOME], "ardupilot")
         link.ap.set_param("WPNAV_ACCEL", 100.0)
         async with LinkFleet([link]) as fleet:
-            await Flight(fleet, bundle, progress=said.append).check()
+            await check(Flight(fleet, bundle, progress=said.append).ctx)
 
     run_virtual(main)
     assert said == ["warning: a: WPNAV_ACCEL = 100 (1 m/s²) but the plan assumed 2.5 m/s² "

@@ -123,7 +123,7 @@ def test_thresholds_validate():
 
 
 def test_truth_counts_a_pair_while_one_of_them_is_in_the_air():
-    from gcs.fly.fly import TruthTracker
+    from gcs.fly.truth import TruthTracker
 
     pos = [np.array([(0, 0, 0), (4, 0, 0), (20, 0, 0)], float)]
     tt = TruthTracker(["a", "b", "c"], lambda: pos[0], 5.0, 2.0)

@@ -14,7 +14,8 @@ import pytest
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
 from gcs.export import PlannedVehicle, mission_items
 from gcs.fly.fleet import Fleet
-from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.fly import fly_plan
+from gcs.fly.options import FlyOptions
 from gcs.fly.upload import to_link_items, upload_all
 
 pytestmark = pytest.mark.sitl

@@ -21,8 +21,9 @@ from gcs.errors import GcsError, InputError
 from gcs.export.bundle import PlanBundle, load_plan_dir
 from gcs.fly.conformance import SpeedPolicy
 from gcs.fly.fleet import Fleet, sitl_endpoints
-from gcs.fly.fly import FlyOptions, fly_plan
+from gcs.fly.fly import fly_plan
 from gcs.fly.monitor import parse_actions
+from gcs.fly.options import FlyOptions
 from gcs.fly.pilot import PilotStyle, fly_route, route_from_text, route_from_track
 from gcs.fly.recorder import Recording
 from gcs.fly.report import write_report
