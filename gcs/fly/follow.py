@@ -328,7 +328,7 @@ class TrajectoryFollower:
         """
         f = self.ctx
         up = depart_s(f.plans.tracks[k])
-        if not self.follows(k) and f.links[k].autopilot.firmware.reaches_waypoint_at_rest:
+        if not self.follows(k) and f.links[k].autopilot.reaches_waypoint_at_rest:
             return min(up, self._pad_hold_end_s(k))
         return up
 
@@ -355,7 +355,7 @@ class TrajectoryFollower:
         else:
             depart = self._pad_hold_end_s(k)
             alt = self.missions.takeoff_alt_m[k]
-            firmware = f.links[k].autopilot.firmware
+            firmware = f.links[k].autopilot
             climb = firmware.mission_climb_s(alt - LIFTOFF_M, f.plans.profiles[k])
             # but off the ground no earlier than the plan's own climb allows, or than that
             # climb at the takeoff speed would be (late on the pad is safe, early over it is
@@ -463,7 +463,7 @@ class TrajectoryFollower:
         f = self.ctx
         return takeoff_lead_s(f.state.takeoff_latency_armed_s.values(),
                               f.state.takeoff_latency_s.values(),
-                              f.links[k].autopilot.firmware.takeoff_latency_s)
+                              f.links[k].autopilot.takeoff_latency_s)
 
     async def follow(self, k: int) -> None:
         """Play vehicle ``k``'s plan as setpoints; fall back to its mission if the link drops."""

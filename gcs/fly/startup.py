@@ -138,7 +138,7 @@ async def _start_missions_early(ctx: FlightContext) -> set[int]:
     (:attr:`~gcs.autopilot.Autopilot.mission_start_latency_s`) that much before t = 0, so
     that they leave their start points when their plans do; returns those vehicles."""
     links, state, fleet = ctx.links, ctx.state, ctx.fleet
-    lead = {k: float(x.autopilot.firmware.mission_start_latency_s)
+    lead = {k: float(x.autopilot.mission_start_latency_s)
             for k, x in enumerate(links)
             if not state.following[k] and k not in state.late}
     lead = {k: v for k, v in lead.items() if v > 0}
