@@ -144,7 +144,7 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
                 clock = flight_ref.ctx.clock
                 if clock.started:
                     plan_t = np.array([clock.plan_time_s(k) for k in range(len(links))])
-                    samples.append((plan_t, p, np.array([x.ap.in_air for x in links])))
+                    samples.append((plan_t, p, np.array([x.ap.vehicle.in_air for x in links])))
                 return p
 
             flight_holder: list[Flight] = []
