@@ -20,6 +20,7 @@ from gcs.app.inputs import FlightSpec, is_plain_name, read_flights
 from gcs.core.airborne import with_ground_ends
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
 from gcs.core.profile import load_profiles
+from gcs.core.stages import counted, stage
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S, plan_dense
@@ -142,10 +143,11 @@ def plan_files(
     InputError
         A flight cannot be read, or two flights would share a name.
     """
-    read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
+    with stage("read"):
+        read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
     profiles = load_profiles(vehicle_profile)
     tracks, inputs = [], []
-    for flight in read:
+    for flight in counted("revise", read, total=len(read)):
         tr = flight.track
         if not is_plain_name(tr.name):
             raise InputError(f"vehicle name {tr.name!r} cannot name plan files (give NAME=PATH)",
@@ -168,9 +170,10 @@ def plan_files(
     tracks = common_origin(tracks)
     params: dict[str, object] = {"tolerance_m": float(tolerance_m), "revise": bool(revise)}
     if planner == "paper":
-        result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                      step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
-                      max_speed_v_m_s=max_speed_v_m_s)
+        with stage("plan"):
+            result = plan(tracks, separation_h_m=separation_h_m,
+                          separation_v_m=separation_v_m, step_s=step_s, priority=priority,
+                          max_speed_h_m_s=max_speed_h_m_s, max_speed_v_m_s=max_speed_v_m_s)
     elif planner in ("priority", "delay"):
         result = plan_dense(
             tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),

@@ -35,6 +35,7 @@ import numpy as np
 
 from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.profile import VehicleProfile
+from gcs.core.stages import advance, stage
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.candidates import (
     BUFFER_M,
@@ -229,6 +230,7 @@ def plan_prioritised(
         r, choices[g] = _plan_vehicle(fleet, g, base[g], profiles[g])
         out[g] = r
         fleet.add(g, r)
+        advance()
     return Prioritised(tuple(r for r in out if r is not None), tuple(base),
                        tuple(c for c in choices if c is not None), tuple(order),
                        sum(s.checks for s in searches))
@@ -457,16 +459,19 @@ def plan_dense(
     mh = float(margin_h_m)
     ground, more = ground_margins(tracks, h, v, mh, float(margin_v_m))
     warnings.extend(more)
-    base = retime_each(tracks, profs)
+    with stage("retime"):
+        base = retime_each(tracks, profs)
     for r in base:
         if r.stretch_s > 0.5:
             warnings.append(f"{r.flown.name}: the profile ({r.profile.source}) cannot fly "
                             f"{r.legs_retimed} leg(s) as recorded: the flight takes "
                             f"{r.stretch_s:.1f} s longer")
-    res = plan_prioritised(tracks, profs, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
-                           tolerance_s=float(timing_tolerance_s), order=order, method=method,
-                           max_delay_s=max_delay_s, ignore=ignore, base=base, fallback=(h, v),
-                           ground=ground)
+    with stage("plan", total=n):
+        res = plan_prioritised(tracks, profs, separation_h_m=h + mh,
+                               separation_v_m=v + margin_v_m,
+                               tolerance_s=float(timing_tolerance_s), order=order,
+                               method=method, max_delay_s=max_delay_s, ignore=ignore,
+                               base=base, fallback=(h, v), ground=ground)
     for c in res.choices:
         if c.margin_dropped:
             warnings.append(f"{names[c.vehicle]}: no manoeuvre keeps the margins against "
@@ -476,12 +481,13 @@ def plan_dense(
     flown = [r.flown for r in res.retimed]
     if near_m is None:
         near_m = math.inf if n <= 100 else 10.0 * h
-    before = detect(flown0, separation_h_m=h, separation_v_m=v, near_m=near_m)
-    after = detect(flown, separation_h_m=h, separation_v_m=v, near_m=near_m)
     tol = float(timing_tolerance_s)
-    tolerant = check_tolerant(flown, separation_h_m=h, separation_v_m=v, tolerance_s=tol)
-    margins = check_tolerant(flown, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
-                             tolerance_s=tol, ground=ground)
+    with stage("verify"):
+        before = detect(flown0, separation_h_m=h, separation_v_m=v, near_m=near_m)
+        after = detect(flown, separation_h_m=h, separation_v_m=v, near_m=near_m)
+        tolerant = check_tolerant(flown, separation_h_m=h, separation_v_m=v, tolerance_s=tol)
+        margins = check_tolerant(flown, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
+                                 tolerance_s=tol, ground=ground)
     manoeuvres = _manoeuvres(res, base)
     params = {
         "planner": "prioritised" if method == "full" else "prioritised, delays only",

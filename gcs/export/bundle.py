@@ -19,6 +19,7 @@ import numpy as np
 from gcs.autopilot import MAV_CMD
 from gcs.core.atomic import write_atomic
 from gcs.core.limits import TAKEOFF_ALT_M
+from gcs.core.stages import counted, stage
 from gcs.core.trackcsv import HEADER, track_csv_text
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.deconflict.planner import PlanResult
@@ -122,7 +123,7 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
     written: list[Path] = []
     missions = []
     mission_warnings: list[str] = []
-    for n, tr in enumerate(result.tracks):
+    for n, tr in counted("export", enumerate(result.tracks), total=len(result.tracks)):
         vmax_h = per_vehicle(result.parameters.get("max_speed_h_m_s"), n)
         vmax_v = per_vehicle(result.parameters.get("max_speed_v_m_s"), n)
         # a retimed plan's missions encode its waypoints (the track is the flight as flown)
@@ -147,9 +148,10 @@ def write_plan_dir(out_dir: str | os.PathLike, result: PlanResult, *,
             "home": {"lat_deg": home[0], "lon_deg": home[1], "alt_m": home[2]},
         })
     all_warnings = (*warnings, *mission_warnings)
-    written.append(write_atomic(out / "report.png", report_png(result)))
-    rep = report_dict(result, inputs=inputs, parameters=params, missions=missions,
-                      warnings=all_warnings)
+    with stage("report"):
+        written.append(write_atomic(out / "report.png", report_png(result)))
+        rep = report_dict(result, inputs=inputs, parameters=params, missions=missions,
+                          warnings=all_warnings)
     written.append(write_atomic(out / "report.json", json.dumps(rep, indent=2) + "\n"))
     return PlanWritten(out, tuple(written), all_warnings, result.conflict_free)
 

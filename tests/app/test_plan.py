@@ -79,3 +79,18 @@ def test_a_one_sample_recording_exits_2_naming_the_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("gcs: error: ") and str(one) in err and "one position sample" in err
     assert not (tmp_path / "plan").exists()
+
+
+def test_gcs_plan_timings_name_every_stage_and_quiet_prints_no_progress(tmp_path, capsys,
+                                                                        monkeypatch):
+    from gcs.app import progress
+    monkeypatch.setattr(progress, "PLAIN_EVERY_S", 0.0)  # a line per vehicle when not quiet
+    a, b = _late_start(tmp_path)
+    assert main(["plan", str(a), str(b), "--out", str(tmp_path / "p1"), "--timings",
+                 "--quiet"]) in (0, 1)
+    err = capsys.readouterr().err
+    stages = [ln.split()[1] for ln in err.splitlines()]
+    assert stages == ["read", "revise", "retime", "plan", "verify", "export", "report"]
+    assert main(["plan", str(a), str(b), "--out", str(tmp_path / "p2")]) in (0, 1)
+    err = capsys.readouterr().err
+    assert "revise 1/2 vehicles" in err and "timing:" not in err

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from gcs.app.commands import COMMANDS
 from gcs.app.commands.common import FLIGHT_HELP, Subparsers, add_strict
-from gcs.app.plan import plan_files
+from gcs.app.plan import PlanOutcome, plan_files
+from gcs.app.progress import Progress, timing_lines
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.core.stages import StageWatcher, watching
+from gcs.deconflict.planner import PlanResult
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.errors import InputError
 
@@ -68,12 +72,17 @@ def register(subparsers: Subparsers) -> None:
     p.add_argument("--plan-anyway", action="store_true",
                    help="plan even when pads or landing spots are closer than the cylinder "
                    "(those pairs stay in conflict)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress on stderr (the stage, vehicles done and time left)")
+    p.add_argument("--timings", action="store_true",
+                   help="print each stage's wall and CPU time on stderr at the end "
+                   "(read, revise, retime, plan, verify, export, report)")
     add_strict(p)
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Plan, print the manoeuvres, warnings and verdict. Exit 0 conflict-free, 1 conflicts."""
+def _check(args: argparse.Namespace) -> None:
+    """InputError naming the first flag out of its range."""
     for flag in ("separation_h_m", "separation_v_m", "step_s", "max_speed_h_m_s",
                  "max_speed_v_m_s"):
         if not getattr(args, flag) > 0:
@@ -83,9 +92,12 @@ def run(args: argparse.Namespace) -> int:
     for flag in ("margin_h_m", "margin_v_m", "timing_tolerance_s"):
         if not getattr(args, flag) >= 0:
             raise InputError(f"--{flag.replace('_', '-')} must not be negative")
+
+
+def _plan(args: argparse.Namespace) -> PlanOutcome:
     given = getattr(args, "priority", None)
     priority = [n.strip() for n in given.split(",") if n.strip()] if given else None
-    out = plan_files(
+    return plan_files(
         args.flights, args.out,
         separation_h_m=args.separation_h_m, separation_v_m=args.separation_v_m,
         tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
@@ -95,10 +107,10 @@ def run(args: argparse.Namespace) -> int:
         margin_h_m=args.margin_h_m, margin_v_m=args.margin_v_m,
         timing_tolerance_s=args.timing_tolerance_s, plan_anyway=args.plan_anyway,
     )
-    res = out.result
-    names = [tr.name for tr in res.tracks]
-    print(f"{len(names)} vehicles; conflicts before planning: "
-          f"{sum(len(p.windows) for p in res.before.conflicts)} window(s)")
+
+
+def _print_changes(res: PlanResult, names: list[str]) -> None:
+    """One line per vehicle the planner moved: what it does and what that costs."""
     for c in res.choices:
         if c.kind == "none":
             continue
@@ -116,10 +128,10 @@ def run(args: argparse.Namespace) -> int:
                 else f"delay {m.delay_s:g} s at t = {m.window_s[0]:.2f} s")
         print(f"  {names[m.vehicle]} gives way to {names[m.against]}: {what} "
               f"(predicted CPA t = {m.t_cpa_s:.2f} s, miss {m.miss_m:.2f} m, {m.source})")
-    for w in out.warnings:
-        print(f"  warning: {w}")
-    print(f"wrote {len(out.files)} files to {out.out_dir}")
-    tol = res.tolerant
+
+
+def _verdict(out: PlanOutcome, names: list[str]) -> int:
+    tol = out.result.tolerant
     if out.conflict_free:
         extra = "" if tol is None else (
             f", at every relative offset within ±{tol.tolerance_s:g} s; closest "
@@ -135,3 +147,25 @@ def run(args: argparse.Namespace) -> int:
     for line in lines:
         print(f"  {line}")
     return 1
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, print the manoeuvres, warnings and verdict. Exit 0 conflict-free, 1 conflicts."""
+    _check(args)
+    progress = StageWatcher() if args.quiet else Progress(sys.stderr)
+    try:
+        with watching(progress):
+            out = _plan(args)
+    finally:
+        if args.timings:
+            for line in timing_lines(progress):
+                print(line, file=sys.stderr)
+    res = out.result
+    names = [tr.name for tr in res.tracks]
+    print(f"{len(names)} vehicles; conflicts before planning: "
+          f"{sum(len(p.windows) for p in res.before.conflicts)} window(s)")
+    _print_changes(res, names)
+    for w in out.warnings:
+        print(f"  warning: {w}")
+    print(f"wrote {len(out.files)} files to {out.out_dir}")
+    return _verdict(out, names)
