@@ -1,9 +1,12 @@
 """Zero-phase smoothing of a recorded track: less GPS noise, no shift in time.
 
 A causal filter (a moving average over the past, a one-sided low-pass) delays the path, so a
-vehicle would reach every waypoint late. A Savitzky-Golay filter (scipy.signal.savgol_filter) fits
-a low-order polynomial over a window centred on each sample: it is symmetric, hence zero-phase, and
-a cubic keeps turns and accelerations much better than a moving average of the same length.
+vehicle would reach every waypoint late. A Savitzky-Golay filter fits a low-order polynomial over
+a window centred on each sample: it is symmetric, hence zero-phase, and a cubic keeps turns and
+accelerations much better than a moving average of the same length. :func:`savgol` is
+``scipy.signal.savgol_filter(..., mode="interp")`` in a few lines of numpy (the same
+coefficients, the same polynomial fits at the ends; a test holds the two together): importing
+``scipy.signal`` costs seconds, more than smoothing every track of a fleet.
 
 Savitzky-Golay needs evenly spaced samples. Logs are nearly so, except for dropped samples and the
 outliers taken out before; when the spacing is uneven the track is interpolated onto an even grid
@@ -101,6 +104,54 @@ def _savgol(rows: np.ndarray, window_samples: float, polyorder: int) -> np.ndarr
     w = min(w, n if n % 2 else n - 1)
     if w <= polyorder:
         return rows.copy()
-    from scipy.signal import savgol_filter  # heavy (0.7 s): loaded on first use, not by the CLI
+    return savgol(rows, w, polyorder)
 
-    return savgol_filter(rows, w, polyorder, axis=-1, mode="interp")
+
+def savgol_coeffs(window: int, polyorder: int) -> np.ndarray:
+    """The smoothing weights of a centred, odd ``window`` (samples) fitting a ``polyorder``
+    polynomial: least squares of the Vandermonde system, as ``scipy.signal.savgol_coeffs``."""
+    half = window // 2
+    x = np.arange(half, -half - 1, -1, dtype=float)  # reversed: weights for a convolution
+    a = x ** np.arange(polyorder + 1).reshape(-1, 1)
+    y = np.zeros(polyorder + 1)
+    y[0] = 1.0
+    return np.linalg.lstsq(a, y, rcond=None)[0]
+
+
+def savgol(rows: np.ndarray, window: int, polyorder: int) -> np.ndarray:
+    """Savitzky-Golay smoothing of each row of ``rows`` (..., n) with an odd ``window`` <= n
+    (samples) and ``polyorder`` < window: the centred fit inside, and at each end the
+    polynomial fitted to the first (last) ``window`` samples (scipy's ``mode="interp"``)."""
+    x = np.asarray(rows, dtype=float)
+    flat = x.reshape(-1, x.shape[-1])
+    n, half = flat.shape[-1], window // 2
+    c = savgol_coeffs(window, polyorder)
+    out = np.empty_like(flat)
+    # out[i] = sum_k c[k] x[i + half - k], summed as scipy.ndimage sums it (the same bits):
+    # weights symmetric (or antisymmetric) within machine epsilon go pairwise from the
+    # outermost in with the weight of the earlier side, others one by one
+    wt = c[::-1]
+    mid = slice(half, n - half)
+    eps = np.finfo(float).eps
+
+    def at(j: int) -> np.ndarray:
+        return flat[:, half + j:n - half + j]
+
+    acc = at(0) * wt[half]
+    if np.all(np.abs(wt - wt[::-1]) <= eps):
+        for j in range(half, 0, -1):
+            acc += (at(-j) + at(j)) * wt[half - j]
+    elif np.all(np.abs(wt[half + 1:] + wt[half - 1::-1]) <= eps):
+        for j in range(half, 0, -1):
+            acc += (at(-j) - at(j)) * wt[half - j]
+    else:
+        acc = at(half) * wt[-1]
+        for j in range(-half, half):
+            acc += at(j) * wt[half + j]
+    out[:, mid] = acc
+    pos = np.arange(window, dtype=float)
+    for lo, idx in ((0, pos[:half]), (n - window, pos[window - half:])):
+        fit = np.polyfit(pos, flat[:, lo:lo + window].T, polyorder)
+        vals = np.polyval(fit, idx.reshape(-1, 1))  # (half, rows)
+        out[:, lo + idx.astype(int)] = vals.T
+    return out.reshape(x.shape)
