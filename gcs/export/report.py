@@ -150,63 +150,95 @@ def report_dict(result: PlanResult, *, inputs: Sequence[dict], parameters: dict,
 
 
 def closest_coaltitude_separation(tracks: Sequence[Trajectory], t_s: np.ndarray,
-                                  separation_v_m: float) -> np.ndarray:
+                                  separation_v_m: float, *,
+                                  within_m: float = math.inf) -> np.ndarray:
     """Per time: smallest horizontal distance (m) among pairs closer than V vertically (NaN if
-    no pair is): below H means a conflict at that instant."""
+    no pair is): below H means a conflict at that instant.
+
+    ``within_m``: only distances up to this count (NaN where no co-altitude pair is that
+    close): each stretch of time then looks only at the pairs whose boxes over it come that
+    close, so a large fleet costs its near pairs, not all N² of them.
+    """
     pos = np.stack([tr.position_at(t_s) for tr in tracks], axis=1)  # (T, N, 3)
     n = pos.shape[1]
-    i, j = np.triu_indices(n, 1)
     out = np.full(t_s.size, np.inf)
-    chunk = max(1, 2_000_000 // max(1, i.size))
-    for a in range(0, t_s.size, chunk):
-        d = pos[a:a + chunk, j] - pos[a:a + chunk, i]
-        dh = np.hypot(d[..., 0], d[..., 1])
-        dh = np.where(np.abs(d[..., 2]) < separation_v_m, dh, np.inf)
-        out[a:a + chunk] = dh.min(axis=1)
+    step = 64 if math.isfinite(within_m) else t_s.size
+    for a in range(0, t_s.size, step):
+        p = pos[a:a + step]
+        i, j = _near_pairs(p, within_m, separation_v_m) if math.isfinite(within_m) \
+            else np.triu_indices(n, 1)
+        chunk = max(1, 2_000_000 // max(1, i.size))
+        for b in range(0, p.shape[0], chunk):
+            e = min(b + chunk, p.shape[0])
+            d = p[b:e, j] - p[b:e, i]
+            dh = np.hypot(d[..., 0], d[..., 1])
+            dh = np.where((np.abs(d[..., 2]) < separation_v_m) & (dh <= within_m), dh, np.inf)
+            out[a + b:a + e] = dh.min(axis=1, initial=np.inf)
     return np.where(np.isfinite(out), out, np.nan)
 
 
+def _near_pairs(p: np.ndarray, within_m: float, separation_v_m: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (i < j) whose bounding boxes over the positions ``p`` (T, N, 3) come within
+    ``within_m`` horizontally (each axis) and ``separation_v_m`` vertically."""
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    gap = np.maximum(lo[:, None, :] - hi[None, :, :], lo[None, :, :] - hi[:, None, :])
+    near = (gap[..., 0] <= within_m) & (gap[..., 1] <= within_m) & (gap[..., 2] < separation_v_m)
+    i, j = np.nonzero(np.triu(near, 1))
+    return i, j
+
+
 def _plot_tracks(ax_xy: Axes, ax_z: Axes, result: PlanResult, colours: Colormap) -> None:
-    """Original (dashed) and planned (solid) tracks, avoidance points and delays."""
+    """Original (dashed) and planned (solid) tracks, avoidance points and delays: one
+    collection per kind of line, whatever the fleet's size."""
+    from matplotlib.collections import LineCollection
+
     orig, plan = result.original, result.tracks
-    few = len(plan) <= 10
-    for n, (a, b) in enumerate(zip(orig, plan, strict=True)):
-        col = colours(n % 10)
-        ax_xy.plot(a.enu_m[:, 0], a.enu_m[:, 1], "--", color=col, lw=1, alpha=0.6)
-        ax_xy.plot(b.enu_m[:, 0], b.enu_m[:, 1], "-", color=col, lw=1.8,
-                   label=b.name if few else None)
-        ax_xy.plot(*b.enu_m[0, :2], "^", color=col, ms=8)
-        ax_z.plot(a.t_s, a.enu_m[:, 2], "--", color=col, lw=1, alpha=0.6)
-        ax_z.plot(b.t_s, b.enu_m[:, 2], "-", color=col, lw=1.8, label=b.name if few else None)
+    col = [colours(n % 10) for n in range(len(plan))]
+    for ax, xy in ((ax_xy, lambda tr: tr.enu_m[:, :2]),
+                   (ax_z, lambda tr: np.column_stack([tr.t_s, tr.enu_m[:, 2]]))):
+        ax.add_collection(LineCollection([xy(a) for a in orig], colors=col, linestyles="--",
+                                         linewidths=1, alpha=0.6))
+        ax.add_collection(LineCollection([xy(b) for b in plan], colors=col, linewidths=1.8))
+        ax.autoscale_view()
+    if len(plan) <= 10:
+        for b, c in zip(plan, col, strict=True):  # legend entries
+            ax_xy.plot([], [], "-", color=c, lw=1.8, label=b.name)
+            ax_z.plot([], [], "-", color=c, lw=1.8, label=b.name)
+    pads = np.array([b.enu_m[0, :2] for b in plan]).reshape(-1, 2)
+    ax_xy.scatter(pads[:, 0], pads[:, 1], marker="^", c=col, s=64, zorder=3)
     det_m = [m for m in result.manoeuvres if m.kind == "detour"]
     if det_m:
         p = np.array([plan[m.vehicle].position_at(m.t_cpa_s) for m in det_m])
         ax_xy.plot(p[:, 0], p[:, 1], "o", mfc="none", mec="k", ms=10, mew=1.5,
                    label="avoidance point (t'_m + t'')")
         ax_z.plot([m.t_cpa_s for m in det_m], p[:, 2], "o", mfc="none", mec="k", ms=10, mew=1.5)
-    for m in result.manoeuvres:
-        if m.kind == "delay":
-            q = plan[m.vehicle].position_at(m.window_s[0])
-            ax_z.plot([m.window_s[0], m.window_s[1]], [q[2], q[2]], "-", color="k", lw=4,
-                      alpha=0.5, solid_capstyle="butt")
+    bars = [[(m.window_s[0], z), (m.window_s[1], z)] for m in result.manoeuvres
+            if m.kind == "delay" for z in [plan[m.vehicle].position_at(m.window_s[0])[2]]]
+    if bars:
+        ax_z.add_collection(LineCollection(bars, colors="k", linewidths=4, alpha=0.5,
+                                           capstyle="butt"))
 
 
 def _plot_conflicts(ax_xy: Axes, ax_z: Axes, result: PlanResult) -> None:
     """Closest points of the conflicts before planning (red) and remaining (black)."""
+    from matplotlib.collections import PolyCollection
+
     for det, tracks, mark, lab in ((result.before, result.original, "X",
                                     "conflict before planning"),
                                    (result.after, result.tracks, "P", "conflict remaining")):
         colour = "red" if mark == "X" else "black"
-        first = True
-        for pr in det.conflicts:
-            for w in pr.windows:
-                for k in (pr.i, pr.j):
-                    q = tracks[k].position_at(w.t_min_s)
-                    ax_xy.plot(q[0], q[1], mark, color=colour, ms=11,
-                               label=lab if first else None)
-                    ax_z.plot(w.t_min_s, q[2], mark, color=colour, ms=11)
-                    first = False
-                ax_z.axvspan(w.start_s, w.end_s, color=colour, alpha=0.12)
+        wins = [(pr, w) for pr in det.conflicts for w in pr.windows]
+        if not wins:
+            continue
+        at = np.array([(w.t_min_s, *tracks[k].position_at(w.t_min_s)) for pr, w in wins
+                       for k in (pr.i, pr.j)])
+        ax_xy.plot(at[:, 1], at[:, 2], mark, color=colour, ms=11, ls="none", label=lab)
+        ax_z.plot(at[:, 0], at[:, 3], mark, color=colour, ms=11, ls="none")
+        spans = [[(w.start_s, 0), (w.end_s, 0), (w.end_s, 1), (w.start_s, 1)] for _, w in wins]
+        ax_z.add_collection(PolyCollection(spans, facecolors=colour, alpha=0.12,
+                                           edgecolors="none",
+                                           transform=ax_z.get_xaxis_transform()))
 
 
 def _plot_separation(ax_s: Axes, result: PlanResult, h_m: float, v_m: float) -> None:
@@ -215,9 +247,10 @@ def _plot_separation(ax_s: Axes, result: PlanResult, h_m: float, v_m: float) -> 
     t0 = min(tr.start_s for tr in orig + plan)
     t1 = max(tr.end_s for tr in orig + plan)
     ts = np.linspace(t0, t1, int(min(6000, max(200, (t1 - t0) * 20))))
+    cap = max(8 * h_m, 50.0)  # the panel's height: farther pairs are off it
     if len(plan) >= 2:
-        so = closest_coaltitude_separation(orig, ts, v_m)
-        sp = closest_coaltitude_separation(plan, ts, v_m)
+        so = closest_coaltitude_separation(orig, ts, v_m, within_m=cap)
+        sp = closest_coaltitude_separation(plan, ts, v_m, within_m=cap)
         ax_s.plot(ts, so, "--", color="grey", lw=1.2, label="original")
         ax_s.plot(ts, sp, "-", color="tab:blue", lw=1.8, label="planned")
         ax_s.fill_between(ts, 0, h_m, where=np.nan_to_num(sp, nan=np.inf) < h_m, color="black",
@@ -225,42 +258,49 @@ def _plot_separation(ax_s: Axes, result: PlanResult, h_m: float, v_m: float) -> 
         ax_s.fill_between(ts, 0, h_m, where=np.nan_to_num(so, nan=np.inf) < h_m, color="red",
                           alpha=0.12, label="original conflict")
         top = np.nanmax(np.concatenate([so, sp, [h_m * 3]]))
-        ax_s.set_ylim(0, min(top * 1.05, max(8 * h_m, 50.0)))
+        ax_s.set_ylim(0, min(top * 1.05, cap))
     ax_s.axhline(h_m, color="red", lw=1.5, label=f"H = {h_m:g} m")
     ax_s.set_xlabel("time on the shared clock (s)")
     ax_s.set_ylabel("horizontal separation (m)")
-    ax_s.set_title(f"Closest pair within V = {v_m:g} m vertically (gaps: none is)")
+    ax_s.set_title(f"Closest pair within V = {v_m:g} m vertically (gaps: none within "
+                   f"{cap:g} m)")
     ax_s.grid(alpha=0.3)
     ax_s.legend(loc="best", fontsize=9, framealpha=0.9)
 
 
 def report_png(result: PlanResult) -> bytes:
-    """The report picture: plan view, altitude over time, closest co-altitude pair vs H."""
-    import matplotlib
+    """The report picture: plan view, altitude over time, closest co-altitude pair vs H.
 
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
+    Drawn on a bare :class:`matplotlib.figure.Figure` with the Agg canvas (pyplot, its
+    backends and its figure manager are not loaded), the tracks as line collections.
+    """
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     h_m = result.parameters["separation_h_m"]
     v_m = result.parameters["separation_v_m"]
-    fig = plt.figure(figsize=(15, 9.5), dpi=110, layout="constrained")
+    few = len(result.tracks) <= 10
+    fig = Figure(figsize=(15, 9.5), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
     gs = fig.add_gridspec(2, 2, width_ratios=[1.05, 1], height_ratios=[1, 1])
     ax_xy = fig.add_subplot(gs[:, 0])
     ax_z = fig.add_subplot(gs[0, 1])
     ax_s = fig.add_subplot(gs[1, 1])
-    _plot_tracks(ax_xy, ax_z, result, plt.get_cmap("tab10"))
+    _plot_tracks(ax_xy, ax_z, result, colormaps["tab10"])
     _plot_conflicts(ax_xy, ax_z, result)
     ax_xy.set_xlabel("east (m)")
     ax_xy.set_ylabel("north (m)")
     ax_xy.set_aspect("equal", adjustable="datalim")
     ax_xy.grid(alpha=0.3)
     ax_xy.set_title("Plan view: planned (solid), original (dashed), start ▲")
-    ax_xy.legend(loc="best", fontsize=9)
+    if ax_xy.get_legend_handles_labels()[0]:
+        ax_xy.legend(loc="best" if few else "upper right", fontsize=9)
     ax_z.set_xlabel("time on the shared clock (s)")
     ax_z.set_ylabel("altitude above origin (m)")
     ax_z.set_title("Altitude over time (shaded: conflict windows; bar: delay)")
     ax_z.grid(alpha=0.3)
-    if len(result.tracks) <= 10:
+    if few:
         ax_z.legend(loc="best", fontsize=9)
     _plot_separation(ax_s, result, h_m, v_m)
     verdict = "conflict-free (exact check)" if result.conflict_free else (
@@ -269,5 +309,4 @@ def report_png(result: PlanResult) -> bytes:
                  f"{verdict}", fontsize=14)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    plt.close(fig)
     return buf.getvalue()
