@@ -52,6 +52,14 @@ def register(subparsers: Subparsers) -> None:
                    help="lowest takeoff altitude above home in the missions (m)")
     p.add_argument("--end", choices=("land", "rtl"), default="land",
                    help="how each mission ends")
+    _add_planner_options(p)
+    add_strict(p)
+    p.set_defaults(func=run)
+
+
+
+def _add_planner_options(p: argparse.ArgumentParser) -> None:
+    """The planner, its limits and margins, and what ``gcs plan`` prints while it runs."""
     p.add_argument("--planner", choices=("priority", "delay", "paper"), default="priority",
                    help="priority: retime with the vehicle profile, then plan each vehicle "
                    "against the ones before it (altitude layer, lateral offset, speed, hover, "
@@ -77,8 +85,6 @@ def register(subparsers: Subparsers) -> None:
     p.add_argument("--timings", action="store_true",
                    help="print each stage's wall and CPU time on stderr at the end "
                    "(read, revise, retime, plan, verify, export, report)")
-    add_strict(p)
-    p.set_defaults(func=run)
 
 
 def _check(args: argparse.Namespace) -> None:
