@@ -16,7 +16,7 @@ from typing import ClassVar
 from gcs.autopilot.base import Autopilot, Param, ParamNames
 from gcs.autopilot.mavlink import MAV_AUTOPILOT, MAV_MODE_FLAG, MAV_RESULT
 from gcs.autopilot.modes import Mode
-from gcs.core.motion import PX4_XY_TRAJ_P, px4_brake_reach_m_s
+from gcs.core.leglimits import PX4_XY_TRAJ_P, px4_brake_reach_m_s
 from gcs.core.profile import VehicleProfile
 
 

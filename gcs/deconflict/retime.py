@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.core.arrays import ranks
-from gcs.core.motion import HOVER_M, Flight, LegLimits, fly_laid, leg_limits, solve
+from gcs.core.leglimits import HOVER_M, LegLimits, leg_limits
+from gcs.core.motion import Flight, fly_laid, solve
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
 

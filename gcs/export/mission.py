@@ -29,7 +29,7 @@ import numpy as np
 
 from gcs.autopilot import MAV_CMD, MAV_FRAME, Autopilot, MissionItem, autopilot_for
 from gcs.core.limits import TAKEOFF_ALT_M
-from gcs.core.motion import fly
+from gcs.core.motion import fly_times, path_limits
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.retime import Retimed
 from gcs.errors import ExportError
@@ -281,7 +281,7 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
         _hold_before_slow_legs(pts, speed[k0:], holds, slow[k0:], flight.leg_s[k0:],
                                timing.profile)
         hold[k0 + 1:] = holds[1:]
-        rest = fly(pts, speed[k0:], holds, timing.profile, takeoff=False)
+        rest = fly_times(pts, speed[k0:], holds, timing.profile, takeoff=False)
         wait = max(float(flight.arrive_s[k0 + 1]) - float(rest.arrive_s[1]), 0.0)
         if hold_resolution_s > 0:
             holds[0] = wait
@@ -331,7 +331,7 @@ def _hold_before_slow_legs(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray
         return
     planned_hold = holds[legs].copy()
     for _ in range(2):
-        flown = fly(pts, speed, holds, profile, takeoff=False)
+        flown = fly_times(pts, speed, holds, profile, takeoff=False)
         holds[legs] = np.maximum(planned_hold + planned_leg_s[legs] - flown.leg_s[legs], 0.0)
 
 
@@ -352,9 +352,11 @@ def _settle_holds(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray, uh: np.
     multiple and the rest left to the next hold.
     """
     n = len(pts)
+    lim = path_limits(pts, profile, takeoff=False)  # the same path every time: its limits once
 
     def arrival(j: int) -> float:
-        return float(fly(pts, speed, holds, profile, takeoff=False).arrive_s[j])
+        return float(fly_times(pts, speed, holds, profile, takeoff=False,
+                               limits=lim).arrive_s[j])
 
     for j in range(n - 1):
         if j > 0 and holds[j] <= 0:
@@ -387,19 +389,56 @@ def _settle_holds(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray, uh: np.
 def _bisect_speed(arrival, speed: np.ndarray, j: int, target_s: float, lo: float,
                   hi: float) -> float:
     """Set ``speed[j]`` within [lo, hi] so that ``arrival(j + 1)`` is ``target_s`` (or as near
-    as the bounds allow); returns it."""
-    speed[j] = lo
-    if arrival(j + 1) <= target_s:  # early even at the slowest: as slow as it goes
+    as the bounds allow); returns it.
+
+    The answer is the 30-step bisection's (the arrival falls as the speed grows). Its steps
+    are decided without flying each: :func:`_narrow` first closes in on the crossing from both
+    sides by regula falsi, and a step beyond one of those sides goes the way that side went.
+    """
+    def late_by(v: float) -> float:
+        speed[j] = v
+        return arrival(j + 1) - target_s
+
+    f_lo = late_by(lo)
+    if f_lo <= 0:  # early even at the slowest: as slow as it goes
         return lo
-    speed[j] = hi
-    if arrival(j + 1) >= target_s:  # late even at the fastest
+    f_hi = late_by(hi)
+    if f_hi >= 0:  # late even at the fastest
         return hi
-    for _ in range(30):
+    steps = 30
+    late, early = _narrow(late_by, (lo, f_lo), (hi, f_hi), (hi - lo) * 0.5 ** (steps + 1))
+    for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        speed[j] = mid
-        if arrival(j + 1) > target_s:
+        is_late = mid <= late or (mid < early and late_by(mid) > 0)
+        if is_late:
             lo = mid
         else:
             hi = mid
     speed[j] = hi
     return hi
+
+
+def _narrow(late_by, late_at: tuple[float, float], early_at: tuple[float, float],
+            width: float) -> tuple[float, float]:
+    """Speeds (late, early) closer than ``width`` (or after 24 tries) around where
+    ``late_by(v)`` (s, falling in ``v``) turns from > 0 to <= 0, from a late and an early
+    (speed, ``late_by``): regula falsi, Illinois-style (the side kept twice has its weight
+    halved)."""
+    (late, f_late), (early, f_early) = late_at, early_at
+    side = 0
+    for _ in range(24):
+        if early - late <= width:
+            break
+        v = (late * f_early - early * f_late) / (f_early - f_late)
+        if not late < v < early:
+            v = 0.5 * (late + early)
+        f = late_by(v)
+        if f > 0:
+            late, f_late = v, f
+            f_early = 0.5 * f_early if side == 1 else f_early
+            side = 1
+        else:
+            early, f_early = v, f
+            f_late = 0.5 * f_late if side == -1 else f_late
+            side = -1
+    return late, early

@@ -28,7 +28,8 @@ import numpy as np
 
 from gcs.autopilot import MAV_CMD, ArduPilot, Autopilot, Px4
 from gcs.autopilot.px4 import MPC_ACC_UP_MAX_M_S2
-from gcs.core.motion import PX4_SPEEDUP_SHARE, px4_brake_reach_m_s, reach_m_s
+from gcs.core.leglimits import PX4_SPEEDUP_SHARE, px4_brake_reach_m_s
+from gcs.core.speedchange import reach_m_s
 from gcs.sim.mission import MissionItem, item_target_enu_m
 from gcs.sim.vehicle import VehicleBody
 from gcs.sim.wpnav import WaypointNav

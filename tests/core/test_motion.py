@@ -8,19 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.core.motion import (
-    PX4_SPEEDUP_SHARE,
-    _change_s,
-    change_distance_m,
-    change_time_s,
-    fly,
-    fly_laid,
-    fly_many,
-    leg_limits,
-    px4_brake_reach_m_s,
-    reach_m_s,
-)
+from gcs.core.leglimits import PX4_SPEEDUP_SHARE, leg_limits, px4_brake_reach_m_s
+from gcs.core.motion import fly, fly_laid, fly_many, fly_times
 from gcs.core.profile import ARDUPILOT, PX4
+from gcs.core.speedchange import change_distance_at_m, change_distance_m, change_time_s, reach_m_s
 
 
 def _scurve(points, speed, hold, *, start_s=0.0, takeoff=True):
@@ -64,7 +55,7 @@ def test_change_respects_acceleration_and_jerk(v1, dv):
     a, j = PX4.accel_h_m_s2, PX4.jerk_m_s3
     tau = float(change_time_s(dv, a, j))
     u = np.linspace(0, tau, 20001)
-    s = _change_s(u, v1, dv, a, j)
+    s = change_distance_at_m(u, v1, dv, a, j)
     du = u[1] - u[0]
     vel = np.gradient(s, du)
     acc = np.gradient(vel, du)
@@ -212,7 +203,7 @@ def test_px4_keeps_its_corner_speed_while_it_turns_onto_the_next_leg(monkeypatch
     # PositionSmoothing::_isTurning: more than ~11° off the direction to the waypoint, PX4
     # keeps its speed; the turn (at MPC_XY_TRAJ_P of MPC_ACC_HOR sideways) comes before the
     # speed-up: after a 40° turn the next leg starts lock_s later at the corner speed
-    import gcs.core.motion as motion
+    import gcs.core.leglimits as leglimits
 
     t = math.radians(40)
     pts = [[0, 0, 10], [60, 0, 10], [60 + 60 * math.cos(t), 60 * math.sin(t), 10]]
@@ -224,7 +215,7 @@ def test_px4_keeps_its_corner_speed_while_it_turns_onto_the_next_leg(monkeypatch
     mid = 0.5 * (f.t_s[1:] + f.t_s[:-1])
     during = (mid > f.arrive_s[1]) & (mid < f.arrive_s[1] + lock_s - 0.05)
     assert during.any() and np.allclose(v[during], w, rtol=0.02)
-    monkeypatch.setattr(motion, "PX4_ALIGNED_RAD", math.pi)  # no turn counts: no lock
+    monkeypatch.setattr(leglimits, "PX4_ALIGNED_RAD", math.pi)  # no turn counts: no lock
     free = fly(pts, [8.0, 8.0], [0, 0, 0], PX4)
     assert f.leg_s[1] - free.leg_s[1] > 0.3 * lock_s
     # a 5° turn is inside the 11°: no lock
@@ -233,3 +224,20 @@ def test_px4_keeps_its_corner_speed_while_it_turns_onto_the_next_leg(monkeypatch
     monkeypatch.undo()
     assert leg_limits(pts5, PX4).px4.lock_s_per_m_s.tolist() == [0.0, 0.0]
     assert leg_limits(pts, PX4).px4.lock_s_per_m_s[1] > 0
+
+
+@pytest.mark.parametrize("profile", [PX4, ARDUPILOT], ids=["px4", "ardupilot"])
+def test_fly_times_are_the_times_fly_gives(profile):
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        n = int(rng.integers(2, 12))
+        pts = np.cumsum(rng.normal(0.0, 15.0, (n, 3)), axis=0) + np.array([0.0, 0.0, 30.0])
+        pts[0, 2] = 0.0
+        speed = rng.uniform(0.5, 12.0, n - 1)
+        hold = np.where(rng.random(n) < 0.3, rng.uniform(0.0, 5.0, n), 0.0)
+        takeoff = bool(rng.random() < 0.5)
+        f = fly(pts, speed, hold, profile, start_s=3.0, takeoff=takeoff)
+        t = fly_times(pts, speed, hold, profile, start_s=3.0, takeoff=takeoff)
+        assert np.array_equal(t.arrive_s, f.arrive_s)
+        assert np.array_equal(t.depart_s, f.depart_s)
+        assert np.array_equal(t.leg_s, f.leg_s)
