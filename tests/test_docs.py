@@ -17,6 +17,8 @@ How a page's fences are read:
   **checked only**: every ``gcs`` command's subcommand and flags exist per its ``--help``, a
   ``./scripts/X`` exists and is executable, a ``benchmarks/X.py`` exists and defines its flags.
   Any other word after ``sh`` fails the test (a typo must not turn a block off).
+- ```` ```text output ````: what the shell block before it prints; each of its lines (but
+  ``...``) must be a line of that block's output, spaces aside.
 - A block of another language whose first line is ``# NAME.ext`` (e.g. a TOML profile) is
   written to the page's folder as NAME.ext, in page order, for the commands after it.
 - Inline code spans that start with ``gcs`` are checked like check-only commands, and every
@@ -266,6 +268,7 @@ class Page:
         self.folder = folder
         self.jobs: dict[int, tuple[subprocess.Popen[bytes], Command, Path]] = {}
         self.started = 0
+        self.output: list[str] = []
         self.base_port = free_udp_base(60)
         self.env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
                         MPLBACKEND="Agg")
@@ -305,6 +308,7 @@ class Page:
         except subprocess.TimeoutExpired as e:
             pytest.fail(f"{cmd.where}: `{cmd.text}` still running after {e.timeout} s\n"
                         f"{self.job_logs()}")
+        self.output += (r.stdout + r.stderr).splitlines()
         assert r.returncode == want, (
             f"{cmd.where}: `{cmd.text}` exited {r.returncode}, the docs say {want} "
             f"({time.monotonic() - t0:.1f} s)\n--- stdout\n{r.stdout[-3000:]}\n"
@@ -370,8 +374,14 @@ def test_the_page_s_commands_run(page: Path, tmp_path: Path) -> None:
             if named:
                 (tmp_path / named[0]).write_text(named[1], encoding="utf-8")
             if block.runs:
+                runner.output = []
                 for cmd in block.commands():
                     runner.run(cmd)
+            if block.markers == ["output"]:
+                printed = {" ".join(line.split()) for line in runner.output}
+                missing = [f"{shown(page)}:{n}: {text.strip()}" for n, text in block.lines
+                           if text.strip() != "..." and " ".join(text.split()) not in printed]
+                assert not missing, "not printed by the block before:\n" + "\n".join(missing)
         runner.close()
     finally:
         runner.kill_all()
@@ -380,7 +390,8 @@ def test_the_page_s_commands_run(page: Path, tmp_path: Path) -> None:
 def test_every_shell_block_is_run_or_says_why_not() -> None:
     wrong = [f"{shown(b.page)}:{b.line}: ```{b.lang} {' '.join(b.markers)}"
              for bs in ALL_BLOCKS.values() for b in bs
-             if b.is_shell and not set(b.markers) <= CHECK_ONLY]
+             if (b.is_shell and not set(b.markers) <= CHECK_ONLY)
+             or (not b.is_shell and b.markers not in ([], ["output"]))]
     assert not wrong, f"unknown markers (known: {sorted(CHECK_ONLY)}):\n" + "\n".join(wrong)
     assert sum(b.runs for bs in ALL_BLOCKS.values() for b in bs) >= 8, "too few blocks run"
 
