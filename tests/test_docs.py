@@ -18,7 +18,8 @@ How a page's fences are read:
   ``./scripts/X`` exists and is executable, a ``benchmarks/X.py`` exists and defines its flags.
   Any other word after ``sh`` fails the test (a typo must not turn a block off).
 - ```` ```text output ````: what the shell block before it prints; each of its lines (but
-  ``...``) must be a line of that block's output, spaces aside.
+  ``...``) must be a line of that block's output, spaces aside, ``...`` inside a line standing
+  for any text (figures that planner changes move).
 - A block of another language whose first line is ``# NAME.ext`` (e.g. a TOML profile) is
   written to the page's folder as NAME.ext, in page order, for the commands after it.
 - Inline code spans that start with ``gcs`` are checked like check-only commands, and every
@@ -152,6 +153,12 @@ def prose_of(page: Path) -> str:
             if n <= len(lines):
                 lines[n - 1] = ""
     return "\n".join(lines)
+
+
+def printed_as(shown_line: str) -> re.Pattern[str]:
+    """A shown output line as a pattern: spaces normalised, ``...`` for any text."""
+    parts = " ".join(shown_line.split()).split("...")
+    return re.compile(".*".join(re.escape(p) for p in parts))
 
 
 def strip_comment(text: str) -> str:
@@ -378,9 +385,10 @@ def test_the_page_s_commands_run(page: Path, tmp_path: Path) -> None:
                 for cmd in block.commands():
                     runner.run(cmd)
             if block.markers == ["output"]:
-                printed = {" ".join(line.split()) for line in runner.output}
+                printed = [" ".join(line.split()) for line in runner.output]
                 missing = [f"{shown(page)}:{n}: {text.strip()}" for n, text in block.lines
-                           if text.strip() != "..." and " ".join(text.split()) not in printed]
+                           if text.strip() != "..." and not any(
+                               printed_as(text).fullmatch(line) for line in printed)]
                 assert not missing, "not printed by the block before:\n" + "\n".join(missing)
         runner.close()
     finally:
