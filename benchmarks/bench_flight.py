@@ -3,7 +3,7 @@
 Each case is written as recorded flights (track CSVs) and planned exactly as ``gcs plan`` does
 by default (:func:`gcs.app.plan.plan_files`: the priority planner with the flavour's vehicle
 profile, its margins and timing tolerance), the plan folder is read back as ``gcs fly`` reads it
-(:func:`gcs.export.bundle.load_plan_dir`: the timed missions ``gcs plan`` wrote), then flown by
+(:func:`gcs.export.load.load_plan_dir`: the timed missions ``gcs plan`` wrote), then flown by
 :class:`gcs.fly.fly.Flight` on in-process simulated vehicles (the simulator's autopilot,
 ``tests/fly/inprocess.py``) in virtual time, with 3 m/s wind and 1 m/s gusts, the monitor only
 logging. Per case and autopilot flavour and execution mode (``trajectory`` / ``mission``):
@@ -42,7 +42,7 @@ from gcs.core.clock import run_virtual
 from gcs.core.limits import AIRBORNE_FRACTION, TAKEOFF_ALT_M
 from gcs.core.trackcsv import write_track_csv
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.export.bundle import load_plan_dir
+from gcs.export.load import load_plan_dir
 from gcs.fly.conformance import conformance
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight, FlyOptions

@@ -26,7 +26,7 @@ import numpy as np
 
 from gcs.app.plan import plan_files
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic, geodetic_to_enu
-from gcs.export.bundle import load_plan_dir
+from gcs.export.load import load_plan_dir
 from gcs.fly.fleet import Fleet
 from gcs.fly.fly import FlyOptions, fly_plan
 from gcs.fly.pilot import PilotStyle, fly_route, route_from_track

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from gcs.app.inputs import FlightSpec, is_plain_name, read_flights
 from gcs.core.airborne import with_ground_ends
-from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M, Margins
 from gcs.core.profile import load_profiles
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
@@ -181,7 +181,9 @@ def plan_files(
         params["vehicle_profile"] = profiles.spec
     else:
         raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
-    written = write_plan_dir(out_dir, result, inputs=inputs, parameters=params,
+    written = write_plan_dir(out_dir, result, margins=Margins(margin_h_m, margin_v_m),
+                             timing_tolerance_s=timing_tolerance_s, inputs=inputs,
+                             parameters=params,
                              takeoff_alt_m=takeoff_alt_m, end=end,
                              warnings=[w for f in read for w in f.warnings]
                              + list(result.warnings))

@@ -1,8 +1,11 @@
 """One definition of every shared default: separation, takeoff height, airborne test, limits.
 
 Planning, export, flight, monitor and simulator import these instead of repeating numbers, so
-changing a default changes it everywhere. :class:`Separation` and :class:`Kinematics` are frozen
-and validated; the planning stage's vehicle profile builds on :class:`Kinematics`.
+changing a default changes it everywhere. :class:`Separation`, :class:`Margins` and
+:class:`Kinematics` are frozen and validated; the planning stage's vehicle profile builds on
+:class:`Kinematics`. A plan's separation and margins travel as these values from the command
+line to the monitor (``separation.h_m``, ``margins.v_m``); ``report.json`` keeps them as
+``separation_h_m`` / ``margin_h_m`` ... in its ``parameters``.
 """
 
 from __future__ import annotations
@@ -39,6 +42,21 @@ class Separation:
 
 
 DEFAULT_SEPARATION = Separation()
+
+
+@dataclass(frozen=True, slots=True)
+class Margins:
+    """What a plan keeps clear beyond the protected cylinder, metres: ``h_m`` horizontally,
+    ``v_m`` vertically (0 = none). A vehicle flies its plan while it stays within them of it."""
+
+    h_m: float
+    v_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("h_m", "v_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"Margins.{name} must be a finite number >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.autopilot import MAV_CMD
+from gcs.core.limits import Margins
 from gcs.core.trajectory import Trajectory
 
 
@@ -299,13 +300,13 @@ class ConformanceBound:
             raise ValueError("conformance bounds must be > 0 (look_ahead_s >= 0)")
 
     @classmethod
-    def from_plan(cls, margin_h_m: float, margin_v_m: float, timing_tolerance_s: float, *,
+    def from_plan(cls, margins: Margins, timing_tolerance_s: float, *,
                   accuracy_h_m=np.nan, accuracy_v_m=np.nan,
                   look_ahead_s: float = 0.5) -> ConformanceBound:
         """The bound of a plan made with these margins and timing tolerance, for vehicles
         that report their position this accurately.
 
-        The planner kept every pair H + ``margin_h_m`` / V + ``margin_v_m`` apart for any
+        The planner kept every pair the separation plus ``margins`` apart for any
         relative timing within ±``timing_tolerance_s``: a vehicle that is off its plan by no
         more than that, while the other flies its own, keeps the plan's separation. So that
         is the bound, on the *true* offset. What the vehicle reports carries its position
@@ -321,8 +322,8 @@ class ConformanceBound:
         """
         acc_h = np.nan_to_num(np.asarray(accuracy_h_m, float), nan=0.0)
         acc_v = np.nan_to_num(np.asarray(accuracy_v_m, float), nan=0.0)
-        h = margin_h_m + ACCURACY_SIGMAS * acc_h
-        v = margin_v_m + ACCURACY_SIGMAS * acc_v
+        h = margins.h_m + ACCURACY_SIGMAS * acc_h
+        v = margins.v_m + ACCURACY_SIGMAS * acc_v
         return cls(cross_track_h_m=_scalar_or_array(h), cross_track_v_m=_scalar_or_array(v),
                    timing_s=float(timing_tolerance_s), look_ahead_s=look_ahead_s)
 

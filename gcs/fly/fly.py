@@ -47,10 +47,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.core.limits import TAKEOFF_ALT_M, Kinematics, is_airborne
+from gcs.core.limits import TAKEOFF_ALT_M, Kinematics, Separation, is_airborne
 from gcs.core.trajectory import geodetic_to_enu
-from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.errors import GcsError, GroundClash, InputError, VehicleError, VehicleTimeout
+from gcs.export.bundle import PlanBundle
 from gcs.export.mission import mission_items
 from gcs.fly.actions import FlightActions
 from gcs.fly.conformance import ConformanceBound, SpeedPolicy
@@ -61,7 +61,7 @@ from gcs.fly.intent import PlanIntent
 from gcs.fly.monitor import Monitor
 from gcs.fly.pace import Pace, PaceLaw, pace_law
 from gcs.fly.pads import ground_clash
-from gcs.fly.params import check_parameters, plan_profiles
+from gcs.fly.params import check_parameters
 from gcs.fly.separation import Level, Thresholds
 from gcs.fly.upload import to_link_items, upload_all
 from gcs.link import VehicleLink
@@ -95,7 +95,7 @@ class FlyOptions:
     actions : dict Level -> str
         Monitor actions per alert level.
     thresholds : Thresholds or None
-        Monitor thresholds; None = defaults with the plan's H and V.
+        Monitor thresholds; None = defaults with the plan's separation.
     speed_policy : SpeedPolicy
         Timing correction in mission mode; ``correct_timing=False`` disables speed commands.
     conformance_hz, setpoint_hz : float
@@ -200,8 +200,7 @@ class FlightResult:
     vehicles: list[VehicleRecord]
     pairs: list[dict]
     log: list[dict]
-    separation_h_m: float
-    separation_v_m: float
+    separation: Separation
     duration_s: float
     completed: bool
     monitor_ticks: int
@@ -234,8 +233,8 @@ class TruthTracker:
     """Min separation per pair from a ground-truth sampler (the simulator), ENU metres, while
     at least one of the two is in the air (a vehicle on the ground is traffic too)."""
 
-    def __init__(self, names, sampler: Callable[[], np.ndarray], H: float, V: float):
-        self.names, self.sampler, self.H, self.V = list(names), sampler, H, V
+    def __init__(self, names, sampler: Callable[[], np.ndarray], separation: Separation):
+        self.names, self.sampler, self.separation = list(names), sampler, separation
         n = len(self.names)
         self.iu = np.triu_indices(n, k=1)
         self.min_norm = np.full(len(self.iu[0]), np.inf)
@@ -252,9 +251,8 @@ class TruthTracker:
         # a vehicle standing on the ground is traffic for one in the air (the plan keeps its
         # cylinder clear of it too, gcs.deconflict.margins); two standing ones do not move
         counted = airborne[i] | airborne[j]
-        self.min_norm = np.where(counted, np.minimum(self.min_norm,
-                                                     np.maximum(dh / self.H, dz / self.V)),
-                                 self.min_norm)
+        norm = np.maximum(dh / self.separation.h_m, dz / self.separation.v_m)
+        self.min_norm = np.where(counted, np.minimum(self.min_norm, norm), self.min_norm)
         self.min_d = np.where(counted, np.minimum(self.min_d, np.hypot(dh, dz)), self.min_d)
         self.min_h = np.where(counted, np.minimum(self.min_h, dh), self.min_h)
         for k, nm in enumerate(self.names):
@@ -278,7 +276,8 @@ class Flight:
     fleet : LinkFleet
         Connected; vehicle k flies plan vehicle k.
     bundle : PlanBundle
-        ``.vehicles`` (name, track, priority), ``.separation_h_m``, ``.separation_v_m``.
+        The plan: its vehicles (track, priority, missions, profile), separation, margins and
+        timing tolerance.
     options : FlyOptions
     progress : callable, optional
         ``progress(text)`` for phases and long waits.
@@ -288,7 +287,7 @@ class Flight:
         Returns true ENU positions (N, 3) in the plan's frame, for the truth statistics.
     """
 
-    def __init__(self, fleet, bundle, options: FlyOptions | None = None, *,
+    def __init__(self, fleet, bundle: PlanBundle, options: FlyOptions | None = None, *,
                  progress: Callable[[str], None] | None = None,
                  on_tick: Callable | None = None,
                  truth: Callable[[], np.ndarray] | None = None):
@@ -306,27 +305,21 @@ class Flight:
         for link, pv in zip(self.links, self.planned, strict=True):
             link.name = pv.name
         self.names = [pv.name for pv in self.planned]
-        #: The vehicle profile each plan was timed with (None: not recorded).
-        self.profiles = plan_profiles(getattr(bundle, "report", None), self.names)
+        #: The vehicle profile each plan was timed with (None: the paper planner's).
+        self.profiles = [pv.profile for pv in self.planned]
         self.origin = self.planned[0].track.origin
         self.plans = [pv.track.in_frame(self.origin) for pv in self.planned]
-        self.H, self.V = bundle.separation_h_m, bundle.separation_v_m
-        self.th = self.opt.thresholds or Thresholds(separation_h_m=self.H,
-                                                    separation_v_m=self.V)
-        self.rank = np.argsort(np.argsort(
-            [getattr(pv, "priority", k) for k, pv in enumerate(self.planned)]))
+        self.separation = bundle.separation
+        #: What the plan allows a vehicle: margins (m) and timing tolerance (s).
+        self.margins = bundle.margins
+        self.timing_tolerance_s = bundle.timing_tolerance_s
+        self.th = self.opt.thresholds or Thresholds(separation=self.separation)
+        self.rank = np.argsort(np.argsort([pv.priority for pv in self.planned]))
         self.records = [VehicleRecord(pv.name, link.system_id, link.autopilot.name)
                         for link, pv in zip(self.links, self.planned, strict=True)]
         self.missions: list = []
         self.waypoint_t_s: list[np.ndarray] = []
         self.items: list = []
-        self.bundle_parameters = dict(bundle.report.get("parameters", {})
-                                      if isinstance(getattr(bundle, "report", None), dict) else {})
-        #: What the plan allows a vehicle: margins (m) and timing tolerance (s).
-        self.plan_margins = {
-            "margin_h_m": float(self.bundle_parameters.get("margin_h_m", MARGIN_H_M)),
-            "margin_v_m": float(self.bundle_parameters.get("margin_v_m", MARGIN_V_M)),
-            "timing_tolerance_s": self._timing_tolerance_s()}
         self.takeoff_alt_m: list[float] = []
         self.following = [False] * len(self.links)  # trajectory mode, per vehicle
         self.end_s = max(p.end_s for p in self.plans)
@@ -373,29 +366,18 @@ class Flight:
         return t
 
     def _pace_law(self) -> PaceLaw:
-        """The pace law of this plan: its timing tolerance (``report.json``), the fastest
-        planned speed, the lowest horizontal acceleration and speed of its vehicle profiles."""
-        report = getattr(self.bundle, "report", None)
-        report = report if isinstance(report, dict) else {}
-        tol = self.plan_margins["timing_tolerance_s"]
-        profiles = [v.get("profile") or {} for v in (report.get("vehicle_timing") or {}).values()
-                    if isinstance(v, dict)]
-        accels = [float(p["accel_h_m_s2"]) for p in profiles if "accel_h_m_s2" in p]
-        speeds = [float(p["speed_h_m_s"]) for p in profiles if "speed_h_m_s" in p]
+        """The pace law of this plan: its timing tolerance, the fastest planned speed, the
+        lowest horizontal acceleration and speed of its vehicle profiles (without profiles:
+        :class:`~gcs.core.limits.Kinematics`' acceleration, no giving back)."""
+        profiles = [p for p in self.profiles if p is not None]
+        accels = [p.accel_h_m_s2 for p in profiles]
+        speeds = [p.speed_h_m_s for p in profiles]
         speed = max((float(np.hypot(*np.asarray(p.segment_velocity_m_s())[:, :2].T).max())
                      for p in self.plans if len(p) > 1), default=1.0)
-        return pace_law(float(tol), max_speed_m_s=speed,
+        return pace_law(self.timing_tolerance_s, max_speed_m_s=speed,
                         accel_h_m_s2=min(accels, default=Kinematics().accel_h_m_s2),
                         min_rate=self.opt.pace_min_rate, max_rate=self.opt.pace_max_rate,
                         profile_speed_h_m_s=min(speeds) if speeds else None)
-
-    def _timing_tolerance_s(self) -> float:
-        """The relative timing error the plan was made to survive (``report.json``), s."""
-        report = getattr(self.bundle, "report", None)
-        report = report if isinstance(report, dict) else {}
-        return float((report.get("timing_tolerance") or {}).get("timing_tolerance_s")
-                     or report.get("parameters", {}).get("timing_tolerance_s")
-                     or TIMING_TOLERANCE_S)
 
     def position(self, k: int) -> np.ndarray:
         st = self.links[k].state
@@ -467,7 +449,7 @@ class Flight:
         clash = ground_clash(
             self.names, np.array([self.position(k) for k in range(len(self.links))]),
             np.array([p.enu_m[0] for p in self.plans]),
-            np.array([not x.state.in_air for x in self.links]), self.H,
+            np.array([not x.state.in_air for x in self.links]), self.separation.h_m,
             own_pads=not self.opt.goto_start)
         if clash is None:
             return
@@ -487,10 +469,9 @@ class Flight:
         ``--end`` / higher ``--takeoff-alt-m`` than they were written with, is encoded again
         from the planned track.
         """
-        written_end = self.bundle_parameters.get("end", "land")
         for link, pv in zip(self.links, self.planned, strict=True):
             m = pv.missions.get(link.autopilot.name)
-            if (m is not None and self.opt.end == written_end
+            if (m is not None and self.opt.end == self.bundle.end
                     and self.opt.takeoff_alt_m <= m.items[m.takeoff_seq].z + 1e-6):
                 wp_t = np.asarray(pv.waypoint_t_s, dtype=float)
             else:
@@ -544,7 +525,7 @@ class Flight:
         """Arm and take off every vehicle; wait until all are airborne at takeoff height."""
         self.say("arming and taking off")
 
-        alts = (layers(self.takeoff_alt_m, self.V) if self.opt.goto_start
+        alts = (layers(self.takeoff_alt_m, self.separation.v_m) if self.opt.goto_start
                 else [self.follower.start_alt_m(k) for k in range(len(self.links))])
         now = [x for k, x in enumerate(self.links) if k not in self._late]
         if self._late:
@@ -675,7 +656,7 @@ class Flight:
             policy=dict(self.opt.actions), rank=[int(r) for r in self.rank],
             resume_clear_s=self.opt.resume_clear_s)
         if self.truth is not None:
-            self.truth_tracker = TruthTracker(self.names, self.truth, self.H, self.V)
+            self.truth_tracker = TruthTracker(self.names, self.truth, self.separation)
         try:
             await self._fly()
         except* GcsError as eg:
@@ -758,7 +739,7 @@ class Flight:
         tt = self.truth_tracker
         return FlightResult(
             vehicles=self.records, pairs=mon.pair_report() if mon else [],
-            log=mon.log if mon else [], separation_h_m=self.H, separation_v_m=self.V,
+            log=mon.log if mon else [], separation=self.separation,
             duration_s=self.clock_s(), completed=self.completed,
             monitor_ticks=mon.ticks if mon else 0,
             truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
@@ -791,12 +772,11 @@ class Flight:
 
     def conformance_bound(self) -> ConformanceBound:
         """What counts as flying the plan, per vehicle: the plan's margins and timing
-        tolerance (``report.json``) widened by each vehicle's reported position accuracy
+        tolerance widened by each vehicle's reported position accuracy
         (:meth:`ConformanceBound.from_plan`); ``intent_cross_track_m`` / ``intent_timing_s``
         fix the horizontal bound / the timing one instead."""
-        m = self.plan_margins
         b = ConformanceBound.from_plan(
-            m["margin_h_m"], m["margin_v_m"], m["timing_tolerance_s"],
+            self.margins, self.timing_tolerance_s,
             accuracy_h_m=np.array([x.state.pos_accuracy_h_m for x in self.links]),
             accuracy_v_m=np.array([x.state.pos_accuracy_v_m for x in self.links]))
         if self.opt.intent_cross_track_m is None and self.opt.intent_timing_s is None:
@@ -834,7 +814,7 @@ class Flight:
             await self.fleet.sleep(0.05)
 
 
-async def fly_plan(fleet, bundle, options: FlyOptions | None = None, *,
+async def fly_plan(fleet, bundle: PlanBundle, options: FlyOptions | None = None, *,
                    progress: Callable[[str], None] | None = None, on_tick: Callable | None = None,
                    truth: Callable[[], np.ndarray] | None = None) -> FlightResult:
     """Fly a loaded plan (``gcs.export.load_plan_dir``) on a connected fleet: :meth:`Flight.run`."""

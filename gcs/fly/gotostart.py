@@ -42,7 +42,7 @@ async def goto_start(flight: Flight) -> None:
     """Take every vehicle of ``flight`` to its plan's first point at takeoff height (see the
     module docstring); the vehicles are airborne in their layers."""
     f = flight
-    lay = layers(f.takeoff_alt_m, f.V)
+    lay = layers(f.takeoff_alt_m, f.separation.v_m)
     f.say("going to the start: " + ", ".join(
         f"{x.name} at {lay[k]:.1f} m" for k, x in enumerate(f.links)))
     home_alt = [float(p.enu_m[0][2]) for p in f.plans]

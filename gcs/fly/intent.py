@@ -235,8 +235,8 @@ class PlanIntent:
         return self._first_inside(po - pv, taus)
 
     def _first_inside(self, d: np.ndarray, taus: np.ndarray) -> float:
-        inside = (np.hypot(d[:, 0], d[:, 1]) < self.th.separation_h_m) & \
-            (np.abs(d[:, 2]) < self.th.separation_v_m)
+        inside = (np.hypot(d[:, 0], d[:, 1]) < self.th.separation.h_m) & \
+            (np.abs(d[:, 2]) < self.th.separation.v_m)
         return float(taus[np.argmax(inside)]) if inside.any() else math.inf
 
     def ttlos_s(self, i: int, j: int) -> float:

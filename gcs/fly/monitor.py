@@ -258,7 +258,7 @@ class Monitor:
         self.last = a
         self.ticks += 1
         now = self.clock_s()
-        H, V = self.thresholds.separation_h_m, self.thresholds.separation_v_m
+        sep = self.thresholds.separation
         st = self._stats
         fresh = ~(a.stale[a.i] | a.stale[a.j]) & np.isfinite(a.distance_m)
         closer = fresh & (a.distance_m < st["min_distance_m"])
@@ -266,7 +266,8 @@ class Monitor:
         st["t_min_s"][closer] = now
         for name, now_m in (("min_distance_h_m", a.distance_h_m),
                             ("min_distance_v_m", a.distance_v_m),
-                            ("min_normalised", np.maximum(a.distance_h_m / H, a.distance_v_m / V))):
+                            ("min_normalised", np.maximum(a.distance_h_m / sep.h_m,
+                                                          a.distance_v_m / sep.v_m))):
             st[name][fresh] = np.minimum(st[name][fresh], now_m[fresh])
         for k in np.flatnonzero(a.level != st["level"]).tolist():
             self._log_level(now, (int(a.i[k]), int(a.j[k])), int(st["level"][k]),
@@ -308,14 +309,14 @@ class Monitor:
         ks = np.flatnonzero(cand)
         d = paths[a.j[ks]] - paths[a.i[ks]]  # (K, T, 3)
         known = np.isfinite(d).all(axis=(1, 2))
-        inside = (np.hypot(d[..., 0], d[..., 1]) < th.separation_h_m) & \
-            (np.abs(d[..., 2]) < th.separation_v_m)
+        inside = (np.hypot(d[..., 0], d[..., 1]) < th.separation.h_m) & \
+            (np.abs(d[..., 2]) < th.separation.v_m)
         t = np.where(inside.any(axis=1), taus[np.argmax(inside, axis=1)], np.inf)
         lv = (t <= th.advisory_ttlos_s).astype(np.int8) + (t <= th.warning_ttlos_s) + \
             (t <= th.critical_ttlos_s)
         ks, t, lv = ks[known], t[known], lv[known]
         # Inside the cylinder now stays critical whatever the plans say.
-        lost = (a.distance_h_m[ks] < th.separation_h_m) & (a.distance_v_m[ks] < th.separation_v_m)
+        lost = (a.distance_h_m[ks] < th.separation.h_m) & (a.distance_v_m[ks] < th.separation.v_m)
         a.level[ks] = np.where(lost, int(Level.CRITICAL), lv)
         a.ttlos_s[ks] = np.where(lost, 0.0, t)
         self._judged[ks] = judged[ks]
@@ -373,8 +374,8 @@ class Monitor:
                 if al.level == Level.CRITICAL:
                     crit_pairs.add((al.i, al.j))
                 continue
-            lost_now = (al.distance_h_m < self.thresholds.separation_h_m
-                        and al.distance_v_m < self.thresholds.separation_v_m)
+            lost_now = (al.distance_h_m < self.thresholds.separation.h_m
+                        and al.distance_v_m < self.thresholds.separation.v_m)
             if al.level == Level.CRITICAL:
                 crit_pairs.add((al.i, al.j))
             gw = al.give_way
@@ -420,7 +421,7 @@ class Monitor:
             if not (both_inside or held_s > self.hold_max_s
                     or (self._holds_of_pair.get(pair, 0) >= 2 and held_s > 1.0)):
                 return
-            up_m = self.thresholds.separation_v_m + 1.5
+            up_m = self.thresholds.separation.v_m + 1.5
             dz = float(self.links[other].state.alt_amsl_m + up_m
                        - self.links[gw].state.alt_amsl_m)
             offset = np.array([0.0, 0.0, max(dz, 0.0)])
@@ -436,9 +437,9 @@ class Monitor:
             # Perpendicular to the line between them, to the right of it (deterministic),
             # far enough that the cylinder is left behind.
             side = np.array([d[1], -d[0], 0.0]) / dh if dh > 1e-3 else np.array([1.0, 0, 0])
-            offset = side * (self.thresholds.separation_h_m + 1.5)
+            offset = side * (self.thresholds.separation.h_m + 1.5)
             self._escape(gw, other, pair, 2, offset, "vertical escape did not clear: lateral, "
-                                                     f"{self.thresholds.separation_h_m + 1.5:.1f}"
+                                                     f"{self.thresholds.separation.h_m + 1.5:.1f}"
                                                      " m to the side", now)
 
     def _escape(self, gw: int, other: int, pair, stage: int, offset: np.ndarray, reason: str,
@@ -453,7 +454,7 @@ class Monitor:
         out of the protected cylinder over the look-ahead."""
         th = self.thresholds
         dp = self._pos[go] - self._pos[stop]
-        t_in, t_out = cylinder_window(dp, self._vel[go], th.separation_h_m, th.separation_v_m,
+        t_in, t_out = cylinder_window(dp, self._vel[go], th.separation.h_m, th.separation.v_m,
                                       0.0, th.advisory_ttlos_s)
         return not bool(np.isfinite(dp).all() and t_in < t_out)
 
@@ -482,7 +483,7 @@ class Monitor:
                 closing = np.isfinite(a.t_cpa_s[k]) and a.t_cpa_s[k] > 0.05
                 stale = a.stale[pair[0]] or a.stale[pair[1]]
                 clear = pair not in crit_pairs and not stale and (
-                    not closing or a.distance_m[k] > self.thresholds.separation_h_m
+                    not closing or a.distance_m[k] > self.thresholds.separation.h_m
                     + self.thresholds.advisory_margin_h_m)
                 blocked = clear and self._resume_meets(v, pair)
                 held_s = now - self._held_since.get(v, now)

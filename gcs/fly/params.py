@@ -1,7 +1,8 @@
 """Before a flight: does each vehicle really have the limits its plan was made for?
 
-``gcs plan`` retimes every track with a vehicle profile (``report.json``: ``vehicle_timing``)
-whose numbers stand for real autopilot parameters (:attr:`gcs.autopilot.Autopilot.params`).
+``gcs plan`` retimes every track with a vehicle profile (``PlannedVehicle.profile``, from
+``report.json``'s ``vehicle_timing``) whose numbers stand for real autopilot parameters
+(:attr:`gcs.autopilot.Autopilot.params`).
 :func:`check_parameters` reads those parameters from every vehicle — the names of whichever
 firmware generation it has (ArduCopter 4.7 renamed ``WPNAV_SPEED`` in cm/s to ``WP_SPD`` in
 m/s) — and returns one warning per parameter that differs, naming vehicle, parameter, both
@@ -12,7 +13,7 @@ the check never stops a flight.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 from gcs.core.profile import VehicleProfile
 from gcs.link import VehicleLink
@@ -20,20 +21,6 @@ from gcs.link.retry import each
 
 #: Seconds for reading one vehicle's profile parameters.
 READ_TIMEOUT_S = 10.0
-
-
-def plan_profiles(report: Mapping | None, names: Sequence[str]) -> list[VehicleProfile | None]:
-    """The profile each vehicle was planned with, from ``report.json`` (None: not recorded,
-    e.g. the paper planner)."""
-    timing = (report or {}).get("vehicle_timing") or {}
-    out: list[VehicleProfile | None] = []
-    for name in names:
-        d = (timing.get(name) or {}).get("profile")
-        try:
-            out.append(VehicleProfile.from_dict(d) if isinstance(d, Mapping) else None)
-        except (TypeError, ValueError):
-            out.append(None)
-    return out
 
 
 async def read_profile_params(link: VehicleLink) -> dict[str, float]:

@@ -58,8 +58,8 @@ def report_dict(result) -> dict:
     norms = [p["min_normalised_separation"] for p in basis
              if p["min_normalised_separation"] is not None]
     return {
-        "parameters": {"separation_h_m": result.separation_h_m,
-                       "separation_v_m": result.separation_v_m},
+        "parameters": {"separation_h_m": result.separation.h_m,
+                       "separation_v_m": result.separation.v_m},
         "completed": result.completed,
         "duration_s": round(result.duration_s, 2),
         "start_unix_s": None if result.start_unix_s is None else round(result.start_unix_s, 3),

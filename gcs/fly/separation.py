@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.core.limits import DEFAULT_SEPARATION
+from gcs.core.limits import DEFAULT_SEPARATION, Separation
 from gcs.deconflict.geometry import cpa, cylinder_window
 
 
@@ -45,8 +45,8 @@ class Thresholds:
 
     Parameters
     ----------
-    separation_h_m, separation_v_m : float
-        Protected cylinder: horizontal radius and half-height, metres (the plan's H and V).
+    separation : Separation
+        The plan's protected cylinder: horizontal radius and half-height, metres.
     advisory_ttlos_s, warning_ttlos_s, critical_ttlos_s : float
         Look-ahead thresholds, seconds; the advisory one is also the look-ahead horizon.
     advisory_margin_h_m, advisory_margin_v_m, warning_margin_h_m, warning_margin_v_m : float
@@ -55,8 +55,7 @@ class Thresholds:
         Telemetry older than this is unknown, seconds.
     """
 
-    separation_h_m: float = DEFAULT_SEPARATION.h_m
-    separation_v_m: float = DEFAULT_SEPARATION.v_m
+    separation: Separation = DEFAULT_SEPARATION
     advisory_ttlos_s: float = 20.0
     warning_ttlos_s: float = 10.0
     critical_ttlos_s: float = 4.0
@@ -67,8 +66,6 @@ class Thresholds:
     stale_after_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if not (self.separation_h_m > 0 and self.separation_v_m > 0):
-            raise ValueError("separation_h_m and separation_v_m must be > 0")
         if not (0 <= self.critical_ttlos_s <= self.warning_ttlos_s <= self.advisory_ttlos_s):
             raise ValueError("0 <= critical_ttlos_s <= warning_ttlos_s <= advisory_ttlos_s")
         if not (0 <= self.warning_margin_h_m <= self.advisory_margin_h_m):
@@ -266,33 +263,34 @@ def assess(
     dv = np.take(v, pj, axis=0) - np.take(v, pi, axis=0)
     dh = np.hypot(dp[:, 0], dp[:, 1])
     dz = np.abs(dp[:, 2])
-    H, V = th.separation_h_m, th.separation_v_m
+    h_m, v_m = th.separation.h_m, th.separation.v_m
     horizon = th.advisory_ttlos_s
 
     # Broad phase: the pair cannot get closer than this within the horizon.
     reach_h = np.hypot(dv[:, 0], dv[:, 1]) * horizon
     reach_v = np.abs(dv[:, 2]) * horizon
-    near = (dh - reach_h < H + th.advisory_margin_h_m) & (dz - reach_v < V + th.advisory_margin_v_m)
+    near = ((dh - reach_h < h_m + th.advisory_margin_h_m)
+            & (dz - reach_v < v_m + th.advisory_margin_v_m))
     ttlos = np.full(dh.shape, np.inf)
     t_cpa = np.full(dh.shape, np.nan)
     d3 = np.sqrt(dh * dh + dz * dz)
     d_cpa = np.maximum(np.hypot(dh - reach_h, dz - reach_v), 0.0)
     if near.any():
         dpn, dvn = dp[near], dv[near]
-        t_in, t_out = cylinder_window(dpn, dvn, H, V, 0.0, horizon)
+        t_in, t_out = cylinder_window(dpn, dvn, h_m, v_m, 0.0, horizon)
         ttlos[near] = np.where(t_in < t_out, np.maximum(t_in, 0.0), np.inf)
         tc, _ = cpa(dpn, dvn)
         tc = np.clip(tc, 0.0, horizon)
         t_cpa[near] = tc
         d_cpa[near] = np.linalg.norm(dpn + dvn * tc[:, None], axis=-1)
 
-    lost = (dh < H) & (dz < V)
+    lost = (dh < h_m) & (dz < v_m)
     critical = lost | (ttlos <= th.critical_ttlos_s)
     warning = (ttlos <= th.warning_ttlos_s) | (
-        (dh < H + th.warning_margin_h_m) & (dz < V + th.warning_margin_v_m)
+        (dh < h_m + th.warning_margin_h_m) & (dz < v_m + th.warning_margin_v_m)
     )
     advisory = (ttlos <= th.advisory_ttlos_s) | (
-        (dh < H + th.advisory_margin_h_m) & (dz < V + th.advisory_margin_v_m)
+        (dh < h_m + th.advisory_margin_h_m) & (dz < v_m + th.advisory_margin_v_m)
     )
     # The levels nest (critical implies warning implies advisory: thresholds are validated to
     # be ordered), so the level is the count of conditions met.

@@ -10,8 +10,8 @@ import pytest
 from gcs.app.plan import plan_files
 from gcs.autopilot import MAV_CMD
 from gcs.errors import InputError
-from gcs.export.bundle import load_plan_dir
 from gcs.export.formats import items_from_plan_json, items_from_wpl
+from gcs.export.load import load_plan_dir
 
 PAPER = Path(__file__).resolve().parents[2] / "missions" / "paper-crossing"
 

@@ -9,12 +9,15 @@ import pytest
 from pymavlink import mavwp
 
 from gcs.autopilot import MAV_CMD
+from gcs.core.limits import Margins, Separation
 from gcs.deconflict import plan
 from gcs.errors import ExportError, InputError
 from gcs.export import load_plan_dir, mission_items, write_plan_dir
 
 from ..deconflict.helpers import track
 
+#: The paper planner keeps no margins of its own: the bound `gcs fly` holds its vehicles to.
+MARGINS = Margins(2.0, 1.0)
 FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3",
           "param4", "x", "y", "z")
 
@@ -129,8 +132,8 @@ def plan_dir(tmp_path):
     b = track([(0, 50, -60, 0), (2, 50, -60, 8), (20, 50, 60, 8), (23, 50, 60, 0)], "bravo")
     res = plan([a, b])
     assert res.manoeuvres  # the plan changed something: inserted points or a delay
-    write_plan_dir(tmp_path / "out", res, inputs=[{"path": "a.csv"}, {"path": "b.csv"}],
-                   parameters={"tolerance_m": 1.0})
+    write_plan_dir(tmp_path / "out", res, margins=MARGINS, timing_tolerance_s=1.0,
+                   inputs=[{"path": "a.csv"}, {"path": "b.csv"}], parameters={"tolerance_m": 1.0})
     return tmp_path / "out", res
 
 
@@ -181,7 +184,8 @@ def test_plan_folder_round_trip(plan_dir):
     bundle = load_plan_dir(out)
     assert [pv.name for pv in bundle.vehicles] == ["alpha", "bravo"]
     assert [pv.priority for pv in bundle.vehicles] == [0, 1]
-    assert (bundle.separation_h_m, bundle.separation_v_m) == (5.0, 2.0)
+    assert bundle.separation == Separation(5.0, 2.0)
+    assert (bundle.margins, bundle.timing_tolerance_s) == (MARGINS, 1.0)
     assert len({pv.track.origin for pv in bundle.vehicles}) == 1
     for pv, tr in zip(bundle.vehicles, res.tracks, strict=True):
         np.testing.assert_allclose(pv.track.t_s, tr.t_s, atol=1e-4)
@@ -227,7 +231,7 @@ def test_emitted_folder_verdict_holds_for_the_files(tmp_path, seed):
     rng = np.random.default_rng(seed)
     tracks = random_crossing_tracks(rng, 8, span_m=float(rng.uniform(40, 160)))
     res = plan(tracks)
-    write_plan_dir(tmp_path, res)
+    write_plan_dir(tmp_path, res, margins=MARGINS, timing_tolerance_s=1.0)
     rep = json.loads((tmp_path / "report.json").read_text())
     bundle = load_plan_dir(tmp_path)
     det = detect([pv.track for pv in bundle.vehicles])

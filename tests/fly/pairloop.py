@@ -36,7 +36,7 @@ def assess_loop(pos_enu_m, vel_enu_m_s, age_s, thresholds: Thresholds | None = N
     ``i < j`` with a level above NONE.
     """
     th = thresholds or Thresholds()
-    H, V = th.separation_h_m, th.separation_v_m
+    H, V = th.separation.h_m, th.separation.v_m
     n = len(pos_enu_m)
     fresh = [a <= th.stale_after_s for a in age_s]
     out = []

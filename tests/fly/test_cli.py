@@ -18,6 +18,7 @@ SPEEDUP = 6.0
 
 
 def _plan(tmp_path):
+    from gcs.core.limits import Margins
     from gcs.deconflict import plan
     from gcs.export import write_plan_dir
 
@@ -25,7 +26,8 @@ def _plan(tmp_path):
     t = np.array([0.0, 2.0, 10.0])
     a = Trajectory(t, [(0, 0, 0), (0, 0, 5), (20, 0, 5)], o, "east")
     b = Trajectory(t, [(0, 30, 0), (0, 30, 5), (20, 30, 5)], o, "north")
-    write_plan_dir(tmp_path / "plan", plan([a, b]))
+    write_plan_dir(tmp_path / "plan", plan([a, b]), margins=Margins(2.0, 1.0),
+                   timing_tolerance_s=1.0)
     return tmp_path / "plan"
 
 

@@ -6,21 +6,21 @@ a fraction of a second of wall time and is the same every run.
 """
 
 import asyncio
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from gcs.core.clock import run_virtual
+from gcs.core.limits import Separation
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.errors import CommandRejected
-from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import FlightAborted, FlyOptions, fly_plan
 from gcs.fly.report import report_dict
 from gcs.fly.separation import Level
 from gcs.link import FaultyLink
 from tests.fly.inprocess import homes_of, sim_links
+from tests.fly.plans import plan_bundle
 
 HOME = (47.3977, 8.5456, 488.0)
 ORIGIN = GeodeticOrigin(*HOME)
@@ -37,8 +37,7 @@ def _crossing(alt_b=5.0):
 
 
 def _bundle(tracks):
-    return SimpleNamespace(vehicles=[PlannedVehicle(t.name, t, k) for k, t in enumerate(tracks)],
-                           separation_h_m=H, separation_v_m=V)
+    return plan_bundle(tracks, separation=Separation(H, V))
 
 
 def _fly(bundle, options=None, *, autopilot="px4", during=None, wrap=None, homes=None,

@@ -15,6 +15,7 @@ from gcs.fly.fly import FlyOptions
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.pace import Pace
 from gcs.link import autopilot_for
+from tests.fly.plans import plan_bundle
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle, _fly
 
 TAKEOFF_M = 5.0
@@ -149,12 +150,8 @@ def test_setpoints_lead_the_plan_clock_by_the_link_latency(autopilot, holds):
 
 
 def _timed_bundle(tracks, autopilot: str):
-    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile, which
-    report.json records."""
-    bundle = _bundle(tracks)
-    profile = BUILTIN[autopilot].to_dict()
-    bundle.report = {"vehicle_timing": {t.name: {"profile": profile} for t in tracks}}
-    return bundle
+    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile."""
+    return plan_bundle(tracks, profiles=[BUILTIN[autopilot]] * len(tracks))
 
 
 def _airborne_error_m(result, plan: Trajectory, *, from_m: float = 4.0) -> np.ndarray:

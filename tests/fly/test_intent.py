@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gcs.core.limits import Margins
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, enu_to_geodetic
 from gcs.fly.conformance import ConformanceBound, fit_plan, pad_window_s
 from gcs.fly.intent import PlanIntent
@@ -114,7 +115,7 @@ def loss_s(plans, where):
     """First time (10 Hz) the vehicles as flown are inside the cylinder."""
     for t in np.arange(0.0, max(p.end_s for p in plans), 0.1):
         a, b = where(0, t)[0], where(1, t)[0]
-        if np.hypot(*(a - b)[:2]) < TH.separation_h_m and abs(a[2] - b[2]) < TH.separation_v_m:
+        if np.hypot(*(a - b)[:2]) < TH.separation.h_m and abs(a[2] - b[2]) < TH.separation.v_m:
             return float(t)
     return None
 
@@ -212,7 +213,8 @@ def test_bound_from_the_plan_trusts_a_wandering_gps_within_the_margin_and_nothin
         return p, v
 
     acc = np.array([0.71, 0.71])
-    from_plan = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=acc, accuracy_v_m=0.5)
+    from_plan = ConformanceBound.from_plan(Margins(2.0, 1.0), 1.0, accuracy_h_m=acc,
+                                           accuracy_v_m=0.5)
     assert np.allclose(from_plan.cross_track_h_m, 2.0 + 3 * 0.71)
     assert from_plan.cross_track_v_m == 2.5 and from_plan.timing_s == 1.0
     m, _ = fly(plans, where, bound=lambda: from_plan)
@@ -224,11 +226,11 @@ def test_bound_from_the_plan_trusts_a_wandering_gps_within_the_margin_and_nothin
     a = plans[0]
     t = 10.0
     off = a.position_at(t) + np.array([0.0, -(2.0 + 3 * 0.71 + 0.3), 0.0])
-    one = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
+    one = ConformanceBound.from_plan(Margins(2.0, 1.0), 1.0, accuracy_h_m=0.71)
     fit = fit_plan(a, off, _velocity(a, t), t, one)
     assert not fit.conforms and "off its plan horizontally" in fit.reason
     # ... and without a reported accuracy the bound is the plan's margin alone
-    plain = ConformanceBound.from_plan(2.0, 1.0, 1.0)
+    plain = ConformanceBound.from_plan(Margins(2.0, 1.0), 1.0)
     near = a.position_at(t) + np.array([0.0, -2.3, 0.0])
     assert not fit_plan(a, near, _velocity(a, t), t, plain).conforms
     assert fit_plan(a, near, _velocity(a, t), t, one).conforms
@@ -241,7 +243,7 @@ def test_a_vehicle_late_beyond_the_bound_but_within_the_margins_of_its_plan_then
     # a hold (the plan accelerating from rest) 1.5 s late is a few decimetres: within it.
     a = _plan("a", (0, 0), (80, 0))
     t = 10.0
-    plain = ConformanceBound.from_plan(2.0, 1.0, 1.0)
+    plain = ConformanceBound.from_plan(Margins(2.0, 1.0), 1.0)
     for late_s, conforms in ((0.5, True), (1.3, True), (1.6, False), (3.0, False)):
         fit = fit_plan(a, a.position_at(t - late_s), _velocity(a, t - late_s), t, plain)
         assert fit.conforms is conforms, late_s
@@ -250,7 +252,7 @@ def test_a_vehicle_late_beyond_the_bound_but_within_the_margins_of_its_plan_then
         if not conforms:
             assert fit.reason == f"{late_s:.1f} s late"
     # with 0.71 m of reported accuracy the offset may be 3 sigma more: 1.6 s late conforms
-    acc = ConformanceBound.from_plan(2.0, 1.0, 1.0, accuracy_h_m=0.71)
+    acc = ConformanceBound.from_plan(Margins(2.0, 1.0), 1.0, accuracy_h_m=0.71)
     assert fit_plan(a, a.position_at(t - 1.6), _velocity(a, t - 1.6), t, acc).conforms
     assert not fit_plan(a, a.position_at(t - 2.0), _velocity(a, t - 2.0), t, acc).conforms
     # leaving the pad hold: a hovers at (0, 0, 6) until 3 s; 1.5 s late, it has not moved

@@ -15,7 +15,7 @@ import pytest
 from gcs.app.plan import plan_files
 from gcs.core.clock import run_virtual
 from gcs.core.trajectory import Trajectory
-from gcs.export.bundle import load_plan_dir
+from gcs.export.load import load_plan_dir
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import FlyOptions
 from tests.fly.inprocess import homes_of, sim_links

@@ -1,20 +1,18 @@
 """gcs fly reads each vehicle's real limits and names every parameter that differs from the
 profile its plan was made with (both ArduCopter parameter generations)."""
 
-from types import SimpleNamespace
-
 import numpy as np
 
 from gcs.autopilot import ARDUPILOT as ARDUPILOT_FW
 from gcs.core.clock import run_virtual
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight
-from gcs.fly.params import check_parameters, plan_profiles, read_profile_params
+from gcs.fly.params import check_parameters, read_profile_params
 from gcs.link import FaultyLink
 from tests.fly.inprocess import sim_links
+from tests.fly.plans import plan_bundle
 
 HOME = (47.3977, 8.5456, 488.0)
 
@@ -77,15 +75,10 @@ def test_wrong_autopilot_or_unreadable_parameters_are_said_once():
     assert len(got) == 1 and got[0].startswith("v1: could not read its speed and acceleration")
 
 
-def test_profiles_come_from_the_report_and_the_flight_warns_before_it_starts():
-    report = {"vehicle_timing": {"a": {"profile": ARDUPILOT_FW.profile_report(ARDUPILOT)},
-                                 "b": {"profile": {"speed_h_m_s": "fast"}}}}
-    a, b, c = plan_profiles(report, ["a", "b", "c"])
-    assert a == ARDUPILOT and b is None and c is None
+def test_the_flight_warns_before_it_starts_about_its_plans_profile():
     origin = GeodeticOrigin(*HOME)
     track = Trajectory(np.array([0.0, 5.0]), [(0, 0, 0), (0, 0, 5)], origin, "a")
-    bundle = SimpleNamespace(vehicles=[PlannedVehicle("a", track, 0)], separation_h_m=5.0,
-                             separation_v_m=2.0, report=report)
+    bundle = plan_bundle([track], profiles=[ARDUPILOT])
     said: list[str] = []
 
     async def main():

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from gcs.core.limits import Separation
 from gcs.fly.separation import Level, Thresholds, assess
 from tests.fly.pairloop import assess_loop
 
-TH = Thresholds(separation_h_m=5.0, separation_v_m=2.0)
+TH = Thresholds(separation=Separation(5.0, 2.0))
 
 
 def _pair(p1, v1, p2, v2, age=(0.0, 0.0), th=TH):
@@ -119,7 +120,7 @@ def test_thresholds_validate():
     with pytest.raises(ValueError):
         Thresholds(critical_ttlos_s=30.0)
     with pytest.raises(ValueError):
-        Thresholds(separation_h_m=0.0)
+        Thresholds(separation=Separation(0.0, 2.0))
 
 
 def test_truth_counts_a_pair_while_one_of_them_is_in_the_air():

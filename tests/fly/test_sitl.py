@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
-from gcs.export import PlannedVehicle, mission_items
+from gcs.export import mission_items
 from gcs.fly.fleet import Fleet
 from gcs.fly.fly import FlyOptions, fly_plan
 from gcs.fly.upload import to_link_items, upload_all
+from tests.fly.plans import plan_bundle
 
 pytestmark = pytest.mark.sitl
 SCALE = float(os.environ["GCS_SITL_TIME_SCALE"]) if os.environ.get("GCS_SITL_TIME_SCALE") \
@@ -54,15 +55,11 @@ async def test_sitl_connect_identify_upload(sitl_endpoints):
                     reason="set GCS_SITL_FLY=1 to also fly the SITL vehicles")
 @pytest.mark.parametrize("follow", ["trajectory", "mission"])
 async def test_sitl_fly_small_plan(sitl_endpoints, follow):
-    from types import SimpleNamespace
-
     async with Fleet(sitl_endpoints, time_scale=SCALE, discover_timeout_s=120) as fleet:
         await fleet.wait_for(lambda: all(x.state.has_position for x in fleet.links),
                              what="positions", timeout_s=60)
         tracks = _plan_here(fleet)
-        bundle = SimpleNamespace(
-            vehicles=[PlannedVehicle(t.name, t, k) for k, t in enumerate(tracks)],
-            separation_h_m=5.0, separation_v_m=2.0)
+        bundle = plan_bundle(tracks)
         result = await fly_plan(fleet, bundle, FlyOptions(follow=follow, airborne_timeout_s=120,
                                                           goto_start=True))
     assert result.completed

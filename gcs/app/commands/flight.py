@@ -18,7 +18,8 @@ from gcs.app.commands.common import Subparsers, add_strict
 from gcs.app.demo import run_demo
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.errors import GcsError, InputError
-from gcs.export.bundle import PlanBundle, load_plan_dir
+from gcs.export.bundle import PlanBundle
+from gcs.export.load import load_plan_dir
 from gcs.fly.conformance import SpeedPolicy
 from gcs.fly.fleet import Fleet, sitl_endpoints
 from gcs.fly.fly import FlyOptions, fly_plan
@@ -161,9 +162,7 @@ def _add_fly_options(p: argparse.ArgumentParser) -> None:
 def _fly_options(args: argparse.Namespace, bundle: PlanBundle) -> FlyOptions:
     try:
         actions = parse_actions(args.actions)
-        th = Thresholds(separation_h_m=bundle.separation_h_m,
-                        separation_v_m=bundle.separation_v_m,
-                        critical_ttlos_s=args.critical_ttlos_s,
+        th = Thresholds(separation=bundle.separation, critical_ttlos_s=args.critical_ttlos_s,
                         warning_ttlos_s=args.warning_ttlos_s,
                         advisory_ttlos_s=args.advisory_ttlos_s)
     except ValueError as e:
