@@ -127,7 +127,7 @@ def test_truth_counts_a_pair_while_one_of_them_is_in_the_air():
     from gcs.fly.fly import TruthTracker
 
     pos = [np.array([(0, 0, 0), (4, 0, 0), (20, 0, 0)], float)]
-    tt = TruthTracker(["a", "b", "c"], lambda: pos[0], 5.0, 2.0)
+    tt = TruthTracker(["a", "b", "c"], lambda: pos[0], Separation(5.0, 2.0))
     tt.sample(0.0, np.array([False, False, False]))  # all standing: 4 m apart is no flight
     assert all(p["min_normalised_separation"] is None for p in tt.report())
     pos[0] = np.array([(0, 0, 1.0), (4, 0, 0), (20, 0, 0)], float)
