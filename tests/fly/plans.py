@@ -11,7 +11,7 @@ from gcs.core.trajectory import Trajectory
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.export.bundle import PlanBundle, PlannedVehicle
 
-__all__ = ["plan_bundle"]
+__all__ = ["MARGINS", "SEPARATION", "TIMING_TOLERANCE_S", "plan_bundle"]
 
 SEPARATION = Separation(5.0, 2.0)
 MARGINS = Margins(MARGIN_H_M, MARGIN_V_M)
