@@ -182,6 +182,42 @@ def test_the_simulator_has_no_import_circle():
     assert _circles(_import_graph("sim")) == []
 
 
+#: The simulator flies by its own control laws: a test that flies an exported mission on it
+#: checks the planner against code it does not share. These are the planner's motion model.
+PLANNER_MOTION = ("gcs.core.motion", "gcs.core.scurve")
+
+
+def _imported_names(path: Path) -> list[tuple[int, str]]:
+    """(line, dotted name) of every module and imported name in ``path``
+    (``from gcs.core import scurve`` gives ``gcs.core`` and ``gcs.core.scurve``)."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out += [(node.lineno, node.module),
+                    *((node.lineno, f"{node.module}.{a.name}") for a in node.names)]
+    return out
+
+
+SIM_SOURCES = [p for p in SOURCES if layer_of(module_of(p)) == "sim"]
+
+
+@pytest.mark.parametrize("path", SIM_SOURCES, ids=lambda p: str(p.relative_to(GCS)))
+def test_the_simulator_does_not_fly_by_the_planners_motion_model(path):
+    rel = str(path.relative_to(GCS))
+    bad = [f"{rel}:{line}: imports {name}" for line, name in _imported_names(path)
+           if any(name == m or name.startswith(m + ".") for m in PLANNER_MOTION)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_motion_model_check_sees_a_name_import(tmp_path):
+    fake = tmp_path / "x.py"
+    fake.write_text("from gcs.core import scurve\nimport gcs.core.motion as m\n")
+    names = {n for _, n in _imported_names(fake)}
+    assert {"gcs.core.scurve", "gcs.core.motion"} <= names
+
+
 def test_the_circle_check_sees_a_circle():
     assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 

@@ -28,12 +28,52 @@ import numpy as np
 
 from gcs.autopilot import MAV_CMD, ArduPilot, Autopilot, Px4
 from gcs.autopilot.px4 import MPC_ACC_UP_MAX_M_S2
-from gcs.core.motion import PX4_SPEEDUP_SHARE, px4_brake_reach_m_s, reach_m_s
 from gcs.sim.mission import MissionItem, item_target_enu_m
 from gcs.sim.vehicle import VehicleBody
 from gcs.sim.wpnav import WaypointNav
 
 Command = tuple[np.ndarray, float | None]  # (velocity ENU m/s, yaw rad or None)
+
+#: Of MPC_ACC_HOR, what PX4 speeds up along a leg with (real PX4 SIH reached its mission speed
+#: later than the jerk-limited change at the full limit would: its trajectory generator asks
+#: for less than the limit while the position loop catches up).
+PX4_SPEEDUP_SHARE = 0.6
+
+
+def reach_m_s(speed_m_s: float, length_m: float, accel_m_s2: float, jerk_m_s3: float) -> float:
+    """Fastest speed (m/s) a jerk-limited change from ``speed_m_s`` reaches in ``length_m``.
+
+    A change by ``dv`` at acceleration ``a`` and jerk ``j``: with ``dv >= a^2 / j`` it lasts
+    ``dv / a + a / j``, else ``2 sqrt(dv / j)``; its speed is point-symmetric about its middle,
+    so it covers the mean of its two speeds times its duration.
+    """
+    v, a, j = speed_m_s, accel_m_s2, jerk_m_s3
+    if length_m <= 0:
+        return v
+    # full acceleration: dv^2 / (2 a) + dv (v / a + a / (2 j)) + v a / j - L = 0
+    qa, qb, qc = 1.0 / (2.0 * a), v / a + a / (2.0 * j), v * a / j - length_m
+    dv = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
+    if dv >= a * a / j:
+        return v + dv
+    # a short change, x = sqrt(dv): (2 v + x^2) x / sqrt(j) = L, increasing in x
+    lo, hi = 0.0, (length_m * math.sqrt(j)) ** (1.0 / 3.0)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if (2.0 * v + mid * mid) * mid <= length_m * math.sqrt(j):
+            lo = mid
+        else:
+            hi = mid
+    return v + lo * lo
+
+
+def px4_brake_speed_m_s(end_m_s: float, distance_m: float, accel_m_s2: float,
+                        jerk_m_s3: float) -> float:
+    """PX4's ``computeMaxSpeedFromDistance``: the fastest speed (m/s) it flies ``distance_m``
+    before a point it must pass at ``end_m_s``: the positive root of
+    ``v^2 + (4 a^2 / j) v - (2 a d + v_end^2) = 0``, never below ``end_m_s``."""
+    b = 4.0 * accel_m_s2 * accel_m_s2 / jerk_m_s3
+    c = -2.0 * accel_m_s2 * distance_m - end_m_s * end_m_s
+    return max(0.5 * (-b + math.sqrt(b * b - 4.0 * c)), end_m_s)
 
 
 class LegFlight:
@@ -197,12 +237,10 @@ class Px4LegFlight(LegFlight):
 
     def _goal_m_s(self, cruise_m_s: float, end_m_s: float, left_m: float, pos: np.ndarray,
                   a_m_s2: float, j_m_s3: float) -> tuple[float, float]:
-        """PX4's leg speed now and the acceleration it speeds up with (see
-        :mod:`gcs.core.motion`'s PX4 notes): its conservative slow-down envelope
-        (``computeMaxSpeedFromDistance``: v^2 + (4 a^2 / j) v = 2 a d + v_end^2, never below
-        v_end) and :data:`~gcs.core.motion.PX4_SPEEDUP_SHARE` of MPC_ACC_HOR; while it turns
-        onto a leg it keeps the speed the leg began with."""
-        allowed = float(px4_brake_reach_m_s(end_m_s, left_m, a_m_s2, 2.0 * a_m_s2 / j_m_s3))
+        """PX4's leg speed now and the acceleration it speeds up with: its conservative
+        slow-down envelope (:func:`px4_brake_speed_m_s`) and :data:`PX4_SPEEDUP_SHARE` of
+        MPC_ACC_HOR; while it turns onto a leg it keeps the speed the leg began with."""
+        allowed = px4_brake_speed_m_s(end_m_s, left_m, a_m_s2, j_m_s3)
         goal = min(cruise_m_s, allowed)
         if self._lock_m_s < math.inf:
             if self._turning(pos, left_m):
@@ -229,8 +267,7 @@ class Px4LegFlight(LegFlight):
         up = self._target[2] - pos[2]
         if up > 0 and s.jerk_m_s3 > 0:
             # PX4 climbs on its slow-down envelope too (MPC_ACC_UP_MAX, MPC_JERK_AUTO)
-            vel[2] = min(vel[2], float(px4_brake_reach_m_s(
-                0.0, up, MPC_ACC_UP_MAX_M_S2, 2.0 * MPC_ACC_UP_MAX_M_S2 / s.jerk_m_s3)))
+            vel[2] = min(vel[2], px4_brake_speed_m_s(0.0, up, MPC_ACC_UP_MAX_M_S2, s.jerk_m_s3))
         return vel
 
     def _corner_cap_m_s(self, corner_m_s: float, next_m: float) -> float:
@@ -238,8 +275,7 @@ class Px4LegFlight(LegFlight):
         if s.jerk_m_s3 <= 0:
             return corner_m_s
         # PX4 plans to stop at the waypoint after: no faster than it could on the leg
-        return min(corner_m_s, float(px4_brake_reach_m_s(
-            0.0, next_m, s.accel_h_m_s2, 2.0 * s.accel_h_m_s2 / s.jerk_m_s3)))
+        return min(corner_m_s, px4_brake_speed_m_s(0.0, next_m, s.accel_h_m_s2, s.jerk_m_s3))
 
 
 class ArduCopterLegFlight(LegFlight):

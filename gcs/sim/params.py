@@ -58,6 +58,12 @@ class Settings:
     #: Horizontal velocity-loop P gain, (m/s²)/(m/s) = 1/s (PX4 MPC_XY_VEL_P_ACC, ArduCopter
     #: PSC_VELXY_P): how fast the controller removes a velocity error, e.g. from a gust.
     velocity_gain_1_s: float = 1.8
+    #: ArduCopter ATC_INPUT_TC: the attitude controller's input time constant, s; its waypoint
+    #: navigation ramps the jerk over twice that.
+    input_tc_s: float = 0.15
+    #: ArduCopter WPNAV_ACCEL_C: the acceleration allowed in a corner, m/s² (0: twice
+    #: WPNAV_ACCEL).
+    corner_accel_m_s2: float = 0.0
 
 
 def _profile_defaults(firmware: Autopilot | type[Autopilot]) -> Params:
@@ -107,6 +113,8 @@ def _ardupilot_defaults(system_id: int) -> Params:
         "FRAME_CLASS": (1, INT32),
         "ANGLE_MAX": (3000.0, REAL32),
         "PSC_VELXY_P": (2.0, REAL32),
+        "ATC_INPUT_TC": (0.15, REAL32),
+        "WPNAV_ACCEL_C": (0.0, REAL32),
     }
 
 
@@ -171,6 +179,8 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
         low_battery_rtl=int(v["BATT_FS_LOW_ACT"]) in (1, 2),
         setpoint_loss_action=-1,
         velocity_gain_1_s=v["PSC_VELXY_P"],
+        input_tc_s=v["ATC_INPUT_TC"],
+        corner_accel_m_s2=v["WPNAV_ACCEL_C"] / 100.0,
     )
 
 

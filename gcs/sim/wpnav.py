@@ -3,8 +3,9 @@
 ArduCopter flies a mission's waypoints by moving a position / velocity / acceleration target
 along each leg's own rest-to-rest S-curve and letting its position controller follow it; at a
 pass-through waypoint the next leg's S-curve starts while this one slows down and the two add
-up (the law is :mod:`gcs.core.scurve`, which the planner's model flies too). This class keeps
-the three legs that matter (the one ending, the current one, the next one) and their clocks:
+up. Each leg is a :class:`~gcs.sim.scurve_leg.SCurveLeg` (WPNAV_ACCEL, WPNAV_JERK, jerk ramps
+of ``2 ATC_INPUT_TC``), stepped on its own clock. This class keeps the three legs that matter
+(the one ending, the current one, the next one) and their clocks:
 
 - :meth:`WaypointNav.set_destination` starts a waypoint item: the preloaded next leg becomes
   the current one (keeping its clock), or, when the last destination was not reached (a jump,
@@ -15,10 +16,18 @@ the three legs that matter (the one ending, the current one, the next one) and t
   check passes, and returns the velocity command (target velocity, position correction,
   acceleration feed-forward) and whether the destination counts as reached.
 
+The corner check (ArduCopter's test for starting the next leg now): this leg is slowing down,
+has no more time left than the next leg's speed-up lasts, and the motion at the middle of the
+overlap that would follow (this leg ``rem / 2`` before its end, the next ``rem / 2`` into it,
+``rem`` the time this one has left) is inside WPNAV_RADIUS of the waypoint, slower than both
+legs' speed limits and within the cornering acceleration (WPNAV_ACCEL_C; 0: twice WPNAV_ACCEL)
+horizontally and WPNAV_ACCEL_Z vertically. The waypoint counts as reached at the middle of
+the overlap.
+
 A speed change (DO_CHANGE_SPEED, item or command) plans legs not started yet again, and
 reshapes the current one as ArduCopter does (``SCurve::set_speed_max``): early in its speed-up
 it is planned again, in its cruise it gets a jerk-limited change to the new speed where what is
-left of it has room for that and the slow-down (:func:`gcs.core.scurve.continuation`), and a
+left of it has room for that and the slow-down (:meth:`SCurveLeg.reshaped`), and a
 change asked for in between waits for the cruise (ArduCopter also reshapes a speed-up under
 way; it tests the room in its own way). Pure, explicit ``dt_s``.
 """
@@ -30,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.core import scurve
+from gcs.sim.scurve_leg import SCurveLeg
 from gcs.sim.setpoints import ACCEL_LEAD_S, POSITION_GAIN_1_S, correction
 from gcs.sim.vehicle import VehicleBody
 
@@ -58,17 +67,16 @@ class _Leg:
     dest: np.ndarray
     unit: np.ndarray
     vmax_m_s: float
-    curve: scurve.Curves
+    curve: SCurveLeg
     t_s: float = 0.0
     started: bool = False
 
     @property
     def remaining_s(self) -> float:
-        return float(self.curve.duration_s[0]) - self.t_s
+        return self.curve.duration_s - self.t_s
 
     def at(self, t_s: float) -> tuple[float, float, float]:
-        p, v, a = scurve.state(self.curve, [0], [t_s])
-        return float(p[0]), float(v[0]), float(a[0])
+        return self.curve.at(t_s)
 
 
 class WaypointNav:
@@ -100,8 +108,8 @@ class WaypointNav:
             unit = d / length
             vmax = self._vmax(unit, speed_m_s)
             accel = _along(unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2)
-        c = scurve.curves(np.array([max(length, 1e-6)]), np.array([vmax]), np.array([accel]),
-                          np.array([s.jerk_m_s3]), 2.0 * scurve.INPUT_TC_S)
+        c = SCurveLeg.rest_to_rest(max(length, 1e-6), vmax, accel, s.jerk_m_s3,
+                                   2.0 * s.input_tc_s)
         return _Leg(origin.copy(), dest.copy(), unit, vmax, c)
 
     @property
@@ -179,38 +187,37 @@ class WaypointNav:
         this, speed = self.this, self._pending_m_s
         if this is None or speed is None or not np.any(this.unit):
             return
-        T = this.curve.t_s[0]
-        if this.t_s >= T[8]:
+        if this.t_s >= this.curve.slow_down_from_s:
             self._pending_m_s = None
             return
-        if this.t_s < T[7]:
+        if this.t_s < this.curve.cruise_from_s:
             return  # a speed change under way: wait for its end
         self._pending_m_s = None
-        p, v, _ = this.at(this.t_s)
         s = self.vehicle.settings
-        c = scurve.continuation(p, v, float(this.curve.length_m[0]), self._vmax(this.unit, speed),
-                                _along(this.unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2),
-                                s.jerk_m_s3, 2.0 * scurve.INPUT_TC_S)
+        c = this.curve.reshaped(this.t_s, self._vmax(this.unit, speed),
+                                _along(this.unit, s.accel_h_m_s2, s.accel_v_m_s2,
+                                       s.accel_v_m_s2), s.jerk_m_s3, 2.0 * s.input_tc_s)
         if c is not None:
-            this.curve, this.t_s, this.vmax_m_s = c, 0.0, float(c.peak_m_s[0])
+            this.curve, this.t_s, this.vmax_m_s = c, 0.0, c.peak_m_s
 
     def _check_corner(self, this: _Leg, nxt: _Leg) -> bool:
-        """ArduCopter's test for starting the next leg now (module docstring of scurve)."""
+        """ArduCopter's test for starting the next leg now (see the module docstring)."""
         rem = this.remaining_s
-        if this.t_s < float(this.curve.duration_s[0] - this.curve.accel_s[0]) or \
-                rem > float(nxt.curve.accel_s[0]):
+        if this.t_s < this.curve.duration_s - this.curve.slow_down_s or \
+                rem > nxt.curve.slow_down_s:
             return False
-        pair = scurve.Curves(*(np.concatenate([getattr(this.curve, f), getattr(nxt.curve, f)])
-                               for f in scurve.Curves.__dataclass_fields__))
+        half = 0.5 * max(rem, 0.0)
+        pk, vk, ak = this.at(this.curve.duration_s - half)
+        pn, vn, an = nxt.at(half)
+        pos = nxt.unit * pn - this.unit * (this.curve.length_m - pk)
+        vel = this.unit * vk + nxt.unit * vn
+        acc = this.unit * ak + nxt.unit * an
         s = self.vehicle.settings
-        nav = scurve.WPNav(s.acceptance_radius_m, scurve.CORNER_ACCEL_SCALE * s.accel_h_m_s2,
-                           s.accel_v_m_s2)
-        # the check at this leg's time t + rem / 2 and the next one's rem / 2, as for an
-        # overlap of rem seconds
-        ok, _ = scurve.corner(pair, np.stack([this.unit, nxt.unit]),
-                               np.array([this.vmax_m_s, nxt.vmax_m_s]), np.array([0]),
-                               np.array([max(rem, 0.0)]), nav)
-        return bool(ok[0])
+        corner_m_s2 = s.corner_accel_m_s2 if s.corner_accel_m_s2 > 0 else 2.0 * s.accel_h_m_s2
+        return bool(float(np.linalg.norm(pos)) < s.acceptance_radius_m
+                    and float(np.linalg.norm(vel)) < min(this.vmax_m_s, nxt.vmax_m_s)
+                    and float(np.hypot(acc[0], acc[1])) < corner_m_s2
+                    and abs(float(acc[2])) < s.accel_v_m_s2)
 
     def step(self, dt_s: float) -> tuple[np.ndarray, bool]:
         """Advance ``dt_s``: the velocity command (ENU m/s) and whether the destination is
@@ -237,7 +244,7 @@ class WaypointNav:
             if leg is None or not leg.started:
                 continue
             p, v, a = leg.at(leg.t_s)
-            pos += leg.unit * (p - (leg.curve.length_m[0] if sign < 0 else 0.0))
+            pos += leg.unit * (p - (leg.curve.length_m if sign < 0 else 0.0))
             vel += leg.unit * v
             acc += leg.unit * a
         self._track(pos, vel, dt_s)
