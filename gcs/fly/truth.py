@@ -6,6 +6,7 @@ from collections.abc import Awaitable, Callable, Sequence
 
 import numpy as np
 
+from gcs.core.limits import Separation
 from gcs.link import VehicleLink
 
 
@@ -13,8 +14,8 @@ class TruthTracker:
     """Min separation per pair from a ground-truth sampler (the simulator), ENU metres, while
     at least one of the two is in the air (a vehicle on the ground is traffic too)."""
 
-    def __init__(self, names, sampler: Callable[[], np.ndarray], H: float, V: float):
-        self.names, self.sampler, self.H, self.V = list(names), sampler, H, V
+    def __init__(self, names, sampler: Callable[[], np.ndarray], separation: Separation):
+        self.names, self.sampler, self.separation = list(names), sampler, separation
         n = len(self.names)
         self.iu = np.triu_indices(n, k=1)
         self.min_norm = np.full(len(self.iu[0]), np.inf)
@@ -31,9 +32,8 @@ class TruthTracker:
         # a vehicle standing on the ground is traffic for one in the air (the plan keeps its
         # cylinder clear of it too, gcs.deconflict.margins); two standing ones do not move
         counted = airborne[i] | airborne[j]
-        self.min_norm = np.where(counted, np.minimum(self.min_norm,
-                                                     np.maximum(dh / self.H, dz / self.V)),
-                                 self.min_norm)
+        norm = np.maximum(dh / self.separation.h_m, dz / self.separation.v_m)
+        self.min_norm = np.where(counted, np.minimum(self.min_norm, norm), self.min_norm)
         self.min_d = np.where(counted, np.minimum(self.min_d, np.hypot(dh, dz)), self.min_d)
         self.min_h = np.where(counted, np.minimum(self.min_h, dh), self.min_h)
         for k, nm in enumerate(self.names):
