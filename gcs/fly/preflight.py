@@ -63,7 +63,7 @@ def check_ground(ctx: FlightContext) -> None:
     clash = ground_clash(
         ctx.plans.names, np.array([ctx.position(k) for k in range(len(ctx.links))]),
         np.array([p.enu_m[0] for p in ctx.plans.tracks]),
-        np.array([not x.state.in_air for x in ctx.links]), ctx.plans.separation_h_m,
+        np.array([not x.state.in_air for x in ctx.links]), ctx.plans.separation.h_m,
         own_pads=not ctx.opt.goto_start)
     if clash is None:
         return

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from gcs.core.limits import Separation
+
 
 @dataclass
 class VehicleRecord:
@@ -38,8 +40,7 @@ class FlightResult:
     vehicles: list[VehicleRecord]
     pairs: list[dict]
     log: list[dict]
-    separation_h_m: float
-    separation_v_m: float
+    separation: Separation
     duration_s: float
     completed: bool
     monitor_ticks: int
