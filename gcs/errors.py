@@ -27,9 +27,9 @@ apply), so a caller that re-words an error reads them instead of parsing ``str(e
 
 The CLI prints ``gcs: error: <message>`` and exits 2 for a :class:`GcsError`, and prints
 ``gcs: <message>`` and exits 3 for an :class:`InternalError`. A command runs its steps in
-:func:`stage` blocks: what goes wrong inside one that is not a deliberate :class:`GcsError`
-(an exception of gcs's own code, or a trajectory gcs built that breaks the invariants) becomes
-an :class:`InternalError` naming the stage.
+:func:`faults_in` blocks (every :func:`gcs.core.stages.stage` is one): what goes wrong inside
+one that is not a deliberate :class:`GcsError` (an exception of gcs's own code, or a trajectory
+gcs built that breaks the invariants) becomes an :class:`InternalError` naming the step.
 """
 
 from __future__ import annotations
@@ -164,8 +164,8 @@ class InternalError(Exception):
 
 
 @contextmanager
-def stage(name: str, vehicle: str | None = None, *, reads_input: bool = False
-          ) -> Iterator[None]:
+def faults_in(name: str, vehicle: str | None = None, *, reads_input: bool = False
+              ) -> Iterator[None]:
     """Run one step of a command; a fault inside it leaves as an :class:`InternalError`.
 
     A deliberate :class:`GcsError` (bad input found, planning refused) and an ``OSError`` (a

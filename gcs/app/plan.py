@@ -18,12 +18,13 @@ from pathlib import Path
 
 from gcs.app.inputs import FlightSpec, is_plain_name, read_flights
 from gcs.core.airborne import with_ground_ends
-from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M, Margins
 from gcs.core.profile import load_profiles
+from gcs.core.stages import counted, stage
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S, plan_dense
-from gcs.errors import InputError, stage
+from gcs.errors import InputError, faults_in
 from gcs.export.bundle import PlanWritten, write_plan_dir
 from gcs.export.report import conflict_lines
 from gcs.revise.revision import revise as revise_track
@@ -144,16 +145,16 @@ def plan_files(
     """
     with stage("read", reads_input=True):
         read = read_flights(flights, strict=strict, takeoff_alt_m=takeoff_alt_m)
-        profiles = load_profiles(vehicle_profile)
+    profiles = load_profiles(vehicle_profile)
     tracks, inputs = [], []
-    for flight in read:
+    for flight in counted("revise", read, total=len(read)):
         tr = flight.track
         if not is_plain_name(tr.name):
             raise InputError(f"vehicle name {tr.name!r} cannot name plan files (give NAME=PATH)",
                              path=flight.path)
         entry: dict[str, object] = {"path": str(flight.path), "points_in": len(tr),
                                     "duration_s": round(tr.duration_s, 3)}
-        with stage("revise", tr.name):
+        with faults_in("revise", tr.name):
             if revise:
                 rev = revise_track(tr, tolerance_m=tolerance_m)
                 entry.update(points_revised=rev.points_out, outliers_removed=rev.outliers_removed,
@@ -170,24 +171,26 @@ def plan_files(
         inputs.append(entry)
     tracks = common_origin(tracks)
     params: dict[str, object] = {"tolerance_m": float(tolerance_m), "revise": bool(revise)}
-    with stage("plan"):
-        if planner == "paper":
-            result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                          step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
-                          max_speed_v_m_s=max_speed_v_m_s)
-        elif planner in ("priority", "delay"):
+    if planner == "paper":
+        with stage("plan"):
+            result = plan(tracks, separation_h_m=separation_h_m,
+                          separation_v_m=separation_v_m, step_s=step_s, priority=priority,
+                          max_speed_h_m_s=max_speed_h_m_s, max_speed_v_m_s=max_speed_v_m_s)
+    elif planner in ("priority", "delay"):
+        with faults_in("plan"):  # (its steps are stages of their own)
             result = plan_dense(
                 tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),
                 separation_h_m=separation_h_m, separation_v_m=separation_v_m,
                 margin_h_m=margin_h_m, margin_v_m=margin_v_m,
                 timing_tolerance_s=timing_tolerance_s, priority=priority,
                 method="full" if planner == "priority" else "delay", plan_anyway=plan_anyway)
-            params["vehicle_profile"] = profiles.spec
-        else:
-            raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
-    with stage("export"):
-        written = write_plan_dir(out_dir, result, inputs=inputs, parameters=params,
-                                 takeoff_alt_m=takeoff_alt_m, end=end,
+        params["vehicle_profile"] = profiles.spec
+    else:
+        raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
+    with faults_in("export"):
+        written = write_plan_dir(out_dir, result, margins=Margins(margin_h_m, margin_v_m),
+                                 timing_tolerance_s=timing_tolerance_s, inputs=inputs,
+                                 parameters=params, takeoff_alt_m=takeoff_alt_m, end=end,
                                  warnings=[w for f in read for w in f.warnings]
                                  + list(result.warnings))
     return PlanOutcome(result, written, tuple(conflict_lines(result.after)))

@@ -16,11 +16,12 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-from collections.abc import Awaitable, Callable, Mapping, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from typing import NoReturn
 
 import numpy as np
 
+from gcs.core.limits import Margins
 from gcs.errors import GcsError, VehicleError, VehicleTimeout
 from gcs.fly.actions import FlightActions
 from gcs.fly.conformance import ConformanceBound
@@ -48,7 +49,7 @@ class FlightAborted(VehicleError):
 
 
 def watch(ctx: FlightContext, actions: FlightActions, thresholds: Thresholds,
-          rank: Sequence[int], margins: Mapping[str, float]) -> Monitor:
+          rank: Sequence[int]) -> Monitor:
     """The flight's separation monitor (acting through ``actions``, ``rank``: each vehicle's
     priority rank), with the plans' intent unless ``use_intent`` is off; from now on the notes
     of ``ctx.log`` go to its log too."""
@@ -59,7 +60,8 @@ def watch(ctx: FlightContext, actions: FlightActions, thresholds: Thresholds,
 
     intent = (PlanIntent(ctx.plans.tracks, plan_time_s=ctx.clock.plan_time_s, held=held,
                          thresholds=thresholds,
-                         bound=lambda: conformance_bound(ctx.links, margins, ctx.opt),
+                         bound=lambda: conformance_bound(ctx.links, ctx.plans.margins,
+                                                         ctx.plans.timing_tolerance_s, ctx.opt),
                          clock_s=ctx.clock.clock_s)
               if ctx.opt.use_intent else None)
     monitor = Monitor(
@@ -70,15 +72,14 @@ def watch(ctx: FlightContext, actions: FlightActions, thresholds: Thresholds,
     return monitor
 
 
-def conformance_bound(links: Sequence[VehicleLink], margins: Mapping[str, float],
-                      opt: FlyOptions) -> ConformanceBound:
-    """What counts as flying the plan, per vehicle: the plan's margins and timing
-    tolerance (``margins``: ``margin_h_m``, ``margin_v_m`` m, ``timing_tolerance_s`` s, from
-    ``report.json``) widened by each vehicle's reported position accuracy
+def conformance_bound(links: Sequence[VehicleLink], margins: Margins,
+                      timing_tolerance_s: float, opt: FlyOptions) -> ConformanceBound:
+    """What counts as flying the plan, per vehicle: the plan's ``margins`` (m) and
+    ``timing_tolerance_s`` (s) widened by each vehicle's reported position accuracy
     (:meth:`ConformanceBound.from_plan`); ``intent_cross_track_m`` / ``intent_timing_s`` fix
     the horizontal bound / the timing one instead."""
     b = ConformanceBound.from_plan(
-        margins["margin_h_m"], margins["margin_v_m"], margins["timing_tolerance_s"],
+        margins, timing_tolerance_s,
         accuracy_h_m=np.array([x.state.pos_accuracy_h_m for x in links]),
         accuracy_v_m=np.array([x.state.pos_accuracy_v_m for x in links]))
     if opt.intent_cross_track_m is None and opt.intent_timing_s is None:

@@ -46,8 +46,9 @@ from collections.abc import Callable
 import numpy as np
 
 from gcs.core.limits import Kinematics
-from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.core.trajectory import Trajectory
 from gcs.errors import GcsError, InputError
+from gcs.export.bundle import PlanBundle
 from gcs.fly import airborne, preflight, startup
 from gcs.fly.actions import FlightActions
 from gcs.fly.context import (
@@ -63,7 +64,6 @@ from gcs.fly.gotostart import goto_start
 from gcs.fly.monitor import Monitor
 from gcs.fly.options import FlyOptions
 from gcs.fly.pace import Pace, PaceLaw, pace_law
-from gcs.fly.params import plan_profiles
 from gcs.fly.records import FlightResult, VehicleRecord
 from gcs.fly.separation import Thresholds
 from gcs.fly.truth import TruthTracker
@@ -78,7 +78,8 @@ class Flight:
     fleet : LinkFleet
         Connected; vehicle k flies plan vehicle k.
     bundle : PlanBundle
-        ``.vehicles`` (name, track, priority), ``.separation_h_m``, ``.separation_v_m``.
+        The plan: its vehicles (track, priority, missions, profile), separation, margins and
+        timing tolerance.
     options : FlyOptions
     progress : callable, optional
         ``progress(text)`` for phases and long waits.
@@ -88,7 +89,7 @@ class Flight:
         Returns true ENU positions (N, 3) in the plan's frame, for the truth statistics.
     """
 
-    def __init__(self, fleet, bundle, options: FlyOptions | None = None, *,
+    def __init__(self, fleet, bundle: PlanBundle, options: FlyOptions | None = None, *,
                  progress: Callable[[str], None] | None = None,
                  on_tick: Callable | None = None,
                  truth: Callable[[], np.ndarray] | None = None):
@@ -106,21 +107,15 @@ class Flight:
         names = [pv.name for pv in planned]
         origin = planned[0].track.origin
         tracks = [pv.track.in_frame(origin) for pv in planned]
-        H, V = bundle.separation_h_m, bundle.separation_v_m
-        #: What the plan allows a vehicle: margins (m) and timing tolerance (s).
-        self.parameters = _plan_parameters(bundle)
-        self.margins = _plan_margins(bundle, self.parameters)
+        plans = FlightPlans(names, origin, tracks, [pv.profile for pv in planned],
+                            bundle.separation, bundle.margins, bundle.timing_tolerance_s)
         # one vehicle has no relative timing to keep: its plan clock never waits
-        pace = Pace(_pace_law(bundle, tracks, self.margins["timing_tolerance_s"], opt)
-                    if opt.pace == "auto" and len(links) > 1 else None)
+        pace = Pace(_pace_law(plans, opt) if opt.pace == "auto" and len(links) > 1 else None)
         clock = PlanClock(fleet, pace, len(links))
-        self.th = opt.thresholds or Thresholds(separation_h_m=H, separation_v_m=V)
-        self.rank = np.argsort(np.argsort(
-            [getattr(pv, "priority", k) for k, pv in enumerate(planned)]))
+        self.th = opt.thresholds or Thresholds(separation=bundle.separation)
+        self.rank = np.argsort(np.argsort([pv.priority for pv in planned]))
         self.ctx = FlightContext(
-            links=links, fleet=fleet, clock=clock,
-            plans=FlightPlans(names, origin, tracks,
-                              plan_profiles(getattr(bundle, "report", None), names), H, V),
+            links=links, fleet=fleet, clock=clock, plans=plans,
             state=FleetState(following=[False] * len(links)),
             records=[VehicleRecord(pv.name, link.system_id, link.autopilot.name)
                      for link, pv in zip(links, planned, strict=True)],
@@ -139,7 +134,7 @@ class Flight:
         ctx, opt, say = self.ctx, self.opt, self.ctx.log.say
         await preflight.check(ctx)
         missions = self.missions = preflight.prepare(
-            ctx.links, self.bundle.vehicles, opt, written_end=self.parameters.get("end", "land"))
+            ctx.links, self.bundle.vehicles, opt, written_end=self.bundle.end)
         follower = TrajectoryFollower(ctx, missions)
         ctx.state.late = follower.late_departures()
         if not opt.goto_start:
@@ -172,12 +167,9 @@ class Flight:
     async def _fly(self, missions: FlightMissions, follower: TrajectoryFollower) -> None:
         """The flight in the air, under the monitor (and the truth tracker, if any)."""
         ctx = self.ctx
-        self.monitor = airborne.watch(ctx, self.actions, self.th,
-                                      [int(r) for r in self.rank], self.margins)
+        self.monitor = airborne.watch(ctx, self.actions, self.th, [int(r) for r in self.rank])
         if self.truth is not None:
-            self.truth_tracker = TruthTracker(ctx.plans.names, self.truth,
-                                              ctx.plans.separation_h_m,
-                                              ctx.plans.separation_v_m)
+            self.truth_tracker = TruthTracker(ctx.plans.names, self.truth, ctx.plans.separation)
         self.completed = await airborne.fly(ctx, missions, follower, self.actions, self.monitor,
                                             truth=self.truth_tracker, on_tick=self._tick)
 
@@ -197,8 +189,7 @@ class Flight:
         tt = self.truth_tracker
         return FlightResult(
             vehicles=ctx.records, pairs=mon.pair_report() if mon else [],
-            log=mon.log if mon else [], separation_h_m=ctx.plans.separation_h_m,
-            separation_v_m=ctx.plans.separation_v_m,
+            log=mon.log if mon else [], separation=ctx.plans.separation,
             duration_s=ctx.clock.clock_s(), completed=self.completed,
             monitor_ticks=mon.ticks if mon else 0,
             truth_pairs=tt.report() if tt else None, truth_tracks=tt.tracks if tt else None,
@@ -208,48 +199,26 @@ class Flight:
             startup=dict(self.startup))
 
 
-# ---- what the plan's report.json says about flying it ------------------------------------
-
-def _plan_parameters(bundle) -> dict:
-    """The planner's parameters (``report.json``)."""
-    return dict(bundle.report.get("parameters", {})
-                if isinstance(getattr(bundle, "report", None), dict) else {})
-
-
-def _plan_margins(bundle, parameters: dict) -> dict:
-    """What the plan allows a vehicle: margins (m) and timing tolerance (s)."""
-    return {"margin_h_m": float(parameters.get("margin_h_m", MARGIN_H_M)),
-            "margin_v_m": float(parameters.get("margin_v_m", MARGIN_V_M)),
-            "timing_tolerance_s": _timing_tolerance_s(bundle)}
-
-
-def _pace_law(bundle, plans, tol: float, opt: FlyOptions) -> PaceLaw:
-    """The pace law of this plan: its timing tolerance (``report.json``), the fastest
-    planned speed, the lowest horizontal acceleration and speed of its vehicle profiles."""
-    report = getattr(bundle, "report", None)
-    report = report if isinstance(report, dict) else {}
-    profiles = [v.get("profile") or {} for v in (report.get("vehicle_timing") or {}).values()
-                if isinstance(v, dict)]
-    accels = [float(p["accel_h_m_s2"]) for p in profiles if "accel_h_m_s2" in p]
-    speeds = [float(p["speed_h_m_s"]) for p in profiles if "speed_h_m_s" in p]
-    speed = max((float(np.hypot(*np.asarray(p.segment_velocity_m_s())[:, :2].T).max())
-                 for p in plans if len(p) > 1), default=1.0)
-    return pace_law(float(tol), max_speed_m_s=speed,
+def _pace_law(plans: FlightPlans, opt: FlyOptions) -> PaceLaw:
+    """The pace law of ``plans``: their timing tolerance, the fastest planned speed, the
+    lowest horizontal acceleration and speed of their vehicle profiles (without profiles:
+    :class:`~gcs.core.limits.Kinematics`' acceleration, no giving back)."""
+    profiles = [p for p in plans.profiles if p is not None]
+    accels = [p.accel_h_m_s2 for p in profiles]
+    speeds = [p.speed_h_m_s for p in profiles]
+    speed = max((_fastest_m_s(p) for p in plans.tracks if len(p) > 1), default=1.0)
+    return pace_law(plans.timing_tolerance_s, max_speed_m_s=speed,
                     accel_h_m_s2=min(accels, default=Kinematics().accel_h_m_s2),
                     min_rate=opt.pace_min_rate, max_rate=opt.pace_max_rate,
                     profile_speed_h_m_s=min(speeds) if speeds else None)
 
 
-def _timing_tolerance_s(bundle) -> float:
-    """The relative timing error the plan was made to survive (``report.json``), s."""
-    report = getattr(bundle, "report", None)
-    report = report if isinstance(report, dict) else {}
-    return float((report.get("timing_tolerance") or {}).get("timing_tolerance_s")
-                 or report.get("parameters", {}).get("timing_tolerance_s")
-                 or TIMING_TOLERANCE_S)
+def _fastest_m_s(track: Trajectory) -> float:
+    """The track's fastest horizontal segment speed, m/s."""
+    return float(np.hypot(*np.asarray(track.segment_velocity_m_s())[:, :2].T).max())
 
 
-async def fly_plan(fleet, bundle, options: FlyOptions | None = None, *,
+async def fly_plan(fleet, bundle: PlanBundle, options: FlyOptions | None = None, *,
                    progress: Callable[[str], None] | None = None, on_tick: Callable | None = None,
                    truth: Callable[[], np.ndarray] | None = None) -> FlightResult:
     """Fly a loaded plan (``gcs.export.load_plan_dir``) on a connected fleet: :meth:`Flight.run`."""

@@ -41,7 +41,7 @@ async def goto_start(links: Sequence[VehicleLink], fleet: FleetClock, plans: Fli
     """Take every vehicle (``links[k]`` flies ``plans.tracks[k]``) to its plan's first point at
     its takeoff height (``takeoff_alt_m``, m above home; see the module docstring); the
     vehicles are airborne in their layers."""
-    lay = layers(list(takeoff_alt_m), plans.separation_v_m)
+    lay = layers(list(takeoff_alt_m), plans.separation.v_m)
     say("going to the start: " + ", ".join(
         f"{x.name} at {lay[k]:.1f} m" for k, x in enumerate(links)))
     home_alt = [float(p.enu_m[0][2]) for p in plans.tracks]

@@ -105,7 +105,7 @@ def test_a_fault_inside_gcs_exits_3_naming_the_stage_not_2_as_bad_input(
     flights = [write_csv(tmp_path, cruise("east")),
                write_csv(tmp_path, cruise("north", heading="north", pad_enu_m=(30, -30, 0)))]
     monkeypatch.setattr(f"gcs.app.plan.{target}", fault)
-    assert main(["plan", *map(str, flights), "--out", str(tmp_path / "plan")]) == 3
+    assert main(["plan", *map(str, flights), "--out", str(tmp_path / "plan"), "--quiet"]) == 3
     assert capsys.readouterr().err.strip() == line
     # bad input, with the same fault in place, still exits 2 with the file named
     junk = tmp_path / "junk.csv"
@@ -113,3 +113,18 @@ def test_a_fault_inside_gcs_exits_3_naming_the_stage_not_2_as_bad_input(
     assert main(["plan", str(flights[0]), str(junk), "--out", str(tmp_path / "plan")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("gcs: error: ") and str(junk) in err
+
+
+def test_gcs_plan_timings_name_every_stage_and_quiet_prints_no_progress(tmp_path, capsys,
+                                                                        monkeypatch):
+    from gcs.app import progress
+    monkeypatch.setattr(progress, "PLAIN_EVERY_S", 0.0)  # a line per vehicle when not quiet
+    a, b = _late_start(tmp_path)
+    assert main(["plan", str(a), str(b), "--out", str(tmp_path / "p1"), "--timings",
+                 "--quiet"]) in (0, 1)
+    err = capsys.readouterr().err
+    stages = [ln.split()[1] for ln in err.splitlines()]
+    assert stages == ["read", "revise", "retime", "plan", "verify", "export", "report"]
+    assert main(["plan", str(a), str(b), "--out", str(tmp_path / "p2")]) in (0, 1)
+    err = capsys.readouterr().err
+    assert "revise 1/2 vehicles" in err and "timing:" not in err
