@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from gcs.core.stages import StageWatcher, advance, counted, stage, watching
+from gcs.errors import InternalError
 
 
 class Recorder(StageWatcher):
@@ -61,7 +64,22 @@ def test_a_stage_that_raises_still_ends():
     try:
         with watching(rec), stage("read"):
             raise ValueError
-    except ValueError:
-        pass
+    except InternalError as e:  # a fault inside a stage is gcs's own, named by the stage
+        assert isinstance(e.__cause__, ValueError) and e.stage == "read"
     assert rec.events[-1] == ("end", "read")
     assert rec.current is None
+
+
+def test_a_stage_names_a_fault_in_it_and_lets_the_user_s_errors_through():
+    from gcs.core.trajectory import Trajectory
+    from gcs.errors import InputError, TrajectoryError
+    from tests.tracks import ORIGIN
+
+    with pytest.raises(InternalError, match=r"^internal error in retime \(v\): time goes "
+                                             r"backwards at point 1 .* -- please report this$"):
+        with stage("retime"):
+            Trajectory([1.0, 0.0], [[0, 0, 0], [1, 0, 0]], ORIGIN, "v")
+    with pytest.raises(TrajectoryError), stage("read", reads_input=True):
+        Trajectory([1.0, 0.0], [[0, 0, 0], [1, 0, 0]], ORIGIN, "v")
+    with pytest.raises(InputError, match="pads too close"), stage("plan"):
+        raise InputError("pads too close")
