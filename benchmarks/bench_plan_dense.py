@@ -7,7 +7,7 @@ Scenes (PX4 multicopter profile, H = 5 m, V = 2 m, margins 2 m / 1 m, timing tol
 - ``fleet N``: N pads drawn from a 12 m grid, each vehicle to a random free spot of the same
   grid at a random height of 10-40 m and 6-10 m/s (N = 100, 300, 1000).
 
-Each scene is retimed once, then planned twice in the same run: ``gcs.deconflict.priority``
+Each scene is retimed once, then planned twice in the same run: ``gcs.deconflict.prioritised``
 with every manoeuvre (the planner ``gcs plan`` uses) and with departure delays only (the
 baseline). Both are verified with ``check_tolerant`` against H + margin and V + margin at every
 relative offset within ±1 s (and against the exact cylinder). Printed per scene and method:
@@ -35,13 +35,9 @@ import numpy as np
 
 from gcs.core.profile import PX4
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.deconflict.priority import (
-    MARGIN_H_M,
-    MARGIN_V_M,
-    TIMING_TOLERANCE_S,
-    path_length_m,
-    plan_prioritised,
-)
+from gcs.deconflict.candidates import path_length_m
+from gcs.deconflict.dense import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.deconflict.prioritised import plan_prioritised
 from gcs.deconflict.retime import retime_each
 from gcs.deconflict.tolerance import check_tolerant
 

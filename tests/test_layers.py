@@ -118,6 +118,43 @@ def test_the_checker_catches_a_local_import_across_layers(tmp_path, monkeypatch)
     assert "deconflict/sneaky.py:3: pure layer deconflict imports asyncio" in str(exc.value)
 
 
+def private_imports(path: Path) -> list[str]:
+    """``from gcs.x import _name`` in ``path``, of a module other than its own: one line each.
+    A leading underscore says "this module's own": another module that needs it needs a
+    public name (dunders such as ``__version__`` are public)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    me = module_of(path)
+    package = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        mod = node.module or ""
+        if node.level:
+            parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+            mod = ".".join([*parts, mod] if mod else parts)
+        if layer_of(mod) is None or mod == me:
+            continue
+        out.extend(f"{path.relative_to(GCS)}:{node.lineno}: {a.name} from {mod}"
+                   for a in node.names if a.name.startswith("_") and not a.name.endswith("__"))
+    return out
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(GCS)))
+def test_no_module_imports_another_s_private_names(path):
+    bad = private_imports(path)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_private_name_check_sees_one_across_modules(tmp_path, monkeypatch):
+    fake = tmp_path / "gcs" / "deconflict" / "sneaky.py"
+    fake.parent.mkdir(parents=True)
+    fake.write_text("from gcs import __version__\nfrom gcs.deconflict.detect import detect\n"
+                    "def f():\n    from .planner import _ranks, plan\n")
+    monkeypatch.setattr(sys.modules[__name__], "GCS", tmp_path / "gcs")
+    assert private_imports(fake) == ["deconflict/sneaky.py:4: _ranks from gcs.deconflict.planner"]
+
+
 def _import_graph(package: str) -> dict[str, set[str]]:
     """Module -> the modules of ``package`` it imports (function-local and TYPE_CHECKING ones
     included; ``from gcs.pkg import mod`` imports the package and the module)."""
@@ -216,6 +253,10 @@ def test_the_motion_model_check_sees_a_name_import(tmp_path):
     fake.write_text("from gcs.core import scurve\nimport gcs.core.motion as m\n")
     names = {n for _, n in _imported_names(fake)}
     assert {"gcs.core.scurve", "gcs.core.motion"} <= names
+
+
+def test_deconflict_has_no_import_circle():
+    assert _circles(_import_graph("deconflict")) == []
 
 
 def test_the_circle_check_sees_a_circle():

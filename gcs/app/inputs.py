@@ -8,7 +8,7 @@ logs of one flight are often both ``19_32_14.ulg``), by the system id each log s
 repeated file when those differ, else it is an error asking for ``NAME=PATH``.
 
 A recording that starts or ends in the air (:func:`gcs.core.airborne.airborne_ends`) is read,
-with a warning naming it; :attr:`Flight.airborne` says which ends.
+with a warning naming it; :attr:`ReadFlight.airborne` says which ends.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ class FlightSpec:
 
 
 @dataclass(frozen=True)
-class Flight:
+class ReadFlight:
     """A recording read: where from, the track (named), what the user should know about it,
     and which of its ends are in the air."""
 
@@ -100,7 +100,7 @@ def read_flights(
     system_id: int | None = None,
     strict: bool = False,
     takeoff_alt_m: float = TAKEOFF_ALT_M,
-) -> list[Flight]:
+) -> list[ReadFlight]:
     """Read every flight, all checked before any is used.
 
     Parameters
@@ -112,7 +112,7 @@ def read_flights(
         Refuse logs cut inside their last message (default: read up to the cut, warn).
     takeoff_alt_m : float
         Takeoff height, m: a recording that starts or ends this high (or moving) is in the air
-        there, and its :attr:`Flight.warnings` say so.
+        there, and its :attr:`ReadFlight.warnings` say so.
 
     Raises
     ------
@@ -129,5 +129,5 @@ def read_flights(
     for spec, rec, name in zip(specs, recs, names, strict=True):
         track = rec.track if rec.track.name == name else rec.track.replace(name=name)
         ends = airborne_ends(track, takeoff_alt_m=takeoff_alt_m)
-        out.append(Flight(spec.path, track, tuple(e.describe(name) for e in ends), ends))
+        out.append(ReadFlight(spec.path, track, tuple(e.describe(name) for e in ends), ends))
     return out

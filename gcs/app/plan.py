@@ -22,8 +22,9 @@ from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_
 from gcs.core.profile import load_profiles
 from gcs.core.stages import counted, stage
 from gcs.core.trajectory import Trajectory, common_origin
-from gcs.deconflict.planner import PlanResult, plan
-from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S, plan_dense
+from gcs.deconflict.dense import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S, plan_dense
+from gcs.deconflict.paper import plan
+from gcs.deconflict.result import PlanResult
 from gcs.errors import InputError, faults_in
 from gcs.export.bundle import PlanWritten, write_plan_dir
 from gcs.export.report import conflict_lines

@@ -17,7 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from gcs.autopilot.base import Autopilot, ItemT, Param, ParamNames, _f32
+from gcs.autopilot.base import Autopilot, ItemT, Param, ParamNames, f32
 from gcs.autopilot.mavlink import (
     COPTER_MODE,
     MAV_AUTOPILOT,
@@ -181,8 +181,8 @@ class ArduPilot(Autopilot):
 
     def quantise(self, item: ItemT) -> ItemT:
         cmd = item.command
-        p1, p2, p3, p4 = (_f32(item.param1), _f32(item.param2), _f32(item.param3),
-                          _f32(item.param4))
+        p1, p2, p3, p4 = (f32(item.param1), f32(item.param2), f32(item.param3),
+                          f32(item.param4))
         if cmd in (MAV_CMD.NAV_WAYPOINT, MAV_CMD.NAV_TAKEOFF, MAV_CMD.NAV_SPLINE_WAYPOINT):
             p1, p2, p3, p4 = _uint(p1, 16), 0.0, 0.0, 0.0
         elif cmd == MAV_CMD.NAV_LAND:
@@ -209,7 +209,7 @@ class ArduPilot(Autopilot):
         # truncates to k for every k (items without a location keep no altitude).
         if item.command not in _WITH_LOCATION:
             return item
-        return replace(item, z=_f32(item.z + self.z_resolution_m / 4))
+        return replace(item, z=f32(item.z + self.z_resolution_m / 4))
 
     def setpoint_loss_params(self) -> dict[str, float | int]:
         return {self.params.setpoint_timeout_s.name: self.GUIDED_TIMEOUT_S}

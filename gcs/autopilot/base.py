@@ -102,7 +102,7 @@ ItemT = TypeVar("ItemT", bound=MissionItem)
 _UNITS = {"": "m", "_s": "m/s", "_s2": "m/s²", "_s3": "m/s³"}
 
 
-def _f32(v: float) -> float:
+def f32(v: float) -> float:
     """``v`` as a float32 holds it (NaN stays NaN)."""
     return float(np.float32(v))
 
@@ -217,8 +217,8 @@ class Autopilot:
 
     def quantise(self, item: ItemT) -> ItemT:
         """``item`` exactly as the autopilot will hand it back on a read-back."""
-        return replace(item, param1=_f32(item.param1), param2=_f32(item.param2),
-                       param3=_f32(item.param3), param4=_f32(item.param4), z=_f32(item.z))
+        return replace(item, param1=f32(item.param1), param2=f32(item.param2),
+                       param3=f32(item.param3), param4=f32(item.param4), z=f32(item.z))
 
     def to_wire(self, item: ItemT) -> ItemT:
         """What to send so that the vehicle stores ``item`` as it is (``item`` already

@@ -51,8 +51,8 @@ SAMPLE_S = 0.5
 
 
 @dataclass(frozen=True)
-class Flight:
-    """What :func:`fly` computed.
+class ModelFlight:
+    """A waypoint mission as the model flies it: what :func:`fly` computed.
 
     Attributes
     ----------
@@ -157,7 +157,7 @@ def _solve_wpnav(lim: LegLimits, cruise: np.ndarray, passes: np.ndarray) -> tupl
 
 
 def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: float = 0.0,
-        sample_s: float = SAMPLE_S, takeoff: bool = True) -> Flight:
+        sample_s: float = SAMPLE_S, takeoff: bool = True) -> ModelFlight:
     """Fly waypoints ``points_enu_m`` (n, 3) with commanded path speeds and holds.
 
     Parameters
@@ -182,12 +182,12 @@ def fly(points_enu_m, speed_m_s, hold_s, profile: VehicleProfile, *, start_s: fl
 
 
 def fly_many(paths, profile: VehicleProfile, *, sample_s: float = SAMPLE_S,
-             takeoff: bool = True) -> list[Flight]:
+             takeoff: bool = True) -> list[ModelFlight]:
     """:func:`fly` for several paths with one profile, in one pass over all their legs.
 
     ``paths`` holds ``(points_enu_m, speed_m_s, hold_s, start_s)`` per path. The paths are
     laid end to end (``leg_limits(..., starts=...)``), solved and sampled together; each one's
-    :class:`Flight` is what :func:`fly` gives it alone (its clock and arc length are summed
+    :class:`ModelFlight` is what :func:`fly` gives it alone (its clock and arc length are summed
     on their own, in the same order).
     """
     pts = [np.asarray(p, dtype=float).reshape(-1, 3) for p, *_ in paths]
@@ -222,9 +222,9 @@ def _check_speeds(points_enu_m: np.ndarray, speed_m_s, where: str) -> None:
 
 @dataclass(frozen=True)
 class Timing:
-    """What :func:`fly_times` computed: :class:`Flight`'s times, without its samples.
+    """What :func:`fly_times` computed: :class:`ModelFlight`'s times, without its samples.
 
-    ``arrive_s``, ``depart_s`` (n,) and ``leg_s`` (n - 1,), seconds, as in :class:`Flight`.
+    ``arrive_s``, ``depart_s`` (n,) and ``leg_s`` (n - 1,), seconds, as in :class:`ModelFlight`.
     """
 
     arrive_s: np.ndarray
@@ -273,7 +273,7 @@ def _clock(lim: LegLimits, dur: np.ndarray, hold: np.ndarray, starts: np.ndarray
 
 def fly_laid(lim: LegLimits, nodes_enu_m: np.ndarray, speed_m_s: np.ndarray,
              hold_s: np.ndarray, starts: np.ndarray, start_s, *,
-             sample_s: float = SAMPLE_S) -> list[Flight]:
+             sample_s: float = SAMPLE_S) -> list[ModelFlight]:
     """The flights of paths already laid end to end (:func:`fly_many`'s second half, for a
     caller that has their :class:`LegLimits`): ``nodes_enu_m`` (n, 3) m, ``speed_m_s`` per
     leg (the legs joining two paths included, at 1 m/s), ``hold_s`` per node, ``starts`` the
@@ -304,6 +304,6 @@ def fly_laid(lim: LegLimits, nodes_enu_m: np.ndarray, speed_m_s: np.ndarray,
             # a hold repeats the arc length; interp gives the same point, which is what we want
             enu = np.stack([np.interp(q, sn, p[:, i]) for i in range(3)], axis=1)
         legs = slice(s0, s0 + m - 1)
-        out.append(Flight(arrive[s0:s0 + m], depart[s0:s0 + m], w[s0:s0 + m], peak[legs],
+        out.append(ModelFlight(arrive[s0:s0 + m], depart[s0:s0 + m], w[s0:s0 + m], peak[legs],
                           cruise[legs], dur[legs], tp, enu))
     return out

@@ -4,8 +4,8 @@ For a vehicle in conflict with the ones planned before it, the planner tries man
 revised waypoints; each is retimed with the vehicle's profile (``retime.py``) so that what is
 checked is what it really flies:
 
-- ``paper``: the paper's pairwise CPA avoidance (``planner.plan`` on the pair), for a two-vehicle
-  encounter;
+- ``paper``: the paper's pairwise CPA avoidance (:func:`gcs.deconflict.paper.plan` on the
+  pair), for a two-vehicle encounter;
 - ``layer``: the airborne part moved up or down by whole altitude layers;
 - ``lateral``: the conflict window displaced sideways by ``H + margin_h`` plus a buffer;
 - ``hover``: a hold at the last airborne waypoint before the conflict;
@@ -31,6 +31,8 @@ import numpy as np
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
+from gcs.deconflict.detours import detour
+from gcs.deconflict.paper import plan
 from gcs.deconflict.retime import Retimed, retime, retime_many
 
 #: Clearance an avoidance aims for beyond the (margin-grown) cylinder, metres.
@@ -187,8 +189,6 @@ def delayed(r: Retimed, delay_s: float) -> Retimed:
 def paper_avoidance(other: Trajectory, wp: Trajectory, prof: VehicleProfile, h_m: float,
                     v_m: float) -> Retimed | None:
     """The paper's pairwise CPA avoidance of ``wp`` against the fixed flight ``other``."""
-    from gcs.deconflict.planner import plan
-
     if other.name == wp.name:
         other = other.replace(name=other.name + "~")
     res = plan([other, wp], separation_h_m=h_m, separation_v_m=v_m, priority=[0],
@@ -234,15 +234,13 @@ def slower(wp: Trajectory, factor: float) -> Trajectory:
 def lateral(wp: Trajectory, flown: Trajectory, window: tuple[float, float, float],
             offset_m: float, ramp_s: float) -> Trajectory | None:
     """Waypoints displaced sideways by ``offset_m`` over the conflict window (with ramps)."""
-    from gcs.deconflict.planner import _detour
-
     t_in, t_out, t_c = window
     v = flown.position_at([t_c + 0.5])[0] - flown.position_at([t_c - 0.5])[0]
     nh = math.hypot(v[0], v[1])
     if nh < 1e-3:
         return None
     side = np.array([v[1], -v[0], 0.0]) / nh * offset_m
-    got = _detour(wp, side, t_in, t_out, t_c, ramp_s)
+    got = detour(wp, side, t_in, t_out, t_c, ramp_s)
     return None if got is None else got[0]
 
 

@@ -146,7 +146,7 @@ class Detection:
 # ---- packed tracks -----------------------------------------------------------------------------
 
 
-class _Packed:
+class Packed:
     """All tracks' breakpoints in flat arrays, for vectorised evaluation across tracks."""
 
     def __init__(self, tracks: Sequence[Trajectory]):
@@ -187,7 +187,7 @@ _SLAB_S = 10.0
 _MAX_BOXES = 2_000_000
 
 
-def _slab_edges(packed: _Packed, count: int) -> np.ndarray:
+def _slab_edges(packed: Packed, count: int) -> np.ndarray:
     span = packed.t1 - packed.t0
     if span <= 0:
         return np.array([packed.t0, packed.t0 + 1.0])
@@ -196,7 +196,7 @@ def _slab_edges(packed: _Packed, count: int) -> np.ndarray:
     return np.linspace(packed.t0, packed.t1, slabs + 1)
 
 
-def _boxes(packed: _Packed, count: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _boxes(packed: Packed, count: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per track and slab boxes: ``lo``, ``hi`` of shape (count, S, 3)."""
     s = edges.size - 1
     kk = np.repeat(np.arange(count), s + 1)
@@ -216,7 +216,7 @@ def _boxes(packed: _Packed, count: int, edges: np.ndarray) -> tuple[np.ndarray, 
     return lo.reshape(count, s, 3), hi.reshape(count, s, 3)
 
 
-def _broad_phase(packed: _Packed, count: int, edges: np.ndarray, grow_m: np.ndarray):
+def _broad_phase(packed: Packed, count: int, edges: np.ndarray, grow_m: np.ndarray):
     """Candidate ``(i, j, slab)`` triples, ``i < j``, whose grown boxes overlap in that slab."""
     lo, hi = _boxes(packed, count, edges)
     s = edges.size - 1
@@ -253,7 +253,7 @@ def _all_pairs(count: int) -> np.ndarray:
 # ---- narrow phase ------------------------------------------------------------------------------
 
 
-def _intervals(packed: _Packed, ia, ja, first_i, cnt_i, first_j, cnt_j, t_lo, t_hi):
+def pair_intervals(packed: Packed, ia, ja, first_i, cnt_i, first_j, cnt_j, t_lo, t_hi):
     """Merged breakpoints per group and the linear relative motion on every interval between.
 
     Group ``g`` looks at tracks ``ia[g]``, ``ja[g]`` between ``t_lo[g]`` and ``t_hi[g]``, using
@@ -303,11 +303,11 @@ def _group_min(groups: int, gid: np.ndarray, value: np.ndarray, when: np.ndarray
     return best, t_best
 
 
-def _evaluate(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
+def _evaluate(packed: Packed, pairs: np.ndarray, h_m: float, v_m: float):
     """Exact separations and windows of ``pairs`` over the whole span."""
     P = len(pairs)
     ia, ja = pairs[:, 0], pairs[:, 1]
-    pid, t, rel, ipid, ta, tb, dp, dv = _intervals(
+    pid, t, rel, ipid, ta, tb, dp, dv = pair_intervals(
         packed, ia, ja, packed.off[ia], packed.n[ia], packed.off[ja], packed.n[ja],
         np.full(P, packed.t0), np.full(P, packed.t1))
     # minima over the intervals (end points included); pairs without any interval (everything
@@ -369,8 +369,8 @@ def _evaluate(packed: _Packed, pairs: np.ndarray, h_m: float, v_m: float):
     ]
 
 
-def _screen(packed: _Packed, count: int, h_m: float, v_m: float, near_m: float,
-            want: np.ndarray | None) -> tuple[np.ndarray, int]:
+def screen(packed: Packed, count: int, h_m: float, v_m: float, near_m: float,
+           want: np.ndarray | None) -> tuple[np.ndarray, int]:
     """Pairs that conflict or come within ``near_m``, found slab by slab; and the candidates."""
     edges = _slab_edges(packed, count)
     grow = np.array([max(h_m, near_m), max(h_m, near_m), max(v_m, near_m)])
@@ -399,7 +399,7 @@ def _screen(packed: _Packed, count: int, h_m: float, v_m: float, near_m: float,
 
     fi, ci = inside(i)
     fj, cj = inside(j)
-    _, _, _, ipid, ta, tb, dp, dv = _intervals(packed, i, j, fi, ci, fj, cj, t0, t1)
+    _, _, _, ipid, ta, tb, dp, dv = pair_intervals(packed, i, j, fi, ci, fj, cj, t0, t1)
     t_in, t_out = cylinder_window(dp, dv, h_m, v_m, 0.0, tb - ta)
     hit = ipid[t_in < t_out]
     if np.isfinite(near_m) and near_m > 0:
@@ -409,7 +409,8 @@ def _screen(packed: _Packed, count: int, h_m: float, v_m: float, near_m: float,
     return np.stack([found // count, found % count], axis=1), candidates
 
 
-def _check(tracks: Sequence[Trajectory]) -> list[Trajectory]:
+def checked_tracks(tracks: Sequence[Trajectory]) -> list[Trajectory]:
+    """The tracks as a list; :class:`PlanError` unless they share one origin."""
     tracks = list(tracks)
     if not tracks:
         return tracks
@@ -450,7 +451,7 @@ def detect(
     -------
     Detection
     """
-    tracks = _check(tracks)
+    tracks = checked_tracks(tracks)
     names = tuple(tr.name for tr in tracks)
     h_m, v_m = float(separation_h_m), float(separation_v_m)
     if not h_m > 0 or not v_m > 0:
@@ -459,7 +460,7 @@ def detect(
     empty = Detection(names, h_m, v_m, float(near_m), (), 0)
     if count < 2:
         return empty
-    packed = _Packed(tracks)
+    packed = Packed(tracks)
     span = (packed.t0, packed.t1)
     want = None if pairs is None else np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     if math.isinf(near_m):
@@ -470,7 +471,7 @@ def detect(
             cand = cand[np.isin(cand[:, 0] * count + cand[:, 1], wcode)]
         screened = len(cand)
     else:
-        cand, screened = _screen(packed, count, h_m, v_m, float(near_m), want)
+        cand, screened = screen(packed, count, h_m, v_m, float(near_m), want)
     if len(cand) == 0:
         return Detection(names, h_m, v_m, float(near_m), (), screened, span)
     result = _evaluate(packed, cand, h_m, v_m)

@@ -28,7 +28,7 @@ import numpy as np
 
 from gcs.core.arrays import ranks
 from gcs.core.leglimits import HOVER_M, LegLimits, leg_limits
-from gcs.core.motion import Flight, fly_laid, solve
+from gcs.core.motion import ModelFlight, fly_laid, solve
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
 
@@ -59,7 +59,7 @@ class Retimed:
         Commanded speed along each leg between nodes, m/s (the cruise speed of the model).
     hold_s : numpy.ndarray (m,)
         Hold at each node after arriving, seconds.
-    flight : Flight
+    flight : ModelFlight
         The model's full answer (arrival times, node speeds, leg durations).
     stretch_s : float
         How much later the flight ends than the input did, seconds (>= 0 up to rounding).
@@ -77,7 +77,7 @@ class Retimed:
     nodes_enu_m: np.ndarray
     speed_m_s: np.ndarray
     hold_s: np.ndarray
-    flight: Flight
+    flight: ModelFlight
     stretch_s: float
     legs_retimed: int
     profile: VehicleProfile
@@ -269,7 +269,7 @@ def _slack_at_rest(lim: LegLimits, speed: np.ndarray, stops: np.ndarray, slack: 
     return out
 
 
-def _retimed(track: Trajectory, flight: Flight, nodes: np.ndarray, want: np.ndarray,
+def _retimed(track: Trajectory, flight: ModelFlight, nodes: np.ndarray, want: np.ndarray,
              hold_all: np.ndarray, vertical: np.ndarray, profile: VehicleProfile,
              limits: VehicleProfile) -> Retimed:
     """The :class:`Retimed` of one track from its modelled flight."""

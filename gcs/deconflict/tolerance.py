@@ -33,7 +33,14 @@ import numpy as np
 
 from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
-from gcs.deconflict.detect import ConflictWindow, _check, _intervals, _Packed, _screen, detect
+from gcs.deconflict.detect import (
+    ConflictWindow,
+    Packed,
+    checked_tracks,
+    detect,
+    pair_intervals,
+    screen,
+)
 from gcs.deconflict.geometry import cylinder_ratio, cylinder_window
 from gcs.deconflict.margins import GroundMargins, stand_end, standing_s
 
@@ -134,7 +141,7 @@ def offset_grid(tolerance_s: float, step_s: float) -> np.ndarray:
     return np.linspace(-tolerance_s, tolerance_s, k)
 
 
-def pair_ratios(packed: _Packed, ia: np.ndarray, ja: np.ndarray, h_m: float, v_m: float,
+def pair_ratios(packed: Packed, ia: np.ndarray, ja: np.ndarray, h_m: float, v_m: float,
                 grow_h_m: float = 0.0, grow_v_m: float = 0.0, near: float = NEAR_RATIO,
                 ground: _Ground | None = None):
     """Per pair: clearance ratio (exact cylinder), ratio against the grown one, and when.
@@ -149,7 +156,7 @@ def pair_ratios(packed: _Packed, ia: np.ndarray, ja: np.ndarray, h_m: float, v_m
     t_at = np.full(P, np.nan)
     if P == 0:
         return ratio, ratio_g, t_at
-    _, _, _, ipid, ta, tb, dp, dv = _intervals(
+    _, _, _, ipid, ta, tb, dp, dv = pair_intervals(
         packed, ia, ja, packed.off[ia], packed.n[ia], packed.off[ja], packed.n[ja],
         np.full(P, packed.t0), np.full(P, packed.t1))
     hb, vb = near * (h_m + grow_h_m), near * (v_m + grow_v_m)
@@ -225,13 +232,13 @@ def check_tolerant(
         vehicle stands by the other's pad or landing spot, ``separation_h_m`` elsewhere. The
         windows reported for a conflict are those of ``separation_h_m``.
     """
-    tracks = _check(tracks)
+    tracks = checked_tracks(tracks)
     names = tuple(tr.name for tr in tracks)
     h, v, tol = float(separation_h_m), float(separation_v_m), float(tolerance_s)
     n = len(tracks)
     offsets = offset_grid(tol, offset_step_s)
     half = 0.5 * (offsets[1] - offsets[0]) if offsets.size > 1 else 0.0
-    vh, vz = top_speeds(tracks)
+    speeds = top_speeds(tracks)
     if n < 2:
         return TolerantCheck(names, h, v, tol, offset_step_s, (), math.inf, None, 0.0,
                              math.nan, int(offsets.size), 0)
@@ -240,27 +247,64 @@ def check_tolerant(
     else:
         pr = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         want = np.stack([pr.min(axis=1), pr.max(axis=1) + n], axis=1)
-    best: dict[tuple[int, int], tuple[float, float, float]] = {}  # pair -> ratio, offset, t
-    worst: tuple[float, tuple[int, int] | None, float, float] = (math.inf, None, 0.0, math.nan)
-    ambiguous: list[tuple[int, int, float]] = []
     if ground is not None and ground.keys.size == 0:
         ground = None  # nothing reduced: the one radius
-    stand = (np.array([standing_s(tr.t_s, tr.enu_m) for tr in tracks]).reshape(-1, 2)
-             if ground is not None else np.zeros((n, 2)))
+    views = _GroundViews(ground, tracks)
+    best, worst, ambiguous = _on_the_grid(tracks, offsets, half, h, v, speeds, want, views)
+    refined, ambiguous = _refine(tracks, ambiguous, best, half, tol, h, v, speeds, views)
+    for i, j, d in ambiguous:  # still within millimetres of a conflict: count it as one
+        if (i, j) not in best:
+            best[(i, j)] = (1.0, d, math.nan)
+    conflicts = []
+    for (i, j), (r, d, t) in sorted(best.items()):
+        det = detect([tracks[i], tracks[j].shifted(d)], separation_h_m=h, separation_v_m=v)
+        wins = det.pairs[0].windows if det.pairs else ()
+        conflicts.append(TolerantConflict(i, j, d, r, t, tuple(wins)))
+    return TolerantCheck(names, h, v, tol, float(offset_step_s), tuple(conflicts), worst[0],
+                         worst[1], worst[2], worst[3], int(offsets.size), refined)
 
-    def view(vehicles: np.ndarray, shift_s: np.ndarray) -> _Ground | None:
-        if ground is None:
+
+#: Per pair ``(i, j)`` in conflict at some offset: its lowest (ratio, offset s, time s).
+_Best = dict[tuple[int, int], tuple[float, float, float]]
+#: The lowest ratio over all pairs and offsets: (ratio, pair, offset s, time s).
+_Worst = tuple[float, tuple[int, int] | None, float, float]
+
+
+class _GroundViews:
+    """The per-pair ground margins (None: the one radius) as seen by tracks shifted in time."""
+
+    def __init__(self, ground: GroundMargins | None, tracks: Sequence[Trajectory]):
+        self.ground = ground
+        n = len(tracks)
+        self.stand = (np.array([standing_s(tr.t_s, tr.enu_m) for tr in tracks]).reshape(-1, 2)
+                      if ground is not None else np.zeros((n, 2)))
+
+    def of(self, vehicles: np.ndarray, shift_s: np.ndarray) -> _Ground | None:
+        """The margins of ``vehicles`` (indices) shifted by ``shift_s`` (s) each."""
+        if self.ground is None:
             return None
-        return _Ground(ground, vehicles, stand[vehicles, 0] + shift_s,
-                       stand[vehicles, 1] + shift_s)
+        return _Ground(self.ground, vehicles, self.stand[vehicles, 0] + shift_s,
+                       self.stand[vehicles, 1] + shift_s)
 
+
+def _on_the_grid(tracks: list[Trajectory], offsets: np.ndarray, half: float, h: float,
+                 v: float, speeds: tuple[float, float], want: np.ndarray,
+                 views: _GroundViews) -> tuple[_Best, _Worst, list[tuple[int, int, float]]]:
+    """Every pair at every offset of the grid (each standing for ``half`` s either side):
+    the pairs in conflict, the worst ratio, and the ``(i, j, offset)`` that are near a
+    conflict within their interval (to refine)."""
+    n = len(tracks)
+    vh, vz = speeds
+    best: _Best = {}
+    worst: _Worst = (math.inf, None, 0.0, math.nan)
+    ambiguous: list[tuple[int, int, float]] = []
     for d in offsets:
         aug = [*tracks, *(tr.shifted(float(d)) for tr in tracks)]
-        packed = _Packed(aug)
-        gview = view(np.arange(2 * n) % n, np.repeat([0.0, float(d)], n))
+        packed = Packed(aug)
+        gview = views.of(np.arange(2 * n) % n, np.repeat([0.0, float(d)], n))
         gh, gv = vh * half, vz * half
-        cand, _ = _screen(packed, 2 * n, NEAR_RATIO * (h + gh), NEAR_RATIO * (v + gv), 0.0,
-                          want)
+        cand, _ = screen(packed, 2 * n, NEAR_RATIO * (h + gh), NEAR_RATIO * (v + gv), 0.0,
+                         want)
         if len(cand) == 0:
             continue
         ia, ja = cand[:, 0], cand[:, 1]
@@ -274,6 +318,16 @@ def check_tolerant(
                 best[key] = (float(r[k]), float(d), float(t_at[k]))
         for k in np.flatnonzero((rg < 1.0) & (r >= 1.0)):
             ambiguous.append((int(ia[k]), int(ja[k]) - n, float(d)))
+    return best, worst, ambiguous
+
+
+def _refine(tracks: list[Trajectory], ambiguous: list[tuple[int, int, float]], best: _Best,
+            half: float, tol: float, h: float, v: float, speeds: tuple[float, float],
+            views: _GroundViews) -> tuple[int, list[tuple[int, int, float]]]:
+    """Split each ambiguous offset interval in thirds, :data:`REFINE_LEVELS` times, adding the
+    conflicts found to ``best`` (in place). Returns the offsets checked and what is still
+    ambiguous."""
+    vh, vz = speeds
     refined = 0
     width = half
     for _ in range(REFINE_LEVELS):
@@ -287,13 +341,13 @@ def check_tolerant(
                  if abs(d + s * 2 * width) <= tol + 1e-9]
         refined += len(items)
         aug = [x for i, j, d in items for x in (tracks[i], tracks[j].shifted(d))]
-        packed = _Packed(aug)
+        packed = Packed(aug)
         m = len(items)
         even = np.arange(0, 2 * m, 2)
         veh = np.array([x for i, j, _ in items for x in (i, j)], dtype=np.int64)
         sh = np.array([x for _, _, d in items for x in (0.0, d)])
         r, rg, t_at = pair_ratios(packed, even, even + 1, h, v, vh * width, vz * width,
-                                  ground=view(veh, sh))
+                                  ground=views.of(veh, sh))
         ambiguous = []
         for e, (i, j, d) in enumerate(items):
             if r[e] < 1.0:
@@ -301,13 +355,4 @@ def check_tolerant(
                     best[(i, j)] = (float(r[e]), d, float(t_at[e]))
             elif rg[e] < 1.0:
                 ambiguous.append((i, j, d))
-    for i, j, d in ambiguous:  # still within millimetres of a conflict: count it as one
-        if (i, j) not in best:
-            best[(i, j)] = (1.0, d, math.nan)
-    conflicts = []
-    for (i, j), (r, d, t) in sorted(best.items()):
-        det = detect([tracks[i], tracks[j].shifted(d)], separation_h_m=h, separation_v_m=v)
-        wins = det.pairs[0].windows if det.pairs else ()
-        conflicts.append(TolerantConflict(i, j, d, r, t, tuple(wins)))
-    return TolerantCheck(names, h, v, tol, float(offset_step_s), tuple(conflicts), worst[0],
-                         worst[1], worst[2], worst[3], int(offsets.size), refined)
+    return refined, ambiguous

@@ -22,7 +22,7 @@ from gcs.core.profile import VehicleProfile
 from gcs.core.stages import counted, stage
 from gcs.core.trackcsv import track_csv_text
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.deconflict.planner import PlanResult
+from gcs.deconflict.result import PlanResult
 from gcs.export.formats import plan_json, wpl_text
 from gcs.export.mission import Mission, mission_items
 from gcs.export.report import report_dict, report_png

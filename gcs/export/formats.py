@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 
-from gcs.export.mission import MAV_FRAME_MISSION, Mission, MissionItem, _deg7
+from gcs.export.mission import MAV_FRAME_MISSION, Mission, MissionItem, deg7
 
 #: QGC's MAV_AUTOPILOT code for the firmware a ``.plan`` is written for.
 _FIRMWARE = {"px4": 12, "ardupilot": 3}
@@ -118,7 +118,7 @@ def items_from_plan_json(text: str) -> list[MissionItem]:
             items.append(MissionItem(
                 seq, frame, int(entry["command"]), 1 if seq == 0 else 0,
                 int(bool(entry.get("autoContinue", True))), params[0], params[1], params[2],
-                params[3], _deg7(params[4]), _deg7(params[5]), params[6]))
+                params[3], deg7(params[4]), deg7(params[5]), params[6]))
         except (KeyError, TypeError, ValueError):
             raise ValueError(f"mission item {seq} is malformed") from None
     return items
@@ -144,8 +144,8 @@ def items_from_wpl(text: str) -> list[MissionItem]:
             seq, current, frame, command = (int(p) for p in parts[:4])
             p1, p2, p3, p4 = (float(p) for p in parts[4:8])
             items.append(MissionItem(seq, frame, command, current, int(parts[11]), p1, p2, p3,
-                                     p4, _deg7(float(parts[8])),
-                                     _deg7(float(parts[9])), float(parts[10])))
+                                     p4, deg7(float(parts[8])),
+                                     deg7(float(parts[9])), float(parts[10])))
         except ValueError:
             raise ValueError(f"line {n}: expected 12 tab-separated numbers") from None
     if not items:

@@ -75,7 +75,8 @@ class Mission:
     warnings: tuple[str, ...] = ()
 
 
-def _deg7(v: float) -> int:
+def deg7(v: float) -> int:
+    """Degrees as a MAVLink ``*_INT`` coordinate: degrees x 1e7, rounded."""
     return round(float(v) * 1e7)
 
 
@@ -133,13 +134,13 @@ def mission_items(
                                  float(z)))
 
     if ap.home_at_seq0:
-        add(MAV_FRAME.GLOBAL, MAV_CMD.NAV_WAYPOINT, x=_deg7(lat[0]), y=_deg7(lon[0]), z=alt[0])
+        add(MAV_FRAME.GLOBAL, MAV_CMD.NAV_WAYPOINT, x=deg7(lat[0]), y=deg7(lon[0]), z=alt[0])
     airborne = np.flatnonzero(rel[1:] > AIRBORNE_M)
     first_air = float(rel[1 + airborne[0]]) if airborne.size else 0.0
     takeoff_z = max(float(takeoff_alt_m), first_air)
     takeoff_seq = len(items)
-    add(_REL, MAV_CMD.NAV_TAKEOFF, p4=yaw, x=_deg7(lat[0]),
-        y=_deg7(lon[0]), z=takeoff_z)
+    add(_REL, MAV_CMD.NAV_TAKEOFF, p4=yaw, x=deg7(lat[0]),
+        y=deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
     if timing is not None:
         wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end, ap.hold_resolution_s,
@@ -177,7 +178,7 @@ def mission_items(
             if last_wp is None:
                 # a wait before the first leg: hold over the first point at takeoff altitude
                 add(_REL, MAV_CMD.NAV_WAYPOINT, 0.0,
-                    acceptance_radius_m, 0.0, yaw, _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+                    acceptance_radius_m, 0.0, yaw, deg7(lat[0]), deg7(lon[0]), takeoff_z)
                 last_wp = len(items) - 1
                 wp_points.append(0)
             w = items[last_wp]
@@ -195,14 +196,14 @@ def mission_items(
             fast_v.append((i, vs))
         add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, max(speed, MIN_SPEED_M_S), -1.0, 0.0)
         add(_REL, MAV_CMD.NAV_WAYPOINT, 0.0, acceptance_radius_m, 0.0,
-            yaw, _deg7(lat[i]), _deg7(lon[i]), rel[i])
+            yaw, deg7(lat[i]), deg7(lon[i]), rel[i])
         last_wp = len(items) - 1
         wp_points.append(i)
         here = enu[i]
     settle_hold(last_wp)
     if end == "land":
-        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
-            y=_deg7(lon[-1]), z=0.0)
+        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=deg7(lat[-1]),
+            y=deg7(lon[-1]), z=0.0)
     else:
         add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
     for fast, how, limit, what in ((fast_h, "horizontally", max_speed_h_m_s, "clamped, "),
@@ -294,7 +295,7 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
         wait = _round_to(wait, hold_resolution_s)
         hold[k0 + 1:] = [_round_to(h, hold_resolution_s) for h in hold[k0 + 1:]]
     add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
-        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+        deg7(lat[0]), deg7(lon[0]), takeoff_z)
     last = m - 1
     lands_vertically = (m >= 2 and uh[-1] < 0.2 and nodes[-1, 2] < nodes[-2, 2])
     stop = last - 1 if (end == "land" and lands_vertically) else last
@@ -306,10 +307,10 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
         passes = hold[k] <= 0 and k < stop
         add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]),
             radius / corner_accel_fraction if passes else radius, 0.0, yaw,
-            _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
+            deg7(lat[i]), deg7(lon[i]), float(rel[i]))
         wp_nodes.append(i)
     if end == "land":
-        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]), y=_deg7(lon[-1]), z=0.0)
+        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=deg7(lat[-1]), y=deg7(lon[-1]), z=0.0)
     else:
         add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
     return tuple(wp_nodes)

@@ -14,7 +14,7 @@ import numpy as np
 
 from gcs.core.trajectory import Trajectory, enu_to_geodetic
 from gcs.deconflict.detect import ConflictWindow, Detection, PairSeparation
-from gcs.deconflict.planner import PlanResult
+from gcs.deconflict.result import PlanResult
 
 if TYPE_CHECKING:  # matplotlib loads when a picture is drawn, not on import
     from matplotlib.axes import Axes

@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.deconflict import detect
+from gcs.deconflict.dense import plan_dense, unresolvable
 from gcs.deconflict.margins import standing_s
-from gcs.deconflict.priority import plan_dense, unresolvable
 from gcs.deconflict.tolerance import check_tolerant
 from gcs.errors import InputError
 

@@ -17,7 +17,7 @@ from gcs.autopilot import MAV_CMD, autopilot_for
 from gcs.core.motion import fly
 from gcs.core.profile import ARDUPILOT, PX4
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
-from gcs.deconflict.priority import plan_dense
+from gcs.deconflict.dense import plan_dense
 from gcs.deconflict.retime import retime
 from gcs.export.mission import MIN_SPEED_M_S, mission_items
 from tests.tracks import track

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from gcs.core.limits import TAKEOFF_ALT_M, Margins, Separation
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import Trajectory
-from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.deconflict.dense import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.export.bundle import PlanBundle, PlannedVehicle
 
 __all__ = ["MARGINS", "SEPARATION", "TIMING_TOLERANCE_S", "plan_bundle"]

@@ -11,8 +11,8 @@ from gcs.app.plan import PlanOutcome, plan_files
 from gcs.app.progress import Progress, timing_lines
 from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
 from gcs.core.stages import StageWatcher, watching
-from gcs.deconflict.planner import PlanResult
-from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.deconflict.dense import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.deconflict.result import PlanResult
 from gcs.errors import InputError
 
 

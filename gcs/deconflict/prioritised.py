@@ -1,4 +1,5 @@
-"""Prioritised planning for dense traffic: each vehicle against the fixed plans of those before it.
+"""The prioritised planner for dense traffic: each vehicle against the fixed plans of those before
+it (the search :func:`gcs.deconflict.dense.plan_dense` runs).
 
 Vehicles are planned one at a time in priority order. Each one is checked against the fixed 4D
 trajectories (as flown: retimed with their profiles) of every vehicle already planned, against
@@ -15,7 +16,8 @@ bound can still win.
 
 A departure delay is always possible, so when pads and landing spots are apart the planner ends
 with every vehicle clear of all the ones before it: a verified plan. Pads closer than ``H`` (or
-landing spots) are refused up front (:func:`unresolvable`), since no manoeuvre separates them.
+landing spots) are refused up front (:func:`gcs.deconflict.dense.unresolvable`), since no
+manoeuvre separates them.
 
 How a query is answered (``search.py``): the set of time shifts at which a candidate conflicts
 with the fixed flights is computed exactly, in closed form per pair of linear pieces
@@ -31,11 +33,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
-from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.profile import VehicleProfile
-from gcs.core.stages import advance, stage
+from gcs.core.stages import advance
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.candidates import (
     BUFFER_M,
@@ -49,90 +48,11 @@ from gcs.deconflict.candidates import (
     path_length_m,
 )
 from gcs.deconflict.index import FixedIndex
-from gcs.deconflict.margins import GroundMargins, ground_margins
+from gcs.deconflict.margins import GroundMargins
+from gcs.deconflict.result import Choice
 from gcs.deconflict.retime import Retimed, retime_each
 from gcs.deconflict.search import DELAY_STEP_S, SAFETY_M, ShiftSearch
 from gcs.deconflict.shift import pieces_of
-from gcs.errors import InputError
-
-__all__ = ["BUFFER_M", "MARGIN_H_M", "MARGIN_V_M", "TIMING_TOLERANCE_S", "Choice",
-           "Prioritised", "path_length_m", "plan_dense",
-           "plan_prioritised", "refuse_unresolvable", "unresolvable"]
-
-
-@dataclass(frozen=True)
-class Choice:
-    """The manoeuvre one vehicle got.
-
-    Attributes
-    ----------
-    vehicle : int
-    kind : str
-        ``none`` (was clear), ``paper``, ``layer``, ``lateral``, ``speed``, ``hover``,
-        ``delay``, ``layer+delay``, or ``unresolved`` (nothing clear within the limits).
-    against : tuple of int
-        Vehicles it was in conflict with before (at offset 0 or within the tolerance).
-    delay_s, dz_m, lateral_m, speed_factor, hover_s : float
-        The manoeuvre's parameters (0 / 1 where unused).
-    added_time_s, added_distance_m, cost : float
-        What it costs: later landing (s), longer path (m), and the score.
-    tried : int
-        Candidates checked.
-    """
-
-    vehicle: int
-    kind: str
-    against: tuple[int, ...] = ()
-    delay_s: float = 0.0
-    dz_m: float = 0.0
-    lateral_m: float = 0.0
-    speed_factor: float = 1.0
-    hover_s: float = 0.0
-    added_time_s: float = 0.0
-    added_distance_m: float = 0.0
-    cost: float = 0.0
-    tried: int = 0
-    margin_dropped: bool = False
-
-    def to_dict(self, names: Sequence[str]) -> dict:
-        return {"kind": self.kind, "avoids": [names[k] for k in self.against],
-                "delay_s": round(self.delay_s, 3), "dz_m": round(self.dz_m, 3),
-                "lateral_m": round(self.lateral_m, 3), "speed_factor": round(self.speed_factor, 3),
-                "hover_s": round(self.hover_s, 3), "added_time_s": round(self.added_time_s, 3),
-                "added_distance_m": round(self.added_distance_m, 3),
-                "candidates_tried": self.tried, "margin_dropped": self.margin_dropped}
-
-
-def unresolvable(tracks: Sequence[Trajectory], separation_h_m: float,
-                 separation_v_m: float) -> list[tuple[int, int, str]]:
-    """Pairs no manoeuvre can separate: pads, or landing spots, closer than the cylinder.
-
-    Returns ``(i, j, reason)`` for each, ``reason`` naming the distance.
-    """
-    out: list[tuple[int, int, str]] = []
-    n = len(tracks)
-    if n < 2:
-        return out
-    for which, label in ((0, "pads"), (-1, "landing spots")):
-        p = np.array([tr.enu_m[which] for tr in tracks])
-        dh = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
-        dz = np.abs(p[:, None, 2] - p[None, :, 2])
-        bad = (dh < separation_h_m) & (dz < separation_v_m)
-        for i, j in zip(*np.nonzero(np.triu(bad, 1)), strict=True):
-            out.append((int(i), int(j), f"{label} {dh[i, j]:.1f} m apart, closer than the "
-                        f"protected radius H = {separation_h_m:g} m"))
-    return out
-
-
-def refuse_unresolvable(tracks: Sequence[Trajectory], separation_h_m: float,
-                        separation_v_m: float) -> None:
-    """Raise one :class:`InputError` naming both vehicles of the first unresolvable pair."""
-    bad = unresolvable(tracks, separation_h_m, separation_v_m)
-    if bad:
-        i, j, why = bad[0]
-        more = f" (and {len(bad) - 1} more pair(s))" if len(bad) > 1 else ""
-        raise InputError(f"vehicles {tracks[i].name} and {tracks[j].name}: {why}; no manoeuvre "
-                         f"separates them{more} (plan anyway to plan the rest)")
 
 
 @dataclass(frozen=True)
@@ -370,187 +290,4 @@ def _cheapest_delay(fleet: _Fleet, srch: ShiftSearch, g: int,
                                               added_time_s=at, added_distance_m=ad, cost=c))
     return best, tried
 
-
-#: Default margins over the protected cylinder (m), from measured flight errors: see
-#: docs/planning.md ("Margins"). Flown without margins, resolutions lost up to 32 % of H = 5 m
-#: (1.6 m) and turns inside a 2 m acceptance radius cut corners by up to 0.8 m.
-MARGIN_H_M = 2.0
-MARGIN_V_M = 1.0
-#: Default timing tolerance (s): vehicles may run this much early or late against each other.
-TIMING_TOLERANCE_S = 1.0
-
-
-def plan_dense(
-    tracks: Sequence[Trajectory],
-    *,
-    profiles: VehicleProfile | Sequence[VehicleProfile] | None = None,
-    separation_h_m: float = DEFAULT_SEPARATION.h_m,
-    separation_v_m: float = DEFAULT_SEPARATION.v_m,
-    margin_h_m: float = MARGIN_H_M,
-    margin_v_m: float = MARGIN_V_M,
-    timing_tolerance_s: float = TIMING_TOLERANCE_S,
-    priority: Sequence[str | int] | None = None,
-    method: str = "full",
-    plan_anyway: bool = False,
-    max_delay_s: float = 900.0,
-    near_m: float | None = None,
-):
-    """Plan ``tracks`` so that vehicles with their profiles can really fly them, with margins.
-
-    1. Retime every track with its profile (``retime.py``): that is what it really flies.
-    2. Refuse pairs no manoeuvre can separate (pads or landing spots closer than H), unless
-       ``plan_anyway`` (they are then left as they are and stay in the verdict).
-    3. Prioritised planning (:func:`plan_prioritised`) against H + margin and V + margin for
-       every relative offset within ±``timing_tolerance_s``.
-    4. Verify: the exact check (:func:`detect`) and the tolerant one (``tolerance.py``) against
-       the exact cylinder decide ``conflict_free``; the tolerant one against the margins is
-       reported too.
-
-    Parameters
-    ----------
-    tracks : sequence of Trajectory
-        Revised tracks, one ENU frame and clock; the first point of each is its pad.
-    profiles : VehicleProfile or sequence of VehicleProfile, optional
-        One for all or one per vehicle (default: PX4 multicopter).
-    separation_h_m, separation_v_m : float
-        Protected cylinder, metres.
-    margin_h_m, margin_v_m : float
-        Margins the planner keeps on top of it, metres.
-    timing_tolerance_s : float
-        Relative timing error the plan must survive, seconds.
-    priority : sequence of str or int, optional
-        Highest first; default input order.
-    method : str
-        ``"full"`` or ``"delay"`` (departure delays only, the baseline).
-    plan_anyway : bool
-        Plan even when some pairs cannot be separated.
-    max_delay_s : float
-        Longest departure delay, seconds.
-
-    Returns
-    -------
-    gcs.deconflict.planner.PlanResult
-        With ``waypoints``, ``retimed``, ``choices``, ``tolerant`` and ``margin_check``.
-    """
-    from gcs.deconflict.detect import detect
-    from gcs.deconflict.planner import PlanResult, _ranks
-    from gcs.deconflict.tolerance import check_tolerant
-
-    tracks = list(tracks)
-    names = [tr.name for tr in tracks]
-    if len(set(names)) != len(names):
-        raise InputError(f"vehicle names must be unique, got {', '.join(names)}")
-    n = len(tracks)
-    profs = _profiles_for(profiles, n)
-    _check_numbers(separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-                   margin_h_m=margin_h_m, margin_v_m=margin_v_m,
-                   timing_tolerance_s=timing_tolerance_s)
-    rank = _ranks(names, priority)
-    order = sorted(range(n), key=lambda k: rank[k])
-    h, v = float(separation_h_m), float(separation_v_m)
-    bad = unresolvable(tracks, h, v)
-    warnings: list[str] = []
-    if bad and not plan_anyway:
-        refuse_unresolvable(tracks, h, v)
-    ignore = {(min(i, j), max(i, j)) for i, j, _ in bad}
-    for i, j, why in bad:
-        warnings.append(f"{names[i]} and {names[j]}: {why}: planned anyway, they stay in "
-                        "conflict")
-    mh = float(margin_h_m)
-    ground, more = ground_margins(tracks, h, v, mh, float(margin_v_m))
-    warnings.extend(more)
-    with stage("retime"):
-        base = retime_each(tracks, profs)
-    for r in base:
-        if r.stretch_s > 0.5:
-            warnings.append(f"{r.flown.name}: the profile ({r.profile.source}) cannot fly "
-                            f"{r.legs_retimed} leg(s) as recorded: the flight takes "
-                            f"{r.stretch_s:.1f} s longer")
-    with stage("plan", total=n):
-        res = plan_prioritised(tracks, profs, separation_h_m=h + mh,
-                               separation_v_m=v + margin_v_m,
-                               tolerance_s=float(timing_tolerance_s), order=order,
-                               method=method, max_delay_s=max_delay_s, ignore=ignore,
-                               base=base, fallback=(h, v), ground=ground)
-    for c in res.choices:
-        if c.margin_dropped:
-            warnings.append(f"{names[c.vehicle]}: no manoeuvre keeps the margins against "
-                            f"{', '.join(names[k] for k in c.against)}: planned against the "
-                            "protected cylinder itself")
-    flown0 = [r.flown for r in base]
-    flown = [r.flown for r in res.retimed]
-    if near_m is None:
-        near_m = math.inf if n <= 100 else 10.0 * h
-    tol = float(timing_tolerance_s)
-    with stage("verify"):
-        before = detect(flown0, separation_h_m=h, separation_v_m=v, near_m=near_m)
-        after = detect(flown, separation_h_m=h, separation_v_m=v, near_m=near_m)
-        tolerant = check_tolerant(flown, separation_h_m=h, separation_v_m=v, tolerance_s=tol)
-        margins = check_tolerant(flown, separation_h_m=h + mh, separation_v_m=v + margin_v_m,
-                                 tolerance_s=tol, ground=ground)
-    manoeuvres = _manoeuvres(res, base)
-    params = {
-        "planner": "prioritised" if method == "full" else "prioritised, delays only",
-        "separation_h_m": h, "separation_v_m": v, "margin_h_m": float(mh),
-        "margin_v_m": float(margin_v_m), "ground_margins": ground.to_list(names),
-        "timing_tolerance_s": tol, "max_delay_s": float(max_delay_s),
-        "priority": [names[k] for k in order], "plan_anyway": bool(plan_anyway),
-        "max_speed_h_m_s": [p.speed_h_m_s for p in profs],
-        "max_speed_v_m_s": [max(p.climb_m_s, p.descent_m_s) for p in profs],
-        "conflict_checks": res.checks,
-    }
-    return PlanResult(
-        original=tuple(flown0), tracks=tuple(flown), rank=tuple(rank), before=before,
-        after=after, manoeuvres=tuple(manoeuvres), inserted=(), sweeps=1, hit_cap=False,
-        parameters=params, waypoints=tuple(r.waypoints for r in res.retimed),
-        retimed=tuple(res.retimed), choices=res.choices_by_vehicle(), tolerant=tolerant,
-        margin_check=margins, warnings=tuple(warnings))
-
-
-def _profiles_for(profiles: VehicleProfile | Sequence[VehicleProfile] | None, n: int
-                  ) -> list[VehicleProfile]:
-    """One profile per vehicle (default: PX4 multicopter)."""
-    from gcs.core.profile import PX4
-    from gcs.errors import PlanError
-
-    if profiles is None:
-        return [PX4] * n
-    if isinstance(profiles, VehicleProfile):
-        return [profiles] * n
-    profs = list(profiles)
-    if len(profs) != n:
-        raise PlanError(f"{len(profs)} profiles for {n} vehicles")
-    return profs
-
-
-def _check_numbers(**values: float) -> None:
-    """Separations must be positive; margins and the tolerance finite and >= 0."""
-    from gcs.errors import PlanError
-
-    for what, value in values.items():
-        if what.startswith("separation"):
-            if not value > 0:
-                raise PlanError(f"{what} must be positive, got {value!r}")
-        elif not (math.isfinite(value) and value >= 0):
-            raise PlanError(f"{what} must be a finite number >= 0, got {value!r}")
-
-
-def _manoeuvres(res: Prioritised, base: Sequence[Retimed]) -> list:
-    """The choices as the paper planner's :class:`Manoeuvre` records (for the report)."""
-    from gcs.deconflict.planner import Manoeuvre
-
-    out = []
-    for c in res.choices:
-        against = c.against[0] if c.against else -1
-        if c.delay_s > 0:
-            t0 = base[c.vehicle].flown.start_s
-            out.append(Manoeuvre(c.vehicle, against, "delay", "priority", t0, t0, 0.0,
-                                 (t0, t0 + c.delay_s), (0.0, 0.0, 0.0), c.delay_s))
-        if c.kind in ("layer", "lateral", "layer+delay"):
-            r = res.retimed[c.vehicle]
-            out.append(Manoeuvre(c.vehicle, against, "detour", "priority", r.flown.start_s,
-                                 r.flown.start_s, 0.0, (r.flown.start_s, r.flown.end_s),
-                                 (0.0, 0.0, c.dz_m) if c.dz_m else (c.lateral_m, 0.0, 0.0),
-                                 0.0))
-    return out
 

@@ -1,17 +1,18 @@
-"""Avoidance path planning (stage 3 of the paper), verified by the exact conflict check.
+"""The paper's planner: avoidance path planning (its stage 3), verified by the exact check.
 
 The paper's nine steps, as read in ``ALGORITHM.md``, and where each lives here:
 
 1. pick the next pair (n1, n2); n1 gives way: :func:`_pairs_in_order` (with priorities);
-2. merge the avoidance states A_n into R_n: :func:`_detour` / :func:`_hover` return the merged
-   track at once;
+2. merge the avoidance states A_n into R_n: :func:`~gcs.deconflict.detours.detour` /
+   :func:`~gcs.deconflict.detours.hover` return the merged track at once;
 3. state differences D_n (Eq. 11), per-segment displacement and duration, hence velocity:
    :func:`_segment_states`;
 4. active segments j1, j2 at computation time t'_m (the paper's ``h``): :func:`_segment_states`;
 5. R_{n,j} joins A_n: the existing breakpoints are kept as they are;
 6. geometric prediction g, giving t'' and the miss vector: :func:`predict` (``geometry.cpa``);
 7. avoidance direction U along the miss vector, and the point P: :func:`_candidates`;
-8. P joins A_n1 with time t'_m + t'' (Eq. 14): the CPA point of :func:`_detour`;
+8. P joins A_n1 with time t'_m + t'' (Eq. 14): the CPA point of
+   :func:`~gcs.deconflict.detours.detour`;
 9. the next t'_m; after the last one the next pair; sweep again until nothing is added:
    :meth:`_Planner.paper_pass`, :func:`plan`.
 
@@ -41,203 +42,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gcs.autopilot import autopilot_for
 from gcs.core.limits import DEFAULT_SEPARATION
 from gcs.core.trajectory import Trajectory
 from gcs.deconflict.detect import Detection, detect
+from gcs.deconflict.detours import TIME_GRID_S, detour, hover, on_grid_s
 from gcs.deconflict.geometry import cpa, cylinder_window
+from gcs.deconflict.result import AvoidanceState, Manoeuvre, PlanResult, vehicle_ranks
 from gcs.errors import InputError, PlanError
 
-if TYPE_CHECKING:
-    from gcs.deconflict.priority import Choice
-    from gcs.deconflict.retime import Retimed
-    from gcs.deconflict.tolerance import TolerantCheck
-
-#: Inserted points are put on this time grid (s) and never closer than it to another point, so
-#: the track survives the CSV (0.1 ms) and mission encodings.
-TIME_GRID_S = 0.01
 #: A miss-vector component shorter than this (m) has no direction: the deterministic rule applies.
 NO_DIRECTION_M = 0.05
 
 
-@dataclass(frozen=True)
-class AvoidanceState:
-    """A point the planner inserted (the paper's avoidance state A_n,k, plus why).
-
-    Attributes
-    ----------
-    vehicle : int
-        Index of the vehicle whose track got the point.
-    against : int
-        Index of the vehicle it avoids.
-    t_s : float
-        Time on the plan's clock, seconds.
-    enu_m : tuple of float
-        Position, metres ENU.
-    role : str
-        ``"avoidance"`` (the paper's P at t'_m + t''), ``"plateau"`` (window entry/exit at the
-        same displacement), ``"ramp"`` (where the displacement starts/ends), ``"hover"`` (end of
-        a delay) or ``"shifted"`` (an input point moved later by a delay). ``against`` is -1
-        for shifted points.
-    """
-
-    vehicle: int
-    against: int
-    t_s: float
-    enu_m: tuple[float, float, float]
-    role: str
-
-
-@dataclass(frozen=True)
-class Manoeuvre:
-    """One accepted change to a give-way vehicle's track.
-
-    Attributes
-    ----------
-    vehicle, against : int
-        Give-way vehicle and the one it avoids (indices).
-    kind : str
-        ``"detour"`` (displacement ``displacement_m`` over ``window_s``) or ``"delay"`` (hover or
-        wait on the ground at ``window_s[0]`` for ``delay_s``).
-    source : str
-        ``"prediction"`` (the paper's segment-wise CPA at a computation time) or ``"exact"``
-        (a window from the exact check).
-    t_m_s : float
-        The computation time t'_m (prediction) or the window start (exact), seconds.
-    t_cpa_s : float
-        Predicted time of closest approach, seconds.
-    miss_m : float
-        Predicted miss distance before the change, metres.
-    window_s : tuple of float
-        Conflict window the change clears (detour), or (hover start, hover end) (delay), s.
-    displacement_m : tuple of float
-        ENU displacement of the plateau, metres (zeros for a delay).
-    delay_s : float
-        Seconds of delay (0 for a detour).
-    swapped : bool
-        True when the higher-priority vehicle had to give way because the other could not.
-    points : tuple of (float, str)
-        Times (s) and roles of the points this change inserted.
-    """
-
-    vehicle: int
-    against: int
-    kind: str
-    source: str
-    t_m_s: float
-    t_cpa_s: float
-    miss_m: float
-    window_s: tuple[float, float]
-    displacement_m: tuple[float, float, float]
-    delay_s: float
-    swapped: bool = False
-    points: tuple[tuple[float, str], ...] = ()
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    """Outcome of :func:`plan`.
-
-    Attributes
-    ----------
-    original, tracks : tuple of Trajectory
-        Input and planned tracks, input order, one ENU frame.
-    rank : tuple of int
-        Priority rank per vehicle, 0 = highest (keeps its path).
-    before, after : Detection
-        Exact checks of the input and of the result (all pairs listed).
-    manoeuvres : tuple of Manoeuvre
-    inserted : tuple of AvoidanceState
-        Points present in the planned tracks that the input did not have.
-    sweeps : int
-        Sweeps run (each: the paper's pass over all conflicting pairs, then exact repair).
-    hit_cap : bool
-        True when the iteration cap stopped the planner.
-    parameters : dict
-    """
-
-    original: tuple[Trajectory, ...]
-    tracks: tuple[Trajectory, ...]
-    rank: tuple[int, ...]
-    before: Detection
-    after: Detection
-    manoeuvres: tuple[Manoeuvre, ...]
-    inserted: tuple[AvoidanceState, ...]
-    sweeps: int
-    hit_cap: bool
-    parameters: dict = field(default_factory=dict)
-    #: Second generation (:func:`gcs.deconflict.priority.plan_dense`): per vehicle the planned
-    #: waypoints a mission encodes (``tracks`` are then the flights as flown), their retiming,
-    #: the manoeuvre chosen, and the checks with the timing tolerance (exact cylinder, and
-    #: cylinder grown by the margins).
-    waypoints: tuple[Trajectory, ...] = ()
-    retimed: tuple[Retimed, ...] = ()
-    choices: tuple[Choice, ...] = ()
-    tolerant: TolerantCheck | None = None
-    margin_check: TolerantCheck | None = None
-    warnings: tuple[str, ...] = ()
-
-    @property
-    def conflict_free(self) -> bool:
-        """The exact check's verdict on the planned tracks (with the timing tolerance when
-        the plan has one)."""
-        return self.after.conflict_free and (self.tolerant is None
-                                             or self.tolerant.conflict_free)
-
-    def mission_track(self, n: int) -> Trajectory:
-        """What vehicle ``n``'s mission encodes: its waypoints, or its track."""
-        return self.waypoints[n] if self.waypoints else self.tracks[n]
-
-    def details(self) -> dict:
-        """The second generation's part of ``report.json`` (empty for the paper planner)."""
-        if not self.retimed:
-            return {}
-        names = [tr.name for tr in self.tracks]
-        return {
-            "vehicle_timing": {
-                names[n]: {"profile": autopilot_for(r.limits.autopilot).profile_report(r.limits),
-                           "retiming": r.summary(),
-                           "manoeuvre": self.choices[n].to_dict(names) if self.choices else None}
-                for n, r in enumerate(self.retimed)},
-            "timing_tolerance": None if self.tolerant is None else self.tolerant.to_dict(),
-            "with_margins": None if self.margin_check is None else self.margin_check.to_dict(),
-        }
-
-    def delays_s(self, vehicle: int) -> list[tuple[float, float]]:
-        """``(at_s, delay_s)`` of every delay given to ``vehicle``."""
-        return [(m.window_s[0], m.delay_s) for m in self.manoeuvres
-                if m.vehicle == vehicle and m.kind == "delay"]
-
-
 # ---- steps 1, 3, 4, 6: pairs, state differences, active segments, prediction ------------------
-
-
-def _ranks(names: Sequence[str], priority: Sequence[str | int] | None) -> list[int]:
-    """Rank per vehicle: listed vehicles first, in the given order, then the rest by index."""
-    order: list[int] = []
-    for p in priority or ():
-        if isinstance(p, str):
-            if p not in names:
-                raise InputError(f"priority names vehicle {p!r}, which is not in the plan "
-                                 f"(vehicles: {', '.join(names)})")
-            k = list(names).index(p)
-        else:
-            k = int(p)
-            if not 0 <= k < len(names):
-                raise InputError(f"priority index {k} is out of range 0..{len(names) - 1}")
-        if k in order:
-            raise InputError(f"priority lists vehicle {names[k]!r} twice")
-        order.append(k)
-    order += [k for k in range(len(names)) if k not in order]
-    rank = [0] * len(names)
-    for r, k in enumerate(order):
-        rank[k] = r
-    return rank
 
 
 def _pairs_in_order(pairs: Sequence[tuple[int, int]], rank: Sequence[int]) -> list[tuple[int, int]]:
@@ -310,67 +130,6 @@ def predict(r_m, c_m_s, left_s, separation_h_m: float, separation_v_m: float):
 
 
 # ---- steps 7, 8, 2: direction, avoidance point, merged track -----------------------------------
-
-
-def _snap(t_s: float) -> float:
-    return round(t_s / TIME_GRID_S) * TIME_GRID_S
-
-
-def _merge_times(old_t: np.ndarray, new_t: Sequence[float]) -> tuple[np.ndarray, list[float]]:
-    """Union of breakpoint times, dropping new ones within the grid of an existing one."""
-    added = []  # type: ignore[var-annotated]
-    for t in new_t:
-        near = np.abs(old_t - t).min() if old_t.size else np.inf
-        if near >= TIME_GRID_S * 0.999 and all(abs(t - a) >= TIME_GRID_S * 0.999 for a in added):
-            added.append(t)
-    return np.sort(np.concatenate([old_t, np.array(added, dtype=float)])), added
-
-
-def _detour(track: Trajectory, d_m: np.ndarray, t_in_s: float, t_out_s: float, t_cpa_s: float,
-            ramp_s: float) -> tuple[Trajectory, list[tuple[float, str]]] | None:
-    """Steps 2, 7, 8: the track displaced by ``d_m`` over the window, with ramps either side.
-
-    Between ``t_in`` and ``t_out`` every point moves by ``d_m``; the paper's avoidance point P
-    (at the CPA time t'_m + t'') lies on that plateau. The ramps are straight lines from the
-    track's point at ``t_in - ramp`` to the displaced one at ``t_in`` (and back after ``t_out``):
-    breakpoints inside a ramp are dropped, so a detour that follows another one bridges from it
-    instead of stacking a second dip on its way back. Returns None when a ramp would move the
-    first or last point (a vehicle on the ground).
-    """
-    a, b = _snap(t_in_s - ramp_s), _snap(t_in_s)
-    e, f = _snap(t_out_s), _snap(t_out_s + ramp_s)
-    c = _snap(min(max(t_cpa_s, b), e))
-    if e - b < TIME_GRID_S:
-        b, e = _snap(c - TIME_GRID_S), _snap(c + TIME_GRID_S)
-        a, f = min(a, _snap(b - ramp_s)), max(f, _snap(e + ramp_s))
-    if a <= track.start_s or f >= track.end_s:
-        return None
-    ts = track.t_s
-    keep = ~(((ts > a) & (ts < b)) | ((ts > e) & (ts < f)))
-    kept = ts[keep]
-    new_t = [t for t in (a, b, c, e, f) if not np.any(np.abs(kept - t) < TIME_GRID_S * 0.999)]
-    times = np.unique(np.concatenate([kept, new_t]))
-    times = times[np.concatenate([[True], np.diff(times) >= TIME_GRID_S * 0.999])]
-    pos = track.position_at(times)
-    on_plateau = (times >= b - 1e-9) & (times <= e + 1e-9)
-    pos[on_plateau] += d_m
-    roles = {a: "ramp", f: "ramp", b: "plateau", e: "plateau", c: "avoidance"}
-    added = [(float(t), roles[t]) for t in new_t if np.any(np.abs(times - t) < 1e-9)]
-    return track.replace(t_s=times, enu_m=pos), added
-
-
-def _hover(track: Trajectory, t_hold_s: float, delay_s: float) -> Trajectory:
-    """The track with a hover (or a longer wait on the ground) of ``delay_s`` at ``t_hold_s``."""
-    t_h = _snap(max(t_hold_s, track.start_s))
-    if t_h >= track.end_s:
-        return track
-    times, _ = _merge_times(track.t_s, [t_h])
-    pos = track.position_at(times)
-    k = int(np.searchsorted(times, t_h - TIME_GRID_S / 2))
-    t_h = float(times[k])  # the breakpoint the hover starts at
-    new_t = np.concatenate([times[: k + 1], [t_h + delay_s], times[k + 1:] + delay_s])
-    new_p = np.concatenate([pos[: k + 1], pos[k : k + 1], pos[k + 1:]], axis=0)
-    return track.replace(t_s=new_t, enu_m=new_p)
 
 
 def _candidates(miss_m: np.ndarray, c_m_s: np.ndarray, h_m: float, v_m: float, buffer_m: float):
@@ -478,7 +237,7 @@ class _Planner:
             dh, dz = float(np.hypot(d[0], d[1])), abs(float(d[2]))
             ramp0 = max(dh / self.vmax_h[g], dz / self.vmax_v[g], 2 * TIME_GRID_S)
             for ramp in ramp0 * np.array([1.0, 1.5, 2.5, 4.0, 8.0]):
-                got = _detour(track, d, t_in, t_out, t_cpa, ramp)
+                got = detour(track, d, t_in, t_out, t_cpa, ramp)
                 if got is None or not self._feasible(g, got[0]):
                     continue
                 if self._better(g, k, old, self._durations(g, got[0])):
@@ -493,12 +252,12 @@ class _Planner:
         steps = int(self.max_delay / self.step)
         for n in range(1, steps + 1):
             delay = n * self.step
-            cand = _hover(track, t_hold, delay)
+            cand = hover(track, t_hold, delay)
             if cand is track:
                 break
             if self._better(g, k, old, self._durations(g, cand)):
                 self.tracks[g] = cand
-                t_h = max(_snap(t_hold), track.start_s)
+                t_h = max(on_grid_s(t_hold), track.start_s)
                 self.manoeuvres.append(Manoeuvre(
                     g, k, "delay", source, t_m, t_cpa, float(np.linalg.norm(miss)),
                     (t_h, t_h + delay), (0.0, 0.0, 0.0), delay, swapped))
@@ -658,7 +417,7 @@ def plan(
     vmax_v = np.broadcast_to(np.asarray(max_speed_v_m_s, dtype=float), (len(tracks),)).copy()
     if not ((vmax_h > 0).all() and (vmax_v > 0).all()):
         raise PlanError("maximum speeds must be positive")
-    rank = _ranks(names, priority)
+    rank = vehicle_ranks(names, priority)
     h_m, v_m = float(separation_h_m), float(separation_v_m)
     if near_m is None:
         near_m = math.inf if len(tracks) <= 100 else 10.0 * h_m
