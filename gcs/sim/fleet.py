@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gcs.autopilot import Autopilot, autopilot_for
+from gcs.autopilot import ArduPilot, Autopilot, Px4, autopilot_for
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.errors import SimError
@@ -50,7 +50,7 @@ MAX_STEP_S = 0.02
 #: Ground truth is written at this simulated rate.
 TRUTH_RATE_HZ = 10.0
 #: Simulated seconds from boot until armable, per flavour (PX4 SITL ~5 s, ArduPilot ~40 s).
-READY_AFTER_S = {"px4": 3.0, "ardupilot": 8.0}
+READY_AFTER_S: dict[type[Autopilot], float] = {Px4: 3.0, ArduPilot: 8.0}
 
 
 class Faults:
@@ -215,6 +215,13 @@ def _addresses(target_host: str, bind_host: str | None) -> tuple[str, str]:
     return target_ip, bind_host
 
 
+def _homes(homes: Sequence[tuple[float, float, float]], count: int) -> list[GeodeticOrigin]:
+    """One given home (lat/lon degrees, AMSL m) per vehicle."""
+    if len(homes) != count:
+        raise SimError(f"{len(homes)} homes given for {count} vehicles")
+    return [GeodeticOrigin(*map(float, h)) for h in homes]
+
+
 def _home_grid(home: tuple[float, float, float], count: int, spacing_m: float):
     """Homes in a row eastwards from ``home``, ``spacing_m`` apart."""
     origin = GeodeticOrigin(*home)
@@ -312,12 +319,8 @@ class SimFleet:
         if not speedup > 0:
             raise SimError(f"speedup must be > 0, not {speedup}")
         self.firmwares = _firmwares(autopilot, count)
-        if homes is not None:
-            if len(homes) != count:
-                raise SimError(f"{len(homes)} homes given for {count} vehicles")
-            self.homes = [GeodeticOrigin(*map(float, h)) for h in homes]
-        else:
-            self.homes = _home_grid(home, count, spacing_m)
+        self.homes = _homes(homes, count) if homes is not None else _home_grid(home, count,
+                                                                               spacing_m)
         self.count = count
         self.base_port = base_port
         self.target_host = target_host
@@ -385,7 +388,7 @@ class SimFleet:
             fw, self.first_system_id + i, self.homes[i], rng,
             environment=Environment(**self.environment),
             ready_after_s=(
-                READY_AFTER_S[fw.name] if self.ready_after_s is None else self.ready_after_s
+                READY_AFTER_S[type(fw)] if self.ready_after_s is None else self.ready_after_s
             ),
         )  # fmt: skip
         ap.vehicle.manual_timeout_s = max(1.0, self.speedup)

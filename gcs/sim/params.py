@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from gcs.autopilot import MAV_PARAM_TYPE, ArduPilot, Autopilot, Px4
 from gcs.core.profile import BUILTIN
@@ -184,19 +185,27 @@ def _ardupilot_settings(fw: Autopilot, v: dict[str, float]) -> Settings:
     )
 
 
-_DEFAULTS: dict[str, Callable[[int], Params]] = {
-    Px4.name: _px4_defaults, ArduPilot.name: _ardupilot_defaults,
+_DEFAULTS: dict[type[Autopilot], Callable[[int], Params]] = {
+    Px4: _px4_defaults, ArduPilot: _ardupilot_defaults,
 }
-_SETTINGS: dict[str, Callable[[Autopilot, dict[str, float]], Settings]] = {
-    Px4.name: _px4_settings, ArduPilot.name: _ardupilot_settings,
+_SETTINGS: dict[type[Autopilot], Callable[[Autopilot, dict[str, float]], Settings]] = {
+    Px4: _px4_settings, ArduPilot: _ardupilot_settings,
 }
+
+
+def _of(table: dict[type[Autopilot], Any], firmware: Autopilot) -> Any:
+    """The entry of ``table`` for ``firmware`` (the nearest class up its tree)."""
+    for kind in type(firmware).__mro__:
+        if kind in table:
+            return table[kind]
+    raise ValueError(f"the simulator has no parameters for {type(firmware).__name__}")
 
 
 def default_params(firmware: Autopilot, system_id: int) -> Params:
     """Name -> (value, MAV_PARAM_TYPE) of the autopilot's parameters with their stock defaults."""
-    return _DEFAULTS[firmware.name](system_id)
+    return _of(_DEFAULTS, firmware)(system_id)
 
 
 def settings_from_params(firmware: Autopilot, p: Params) -> Settings:
     """Convert the parameter values (real units) into SI :class:`Settings`."""
-    return _SETTINGS[firmware.name](firmware, {k: float(val) for k, (val, _t) in p.items()})
+    return _of(_SETTINGS, firmware)(firmware, {k: float(val) for k, (val, _t) in p.items()})
