@@ -8,8 +8,8 @@ parts that act during the flight (:mod:`gcs.fly.follow`, :mod:`gcs.fly.actions`,
 - :class:`FleetClock`: the fleet's vehicle clock (a :class:`~gcs.fly.fleet.LinkFleet`);
 - :class:`PlanClock`: the shared plan clock from the common start, the fleet pace, each
   vehicle's holds and the schedule shift they leave;
-- :class:`FlightPlans`: the planned trajectories in one frame, their vehicle profiles and the
-  separation;
+- :class:`FlightPlans`: the planned trajectories in one frame, their vehicle profiles, the
+  separation, margins and timing tolerance;
 - :class:`FlightMissions`: each vehicle's mission as uploaded (made by the prepare phase);
 - :class:`FleetState`: which vehicles follow setpoints, depart late, have departed, their
   measured takeoff latencies and escape offsets;
@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from gcs.core.limits import Margins, Separation
 from gcs.core.profile import VehicleProfile
 from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
 from gcs.export.mission import Mission
@@ -120,18 +121,23 @@ class FlightPlans:
         The frame (the first plan's).
     tracks : list of Trajectory
         Vehicle k's planned trajectory in that frame, ENU m.
-    profiles : list of Kinematics or None
-        The vehicle profile each plan was timed with (None: not recorded).
-    separation_h_m, separation_v_m : float
-        The plan's separation, m.
+    profiles : list of VehicleProfile or None
+        The vehicle profile each plan was timed with (None: the paper planner's).
+    separation : Separation
+        The protected cylinder the plan keeps.
+    margins : Margins
+        What it keeps beyond it: how far off its plan a vehicle still flies it, m.
+    timing_tolerance_s : float
+        The relative timing error the plan survives, s.
     """
 
     names: list[str]
     origin: GeodeticOrigin
     tracks: list[Trajectory]
     profiles: list[VehicleProfile | None]
-    separation_h_m: float
-    separation_v_m: float
+    separation: Separation
+    margins: Margins
+    timing_tolerance_s: float
 
     @property
     def end_s(self) -> float:

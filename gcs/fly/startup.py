@@ -31,7 +31,7 @@ async def takeoff(ctx: FlightContext, missions: FlightMissions,
     say = ctx.log.say
     say("arming and taking off")
     late = ctx.state.late
-    alts = (layers(missions.takeoff_alt_m, ctx.plans.separation_v_m) if ctx.opt.goto_start
+    alts = (layers(missions.takeoff_alt_m, ctx.plans.separation.v_m) if ctx.opt.goto_start
             else [follower.start_alt_m(k) for k in range(len(ctx.links))])
     now = [x for k, x in enumerate(ctx.links) if k not in late]
     if late:
