@@ -39,7 +39,7 @@ import numpy as np
 
 from gcs.app.plan import plan_files
 from gcs.core.clock import run_virtual
-from gcs.core.limits import AIRBORNE_FRACTION, TAKEOFF_ALT_M
+from gcs.core.limits import AIRBORNE_FRACTION, TAKEOFF_ALT_M, Separation
 from gcs.core.trackcsv import write_track_csv
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.export.load import load_plan_dir
@@ -99,7 +99,7 @@ def _bundle(tracks, autopilot: str):
     with tempfile.TemporaryDirectory(prefix="bench-flight-") as tmp:
         flights = [f"{t.name}={write_track_csv(Path(tmp) / f'{t.name}.csv', t)}" for t in tracks]
         out = Path(tmp) / "plan"
-        outcome = plan_files(flights, out, separation_h_m=H, separation_v_m=V,
+        outcome = plan_files(flights, out, separation=Separation(H, V),
                              vehicle_profile=autopilot)
         return load_plan_dir(out), outcome.conflict_free
 

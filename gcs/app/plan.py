@@ -18,7 +18,13 @@ from pathlib import Path
 
 from gcs.app.inputs import FlightSpec, is_plain_name, read_flights
 from gcs.core.airborne import with_ground_ends
-from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M, Margins
+from gcs.core.limits import (
+    DEFAULT_KINEMATICS,
+    DEFAULT_SEPARATION,
+    TAKEOFF_ALT_M,
+    Margins,
+    Separation,
+)
 from gcs.core.profile import load_profiles
 from gcs.core.trajectory import Trajectory, common_origin
 from gcs.deconflict.planner import PlanResult, plan
@@ -27,6 +33,9 @@ from gcs.errors import InputError
 from gcs.export.bundle import PlanWritten, write_plan_dir
 from gcs.export.report import conflict_lines
 from gcs.revise.revision import revise as revise_track
+
+#: The margins a plan keeps beyond the cylinder unless told otherwise, m.
+DEFAULT_MARGINS = Margins(MARGIN_H_M, MARGIN_V_M)
 
 
 @dataclass(frozen=True)
@@ -73,8 +82,7 @@ def plan_files(
     flights: Sequence[str | os.PathLike | FlightSpec],
     out_dir: str | os.PathLike,
     *,
-    separation_h_m: float = DEFAULT_SEPARATION.h_m,
-    separation_v_m: float = DEFAULT_SEPARATION.v_m,
+    separation: Separation = DEFAULT_SEPARATION,
     tolerance_m: float = 1.0,
     step_s: float = 1.0,
     priority: Sequence[str] | None = None,
@@ -86,8 +94,7 @@ def plan_files(
     strict: bool = False,
     planner: str = "priority",
     vehicle_profile: str | os.PathLike | None = None,
-    margin_h_m: float = MARGIN_H_M,
-    margin_v_m: float = MARGIN_V_M,
+    margins: Margins = DEFAULT_MARGINS,
     timing_tolerance_s: float = TIMING_TOLERANCE_S,
     plan_anyway: bool = False,
 ) -> PlanOutcome:
@@ -100,8 +107,8 @@ def plan_files(
         (see :func:`gcs.app.inputs.read_flights` for how vehicles are named).
     out_dir : path
         Plan folder to write (created if needed).
-    separation_h_m, separation_v_m : float
-        Protected cylinder radius and half-height, metres.
+    separation : Separation
+        The protected cylinder: horizontal radius and half-height, metres.
     tolerance_m : float
         Revision tolerance (Douglas-Peucker, time-synchronised), metres.
     step_s : float
@@ -125,8 +132,9 @@ def plan_files(
         limits above).
     vehicle_profile : str or path, optional
         ``px4``, ``ardupilot`` or a TOML file (:func:`gcs.core.profile.load_profiles`).
-    margin_h_m, margin_v_m : float
-        Margins kept over the protected cylinder, metres.
+    margins : Margins
+        Kept over the protected cylinder, metres (the paper planner keeps none of its own:
+        they are written as the bound ``gcs fly`` holds its vehicles to).
     timing_tolerance_s : float
         Relative timing error the plan must survive, seconds.
     plan_anyway : bool
@@ -168,20 +176,20 @@ def plan_files(
     tracks = common_origin(tracks)
     params: dict[str, object] = {"tolerance_m": float(tolerance_m), "revise": bool(revise)}
     if planner == "paper":
-        result = plan(tracks, separation_h_m=separation_h_m, separation_v_m=separation_v_m,
+        result = plan(tracks, separation_h_m=separation.h_m, separation_v_m=separation.v_m,
                       step_s=step_s, priority=priority, max_speed_h_m_s=max_speed_h_m_s,
                       max_speed_v_m_s=max_speed_v_m_s)
     elif planner in ("priority", "delay"):
         result = plan_dense(
             tracks, profiles=profiles.for_vehicles([tr.name for tr in tracks]),
-            separation_h_m=separation_h_m, separation_v_m=separation_v_m,
-            margin_h_m=margin_h_m, margin_v_m=margin_v_m,
+            separation_h_m=separation.h_m, separation_v_m=separation.v_m,
+            margin_h_m=margins.h_m, margin_v_m=margins.v_m,
             timing_tolerance_s=timing_tolerance_s, priority=priority,
             method="full" if planner == "priority" else "delay", plan_anyway=plan_anyway)
         params["vehicle_profile"] = profiles.spec
     else:
         raise InputError(f"planner must be priority, delay or paper, got {planner!r}")
-    written = write_plan_dir(out_dir, result, margins=Margins(margin_h_m, margin_v_m),
+    written = write_plan_dir(out_dir, result, margins=margins,
                              timing_tolerance_s=timing_tolerance_s, inputs=inputs,
                              parameters=params,
                              takeoff_alt_m=takeoff_alt_m, end=end,

@@ -125,7 +125,6 @@ def mission_items(
     rel = alt - alt[0]
     yaw = ap.nav_yaw_deg
     items: list[MissionItem] = []
-    warnings: list[str] = []
 
     def add(frame, command, p1=0.0, p2=0.0, p3=0.0, p4=0.0, x=0, y=0, z=0.0):
         items.append(MissionItem(len(items), int(frame), int(command), 1 if not items else 0, 1,
@@ -146,6 +145,27 @@ def mission_items(
                                 ap.corner_accel_fraction)
         return Mission(items, takeoff_seq, start_seq, wp_nodes, ())
 
+    wp_points, warnings = _leg_items(track, add, items, rel, takeoff_z, yaw, ap.hold_resolution_s,
+                                     acceptance_radius_m, max_speed_h_m_s, max_speed_v_m_s)
+    _end_item(add, end, lat[-1], lon[-1], yaw)
+    return Mission(items, takeoff_seq, start_seq, tuple(wp_points), tuple(warnings))
+
+
+def _end_item(add, end: str, lat_deg: float, lon_deg: float, yaw: float) -> None:
+    """The mission's last item: ``NAV_LAND`` at the last point, or ``NAV_RETURN_TO_LAUNCH``."""
+    if end == "land":
+        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat_deg), y=_deg7(lon_deg), z=0.0)
+    else:
+        add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
+
+
+def _leg_items(track: Trajectory, add, items: list[MissionItem], rel: np.ndarray,
+               takeoff_z: float, yaw: float, hold_resolution_s: float,
+               acceptance_radius_m: float, max_speed_h_m_s: float | None,
+               max_speed_v_m_s: float | None) -> tuple[list[int], list[str]]:
+    """The items after the takeoff of a track flown at leg length / leg duration (see the
+    module docstring): the waypoints' track points and the warnings about legs too fast."""
+    lat, lon, _ = track.geodetic()
     enu = np.asarray(track.enu_m)
     dt = np.diff(track.t_s)
     # Each leg is measured from where the vehicle really is when it starts: after the takeoff
@@ -161,10 +181,10 @@ def mission_items(
     def settle_hold(wp: int | None) -> float:
         """Round the hold of item ``wp`` to what the autopilot keeps (ArduPilot: whole seconds);
         the seconds it loses or gains go to the next leg, so later points keep their times."""
-        if wp is None or ap.hold_resolution_s <= 0:
+        if wp is None or hold_resolution_s <= 0:
             return 0.0
         w = items[wp]
-        kept = math.floor(w.param1 / ap.hold_resolution_s + 0.5) * ap.hold_resolution_s
+        kept = math.floor(w.param1 / hold_resolution_s + 0.5) * hold_resolution_s
         items[wp] = MissionItem(**{**vars(w), "param1": float(kept)})
         return w.param1 - kept
 
@@ -200,21 +220,25 @@ def mission_items(
         wp_points.append(i)
         here = enu[i]
     settle_hold(last_wp)
-    if end == "land":
-        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]),
-            y=_deg7(lon[-1]), z=0.0)
-    else:
-        add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
+    return wp_points, _fast_leg_warnings(track.name, fast_h, fast_v, max_speed_h_m_s,
+                                         max_speed_v_m_s)
+
+
+def _fast_leg_warnings(name: str, fast_h: list[tuple[int, float]],
+                       fast_v: list[tuple[int, float]], max_speed_h_m_s: float | None,
+                       max_speed_v_m_s: float | None) -> list[str]:
+    """One line per direction in which legs (``(point, m/s)``) are faster than the limit."""
+    warnings = []
     for fast, how, limit, what in ((fast_h, "horizontally", max_speed_h_m_s, "clamped, "),
                                    (fast_v, "vertically", max_speed_v_m_s, "")):
         if fast:
             legs = ", ".join(str(i) for i, _ in fast[:8]) + (", ..." if len(fast) > 8 else "")
             warnings.append(
-                f"{track.name}: {len(fast)} leg(s) (to points {legs}) need up to "
+                f"{name}: {len(fast)} leg(s) (to points {legs}) need up to "
                 f"{max(v for _, v in fast):.1f} m/s {how}, more than {limit:g} m/s: "
                 f"{what}they will arrive late"
             )
-    return Mission(items, takeoff_seq, start_seq, tuple(wp_points), tuple(warnings))
+    return warnings
 
 
 def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: float, yaw: float,
@@ -253,28 +277,70 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     for i in range(1, len(wp)):
         if float(np.linalg.norm(wp.enu_m[i] - wp.enu_m[i - 1])) > 0:
             first_point.append(i)
-    flight = timing.flight
     radius = timing.profile.acceptance_radius_m
+    m = len(nodes)
+    k0 = _climb_out_end(nodes, takeoff_z)
+    wp_nodes = [0]
+    uh, slow, speed = _commanded_speeds(timing)
+    hold = np.array(timing.hold_s, dtype=float)
+    wait = _first_wait(timing, k0, takeoff_z, uh, slow, speed, hold, hold_resolution_s)
+    add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
+        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+    last = m - 1
+    lands_vertically = (m >= 2 and uh[-1] < 0.2 and nodes[-1, 2] < nodes[-2, 2])
+    stop = last - 1 if (end == "land" and lands_vertically) else last
+    for k in range(k0 + 1, stop + 1):
+        if uh[k - 1] >= 0.2:
+            ground = max(float(speed[k - 1]) * float(uh[k - 1]), MIN_SPEED_M_S)
+            add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, ground, -1.0, 0.0)
+        i = first_point[k]
+        passes = hold[k] <= 0 and k < stop
+        add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]),
+            radius / corner_accel_fraction if passes else radius, 0.0, yaw,
+            _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
+        wp_nodes.append(i)
+    _end_item(add, end, lat[-1], lon[-1], yaw)
+    return tuple(wp_nodes)
+
+
+def _climb_out_end(nodes: np.ndarray, takeoff_z: float) -> int:
+    """The last node of the climb-out: over the pad, rising, no higher than the takeoff."""
     pad = nodes[0]
     m = len(nodes)
-    k0 = 0  # last node of the climb-out: over the pad, rising, no higher than the takeoff
+    k0 = 0
     while (k0 + 2 < m and math.hypot(*(nodes[k0 + 1, :2] - pad[:2])) < PAD_M
            and nodes[k0 + 1, 2] - pad[2] <= takeoff_z + HOVER_M
            and nodes[k0 + 1, 2] >= nodes[k0, 2] - HOVER_M):
         k0 += 1
-    wp_nodes = [0]
-    # The mission's first leg starts over the pad at the takeoff altitude, where the recorded
-    # one may have climbed out on a slant: the wait is what makes the vehicle reach the next
-    # node when the plan does (the model flies the mission's own first leg to find it).
-    top = np.array([pad[0], pad[1], pad[2] + takeoff_z])
-    wait = float(flight.depart_s[k0])
-    lim_unit = np.diff(nodes, axis=0)
+    return k0
+
+
+def _commanded_speeds(timing: Retimed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per leg: the horizontal share of its length, whether its ground speed is below what
+    the speed items can ask for (:data:`MIN_SPEED_M_S`), and its path speed with such a ground
+    speed raised to the floor (m/s)."""
+    lim_unit = np.diff(timing.nodes_enu_m, axis=0)
     lengths = np.linalg.norm(lim_unit, axis=1)
     uh = np.hypot(lim_unit[:, 0], lim_unit[:, 1]) / np.where(lengths > 0, lengths, 1.0)
-    # the speeds the items command: a ground speed below MIN_SPEED_M_S is raised to it
     slow = (uh >= 0.2) & (np.asarray(timing.speed_m_s) * uh < MIN_SPEED_M_S)
     speed = np.where(slow, MIN_SPEED_M_S / np.where(slow, uh, 1.0), timing.speed_m_s)
-    hold = np.array(timing.hold_s, dtype=float)
+    return uh, slow, speed
+
+
+def _first_wait(timing: Retimed, k0: int, takeoff_z: float, uh: np.ndarray, slow: np.ndarray,
+                speed: np.ndarray, hold: np.ndarray, hold_resolution_s: float) -> float:
+    """The wait over the pad before the first leg, s; settles ``speed`` and ``hold`` of the
+    later legs (in place) so that the mission's waypoints keep their planned times.
+
+    The mission's first leg starts over the pad at the takeoff altitude, where the recorded
+    one may have climbed out on a slant: the wait is what makes the vehicle reach the next
+    node when the plan does (the model flies the mission's own first leg to find it).
+    """
+    nodes, flight = timing.nodes_enu_m, timing.flight
+    m = len(nodes)
+    pad = nodes[0]
+    top = np.array([pad[0], pad[1], pad[2] + takeoff_z])
+    wait = float(flight.depart_s[k0])
     if k0 + 1 < m and float(np.linalg.norm(nodes[k0 + 1] - top)) >= HOVER_M:
         pts = np.vstack([top, nodes[k0 + 1:]])
         holds = np.concatenate([[0.0], hold[k0 + 1:]])
@@ -293,26 +359,7 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
         # the first leg starts where the wait is: no leg between them to absorb a rounding
         wait = _round_to(wait, hold_resolution_s)
         hold[k0 + 1:] = [_round_to(h, hold_resolution_s) for h in hold[k0 + 1:]]
-    add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
-        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
-    last = m - 1
-    lands_vertically = (m >= 2 and uh[-1] < 0.2 and nodes[-1, 2] < nodes[-2, 2])
-    stop = last - 1 if (end == "land" and lands_vertically) else last
-    for k in range(k0 + 1, stop + 1):
-        if uh[k - 1] >= 0.2:
-            ground = max(float(speed[k - 1]) * float(uh[k - 1]), MIN_SPEED_M_S)
-            add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, ground, -1.0, 0.0)
-        i = first_point[k]
-        passes = hold[k] <= 0 and k < stop
-        add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]),
-            radius / corner_accel_fraction if passes else radius, 0.0, yaw,
-            _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
-        wp_nodes.append(i)
-    if end == "land":
-        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat[-1]), y=_deg7(lon[-1]), z=0.0)
-    else:
-        add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
-    return tuple(wp_nodes)
+    return wait
 
 
 def _hold_before_slow_legs(pts: np.ndarray, speed: np.ndarray, holds: np.ndarray,

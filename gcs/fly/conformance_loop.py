@@ -12,7 +12,7 @@ A vehicle flying its mission is kept on the plan's clock leg by leg (:class:`Mis
 
 - on a leg with a speed item, beyond the threshold of ``FlyOptions.speed_policy``, a speed
   command that makes up the error by the leg's end (within 3..6 s;
-  :func:`gcs.fly.conformance.speed_correction`),
+  :func:`gcs.fly.missionspeed.speed_correction`),
   and the leg's own speed back once it is on time; each is checked by its COMMAND_ACK and
   recorded only when ACCEPTED; none in the last ``horizon_s`` before a stop, where the
   autopilot's braking decides. The mission's own DO_CHANGE_SPEED resets the speed at every
@@ -55,16 +55,10 @@ import numpy as np
 
 from gcs.core.trajectory import geodetic_to_enu
 from gcs.errors import GcsError
-from gcs.fly.conformance import (
-    MissionLeg,
-    conformance,
-    mission_legs,
-    pad_window_s,
-    scaled_speed_m_s,
-    speed_correction,
-)
+from gcs.fly.conformance import conformance, pad_window_s
 from gcs.fly.context import FlightContext, FlightMissions
 from gcs.fly.follow import TrajectoryFollower
+from gcs.fly.missionspeed import MissionLeg, mission_legs, scaled_speed_m_s, speed_correction
 
 log = logging.getLogger(__name__)
 

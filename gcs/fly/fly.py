@@ -188,7 +188,7 @@ class Flight:
         mon = self.monitor
         tt = self.truth_tracker
         return FlightResult(
-            vehicles=ctx.records, pairs=mon.pair_report() if mon else [],
+            vehicles=ctx.records, pairs=mon.flown.report() if mon else [],
             log=mon.log if mon else [], separation=ctx.plans.separation,
             duration_s=ctx.clock.clock_s(), completed=self.completed,
             monitor_ticks=mon.ticks if mon else 0,

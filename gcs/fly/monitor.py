@@ -3,7 +3,8 @@
 :class:`Monitor` turns the fleet's latest telemetry into one :func:`gcs.fly.separation.assess`
 call per tick (woken by any vehicle's position update, coalesced so a burst of updates costs one
 tick), logs every alert-level change of a pair with time, vehicles and distances, keeps the flown
-minimum separations per pair, and decides actions per level:
+minimum separations per pair (:class:`gcs.fly.flown.FlownPairs`), and decides actions per
+level:
 
 - ``log``: only record it;
 - ``hold``: pause the give-way vehicle (lower priority = later in plan order) and resume it when
@@ -51,6 +52,8 @@ import numpy as np
 
 from gcs.core.trajectory import GeodeticOrigin, geodetic_to_enu
 from gcs.deconflict.geometry import cylinder_window
+from gcs.fly.flown import FlownPairs
+from gcs.fly.planlevels import judge_on_plans
 from gcs.fly.separation import Assessment, Level, Thresholds, assess
 
 log = logging.getLogger(__name__)
@@ -117,20 +120,6 @@ class LogOnly:
 
 
 @dataclass
-class PairStats:
-    """Flown statistics of one pair (telemetry)."""
-
-    min_distance_m: float = math.inf
-    min_distance_h_m: float = math.inf
-    min_distance_v_m: float = math.inf
-    #: min over time of max(d_h / H, d_v / V): >= 1 means the cylinder was never entered.
-    min_normalised: float = math.inf
-    t_min_s: float = math.nan
-    worst_level: int = 0
-    level: int = 0
-
-
-@dataclass
 class Monitor:
     """Live monitor over a fleet's links.
 
@@ -177,15 +166,9 @@ class Monitor:
     all_pairs_up_to: int = 30
 
     def __post_init__(self) -> None:
-        n = len(self.links)
         self.names = [link.name for link in self.links]
-        self._pair_ij = np.triu_indices(n, k=1)  # the order of Assessment's pairs
-        m = len(self._pair_ij[0])
-        self._stats = {name: np.full(m, math.inf) for name in (
-            "min_distance_m", "min_distance_h_m", "min_distance_v_m", "min_normalised")}
-        self._stats["t_min_s"] = np.full(m, math.nan)
-        self._stats["level"] = np.zeros(m, np.int8)
-        self._stats["worst_level"] = np.zeros(m, np.int8)
+        #: Flown statistics per pair (``flown.pairs``, ``flown.report()``).
+        self.flown = FlownPairs(self.names, self.thresholds.separation)
         self.log: list[dict] = []
         self.held: dict[int, set[tuple[int, int]]] = {}  # vehicle -> pairs holding it
         self._held_since: dict[int, float] = {}
@@ -206,20 +189,6 @@ class Monitor:
         self.enabled = True
         for link in self.links:
             link.on_position(lambda _link: self._wake.set())
-
-    @property
-    def pairs(self) -> dict[tuple[int, int], PairStats]:
-        """Flown statistics per pair ``(i, j)``, ``i < j`` (a snapshot)."""
-        st = self._stats
-        out = {}
-        for k, (i, j) in enumerate(zip(*self._pair_ij, strict=True)):
-            out[(int(i), int(j))] = PairStats(
-                min_distance_m=float(st["min_distance_m"][k]),
-                min_distance_h_m=float(st["min_distance_h_m"][k]),
-                min_distance_v_m=float(st["min_distance_v_m"][k]),
-                min_normalised=float(st["min_normalised"][k]), t_min_s=float(st["t_min_s"][k]),
-                worst_level=int(st["worst_level"][k]), level=int(st["level"][k]))
-        return out
 
     # ---- inputs ------------------------------------------------------------------------
 
@@ -258,68 +227,20 @@ class Monitor:
         self.last = a
         self.ticks += 1
         now = self.clock_s()
-        sep = self.thresholds.separation
-        st = self._stats
-        fresh = ~(a.stale[a.i] | a.stale[a.j]) & np.isfinite(a.distance_m)
-        closer = fresh & (a.distance_m < st["min_distance_m"])
-        st["min_distance_m"][closer] = a.distance_m[closer]
-        st["t_min_s"][closer] = now
-        for name, now_m in (("min_distance_h_m", a.distance_h_m),
-                            ("min_distance_v_m", a.distance_v_m),
-                            ("min_normalised", np.maximum(a.distance_h_m / sep.h_m,
-                                                          a.distance_v_m / sep.v_m))):
-            st[name][fresh] = np.minimum(st[name][fresh], now_m[fresh])
-        for k in np.flatnonzero(a.level != st["level"]).tolist():
-            self._log_level(now, (int(a.i[k]), int(a.j[k])), int(st["level"][k]),
-                            int(a.level[k]), a, k)
-        st["level"][:] = a.level
-        st["worst_level"][:] = np.maximum(st["worst_level"], a.level)
+        for k, old in self.flown.update(a, now):
+            self._log_level(now, (int(a.i[k]), int(a.j[k])), old, int(a.level[k]), a, k)
         if self.enabled:
             self._act(a, now)
         return a
 
     def _follow_plans(self, a: Assessment) -> None:
-        """Levels of pairs with a conforming vehicle, from its plan instead of a straight line.
-
-        Each conforming vehicle's look-ahead follows its own plan from where it really is along
-        it (:meth:`Intent.path`), a non-conforming one's its live velocity; the level comes from
-        the time to loss of separation against the plain cylinder alone: the proximity margins
-        of the straight-line levels stay only for pairs where neither vehicle's intent is known.
-        Inside the cylinder now is loss of separation (the paths start where the vehicles are,
-        so that is their time 0). Fleets up to ``all_pairs_up_to`` have every such pair judged
-        (plans can meet on a turn the straight line misses); larger ones the pairs the
-        straight-line assessment flags (:meth:`_act` still escalates a far pair whose plans
-        meet soon).
-        """
-        th = self.thresholds
+        """Levels of pairs with a conforming vehicle from its plan instead of a straight line
+        (:func:`gcs.fly.planlevels.judge_on_plans`); a far pair whose plans meet soon is still
+        escalated by :meth:`_act`."""
         assert self.intent is not None
         ok = np.array([self.intent.conforms(v) and not a.stale[v] for v in range(a.n)], bool)
-        judged = (ok[a.i].astype(np.int8) + ok[a.j]) * np.isfinite(a.distance_m)
-        self._judged = np.zeros_like(judged)
-        cand = (judged > 0) & ~(a.stale[a.i] | a.stale[a.j])
-        if a.n > self.all_pairs_up_to:
-            cand &= a.level >= Level.ADVISORY
-        if not cand.any():
-            return
-        taus = np.arange(0.0, th.advisory_ttlos_s + 1e-9, 0.25)
-        # Straight lines for everyone, then the plans of those who conform.
-        paths = self._pos[:, None, :] + self._vel[:, None, :] * taus[None, :, None]
-        planned = self.intent.paths(taus)
-        paths[ok] = planned[ok]
-        ks = np.flatnonzero(cand)
-        d = paths[a.j[ks]] - paths[a.i[ks]]  # (K, T, 3)
-        known = np.isfinite(d).all(axis=(1, 2))
-        inside = (np.hypot(d[..., 0], d[..., 1]) < th.separation.h_m) & \
-            (np.abs(d[..., 2]) < th.separation.v_m)
-        t = np.where(inside.any(axis=1), taus[np.argmax(inside, axis=1)], np.inf)
-        lv = (t <= th.advisory_ttlos_s).astype(np.int8) + (t <= th.warning_ttlos_s) + \
-            (t <= th.critical_ttlos_s)
-        ks, t, lv = ks[known], t[known], lv[known]
-        # Inside the cylinder now stays critical whatever the plans say.
-        lost = (a.distance_h_m[ks] < th.separation.h_m) & (a.distance_v_m[ks] < th.separation.v_m)
-        a.level[ks] = np.where(lost, int(Level.CRITICAL), lv)
-        a.ttlos_s[ks] = np.where(lost, 0.0, t)
-        self._judged[ks] = judged[ks]
+        self._judged = judge_on_plans(a, ok, self._pos, self._vel, self.intent.paths,
+                                      self.thresholds, all_pairs_up_to=self.all_pairs_up_to)
 
     def _log_level(self, now, key, old, new, a: Assessment, k: int) -> None:
         i, j = key
@@ -535,23 +456,6 @@ class Monitor:
             if on_tick is not None:
                 on_tick(a)
             await asyncio.sleep(1.0 / max_rate_hz)
-
-    def pair_report(self) -> list[dict]:
-        out = []
-        for (i, j), ps in self.pairs.items():
-            def fin(x):
-                return None if not np.isfinite(x) else round(float(x), 3)
-
-            out.append({
-                "pair": [self.names[i], self.names[j]],
-                "min_distance_m": fin(ps.min_distance_m),
-                "min_distance_h_m": fin(ps.min_distance_h_m),
-                "min_distance_v_m": fin(ps.min_distance_v_m),
-                "min_normalised_separation": fin(ps.min_normalised),
-                "t_min_s": fin(ps.t_min_s),
-                "worst_level": Level(ps.worst_level).name.lower(),
-            })
-        return out
 
 
 def parse_actions(spec: str | None) -> dict:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.errors import InputError
-from gcs.fly.conformance import SpeedPolicy
+from gcs.fly.missionspeed import SpeedPolicy
 from gcs.fly.separation import Level, Thresholds
 
 FOLLOW_MODES = ("trajectory", "mission")

@@ -25,8 +25,8 @@ OLDER = "missing (written by an older gcs? re-run gcs plan)"
 def written(tmp_path_factory):
     """A plan as ``gcs plan`` writes it, with values that differ from every default."""
     out = tmp_path_factory.mktemp("written") / "plan"
-    plan_files([PAPER / "uav1.csv", PAPER / "uav2.csv"], out, separation_h_m=6.0,
-               separation_v_m=2.5, margin_h_m=1.5, margin_v_m=0.75, timing_tolerance_s=0.8,
+    plan_files([PAPER / "uav1.csv", PAPER / "uav2.csv"], out, separation=Separation(6.0, 2.5),
+               margins=Margins(1.5, 0.75), timing_tolerance_s=0.8,
                takeoff_alt_m=6.0, end="rtl", vehicle_profile="ardupilot")
     return out
 

@@ -6,13 +6,8 @@ import pytest
 from gcs.autopilot import MAV_CMD
 from gcs.autopilot.items import MissionItem
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.fly.conformance import (
-    MissionLeg,
-    SpeedPolicy,
-    conformance,
-    mission_legs,
-    speed_correction,
-)
+from gcs.fly.conformance import conformance
+from gcs.fly.missionspeed import MissionLeg, SpeedPolicy, mission_legs, speed_correction
 
 ORIGIN = GeodeticOrigin(47.0, 8.0, 400.0)
 

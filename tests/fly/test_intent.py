@@ -134,7 +134,7 @@ def test_conforming_side_by_side_flight_from_adjacent_pads_raises_no_warning():
     m0, _ = fly(plans, on_plan(plans), t_end_s=3.0)
     m0.intent = None
     m0.tick()
-    assert m0.pairs[(0, 1)].level >= Level.WARNING
+    assert m0.flown.pairs[(0, 1)].level >= Level.WARNING
 
 
 def test_vehicle_leaving_its_plan_towards_another_is_critical_in_time():

@@ -96,7 +96,7 @@ def test_head_on_holds_give_way_then_resumes_when_clear():
     a.put((0, 3, 10), (0, 0, 0))
     b.put((40, 0, 10), (-10, 0, 0))
     m.tick()
-    assert m.pairs[(0, 1)].level == Level.CRITICAL
+    assert m.flown.pairs[(0, 1)].level == Level.CRITICAL
     assert calls == [("hold", 1)]
     # b has stopped 20 m away: not closing any more -> resumes after the clear time
     b.put((20, 0, 10), (0, 0, 0))
@@ -129,7 +129,7 @@ def test_stale_vehicle_raises_alert_and_is_logged_as_stale():
     a.put((0, 0, 10), (0, 0, 0))
     b.put((300, 0, 10), (0, 0, 0))
     m.tick()
-    assert m.pairs[(0, 1)].level == Level.NONE
+    assert m.flown.pairs[(0, 1)].level == Level.NONE
     b.state.link_alive = False
     m.tick()
     e = m.log[-1]
@@ -142,7 +142,7 @@ def test_conforming_pair_critical_by_straight_lines_takes_no_action_until_lost()
     a.put((0, 3, 10), (0, 0, 0))
     b.put((40, 0, 10), (-10, 0, 0))
     m.tick()
-    assert calls == [] and m.pairs[(0, 1)].level == Level.NONE
+    assert calls == [] and m.flown.pairs[(0, 1)].level == Level.NONE
     # a real loss of separation is never waved through: both hold at once
     b.put((2, 0, 10), (-8, 0, 0))
     m.tick()
@@ -155,7 +155,7 @@ def test_flown_minimum_separation_statistics():
         a.put((0, 0, 10), (0, 0, 0))
         b.put((x, 0, 13), (0, 0, 0))
         m.tick()
-    (p,) = m.pair_report()
+    (p,) = m.flown.report()
     assert p["min_distance_h_m"] == np.float64(12.0).round(3)
     assert math.isclose(p["min_normalised_separation"], max(12 / 5, 3 / 2), rel_tol=1e-3)
 
@@ -196,7 +196,7 @@ def test_plans_meeting_soon_escalate_a_warning_to_a_hold():
     a.put((0, 0, 10), (0, 0, 0))
     b.put((8, 0, 10), (0, 0, 0))
     m.tick()
-    assert m.pairs[(0, 1)].level == Level.WARNING
+    assert m.flown.pairs[(0, 1)].level == Level.WARNING
     assert calls == [("hold", 1)]
     assert any(e["kind"] == "intent" and "plans meet in 3.0 s" in e["note"] for e in m.log)
 
@@ -216,12 +216,12 @@ def test_conforming_pair_is_judged_by_its_plans_not_straight_lines():
     a.put((0, 3, 10), (0, 0, 0))
     b.put((30, 0, 10), (-10, 0, 0))
     m.tick()
-    assert m.pairs[(0, 1)].level == Level.NONE and calls == []
+    assert m.flown.pairs[(0, 1)].level == Level.NONE and calls == []
     assert not [e for e in m.log if e["kind"] == "alert"]
     # ... but inside the cylinder is critical whatever the plans say
     b.put((2, 1, 10), (-10, 0, 0))
     m.tick()
-    assert m.pairs[(0, 1)].level == Level.CRITICAL and calls
+    assert m.flown.pairs[(0, 1)].level == Level.CRITICAL and calls
 
 
 def test_conforming_pair_whose_plans_meet_is_critical():
@@ -229,7 +229,7 @@ def test_conforming_pair_whose_plans_meet_is_critical():
     a.put((0, 0, 10), (0, 0, 0))
     b.put((18, 0, 10), (0, 0, 0))  # apart and still by straight lines: advisory at most
     m.tick()
-    assert m.pairs[(0, 1)].level == Level.CRITICAL and calls == [("hold", 1)]
+    assert m.flown.pairs[(0, 1)].level == Level.CRITICAL and calls == [("hold", 1)]
 
 
 def test_head_on_that_stays_critical_escapes_vertically_then_laterally_and_ends():

@@ -20,9 +20,9 @@ from gcs.core.limits import TAKEOFF_ALT_M
 from gcs.errors import GcsError, InputError
 from gcs.export.bundle import PlanBundle
 from gcs.export.load import load_plan_dir
-from gcs.fly.conformance import SpeedPolicy
 from gcs.fly.fleet import Fleet, sitl_endpoints
 from gcs.fly.fly import fly_plan
+from gcs.fly.missionspeed import SpeedPolicy
 from gcs.fly.monitor import parse_actions
 from gcs.fly.options import FlyOptions
 from gcs.fly.pilot import PilotStyle, fly_route, route_from_text, route_from_track

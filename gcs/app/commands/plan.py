@@ -7,7 +7,13 @@ import argparse
 from gcs.app.commands import COMMANDS
 from gcs.app.commands.common import FLIGHT_HELP, Subparsers, add_strict
 from gcs.app.plan import plan_files
-from gcs.core.limits import DEFAULT_KINEMATICS, DEFAULT_SEPARATION, TAKEOFF_ALT_M
+from gcs.core.limits import (
+    DEFAULT_KINEMATICS,
+    DEFAULT_SEPARATION,
+    TAKEOFF_ALT_M,
+    Margins,
+    Separation,
+)
 from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
 from gcs.errors import InputError
 
@@ -87,12 +93,12 @@ def run(args: argparse.Namespace) -> int:
     priority = [n.strip() for n in given.split(",") if n.strip()] if given else None
     out = plan_files(
         args.flights, args.out,
-        separation_h_m=args.separation_h_m, separation_v_m=args.separation_v_m,
+        separation=Separation(args.separation_h_m, args.separation_v_m),
         tolerance_m=args.tolerance_m, step_s=args.step_s, priority=priority,
         revise=getattr(args, "revise", True), max_speed_h_m_s=args.max_speed_h_m_s,
         max_speed_v_m_s=args.max_speed_v_m_s, takeoff_alt_m=args.takeoff_alt_m, end=args.end,
         strict=args.strict, planner=args.planner, vehicle_profile=args.vehicle_profile,
-        margin_h_m=args.margin_h_m, margin_v_m=args.margin_v_m,
+        margins=Margins(args.margin_h_m, args.margin_v_m),
         timing_tolerance_s=args.timing_tolerance_s, plan_anyway=args.plan_anyway,
     )
     res = out.result
