@@ -207,6 +207,49 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return _PAIRS[n]
 
 
+def _look_ahead(dp: np.ndarray, dv: np.ndarray, dh: np.ndarray, dz: np.ndarray,
+                th: Thresholds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pair (relative position ``dp`` m, velocity ``dv`` m/s, distances ``dh``, ``dz`` m):
+    time to loss of separation (s, inf: not within the horizon), time of closest approach (s,
+    NaN: not computed) and the distance then (m; for pairs the broad phase drops, a lower
+    bound)."""
+    h_m, v_m = th.separation.h_m, th.separation.v_m
+    horizon = th.advisory_ttlos_s
+    # Broad phase: the pair cannot get closer than this within the horizon.
+    reach_h = np.hypot(dv[:, 0], dv[:, 1]) * horizon
+    reach_v = np.abs(dv[:, 2]) * horizon
+    near = ((dh - reach_h < h_m + th.advisory_margin_h_m)
+            & (dz - reach_v < v_m + th.advisory_margin_v_m))
+    ttlos = np.full(dh.shape, np.inf)
+    t_cpa = np.full(dh.shape, np.nan)
+    d_cpa = np.maximum(np.hypot(dh - reach_h, dz - reach_v), 0.0)
+    if near.any():
+        dpn, dvn = dp[near], dv[near]
+        t_in, t_out = cylinder_window(dpn, dvn, h_m, v_m, 0.0, horizon)
+        ttlos[near] = np.where(t_in < t_out, np.maximum(t_in, 0.0), np.inf)
+        tc, _ = cpa(dpn, dvn)
+        tc = np.clip(tc, 0.0, horizon)
+        t_cpa[near] = tc
+        d_cpa[near] = np.linalg.norm(dpn + dvn * tc[:, None], axis=-1)
+    return ttlos, t_cpa, d_cpa
+
+
+def _levels(dh: np.ndarray, dz: np.ndarray, ttlos: np.ndarray, th: Thresholds) -> np.ndarray:
+    """Per pair, the alert level (int8) from its distances (m) and time to loss (s)."""
+    h_m, v_m = th.separation.h_m, th.separation.v_m
+    lost = (dh < h_m) & (dz < v_m)
+    critical = lost | (ttlos <= th.critical_ttlos_s)
+    warning = (ttlos <= th.warning_ttlos_s) | (
+        (dh < h_m + th.warning_margin_h_m) & (dz < v_m + th.warning_margin_v_m)
+    )
+    advisory = (ttlos <= th.advisory_ttlos_s) | (
+        (dh < h_m + th.advisory_margin_h_m) & (dz < v_m + th.advisory_margin_v_m)
+    )
+    # The levels nest (critical implies warning implies advisory: thresholds are validated to
+    # be ordered), so the level is the count of conditions met.
+    return advisory.astype(np.int8) + warning + critical
+
+
 def assess(
     pos_enu_m,
     vel_enu_m_s,
@@ -263,38 +306,9 @@ def assess(
     dv = np.take(v, pj, axis=0) - np.take(v, pi, axis=0)
     dh = np.hypot(dp[:, 0], dp[:, 1])
     dz = np.abs(dp[:, 2])
-    h_m, v_m = th.separation.h_m, th.separation.v_m
-    horizon = th.advisory_ttlos_s
-
-    # Broad phase: the pair cannot get closer than this within the horizon.
-    reach_h = np.hypot(dv[:, 0], dv[:, 1]) * horizon
-    reach_v = np.abs(dv[:, 2]) * horizon
-    near = ((dh - reach_h < h_m + th.advisory_margin_h_m)
-            & (dz - reach_v < v_m + th.advisory_margin_v_m))
-    ttlos = np.full(dh.shape, np.inf)
-    t_cpa = np.full(dh.shape, np.nan)
     d3 = np.sqrt(dh * dh + dz * dz)
-    d_cpa = np.maximum(np.hypot(dh - reach_h, dz - reach_v), 0.0)
-    if near.any():
-        dpn, dvn = dp[near], dv[near]
-        t_in, t_out = cylinder_window(dpn, dvn, h_m, v_m, 0.0, horizon)
-        ttlos[near] = np.where(t_in < t_out, np.maximum(t_in, 0.0), np.inf)
-        tc, _ = cpa(dpn, dvn)
-        tc = np.clip(tc, 0.0, horizon)
-        t_cpa[near] = tc
-        d_cpa[near] = np.linalg.norm(dpn + dvn * tc[:, None], axis=-1)
-
-    lost = (dh < h_m) & (dz < v_m)
-    critical = lost | (ttlos <= th.critical_ttlos_s)
-    warning = (ttlos <= th.warning_ttlos_s) | (
-        (dh < h_m + th.warning_margin_h_m) & (dz < v_m + th.warning_margin_v_m)
-    )
-    advisory = (ttlos <= th.advisory_ttlos_s) | (
-        (dh < h_m + th.advisory_margin_h_m) & (dz < v_m + th.advisory_margin_v_m)
-    )
-    # The levels nest (critical implies warning implies advisory: thresholds are validated to
-    # be ordered), so the level is the count of conditions met.
-    level = advisory.astype(np.int8) + warning + critical
+    ttlos, t_cpa, d_cpa = _look_ahead(dp, dv, dh, dz, th)
+    level = _levels(dh, dz, ttlos, th)
     # Unknown is never safe: at least a warning; critical if the last known geometry says so.
     unknown = stale[pi] | stale[pj]
     level[unknown] = np.maximum(level[unknown], int(Level.WARNING))
