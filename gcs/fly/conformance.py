@@ -158,10 +158,12 @@ class ConformanceBound:
     look_ahead_s: float = 0.5
 
     def __post_init__(self) -> None:
-        if not (np.all(np.asarray(self.cross_track_h_m) > 0)
-                and np.all(np.asarray(self.cross_track_v_m) > 0)
-                and np.all(np.asarray(self.timing_s) > 0) and self.look_ahead_s >= 0):
-            raise ValueError("conformance bounds must be > 0 (look_ahead_s >= 0)")
+        # 0 is a bound too: a plan made with no margins or no timing tolerance trusts no
+        # vehicle off it by more than its reported accuracy, or off its time at all
+        if not (np.all(np.asarray(self.cross_track_h_m) >= 0)
+                and np.all(np.asarray(self.cross_track_v_m) >= 0)
+                and np.all(np.asarray(self.timing_s) >= 0) and self.look_ahead_s >= 0):
+            raise ValueError("conformance bounds must be >= 0")
 
     @classmethod
     def from_plan(cls, margins: Margins, timing_tolerance_s: float, *,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gcs.core.clock import run_virtual
-from gcs.core.limits import Separation
+from gcs.core.limits import Margins, Separation
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.errors import CommandRejected
 from gcs.fly.airborne import FlightAborted
@@ -549,3 +549,13 @@ def test_flight_report_says_how_long_readiness_arming_and_takeoff_took_per_vehic
     assert rep["startup_s"]["arm_to_all_airborne_s"] >= max(
         v["arm_s"] + v["takeoff_cmd_s"] + v["liftoff_s"] + v["climb_s"] for v in (a, b)) - 0.05
     assert all(v >= 0 for v in (*a.values(), *b.values()))
+
+
+def test_a_plan_without_margins_or_timing_tolerance_is_flown_as_it_says():
+    """Nothing to spare: the conformance bound is the vehicles' reported accuracy alone and
+    the timing bound 0 s (the plan's own values, not a default put in their place)."""
+    bundle = plan_bundle(_crossing(alt_b=8.0), separation=Separation(H, V),
+                         margins=Margins(0.0, 0.0), timing_tolerance_s=0.0)
+    result = _fly(bundle, FlyOptions(actions=LOG_ONLY))
+    assert result.completed and all(v.finished for v in result.vehicles)
+    assert _truth_pair(result)["min_normalised_separation"] >= 1.0
