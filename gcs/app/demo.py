@@ -123,7 +123,7 @@ async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 1464
                             style=PilotStyle(speed_m_s=speeds[k]),
                             rng=np.random.default_rng(10 + k),
                             rate_hz=min(20.0, 50.0 / speedup), timeout_s=300.0))
-                    tg.create_task(_report_progress(rec, say))
+                    tg.create_task(rec.run(fleet, progress=say))
             finally:
                 rec.close()
     csvs = [rec_dir / f"{nm}.csv" for nm in names]
@@ -162,8 +162,3 @@ async def run_demo(out_dir: Path, *, speedup: float = 3.0, base_port: int = 1464
     say(f"demo finished in {time.monotonic() - t_wall0:.0f} s wall")
     return 0 if (result.completed and rep["separation_kept"]) else 1
 
-
-async def _report_progress(rec: Recording, say: Progress) -> None:
-    while not all(r.done for r in rec.recorders):
-        await asyncio.sleep(2.0)
-        say("recording: " + ", ".join(f"{r.link.name} {r.rows} rows" for r in rec.recorders))

@@ -7,7 +7,7 @@ from gcs.sim.ports import free_udp_base
 
 
 async def test_demo_writes_recordings_plan_and_flight_report(tmp_path):
-    code = await run_demo(tmp_path, speedup=6.0, base_port=free_udp_base(2), quiet=True)
+    code = await run_demo(tmp_path, speedup=10.0, base_port=free_udp_base(2), quiet=True)
     assert code in (0, 1)
     rec = tmp_path / "recordings"
     csvs = sorted(rec.glob("*.csv"))

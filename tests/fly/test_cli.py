@@ -14,7 +14,7 @@ import pytest
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
 from gcs.sim.ports import free_udp_base
 
-SPEEDUP = 6.0
+SPEEDUP = 12.0
 
 
 def _plan(tmp_path):

@@ -7,7 +7,7 @@ import sys
 
 from gcs.sim.ports import free_udp_base
 
-SPEEDUP = 6.0
+SPEEDUP = 12.0
 
 
 def _gcs(*args):
