@@ -3,7 +3,7 @@
 Each case is written as recorded flights (track CSVs) and planned exactly as ``gcs plan`` does
 by default (:func:`gcs.app.plan.plan_files`: the priority planner with the flavour's vehicle
 profile, its margins and timing tolerance), the plan folder is read back as ``gcs fly`` reads it
-(:func:`gcs.export.bundle.load_plan_dir`: the timed missions ``gcs plan`` wrote), then flown by
+(:func:`gcs.export.load.load_plan_dir`: the timed missions ``gcs plan`` wrote), then flown by
 :class:`gcs.fly.fly.Flight` on in-process simulated vehicles (the simulator's autopilot,
 ``tests/fly/inprocess.py``) in virtual time, with 3 m/s wind and 1 m/s gusts, the monitor only
 logging. Per case and autopilot flavour and execution mode (``trajectory`` / ``mission``):
@@ -42,10 +42,11 @@ from gcs.core.clock import run_virtual
 from gcs.core.limits import AIRBORNE_FRACTION, TAKEOFF_ALT_M
 from gcs.core.trackcsv import write_track_csv
 from gcs.core.trajectory import GeodeticOrigin, Trajectory
-from gcs.export.bundle import load_plan_dir
+from gcs.export.load import load_plan_dir
 from gcs.fly.conformance import conformance
 from gcs.fly.fleet import LinkFleet
-from gcs.fly.fly import Flight, FlyOptions
+from gcs.fly.fly import Flight
+from gcs.fly.options import FlyOptions
 from gcs.fly.separation import Level
 
 # The in-process simulated vehicle lives with the tests that use it.
@@ -140,9 +141,10 @@ def fly_case(tracks, autopilot: str, follow: str, seed: int = 0, pace: str = "au
             def truth():
                 p = np.array([x.true_enu(bundle.origin) for x in links])
                 flight_ref = flight_holder[0]
-                if flight_ref._t_start_s is not None:
-                    plan_t = np.array([flight_ref.plan_time_s(k) for k in range(len(links))])
-                    samples.append((plan_t, p, np.array([x.ap.in_air for x in links])))
+                clock = flight_ref.ctx.clock
+                if clock.started:
+                    plan_t = np.array([clock.plan_time_s(k) for k in range(len(links))])
+                    samples.append((plan_t, p, np.array([x.ap.vehicle.in_air for x in links])))
                 return p
 
             flight_holder: list[Flight] = []

@@ -118,6 +118,110 @@ def test_the_checker_catches_a_local_import_across_layers(tmp_path, monkeypatch)
     assert "deconflict/sneaky.py:3: pure layer deconflict imports asyncio" in str(exc.value)
 
 
+def _import_graph(package: str) -> dict[str, set[str]]:
+    """Module -> the modules of ``package`` it imports (function-local and TYPE_CHECKING ones
+    included; ``from gcs.pkg import mod`` imports the package and the module)."""
+    mods = {module_of(p): p for p in SOURCES}
+    graph: dict[str, set[str]] = {}
+    for m, p in mods.items():
+        if layer_of(m) != package:
+            continue
+        tree = ast.parse(p.read_text(encoding="utf-8"))
+        base = m if p.name == "__init__.py" else m.rpartition(".")[0]
+        deps = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                mod = node.module or ""
+                if node.level:
+                    parts = base.split(".")[: len(base.split(".")) - node.level + 1]
+                    mod = ".".join([*parts, mod] if mod else parts)
+                names = [mod, *(f"{mod}.{a.name}" for a in node.names)]
+            else:
+                continue
+            deps |= {n for n in names if n in mods and n != m and layer_of(n) == package}
+        graph[m] = deps
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph`` (its strongly connected parts of two or more)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while True:
+                w = stack.pop()
+                part.append(w)
+                if w == v:
+                    break
+            if len(part) > 1:
+                out.append(sorted(part))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_simulator_has_no_import_circle():
+    # no module of gcs.sim imports one that imports it back, directly or through others
+    assert _circles(_import_graph("sim")) == []
+
+
+#: The simulator flies by its own control laws: a test that flies an exported mission on it
+#: checks the planner against code it does not share. These are the planner's motion model.
+PLANNER_MOTION = ("gcs.core.motion", "gcs.core.scurve")
+
+
+def _imported_names(path: Path) -> list[tuple[int, str]]:
+    """(line, dotted name) of every module and imported name in ``path``
+    (``from gcs.core import scurve`` gives ``gcs.core`` and ``gcs.core.scurve``)."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out += [(node.lineno, node.module),
+                    *((node.lineno, f"{node.module}.{a.name}") for a in node.names)]
+    return out
+
+
+SIM_SOURCES = [p for p in SOURCES if layer_of(module_of(p)) == "sim"]
+
+
+@pytest.mark.parametrize("path", SIM_SOURCES, ids=lambda p: str(p.relative_to(GCS)))
+def test_the_simulator_does_not_fly_by_the_planners_motion_model(path):
+    rel = str(path.relative_to(GCS))
+    bad = [f"{rel}:{line}: imports {name}" for line, name in _imported_names(path)
+           if any(name == m or name.startswith(m + ".") for m in PLANNER_MOTION)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_motion_model_check_sees_a_name_import(tmp_path):
+    fake = tmp_path / "x.py"
+    fake.write_text("from gcs.core import scurve\nimport gcs.core.motion as m\n")
+    names = {n for _, n in _imported_names(fake)}
+    assert {"gcs.core.scurve", "gcs.core.motion"} <= names
+
+
+def test_the_circle_check_sees_a_circle():
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
 def _loaded_by(*argv: str) -> set[str]:
     """Top-level modules a fresh ``python -m gcs.cli ARGV`` imports."""
     code = ("import sys, runpy; sys.argv = ['gcs', *sys.argv[1:]]\n"

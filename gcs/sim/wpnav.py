@@ -3,8 +3,9 @@
 ArduCopter flies a mission's waypoints by moving a position / velocity / acceleration target
 along each leg's own rest-to-rest S-curve and letting its position controller follow it; at a
 pass-through waypoint the next leg's S-curve starts while this one slows down and the two add
-up (the law is :mod:`gcs.core.scurve`, which the planner's model flies too). This class keeps
-the three legs that matter (the one ending, the current one, the next one) and their clocks:
+up. Each leg is a :class:`~gcs.sim.scurve_leg.SCurveLeg` (WPNAV_ACCEL, WPNAV_JERK, jerk ramps
+of ``2 ATC_INPUT_TC``), stepped on its own clock. This class keeps the three legs that matter
+(the one ending, the current one, the next one) and their clocks:
 
 - :meth:`WaypointNav.set_destination` starts a waypoint item: the preloaded next leg becomes
   the current one (keeping its clock), or, when the last destination was not reached (a jump,
@@ -15,10 +16,18 @@ the three legs that matter (the one ending, the current one, the next one) and t
   check passes, and returns the velocity command (target velocity, position correction,
   acceleration feed-forward) and whether the destination counts as reached.
 
+The corner check (ArduCopter's test for starting the next leg now): this leg is slowing down,
+has no more time left than the next leg's speed-up lasts, and the motion at the middle of the
+overlap that would follow (this leg ``rem / 2`` before its end, the next ``rem / 2`` into it,
+``rem`` the time this one has left) is inside WPNAV_RADIUS of the waypoint, slower than both
+legs' speed limits and within the cornering acceleration (WPNAV_ACCEL_C; 0: twice WPNAV_ACCEL)
+horizontally and WPNAV_ACCEL_Z vertically. The waypoint counts as reached at the middle of
+the overlap.
+
 A speed change (DO_CHANGE_SPEED, item or command) plans legs not started yet again, and
 reshapes the current one as ArduCopter does (``SCurve::set_speed_max``): early in its speed-up
 it is planned again, in its cruise it gets a jerk-limited change to the new speed where what is
-left of it has room for that and the slow-down (:func:`gcs.core.scurve.continuation`), and a
+left of it has room for that and the slow-down (:meth:`SCurveLeg.reshaped`), and a
 change asked for in between waits for the cruise (ArduCopter also reshapes a speed-up under
 way; it tests the room in its own way). Pure, explicit ``dt_s``.
 """
@@ -27,15 +36,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gcs.core import scurve
-from gcs.sim.setpoints import ACCEL_LEAD_S, POSITION_GAIN_1_S
-
-if TYPE_CHECKING:
-    from gcs.sim.autopilot import SimAutopilot
+from gcs.sim.scurve_leg import SCurveLeg
+from gcs.sim.setpoints import ACCEL_LEAD_S, POSITION_GAIN_1_S, correction
+from gcs.sim.vehicle import VehicleBody
 
 #: AC_WPNav counts itself inactive when not updated for this long (s).
 ACTIVE_S = 0.2
@@ -61,24 +67,23 @@ class _Leg:
     dest: np.ndarray
     unit: np.ndarray
     vmax_m_s: float
-    curve: scurve.Curves
+    curve: SCurveLeg
     t_s: float = 0.0
     started: bool = False
 
     @property
     def remaining_s(self) -> float:
-        return float(self.curve.duration_s[0]) - self.t_s
+        return self.curve.duration_s - self.t_s
 
     def at(self, t_s: float) -> tuple[float, float, float]:
-        p, v, a = scurve.state(self.curve, [0], [t_s])
-        return float(p[0]), float(v[0]), float(a[0])
+        return self.curve.at(t_s)
 
 
 class WaypointNav:
     """ArduCopter's AC_WPNav for one simulated vehicle (see the module docstring)."""
 
-    def __init__(self, ap: SimAutopilot):
-        self.ap = ap
+    def __init__(self, vehicle: VehicleBody):
+        self.vehicle = vehicle
         self.prev: _Leg | None = None
         self.this: _Leg | None = None
         self.next: _Leg | None = None
@@ -89,12 +94,12 @@ class WaypointNav:
         self._pending_m_s: float | None = None
 
     def _vmax(self, unit: np.ndarray, speed_m_s: float) -> float:
-        s = self.ap.settings
+        s = self.vehicle.settings
         return min(_along(unit, speed_m_s, s.speed_up_m_s, s.speed_down_m_s),
                    _along(unit, s.speed_h_m_s, s.speed_up_m_s, s.speed_down_m_s))
 
     def _leg(self, origin: np.ndarray, dest: np.ndarray, speed_m_s: float) -> _Leg:
-        s = self.ap.settings
+        s = self.vehicle.settings
         d = dest - origin
         length = float(np.linalg.norm(d))
         if length < 1e-6:  # no leg: ArduCopter's S-curve is empty and done at once
@@ -103,13 +108,13 @@ class WaypointNav:
             unit = d / length
             vmax = self._vmax(unit, speed_m_s)
             accel = _along(unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2)
-        c = scurve.curves(np.array([max(length, 1e-6)]), np.array([vmax]), np.array([accel]),
-                          np.array([s.jerk_m_s3]), 2.0 * scurve.INPUT_TC_S)
+        c = SCurveLeg.rest_to_rest(max(length, 1e-6), vmax, accel, s.jerk_m_s3,
+                                   2.0 * s.input_tc_s)
         return _Leg(origin.copy(), dest.copy(), unit, vmax, c)
 
     @property
     def active(self) -> bool:
-        return self.this is not None and self.ap.t_s - self._t_last <= ACTIVE_S
+        return self.this is not None and self.vehicle.t_s - self._t_last <= ACTIVE_S
 
     def set_destination(self, dest: np.ndarray, speed_m_s: float) -> None:
         """A waypoint item begins: fly to ``dest`` (ENU m) at ``speed_m_s`` (horizontal).
@@ -129,7 +134,7 @@ class WaypointNav:
                 nxt.vmax_m_s - self._vmax(nxt.unit, speed_m_s)) > 1e-6
         else:
             origin = (self.this.dest if self.active and self.reached and self.this is not None
-                      else self.ap.stopping_point())
+                      else self.vehicle.stopping_point())
             if not (self.active and self.reached):
                 self._track_scalar = 1.0  # AC_WPNav starts again from the stopping point
             self.prev = self.this if self.active and self.reached else None
@@ -138,7 +143,7 @@ class WaypointNav:
         self.next = None
         self.reached = False
         self._pending_m_s = None
-        self._t_last = self.ap.t_s
+        self._t_last = self.vehicle.t_s
         if replan:
             self.set_speed(speed_m_s)
 
@@ -146,7 +151,7 @@ class WaypointNav:
         """The vehicle waits out a waypoint's delay at its destination. ArduCopter's waypoint
         navigation still runs meanwhile, so it stays active: the next leg starts from this
         destination with the clock scalar it had, not from the stopping point."""
-        self._t_last = self.ap.t_s
+        self._t_last = self.vehicle.t_s
 
     def set_next(self, dest: np.ndarray, speed_m_s: float) -> None:
         """Preload the leg after the current one (its waypoint is passed through)."""
@@ -182,44 +187,43 @@ class WaypointNav:
         this, speed = self.this, self._pending_m_s
         if this is None or speed is None or not np.any(this.unit):
             return
-        T = this.curve.t_s[0]
-        if this.t_s >= T[8]:
+        if this.t_s >= this.curve.slow_down_from_s:
             self._pending_m_s = None
             return
-        if this.t_s < T[7]:
+        if this.t_s < this.curve.cruise_from_s:
             return  # a speed change under way: wait for its end
         self._pending_m_s = None
-        p, v, _ = this.at(this.t_s)
-        s = self.ap.settings
-        c = scurve.continuation(p, v, float(this.curve.length_m[0]), self._vmax(this.unit, speed),
-                                _along(this.unit, s.accel_h_m_s2, s.accel_v_m_s2, s.accel_v_m_s2),
-                                s.jerk_m_s3, 2.0 * scurve.INPUT_TC_S)
+        s = self.vehicle.settings
+        c = this.curve.reshaped(this.t_s, self._vmax(this.unit, speed),
+                                _along(this.unit, s.accel_h_m_s2, s.accel_v_m_s2,
+                                       s.accel_v_m_s2), s.jerk_m_s3, 2.0 * s.input_tc_s)
         if c is not None:
-            this.curve, this.t_s, this.vmax_m_s = c, 0.0, float(c.peak_m_s[0])
+            this.curve, this.t_s, this.vmax_m_s = c, 0.0, c.peak_m_s
 
     def _check_corner(self, this: _Leg, nxt: _Leg) -> bool:
-        """ArduCopter's test for starting the next leg now (module docstring of scurve)."""
+        """ArduCopter's test for starting the next leg now (see the module docstring)."""
         rem = this.remaining_s
-        if this.t_s < float(this.curve.duration_s[0] - this.curve.accel_s[0]) or \
-                rem > float(nxt.curve.accel_s[0]):
+        if this.t_s < this.curve.duration_s - this.curve.slow_down_s or \
+                rem > nxt.curve.slow_down_s:
             return False
-        pair = scurve.Curves(*(np.concatenate([getattr(this.curve, f), getattr(nxt.curve, f)])
-                               for f in scurve.Curves.__dataclass_fields__))
-        s = self.ap.settings
-        nav = scurve.WPNav(s.acceptance_radius_m, scurve.CORNER_ACCEL_SCALE * s.accel_h_m_s2,
-                           s.accel_v_m_s2)
-        # the check at this leg's time t + rem / 2 and the next one's rem / 2, as for an
-        # overlap of rem seconds
-        ok, _ = scurve.corner(pair, np.stack([this.unit, nxt.unit]),
-                               np.array([this.vmax_m_s, nxt.vmax_m_s]), np.array([0]),
-                               np.array([max(rem, 0.0)]), nav)
-        return bool(ok[0])
+        half = 0.5 * max(rem, 0.0)
+        pk, vk, ak = this.at(this.curve.duration_s - half)
+        pn, vn, an = nxt.at(half)
+        pos = nxt.unit * pn - this.unit * (this.curve.length_m - pk)
+        vel = this.unit * vk + nxt.unit * vn
+        acc = this.unit * ak + nxt.unit * an
+        s = self.vehicle.settings
+        corner_m_s2 = s.corner_accel_m_s2 if s.corner_accel_m_s2 > 0 else 2.0 * s.accel_h_m_s2
+        return bool(float(np.linalg.norm(pos)) < s.acceptance_radius_m
+                    and float(np.linalg.norm(vel)) < min(this.vmax_m_s, nxt.vmax_m_s)
+                    and float(np.hypot(acc[0], acc[1])) < corner_m_s2
+                    and abs(float(acc[2])) < s.accel_v_m_s2)
 
     def step(self, dt_s: float) -> tuple[np.ndarray, bool]:
         """Advance ``dt_s``: the velocity command (ENU m/s) and whether the destination is
         reached (a pass-through one at the middle of its overlap, a stop at the end of its
         S-curve once inside the acceptance radius)."""
-        ap = self.ap
+        ap = self.vehicle
         this = self.this
         assert this is not None
         self._t_last = ap.t_s
@@ -240,7 +244,7 @@ class WaypointNav:
             if leg is None or not leg.started:
                 continue
             p, v, a = leg.at(leg.t_s)
-            pos += leg.unit * (p - (leg.curve.length_m[0] if sign < 0 else 0.0))
+            pos += leg.unit * (p - (leg.curve.length_m if sign < 0 else 0.0))
             vel += leg.unit * v
             acc += leg.unit * a
         self._track(pos, vel, dt_s)
@@ -251,8 +255,8 @@ class WaypointNav:
             self.reached = nxt is not None or float(
                 np.linalg.norm(ap.body.pos_enu_m - this.dest)) <= s.acceptance_radius_m
         err = pos - ap.body.pos_enu_m
-        return vel + ap.setpoints.correction(err, ap.settings.accel_h_m_s2) + acc * ACCEL_LEAD_S, \
-            self.reached
+        corr = correction(err, ap.settings.accel_h_m_s2, ap.body.limits.accel_v_m_s2)
+        return vel + corr + acc * ACCEL_LEAD_S, self.reached
 
     def _track(self, target_pos: np.ndarray, target_vel: np.ndarray, dt_s: float) -> None:
         """ArduCopter slows the legs' clocks while the vehicle lags its target along the track
@@ -261,10 +265,10 @@ class WaypointNav:
         raw = 1.0
         if speed > MIN_TRACK_SPEED_M_S:
             u = target_vel / speed
-            body = self.ap.body
+            body = self.vehicle.body
             lag = float((target_pos - body.pos_enu_m) @ u)
             along = float(body.vel_enu_m_s @ u)
             raw = min(max(0.05 + (along - POSITION_GAIN_1_S * lag) / speed, 0.0), 1.0)
-        s = self.ap.settings
+        s = self.vehicle.settings
         tc = s.accel_h_m_s2 / s.jerk_m_s3 if s.jerk_m_s3 > 0 else 1.0
         self._track_scalar += (raw - self._track_scalar) * min(dt_s / tc, 1.0)

@@ -12,9 +12,11 @@ from gcs.autopilot import autopilot_for
 from gcs.core.profile import BUILTIN
 from gcs.core.trajectory import Trajectory, geodetic_to_enu
 from gcs.deconflict.retime import retime
-from gcs.fly.fly import FlyOptions
+from gcs.fly.context import FleetState, FlightMissions, FlightPlans
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
+from gcs.fly.options import FlyOptions
 from gcs.fly.pace import Pace
+from tests.fly.plans import MARGINS, SEPARATION, TIMING_TOLERANCE_S, plan_bundle
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle, _fly
 
 TAKEOFF_M = 5.0
@@ -32,14 +34,15 @@ def _follower(plan: Trajectory, *, autopilot: str = "ardupilot", latency_s: floa
               held: bool = False, setpoint_hz: float = 20.0) -> TrajectoryFollower:
     link = SimpleNamespace(supports_setpoints=True, autopilot=autopilot_for(autopilot),
                            state=SimpleNamespace(latency_s=latency_s))
-    flight = SimpleNamespace(
-        plans=[plan], takeoff_alt_m=[float(plan.enu_m[:, 2].max())], links=[link],
-        profiles=[BUILTIN[autopilot]],
+    ctx = SimpleNamespace(
+        plans=FlightPlans(["a"], ORIGIN, [plan], [BUILTIN[autopilot]], SEPARATION, MARGINS,
+                          TIMING_TOLERANCE_S), links=[link],
         opt=FlyOptions(takeoff_alt_m=TAKEOFF_M, setpoint_hz=setpoint_hz),
-        actions=SimpleNamespace(held_at={0: 1.0} if held else {}, escape_offset={}),
-        origin=ORIGIN, fleet=SimpleNamespace(time_scale=1.0), plan_time_s=lambda k: 3.0,
-        pace=Pace())
-    return TrajectoryFollower(flight)  # type: ignore[arg-type]
+        state=FleetState(following=[True]),
+        clock=SimpleNamespace(held=lambda k: held, plan_time_s=lambda k: 3.0, pace=Pace()),
+        fleet=SimpleNamespace(time_scale=1.0))
+    missions = FlightMissions([], [], [], [float(plan.enu_m[:, 2].max())])
+    return TrajectoryFollower(ctx, missions)  # type: ignore[arg-type]
 
 
 def _vertical_accel_m_s2(plan: Trajectory) -> float:
@@ -149,12 +152,8 @@ def test_setpoints_lead_the_plan_clock_by_the_link_latency(autopilot, holds):
 
 
 def _timed_bundle(tracks, autopilot: str):
-    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile, which
-    report.json records."""
-    bundle = _bundle(tracks)
-    profile = BUILTIN[autopilot].to_dict()
-    bundle.report = {"vehicle_timing": {t.name: {"profile": profile} for t in tracks}}
-    return bundle
+    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile."""
+    return plan_bundle(tracks, profiles=[BUILTIN[autopilot]] * len(tracks))
 
 
 def _airborne_error_m(result, plan: Trajectory, *, from_m: float = 4.0) -> np.ndarray:
@@ -199,7 +198,7 @@ def test_a_vehicle_behind_its_plan_lands_at_the_plans_end_not_short_of_it():
 
     def slow(k, link):
         for name in ("MPC_XY_VEL_MAX", "MPC_VEL_MANUAL"):
-            assert link.ap.set_param(name, 3.0)
+            assert link.ap.vehicle.set_param(name, 3.0)
         return link
 
     result = _fly(_bundle([a, b]), FlyOptions(actions=LOG_ONLY), wrap=slow)

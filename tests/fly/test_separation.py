@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from gcs.core.limits import Separation
 from gcs.fly.separation import Level, Thresholds, assess
 from tests.fly.pairloop import assess_loop
 
-TH = Thresholds(separation_h_m=5.0, separation_v_m=2.0)
+TH = Thresholds(separation=Separation(5.0, 2.0))
 
 
 def _pair(p1, v1, p2, v2, age=(0.0, 0.0), th=TH):
@@ -119,14 +120,14 @@ def test_thresholds_validate():
     with pytest.raises(ValueError):
         Thresholds(critical_ttlos_s=30.0)
     with pytest.raises(ValueError):
-        Thresholds(separation_h_m=0.0)
+        Thresholds(separation=Separation(0.0, 2.0))
 
 
 def test_truth_counts_a_pair_while_one_of_them_is_in_the_air():
-    from gcs.fly.fly import TruthTracker
+    from gcs.fly.truth import TruthTracker
 
     pos = [np.array([(0, 0, 0), (4, 0, 0), (20, 0, 0)], float)]
-    tt = TruthTracker(["a", "b", "c"], lambda: pos[0], 5.0, 2.0)
+    tt = TruthTracker(["a", "b", "c"], lambda: pos[0], Separation(5.0, 2.0))
     tt.sample(0.0, np.array([False, False, False]))  # all standing: 4 m apart is no flight
     assert all(p["min_normalised_separation"] is None for p in tt.report())
     pos[0] = np.array([(0, 0, 1.0), (4, 0, 0), (20, 0, 0)], float)
