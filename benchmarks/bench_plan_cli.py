@@ -18,9 +18,9 @@ Each scene is planned by the installed ``.venv/bin/gcs plan ... --timings --quie
 process, twice: the default planner (``--planner priority``) and, as the baseline in the same
 run, the delay-only planner (``--planner delay``). Printed per run: exit code, the child's
 wall and CPU time (user + system of the reaped child, ``os.times``), and the wall time of each
-stage as ``gcs plan`` reports it (read, revise, retime, plan, verify, export, report;
-``start`` is the rest: interpreter start, imports, argument parsing). The load average is
-printed before and after.
+stage as ``gcs plan`` reports it (read, revise, retime, plan, verify, export, report; their CPU
+time with ``--cpu``; ``start`` is the rest: interpreter start, imports, argument parsing). The
+load average is printed before and after.
 
 Goals (2-core machine, whole command): ring16 <= 2 s, fleet50 <= 4 s, fleet100 <= 8 s,
 fleet1000 <= 60 s; the planner alone (stage ``plan``): fleet100 <= 1 s, fleet1000 <= 30 s.
@@ -125,9 +125,10 @@ def run_plan(files: list[Path], out: Path, planner: str) -> dict:
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     stdout, stderr = proc.communicate()
     wall = time.perf_counter() - t0
+    found = re.findall(r"^timing: (\w+)\s+([\d.]+) s wall\s+([\d.]+) s cpu", stderr, re.M)
     return {"rc": proc.returncode, "wall_s": wall, "stderr": stderr, "stdout": stdout,
-            "stages": {m.group(1): float(m.group(2)) for m in
-                       re.finditer(r"^timing: (\w+)\s+([\d.]+) s wall", stderr, re.M)}}
+            "stages": {name: float(w) for name, w, _ in found},
+            "stages_cpu": {name: float(c) for name, _, c in found}}
 
 
 def _cpu_children_s() -> float:
@@ -140,6 +141,9 @@ def main() -> None:
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--keep", metavar="DIR", help="write the recordings and plans here")
+    ap.add_argument("--cpu", action="store_true",
+                    help="show each stage's CPU time instead of its wall time (steadier on a "
+                    "shared machine; the goals are still judged on wall time)")
     args = ap.parse_args()
     if not GCS.exists():
         sys.exit(f"{GCS} is missing: install the worktree first (./scripts/test sets it up)")
@@ -160,6 +164,8 @@ def main() -> None:
                 cpu = _cpu_children_s() - c0
                 st = r["stages"]
                 start = r["wall_s"] - sum(st.values())
+                if args.cpu:
+                    st, start = r["stages_cpu"], cpu - sum(r["stages_cpu"].values())
                 cells = " ".join(f"{v:>7.2f}" if v is not None else f"{'-':>7}"
                                  for v in (start, *(st.get(s) for s in STAGES)))
                 goal = ""
@@ -167,7 +173,7 @@ def main() -> None:
                     ok = r["wall_s"] <= GOALS_S[name]
                     goal = f"<= {GOALS_S[name]:g} s {'ok' if ok else 'MISSED'}"
                     if name in PLAN_GOALS_S:
-                        ok = st.get("plan", np.inf) <= PLAN_GOALS_S[name]
+                        ok = r["stages"].get("plan", np.inf) <= PLAN_GOALS_S[name]
                         goal += f"; plan <= {PLAN_GOALS_S[name]:g} s {'ok' if ok else 'MISSED'}"
                 print(f"{name:<10} {planner:<9} {r['rc']:>3} {r['wall_s']:>7.2f} {cpu:>7.2f} "
                       f"{cells}  {goal}", flush=True)
