@@ -76,13 +76,10 @@ class _Link:
     """Just what the monitor reads of a link."""
 
     def __init__(self, name):
-        from gcs.link import VehicleState
+        from gcs.link import Telemetry, VehicleState
 
         self.name = name
-        self.state = VehicleState(link_alive=True, armed=True, in_air=True)
-
-    def on_position(self, fn):
-        return lambda: None
+        self.telemetry = Telemetry(VehicleState(link_alive=True, armed=True, in_air=True))
 
 
 def bench_intent() -> None:
@@ -113,7 +110,7 @@ def bench_intent() -> None:
         links = [_Link(p.name) for p in plans]
         lat, lon, alt = enu_to_geodetic(pos, origin)
         for k, link in enumerate(links):
-            s = link.state
+            s = link.telemetry.state
             s.lat_deg, s.lon_deg, s.alt_amsl_m = float(lat[k]), float(lon[k]), float(alt[k])
             s.vel_ned_m_s = (float(vel[k, 1]), float(vel[k, 0]), -float(vel[k, 2]))
             s.last_position = 0.0
@@ -145,12 +142,13 @@ async def bench_latency(speedup: float = 1.0) -> None:
         async with Fleet(sim.endpoints, time_scale=speedup) as fleet:
             a, b = fleet.links
             for link in (a, b):
-                await link.arm()
-                await link.takeoff(5.0)
-            await fleet.wait_for(lambda: a.state.in_air and b.state.in_air and
-                                 a.state.rel_alt_m > 4.5 and b.state.rel_alt_m > 4.5,
+                await link.action.arm()
+                await link.action.takeoff(5.0)
+            sa, sb = a.telemetry.state, b.telemetry.state
+            await fleet.wait_for(lambda: sa.in_air and sb.in_air and
+                                 sa.rel_alt_m > 4.5 and sb.rel_alt_m > 4.5,
                                  what="airborne", timeout_s=60)
-            lat0, lon0, alt0 = a.state.lat_deg, a.state.lon_deg, a.state.alt_amsl_m
+            lat0, lon0, alt0 = sa.lat_deg, sa.lon_deg, sa.alt_amsl_m
             from gcs.core.trajectory import GeodeticOrigin
 
             mon = Monitor([a, b], GeodeticOrigin(lat0, lon0, alt0), th, fleet.age_s,
@@ -160,12 +158,12 @@ async def bench_latency(speedup: float = 1.0) -> None:
             first_seen: list[float] = []
 
             def on_tick(asm):
-                newest = max(a.state.last_position, b.state.last_position)
+                newest = max(sa.last_position, sb.last_position)
                 lat_ticks.append(time.monotonic() - newest)
                 if asm.worst == Level.CRITICAL and not alert_at:
                     alert_at.append(time.monotonic())
 
-            def watch(_link):
+            def watch(_state):
                 # the first position pair whose geometry is critical (computed independently)
                 if first_seen:
                     return
@@ -174,17 +172,17 @@ async def bench_latency(speedup: float = 1.0) -> None:
                 if asm.worst == Level.CRITICAL:
                     first_seen.append(time.monotonic())
 
-            a.on_position(watch)
-            b.on_position(watch)
+            a.telemetry.on_position(watch)
+            b.telemetry.on_position(watch)
             task = asyncio.get_running_loop().create_task(mon.run(on_tick=on_tick))
             try:
-                await b.goto(lat0, lon0, alt0)  # b flies at a
+                await b.action.goto(lat0, lon0, alt0)  # b flies at a
                 await fleet.wait_for(lambda: bool(alert_at), what="critical alert",
                                      timeout_s=90)
                 await asyncio.sleep(1.0)
             finally:
                 task.cancel()
-                await b.hold()
+                await b.action.hold()
     lt = np.array(lat_ticks) * 1e3
     print(f"telemetry-to-assessment latency over {len(lt)} ticks: median {np.median(lt):.2f} ms,"
           f" p95 {np.percentile(lt, 95):.2f} ms, max {lt.max():.2f} ms")

@@ -117,19 +117,19 @@ async def virtual_fleet(count: int, sim_s: float) -> float:
             await asyncio.sleep(1.0)
             wall0 = time.perf_counter()
             for x in links:
-                await x.arm()
-                await x.takeoff(5.0)
+                await x.action.arm()
+                await x.action.takeoff(5.0)
             await asyncio.sleep(5.0)
             for x in links:
-                lat, lon, alt = x.state.home or (0.0, 0.0, 0.0)
-                await x.start_setpoints((lat, lon, alt + 5.0), (0.0, 0.0, 0.0))
+                lat, lon, alt = x.telemetry.state.home or (0.0, 0.0, 0.0)
+                await x.offboard.start((lat, lon, alt + 5.0), (0.0, 0.0, 0.0))
             t0 = fleet.sim_time_s()
             while fleet.sim_time_s() - t0 < sim_s:
                 for x in links:  # a 10 Hz setpoint stream north at 3 m/s
                     t = fleet.sim_time_s() - t0
-                    lat, lon, alt = x.state.home or (0.0, 0.0, 0.0)
+                    lat, lon, alt = x.telemetry.state.home or (0.0, 0.0, 0.0)
                     north_deg = 3.0 * t / 111_195.0  # metres north as degrees of latitude
-                    await x.send_setpoint((lat + north_deg, lon, alt + 5.0), (3.0, 0, 0))
+                    await x.offboard.send((lat + north_deg, lon, alt + 5.0), (3.0, 0, 0))
                 await asyncio.sleep(0.1)
             wall = time.perf_counter() - wall0
             for r in runs:

@@ -73,7 +73,7 @@ class FlightActions:
         f = self.flight
         self.held_at[v] = f.paced_s()
         if not f.following[v]:
-            self._spawn(f.links[v].pause_mission(), f"hold {f.names[v]}")
+            self._spawn(f.links[v].mission.pause(), f"hold {f.names[v]}")
 
     def resume(self, v: int) -> None:
         f = self.flight
@@ -84,14 +84,14 @@ class FlightActions:
         if station is not None:
             station.cancel()
         if not f.following[v]:
-            self._spawn(f.links[v].start_mission(), f"resume {f.names[v]}")
+            self._spawn(f.links[v].mission.start(), f"resume {f.names[v]}")
 
     def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
         # Following: the held setpoint moves by the offset. Mission: the vehicle is held there
         # with setpoints, and "start mission" takes it back when it resumes.
         f = self.flight
         self.escape_offset[v] = self.escape_offset.get(v, np.zeros(3)) + offset_enu_m
-        if f.following[v] or not f.links[v].supports_setpoints:
+        if f.following[v] or not f.links[v].offboard.supported:
             return
         old = self._stations.pop(v, None)
         if old is not None:
@@ -108,9 +108,9 @@ class FlightActions:
         f = self.flight
         link = f.links[v]
         try:
-            await link.start_setpoints(geo, (0.0, 0.0, 0.0))
+            await link.offboard.start(geo, (0.0, 0.0, 0.0))
             while True:
-                await link.send_setpoint(geo, (0.0, 0.0, 0.0))
+                await link.offboard.send(geo, (0.0, 0.0, 0.0))
                 await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
         except GcsError as e:
             log.warning("escape %s: %s", link.name, e)
@@ -118,9 +118,9 @@ class FlightActions:
     def rtl(self, v: int) -> None:
         f = self.flight
         f.following[v] = False
-        self._spawn(f.links[v].return_to_launch(), f"rtl {f.names[v]}")
+        self._spawn(f.links[v].action.return_to_launch(), f"rtl {f.names[v]}")
 
     def land(self, v: int) -> None:
         f = self.flight
         f.following[v] = False
-        self._spawn(f.links[v].land(), f"land {f.names[v]}")
+        self._spawn(f.links[v].action.land(), f"land {f.names[v]}")

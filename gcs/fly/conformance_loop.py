@@ -123,7 +123,7 @@ class MissionTimer:
         speed command before the plan is ``departed`` (airborne: its timing error means
         nothing while it is still on the ground)."""
         f, k = self.f, self.k
-        cur = f.links[k].state.mission_current
+        cur = f.links[k].telemetry.state.mission_current
         leg = self.legs.get(cur)
         if cur != self.seq:
             # a new item: the mission's own speed item has set the leg's planned speed
@@ -232,7 +232,7 @@ class MissionTimer:
 
     async def _restart(self, leg: MissionLeg, t_s: float, plan_t_s: float) -> None:
         f, k = self.f, self.k
-        await f.links[k].set_current_item(leg.seq)
+        await f.links[k].mission.set_current_item(leg.seq)
         self.hold_t0_s = t_s
         f.record_note(k, f"hold at item {leg.seq} started again: it would end "
                          f"{self.depart_s[leg.seq] - plan_t_s:.1f} plan s before its "
@@ -274,7 +274,7 @@ class MissionTimer:
         later = [seq for seq in self.legs if seq > leg.seq]
         target = min(later) if later else leg.seq + 1
         self.jumped.add(target)
-        await f.links[k].set_current_item(target)
+        await f.links[k].mission.set_current_item(target)
         late = None if plan_t_s is None else round(plan_t_s - self.depart_s[leg.seq], 2)
         f.records[k].hold_releases.append((round(t_s, 2), leg.seq, late))
         if plan_t_s is None:
@@ -283,10 +283,10 @@ class MissionTimer:
 
     async def _command(self, leg: MissionLeg, speed_m_s: float, t_s: float) -> None:
         f, k = self.f, self.k
-        await f.links[k].set_speed(speed_m_s)  # raises unless ACCEPTED
+        await f.links[k].action.set_speed(speed_m_s)  # raises unless ACCEPTED
         f.records[k].speed_commands.append((round(t_s, 2), round(speed_m_s, 2)))
         # answered after the vehicle moved on: that leg's own speed item was overridden
-        same = f.links[k].state.mission_current == leg.seq == self.seq
+        same = f.links[k].telemetry.state.mission_current == leg.seq == self.seq
         self.speed_m_s = speed_m_s if same else None
 
 
@@ -314,7 +314,7 @@ async def conformance_loop(flight: Flight) -> None:
             t = f.clock_s()
             lags: list[float] = []  # timing errors of the vehicles flying their plans (pace)
             for k, link in enumerate(f.links):
-                st = link.state
+                st = link.telemetry.state
                 rec = f.records[k]
                 if not (st.has_position and st.in_air) or rec.finished:
                     continue

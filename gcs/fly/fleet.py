@@ -153,7 +153,7 @@ class LinkFleet:
     def _clock(self) -> VehicleClock | ScaledClock:
         if self.clock is None:
             self.clock = ScaledClock(self.fixed_scale) if self.fixed_scale is not None \
-                else VehicleClock([x.state for x in self.links])
+                else VehicleClock([x.telemetry.state for x in self.links])
         return self.clock
 
     @property
@@ -221,7 +221,7 @@ class LinkFleet:
             self._tasks.append(tg.create_task(link.run(self.heartbeat_timeout_s),
                                               name=f"link-{link.name}"))
         self._clock()
-        await self.wait_for(lambda: all(x.state.link_alive for x in self.links),
+        await self.wait_for(lambda: all(x.telemetry.state.link_alive for x in self.links),
                             what="first heartbeat from every vehicle", timeout_s=10.0)
 
     def _cancel_tasks(self) -> None:

@@ -398,7 +398,7 @@ class Flight:
                      or TIMING_TOLERANCE_S)
 
     def position(self, k: int) -> np.ndarray:
-        st = self.links[k].state
+        st = self.links[k].telemetry.state
         return geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, self.origin)
 
     # ---- the phases ------------------------------------------------------------------------
@@ -433,14 +433,14 @@ class Flight:
         """Every vehicle's changed parameters back, bounded in time, never raising."""
         try:
             async with asyncio.timeout(10.0):
-                await each(self.links, lambda x: x.restore_params())
+                await each(self.links, lambda x: x.param.restore())
         except (GcsError, TimeoutError) as e:
             log.warning("restoring parameters: %s", e)
 
     async def check(self) -> None:
         """Every vehicle has a position and stands where its plan starts; parameters that
         differ from the plan's vehicle profiles are warned about, naming them."""
-        await self.fleet.wait_for(lambda: all(x.state.has_position for x in self.links),
+        await self.fleet.wait_for(lambda: all(x.telemetry.state.has_position for x in self.links),
                                   what="a position from every vehicle",
                                   timeout_s=self.opt.ready_timeout_s)
         for line in await check_parameters(self.links, self.profiles):
@@ -450,7 +450,7 @@ class Flight:
         for k, link in enumerate(self.links):
             off_m = float(np.hypot(*(self.position(k)[:2] - self.plans[k].enu_m[0][:2])))
             if self.opt.goto_start:
-                if off_m > self.opt.max_start_offset_m and not link.supports_setpoints:
+                if off_m > self.opt.max_start_offset_m and not link.offboard.supported:
                     raise VehicleError(link.name, f"stands {off_m:.0f} m from the start of its "
                                                   "plan and cannot follow setpoints to go there")
                 continue
@@ -467,7 +467,7 @@ class Flight:
         clash = ground_clash(
             self.names, np.array([self.position(k) for k in range(len(self.links))]),
             np.array([p.enu_m[0] for p in self.plans]),
-            np.array([not x.state.in_air for x in self.links]), self.H,
+            np.array([not x.telemetry.state.in_air for x in self.links]), self.H,
             own_pads=not self.opt.goto_start)
         if clash is None:
             return
@@ -513,14 +513,14 @@ class Flight:
         """Wait until every vehicle reports itself armable (position fix, home, pre-arm)."""
         loop = asyncio.get_running_loop()
         t0 = loop.time()
-        await each(self.links, lambda x: x.prepare_to_arm())
+        await each(self.links, lambda x: x.action.prepare_to_arm())
         deadline = t0 + self.opt.ready_timeout_s
         last_say = -math.inf
         while True:
             now = loop.time()
             waiting = []
             for k, x in enumerate(self.links):
-                if not (x.state.health_ok and x.state.link_alive):
+                if not (x.telemetry.state.health_ok and x.telemetry.state.link_alive):
                     waiting.append(x)
                 else:
                     self.records[k].startup.setdefault("ready_s", round(now - t0, 2))
@@ -531,11 +531,11 @@ class Flight:
                 raise VehicleTimeout(
                     ", ".join(x.name for x in waiting),
                     f"not armable within {self.opt.ready_timeout_s:g} s "
-                    f"({w.name}: {w.state.health_note})")
+                    f"({w.name}: {w.telemetry.state.health_note})")
             if now - last_say >= 5.0:
                 last_say = now
                 self.say("waiting until armable: " + ", ".join(
-                    f"{x.name} ({x.state.health_note})" for x in waiting))
+                    f"{x.name} ({x.telemetry.state.health_note})" for x in waiting))
             await asyncio.sleep(0.2)
         self.startup["ready_s"] = round(loop.time() - t0, 2)
         self.say(f"all {len(self.links)} vehicles armable")
@@ -558,31 +558,32 @@ class Flight:
             k = self.links.index(link)
             times = self.records[k].startup
             w0 = loop.time()
-            await link.arm()
+            await link.action.arm()
             w1 = loop.time()
             times["arm_s"] = round(w1 - w0, 2)
             t0 = self.fleet.now_s()
-            await link.takeoff(alts[k])
+            await link.action.takeoff(alts[k])
             w2 = loop.time()
             times["takeoff_cmd_s"] = round(w2 - w1, 2)
             # what a late departure's takeoff must lead its plan by (TrajectoryFollower)
             await self.fleet.wait_for(
-                lambda: link.state.in_air
-                and link.state.rel_alt_m >= min(LIFTOFF_M, 0.5 * alts[k]),
+                lambda: link.telemetry.state.in_air
+                and link.telemetry.state.rel_alt_m >= min(LIFTOFF_M, 0.5 * alts[k]),
                 what=f"{link.name} off the ground", vehicle=link.name,
                 timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
             self.takeoff_latency_s[k] = self.fleet.now_s() - t0
             w3 = loop.time()
             times["liftoff_s"] = round(w3 - w2, 2)
             await self.fleet.wait_for(
-                lambda: is_airborne(link.state.in_air, link.state.rel_alt_m, alts[k]),
+                lambda: is_airborne(link.telemetry.state.in_air, link.telemetry.state.rel_alt_m,
+                                    alts[k]),
                 what=f"{link.name} at takeoff altitude", vehicle=link.name,
                 timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
             times["climb_s"] = round(loop.time() - w3, 2)
 
         await each(now, up)
         await self.fleet.wait_for(
-            lambda: all(is_airborne(x.state.in_air, x.state.rel_alt_m, alts[k])
+            lambda: all(is_airborne(x.telemetry.state.in_air, x.telemetry.state.rel_alt_m, alts[k])
                         for k, x in enumerate(self.links) if k not in self._late),
             what="all vehicles airborne at takeoff altitude",
             timeout_s=self.opt.airborne_timeout_s / self.fleet.time_scale)
@@ -608,11 +609,11 @@ class Flight:
     async def start(self) -> None:
         """t = 0 of the shared clock: setpoints or missions start together."""
         want = self.opt.follow == "trajectory"
-        self.following = [want and link.supports_setpoints for link in self.links]
+        self.following = [want and link.offboard.supported for link in self.links]
         for k, rec in enumerate(self.records):
             rec.follow = "trajectory" if self.following[k] else "mission"
         mission_links = [x for k, x in enumerate(self.links) if not self.following[k]]
-        await each(mission_links, lambda x: x.set_current_item(
+        await each(mission_links, lambda x: x.mission.set_current_item(
             self.missions[self.links.index(x)].start_seq))
         # late departures that must arm or take off before t = 0 (the others hover meanwhile)
         await self.follower.pre_start(self._late)
@@ -623,7 +624,7 @@ class Flight:
         self.start_unix_s = time.time()
 
         following = [x for k, x in enumerate(self.links) if self.following[k]]
-        await each(following, lambda x: x.configure_setpoint_loss())
+        await each(following, lambda x: x.param.configure_setpoint_loss())
 
         async def go(link: VehicleLink) -> None:
             k = self.links.index(link)
@@ -633,15 +634,15 @@ class Flight:
                 return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
             if self.following[k]:
                 try:
-                    await link.start_setpoints(*self.follower.setpoint_now(k))
+                    await link.offboard.start(*self.follower.setpoint_now(k))
                     return
                 except VehicleError as e:
                     # that vehicle alone flies its uploaded mission; the others follow
                     self._no_setpoints(k, e)
                     self.following[k] = False
                     self.records[k].follow = "mission"
-                    await link.set_current_item(self.missions[k].start_seq)
-            await link.start_mission()
+                    await link.mission.set_current_item(self.missions[k].start_seq)
+            await link.mission.start()
 
         await each(self.links, go)
 
@@ -659,7 +660,7 @@ class Flight:
 
         async def one(k: int) -> None:
             await self.fleet.sleep(max(t0 - lead[k] - self.fleet.now_s(), 0.0))
-            await self.links[k].start_mission()
+            await self.links[k].mission.start()
 
         async with asyncio.TaskGroup() as tg:
             for k in lead:
@@ -728,7 +729,7 @@ class Flight:
                 self.record_note(k, f"mission could not take over ({e2}): landing")
                 self.following[k] = False
                 with contextlib.suppress(GcsError):
-                    await link.land()
+                    await link.action.land()
 
     def _no_setpoints(self, k: int, e: GcsError) -> None:
         """Say once, and note in the report, why vehicle ``k`` flies its mission instead."""
@@ -737,14 +738,15 @@ class Flight:
 
     async def land_all(self) -> None:
         """Land (or return) whatever is still in the air."""
-        still = [x for x in self.links if x.state.in_air and x.state.link_alive]
+        still = [x for x in self.links if x.telemetry.state.in_air and x.telemetry.state.link_alive]
         if not still:
             return
         self.say(f"sending {len(still)} vehicle(s) to {self.opt.end}")
 
         async def down(link: VehicleLink) -> None:
             try:
-                await (link.land() if self.opt.end == "land" else link.return_to_launch())
+                await (link.action.land() if self.opt.end == "land"
+                       else link.action.return_to_launch())
             except GcsError as e:
                 log.warning("%s", e)
 
@@ -753,7 +755,8 @@ class Flight:
     def result(self) -> FlightResult:
         loop = asyncio.get_running_loop()
         now = loop.time()
-        events = sorted((t, x.name, text) for x in self.links for t, text in x.state.events)
+        events = sorted((t, x.name, text)
+                        for x in self.links for t, text in x.telemetry.state.events)
         mon = self.monitor
         tt = self.truth_tracker
         return FlightResult(
@@ -768,7 +771,7 @@ class Flight:
 
     async def _abort(self, e: GcsError) -> None:
         """Something failed with vehicles in the air: land those, then one line naming it."""
-        up = [x for x in self.links if x.state.in_air or x.state.armed]
+        up = [x for x in self.links if x.telemetry.state.in_air or x.telemetry.state.armed]
         if up:
             self.say(f"aborting ({e}): landing {', '.join(x.name for x in up)}")
             await self.land_all()
@@ -797,8 +800,8 @@ class Flight:
         m = self.plan_margins
         b = ConformanceBound.from_plan(
             m["margin_h_m"], m["margin_v_m"], m["timing_tolerance_s"],
-            accuracy_h_m=np.array([x.state.pos_accuracy_h_m for x in self.links]),
-            accuracy_v_m=np.array([x.state.pos_accuracy_v_m for x in self.links]))
+            accuracy_h_m=np.array([x.telemetry.state.pos_accuracy_h_m for x in self.links]),
+            accuracy_v_m=np.array([x.telemetry.state.pos_accuracy_v_m for x in self.links]))
         if self.opt.intent_cross_track_m is None and self.opt.intent_timing_s is None:
             return b
         return dataclasses.replace(
@@ -814,7 +817,7 @@ class Flight:
     def _all_done(self) -> bool:
         out = True
         for k, link in enumerate(self.links):
-            st = link.state
+            st = link.telemetry.state
             rec = self.records[k]
             if not rec.finished and not self.following[k]:
                 fin = link.autopilot.mission_finished(st.mission_current, st.mission_total,
@@ -829,7 +832,7 @@ class Flight:
     async def _truth_loop(self) -> None:
         assert self.truth_tracker is not None
         while True:
-            airborne = np.array([x.state.in_air for x in self.links])
+            airborne = np.array([x.telemetry.state.in_air for x in self.links])
             self.truth_tracker.sample(self.clock_s(), airborne)
             await self.fleet.sleep(0.05)
 

@@ -169,7 +169,7 @@ class TrajectoryFollower:
     def follows(self, k: int) -> bool:
         """Vehicle ``k`` will follow its plan with setpoints from the common start."""
         f = self.flight
-        return (f.opt.follow == "trajectory" and f.links[k].supports_setpoints
+        return (f.opt.follow == "trajectory" and f.links[k].offboard.supported
                 and not f.opt.goto_start)
 
     def start_alt_m(self, k: int) -> float:
@@ -204,7 +204,7 @@ class TrajectoryFollower:
         """
         f = self.flight
         link = f.links[k]
-        lead = 2.0 * max(link.state.latency_s, 0.0)
+        lead = 2.0 * max(link.telemetry.state.latency_s, 0.0)
         if link.autopilot.holds_setpoint:
             lead += 0.5 * self.period_s()
         return lead
@@ -388,7 +388,7 @@ class TrajectoryFollower:
                 return
             link = f.links[k]
             await until(t0 + go[k] - ARM_LEAD_S)
-            await link.arm()
+            await link.action.arm()
             self._armed.add(k)
             if go[k] < 0.0:
                 await until(t0 + go[k])
@@ -410,7 +410,7 @@ class TrajectoryFollower:
         depart, lead, _ = self._go_s(k)
         f.say(f"{f.links[k].name}: departs (plan t = {depart:.1f} s, takeoff {lead:.1f} s early)")
         self._took_off[k] = f.fleet.now_s()
-        await f.links[k].takeoff(self.start_alt_m(k))
+        await f.links[k].action.takeoff(self.start_alt_m(k))
 
     async def depart_late(self, k: int) -> None:
         """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows
@@ -426,7 +426,7 @@ class TrajectoryFollower:
                                    what=f"{link.name} arming time",
                                    timeout_s=(f.end_s + f.opt.finish_margin_s)
                                    / f.fleet.time_scale, vehicle=link.name)
-            await link.arm()
+            await link.action.arm()
         if k not in self._took_off:
             await f.fleet.wait_for(lambda: f.plan_time_s(k) >= go,
                                    what=f"{link.name} departure time",
@@ -436,7 +436,7 @@ class TrajectoryFollower:
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
         # climb (and the wait for it to settle) would leave it seconds behind its plan.
         await f.fleet.wait_for(
-            lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
+            lambda: link.telemetry.state.in_air and link.telemetry.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
         # measured, it leads the later departures' takeoffs (and is in the report)
@@ -446,9 +446,9 @@ class TrajectoryFollower:
                          f"(plan t = {f.plan_time_s(k):.1f} s, departs {self._go_s(k)[0]:.1f} s)")
         f.departed.add(k)
         if not f.following[k]:
-            await link.start_mission()  # current item = start_seq was set at the common start
+            await link.mission.start()  # current item = start_seq was set at the common start
             return
-        await link.start_setpoints(*self.setpoint_now(k))
+        await link.offboard.start(*self.setpoint_now(k))
         await self.follow(k)
 
     def takeoff_lead_s(self, k: int) -> float:
@@ -464,14 +464,14 @@ class TrajectoryFollower:
         link = f.links[k]
         end = self.air_end_s(k)
         while f.plan_time_s(k) < end:
-            if not link.state.link_alive:
+            if not link.telemetry.state.link_alive:
                 await self.fall_back(k)
                 return
             await self._send(k, *self.setpoint_now(k))
         await self._arrive(k, end)
         f.records[k].finished = True
         f.say(f"{link.name}: plan flown, {f.opt.end}")
-        await (link.land() if f.opt.end == "land" else link.return_to_launch())
+        await (link.action.land() if f.opt.end == "land" else link.action.return_to_launch())
 
     async def _arrive(self, k: int, end_s: float) -> None:
         """Hold the plan's last airborne point until vehicle ``k`` is over it (bounded).
@@ -494,7 +494,7 @@ class TrajectoryFollower:
                          "flying there before it lands")
         geo, _, _ = self.setpoint(k, end_s)
         t0 = f.fleet.now_s()
-        while (link.state.link_alive and off_m() > ARRIVE_M
+        while (link.telemetry.state.link_alive and off_m() > ARRIVE_M
                and f.fleet.now_s() - t0 < ARRIVE_TIMEOUT_S):
             await self._send(k, geo, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
@@ -504,7 +504,7 @@ class TrajectoryFollower:
         link = self.flight.links[k]
         try:
             async with asyncio.timeout(1.0):
-                await link.send_setpoint(*setpoint)
+                await link.offboard.send(*setpoint)
         except (TimeoutError, GcsError) as e:
             log.info("vehicle %s: setpoint not sent: %s", link.name, e)
         await self.flight.fleet.sleep(self.period_s())
@@ -516,7 +516,8 @@ class TrajectoryFollower:
         f.record_note(k, "link lost while following setpoints: the autopilot's "
                          f"setpoint-loss failsafe acts ({link.autopilot.setpoint_loss}); "
                          "the mission takes over when the link is back")
-        await f.fleet.wait_for(lambda: link.state.link_alive, what=f"{link.name} link back",
+        await f.fleet.wait_for(lambda: link.telemetry.state.link_alive,
+                               what=f"{link.name} link back",
                                timeout_s=(f.end_s + f.opt.finish_margin_s)
                                / f.fleet.time_scale, vehicle=link.name)
         await self.to_mission(k)
@@ -531,8 +532,8 @@ class TrajectoryFollower:
         f.following[k] = False
         f.records[k].follow = "mission"
         f.records[k].fell_back_at_s = round(f.clock_s(), 2)
-        await link.set_current_item(seq)
-        await link.start_mission()
+        await link.mission.set_current_item(seq)
+        await link.mission.start()
         f.record_note(k, f"flying its mission from item {seq} (plan time {t:.1f} s)")
 
     def seq_at(self, k: int, t_s: float) -> int:

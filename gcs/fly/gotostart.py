@@ -50,9 +50,9 @@ async def goto_start(flight: Flight) -> None:
              enumerate(zip(f.plans, home_alt, strict=True))]
     pads = [np.array([*p.enu_m[0][:2], h + f.takeoff_alt_m[k]]) for k, (p, h) in
             enumerate(zip(f.plans, home_alt, strict=True))]
-    await each(f.links, lambda x: x.configure_setpoint_loss())
+    await each(f.links, lambda x: x.param.configure_setpoint_loss())
     here = [f.position(k) for k in range(len(f.links))]
-    await each(f.links, lambda x: x.start_setpoints(
+    await each(f.links, lambda x: x.offboard.start(
         geo_of(f, here[f.links.index(x)]), (0.0, 0.0, 0.0)))
     arrived: list[set[int]] = [set(), set()]
     failed = asyncio.Event()
@@ -66,7 +66,7 @@ async def goto_start(flight: Flight) -> None:
                 # Wait for the others there, still sending setpoints (offboard / GUIDED
                 # would time out otherwise); a vehicle that failed ends the wait.
                 while len(arrived[phase]) < len(f.links) and not failed.is_set():
-                    await x.send_setpoint(geo_of(f, target), (0.0, 0.0, 0.0))
+                    await x.offboard.send(geo_of(f, target), (0.0, 0.0, 0.0))
                     await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
                 if failed.is_set():
                     return
@@ -97,7 +97,7 @@ async def move(flight: Flight, k: int, target: np.ndarray, *, speed_m_s: float =
         frac = min(t / dur_s, 1.0)
         sp = start + frac * (target - start)
         v = vel if frac < 1.0 else np.zeros(3)
-        await link.send_setpoint(geo_of(f, sp), (float(v[1]), float(v[0]), float(-v[2])))
+        await link.offboard.send(geo_of(f, sp), (float(v[1]), float(v[0]), float(-v[2])))
         if frac >= 1.0 and float(np.linalg.norm(f.position(k) - target)) < within_m:
             return
         await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))

@@ -205,7 +205,7 @@ class Monitor:
         self._wake = asyncio.Event()
         self.enabled = True
         for link in self.links:
-            link.on_position(lambda _link: self._wake.set())
+            link.telemetry.on_position(lambda _state: self._wake.set())
 
     @property
     def pairs(self) -> dict[tuple[int, int], PairStats]:
@@ -225,7 +225,7 @@ class Monitor:
 
     def snapshot(self):
         """Latest positions (ENU m), velocities (ENU m/s), ages (s) and the active mask."""
-        st = [link.state for link in self.links]
+        st = [link.telemetry.state for link in self.links]
         lat = np.array([s.lat_deg for s in st])
         lon = np.array([s.lon_deg for s in st])
         alt = np.array([s.alt_amsl_m for s in st])
@@ -421,8 +421,8 @@ class Monitor:
                     or (self._holds_of_pair.get(pair, 0) >= 2 and held_s > 1.0)):
                 return
             up_m = self.thresholds.separation_v_m + 1.5
-            dz = float(self.links[other].state.alt_amsl_m + up_m
-                       - self.links[gw].state.alt_amsl_m)
+            dz = float(self.links[other].telemetry.state.alt_amsl_m + up_m
+                       - self.links[gw].telemetry.state.alt_amsl_m)
             offset = np.array([0.0, 0.0, max(dz, 0.0)])
             why = ("neither can resume its plan without meeting the other" if both_inside
                    and stuck else "loss of separation while both hold" if both_inside

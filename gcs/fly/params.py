@@ -41,12 +41,12 @@ async def read_profile_params(link: VehicleLink) -> dict[str, float]:
     """The vehicle's values of the parameters behind a profile (its own names and units);
     empty when none can be read."""
     for names in link.autopilot.profile_name_sets():
-        first = await link.read_param(names[0])
+        first = await link.param.read(names[0])
         if first is None:
             continue  # not this generation's names
         got = {names[0]: first}
         for name in names[1:]:
-            value = await link.read_param(name)
+            value = await link.param.read(name)
             if value is not None:
                 got[name] = value
         return got

@@ -125,7 +125,7 @@ async def fly_route(
     """
     rng = rng or np.random.default_rng(0)
     route = np.asarray(route_enu_m, dtype=float).reshape(-1, 3)
-    st = link.state
+    st = link.telemetry.state
     dt = 1.0 / rate_hz
     alt0 = takeoff_alt_m if takeoff_alt_m is not None else max(2.0, float(route[0, 2]))
 
@@ -148,24 +148,24 @@ async def fly_route(
         # The manual-input GCS id was set for this flight only.
         with contextlib.suppress(Exception):
             async with asyncio.timeout(10.0):
-                await link.restore_params()
+                await link.param.restore()
 
 
 async def _land_if_flying(link, why: str) -> None:
     """Best effort, bounded: a vehicle left in the air after an abort is told to land."""
-    st = link.state
+    st = link.telemetry.state
     if not (st.in_air and st.link_alive):
         return
     try:
         async with asyncio.timeout(5.0):
-            await asyncio.shield(link.land())
+            await asyncio.shield(link.action.land())
         link.event(f"pilot stopped ({why}): landing")
     except (TimeoutError, GcsError, asyncio.CancelledError):
         link.event(f"pilot stopped ({why}): could not send land")
 
 
 async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, land) -> None:
-    st = link.state
+    st = link.telemetry.state
 
     def alive() -> None:
         if not st.link_alive:
@@ -176,12 +176,12 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
         if not st.armed:
             raise VehicleError(link.name, "disarmed before the end of the route (landed?)")
 
-    await link.arm()
-    await link.takeoff(alt0)
+    await link.action.arm()
+    await link.action.takeoff(alt0)
     while not is_airborne(st.in_air, st.rel_alt_m, alt0):
         alive()
         await sleep(0.1)
-    await link.start_manual()
+    await link.manual_control.start()
 
     speed_factor = 1.0
     wobble = 0.0
@@ -226,15 +226,15 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
             y = max(-1.0, min(1.0, right / style.stick_full_m_s))
             climb = max(-style.climb_full_m_s, min(style.climb_full_m_s, 0.8 * to[2]))
             z = 0.5 + 0.5 * climb / style.climb_full_m_s
-            await link.manual_input(x, y, z, 0.0)
+            await link.manual_control.input(x, y, z, 0.0)
             await sleep(dt)
     # Centre the sticks: the vehicle holds position.
     for _ in range(int(rate_hz)):
         alive()
-        await link.manual_input(0.0, 0.0, 0.5, 0.0)
+        await link.manual_control.input(0.0, 0.0, 0.5, 0.0)
         await sleep(dt)
     if land:
-        await link.land()
+        await link.action.land()
         while st.in_air or st.armed:
             alive()
             await sleep(0.2)

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TextIO
 
 from gcs.errors import InputError
+from gcs.link import VehicleState
 
 log = logging.getLogger(__name__)
 
@@ -84,10 +85,10 @@ class TrackRecorder:
         self.done = False
         self._was_airborne = False
         self._last_t = -math.inf
-        self._remove = link.on_position(self._on_position)
+        self._remove = link.telemetry.on_position(self._on_position)
 
-    def _on_position(self, link) -> None:
-        st = link.state
+    def _on_position(self, st: VehicleState) -> None:
+        link = self.link
         if self.done:
             return
         started = st.armed if self.start_on == "arm" else st.in_air

@@ -118,8 +118,8 @@ async def upload_one(link: VehicleLink, items: list[MissionItem], *,
     t0 = loop.time()
     try:
         async with asyncio.timeout(timeout_s):
-            await link.upload_mission(items)
-            got = await link.download_mission()
+            await link.mission.upload(items)
+            got = await link.mission.download()
     except TimeoutError:
         raise UploadError(link.name, f"upload + read-back not done within {timeout_s:g} s") \
             from None

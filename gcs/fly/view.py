@@ -48,7 +48,7 @@ class LiveView:
         nearest, dist = a.nearest()
         rows = []
         for k, link in enumerate(links):
-            st = link.state
+            st = link.telemetry.state
             errs = records[k].timing_error_s
             err = f"{errs[-1][1]:+5.1f}s" if errs else "   -  "
             nb = links[nearest[k]].name if nearest[k] >= 0 else "-"
@@ -71,8 +71,8 @@ class LiveView:
             self._lines = len(out)
         else:
             summary = "; ".join(
-                f"{link.name} {link.state.mode} {records[k].timing_error_s[-1][1]:+.1f}s"
-                if records[k].timing_error_s else f"{link.name} {link.state.mode}"
+                f"{link.name} {link.telemetry.state.mode} {records[k].timing_error_s[-1][1]:+.1f}s"
+                if records[k].timing_error_s else f"{link.name} {link.telemetry.state.mode}"
                 for k, link in enumerate(links))
             print(f"{head} | {summary}" + (f" | {alert_rows[0].strip()}" if alert_rows else ""),
                   file=self.stream, flush=True)

@@ -1,65 +1,122 @@
-"""A test double wrapping a real link that fails or delays chosen commands on purpose."""
+"""Fault doubles: a facet wrapped so that chosen commands fail or are delayed on purpose.
+
+Each wraps one real facet of a link (``link.mission = FaultyMission(link.mission)``) and passes
+every call on to it, except that ``fail[name] = exc`` raises ``exc`` the next time method
+``name`` (e.g. ``"download"``) is called and ``delay[name] = seconds`` delays it. A test
+subclasses one to change a single method (a tampered read-back, a refused takeoff).
+"""
 
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Awaitable, Callable
+from typing import Any
 
-from gcs.link.interface import VehicleLink
+from gcs.export.mission import MissionItem
+from gcs.link.facets import Action, Geo, Mission, Ned, Offboard, Param
 
 
-class FaultyLink(VehicleLink):
-    """Wraps a link: fails chosen commands on purpose.
+class Faults:
+    """The faults to inject: ``fail[method] = exception``, ``delay[method] = seconds``."""
 
-    ``fail[name] = exc`` raises ``exc`` the next time command ``name`` (a method name, e.g.
-    ``"download_mission"``) is called; ``delay[name] = seconds`` delays it. Everything else is
-    passed to the wrapped link.
-    """
-
-    def __init__(self, inner: VehicleLink):
-        self.inner = inner
+    def __init__(self) -> None:
         self.fail: dict[str, BaseException] = {}
         self.delay: dict[str, float] = {}
 
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-    @property
-    def state(self):  # type: ignore[override]
-        return self.inner.state
-
-    def on_position(self, fn):
-        return self.inner.on_position(fn)
-
-    async def _call(self, method: str, *args):
+    async def call(self, method: str, fn: Callable[..., Awaitable[Any]], *args: Any) -> Any:
+        """``fn(*args)`` after the delay and instead of the failure set for ``method``."""
         if method in self.delay:
             await asyncio.sleep(self.delay.pop(method))
         if method in self.fail:
             raise self.fail.pop(method)
-        return await getattr(self.inner, method)(*args)
+        return await fn(*args)
 
-    async def run(self, heartbeat_timeout_s: float = 2.5) -> None:
-        await self.inner.run(heartbeat_timeout_s)
 
-    async def arm(self): return await self._call("arm")
-    async def takeoff(self, alt_m): return await self._call("takeoff", alt_m)
-    async def land(self): return await self._call("land")
-    async def return_to_launch(self): return await self._call("return_to_launch")
-    async def hold(self): return await self._call("hold")
-    async def goto(self, *a): return await self._call("goto", *a)
-    async def set_speed(self, s): return await self._call("set_speed", s)
-    async def upload_mission(self, items): return await self._call("upload_mission", items)
-    async def download_mission(self): return await self._call("download_mission")
-    async def set_current_item(self, seq): return await self._call("set_current_item", seq)
-    async def start_mission(self): return await self._call("start_mission")
-    async def pause_mission(self): return await self._call("pause_mission")
-    async def start_manual(self): return await self._call("start_manual")
-    async def manual_input(self, *a): return await self._call("manual_input", *a)
-    async def prepare_to_arm(self): return await self._call("prepare_to_arm")
-    async def configure_setpoint_loss(self): return await self._call("configure_setpoint_loss")
-    async def start_setpoints(self, *a): return await self._call("start_setpoints", *a)
-    async def send_setpoint(self, *a): return await self._call("send_setpoint", *a)
-    async def stop_setpoints(self): return await self._call("stop_setpoints")
+class FaultyAction(Faults, Action):
+    """An :class:`~gcs.link.facets.Action` with faults."""
 
-    @property
-    def supports_setpoints(self):  # type: ignore[override]
-        return self.inner.supports_setpoints
+    def __init__(self, inner: Action):
+        super().__init__()
+        self.inner = inner
+
+    async def prepare_to_arm(self) -> None:
+        await self.call("prepare_to_arm", self.inner.prepare_to_arm)
+
+    async def arm(self) -> None:
+        await self.call("arm", self.inner.arm)
+
+    async def takeoff(self, alt_m: float) -> None:
+        await self.call("takeoff", self.inner.takeoff, alt_m)
+
+    async def land(self) -> None:
+        await self.call("land", self.inner.land)
+
+    async def return_to_launch(self) -> None:
+        await self.call("return_to_launch", self.inner.return_to_launch)
+
+    async def hold(self) -> None:
+        await self.call("hold", self.inner.hold)
+
+    async def goto(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
+        await self.call("goto", self.inner.goto, lat_deg, lon_deg, alt_amsl_m)
+
+    async def set_speed(self, speed_m_s: float) -> None:
+        await self.call("set_speed", self.inner.set_speed, speed_m_s)
+
+
+class FaultyMission(Faults, Mission):
+    """A :class:`~gcs.link.facets.Mission` with faults."""
+
+    def __init__(self, inner: Mission):
+        super().__init__()
+        self.inner = inner
+
+    async def upload(self, items: list[MissionItem]) -> None:
+        await self.call("upload", self.inner.upload, items)
+
+    async def download(self) -> list[MissionItem]:
+        return await self.call("download", self.inner.download)
+
+    async def set_current_item(self, seq: int) -> None:
+        await self.call("set_current_item", self.inner.set_current_item, seq)
+
+    async def start(self) -> None:
+        await self.call("start", self.inner.start)
+
+    async def pause(self) -> None:
+        await self.call("pause", self.inner.pause)
+
+
+class FaultyParam(Faults, Param):
+    """A :class:`~gcs.link.facets.Param` with faults."""
+
+    def __init__(self, inner: Param):
+        super().__init__()
+        self.inner = inner
+
+    async def read(self, name: str) -> float | None:
+        return await self.call("read", self.inner.read, name)
+
+    async def configure_setpoint_loss(self) -> None:
+        await self.call("configure_setpoint_loss", self.inner.configure_setpoint_loss)
+
+    async def restore(self) -> None:
+        await self.call("restore", self.inner.restore)
+
+
+class FaultyOffboard(Faults, Offboard):
+    """An :class:`~gcs.link.facets.Offboard` with faults."""
+
+    def __init__(self, inner: Offboard):
+        super().__init__()
+        self.inner = inner
+        self.supported = inner.supported
+
+    async def start(self, geo: Geo, vel_ned_m_s: Ned, accel_ned_m_s2: Ned | None = None) -> None:
+        await self.call("start", self.inner.start, geo, vel_ned_m_s, accel_ned_m_s2)
+
+    async def send(self, geo: Geo, vel_ned_m_s: Ned, accel_ned_m_s2: Ned | None = None) -> None:
+        await self.call("send", self.inner.send, geo, vel_ned_m_s, accel_ned_m_s2)
+
+    async def stop(self) -> None:
+        await self.call("stop", self.inner.stop)

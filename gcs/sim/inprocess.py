@@ -3,12 +3,14 @@
 :class:`InProcessLink` calls a :class:`~gcs.sim.autopilot.SimAutopilot` directly — no sockets,
 no MAVLink, no MAVSDK — so flight logic (fleet, upload, monitor, setpoints) runs under
 :func:`gcs.core.clock.run_virtual` in milliseconds and the same every run. It keeps the
-semantics a ground station sees through MAVSDK:
+semantics a ground station sees through MAVSDK, one class per facet of the link
+(:class:`InProcessAction`, :class:`InProcessMission`, :class:`InProcessParam`,
+:class:`InProcessOffboard`, :class:`InProcessManualControl`):
 
 - every command takes ``latency_s`` of vehicle time and answers as the autopilot would: a
   refusal raises through :func:`gcs.link.retry` with the MAV_RESULT's name (``DENIED``,
   ``TEMPORARILY_REJECTED``, ``FAILED``), which ``retry`` retries or not as for MAVSDK;
-- ``arm`` on ArduPilot first switches to GUIDED (as the MAVSDK link does), ``takeoff``
+- ``action.arm`` on ArduPilot first switches to GUIDED (as the MAVSDK link does), ``takeoff``
   sends each autopilot's NAV_TAKEOFF (PX4 param7 AMSL, ArduPilot above home);
 - a mission upload is stored as the autopilot stores it and a download returns exactly what the
   autopilot hands back (:meth:`gcs.autopilot.Autopilot.quantise`; ArduPilot: home in seq 0,
@@ -16,7 +18,7 @@ semantics a ground station sees through MAVSDK:
 - the state is what the autopilot reports (noisy GPS position at ``telemetry_hz``, mode names as
   its own ground station shows them, pre-arm health, mission progress as MAVSDK reports it) and
   the vehicle's own clock (``vehicle_time``), stamped with the loop clock;
-- setpoints (``start_setpoints`` / ``send_setpoint`` / ``stop_setpoints``) go to PX4 OFFBOARD or
+- setpoints (``offboard.start`` / ``send`` / ``stop``) go to PX4 OFFBOARD or
   ArduPilot GUIDED with the autopilot's own rules (stream before switching, loss failsafes);
 - a link silence (:meth:`InProcessLink.silence`) stops telemetry and answers, so heartbeats time
   out as on a real link.
@@ -40,7 +42,9 @@ from gcs.autopilot.items import MissionItem
 from gcs.core.clock import LoopClock
 from gcs.core.trajectory import GeodeticOrigin
 from gcs.errors import CommandRejected
-from gcs.link import SETTLING_RESULTS, VehicleLink, VehicleState, retry
+from gcs.link.facets import Action, Geo, ManualControl, Mission, Ned, Offboard, Param, Telemetry
+from gcs.link.interface import VehicleLink, require_alive
+from gcs.link.retry import SETTLING_RESULTS, retry
 from gcs.sim.autopilot import SimAutopilot
 from gcs.sim.mission import MissionItem as StoredItem
 from gcs.sim.model import Environment
@@ -88,8 +92,6 @@ class InProcessLink(VehicleLink):
         steps it, e.g. a :class:`~gcs.sim.fleet.SimFleet`).
     """
 
-    supports_setpoints = True
-
     def __init__(self, name: str, autopilot: str = "px4",
                  home: tuple[float, float, float] = (47.397742, 8.545594, 488.0), *,
                  system_id: int = 1, seed: int = 0, speedup: float = 1.0,
@@ -97,12 +99,16 @@ class InProcessLink(VehicleLink):
                  wind_enu_m_s: Sequence[float] = (0.0, 0.0, 0.0), gust_std_m_s: float = 0.0,
                  gps_noise_m: float = 0.0, telemetry_hz: float = TELEMETRY_HZ,
                  vehicle: SimAutopilot | None = None):
-        super().__init__()
         self.name = name
         firmware = autopilot_for(vehicle.firmware if vehicle is not None else autopilot)
         self.autopilot = firmware
         self.system_id = vehicle.system_id if vehicle is not None else system_id
-        self.state = VehicleState()
+        self.telemetry = Telemetry()
+        self.action = InProcessAction(self)
+        self.mission = InProcessMission(self)
+        self.param = InProcessParam(self)
+        self.offboard = InProcessOffboard(self)
+        self.manual_control = InProcessManualControl(self)
         self.steps_vehicle = vehicle is None
         if vehicle is None:
             env = Environment(wind_enu_m_s=np.asarray(wind_enu_m_s, float),
@@ -118,7 +124,6 @@ class InProcessLink(VehicleLink):
         self.telemetry_hz = telemetry_hz
         #: Vehicle time until which the link is silent (fault), s.
         self.silent_until_s = -math.inf
-        self.uploaded: list[MissionItem] = []
 
     # ---- the vehicle's side ------------------------------------------------------------
 
@@ -152,7 +157,7 @@ class InProcessLink(VehicleLink):
                 self._report(now)
 
     def _heartbeat(self, now: float, timeout_s: float) -> None:
-        s = self.state
+        s = self.telemetry.state
         if not self.silent:
             if not s.link_alive:
                 s.link_alive = True
@@ -164,7 +169,7 @@ class InProcessLink(VehicleLink):
             self.event(f"link lost: no heartbeat for {timeout_s:.1f} s")
 
     def _report(self, now: float) -> None:
-        ap, s = self.ap, self.state
+        ap, s = self.ap, self.telemetry.state
         reported = ap.body.reported_enu_m()
         s.lat_deg, s.lon_deg, s.alt_amsl_m = ap.geodetic(reported)
         s.rel_alt_m = float(reported[2] - ap.home_enu_m[2])
@@ -185,14 +190,14 @@ class InProcessLink(VehicleLink):
         s.mission_total = n
         s.mission_current = n if ap.mission_finished else ap.mission_current
         s.last_position = now
-        self._notify_position()
+        self.telemetry.notify_position()
 
     # ---- commands ----------------------------------------------------------------------
 
-    async def _do(self, what: str, fn: Callable[[], object], *, attempts: int = 3,
-                  transient=None, delay_s: float = 0.5) -> None:
+    async def do(self, what: str, fn: Callable[[], object], *, attempts: int = 3,
+                 transient=None, delay_s: float = 0.5) -> None:
         """One command: latency, the autopilot's answer, retries as for MAVSDK."""
-        self.require_alive(what)
+        require_alive(self.telemetry, self.name, what)
 
         async def once() -> None:
             await asyncio.sleep(self.latency_s / self.speedup)
@@ -210,107 +215,150 @@ class InProcessLink(VehicleLink):
                     timeout_s=COMMAND_TIMEOUT_S / self.speedup, delay_s=delay_s / self.speedup,
                     **kw)
 
+
+class InProcessAction(Action):
+    """Commands to the simulated vehicle, as MAVSDK's Action plugin sends them."""
+
+    def __init__(self, link: InProcessLink):
+        self.link = link
+
+    async def prepare_to_arm(self) -> None:
+        return None  # the simulator never stays in a mode it cannot arm in
+
     async def arm(self) -> None:
-        fw = self.ap.firmware
-        if fw.armable_modes is not None and fw.mode_name(self.ap.mode) not in fw.armable_modes:
-            self.event(f"mode {fw.mode_name(self.ap.mode)} is not armable: switching to GUIDED")
-            await self._do("set mode GUIDED", lambda: self.ap.set_mode(Mode.GUIDED))
-        elif fw.takeoff_needs_guided and self.ap.mode is not Mode.GUIDED:
-            await self._do("set mode GUIDED", lambda: self.ap.set_mode(Mode.GUIDED))
-        await self._do("arm", self.ap.arm, attempts=8, transient=SETTLING_RESULTS, delay_s=1.0)
+        link, ap = self.link, self.link.ap
+        fw = ap.firmware
+        if fw.armable_modes is not None and fw.mode_name(ap.mode) not in fw.armable_modes:
+            link.event(f"mode {fw.mode_name(ap.mode)} is not armable: switching to GUIDED")
+            await link.do("set mode GUIDED", lambda: ap.set_mode(Mode.GUIDED))
+        elif fw.takeoff_needs_guided and ap.mode is not Mode.GUIDED:
+            await link.do("set mode GUIDED", lambda: ap.set_mode(Mode.GUIDED))
+        await link.do("arm", ap.arm, attempts=8, transient=SETTLING_RESULTS, delay_s=1.0)
 
     async def takeoff(self, alt_m: float) -> None:
-        ap = self.ap
-        param7 = (self.origin.alt_m + float(ap.home_enu_m[2]) + alt_m
+        link, ap = self.link, self.link.ap
+        param7 = (link.origin.alt_m + float(ap.home_enu_m[2]) + alt_m
                   if ap.firmware.takeoff_alt_is_amsl else alt_m)
-        await self._do("takeoff", lambda: ap.takeoff(param7), attempts=5,
-                       transient=SETTLING_RESULTS, delay_s=1.0)
+        await link.do("takeoff", lambda: ap.takeoff(param7), attempts=5,
+                      transient=SETTLING_RESULTS, delay_s=1.0)
 
     async def land(self) -> None:
-        await self._do("land", self.ap.land)
+        await self.link.do("land", self.link.ap.land)
 
     async def return_to_launch(self) -> None:
-        await self._do("return to launch", self.ap.return_to_launch)
+        await self.link.do("return to launch", self.link.ap.return_to_launch)
 
     async def hold(self) -> None:
-        await self._do("hold", self.ap.hold)
+        await self.link.do("hold", self.link.ap.hold)
 
     async def goto(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
-        await self._do("goto", lambda: self.ap.reposition(lat_deg, lon_deg, alt_amsl_m))
+        await self.link.do("goto", lambda: self.link.ap.reposition(lat_deg, lon_deg, alt_amsl_m))
 
     async def set_speed(self, speed_m_s: float) -> None:
-        await self._do("change speed", lambda: self.ap.change_speed(speed_m_s), attempts=2)
+        await self.link.do("change speed", lambda: self.link.ap.change_speed(speed_m_s),
+                           attempts=2)
 
-    async def upload_mission(self, items: list[MissionItem]) -> None:
+
+class InProcessMission(Mission):
+    """The simulated vehicle's mission, stored and handed back as its autopilot does."""
+
+    def __init__(self, link: InProcessLink):
+        self.link = link
+        self.uploaded: list[MissionItem] = []
+
+    async def upload(self, items: list[MissionItem]) -> None:
         # What goes on the wire, as the MAVSDK link sends it (the autopilot's to_wire).
-        wire = [self.autopilot.to_wire(it) for it in items]
+        wire = [self.link.autopilot.to_wire(it) for it in items]
 
         def store() -> None:
-            self.ap.set_mission(MAV_MISSION_TYPE.MISSION, [
+            self.link.ap.set_mission(MAV_MISSION_TYPE.MISSION, [
                 StoredItem(**{f: getattr(it, f) for f in _ITEM_FIELDS}) for it in wire])
 
-        await self._do("mission upload", store, attempts=2)
+        await self.link.do("mission upload", store, attempts=2)
         self.uploaded = list(items)
 
-    async def download_mission(self) -> list[MissionItem]:
-        await self._do("mission download", lambda: None, attempts=2)
-        got = self.ap.mission_for_download(MAV_MISSION_TYPE.MISSION)
+    async def download(self) -> list[MissionItem]:
+        await self.link.do("mission download", lambda: None, attempts=2)
+        got = self.link.ap.mission_for_download(MAV_MISSION_TYPE.MISSION)
         return [MissionItem(**{f: getattr(it, f) for f in _ITEM_FIELDS}) for it in got]
 
     async def set_current_item(self, seq: int) -> None:
-        await self._do("set current item", lambda: self.ap.set_mission_current(seq))
+        await self.link.do("set current item", lambda: self.link.ap.set_mission_current(seq))
 
-    async def start_mission(self) -> None:
-        await self._do("start mission", self.ap.start_mission, attempts=5, delay_s=1.0)
+    async def start(self) -> None:
+        await self.link.do("start mission", self.link.ap.start_mission, attempts=5, delay_s=1.0)
 
-    async def pause_mission(self) -> None:
-        await self._do("pause mission", self.ap.hold)
+    async def pause(self) -> None:
+        await self.link.do("pause mission", self.link.ap.hold)
 
-    async def start_manual(self) -> None:
-        # Position control needs a stream of inputs first (as on the real autopilots).
-        for _ in range(5):
-            await self.manual_input(0.0, 0.0, 0.5, 0.0)
-            await asyncio.sleep(0.05 / self.speedup)
-        await self._do("start position control", lambda: self.ap.set_mode(Mode.POSCTL))
 
-    async def manual_input(self, x: float, y: float, z: float, r: float) -> None:
-        if not self.silent:
-            self.ap.manual_input(x, y, z, r)
+class InProcessParam(Param):
+    """The simulated vehicle's parameters."""
 
-    # ---- setpoints ---------------------------------------------------------------------
+    def __init__(self, link: InProcessLink):
+        self.link = link
+
+    async def read(self, name: str) -> float | None:
+        got = self.link.ap.params.get(name)
+        return None if got is None else float(got[0])
 
     async def configure_setpoint_loss(self) -> None:
         """Set the parameters the flight wants for when setpoints stop (its autopilot's)."""
-        for name, value in self.autopilot.setpoint_loss_params().items():
-            ok = self.ap.set_param(name, value)
-            self.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
+        for name, value in self.link.autopilot.setpoint_loss_params().items():
+            ok = self.link.ap.set_param(name, value)
+            self.link.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
 
-    async def read_param(self, name: str) -> float | None:
-        got = self.ap.params.get(name)
-        return None if got is None else float(got[0])
+    async def restore(self) -> None:
+        return None  # a simulated vehicle is not kept after the flight
 
-    async def start_setpoints(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
+
+class InProcessOffboard(Offboard):
+    """Setpoints to PX4 OFFBOARD / ArduPilot GUIDED with the autopilot's own rules (stream
+    before switching, loss failsafes)."""
+
+    def __init__(self, link: InProcessLink):
+        self.link = link
+
+    async def start(self, geo: Geo, vel_ned_m_s: Ned, accel_ned_m_s2: Ned | None = None) -> None:
         """Stream a first setpoint, then switch to OFFBOARD (PX4) / GUIDED (ArduPilot)."""
-        await self.send_setpoint(geo, vel_ned_m_s, accel_ned_m_s2)
-        await self._do("start setpoints",
-                       lambda: self.ap.set_mode(self.ap.firmware.setpoint_mode))
-        await self.send_setpoint(geo, vel_ned_m_s, accel_ned_m_s2)
+        ap = self.link.ap
+        await self.send(geo, vel_ned_m_s, accel_ned_m_s2)
+        await self.link.do("start setpoints", lambda: ap.set_mode(ap.firmware.setpoint_mode))
+        await self.send(geo, vel_ned_m_s, accel_ned_m_s2)
 
-    async def send_setpoint(self, geo, vel_ned_m_s, accel_ned_m_s2=None) -> None:
+    async def send(self, geo: Geo, vel_ned_m_s: Ned, accel_ned_m_s2: Ned | None = None) -> None:
         """Position (lat, lon, alt AMSL) + velocity feed-forward (NED m/s) (+ accel NED m/s²)."""
-        if self.silent:
+        if self.link.silent:
             return
+        ap = self.link.ap
         n, e, d = vel_ned_m_s
         acc = None
         if accel_ned_m_s2 is not None:
             an, ae, ad = accel_ned_m_s2
             acc = np.array([ae, an, -ad], float)
-        self.ap.offboard_setpoint(position_enu_m=self.ap.enu(*geo),
-                                  velocity_enu_m_s=np.array([e, n, -d], float),
-                                  accel_enu_m_s2=acc)
+        ap.offboard_setpoint(position_enu_m=ap.enu(*geo),
+                             velocity_enu_m_s=np.array([e, n, -d], float), accel_enu_m_s2=acc)
 
-    async def stop_setpoints(self) -> None:
-        await self._do("stop setpoints", self.ap.hold)
+    async def stop(self) -> None:
+        await self.link.do("stop setpoints", self.link.ap.hold)
+
+
+class InProcessManualControl(ManualControl):
+    """Pilot input straight into the simulated vehicle."""
+
+    def __init__(self, link: InProcessLink):
+        self.link = link
+
+    async def start(self) -> None:
+        # Position control needs a stream of inputs first (as on the real autopilots).
+        for _ in range(5):
+            await self.input(0.0, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.05 / self.link.speedup)
+        await self.link.do("start position control", lambda: self.link.ap.set_mode(Mode.POSCTL))
+
+    async def input(self, x: float, y: float, z: float, r: float) -> None:
+        if not self.link.silent:
+            self.link.ap.manual_input(x, y, z, r)
 
 
 def in_process_links(homes: Sequence[tuple[float, float, float]],

@@ -19,7 +19,7 @@ from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import FlightAborted, FlyOptions, fly_plan
 from gcs.fly.report import report_dict
 from gcs.fly.separation import Level
-from gcs.link import FaultyLink
+from gcs.link import FaultyAction, FaultyOffboard
 from tests.fly.inprocess import homes_of, sim_links
 
 HOME = (47.3977, 8.5456, 488.0)
@@ -127,7 +127,8 @@ def _parallel():
 @pytest.mark.parametrize("follow", ["trajectory", "mission"])
 def test_link_loss_mid_flight_is_shown_and_vehicle_finishes(follow):
     async def drop(links, fleet, task):
-        await fleet.wait_for(lambda: all(x.ap.armed and x.state.rel_alt_m > 4 for x in links),
+        await fleet.wait_for(lambda: all(x.ap.armed and x.telemetry.state.rel_alt_m > 4
+                                         for x in links),
                              what="flying", timeout_s=60)
         await fleet.sleep(5.0)
         links[1].silence(5.0)
@@ -147,13 +148,15 @@ def test_link_loss_mid_flight_is_shown_and_vehicle_finishes(follow):
 
 
 def test_takeoff_refused_in_the_air_lands_the_others_and_names_the_vehicle():
-    class Refuses(FaultyLink):
+    class Refuses(FaultyAction):
         async def takeoff(self, alt_m):
             await asyncio.sleep(3.0)  # the other one is off the ground by now
-            raise CommandRejected(self.name, "takeoff refused", "DENIED")
+            raise CommandRejected("b", "takeoff refused", "DENIED")
 
     def wrap(k, link):
-        return Refuses(link) if k == 1 else link
+        if k == 1:
+            link.action = Refuses(link.action)
+        return link
 
     with pytest.raises(FlightAborted) as ei:
         _fly(_bundle(_parallel()), wrap=wrap)
@@ -179,7 +182,7 @@ def test_cancel_during_flight_leaves_nothing_running():
     started = []
 
     async def cancel(links, fleet, task):
-        await fleet.wait_for(lambda: all(x.state.rel_alt_m > 4 for x in links),
+        await fleet.wait_for(lambda: all(x.telemetry.state.rel_alt_m > 4 for x in links),
                              what="flying", timeout_s=60)
         started.append(True)
         await fleet.sleep(2.0)
@@ -340,13 +343,13 @@ def _slow_takeoff(delay_s):
     """wrap= for _fly: every vehicle stays on the ground ``delay_s`` after TAKEOFF (as PX4's
     spool-up and takeoff ramp do)."""
     def wrap(k, link):
-        takeoff = link.takeoff
+        takeoff = link.action.takeoff
 
         async def slow(alt_m):
             await asyncio.sleep(delay_s)
             await takeoff(alt_m)
 
-        link.takeoff = slow
+        link.action.takeoff = slow
         return link
     return wrap
 
@@ -356,7 +359,7 @@ def _spool_up_takeoff(cold_s, warm_s):
     ``cold_s`` (spool-up and the takeoff ramp, as PX4 SIH at the common start), one armed
     longer before it ``warm_s``."""
     def wrap(k, link):
-        arm, takeoff = link.arm, link.takeoff
+        arm, takeoff = link.action.arm, link.action.takeoff
         armed_at = {}
 
         async def arm_now(*a, **kw):
@@ -368,7 +371,7 @@ def _spool_up_takeoff(cold_s, warm_s):
             await asyncio.sleep(cold_s if since < 1.0 else warm_s)
             await takeoff(alt_m)
 
-        link.arm, link.takeoff = arm_now, slow
+        link.action.arm, link.action.takeoff = arm_now, slow
         return link
     return wrap
 
@@ -430,13 +433,18 @@ def test_vehicle_whose_setpoints_fail_flies_its_mission_while_the_other_follows(
     # That vehicle alone goes to its mission (one line, no traceback); the flight completes.
     from gcs.errors import VehicleError
 
-    class NoFrame(FaultyLink):
-        async def start_setpoints(self, *a, **kw):
-            raise VehicleError(self.name, "no local position: cannot follow setpoints")
+    class NoFrame(FaultyOffboard):
+        async def start(self, *a, **kw):
+            raise VehicleError("b", "no local position: cannot follow setpoints")
+
+    def wrap(k, link):
+        if k == 1:
+            link.offboard = NoFrame(link.offboard)
+        return link
 
     tracks = _pass_over_waiting_pad() if late else _parallel()
     result = _fly(_bundle(tracks), FlyOptions(follow="trajectory", actions=LOG_ONLY),
-                  wrap=lambda k, link: NoFrame(link) if k == 1 else link)
+                  wrap=wrap)
     assert result.completed
     assert [v.follow for v in result.vehicles] == ["trajectory", "mission"]
     assert all(v.finished for v in result.vehicles)
@@ -508,7 +516,7 @@ def test_two_vehicles_on_one_pad_are_refused_before_arming_naming_both():
 
     with pytest.raises(GroundClash, match=r"^a and b stand 0\.\d m apart on the ground.*5 m"):
         _fly(_bundle(_crossing()), homes=_homes_at((-20, 0, 0), (-20, 0.3, 0)), wrap=wrap)
-    assert not any(x.state.armed for x in links_seen)
+    assert not any(x.telemetry.state.armed for x in links_seen)
 
 
 def test_vehicles_swapped_on_their_pads_are_refused_naming_both():

@@ -30,8 +30,9 @@ def _climb_and_cruise(autopilot: str, layer_m: float = 9.5) -> Trajectory:
 
 def _follower(plan: Trajectory, *, autopilot: str = "ardupilot", latency_s: float = 0.0,
               held: bool = False, setpoint_hz: float = 20.0) -> TrajectoryFollower:
-    link = SimpleNamespace(supports_setpoints=True, autopilot=autopilot_for(autopilot),
-                           state=SimpleNamespace(latency_s=latency_s))
+    link = SimpleNamespace(offboard=SimpleNamespace(supported=True),
+                           autopilot=autopilot_for(autopilot),
+                           telemetry=SimpleNamespace(state=SimpleNamespace(latency_s=latency_s)))
     flight = SimpleNamespace(
         plans=[plan], takeoff_alt_m=[float(plan.enu_m[:, 2].max())], links=[link],
         profiles=[BUILTIN[autopilot]],

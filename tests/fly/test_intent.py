@@ -19,7 +19,7 @@ from gcs.fly.conformance import ConformanceBound, fit_plan, pad_window_s
 from gcs.fly.intent import PlanIntent
 from gcs.fly.monitor import Monitor
 from gcs.fly.separation import Level, Thresholds
-from gcs.link import VehicleState
+from gcs.link import Telemetry, VehicleState
 
 ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
 LOG_ONLY = {Level.ADVISORY: "log", Level.WARNING: "log", Level.CRITICAL: "log"}
@@ -29,14 +29,11 @@ TH = Thresholds()  # H 5 m, V 2 m, critical 4 s, warning 10 s
 class Link:
     def __init__(self, name, clock):
         self.name, self.clock = name, clock
-        self.state = VehicleState(link_alive=True, armed=True, in_air=True)
-
-    def on_position(self, fn):
-        return lambda: None
+        self.telemetry = Telemetry(VehicleState(link_alive=True, armed=True, in_air=True))
 
     def put(self, enu, vel_enu):
         lat, lon, alt = enu_to_geodetic(np.asarray(enu, float), ORIGIN)
-        s = self.state
+        s = self.telemetry.state
         s.lat_deg, s.lon_deg, s.alt_amsl_m = float(lat), float(lon), float(alt)
         s.vel_ned_m_s = (float(vel_enu[1]), float(vel_enu[0]), -float(vel_enu[2]))
         s.last_position = self.clock["t"]

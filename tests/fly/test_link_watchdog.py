@@ -1,6 +1,6 @@
 """The heartbeat watchdog's allowance for this machine's own scheduling (gcs.link)."""
 
-from gcs.link.mavsdk_link import LagAllowance
+from gcs.link.mavsdk import LagAllowance
 
 
 def test_allowance_is_twice_the_worst_lateness_within_the_window():

@@ -8,7 +8,7 @@ import numpy as np
 from gcs.core.trajectory import GeodeticOrigin, enu_to_geodetic
 from gcs.fly.monitor import Monitor, parse_actions
 from gcs.fly.separation import Level, Thresholds
-from gcs.link import VehicleState
+from gcs.link import Telemetry, VehicleState
 
 ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
 
@@ -16,14 +16,11 @@ ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
 class FakeLink:
     def __init__(self, name):
         self.name = name
-        self.state = VehicleState(link_alive=True, armed=True, in_air=True)
-
-    def on_position(self, fn):
-        return lambda: None
+        self.telemetry = Telemetry(VehicleState(link_alive=True, armed=True, in_air=True))
 
     def put(self, enu, vel_enu):
         lat, lon, alt = enu_to_geodetic(np.array(enu, float), ORIGIN)
-        s = self.state
+        s = self.telemetry.state
         s.lat_deg, s.lon_deg, s.alt_amsl_m = float(lat), float(lon), float(alt)
         s.vel_ned_m_s = (vel_enu[1], vel_enu[0], -vel_enu[2])
         s.last_position = time.monotonic()
@@ -130,7 +127,7 @@ def test_stale_vehicle_raises_alert_and_is_logged_as_stale():
     b.put((300, 0, 10), (0, 0, 0))
     m.tick()
     assert m.pairs[(0, 1)].level == Level.NONE
-    b.state.link_alive = False
+    b.telemetry.state.link_alive = False
     m.tick()
     e = m.log[-1]
     assert e["level"] == "warning" and e["stale"]

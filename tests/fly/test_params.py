@@ -13,7 +13,7 @@ from gcs.export import PlannedVehicle
 from gcs.fly.fleet import LinkFleet
 from gcs.fly.fly import Flight
 from gcs.fly.params import check_parameters, plan_profiles, read_profile_params
-from gcs.link import FaultyLink
+from gcs.link import FaultyParam
 from tests.fly.inprocess import sim_links
 
 HOME = (47.3977, 8.5456, 488.0)
@@ -73,7 +73,15 @@ def test_wrong_autopilot_or_unreadable_parameters_are_said_once():
     got = _check(["ardupilot"], [PX4])
     assert got == ["v1: planned with a px4 profile but the vehicle runs ardupilot: its limits "
                    "were not compared"]
-    got = _check(["px4"], [PX4], wrap=lambda x: FaultyLink(x))
+    class Unreadable(FaultyParam):
+        async def read(self, name):
+            return None  # as a link answers when the vehicle does not
+
+    def wrap(link):
+        link.param = Unreadable(link.param)
+        return link
+
+    got = _check(["px4"], [PX4], wrap=wrap)
     assert len(got) == 1 and got[0].startswith("v1: could not read its speed and acceleration")
 
 

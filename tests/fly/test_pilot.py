@@ -45,7 +45,7 @@ def _fly_straight(seed, autopilot="px4"):
                                     rate_hz=10.0, timeout_s=60)
                 finally:
                     task.cancel()
-            assert not link.state.armed
+            assert not link.telemetry.state.armed
 
     run_virtual(main)
     return truth
@@ -81,7 +81,7 @@ def test_link_lost_mid_route_ends_with_one_error_and_no_hang():
         async with LinkFleet([link]) as fleet:
 
             async def cut():
-                await fleet.wait_for(lambda: link.state.rel_alt_m > 3.5, what="up",
+                await fleet.wait_for(lambda: link.telemetry.state.rel_alt_m > 3.5, what="up",
                                      timeout_s=60)
                 await fleet.sleep(3.0)
                 link.silence(1e6)

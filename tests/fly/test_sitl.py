@@ -23,11 +23,11 @@ SCALE = float(os.environ["GCS_SITL_TIME_SCALE"]) if os.environ.get("GCS_SITL_TIM
 
 
 def _plan_here(fleet):
-    st0 = fleet.links[0].state
+    st0 = fleet.links[0].telemetry.state
     o = GeodeticOrigin(st0.lat_deg, st0.lon_deg, st0.alt_amsl_m)
     tracks = []
     for k, link in enumerate(fleet.links):
-        st = link.state
+        st = link.telemetry.state
         p0 = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_amsl_m, o)
         alt = 5.0 + 3.0 * k
         t = np.array([0.0, 3.0, 13.0, 16.0])
@@ -40,8 +40,8 @@ async def test_sitl_connect_identify_upload(sitl_endpoints):
     async with Fleet(sitl_endpoints, time_scale=SCALE, discover_timeout_s=120) as fleet:
         for link in fleet.links:
             assert link.autopilot.name in ("px4", "ardupilot")
-            assert link.state.link_alive
-        await fleet.wait_for(lambda: all(x.state.has_position for x in fleet.links),
+            assert link.telemetry.state.link_alive
+        await fleet.wait_for(lambda: all(x.telemetry.state.has_position for x in fleet.links),
                              what="positions", timeout_s=60)
         tracks = _plan_here(fleet)
         missions = [to_link_items(mission_items(tr, autopilot=link.autopilot.name))
@@ -57,7 +57,7 @@ async def test_sitl_fly_small_plan(sitl_endpoints, follow):
     from types import SimpleNamespace
 
     async with Fleet(sitl_endpoints, time_scale=SCALE, discover_timeout_s=120) as fleet:
-        await fleet.wait_for(lambda: all(x.state.has_position for x in fleet.links),
+        await fleet.wait_for(lambda: all(x.telemetry.state.has_position for x in fleet.links),
                              what="positions", timeout_s=60)
         tracks = _plan_here(fleet)
         bundle = SimpleNamespace(

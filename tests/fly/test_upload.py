@@ -13,7 +13,7 @@ from gcs.export import mission_items
 from gcs.export.mission import MissionItem
 from gcs.fly.fleet import Fleet
 from gcs.fly.upload import compare_missions, to_link_items, upload_all, upload_one
-from gcs.link import FaultyLink
+from gcs.link import FaultyMission
 from gcs.sim.ports import free_udp_base
 
 HOME = (47.3977, 8.5456, 488.0)
@@ -71,17 +71,17 @@ async def test_upload_and_verify_px4_and_ardupilot(fleet2):
     assert any("verified (2/2 ready)" in p for p in progress)
     # what the vehicles hold is what was sent (read back independently of upload_all)
     for link, items in zip(fleet.links, missions, strict=True):
-        compare_missions(items, await link.download_mission(), vehicle=link.name,
+        compare_missions(items, await link.mission.download(), vehicle=link.name,
                          from_seq=link.autopilot.compare_from_seq, autopilot=link.autopilot)
 
 
 def test_rejected_upload_names_the_vehicle_and_nobody_is_ready():
     async def test(links, fleet):
         missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
-        bad = FaultyLink(links[1])
-        bad.fail["upload_mission"] = CommandRejected("b", "mission upload refused", "DENIED")
+        bad = links[1].mission = FaultyMission(links[1].mission)
+        bad.fail["upload"] = CommandRejected("b", "mission upload refused", "DENIED")
         with pytest.raises(UploadError) as ei:
-            await upload_all([links[0], bad], missions)
+            await upload_all(links, missions)
         assert ei.value.vehicle == "b"
         assert "vehicle b" in str(ei.value)
 
@@ -94,7 +94,7 @@ def test_link_drop_during_upload():
         # The link goes silent as the transfer starts (the heartbeat watchdog has not noticed
         # yet, so the upload is attempted and must fail on its own deadline).
         links[0].silence(60.0)
-        assert links[0].state.link_alive
+        assert links[0].telemetry.state.link_alive
         with pytest.raises(UploadError) as ei:
             await upload_one(links[0], missions[0], timeout_s=3.0)
         assert ei.value.vehicle == "a"
@@ -103,16 +103,17 @@ def test_link_drop_during_upload():
 
 
 def test_readback_mismatch_is_an_error():
-    class Tampering(FaultyLink):
-        async def download_mission(self):
-            got = await self.inner.download_mission()
+    class Tampering(FaultyMission):
+        async def download(self):
+            got = await self.inner.download()
             got[3] = dataclasses.replace(got[3], z=got[3].z + 1.0)
             return got
 
     async def test(links, fleet):
         missions = _missions(fleet, [_track("a", 0.0), _track("b", 10.0)])
         with pytest.raises(UploadError) as ei:
-            await upload_all([Tampering(links[0]), links[1]], missions)
+            links[0].mission = Tampering(links[0].mission)
+            await upload_all(links, missions)
         assert ei.value.vehicle == "a" and "seq 3" in str(ei.value)
 
     _inprocess(test)
@@ -165,10 +166,10 @@ async def test_parameters_gcs_changes_are_put_back(fleet2):
     for vehicle, link in zip(sim.vehicles, fleet.links, strict=True):
         changes = link.autopilot.setpoint_loss_params()
         before = {n: vehicle.autopilot.params[n][0] for n in changes}
-        await link.configure_setpoint_loss()
+        await link.param.configure_setpoint_loss()
         during = {n: vehicle.autopilot.params[n][0] for n in changes}
         assert during == pytest.approx(changes)
         assert during != pytest.approx(before)
-        await link.restore_params()
+        await link.param.restore()
         after = {n: vehicle.autopilot.params[n][0] for n in changes}
         assert after == pytest.approx(before)

@@ -44,7 +44,8 @@ async def running(*links: InProcessLink):
     async with asyncio.TaskGroup() as tg:
         tasks = [tg.create_task(link.run()) for link in links]
         try:
-            await until(lambda: all(x.state.link_alive and x.state.has_position for x in links),
+            await until(lambda: all(x.telemetry.state.link_alive and x.telemetry.state.has_position
+                                    for x in links),
                         timeout_s=5, what="first telemetry")
             yield links
         finally:
@@ -72,10 +73,10 @@ def square(flavour: str) -> list[MissionItem]:
 
 
 async def take_off(link: InProcessLink, alt_m: float = 3.0) -> None:
-    await until(lambda: link.state.health_ok, timeout_s=10, what="armable")
-    await link.arm()
-    await link.takeoff(alt_m)
-    await until(lambda: link.state.rel_alt_m > alt_m - 0.5, timeout_s=10, what="takeoff")
+    await until(lambda: link.telemetry.state.health_ok, timeout_s=10, what="armable")
+    await link.action.arm()
+    await link.action.takeoff(alt_m)
+    await until(lambda: link.telemetry.state.rel_alt_m > alt_m - 0.5, timeout_s=10, what="takeoff")
 
 
 @pytest.mark.parametrize("flavour", FLAVOURS)
@@ -83,14 +84,14 @@ async def take_off(link: InProcessLink, alt_m: float = 3.0) -> None:
 async def test_arm_takeoff_land(flavour):
     link = InProcessLink("a", flavour, HOME, ready_after_s=3.0, gps_noise_m=0.3)
     async with running(link):
-        s = link.state
+        s = link.telemetry.state
         assert s.mode == autopilot_for(flavour).mode_name(autopilot_for(flavour).boot_mode)
         assert not s.health_ok and not s.armed
         assert horizontal_distance_m(s.lat_deg, s.lon_deg, *HOME[:2]) < 3.0
         await take_off(link, 4.0)
         assert s.in_air and s.armed and link.ap.true_state().enu_m[2] > 3.0
         assert s.vehicle_time is not None and s.vehicle_time[0] > 3.0
-        await link.land()
+        await link.action.land()
         await until(lambda: not s.armed, timeout_s=30, what="landed and disarmed")
         assert not link.ap.in_air
 
@@ -100,7 +101,7 @@ async def test_arm_before_ready_is_refused_as_the_autopilot_answers():
     link = InProcessLink("a", "px4", HOME, ready_after_s=60.0)
     async with running(link):
         with pytest.raises(CommandRejected) as e:
-            await link.arm()
+            await link.action.arm()
         assert e.value.result == "TEMPORARILY_REJECTED"
         assert not link.ap.armed
 
@@ -112,8 +113,8 @@ async def test_mission_read_back_is_what_the_autopilot_keeps_and_flies_to_the_en
     link = InProcessLink("a", flavour, HOME, ready_after_s=1.0)
     async with running(link):
         items = square(flavour)
-        await link.upload_mission(items)
-        back = await link.download_mission()
+        await link.mission.upload(items)
+        back = await link.mission.download()
         # Sent as the MAVSDK link sends (to_wire: ArduPilot gets a quarter centimetre more so
         # that its truncation keeps the centimetre meant), read back as the autopilot keeps it.
         sent = [link.autopilot.to_wire(it) for it in items]
@@ -126,9 +127,9 @@ async def test_mission_read_back_is_what_the_autopilot_keeps_and_flies_to_the_en
         else:
             assert wp.z == float(np.float32(3.099)) and wp.param1 == float(np.float32(2.7))
         await take_off(link, 3.0)
-        await link.set_current_item(fw.first_mission_seq + 1)
-        await link.start_mission()
-        s = link.state
+        await link.mission.set_current_item(fw.first_mission_seq + 1)
+        await link.mission.start()
+        s = link.telemetry.state
         await until(lambda: s.mission_current == s.mission_total == len(items), timeout_s=60,
                     what="mission progress to the end")
         await until(lambda: not s.armed, timeout_s=30, what="disarmed after the land item")
@@ -143,22 +144,22 @@ async def test_pause_resume_and_return_to_launch(flavour):
     fw = autopilot_for(flavour)
     link = InProcessLink("a", flavour, HOME, ready_after_s=1.0)
     async with running(link):
-        await link.upload_mission(square(flavour))
+        await link.mission.upload(square(flavour))
         await take_off(link, 3.0)
-        await link.start_mission()
+        await link.mission.start()
         enu = link.ap.body.pos_enu_m
         await until(lambda: enu[1] > 5.0, timeout_s=20, what="flying the first leg")
-        await link.pause_mission()
+        await link.mission.pause()
         await asyncio.sleep(3.0)
         a = enu.copy()
         await asyncio.sleep(3.0)
         assert abs(enu[1] - a[1]) < 0.5 and enu[1] < 14.0, "a paused vehicle kept moving"
-        await link.start_mission()
+        await link.mission.start()
         await until(lambda: enu[0] > 5.0, timeout_s=30, what="resumed mission, second leg")
-        await link.return_to_launch()
-        await until(lambda: link.state.mode == fw.mode_name(Mode.RTL), timeout_s=1,
+        await link.action.return_to_launch()
+        await until(lambda: link.telemetry.state.mode == fw.mode_name(Mode.RTL), timeout_s=1,
                     what="RTL reported")
-        await until(lambda: not link.state.armed, timeout_s=60, what="landed home")
+        await until(lambda: not link.telemetry.state.armed, timeout_s=60, what="landed home")
         assert math.hypot(enu[0], enu[1]) < 1.0
 
 
@@ -168,19 +169,19 @@ async def test_position_control_sticks_move_and_centred_sticks_hold(flavour):
     link = InProcessLink("a", flavour, HOME, ready_after_s=1.0)
     async with running(link):
         await take_off(link, 4.0)
-        await link.start_manual()
+        await link.manual_control.start()
         enu = link.ap.body.pos_enu_m
         start = enu.copy()
         for _ in range(40):  # forward stick for 2 s: the vehicle faces north after takeoff
-            await link.manual_input(0.6, 0.0, 0.5, 0.0)
+            await link.manual_control.input(0.6, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.05)
         assert enu[1] - start[1] > 3.0
         for _ in range(60):
-            await link.manual_input(0.0, 0.0, 0.5, 0.0)
+            await link.manual_control.input(0.0, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.05)
         a = enu.copy()
         for _ in range(20):
-            await link.manual_input(0.0, 0.0, 0.5, 0.0)
+            await link.manual_control.input(0.0, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.05)
         assert abs(enu[1] - a[1]) < 0.3 and abs(enu[2] - start[2]) < 1.0
 
@@ -191,14 +192,14 @@ async def test_goto_and_speed(flavour):
     link = InProcessLink("a", flavour, HOME, ready_after_s=1.0)
     async with running(link):
         await take_off(link, 3.0)
-        await link.set_speed(2.0)
+        await link.action.set_speed(2.0)
         lat, lon, _ = pymap3d.enu2geodetic(-15.0, 10.0, 0, *HOME)
         t0 = asyncio.get_running_loop().time()
-        await link.goto(float(lat), float(lon), HOME[2] + 6.0)
+        await link.action.goto(float(lat), float(lon), HOME[2] + 6.0)
         enu = link.ap.body.pos_enu_m
         t1 = await until(lambda: float(np.linalg.norm(enu - [-15, 10, 6])) < 0.5, timeout_s=30,
                          what="arrival at the goto point")
-        assert link.state.mode == link.autopilot.mode_name(link.autopilot.goto_mode)
+        assert link.telemetry.state.mode == link.autopilot.mode_name(link.autopilot.goto_mode)
         assert t1 - t0 > 18.0 / 5.0  # no faster than the cruise speed (the goto resets it)
 
 
@@ -208,12 +209,12 @@ async def test_link_silence_loses_heartbeat_and_commands_time_out():
     async with running(link):
         await take_off(link, 3.0)
         link.silence(10.0)
-        await until(lambda: not link.state.link_alive, timeout_s=5, what="link lost")
-        assert link.state.link_losses == 1
+        await until(lambda: not link.telemetry.state.link_alive, timeout_s=5, what="link lost")
+        assert link.telemetry.state.link_losses == 1
         with pytest.raises(LinkLost):
-            await link.hold()
-        await until(lambda: link.state.link_alive, timeout_s=15, what="link back")
-        await link.hold()
+            await link.action.hold()
+        await until(lambda: link.telemetry.state.link_alive, timeout_s=15, what="link back")
+        await link.action.hold()
 
 
 @in_virtual_time
@@ -222,7 +223,7 @@ async def test_a_silent_vehicle_does_not_answer_commands():
     async with running(link):
         link.silence(30.0)
         with pytest.raises(VehicleTimeout):
-            await link.hold()  # heartbeat not timed out yet: each attempt times out
+            await link.action.hold()  # heartbeat not timed out yet: each attempt times out
 
 
 def planned_track() -> Trajectory:
@@ -238,10 +239,10 @@ async def test_exported_mission_flies_with_the_planned_timing(flavour):
     mission = mission_items(planned_track(), autopilot=flavour, takeoff_alt_m=5.0, end="land")
     link = InProcessLink("a", flavour, HOME, ready_after_s=1.0, seed=8, gps_noise_m=0.3)
     async with running(link):
-        await link.upload_mission(mission.items)
+        await link.mission.upload(mission.items)
         await take_off(link, float(mission.items[mission.takeoff_seq].z))
-        await link.set_current_item(mission.start_seq)
-        await link.start_mission()
+        await link.mission.set_current_item(mission.start_seq)
+        await link.mission.start()
         ap = link.ap
         t0 = ap.t_s
         arrivals: dict[str, float] = {}
@@ -326,8 +327,9 @@ async def test_fleet_without_sockets_runs_on_virtual_time():
             await asyncio.sleep(30.0)
             assert all(abs(v.true_state().enu_m[2] - 5.0) < 0.5 for v in fleet.vehicles)
             fleet.vehicles[1].faults.link_silence(5.0)
-            await until(lambda: not links[1].state.link_alive, timeout_s=5, what="link lost")
-            assert links[0].state.link_alive
+            await until(lambda: not links[1].telemetry.state.link_alive, timeout_s=5,
+                        what="link lost")
+            assert links[0].telemetry.state.link_alive
         assert fleet.sim_time_s() >= 30.0
     assert time.monotonic() - wall0 < 10.0  # 30+ simulated seconds of three vehicles
 
