@@ -118,7 +118,7 @@ class InProcessLink(VehicleLink):
                                    np.random.default_rng(seed), environment=env,
                                    ready_after_s=ready_after_s)
         self.ap = vehicle
-        self.origin = vehicle.origin
+        self.origin = vehicle.vehicle.origin
         self.speedup = float(speedup)
         self.latency_s = latency_s
         self.telemetry_hz = telemetry_hz
@@ -129,16 +129,17 @@ class InProcessLink(VehicleLink):
 
     def silence(self, duration_s: float) -> None:
         """Fault: the vehicle sends nothing and hears nothing for ``duration_s`` vehicle s."""
-        self.silent_until_s = self.ap.t_s + duration_s
+        self.silent_until_s = self.ap.vehicle.t_s + duration_s
 
     @property
     def silent(self) -> bool:
-        return self.ap.t_s < self.silent_until_s
+        return self.ap.vehicle.t_s < self.silent_until_s
 
     def true_enu(self, origin: GeodeticOrigin) -> np.ndarray:
         """The vehicle's true position in the ENU frame of ``origin``, m."""
         # frame to frame through ECEF: two rotations, no geodetic round trip per sample
-        e, n, u = origin.frame.from_ecef(*self.ap.origin.frame.to_ecef(*self.ap.body.pos_enu_m))
+        v = self.ap.vehicle
+        e, n, u = origin.frame.from_ecef(*v.origin.frame.to_ecef(*v.body.pos_enu_m))
         return np.array([float(e), float(n), float(u)])
 
     async def run(self, heartbeat_timeout_s: float = 2.5) -> None:
@@ -152,8 +153,8 @@ class InProcessLink(VehicleLink):
                 self.ap.step(STEP_S)
             now = loop.time()
             self._heartbeat(now, heartbeat_timeout_s)
-            if self.ap.t_s + 1e-9 >= next_report_s and not self.silent:
-                next_report_s = self.ap.t_s + 1.0 / self.telemetry_hz
+            if self.ap.vehicle.t_s + 1e-9 >= next_report_s and not self.silent:
+                next_report_s = self.ap.vehicle.t_s + 1.0 / self.telemetry_hz
                 self._report(now)
 
     def _heartbeat(self, now: float, timeout_s: float) -> None:
@@ -170,25 +171,25 @@ class InProcessLink(VehicleLink):
 
     def _report(self, now: float) -> None:
         ap, s = self.ap, self.telemetry.state
-        reported = ap.body.reported_enu_m()
-        s.lat_deg, s.lon_deg, s.alt_amsl_m = ap.geodetic(reported)
-        s.rel_alt_m = float(reported[2] - ap.home_enu_m[2])
-        s.pos_accuracy_h_m = ap.body.env.accuracy_h_m or math.nan
-        s.pos_accuracy_v_m = ap.body.env.accuracy_v_m or math.nan
-        v = ap.body.vel_enu_m_s
+        reported = ap.vehicle.body.reported_enu_m()
+        s.lat_deg, s.lon_deg, s.alt_amsl_m = ap.vehicle.geodetic(reported)
+        s.rel_alt_m = float(reported[2] - ap.vehicle.home_enu_m[2])
+        s.pos_accuracy_h_m = ap.vehicle.body.env.accuracy_h_m or math.nan
+        s.pos_accuracy_v_m = ap.vehicle.body.env.accuracy_v_m or math.nan
+        v = ap.vehicle.body.vel_enu_m_s
         s.vel_ned_m_s = (float(v[1]), float(v[0]), float(-v[2]))
-        s.heading_deg = math.degrees(ap.body.yaw_rad) % 360.0
-        s.armed, s.in_air = ap.armed, ap.in_air
+        s.heading_deg = math.degrees(ap.vehicle.body.yaw_rad) % 360.0
+        s.armed, s.in_air = ap.armed, ap.vehicle.in_air
         s.mode = ap.firmware.mode_name(ap.mode)
-        s.home = ap.geodetic(ap.home_enu_m)
-        s.battery_pct = 100.0 * ap.body.battery_remaining
+        s.home = ap.vehicle.geodetic(ap.vehicle.home_enu_m)
+        s.battery_pct = 100.0 * ap.vehicle.body.battery_remaining
         s.health_ok = ap.ready
         s.health_note = "ready" if ap.ready else "waiting for position estimate"
-        s.vehicle_time = (ap.t_s, now)
+        s.vehicle_time = (ap.vehicle.t_s, now)
         # As MAVSDK's mission progress reports it: current = count once finished.
-        n = len(ap.mission)
+        n = len(ap.executor.store.items)
         s.mission_total = n
-        s.mission_current = n if ap.mission_finished else ap.mission_current
+        s.mission_current = n if ap.executor.store.finished else ap.executor.store.current
         s.last_position = now
         self.telemetry.notify_position()
 
@@ -237,7 +238,7 @@ class InProcessAction(Action):
 
     async def takeoff(self, alt_m: float) -> None:
         link, ap = self.link, self.link.ap
-        param7 = (link.origin.alt_m + float(ap.home_enu_m[2]) + alt_m
+        param7 = (link.origin.alt_m + float(ap.vehicle.home_enu_m[2]) + alt_m
                   if ap.firmware.takeoff_alt_is_amsl else alt_m)
         await link.do("takeoff", lambda: ap.takeoff(param7), attempts=5,
                       transient=SETTLING_RESULTS, delay_s=1.0)
@@ -249,7 +250,7 @@ class InProcessAction(Action):
         await self.link.do("return to launch", self.link.ap.return_to_launch)
 
     async def hold(self) -> None:
-        await self.link.do("hold", self.link.ap.hold)
+        await self.link.do("hold", lambda: self.link.ap.set_mode(Mode.HOLD))
 
     async def goto(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
         await self.link.do("goto", lambda: self.link.ap.reposition(lat_deg, lon_deg, alt_amsl_m))
@@ -279,17 +280,17 @@ class InProcessMission(Mission):
 
     async def download(self) -> list[MissionItem]:
         await self.link.do("mission download", lambda: None, attempts=2)
-        got = self.link.ap.mission_for_download(MAV_MISSION_TYPE.MISSION)
+        got = self.link.ap.executor.store.for_download(MAV_MISSION_TYPE.MISSION)
         return [MissionItem(**{f: getattr(it, f) for f in _ITEM_FIELDS}) for it in got]
 
     async def set_current_item(self, seq: int) -> None:
-        await self.link.do("set current item", lambda: self.link.ap.set_mission_current(seq))
+        await self.link.do("set current item", lambda: self.link.ap.executor.jump_to(seq))
 
     async def start(self) -> None:
         await self.link.do("start mission", self.link.ap.start_mission, attempts=5, delay_s=1.0)
 
     async def pause(self) -> None:
-        await self.link.do("pause mission", self.link.ap.hold)
+        await self.link.do("pause mission", lambda: self.link.ap.set_mode(Mode.HOLD))
 
 
 class InProcessParam(Param):
@@ -299,13 +300,13 @@ class InProcessParam(Param):
         self.link = link
 
     async def read(self, name: str) -> float | None:
-        got = self.link.ap.params.get(name)
+        got = self.link.ap.vehicle.params.get(name)
         return None if got is None else float(got[0])
 
     async def configure_setpoint_loss(self) -> None:
         """Set the parameters the flight wants for when setpoints stop (its autopilot's)."""
         for name, value in self.link.autopilot.setpoint_loss_params().items():
-            ok = self.link.ap.set_param(name, value)
+            ok = self.link.ap.vehicle.set_param(name, value)
             self.link.event(f"{name} = {value}" if ok else f"could not set {name} = {value}")
 
     async def restore(self) -> None:
@@ -336,11 +337,11 @@ class InProcessOffboard(Offboard):
         if accel_ned_m_s2 is not None:
             an, ae, ad = accel_ned_m_s2
             acc = np.array([ae, an, -ad], float)
-        ap.offboard_setpoint(position_enu_m=ap.enu(*geo),
-                             velocity_enu_m_s=np.array([e, n, -d], float), accel_enu_m_s2=acc)
+        ap.setpoints.set(position_enu_m=ap.vehicle.enu(*geo),
+                         velocity_enu_m_s=np.array([e, n, -d], float), accel_enu_m_s2=acc)
 
     async def stop(self) -> None:
-        await self.link.do("stop setpoints", self.link.ap.hold)
+        await self.link.do("stop setpoints", lambda: self.link.ap.set_mode(Mode.HOLD))
 
 
 class InProcessManualControl(ManualControl):
@@ -358,7 +359,7 @@ class InProcessManualControl(ManualControl):
 
     async def input(self, x: float, y: float, z: float, r: float) -> None:
         if not self.link.silent:
-            self.link.ap.manual_input(x, y, z, r)
+            self.link.ap.sticks.set(x, y, z, r)
 
 
 def in_process_links(homes: Sequence[tuple[float, float, float]],
