@@ -11,9 +11,7 @@ import pytest
 from gcs.autopilot import AUTOPILOTS
 
 GCS = Path(__file__).resolve().parents[1] / "gcs"
-#: Layers held to it. The simulator joins once its mission executor asks its Autopilot too.
-CHECKED = ("core", "record", "revise", "deconflict", "export", "link", "fly", "app")
-SOURCES = sorted(p for layer in CHECKED for p in (GCS / layer).rglob("*.py"))
+SOURCES = sorted(p for p in GCS.rglob("*.py") if p.relative_to(GCS).parts[0] != "autopilot")
 
 
 def _names_in(node: ast.expr) -> bool:
