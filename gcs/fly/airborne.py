@@ -80,8 +80,8 @@ def conformance_bound(links: Sequence[VehicleLink], margins: Margins,
     the horizontal bound / the timing one instead."""
     b = ConformanceBound.from_plan(
         margins, timing_tolerance_s,
-        accuracy_h_m=np.array([x.state.pos_accuracy_h_m for x in links]),
-        accuracy_v_m=np.array([x.state.pos_accuracy_v_m for x in links]))
+        accuracy_h_m=np.array([x.telemetry.state.pos_accuracy_h_m for x in links]),
+        accuracy_v_m=np.array([x.telemetry.state.pos_accuracy_v_m for x in links]))
     if opt.intent_cross_track_m is None and opt.intent_timing_s is None:
         return b
     return dataclasses.replace(
@@ -154,7 +154,7 @@ async def _own(ctx: FlightContext, follower: TrajectoryFollower, k: int,
             ctx.log.note(k, f"mission could not take over ({e2}): landing")
             ctx.state.following[k] = False
             with contextlib.suppress(GcsError):
-                await link.land()
+                await link.action.land()
 
 
 def all_done(ctx: FlightContext, missions: FlightMissions) -> bool:
@@ -162,7 +162,7 @@ def all_done(ctx: FlightContext, missions: FlightMissions) -> bool:
     record ``finished`` as it is."""
     out = True
     for k, link in enumerate(ctx.links):
-        st = link.state
+        st = link.telemetry.state
         rec = ctx.records[k]
         if not rec.finished and not ctx.state.following[k]:
             fin = link.autopilot.mission_finished(st.mission_current, st.mission_total,
@@ -178,14 +178,14 @@ def all_done(ctx: FlightContext, missions: FlightMissions) -> bool:
 async def land_all(links: Sequence[VehicleLink], *, end: str,
                    say: Callable[[str], None]) -> None:
     """Land (``end`` = ``"land"``) or return whatever is still in the air."""
-    still = [x for x in links if x.state.in_air and x.state.link_alive]
+    still = [x for x in links if x.telemetry.state.in_air and x.telemetry.state.link_alive]
     if not still:
         return
     say(f"sending {len(still)} vehicle(s) to {end}")
 
     async def down(link: VehicleLink) -> None:
         try:
-            await (link.land() if end == "land" else link.return_to_launch())
+            await (link.action.land() if end == "land" else link.action.return_to_launch())
         except GcsError as e:
             log.warning("%s", e)
 
@@ -195,7 +195,7 @@ async def land_all(links: Sequence[VehicleLink], *, end: str,
 async def abort(links: Sequence[VehicleLink], e: GcsError, *, end: str,
                 say: Callable[[str], None]) -> NoReturn:
     """Something failed with vehicles in the air: land those, then one line naming it."""
-    up = [x for x in links if x.state.in_air or x.state.armed]
+    up = [x for x in links if x.telemetry.state.in_air or x.telemetry.state.armed]
     if up:
         say(f"aborting ({e}): landing {', '.join(x.name for x in up)}")
         await land_all(links, end=end, say=say)
@@ -207,7 +207,7 @@ async def restore_params(links: Sequence[VehicleLink]) -> None:
     """Every vehicle's changed parameters back, bounded in time, never raising."""
     try:
         async with asyncio.timeout(10.0):
-            await each(links, lambda x: x.restore_params())
+            await each(links, lambda x: x.param.restore())
     except (GcsError, TimeoutError) as e:
         log.warning("restoring parameters: %s", e)
 

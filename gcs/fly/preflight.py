@@ -35,7 +35,7 @@ async def check(ctx: FlightContext) -> None:
     """Every vehicle has a position and stands where its plan starts; parameters that
     differ from the plan's vehicle profiles are warned about, naming them."""
     opt = ctx.opt
-    await ctx.fleet.wait_for(lambda: all(x.state.has_position for x in ctx.links),
+    await ctx.fleet.wait_for(lambda: all(x.telemetry.state.has_position for x in ctx.links),
                              what="a position from every vehicle",
                              timeout_s=opt.ready_timeout_s)
     for line in await check_parameters(ctx.links, ctx.plans.profiles):
@@ -45,7 +45,7 @@ async def check(ctx: FlightContext) -> None:
     for k, link in enumerate(ctx.links):
         off_m = float(np.hypot(*(ctx.position(k)[:2] - ctx.plans.tracks[k].enu_m[0][:2])))
         if opt.goto_start:
-            if off_m > opt.max_start_offset_m and not link.supports_setpoints:
+            if off_m > opt.max_start_offset_m and not link.offboard.supported:
                 raise VehicleError(link.name, f"stands {off_m:.0f} m from the start of its "
                                               "plan and cannot follow setpoints to go there")
             continue
@@ -63,7 +63,7 @@ def check_ground(ctx: FlightContext) -> None:
     clash = ground_clash(
         ctx.plans.names, np.array([ctx.position(k) for k in range(len(ctx.links))]),
         np.array([p.enu_m[0] for p in ctx.plans.tracks]),
-        np.array([not x.state.in_air for x in ctx.links]), ctx.plans.separation.h_m,
+        np.array([not x.telemetry.state.in_air for x in ctx.links]), ctx.plans.separation.h_m,
         own_pads=not ctx.opt.goto_start)
     if clash is None:
         return
@@ -115,14 +115,14 @@ async def ready(links: Sequence[VehicleLink], records: Sequence[VehicleRecord], 
     record's ``startup["ready_s"]`` says when it was; returns when all were, wall s."""
     loop = asyncio.get_running_loop()
     t0 = loop.time()
-    await each(links, lambda x: x.prepare_to_arm())
+    await each(links, lambda x: x.action.prepare_to_arm())
     deadline = t0 + timeout_s
     last_say = -math.inf
     while True:
         now = loop.time()
         waiting = []
         for k, x in enumerate(links):
-            if not (x.state.health_ok and x.state.link_alive):
+            if not (x.telemetry.state.health_ok and x.telemetry.state.link_alive):
                 waiting.append(x)
             else:
                 records[k].startup.setdefault("ready_s", round(now - t0, 2))
@@ -132,11 +132,11 @@ async def ready(links: Sequence[VehicleLink], records: Sequence[VehicleRecord], 
             w = waiting[0]
             raise VehicleTimeout(
                 ", ".join(x.name for x in waiting),
-                f"not armable within {timeout_s:g} s ({w.name}: {w.state.health_note})")
+                f"not armable within {timeout_s:g} s ({w.name}: {w.telemetry.state.health_note})")
         if now - last_say >= 5.0:
             last_say = now
             say("waiting until armable: " + ", ".join(
-                f"{x.name} ({x.state.health_note})" for x in waiting))
+                f"{x.name} ({x.telemetry.state.health_note})" for x in waiting))
         await asyncio.sleep(0.2)
     ready_s = round(loop.time() - t0, 2)
     say(f"all {len(links)} vehicles armable")
