@@ -237,4 +237,4 @@ class FlightContext:
 
     def position(self, k: int) -> np.ndarray:
         """Vehicle ``k``'s reported position in the plans' frame, ENU m."""
-        return position_enu_m(self.links[k].state, self.plans.origin)
+        return position_enu_m(self.links[k].telemetry.state, self.plans.origin)

@@ -184,7 +184,8 @@ class Flight:
         """What the flight did, so far."""
         ctx = self.ctx
         now = asyncio.get_running_loop().time()
-        events = sorted((t, x.name, text) for x in ctx.links for t, text in x.state.events)
+        events = sorted((t, x.name, text)
+                        for x in ctx.links for t, text in x.telemetry.state.events)
         mon = self.monitor
         tt = self.truth_tracker
         return FlightResult(

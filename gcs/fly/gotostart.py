@@ -50,9 +50,9 @@ async def goto_start(links: Sequence[VehicleLink], fleet: FleetClock, plans: Fli
     pads = [np.array([*p.enu_m[0][:2], h + takeoff_alt_m[k]]) for k, (p, h) in
             enumerate(zip(plans.tracks, home_alt, strict=True))]
     origin = plans.origin
-    await each(links, lambda x: x.configure_setpoint_loss())
-    here = [position_enu_m(x.state, origin) for x in links]
-    await each(links, lambda x: x.start_setpoints(geo_of(origin, here[list(links).index(x)]),
+    await each(links, lambda x: x.param.configure_setpoint_loss())
+    here = [position_enu_m(x.telemetry.state, origin) for x in links]
+    await each(links, lambda x: x.offboard.start(geo_of(origin, here[list(links).index(x)]),
                                                   (0.0, 0.0, 0.0)))
     arrived: list[set[int]] = [set(), set()]
     failed = asyncio.Event()
@@ -66,7 +66,7 @@ async def goto_start(links: Sequence[VehicleLink], fleet: FleetClock, plans: Fli
                 # Wait for the others there, still sending setpoints (offboard / GUIDED
                 # would time out otherwise); a vehicle that failed ends the wait.
                 while len(arrived[phase]) < len(links) and not failed.is_set():
-                    await x.send_setpoint(geo_of(origin, target), (0.0, 0.0, 0.0))
+                    await x.offboard.send(geo_of(origin, target), (0.0, 0.0, 0.0))
                     await fleet.sleep(max(0.1, fleet.time_scale / SETPOINT_MAX_WALL_HZ))
                 if failed.is_set():
                     return
@@ -82,7 +82,7 @@ async def move(link: VehicleLink, fleet: FleetClock, origin: GeodeticOrigin,
                target: np.ndarray, *, speed_m_s: float = 3.0, within_m: float = 1.0) -> None:
     """Fly ``link``'s vehicle in a straight line to ``target`` (ENU m in ``origin``'s frame)
     with setpoints."""
-    start = position_enu_m(link.state, origin)
+    start = position_enu_m(link.telemetry.state, origin)
     dist = float(np.linalg.norm(target - start))
     dur_s = max(dist / speed_m_s, 0.1)
     vel = (target - start) / dur_s
@@ -96,8 +96,9 @@ async def move(link: VehicleLink, fleet: FleetClock, origin: GeodeticOrigin,
         frac = min(t / dur_s, 1.0)
         sp = start + frac * (target - start)
         v = vel if frac < 1.0 else np.zeros(3)
-        await link.send_setpoint(geo_of(origin, sp), (float(v[1]), float(v[0]), float(-v[2])))
+        await link.offboard.send(geo_of(origin, sp), (float(v[1]), float(v[0]), float(-v[2])))
         if (frac >= 1.0
-                and float(np.linalg.norm(position_enu_m(link.state, origin) - target)) < within_m):
+                and float(np.linalg.norm(position_enu_m(link.telemetry.state, origin) - target))
+                < within_m):
             return
         await fleet.sleep(max(0.1, fleet.time_scale / SETPOINT_MAX_WALL_HZ))

@@ -55,6 +55,6 @@ async def sample_truth(tracker: TruthTracker, links: Sequence[VehicleLink],
                        sleep: Callable[[float], Awaitable[None]]) -> None:
     """Sample ``tracker`` every 0.05 vehicle s until cancelled."""
     while True:
-        airborne = np.array([x.state.in_air for x in links])
+        airborne = np.array([x.telemetry.state.in_air for x in links])
         tracker.sample(clock_s(), airborne)
         await sleep(0.05)
