@@ -169,7 +169,7 @@ class Autopilot:
     holds_setpoint: ClassVar[bool] = True
     #: Vehicle seconds from the TAKEOFF command to in the air 1 m over the pad, armed a
     #: couple of seconds ahead, when no late departure of the flight measured it (a late
-    #: departure takes off this much early: :func:`gcs.fly.follow.takeoff_lead_s`).
+    #: departure takes off this much early: :func:`gcs.fly.departure.takeoff_lead_s`).
     takeoff_latency_s: ClassVar[float] = 3.0
     #: Vehicle seconds from the mission start command to moving along the first leg beyond
     #: what the mission model has (mode switch, trajectory start): in mission mode the fleet

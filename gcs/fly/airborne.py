@@ -26,6 +26,7 @@ from gcs.fly.actions import FlightActions
 from gcs.fly.conformance import ConformanceBound
 from gcs.fly.conformance_loop import conformance_loop
 from gcs.fly.context import FlightContext, FlightMissions
+from gcs.fly.departure import LateDepartures
 from gcs.fly.follow import TrajectoryFollower
 from gcs.fly.intent import PlanIntent
 from gcs.fly.monitor import Monitor
@@ -89,20 +90,20 @@ def conformance_bound(links: Sequence[VehicleLink], margins: Mapping[str, float]
 
 
 async def fly(ctx: FlightContext, missions: FlightMissions, follower: TrajectoryFollower,
-              actions: FlightActions, monitor: Monitor, *, truth: TruthTracker | None = None,
-              on_tick: Callable | None = None) -> bool:
+              departures: LateDepartures, actions: FlightActions, monitor: Monitor, *,
+              truth: TruthTracker | None = None, on_tick: Callable | None = None) -> bool:
     """Follow the plans under ``monitor`` until all have finished (returns True) or the
     deadline (False); a failure raises its own error, not an exception group."""
     try:
-        return await _fly(ctx, missions, follower, actions, monitor, truth, on_tick)
+        return await _fly(ctx, missions, follower, departures, actions, monitor, truth, on_tick)
     except* GcsError as eg:
         # one line for the caller (which lands the others), not an ExceptionGroup
         raise _first(eg) from None
 
 
 async def _fly(ctx: FlightContext, missions: FlightMissions, follower: TrajectoryFollower,
-               actions: FlightActions, monitor: Monitor, truth: TruthTracker | None,
-               on_tick: Callable | None) -> bool:
+               departures: LateDepartures, actions: FlightActions, monitor: Monitor,
+               truth: TruthTracker | None, on_tick: Callable | None) -> bool:
     completed = False
     async with asyncio.TaskGroup() as tg:
         actions.tg = tg
@@ -114,7 +115,7 @@ async def _fly(ctx: FlightContext, missions: FlightMissions, follower: Trajector
                                                      ctx.fleet.sleep)))
         for k in range(len(ctx.links)):
             if k in ctx.state.late:
-                loops.append(tg.create_task(_own(ctx, follower, k, follower.depart_late(k))))
+                loops.append(tg.create_task(_own(ctx, follower, k, departures.depart(k))))
             elif ctx.state.following[k]:
                 loops.append(tg.create_task(_own(ctx, follower, k, follower.follow(k))))
         # the pace may stretch the plan up to 1 / min_rate

@@ -164,8 +164,8 @@ class FleetState:
     #: Vehicle seconds from TAKEOFF to off the ground (LIFTOFF_M), per vehicle that took off
     #: at the common start, armed just before (spool-up included) ...
     takeoff_latency_s: dict[int, float] = field(default_factory=dict)
-    #: ... and per late departure, armed ahead (:data:`~gcs.fly.follow.ARM_LEAD_S`): later
-    #: departures take off this much early (:func:`~gcs.fly.follow.takeoff_lead_s`).
+    #: ... and per late departure, armed ahead (:data:`~gcs.fly.departure.ARM_LEAD_S`): later
+    #: departures take off this much early (:func:`~gcs.fly.departure.takeoff_lead_s`).
     takeoff_latency_armed_s: dict[int, float] = field(default_factory=dict)
     #: Vehicle -> ENU offset (m) of the monitor's escape while it is held.
     escape_offset: dict[int, np.ndarray] = field(default_factory=dict)

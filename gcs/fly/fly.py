@@ -58,6 +58,7 @@ from gcs.fly.context import (
     FlightPlans,
     PlanClock,
 )
+from gcs.fly.departure import LateDepartures
 from gcs.fly.follow import TrajectoryFollower
 from gcs.fly.gotostart import goto_start
 from gcs.fly.monitor import Monitor
@@ -141,7 +142,8 @@ class Flight:
         missions = self.missions = preflight.prepare(
             ctx.links, self.bundle.vehicles, opt, written_end=self.parameters.get("end", "land"))
         follower = TrajectoryFollower(ctx, missions)
-        ctx.state.late = follower.late_departures()
+        departures = LateDepartures(ctx, missions, follower)
+        ctx.state.late = departures.due()
         if not opt.goto_start:
             await preflight.upload(ctx.links, missions, concurrency=opt.upload_concurrency,
                                    say=say)
@@ -158,8 +160,8 @@ class Flight:
                                      say)
                     await preflight.upload(ctx.links, missions,
                                            concurrency=opt.upload_concurrency, say=say)
-                self.start_unix_s = await startup.start(ctx, missions, follower)
-                await self._fly(missions, follower)
+                self.start_unix_s = await startup.start(ctx, missions, follower, departures)
+                await self._fly(missions, follower, departures)
             except GcsError as e:
                 await airborne.abort(ctx.links, e, end=opt.end, say=say)
             await airborne.land_all(ctx.links, end=opt.end, say=say)
@@ -169,7 +171,8 @@ class Flight:
             await airborne.restore_params(ctx.links)
         return self.result()
 
-    async def _fly(self, missions: FlightMissions, follower: TrajectoryFollower) -> None:
+    async def _fly(self, missions: FlightMissions, follower: TrajectoryFollower,
+                   departures: LateDepartures) -> None:
         """The flight in the air, under the monitor (and the truth tracker, if any)."""
         ctx = self.ctx
         self.monitor = airborne.watch(ctx, self.actions, self.th,
@@ -178,8 +181,9 @@ class Flight:
             self.truth_tracker = TruthTracker(ctx.plans.names, self.truth,
                                               ctx.plans.separation_h_m,
                                               ctx.plans.separation_v_m)
-        self.completed = await airborne.fly(ctx, missions, follower, self.actions, self.monitor,
-                                            truth=self.truth_tracker, on_tick=self._tick)
+        self.completed = await airborne.fly(ctx, missions, follower, departures, self.actions,
+                                            self.monitor, truth=self.truth_tracker,
+                                            on_tick=self._tick)
 
     def _tick(self, a) -> None:
         if self.on_tick is not None:

@@ -5,7 +5,7 @@ horizontal separation H to each other lift off inside each other's protected cyl
 vehicle standing on another vehicle's pad (the vehicles swapped, or a simulator started with every
 vehicle on one spot) flies someone else's departure. Neither is something the monitor can fix in
 the air (on real PX4 SIH two vehicles started on one spot held and escaped until the deadline), so
-``gcs fly`` refuses them before arming (:meth:`gcs.fly.fly.Flight.check`).
+``gcs fly`` refuses them before arming (:func:`gcs.fly.preflight.check`).
 
 Pure numpy: positions and pads in one local ENU frame, metres.
 """

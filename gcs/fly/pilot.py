@@ -164,6 +164,21 @@ async def _land_if_flying(link, why: str) -> None:
         link.event(f"pilot stopped ({why}): could not send land")
 
 
+def _sticks(ve_m_s: float, vn_m_s: float, up_m: float, heading_deg: float,
+            style: PilotStyle) -> tuple[float, float, float]:
+    """Stick positions (forward, right in [-1, 1], throttle in [0, 1], 0.5 = hold height) that
+    fly east / north at ``ve_m_s`` / ``vn_m_s`` and climb towards a point ``up_m`` above."""
+    # Body frame from heading (position control sticks are body-relative).
+    yaw = math.radians(heading_deg if math.isfinite(heading_deg) else 0.0)
+    fwd = vn_m_s * math.cos(yaw) + ve_m_s * math.sin(yaw)
+    right = -vn_m_s * math.sin(yaw) + ve_m_s * math.cos(yaw)
+    x = max(-1.0, min(1.0, fwd / style.stick_full_m_s))
+    y = max(-1.0, min(1.0, right / style.stick_full_m_s))
+    climb = max(-style.climb_full_m_s, min(style.climb_full_m_s, 0.8 * up_m))
+    z = 0.5 + 0.5 * climb / style.climb_full_m_s
+    return x, y, z
+
+
 async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, land) -> None:
     st = link.state
 
@@ -218,15 +233,7 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
                 v = style.speed_m_s * speed_factor  # keeps going: overshoot
             ve = v * direction[0] - wobble * direction[1]
             vn = v * direction[1] + wobble * direction[0]
-            # Body frame from heading (position control sticks are body-relative).
-            yaw = math.radians(st.heading_deg if math.isfinite(st.heading_deg) else 0.0)
-            fwd = vn * math.cos(yaw) + ve * math.sin(yaw)
-            right = -vn * math.sin(yaw) + ve * math.cos(yaw)
-            x = max(-1.0, min(1.0, fwd / style.stick_full_m_s))
-            y = max(-1.0, min(1.0, right / style.stick_full_m_s))
-            climb = max(-style.climb_full_m_s, min(style.climb_full_m_s, 0.8 * to[2]))
-            z = 0.5 + 0.5 * climb / style.climb_full_m_s
-            await link.manual_input(x, y, z, 0.0)
+            await link.manual_input(*_sticks(ve, vn, float(to[2]), st.heading_deg, style), 0.0)
             await sleep(dt)
     # Centre the sticks: the vehicle holds position.
     for _ in range(int(rate_hz)):

@@ -210,6 +210,31 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return _PAIRS[n]
 
 
+def _levels(dh: np.ndarray, dz: np.ndarray, ttlos: np.ndarray, th: Thresholds) -> np.ndarray:
+    """Alert level per pair (int8, :class:`Level` values) from its horizontal and vertical
+    distances (m) and time to loss of separation (s)."""
+    H, V = th.separation_h_m, th.separation_v_m
+    lost = (dh < H) & (dz < V)
+    critical = lost | (ttlos <= th.critical_ttlos_s)
+    warning = (ttlos <= th.warning_ttlos_s) | (
+        (dh < H + th.warning_margin_h_m) & (dz < V + th.warning_margin_v_m)
+    )
+    advisory = (ttlos <= th.advisory_ttlos_s) | (
+        (dh < H + th.advisory_margin_h_m) & (dz < V + th.advisory_margin_v_m)
+    )
+    # The levels nest (critical implies warning implies advisory: thresholds are validated to
+    # be ordered), so the level is the count of conditions met.
+    return advisory.astype(np.int8) + warning + critical
+
+
+def _not_judged(act: np.ndarray, present, pi: np.ndarray, pj: np.ndarray) -> np.ndarray:
+    """Pairs not judged (see :func:`assess`'s ``active`` and ``present``), boolean mask."""
+    if present is None:
+        return ~(act[pi] & act[pj])
+    pres = np.asarray(present, bool) | act
+    return ~((act[pi] | act[pj]) & pres[pi] & pres[pj])
+
+
 def assess(
     pos_enu_m,
     vel_enu_m_s,
@@ -286,25 +311,11 @@ def assess(
         t_cpa[near] = tc
         d_cpa[near] = np.linalg.norm(dpn + dvn * tc[:, None], axis=-1)
 
-    lost = (dh < H) & (dz < V)
-    critical = lost | (ttlos <= th.critical_ttlos_s)
-    warning = (ttlos <= th.warning_ttlos_s) | (
-        (dh < H + th.warning_margin_h_m) & (dz < V + th.warning_margin_v_m)
-    )
-    advisory = (ttlos <= th.advisory_ttlos_s) | (
-        (dh < H + th.advisory_margin_h_m) & (dz < V + th.advisory_margin_v_m)
-    )
-    # The levels nest (critical implies warning implies advisory: thresholds are validated to
-    # be ordered), so the level is the count of conditions met.
-    level = advisory.astype(np.int8) + warning + critical
+    level = _levels(dh, dz, ttlos, th)
     # Unknown is never safe: at least a warning; critical if the last known geometry says so.
     unknown = stale[pi] | stale[pj]
     level[unknown] = np.maximum(level[unknown], int(Level.WARNING))
-    if present is None:
-        off = ~(act[pi] & act[pj])
-    else:
-        pres = np.asarray(present, bool) | act
-        off = ~((act[pi] | act[pj]) & pres[pi] & pres[pj])
+    off = _not_judged(act, present, pi, pj)
     if off.any():
         level[off] = 0
         for a in (d3, dh, dz, ttlos, d_cpa):

@@ -1,8 +1,8 @@
 """The phases of a flight from arming to the common start: take off, start.
 
 - :func:`takeoff`: arm and take off all over their first points; wait until airborne (a vehicle
-  whose plan waits on the ground takes off when it departs, in both modes: the follower's late
-  departures);
+  whose plan waits on the ground takes off when it departs, in both modes:
+  :mod:`gcs.fly.departure`);
 - :func:`start`: one common instant becomes t = 0 of the plan's shared clock; setpoints or
   missions start together (missions of autopilots slow to get going a little before).
 """
@@ -15,7 +15,8 @@ import time
 from gcs.core.limits import is_airborne
 from gcs.errors import GcsError, VehicleError
 from gcs.fly.context import FlightContext, FlightLog, FlightMissions
-from gcs.fly.follow import LIFTOFF_M, TrajectoryFollower
+from gcs.fly.departure import LIFTOFF_M, LateDepartures
+from gcs.fly.follow import TrajectoryFollower
 from gcs.fly.gotostart import layers
 from gcs.link import VehicleLink
 from gcs.link.retry import each
@@ -90,8 +91,8 @@ async def _up(ctx: FlightContext, link: VehicleLink, alt_m: float) -> None:
     times["climb_s"] = round(loop.time() - w3, 2)
 
 
-async def start(ctx: FlightContext, missions: FlightMissions,
-                follower: TrajectoryFollower) -> float:
+async def start(ctx: FlightContext, missions: FlightMissions, follower: TrajectoryFollower,
+                departures: LateDepartures) -> float:
     """t = 0 of the shared clock: setpoints or missions start together; returns the wall
     clock's time (Unix s) of t = 0."""
     links, state = ctx.links, ctx.state
@@ -103,7 +104,7 @@ async def start(ctx: FlightContext, missions: FlightMissions,
     await each(mission_links, lambda x: x.set_current_item(
         missions.missions[links.index(x)].start_seq))
     # late departures that must arm or take off before t = 0 (the others hover meanwhile)
-    await follower.pre_start(state.late)
+    await departures.pre_start(state.late)
     early = await _start_missions_early(ctx)
     ctx.clock.start()
     start_unix_s = time.time()
@@ -116,7 +117,7 @@ async def start(ctx: FlightContext, missions: FlightMissions,
         if k in early:
             return  # started ahead of t = 0
         if k in state.late:
-            return  # it takes off when its plan departs (TrajectoryFollower.depart_late)
+            return  # it takes off when its plan departs (LateDepartures.depart)
         if state.following[k]:
             try:
                 await link.start_setpoints(*follower.setpoint_now(k))

@@ -421,7 +421,7 @@ def test_late_departure_does_not_borrow_the_common_start_spool_up():
     ((4.0,), (3.0,), 3.0),
 ])
 def test_takeoff_lead_prefers_latencies_measured_armed_ahead(armed, at_start, want):
-    from gcs.fly.follow import takeoff_lead_s
+    from gcs.fly.departure import takeoff_lead_s
 
     assert takeoff_lead_s(armed, at_start, 2.6) == pytest.approx(want)
 
@@ -459,12 +459,12 @@ def test_common_start_waits_for_a_departure_due_before_its_takeoff_lead(hold_sta
     # a's takeoff must be commanded its lead (PX4's 2.6 s armed-ahead default: nobody took off
     # at the common start) before t = 1.5 s: the common start waits for it, so it departs
     # about on time; and b's takeoff then leads by a's measured latency
-    from gcs.fly.follow import TrajectoryFollower
+    from gcs.fly.departure import LateDepartures
 
     if not hold_start:
         async def no_hold(self, late):
             return None
-        monkeypatch.setattr(TrajectoryFollower, "pre_start", no_hold)
+        monkeypatch.setattr(LateDepartures, "pre_start", no_hold)
     said = []
     bundle = _bundle(_departs_soon_after_the_start())
 
