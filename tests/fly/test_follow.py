@@ -16,6 +16,7 @@ from gcs.fly.context import FleetState, FlightMissions, FlightPlans
 from gcs.fly.follow import ACCEL_FF_MAX_H_M_S2, TrajectoryFollower, join_width_m
 from gcs.fly.options import FlyOptions
 from gcs.fly.pace import Pace
+from tests.fly.plans import MARGINS, SEPARATION, TIMING_TOLERANCE_S, plan_bundle
 from tests.fly.test_fly_sim import LOG_ONLY, ORIGIN, _bundle, _fly
 
 TAKEOFF_M = 5.0
@@ -34,7 +35,8 @@ def _follower(plan: Trajectory, *, autopilot: str = "ardupilot", latency_s: floa
     link = SimpleNamespace(supports_setpoints=True, autopilot=autopilot_for(autopilot),
                            state=SimpleNamespace(latency_s=latency_s))
     ctx = SimpleNamespace(
-        plans=FlightPlans(["a"], ORIGIN, [plan], [BUILTIN[autopilot]], 5.0, 2.0), links=[link],
+        plans=FlightPlans(["a"], ORIGIN, [plan], [BUILTIN[autopilot]], SEPARATION, MARGINS,
+                          TIMING_TOLERANCE_S), links=[link],
         opt=FlyOptions(takeoff_alt_m=TAKEOFF_M, setpoint_hz=setpoint_hz),
         state=FleetState(following=[True]),
         clock=SimpleNamespace(held=lambda k: held, plan_time_s=lambda k: 3.0, pace=Pace()),
@@ -150,12 +152,8 @@ def test_setpoints_lead_the_plan_clock_by_the_link_latency(autopilot, holds):
 
 
 def _timed_bundle(tracks, autopilot: str):
-    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile, which
-    report.json records."""
-    bundle = _bundle(tracks)
-    profile = BUILTIN[autopilot].to_dict()
-    bundle.report = {"vehicle_timing": {t.name: {"profile": profile} for t in tracks}}
-    return bundle
+    """A bundle as ``gcs plan`` leaves it: each plan timed with the vehicle profile."""
+    return plan_bundle(tracks, profiles=[BUILTIN[autopilot]] * len(tracks))
 
 
 def _airborne_error_m(result, plan: Trajectory, *, from_m: float = 4.0) -> np.ndarray:
