@@ -168,7 +168,7 @@ class LateDepartures:
                 return
             link = f.links[k]
             await until(t0 + go[k] - ARM_LEAD_S)
-            await link.arm()
+            await link.action.arm()
             self._armed.add(k)
             if go[k] < 0.0:
                 await until(t0 + go[k])
@@ -191,7 +191,7 @@ class LateDepartures:
         f.log.say(f"{f.links[k].name}: departs (plan t = {depart:.1f} s, "
                   f"takeoff {lead:.1f} s early)")
         self._took_off[k] = f.fleet.now_s()
-        await f.links[k].takeoff(self.follower.start_alt_m(k))
+        await f.links[k].action.takeoff(self.follower.start_alt_m(k))
 
     async def depart(self, k: int) -> None:
         """Vehicle ``k`` waits on the ground until its plan departs, takes off, then follows
@@ -207,7 +207,7 @@ class LateDepartures:
                                    what=f"{link.name} arming time",
                                    timeout_s=(f.plans.end_s + f.opt.finish_margin_s)
                                    / f.fleet.time_scale, vehicle=link.name)
-            await link.arm()
+            await link.action.arm()
         if k not in self._took_off:
             await f.fleet.wait_for(lambda: f.clock.plan_time_s(k) >= go,
                                    what=f"{link.name} departure time",
@@ -217,7 +217,7 @@ class LateDepartures:
         # The setpoints take over as soon as it is off the ground: the takeoff mode's own
         # climb (and the wait for it to settle) would leave it seconds behind its plan.
         await f.fleet.wait_for(
-            lambda: link.state.in_air and link.state.rel_alt_m >= LIFTOFF_M,
+            lambda: link.telemetry.state.in_air and link.telemetry.state.rel_alt_m >= LIFTOFF_M,
             what=f"{link.name} off the ground",
             timeout_s=f.opt.airborne_timeout_s / f.fleet.time_scale, vehicle=link.name)
         # measured, it leads the later departures' takeoffs (and is in the report)
@@ -228,9 +228,9 @@ class LateDepartures:
                       f"departs {self._go_s(k)[0]:.1f} s)")
         f.state.departed.add(k)
         if not f.state.following[k]:
-            await link.start_mission()  # current item = start_seq was set at the common start
+            await link.mission.start()  # current item = start_seq was set at the common start
             return
-        await link.start_setpoints(*self.follower.setpoint_now(k))
+        await link.offboard.start(*self.follower.setpoint_now(k))
         await self.follower.follow(k)
 
     def takeoff_lead_s(self, k: int) -> float:

@@ -125,7 +125,7 @@ async def fly_route(
     """
     rng = rng or np.random.default_rng(0)
     route = np.asarray(route_enu_m, dtype=float).reshape(-1, 3)
-    st = link.state
+    st = link.telemetry.state
     dt = 1.0 / rate_hz
     alt0 = takeoff_alt_m if takeoff_alt_m is not None else max(2.0, float(route[0, 2]))
 
@@ -148,17 +148,17 @@ async def fly_route(
         # The manual-input GCS id was set for this flight only.
         with contextlib.suppress(Exception):
             async with asyncio.timeout(10.0):
-                await link.restore_params()
+                await link.param.restore()
 
 
 async def _land_if_flying(link, why: str) -> None:
     """Best effort, bounded: a vehicle left in the air after an abort is told to land."""
-    st = link.state
+    st = link.telemetry.state
     if not (st.in_air and st.link_alive):
         return
     try:
         async with asyncio.timeout(5.0):
-            await asyncio.shield(link.land())
+            await asyncio.shield(link.action.land())
         link.event(f"pilot stopped ({why}): landing")
     except (TimeoutError, GcsError, asyncio.CancelledError):
         link.event(f"pilot stopped ({why}): could not send land")
@@ -180,7 +180,7 @@ def _sticks(ve_m_s: float, vn_m_s: float, up_m: float, heading_deg: float,
 
 
 async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, land) -> None:
-    st = link.state
+    st = link.telemetry.state
 
     def alive() -> None:
         if not st.link_alive:
@@ -191,12 +191,12 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
         if not st.armed:
             raise VehicleError(link.name, "disarmed before the end of the route (landed?)")
 
-    await link.arm()
-    await link.takeoff(alt0)
+    await link.action.arm()
+    await link.action.takeoff(alt0)
     while not is_airborne(st.in_air, st.rel_alt_m, alt0):
         alive()
         await sleep(0.1)
-    await link.start_manual()
+    await link.manual_control.start()
 
     speed_factor = 1.0
     wobble = 0.0
@@ -233,15 +233,16 @@ async def _fly(link, route, *, sleep, style, rng, alt0, dt, origin, rate_hz, lan
                 v = style.speed_m_s * speed_factor  # keeps going: overshoot
             ve = v * direction[0] - wobble * direction[1]
             vn = v * direction[1] + wobble * direction[0]
-            await link.manual_input(*_sticks(ve, vn, float(to[2]), st.heading_deg, style), 0.0)
+            await link.manual_control.input(*_sticks(ve, vn, float(to[2]), st.heading_deg, style),
+                                            0.0)
             await sleep(dt)
     # Centre the sticks: the vehicle holds position.
     for _ in range(int(rate_hz)):
         alive()
-        await link.manual_input(0.0, 0.0, 0.5, 0.0)
+        await link.manual_control.input(0.0, 0.0, 0.5, 0.0)
         await sleep(dt)
     if land:
-        await link.land()
+        await link.action.land()
         while st.in_air or st.armed:
             alive()
             await sleep(0.2)

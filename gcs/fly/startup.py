@@ -44,7 +44,7 @@ async def takeoff(ctx: FlightContext, missions: FlightMissions,
     await each(now, lambda link: _up(ctx, link, alts[ctx.links.index(link)]))
     timeout_s = ctx.opt.airborne_timeout_s / ctx.fleet.time_scale
     await ctx.fleet.wait_for(
-        lambda: all(is_airborne(x.state.in_air, x.state.rel_alt_m, alts[k])
+        lambda: all(is_airborne(x.telemetry.state.in_air, x.telemetry.state.rel_alt_m, alts[k])
                     for k, x in enumerate(ctx.links) if k not in late),
         what="all vehicles airborne at takeoff altitude", timeout_s=timeout_s)
     arm_to_all_airborne_s = round(loop.time() - t_arm, 2)
@@ -71,22 +71,23 @@ async def _up(ctx: FlightContext, link: VehicleLink, alt_m: float) -> None:
     times = ctx.records[k].startup
     timeout_s = ctx.opt.airborne_timeout_s / fleet.time_scale
     w0 = loop.time()
-    await link.arm()
+    await link.action.arm()
     w1 = loop.time()
     times["arm_s"] = round(w1 - w0, 2)
     t0 = fleet.now_s()
-    await link.takeoff(alt_m)
+    await link.action.takeoff(alt_m)
     w2 = loop.time()
     times["takeoff_cmd_s"] = round(w2 - w1, 2)
     # what a late departure's takeoff must lead its plan by (TrajectoryFollower)
     await fleet.wait_for(
-        lambda: link.state.in_air and link.state.rel_alt_m >= min(LIFTOFF_M, 0.5 * alt_m),
+        lambda: link.telemetry.state.in_air
+        and link.telemetry.state.rel_alt_m >= min(LIFTOFF_M, 0.5 * alt_m),
         what=f"{link.name} off the ground", vehicle=link.name, timeout_s=timeout_s)
     ctx.state.takeoff_latency_s[k] = fleet.now_s() - t0
     w3 = loop.time()
     times["liftoff_s"] = round(w3 - w2, 2)
     await fleet.wait_for(
-        lambda: is_airborne(link.state.in_air, link.state.rel_alt_m, alt_m),
+        lambda: is_airborne(link.telemetry.state.in_air, link.telemetry.state.rel_alt_m, alt_m),
         what=f"{link.name} at takeoff altitude", vehicle=link.name, timeout_s=timeout_s)
     times["climb_s"] = round(loop.time() - w3, 2)
 
@@ -97,11 +98,11 @@ async def start(ctx: FlightContext, missions: FlightMissions, follower: Trajecto
     clock's time (Unix s) of t = 0."""
     links, state = ctx.links, ctx.state
     want = ctx.opt.follow == "trajectory"
-    state.following[:] = [want and link.supports_setpoints for link in links]
+    state.following[:] = [want and link.offboard.supported for link in links]
     for k, rec in enumerate(ctx.records):
         rec.follow = "trajectory" if state.following[k] else "mission"
     mission_links = [x for k, x in enumerate(links) if not state.following[k]]
-    await each(mission_links, lambda x: x.set_current_item(
+    await each(mission_links, lambda x: x.mission.set_current_item(
         missions.missions[links.index(x)].start_seq))
     # late departures that must arm or take off before t = 0 (the others hover meanwhile)
     await departures.pre_start(state.late)
@@ -110,7 +111,7 @@ async def start(ctx: FlightContext, missions: FlightMissions, follower: Trajecto
     start_unix_s = time.time()
 
     following = [x for k, x in enumerate(links) if state.following[k]]
-    await each(following, lambda x: x.configure_setpoint_loss())
+    await each(following, lambda x: x.param.configure_setpoint_loss())
 
     async def go(link: VehicleLink) -> None:
         k = links.index(link)
@@ -120,15 +121,15 @@ async def start(ctx: FlightContext, missions: FlightMissions, follower: Trajecto
             return  # it takes off when its plan departs (LateDepartures.depart)
         if state.following[k]:
             try:
-                await link.start_setpoints(*follower.setpoint_now(k))
+                await link.offboard.start(*follower.setpoint_now(k))
                 return
             except VehicleError as e:
                 # that vehicle alone flies its uploaded mission; the others follow
                 no_setpoints(ctx.log, k, e)
                 state.following[k] = False
                 ctx.records[k].follow = "mission"
-                await link.set_current_item(missions.missions[k].start_seq)
-        await link.start_mission()
+                await link.mission.set_current_item(missions.missions[k].start_seq)
+        await link.mission.start()
 
     await each(links, go)
     return start_unix_s
@@ -149,7 +150,7 @@ async def _start_missions_early(ctx: FlightContext) -> set[int]:
 
     async def one(k: int) -> None:
         await fleet.sleep(max(t0 - lead[k] - fleet.now_s(), 0.0))
-        await links[k].start_mission()
+        await links[k].mission.start()
 
     async with asyncio.TaskGroup() as tg:
         for k in lead:
