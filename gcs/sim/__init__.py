@@ -13,7 +13,7 @@ two autopilots comes from :mod:`gcs.autopilot`. Layout::
     store.py       the stored mission, fence and rally items (pure)
     executor.py    the mission, item by item (pure)
     legs.py        how each autopilot flies a mission leg (a registry by autopilot; pure)
-    wpnav.py       ArduCopter's waypoint navigation (pure)
+    wpnav.py       ArduCopter's waypoint navigation (pure), on scurve_leg.py's S-curve legs
     guidance.py    return to launch and the sticks (pure)
     setpoints.py   offboard / guided setpoints (pure)
     events.py      what the autopilot asks its link to send; ground truth
