@@ -24,7 +24,7 @@ two autopilots comes from :mod:`gcs.autopilot`. Layout::
     missionlink.py the mission protocol (upload, download, clear, set current)
     ftp.py, timesync.py  the small protocols
     endpoint.py    MAVLink per vehicle over UDP: routing the above
-    inprocess.py   a gcs.fly VehicleLink driving a simulated vehicle directly (no MAVLink)
+    inprocess.py   a gcs.link VehicleLink driving a simulated vehicle directly (no MAVLink)
     fleet.py       SimFleet: sockets, the simulated clock, faults, ground truth
     cli.py         ``gcs sim``
 """
