@@ -59,6 +59,7 @@ from gcs.fly.context import (
     FlightPlans,
     PlanClock,
 )
+from gcs.fly.departure import LateDepartures
 from gcs.fly.follow import TrajectoryFollower
 from gcs.fly.gotostart import goto_start
 from gcs.fly.monitor import Monitor
@@ -136,7 +137,8 @@ class Flight:
         missions = self.missions = preflight.prepare(
             ctx.links, self.bundle.vehicles, opt, written_end=self.bundle.end)
         follower = TrajectoryFollower(ctx, missions)
-        ctx.state.late = follower.late_departures()
+        departures = LateDepartures(ctx, missions, follower)
+        ctx.state.late = departures.due()
         if not opt.goto_start:
             await preflight.upload(ctx.links, missions, concurrency=opt.upload_concurrency,
                                    say=say)
@@ -153,8 +155,8 @@ class Flight:
                                      say)
                     await preflight.upload(ctx.links, missions,
                                            concurrency=opt.upload_concurrency, say=say)
-                self.start_unix_s = await startup.start(ctx, missions, follower)
-                await self._fly(missions, follower)
+                self.start_unix_s = await startup.start(ctx, missions, follower, departures)
+                await self._fly(missions, follower, departures)
             except GcsError as e:
                 await airborne.abort(ctx.links, e, end=opt.end, say=say)
             await airborne.land_all(ctx.links, end=opt.end, say=say)
@@ -164,14 +166,16 @@ class Flight:
             await airborne.restore_params(ctx.links)
         return self.result()
 
-    async def _fly(self, missions: FlightMissions, follower: TrajectoryFollower) -> None:
+    async def _fly(self, missions: FlightMissions, follower: TrajectoryFollower,
+                   departures: LateDepartures) -> None:
         """The flight in the air, under the monitor (and the truth tracker, if any)."""
         ctx = self.ctx
         self.monitor = airborne.watch(ctx, self.actions, self.th, [int(r) for r in self.rank])
         if self.truth is not None:
             self.truth_tracker = TruthTracker(ctx.plans.names, self.truth, ctx.plans.separation)
-        self.completed = await airborne.fly(ctx, missions, follower, self.actions, self.monitor,
-                                            truth=self.truth_tracker, on_tick=self._tick)
+        self.completed = await airborne.fly(ctx, missions, follower, departures, self.actions,
+                                            self.monitor, truth=self.truth_tracker,
+                                            on_tick=self._tick)
 
     def _tick(self, a) -> None:
         if self.on_tick is not None:
