@@ -155,14 +155,12 @@ def test_the_private_name_check_sees_one_across_modules(tmp_path, monkeypatch):
     assert private_imports(fake) == ["deconflict/sneaky.py:4: _ranks from gcs.deconflict.planner"]
 
 
-def _import_graph(package: str) -> dict[str, set[str]]:
-    """Module -> the modules of ``package`` it imports (function-local and TYPE_CHECKING ones
-    included; ``from gcs.pkg import mod`` imports the package and the module)."""
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the gcs modules it imports (function-local and TYPE_CHECKING ones included;
+    ``from gcs.pkg import mod`` imports the package and the module)."""
     mods = {module_of(p): p for p in SOURCES}
     graph: dict[str, set[str]] = {}
     for m, p in mods.items():
-        if layer_of(m) != package:
-            continue
         tree = ast.parse(p.read_text(encoding="utf-8"))
         base = m if p.name == "__init__.py" else m.rpartition(".")[0]
         deps = set()
@@ -177,7 +175,7 @@ def _import_graph(package: str) -> dict[str, set[str]]:
                 names = [mod, *(f"{mod}.{a.name}" for a in node.names)]
             else:
                 continue
-            deps |= {n for n in names if n in mods and n != m and layer_of(n) == package}
+            deps |= {n for n in names if n in mods and n != m}
         graph[m] = deps
     return graph
 
@@ -214,9 +212,9 @@ def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
-def test_the_simulator_has_no_import_circle():
-    # no module of gcs.sim imports one that imports it back, directly or through others
-    assert _circles(_import_graph("sim")) == []
+def test_no_module_imports_one_that_imports_it_back():
+    # directly or through others, in any package or across them
+    assert _circles(_import_graph()) == []
 
 
 #: The simulator flies by its own control laws: a test that flies an exported mission on it
@@ -253,10 +251,6 @@ def test_the_motion_model_check_sees_a_name_import(tmp_path):
     fake.write_text("from gcs.core import scurve\nimport gcs.core.motion as m\n")
     names = {n for _, n in _imported_names(fake)}
     assert {"gcs.core.scurve", "gcs.core.motion"} <= names
-
-
-def test_deconflict_has_no_import_circle():
-    assert _circles(_import_graph("deconflict")) == []
 
 
 def test_the_circle_check_sees_a_circle():
