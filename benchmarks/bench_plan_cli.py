@@ -169,7 +169,9 @@ def main() -> None:
                 cells = " ".join(f"{v:>7.2f}" if v is not None else f"{'-':>7}"
                                  for v in (start, *(st.get(s) for s in STAGES)))
                 goal = ""
-                if planner == "priority":
+                if planner == "priority" and r["rc"] not in (0, 1):
+                    goal = "failed: no goal met"
+                elif planner == "priority":
                     ok = r["wall_s"] <= GOALS_S[name]
                     goal = f"<= {GOALS_S[name]:g} s {'ok' if ok else 'MISSED'}"
                     if name in PLAN_GOALS_S:
