@@ -17,8 +17,8 @@ from gcs.core.limits import (
     Separation,
 )
 from gcs.core.stages import StageWatcher, watching
-from gcs.deconflict.planner import PlanResult
-from gcs.deconflict.priority import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.deconflict.dense import MARGIN_H_M, MARGIN_V_M, TIMING_TOLERANCE_S
+from gcs.deconflict.result import PlanResult
 from gcs.errors import InputError
 
 
