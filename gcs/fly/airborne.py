@@ -93,17 +93,8 @@ async def fly(ctx: FlightContext, missions: FlightMissions, follower: Trajectory
               actions: FlightActions, monitor: Monitor, *, truth: TruthTracker | None = None,
               on_tick: Callable | None = None) -> bool:
     """Follow the plans under ``monitor`` until all have finished (returns True) or the
-    deadline (False); a failure raises its own error, not an exception group."""
-    try:
-        return await _fly(ctx, missions, follower, actions, monitor, truth, on_tick)
-    except* GcsError as eg:
-        # one line for the caller (which lands the others), not an ExceptionGroup
-        raise _first(eg) from None
-
-
-async def _fly(ctx: FlightContext, missions: FlightMissions, follower: TrajectoryFollower,
-               actions: FlightActions, monitor: Monitor, truth: TruthTracker | None,
-               on_tick: Callable | None) -> bool:
+    deadline (False); a failure raises its task group's exception group (the caller reads
+    it with :func:`the_error`)."""
     completed = False
     async with asyncio.TaskGroup() as tg:
         actions.tg = tg
@@ -212,9 +203,16 @@ async def restore_params(links: Sequence[VehicleLink]) -> None:
         log.warning("restoring parameters: %s", e)
 
 
-def _first(eg: BaseExceptionGroup) -> BaseException:
-    """The first leaf of a (nested) exception group."""
-    e: BaseException = eg
-    while isinstance(e, BaseExceptionGroup):
-        e = e.exceptions[0]
-    return e
+def the_error(e: GcsError | ExceptionGroup) -> GcsError:
+    """The failure ``e`` stands for: itself, or the first error of an exception group (nested
+    or not) of GcsErrors. A group holding anything else is a fault of gcs: it is raised."""
+    if isinstance(e, GcsError):
+        return e
+    gcs_errors, others = e.split(GcsError)
+    if others is not None or gcs_errors is None:
+        raise e
+    first: BaseException = gcs_errors
+    while isinstance(first, BaseExceptionGroup):
+        first = first.exceptions[0]
+    assert isinstance(first, GcsError)
+    return first

@@ -155,8 +155,9 @@ class Flight:
                                            concurrency=opt.upload_concurrency, say=say)
                 self.start_unix_s = await startup.start(ctx, missions, follower)
                 await self._fly(missions, follower)
-            except GcsError as e:
-                await airborne.abort(ctx.links, e, end=opt.end, say=say)
+            except (GcsError, ExceptionGroup) as e:
+                # a failure in any phase's task group is that failure, in one line
+                await airborne.abort(ctx.links, airborne.the_error(e), end=opt.end, say=say)
             await airborne.land_all(ctx.links, end=opt.end, say=say)
         finally:
             # The setpoint-loss parameters were for this flight only: once every vehicle is

@@ -549,3 +549,36 @@ def test_flight_report_says_how_long_readiness_arming_and_takeoff_took_per_vehic
     assert rep["startup_s"]["arm_to_all_airborne_s"] >= max(
         v["arm_s"] + v["takeoff_cmd_s"] + v["liftoff_s"] + v["climb_s"] for v in (a, b)) - 0.05
     assert all(v >= 0 for v in (*a.values(), *b.values()))
+
+
+def test_takeoff_refused_while_holding_the_common_start_is_one_error_naming_the_vehicle():
+    # a's takeoff falls before t = 0 (TrajectoryFollower.pre_start's task group): its refusal
+    # aborts the flight as one error, not an exception group, and the others are landed
+    class Refuses(FaultyLink):
+        async def takeoff(self, alt_m):
+            raise CommandRejected(self.name, "takeoff refused", "DENIED")
+
+    bundle = _bundle(_departs_soon_after_the_start())
+
+    async def main():
+        links = sim_links(homes_of(bundle), "px4")
+        used = [Refuses(x) if k == 0 else _slow_takeoff(3.0)(k, x) for k, x in enumerate(links)]
+        async with LinkFleet(used) as fleet:
+            await fly_plan(fleet, bundle, FlyOptions(follow="trajectory", pace="off"))
+
+    with pytest.raises(FlightAborted) as ei:
+        run_virtual(main)
+    assert ei.value.vehicle == "a" and "takeoff refused" in str(ei.value)
+    assert "\n" not in str(ei.value)
+
+
+def test_the_error_of_a_group_is_its_first_gcs_error_and_a_fault_stays_a_fault():
+    from gcs.fly.airborne import the_error
+
+    first = CommandRejected("a", "takeoff refused", "DENIED")
+    nested = ExceptionGroup("g", [ExceptionGroup("h", [first]), CommandRejected("b", "x")])
+    assert the_error(nested) is first and the_error(first) is first
+    fault = ExceptionGroup("g", [first, KeyError("bug")])
+    with pytest.raises(ExceptionGroup) as ei:
+        the_error(fault)
+    assert ei.value is fault
