@@ -132,7 +132,7 @@ def refuse_unresolvable(tracks: Sequence[Trajectory], separation_h_m: float,
         i, j, why = bad[0]
         more = f" (and {len(bad) - 1} more pair(s))" if len(bad) > 1 else ""
         raise InputError(f"vehicles {tracks[i].name} and {tracks[j].name}: {why}; no manoeuvre "
-                         f"separates them{more} (plan anyway to plan the rest)")
+                         f"separates them{more} (--plan-anyway plans the rest)")
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,8 @@ def test_remaining_conflicts_exit_1_and_are_printed(tmp_path, capsys):
     rc = main(["plan", *map(str, paths), "--out", str(out), "--no-revise"])
     err = capsys.readouterr().err
     assert rc == 2 and "pad_a and pad_b: pads 3.0 m apart" in err and "\n" not in err.strip()
+    # it names the flag that plans the rest, and that flag is the one used below
+    assert "(--plan-anyway plans the rest)" in err
     rc = main(["plan", *map(str, paths), "--out", str(out), "--no-revise", "--plan-anyway"])
     text = capsys.readouterr().out
     assert rc == 1
