@@ -24,6 +24,9 @@ from gcs.link import VehicleState
 
 #: Loop seconds of observation before a vehicle's measured rate is trusted.
 RATE_BASELINE_S = 1.0
+#: Longest single wait, loop s, of :meth:`VehicleClock.sleep` while no rate is measured yet:
+#: the fallback rate may be far from the vehicles' (a simulator at 8x), so it re-aims often.
+UNMEASURED_WAIT_S = 0.1
 
 
 class _Track:
@@ -40,13 +43,17 @@ class _Track:
             self.first = reading  # first reading, or the vehicle rebooted
         self.latest = reading
 
+    @property
+    def measured(self) -> bool:
+        """Whether its readings span enough loop time for its rate to be trusted."""
+        return (self.first is not None and self.latest is not None
+                and self.latest[1] - self.first[1] >= RATE_BASELINE_S)
+
     def rate(self, fallback: float) -> float:
-        if self.first is None or self.latest is None:
+        if not self.measured:
             return fallback
-        dt_loop = self.latest[1] - self.first[1]
-        if dt_loop < RATE_BASELINE_S:
-            return fallback
-        return max(1e-3, (self.latest[0] - self.first[0]) / dt_loop)
+        assert self.first is not None and self.latest is not None
+        return max(1e-3, (self.latest[0] - self.first[0]) / (self.latest[1] - self.first[1]))
 
     def at(self, loop_s: float, fallback: float) -> float | None:
         if self.latest is None:
@@ -150,7 +157,11 @@ class VehicleClock:
             left = target - self.now_s()
             if left <= 1e-6:
                 return
-            await asyncio.sleep(max(left / self.rate(), 1e-4))
+            wait = left / self.rate()
+            if not any(tr.measured for tr in self._tracks):
+                # at the fallback rate a simulator at 8x would be slept through 8x too long
+                wait = min(wait, UNMEASURED_WAIT_S)
+            await asyncio.sleep(max(wait, 1e-4))
 
 
 class ScaledClock:
