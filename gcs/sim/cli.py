@@ -191,9 +191,10 @@ def run(args: argparse.Namespace) -> int:
 async def _serve(fleet, faults: list[FaultSpec]) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    with contextlib.suppress(NotImplementedError, RuntimeError):
+        loop.add_signal_handler(signal.SIGINT, stop.set)
+    with contextlib.suppress(ValueError):  # not the main thread: no signals to handle
+        signal.signal(signal.SIGTERM, lambda signum, frame: _stop_once(loop, stop))
     async with fleet:
         for v in fleet.vehicles:
             h = v.home
@@ -211,6 +212,15 @@ async def _serve(fleet, faults: list[FaultSpec]) -> None:
                 tg.create_task(_fault_at(fleet, f, stop))
             await stop.wait()
     print("gcs sim: stopped", file=sys.stderr, flush=True)
+
+
+def _stop_once(loop: asyncio.AbstractEventLoop, stop: asyncio.Event) -> None:
+    """The first SIGTERM stops the simulator; later ones are ignored until the process has
+    gone, so a second one during the shutdown (the loop's own handlers are gone once it is
+    closed) does not kill it before its files are closed."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if not loop.is_closed():
+        loop.call_soon_threadsafe(stop.set)
 
 
 async def _fault_at(fleet, f: FaultSpec, stop: asyncio.Event) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import signal
 import sys
@@ -63,6 +64,37 @@ async def test_cli_runs_vehicles_from_a_plan_dir_with_a_fault_and_stops(tmp_path
     assert truth[0].startswith("t_s,lat_deg,lon_deg,alt_m")
     assert len(truth) > 10
     assert float(truth[-1].split(",")[1]) == pytest.approx(47.1, abs=1e-6)
+
+
+async def test_sigterm_again_during_the_shutdown_lets_it_finish(tmp_path, base_port_for):
+    # a service manager (or an impatient user) signals again while the simulator stops: it
+    # finishes stopping, exits 0 and its truth files are whole
+    port = base_port_for(2)
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "gcs.cli", "sim", "--count", "2", "--base-port", str(port),
+        "--speedup", "10", "--truth-dir", str(tmp_path / "truth"),
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE,
+    )
+    try:
+        for _ in range(3):
+            await asyncio.wait_for(proc.stdout.readline(), 20)
+        await asyncio.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+        while proc.returncode is None:  # again and again until it has gone
+            await asyncio.sleep(0.002)
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGTERM)
+        err = (await proc.stderr.read()).decode()
+        assert await asyncio.wait_for(proc.wait(), 10) == 0, err
+        assert "gcs sim: stopped" in err
+    finally:
+        if proc.returncode is None:
+            proc.kill()
+            await proc.wait()
+    for k in (1, 2):
+        lines = (tmp_path / "truth" / f"vehicle-{k}.truth.csv").read_text().splitlines()
+        assert lines[0].startswith("t_s,") and len(lines) > 2
+        assert len(lines[-1].split(",")) == len(lines[0].split(","))
 
 
 def test_plan_dir_errors_name_the_file(tmp_path):
