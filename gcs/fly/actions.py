@@ -62,7 +62,7 @@ class FlightActions:
         f = self.ctx
         f.clock.hold(v)
         if not f.state.following[v]:
-            self._spawn(f.links[v].pause_mission(), f"hold {f.links[v].name}")
+            self._spawn(f.links[v].mission.pause(), f"hold {f.links[v].name}")
 
     def resume(self, v: int) -> None:
         f = self.ctx
@@ -72,7 +72,7 @@ class FlightActions:
         if station is not None:
             station.cancel()
         if not f.state.following[v]:
-            self._spawn(f.links[v].start_mission(), f"resume {f.links[v].name}")
+            self._spawn(f.links[v].mission.start(), f"resume {f.links[v].name}")
 
     def escape(self, v: int, offset_enu_m: np.ndarray) -> None:
         # Following: the held setpoint moves by the offset. Mission: the vehicle is held there
@@ -80,7 +80,7 @@ class FlightActions:
         f = self.ctx
         offsets = f.state.escape_offset
         offsets[v] = offsets.get(v, np.zeros(3)) + offset_enu_m
-        if f.state.following[v] or not f.links[v].supports_setpoints:
+        if f.state.following[v] or not f.links[v].offboard.supported:
             return
         old = self._stations.pop(v, None)
         if old is not None:
@@ -97,9 +97,9 @@ class FlightActions:
         f = self.ctx
         link = f.links[v]
         try:
-            await link.start_setpoints(geo, (0.0, 0.0, 0.0))
+            await link.offboard.start(geo, (0.0, 0.0, 0.0))
             while True:
-                await link.send_setpoint(geo, (0.0, 0.0, 0.0))
+                await link.offboard.send(geo, (0.0, 0.0, 0.0))
                 await f.fleet.sleep(max(0.1, f.fleet.time_scale / SETPOINT_MAX_WALL_HZ))
         except GcsError as e:
             log.warning("escape %s: %s", link.name, e)
@@ -107,9 +107,9 @@ class FlightActions:
     def rtl(self, v: int) -> None:
         f = self.ctx
         f.state.following[v] = False
-        self._spawn(f.links[v].return_to_launch(), f"rtl {f.links[v].name}")
+        self._spawn(f.links[v].action.return_to_launch(), f"rtl {f.links[v].name}")
 
     def land(self, v: int) -> None:
         f = self.ctx
         f.state.following[v] = False
-        self._spawn(f.links[v].land(), f"land {f.links[v].name}")
+        self._spawn(f.links[v].action.land(), f"land {f.links[v].name}")
