@@ -562,15 +562,16 @@ def test_flight_report_says_how_long_readiness_arming_and_takeoff_took_per_vehic
 def test_takeoff_refused_while_holding_the_common_start_is_one_error_naming_the_vehicle():
     # a's takeoff falls before t = 0 (TrajectoryFollower.pre_start's task group): its refusal
     # aborts the flight as one error, not an exception group, and the others are landed
-    class Refuses(FaultyLink):
+    class Refuses(FaultyAction):
         async def takeoff(self, alt_m):
-            raise CommandRejected(self.name, "takeoff refused", "DENIED")
+            raise CommandRejected("a", "takeoff refused", "DENIED")
 
     bundle = _bundle(_departs_soon_after_the_start())
 
     async def main():
         links = sim_links(homes_of(bundle), "px4")
-        used = [Refuses(x) if k == 0 else _slow_takeoff(3.0)(k, x) for k, x in enumerate(links)]
+        used = [_slow_takeoff(3.0)(k, x) for k, x in enumerate(links)]
+        used[0].action = Refuses(used[0].action)
         async with LinkFleet(used) as fleet:
             await fly_plan(fleet, bundle, FlyOptions(follow="trajectory", pace="off"))
 
