@@ -111,6 +111,7 @@ def _ardupilot_defaults(system_id: int) -> Params:
         "BATT_LOW_VOLT": (14.4, REAL32),
         "BATT_FS_LOW_ACT": (2, INT32),
         "SYSID_THISMAV": (system_id, INT32),
+        "SYSID_MYGCS": (255, INT32),  # the GCS whose manual input it takes (4.5 name)
         "FRAME_CLASS": (1, INT32),
         "ANGLE_MAX": (3000.0, REAL32),
         "PSC_VELXY_P": (2.0, REAL32),

@@ -207,6 +207,22 @@ async def test_params_list_and_set(base_port_for):
 
 
 @in_virtual_time
+async def test_ardupilot_answers_the_gcs_sysid_parameter_it_has(base_port_for):
+    # ArduCopter 4.5 names the GCS whose manual input it takes SYSID_MYGCS (default 255): gcs
+    # sets it before `gcs pilot` flies, which timed out on the simulator
+    from gcs.autopilot import ArduPilot
+
+    assert "SYSID_MYGCS" in ArduPilot.gcs_sysid_params
+    async with sim_and_client(base_port_for(1), autopilot="ardupilot") as (_fleet, c):
+        c.send(c.mav.param_request_read_encode(1, 1, b"SYSID_MYGCS", -1))
+        m = await c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "SYSID_MYGCS")
+        assert m.param_value == 255
+        c.send(c.mav.param_set_encode(1, 1, b"SYSID_MYGCS", 245, mavlink.MAV_PARAM_TYPE_INT32))
+        m = await c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "SYSID_MYGCS")
+        assert m.param_value == 245
+
+
+@in_virtual_time
 async def test_ardupilot_home_at_seq0_and_custom_modes(base_port_for):
     async with sim_and_client(base_port_for(1), autopilot="ardupilot") as (_fleet, c):
         hb = await c.recv("HEARTBEAT")
