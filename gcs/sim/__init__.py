@@ -13,7 +13,7 @@ two autopilots comes from :mod:`gcs.autopilot`. Layout::
     store.py       the stored mission, fence and rally items (pure)
     executor.py    the mission, item by item (pure)
     legs.py        how each autopilot flies a mission leg (a registry by autopilot; pure)
-    wpnav.py       ArduCopter's waypoint navigation (pure)
+    wpnav.py       ArduCopter's waypoint navigation (pure), on scurve_leg.py's S-curve legs
     guidance.py    return to launch and the sticks (pure)
     setpoints.py   offboard / guided setpoints (pure)
     events.py      what the autopilot asks its link to send; ground truth
@@ -24,7 +24,7 @@ two autopilots comes from :mod:`gcs.autopilot`. Layout::
     missionlink.py the mission protocol (upload, download, clear, set current)
     ftp.py, timesync.py  the small protocols
     endpoint.py    MAVLink per vehicle over UDP: routing the above
-    inprocess.py   a gcs.fly VehicleLink driving a simulated vehicle directly (no MAVLink)
+    inprocess.py   a gcs.link VehicleLink driving a simulated vehicle directly (no MAVLink)
     fleet.py       SimFleet: sockets, the simulated clock, faults, ground truth
     cli.py         ``gcs sim``
 """
