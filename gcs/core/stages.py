@@ -16,6 +16,8 @@ from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import TypeVar
 
+from gcs.errors import faults_in
+
 T = TypeVar("T")
 
 
@@ -79,19 +81,24 @@ def watching(watcher: StageWatcher) -> Iterator[StageWatcher]:
 
 
 @contextmanager
-def stage(name: str, *, total: int | None = None) -> Iterator[None]:
-    """Mark the block as stage ``name`` (items to count: ``total``). Nested stages time apart."""
-    w = _WATCHER.get()
-    if w is None:
-        yield
-        return
-    done = _DONE.set(0)
-    w.enter(name, total)
-    try:
-        yield
-    finally:
-        w.leave()
-        _DONE.reset(done)
+def stage(name: str, *, total: int | None = None, reads_input: bool = False) -> Iterator[None]:
+    """Mark the block as stage ``name`` (items to count: ``total``). Nested stages time apart.
+
+    A fault inside the block leaves as an :class:`~gcs.errors.InternalError` naming the stage
+    (:func:`gcs.errors.faults_in`; ``reads_input``: the stage reads the user's files).
+    """
+    with faults_in(name, reads_input=reads_input):
+        w = _WATCHER.get()
+        if w is None:
+            yield
+            return
+        done = _DONE.set(0)
+        w.enter(name, total)
+        try:
+            yield
+        finally:
+            w.leave()
+            _DONE.reset(done)
 
 
 def advance(n: int = 1) -> None:

@@ -75,7 +75,8 @@ class Mission:
     warnings: tuple[str, ...] = ()
 
 
-def _deg7(v: float) -> int:
+def deg7(v: float) -> int:
+    """Degrees as a MAVLink ``*_INT`` coordinate: degrees x 1e7, rounded."""
     return round(float(v) * 1e7)
 
 
@@ -132,13 +133,13 @@ def mission_items(
                                  float(z)))
 
     if ap.home_at_seq0:
-        add(MAV_FRAME.GLOBAL, MAV_CMD.NAV_WAYPOINT, x=_deg7(lat[0]), y=_deg7(lon[0]), z=alt[0])
+        add(MAV_FRAME.GLOBAL, MAV_CMD.NAV_WAYPOINT, x=deg7(lat[0]), y=deg7(lon[0]), z=alt[0])
     airborne = np.flatnonzero(rel[1:] > AIRBORNE_M)
     first_air = float(rel[1 + airborne[0]]) if airborne.size else 0.0
     takeoff_z = max(float(takeoff_alt_m), first_air)
     takeoff_seq = len(items)
-    add(_REL, MAV_CMD.NAV_TAKEOFF, p4=yaw, x=_deg7(lat[0]),
-        y=_deg7(lon[0]), z=takeoff_z)
+    add(_REL, MAV_CMD.NAV_TAKEOFF, p4=yaw, x=deg7(lat[0]),
+        y=deg7(lon[0]), z=takeoff_z)
     start_seq = len(items)
     if timing is not None:
         wp_nodes = _timed_items(timing, add, items, takeoff_z, yaw, end, ap.hold_resolution_s,
@@ -154,7 +155,7 @@ def mission_items(
 def _end_item(add, end: str, lat_deg: float, lon_deg: float, yaw: float) -> None:
     """The mission's last item: ``NAV_LAND`` at the last point, or ``NAV_RETURN_TO_LAUNCH``."""
     if end == "land":
-        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=_deg7(lat_deg), y=_deg7(lon_deg), z=0.0)
+        add(_REL, MAV_CMD.NAV_LAND, p4=yaw, x=deg7(lat_deg), y=deg7(lon_deg), z=0.0)
     else:
         add(_REL, MAV_CMD.NAV_RETURN_TO_LAUNCH)
 
@@ -197,7 +198,7 @@ def _leg_items(track: Trajectory, add, items: list[MissionItem], rel: np.ndarray
             if last_wp is None:
                 # a wait before the first leg: hold over the first point at takeoff altitude
                 add(_REL, MAV_CMD.NAV_WAYPOINT, 0.0,
-                    acceptance_radius_m, 0.0, yaw, _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+                    acceptance_radius_m, 0.0, yaw, deg7(lat[0]), deg7(lon[0]), takeoff_z)
                 last_wp = len(items) - 1
                 wp_points.append(0)
             w = items[last_wp]
@@ -215,7 +216,7 @@ def _leg_items(track: Trajectory, add, items: list[MissionItem], rel: np.ndarray
             fast_v.append((i, vs))
         add(MAV_FRAME.MISSION, MAV_CMD.DO_CHANGE_SPEED, 1.0, max(speed, MIN_SPEED_M_S), -1.0, 0.0)
         add(_REL, MAV_CMD.NAV_WAYPOINT, 0.0, acceptance_radius_m, 0.0,
-            yaw, _deg7(lat[i]), _deg7(lon[i]), rel[i])
+            yaw, deg7(lat[i]), deg7(lon[i]), rel[i])
         last_wp = len(items) - 1
         wp_points.append(i)
         here = enu[i]
@@ -285,7 +286,7 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
     hold = np.array(timing.hold_s, dtype=float)
     wait = _first_wait(timing, k0, takeoff_z, uh, slow, speed, hold, hold_resolution_s)
     add(_REL, MAV_CMD.NAV_WAYPOINT, max(wait, 0.0), radius, 0.0, yaw,
-        _deg7(lat[0]), _deg7(lon[0]), takeoff_z)
+        deg7(lat[0]), deg7(lon[0]), takeoff_z)
     last = m - 1
     lands_vertically = (m >= 2 and uh[-1] < 0.2 and nodes[-1, 2] < nodes[-2, 2])
     stop = last - 1 if (end == "land" and lands_vertically) else last
@@ -297,7 +298,7 @@ def _timed_items(timing: Retimed, add, items: list[MissionItem], takeoff_z: floa
         passes = hold[k] <= 0 and k < stop
         add(_REL, MAV_CMD.NAV_WAYPOINT, float(hold[k]),
             radius / corner_accel_fraction if passes else radius, 0.0, yaw,
-            _deg7(lat[i]), _deg7(lon[i]), float(rel[i]))
+            deg7(lat[i]), deg7(lon[i]), float(rel[i]))
         wp_nodes.append(i)
     _end_item(add, end, lat[-1], lon[-1], yaw)
     return tuple(wp_nodes)

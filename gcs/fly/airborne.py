@@ -27,6 +27,7 @@ from gcs.fly.actions import FlightActions
 from gcs.fly.conformance import ConformanceBound
 from gcs.fly.conformance_loop import conformance_loop
 from gcs.fly.context import FlightContext, FlightMissions
+from gcs.fly.departure import LateDepartures
 from gcs.fly.follow import TrajectoryFollower
 from gcs.fly.intent import PlanIntent
 from gcs.fly.monitor import Monitor
@@ -90,8 +91,8 @@ def conformance_bound(links: Sequence[VehicleLink], margins: Margins,
 
 
 async def fly(ctx: FlightContext, missions: FlightMissions, follower: TrajectoryFollower,
-              actions: FlightActions, monitor: Monitor, *, truth: TruthTracker | None = None,
-              on_tick: Callable | None = None) -> bool:
+              departures: LateDepartures, actions: FlightActions, monitor: Monitor, *,
+              truth: TruthTracker | None = None, on_tick: Callable | None = None) -> bool:
     """Follow the plans under ``monitor`` until all have finished (returns True) or the
     deadline (False); a failure raises its task group's exception group (the caller reads
     it with :func:`the_error`)."""
@@ -106,7 +107,7 @@ async def fly(ctx: FlightContext, missions: FlightMissions, follower: Trajectory
                                                      ctx.fleet.sleep)))
         for k in range(len(ctx.links)):
             if k in ctx.state.late:
-                loops.append(tg.create_task(_own(ctx, follower, k, follower.depart_late(k))))
+                loops.append(tg.create_task(_own(ctx, follower, k, departures.depart(k))))
             elif ctx.state.following[k]:
                 loops.append(tg.create_task(_own(ctx, follower, k, follower.follow(k))))
         # the pace may stretch the plan up to 1 / min_rate
