@@ -559,6 +559,40 @@ def test_flight_report_says_how_long_readiness_arming_and_takeoff_took_per_vehic
     assert all(v >= 0 for v in (*a.values(), *b.values()))
 
 
+def test_takeoff_refused_while_holding_the_common_start_is_one_error_naming_the_vehicle():
+    # a's takeoff falls before t = 0 (LateDepartures.pre_start's task group): its refusal
+    # aborts the flight as one error, not an exception group, and the others are landed
+    class Refuses(FaultyAction):
+        async def takeoff(self, alt_m):
+            raise CommandRejected("a", "takeoff refused", "DENIED")
+
+    bundle = _bundle(_departs_soon_after_the_start())
+
+    async def main():
+        links = sim_links(homes_of(bundle), "px4")
+        used = [_slow_takeoff(3.0)(k, x) for k, x in enumerate(links)]
+        used[0].action = Refuses(used[0].action)
+        async with LinkFleet(used) as fleet:
+            await fly_plan(fleet, bundle, FlyOptions(follow="trajectory", pace="off"))
+
+    with pytest.raises(FlightAborted) as ei:
+        run_virtual(main)
+    assert ei.value.vehicle == "a" and "takeoff refused" in str(ei.value)
+    assert "\n" not in str(ei.value)
+
+
+def test_the_error_of_a_group_is_its_first_gcs_error_and_a_fault_stays_a_fault():
+    from gcs.fly.airborne import the_error
+
+    first = CommandRejected("a", "takeoff refused", "DENIED")
+    nested = ExceptionGroup("g", [ExceptionGroup("h", [first]), CommandRejected("b", "x")])
+    assert the_error(nested) is first and the_error(first) is first
+    fault = ExceptionGroup("g", [first, KeyError("bug")])
+    with pytest.raises(ExceptionGroup) as ei:
+        the_error(fault)
+    assert ei.value is fault
+
+
 def test_a_plan_without_margins_or_timing_tolerance_is_flown_as_it_says():
     """Nothing to spare: the conformance bound is the vehicles' reported accuracy alone and
     the timing bound 0 s (the plan's own values, not a default put in their place)."""
