@@ -41,6 +41,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_plan_dense import pads_and_spots  # the same fleet layout (the script's folder)
 
 from gcs.core.trackcsv import write_track_csv
 from gcs.core.trajectory import Trajectory
@@ -104,10 +105,7 @@ def ring(n: int, rng: np.random.Generator) -> list[Trajectory]:
 
 
 def fleet(n: int, rng: np.random.Generator, spacing_m: float = 12.0) -> list[Trajectory]:
-    side = int(np.ceil(np.sqrt(2 * n)))
-    xy = np.array([(i * spacing_m, j * spacing_m) for i in range(side) for j in range(side)])
-    idx = rng.permutation(len(xy))[: 2 * n]
-    pads, dests = xy[idx[:n]], xy[idx[n:]]
+    pads, dests = pads_and_spots(n, rng, spacing_m)
     return [_flight(pads[k], dests[k], rng.uniform(10, 40), rng.uniform(6, 10), f"f{k:04d}",
                     rng) for k in range(n)]
 

@@ -60,11 +60,17 @@ def ring(n: int, alt_m: float = 10.0, speed_m_s: float = 10.0) -> list[Trajector
     return out
 
 
-def fleet(n: int, rng: np.random.Generator, spacing_m: float = 12.0) -> list[Trajectory]:
+def pads_and_spots(n: int, rng: np.random.Generator,
+                   spacing_m: float = 12.0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` pads and ``n`` landing spots, all different points of a square grid, (n, 2) m."""
     side = int(np.ceil(np.sqrt(2 * n)))
     xy = np.array([(i * spacing_m, j * spacing_m) for i in range(side) for j in range(side)])
     idx = rng.permutation(len(xy))[: 2 * n]
-    pads, dests = xy[idx[:n]], xy[idx[n:]]
+    return xy[idx[:n]], xy[idx[n:]]
+
+
+def fleet(n: int, rng: np.random.Generator, spacing_m: float = 12.0) -> list[Trajectory]:
+    pads, dests = pads_and_spots(n, rng, spacing_m)
     out = []
     for k in range(n):
         alt = rng.uniform(10, 40)
