@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import json
 import math
 import signal
 import sys
@@ -66,29 +65,16 @@ def parse_home(text: str) -> tuple[float, float, float]:
 
 
 def homes_from_plan_dir(folder: str | Path) -> list[tuple[float, float, float]]:
-    """Each vehicle's home from a plan folder: report.json's vehicle order, NAME.plan's home."""
-    folder = Path(folder)
-    report = folder / "report.json"
-    try:
-        vehicles = json.loads(report.read_text(encoding="utf-8"))["vehicles"]
-    except FileNotFoundError:
-        raise InputError("report.json is missing: not a plan folder", path=folder) from None
-    except (ValueError, KeyError, TypeError) as e:
-        raise InputError(f"cannot read the vehicle list: {e}", path=report) from None
+    """Each vehicle's home (lat_deg, lon_deg, alt_m AMSL) from a plan folder, in its vehicle
+    order: the first point of its planned trajectory, where ``gcs plan`` put the missions' home.
+    The folder is read as ``gcs fly`` reads it (:func:`gcs.export.load.load_plan_dir`)."""
+    from gcs.core.trajectory import enu_to_geodetic
+    from gcs.export.load import load_plan_dir
+
     homes = []
-    for v in vehicles:
-        name = v["name"] if isinstance(v, dict) else str(v)
-        plan = folder / f"{name}.plan"
-        try:
-            home = json.loads(plan.read_text(encoding="utf-8"))["mission"]["plannedHomePosition"]
-            lat, lon, alt = (float(x) for x in home)
-        except FileNotFoundError:
-            raise InputError(f"{name}.plan is missing", path=folder) from None
-        except (ValueError, KeyError, TypeError):
-            raise InputError("no usable mission.plannedHomePosition", path=plan) from None
-        homes.append((lat, lon, alt))
-    if not homes:
-        raise InputError("report.json lists no vehicles", path=report)
+    for v in load_plan_dir(folder).vehicles:
+        lat, lon, alt = enu_to_geodetic(v.track.enu_m[0], v.track.origin)
+        homes.append((float(lat), float(lon), float(alt)))
     return homes
 
 

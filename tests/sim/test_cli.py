@@ -8,19 +8,27 @@ import json
 import signal
 import sys
 
+import numpy as np
 import pytest
 
+from gcs.core.limits import Margins
+from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
+from gcs.deconflict import plan
+from gcs.export import write_plan_dir as write_plan
 from gcs.sim.cli import homes_from_plan_dir, parse_fault
 
 from .simtools import RawClient
 
 
 def write_plan_dir(folder, homes):
-    names = [f"v{i}" for i in range(len(homes))]
-    (folder / "report.json").write_text(json.dumps({"vehicles": [{"name": n} for n in names]}))
-    for n, h in zip(names, homes, strict=True):
-        (folder / f"{n}.plan").write_text(json.dumps(
-            {"fileType": "Plan", "mission": {"plannedHomePosition": list(h), "items": []}}))
+    """A real plan folder (``gcs plan``'s writer) whose vehicles stand on ``homes``."""
+    origin = GeodeticOrigin(*homes[0])
+    tracks = []
+    for i, home in enumerate(homes):
+        pad = geodetic_to_enu(*home, origin)
+        legs = pad + np.array([(0, 0, 0), (0, 0, 8), (20, 0, 8), (20, 0, 0)])
+        tracks.append(Trajectory(np.array([0.0, 4.0, 12.0, 16.0]), legs, origin, f"v{i}"))
+    write_plan(folder, plan(tracks), margins=Margins(2.0, 1.0), timing_tolerance_s=1.0)
 
 
 async def test_cli_runs_vehicles_from_a_plan_dir_with_a_fault_and_stops(tmp_path, base_port_for):
@@ -103,8 +111,14 @@ def test_plan_dir_errors_name_the_file(tmp_path):
     with pytest.raises(InputError, match=r"report\.json is missing"):
         homes_from_plan_dir(tmp_path)
     (tmp_path / "report.json").write_text(json.dumps({"vehicles": [{"name": "a"}]}))
-    with pytest.raises(InputError, match=r"a\.plan is missing"):
+    with pytest.raises(InputError, match=r"report\.json: parameters: missing"):
         homes_from_plan_dir(tmp_path)
+
+
+def test_plan_dir_homes_are_where_the_plans_start(tmp_path):
+    homes = [(47.1, 8.1, 400.0), (47.1001, 8.1002, 405.0)]
+    write_plan_dir(tmp_path, homes)
+    np.testing.assert_allclose(homes_from_plan_dir(tmp_path), homes, rtol=0, atol=1e-7)
 
 
 def test_fault_spec_parsing():
