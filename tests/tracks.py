@@ -122,3 +122,23 @@ def pad_fleet(n: int, rng: np.random.Generator, *, pad_spacing_m: float = 8.0,
         out.append(noisy_recording(Trajectory(ts, enu, ORIGIN, f"d{k:02d}"), rng=rng,
                                    gps_noise_m=0.3, spike_fraction=0.005))
     return out
+
+
+def write_plan_on(folder: Path, homes: Sequence[Sequence[float]],
+                  names: Sequence[str] | None = None) -> Path:
+    """A real plan folder (``gcs plan``'s writer) whose vehicles take off from ``homes``
+    ((lat_deg, lon_deg, alt_m AMSL) each): a climb to 8 m, 20 m east, a landing."""
+    from gcs.core.limits import Margins
+    from gcs.core.trajectory import geodetic_to_enu
+    from gcs.deconflict import plan
+    from gcs.export import write_plan_dir
+
+    origin = GeodeticOrigin(*homes[0])
+    names = names or [f"v{i}" for i in range(len(homes))]
+    tracks = []
+    for name, home in zip(names, homes, strict=True):
+        pad = geodetic_to_enu(*home, origin)
+        legs = pad + np.array([(0, 0, 0), (0, 0, 8), (20, 0, 8), (20, 0, 0)])
+        tracks.append(Trajectory(np.array([0.0, 4.0, 12.0, 16.0]), legs, origin, name))
+    write_plan_dir(folder, plan(tracks), margins=Margins(2.0, 1.0), timing_tolerance_s=1.0)
+    return Path(folder)

@@ -7,7 +7,6 @@ what the services run, the simulator's one-vehicle-per-container flags and the P
 from __future__ import annotations
 
 import asyncio
-import json
 import os
 import subprocess
 import sys
@@ -16,6 +15,7 @@ import pytest
 
 from gcs.sim import SimFleet
 from tests.docker.compose import COMPOSE_FILE, ROOT, compose_command
+from tests.tracks import write_plan_on
 
 TEXT = COMPOSE_FILE.read_text()
 
@@ -67,17 +67,8 @@ async def test_sim_vehicle_takes_the_system_id_it_is_given(tmp_path):
     assert not (tmp_path / "vehicle-1.truth.csv").exists()
 
 
-def _plan_dir(tmp_path, homes):
-    names = [f"uav{i + 1}" for i in range(len(homes))]
-    tmp_path.mkdir()
-    (tmp_path / "report.json").write_text(json.dumps({"vehicles": [{"name": n} for n in names]}))
-    for n, h in zip(names, homes, strict=True):
-        (tmp_path / f"{n}.plan").write_text(json.dumps({"mission": {"plannedHomePosition": h}}))
-    return tmp_path
-
-
 def test_px4_homes_writes_one_home_per_instance_in_plan_order(tmp_path):
-    plan = _plan_dir(tmp_path / "plan", [[47.1, 8.2, 488.5], [47.2, 8.3, 490.0]])
+    plan = write_plan_on(tmp_path / "plan", [[47.1, 8.2, 488.5], [47.2, 8.3, 490.0]])
     out = tmp_path / "homes"
     r = subprocess.run([sys.executable, str(ROOT / "docker" / "px4-homes"), str(plan), str(out)],
                        capture_output=True, text=True, timeout=60)

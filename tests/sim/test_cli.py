@@ -11,29 +11,15 @@ import sys
 import numpy as np
 import pytest
 
-from gcs.core.limits import Margins
-from gcs.core.trajectory import GeodeticOrigin, Trajectory, geodetic_to_enu
-from gcs.deconflict import plan
-from gcs.export import write_plan_dir as write_plan
 from gcs.sim.cli import homes_from_plan_dir, parse_fault
 
+from ..tracks import write_plan_on
 from .simtools import RawClient
-
-
-def write_plan_dir(folder, homes):
-    """A real plan folder (``gcs plan``'s writer) whose vehicles stand on ``homes``."""
-    origin = GeodeticOrigin(*homes[0])
-    tracks = []
-    for i, home in enumerate(homes):
-        pad = geodetic_to_enu(*home, origin)
-        legs = pad + np.array([(0, 0, 0), (0, 0, 8), (20, 0, 8), (20, 0, 0)])
-        tracks.append(Trajectory(np.array([0.0, 4.0, 12.0, 16.0]), legs, origin, f"v{i}"))
-    write_plan(folder, plan(tracks), margins=Margins(2.0, 1.0), timing_tolerance_s=1.0)
 
 
 async def test_cli_runs_vehicles_from_a_plan_dir_with_a_fault_and_stops(tmp_path, base_port_for):
     homes = [(47.1, 8.1, 400.0), (47.2, 8.2, 410.0)]
-    write_plan_dir(tmp_path, homes)
+    write_plan_on(tmp_path, homes)
     port = base_port_for(3)  # two vehicles, and the shared GCS port after them
     clients = [await RawClient.listen(port + i) for i in range(3)]
     proc = await asyncio.create_subprocess_exec(
@@ -117,7 +103,7 @@ def test_plan_dir_errors_name_the_file(tmp_path):
 
 def test_plan_dir_homes_are_where_the_plans_start(tmp_path):
     homes = [(47.1, 8.1, 400.0), (47.1001, 8.1002, 405.0)]
-    write_plan_dir(tmp_path, homes)
+    write_plan_on(tmp_path, homes)
     np.testing.assert_allclose(homes_from_plan_dir(tmp_path), homes, rtol=0, atol=1e-7)
 
 
