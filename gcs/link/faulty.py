@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Awaitable, Callable
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from gcs.export.mission import MissionItem
 from gcs.link.facets import Action, Geo, Mission, Ned, Offboard, Param
 
+F = TypeVar("F")
 
-class Faults:
-    """The faults to inject: ``fail[method] = exception``, ``delay[method] = seconds``."""
 
-    def __init__(self) -> None:
+class Faults(Generic[F]):
+    """The wrapped facet ``inner`` and the faults to inject: ``fail[method] = exception``,
+    ``delay[method] = seconds``."""
+
+    def __init__(self, inner: F) -> None:
+        self.inner = inner
         self.fail: dict[str, BaseException] = {}
         self.delay: dict[str, float] = {}
 
@@ -32,12 +36,8 @@ class Faults:
         return await fn(*args)
 
 
-class FaultyAction(Faults, Action):
+class FaultyAction(Faults[Action], Action):
     """An :class:`~gcs.link.facets.Action` with faults."""
-
-    def __init__(self, inner: Action):
-        super().__init__()
-        self.inner = inner
 
     async def prepare_to_arm(self) -> None:
         await self.call("prepare_to_arm", self.inner.prepare_to_arm)
@@ -64,12 +64,8 @@ class FaultyAction(Faults, Action):
         await self.call("set_speed", self.inner.set_speed, speed_m_s)
 
 
-class FaultyMission(Faults, Mission):
+class FaultyMission(Faults[Mission], Mission):
     """A :class:`~gcs.link.facets.Mission` with faults."""
-
-    def __init__(self, inner: Mission):
-        super().__init__()
-        self.inner = inner
 
     async def upload(self, items: list[MissionItem]) -> None:
         await self.call("upload", self.inner.upload, items)
@@ -87,12 +83,8 @@ class FaultyMission(Faults, Mission):
         await self.call("pause", self.inner.pause)
 
 
-class FaultyParam(Faults, Param):
+class FaultyParam(Faults[Param], Param):
     """A :class:`~gcs.link.facets.Param` with faults."""
-
-    def __init__(self, inner: Param):
-        super().__init__()
-        self.inner = inner
 
     async def read(self, name: str) -> float | None:
         return await self.call("read", self.inner.read, name)
@@ -104,12 +96,11 @@ class FaultyParam(Faults, Param):
         await self.call("restore", self.inner.restore)
 
 
-class FaultyOffboard(Faults, Offboard):
+class FaultyOffboard(Faults[Offboard], Offboard):
     """An :class:`~gcs.link.facets.Offboard` with faults."""
 
     def __init__(self, inner: Offboard):
-        super().__init__()
-        self.inner = inner
+        super().__init__(inner)
         self.supported = inner.supported
 
     async def start(self, geo: Geo, vel_ned_m_s: Ned, accel_ned_m_s2: Ned | None = None) -> None:
