@@ -2,8 +2,8 @@
 
 A stage marks itself with ``with stage("retime", total=n):`` and counts ``advance()`` per item
 (a vehicle); both cost nothing unless a caller watches with :func:`watching` and a
-:class:`StageWatcher` (``gcs plan`` records the stage times for ``report.json`` and shows a
-progress line on stderr). The watcher is held in a context variable, as a logger would be, so
+:class:`StageWatcher` (``gcs plan`` shows a progress line on stderr, and with ``--timings``
+each stage's wall and CPU time). The watcher is held in a context variable, as a logger would be, so
 the stages of the pipeline need no extra parameter to report.
 """
 
